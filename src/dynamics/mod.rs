@@ -1,0 +1,355 @@
+//! Rigid-body quadrotor dynamics.
+//!
+//! Frames: the world frame is ENU with +z up; gravity acts along −z. The body frame has
+//! +z along the collective thrust. `q` rotates body vectors into the world frame, and the
+//! angular rate `omega_body` is expressed in the body frame. All units are SI.
+//!
+//! Equations of motion (what [`derivative`] evaluates):
+//! ṗ = v; m v̇ = m g + R(q)·[0, 0, T] + f_ext; q̇ = ½ q ⊗ (0, ω); J ω̇ = M − ω × Jω.
+//!
+//! Invariant: every integrator step returns a unit quaternion (renormalised each step).
+
+mod wind;
+
+pub use wind::Wind;
+
+use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+/// Standard gravity used unless a scenario overrides it, m/s².
+pub const STANDARD_GRAVITY: f64 = 9.80665;
+
+/// Physical parameters of one vehicle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VehicleParams {
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Inertia about the centre of mass in the body frame, kg·m².
+    pub inertia: Matrix3<f64>,
+    /// Radius of the sphere used for collision checks, m.
+    pub collision_radius_m: f64,
+    /// Minimum collective thrust, N.
+    pub thrust_min_n: f64,
+    /// Maximum collective thrust, N.
+    pub thrust_max_n: f64,
+    /// Per-axis limit of the body moment, N·m.
+    pub moment_max_nm: Vector3<f64>,
+    /// Arm length (centre to rotor), m; used for drawing.
+    pub arm_length_m: f64,
+    /// Gravity magnitude, m/s².
+    pub gravity_mps2: f64,
+}
+
+impl VehicleParams {
+    /// Gravity vector in the world frame, m/s².
+    pub fn gravity(&self) -> Vector3<f64> {
+        Vector3::new(0.0, 0.0, -self.gravity_mps2)
+    }
+
+    /// The same vehicle with mass and inertia scaled by `(1 + error)`: the "true" plant of
+    /// a model-error run, while the controller keeps the nominal values.
+    pub fn with_model_error(&self, error: f64) -> Self {
+        let s = 1.0 + error;
+        Self {
+            mass_kg: self.mass_kg * s,
+            inertia: self.inertia * s,
+            ..self.clone()
+        }
+    }
+}
+
+/// Full rigid-body state.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct State {
+    /// Position in the world frame, m.
+    pub p: Vector3<f64>,
+    /// Velocity in the world frame, m/s.
+    pub v: Vector3<f64>,
+    /// Attitude: rotates body-frame vectors into the world frame.
+    pub q: UnitQuaternion<f64>,
+    /// Angular rate in the body frame, rad/s.
+    pub omega_body: Vector3<f64>,
+}
+
+impl State {
+    /// At rest, level, at `p`.
+    pub fn at_rest(p: Vector3<f64>) -> Self {
+        Self {
+            p,
+            v: Vector3::zeros(),
+            q: UnitQuaternion::identity(),
+            omega_body: Vector3::zeros(),
+        }
+    }
+
+    /// Whether every component is finite.
+    pub fn is_finite(&self) -> bool {
+        self.p.iter().all(|x| x.is_finite())
+            && self.v.iter().all(|x| x.is_finite())
+            && self.q.coords.iter().all(|x| x.is_finite())
+            && self.omega_body.iter().all(|x| x.is_finite())
+    }
+
+    /// Body +z axis (thrust direction) in the world frame.
+    pub fn body_z(&self) -> Vector3<f64> {
+        self.q * Vector3::z()
+    }
+}
+
+/// Actuator command: collective thrust along body +z and the body moment.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Input {
+    /// Collective thrust along body +z, N.
+    pub thrust_n: f64,
+    /// Moment about the body axes, N·m.
+    pub moment_body_nm: Vector3<f64>,
+}
+
+impl Input {
+    /// Clamp to the vehicle's actuator limits. Returns the applied input and whether any
+    /// component was clipped. A non-finite command is replaced by the hover-safe fallback of
+    /// minimum thrust and zero moment (and counts as saturated).
+    pub fn saturate(&self, vehicle: &VehicleParams) -> (Input, bool) {
+        if !self.thrust_n.is_finite() || !self.moment_body_nm.iter().all(|m| m.is_finite()) {
+            return (
+                Input {
+                    thrust_n: vehicle.thrust_min_n,
+                    moment_body_nm: Vector3::zeros(),
+                },
+                true,
+            );
+        }
+        let thrust = self.thrust_n.clamp(vehicle.thrust_min_n, vehicle.thrust_max_n);
+        let mut sat = thrust != self.thrust_n;
+        let mut m = self.moment_body_nm;
+        for i in 0..3 {
+            let lim = vehicle.moment_max_nm[i];
+            let c = m[i].clamp(-lim, lim);
+            sat |= c != m[i];
+            m[i] = c;
+        }
+        (
+            Input {
+                thrust_n: thrust,
+                moment_body_nm: m,
+            },
+            sat,
+        )
+    }
+}
+
+/// Numerical integration scheme of the plant.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Integrator {
+    /// Explicit Euler (the seed's scheme).
+    Euler,
+    /// Classical fourth-order Runge–Kutta.
+    #[default]
+    Rk4,
+}
+
+/// Time derivative of the state, as plain vectors (the quaternion derivative is 4-D).
+#[derive(Clone, Copy, Debug)]
+pub struct StateDot {
+    /// ṗ, m/s.
+    pub p_dot: Vector3<f64>,
+    /// v̇, m/s².
+    pub v_dot: Vector3<f64>,
+    /// q̇ (not unit).
+    pub q_dot: Quaternion<f64>,
+    /// ω̇ in the body frame, rad/s².
+    pub omega_dot: Vector3<f64>,
+}
+
+/// Evaluate the equations of motion at `(p, v, q, ω)` where `q` may be slightly off unit
+/// inside an RK stage. `f_ext_world_n` is an external force (wind) in the world frame.
+pub fn derivative(
+    vehicle: &VehicleParams,
+    inertia_inv: &Matrix3<f64>,
+    v: &Vector3<f64>,
+    q: &Quaternion<f64>,
+    omega: &Vector3<f64>,
+    input: &Input,
+    f_ext_world_n: &Vector3<f64>,
+) -> StateDot {
+    // Rotate the thrust with the normalised quaternion: thrust acts along body +z.
+    let qn = UnitQuaternion::new_normalize(*q);
+    let thrust_world = qn * Vector3::new(0.0, 0.0, input.thrust_n);
+    let v_dot = vehicle.gravity() + (thrust_world + f_ext_world_n) / vehicle.mass_kg;
+    let q_dot = q * Quaternion::from_parts(0.0, *omega) * 0.5;
+    let j_omega = vehicle.inertia * omega;
+    let omega_dot = inertia_inv * (input.moment_body_nm - omega.cross(&j_omega));
+    StateDot {
+        p_dot: *v,
+        v_dot,
+        q_dot,
+        omega_dot,
+    }
+}
+
+/// The simulated vehicle: true parameters plus the cached inverse inertia.
+#[derive(Clone, Debug)]
+pub struct Plant {
+    /// True (possibly perturbed) parameters.
+    pub vehicle: VehicleParams,
+    inertia_inv: Matrix3<f64>,
+    /// Integration scheme.
+    pub integrator: Integrator,
+}
+
+impl Plant {
+    /// Build a plant. The inertia must be invertible (scenario validation ensures it is
+    /// positive definite); a singular one falls back to the identity's inverse.
+    pub fn new(vehicle: VehicleParams, integrator: Integrator) -> Self {
+        let inertia_inv = vehicle
+            .inertia
+            .try_inverse()
+            .unwrap_or_else(Matrix3::identity);
+        Self {
+            vehicle,
+            inertia_inv,
+            integrator,
+        }
+    }
+
+    /// Advance `state` by `dt_s` with the (already saturated) `input` held constant and an
+    /// external world-frame force. Returns the new state with a unit quaternion.
+    pub fn step(&self, state: &State, input: &Input, f_ext_world_n: &Vector3<f64>, dt_s: f64) -> State {
+        let f = |v: &Vector3<f64>, q: &Quaternion<f64>, w: &Vector3<f64>| {
+            derivative(&self.vehicle, &self.inertia_inv, v, q, w, input, f_ext_world_n)
+        };
+        let q0 = *state.q.quaternion();
+        let (p, v, q, w) = match self.integrator {
+            Integrator::Euler => {
+                let k = f(&state.v, &q0, &state.omega_body);
+                (
+                    state.p + k.p_dot * dt_s,
+                    state.v + k.v_dot * dt_s,
+                    q0 + k.q_dot * dt_s,
+                    state.omega_body + k.omega_dot * dt_s,
+                )
+            }
+            Integrator::Rk4 => {
+                let h = dt_s;
+                let k1 = f(&state.v, &q0, &state.omega_body);
+                let k2 = f(
+                    &(state.v + k1.v_dot * (h / 2.0)),
+                    &(q0 + k1.q_dot * (h / 2.0)),
+                    &(state.omega_body + k1.omega_dot * (h / 2.0)),
+                );
+                let k3 = f(
+                    &(state.v + k2.v_dot * (h / 2.0)),
+                    &(q0 + k2.q_dot * (h / 2.0)),
+                    &(state.omega_body + k2.omega_dot * (h / 2.0)),
+                );
+                let k4 = f(
+                    &(state.v + k3.v_dot * h),
+                    &(q0 + k3.q_dot * h),
+                    &(state.omega_body + k3.omega_dot * h),
+                );
+                let s = h / 6.0;
+                (
+                    state.p + (k1.p_dot + k2.p_dot * 2.0 + k3.p_dot * 2.0 + k4.p_dot) * s,
+                    state.v + (k1.v_dot + k2.v_dot * 2.0 + k3.v_dot * 2.0 + k4.v_dot) * s,
+                    q0 + (k1.q_dot + k2.q_dot * 2.0 + k3.q_dot * 2.0 + k4.q_dot) * s,
+                    state.omega_body
+                        + (k1.omega_dot + k2.omega_dot * 2.0 + k3.omega_dot * 2.0 + k4.omega_dot) * s,
+                )
+            }
+        };
+        State {
+            p,
+            v,
+            q: UnitQuaternion::new_normalize(q),
+            omega_body: w,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn vehicle() -> VehicleParams {
+        VehicleParams {
+            mass_kg: 0.25,
+            inertia: Matrix3::from_diagonal(&Vector3::new(1.5e-4, 1.5e-4, 2.8e-4)),
+            collision_radius_m: 0.15,
+            thrust_min_n: 0.0,
+            thrust_max_n: 6.0,
+            moment_max_nm: Vector3::repeat(0.1),
+            arm_length_m: 0.1,
+            gravity_mps2: STANDARD_GRAVITY,
+        }
+    }
+
+    #[test]
+    fn free_fall_matches_closed_form() {
+        let v = vehicle();
+        let plant = Plant::new(v.clone(), Integrator::Rk4);
+        let mut s = State::at_rest(Vector3::new(0.0, 0.0, 10.0));
+        let input = Input::default();
+        for _ in 0..1000 {
+            s = plant.step(&s, &input, &Vector3::zeros(), 1e-3);
+        }
+        let expect = 10.0 - 0.5 * STANDARD_GRAVITY;
+        assert!((s.p.z - expect).abs() < 1e-9, "{}", s.p.z);
+    }
+
+    #[test]
+    fn thrust_acts_along_body_z() {
+        let v = vehicle();
+        let plant = Plant::new(v.clone(), Integrator::Rk4);
+        let mut s = State::at_rest(Vector3::zeros());
+        // Tilted 90° about x: body z points along world −y.
+        s.q = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
+        let input = Input {
+            thrust_n: v.mass_kg * 2.0,
+            moment_body_nm: Vector3::zeros(),
+        };
+        let s1 = plant.step(&s, &input, &Vector3::zeros(), 0.01);
+        assert!(s1.v.y < -0.0199 && s1.v.y > -0.0201, "{}", s1.v);
+        assert!((s1.v.z + STANDARD_GRAVITY * 0.01).abs() < 1e-9);
+    }
+
+    #[test]
+    fn torque_free_spin_keeps_unit_quaternion_and_energy() {
+        let v = vehicle();
+        let plant = Plant::new(v.clone(), Integrator::Rk4);
+        let mut s = State::at_rest(Vector3::zeros());
+        s.omega_body = Vector3::new(3.0, -2.0, 5.0);
+        let energy = |s: &State| 0.5 * s.omega_body.dot(&(v.inertia * s.omega_body));
+        let e0 = energy(&s);
+        for _ in 0..5000 {
+            s = plant.step(&s, &Input { thrust_n: 0.0, moment_body_nm: Vector3::zeros() }, &Vector3::zeros(), 1e-3);
+        }
+        assert!((s.q.quaternion().norm() - 1.0).abs() < 1e-12);
+        assert!(((energy(&s) - e0) / e0).abs() < 1e-8);
+    }
+
+    #[test]
+    fn quaternion_kinematics_constant_rate() {
+        // Constant body rate about z for 1 s gives a rotation of |ω| rad about z.
+        let v = vehicle();
+        let plant = Plant::new(v, Integrator::Rk4);
+        let mut s = State::at_rest(Vector3::zeros());
+        s.omega_body = Vector3::new(0.0, 0.0, 1.2);
+        for _ in 0..1000 {
+            s = plant.step(&s, &Input::default(), &Vector3::zeros(), 1e-3);
+        }
+        let expect = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), 1.2);
+        assert!(s.q.angle_to(&expect) < 1e-10);
+    }
+
+    #[test]
+    fn saturation_clips_and_replaces_nan() {
+        let v = vehicle();
+        let (u, sat) = Input { thrust_n: 100.0, moment_body_nm: Vector3::new(1.0, -1.0, 0.0) }.saturate(&v);
+        assert!(sat);
+        assert_eq!(u.thrust_n, 6.0);
+        assert_eq!(u.moment_body_nm, Vector3::new(0.1, -0.1, 0.0));
+        let (u, sat) = Input { thrust_n: f64::NAN, moment_body_nm: Vector3::zeros() }.saturate(&v);
+        assert!(sat && u.thrust_n == 0.0);
+    }
+}

@@ -1,0 +1,15 @@
+//! SQuAT: Smooth QUadrotor Agile Trajectory planning.
+//!
+//! Layers, lowest first (imports only point down):
+//! - [`dynamics`], [`trajectory`], [`world`]: physics, reference polynomials, geometry;
+//! - [`control`]: tracking controllers (pure functions of state, reference and gains);
+//! - [`planning`]: receding-horizon MPC over the world;
+//! - [`scenario`]: TOML scenarios, validation and `--set` overrides;
+//! - [`sim`]: the closed-loop simulation and its telemetry;
+//! - [`render`], [`export`], [`gui`]: the scene renderer and its two hosts.
+//!
+//! Nothing below `render` imports wgpu, winit or egui.
+
+pub mod dynamics;
+pub mod trajectory;
+pub mod world;

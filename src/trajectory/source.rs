@@ -1,0 +1,71 @@
+//! Where the tracking reference comes from each controller step: a fixed trajectory, or a
+//! planner that replans while flying. The simulation only sees this trait.
+
+use nalgebra::Vector3;
+use serde::Serialize;
+
+use super::{FlatOutput, Trajectory};
+use crate::dynamics::State;
+
+/// What a planner shows of itself for drawing: the current plan and what it knows.
+#[derive(Clone, Debug, Default)]
+pub struct PlanPreview {
+    /// Planned knots (positions), world frame, m.
+    pub knots: Vec<Vector3<f64>>,
+    /// The plan's continuous curve, sampled densely, m.
+    pub curve: Vec<Vector3<f64>>,
+    /// Sensing radius around the vehicle, m (`f64::INFINITY` when everything is known).
+    pub sensing_radius_m: f64,
+    /// For each obstacle of the world, whether the planner has sensed it.
+    pub known_obstacles: Vec<bool>,
+    /// Intermediate goal given by the global guidance, if one is active.
+    pub guidance_goal: Option<Vector3<f64>>,
+    /// Global guidance path, if any, m.
+    pub guidance_path: Vec<Vector3<f64>>,
+}
+
+/// Counters and timings of a replanning source, for the run summary.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct PlannerStats {
+    /// Number of replans attempted.
+    pub replans: usize,
+    /// Solves that failed or were infeasible (the old plan was kept).
+    pub failed_solves: usize,
+    /// Solves that overran their budget (the old plan was kept).
+    pub late_solves: usize,
+    /// Wall time of every solve, ms.
+    pub solve_ms: Vec<f64>,
+    /// Interior-point iterations of every solve (summed over SCP/SQP iterations).
+    pub qp_iterations: Vec<usize>,
+    /// Set when the planner gave up or stopped safely, with the reason.
+    pub stop_reason: Option<String>,
+}
+
+/// A source of the tracking reference.
+pub trait ReferenceSource: Send {
+    /// The reference at sim time `t_s`, given the (perfectly estimated) state. Called once per
+    /// controller step, with non-decreasing `t_s`.
+    fn reference(&mut self, t_s: f64, state: &State) -> FlatOutput;
+    /// Total duration for fixed trajectories; `None` for planners (they run until the goal).
+    fn duration(&self) -> Option<f64>;
+    /// The current plan for drawing, if this is a planner.
+    fn preview(&self) -> Option<PlanPreview> {
+        None
+    }
+    /// Counters and timings, if this is a planner.
+    fn stats(&self) -> Option<PlannerStats> {
+        None
+    }
+}
+
+/// A fixed trajectory as a reference source.
+pub struct FixedTrajectory(pub Box<dyn Trajectory>);
+
+impl ReferenceSource for FixedTrajectory {
+    fn reference(&mut self, t_s: f64, _state: &State) -> FlatOutput {
+        self.0.sample(t_s)
+    }
+    fn duration(&self) -> Option<f64> {
+        Some(self.0.duration())
+    }
+}

@@ -1,0 +1,350 @@
+//! The world: axis-aligned flight bounds and static obstacles.
+//!
+//! Obstacles are boxes, cylinders along a coordinate axis (finite or infinite) and
+//! ellipsoids. Boxes and finite cylinders are answered by parry3d-f64's point queries;
+//! parry has no ellipsoid, so [`Ellipsoid`] implements parry's `SupportMap` (for GJK) and an
+//! exact point projection of its own. Names: `signed_distance` is negative inside,
+//! `closest_point` lies on the surface, `inflated(r)` returns a conservative superset grown
+//! by `r` on every side (semi-axes, radius and half-extents plus `r`).
+
+mod ellipsoid;
+
+pub use ellipsoid::Ellipsoid;
+
+use nalgebra::Vector3;
+use parry3d_f64::math::Vector as PVec;
+use parry3d_f64::query::PointQuery;
+use parry3d_f64::shape::{Cuboid, Cylinder};
+use serde::{Deserialize, Serialize};
+
+/// Convert a nalgebra vector to parry's glam vector.
+pub(crate) fn to_p(v: &Vector3<f64>) -> PVec {
+    PVec::new(v.x, v.y, v.z)
+}
+
+/// Convert parry's glam vector to a nalgebra vector.
+pub(crate) fn from_p(v: PVec) -> Vector3<f64> {
+    Vector3::new(v.x, v.y, v.z)
+}
+
+/// A coordinate axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Axis {
+    /// World x.
+    X,
+    /// World y.
+    Y,
+    /// World z.
+    Z,
+}
+
+impl Axis {
+    /// Index 0, 1 or 2.
+    pub fn index(self) -> usize {
+        match self {
+            Axis::X => 0,
+            Axis::Y => 1,
+            Axis::Z => 2,
+        }
+    }
+}
+
+/// The shape of an obstacle, in its own frame centred at the obstacle's centre.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Shape {
+    /// Axis-aligned box.
+    Box {
+        /// Half extents along x, y, z, m.
+        half_extents: Vector3<f64>,
+    },
+    /// Circular cylinder along a world axis.
+    Cylinder {
+        /// Axis direction.
+        axis: Axis,
+        /// Radius, m.
+        radius: f64,
+        /// Half length along the axis, m; `None` is infinite.
+        half_length: Option<f64>,
+    },
+    /// Axis-aligned ellipsoid.
+    Ellipsoid {
+        /// Semi-axes along x, y, z, m.
+        semi_axes: Vector3<f64>,
+    },
+}
+
+/// One static obstacle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Obstacle {
+    /// Centre (a point on the axis for cylinders), world frame, m.
+    pub center: Vector3<f64>,
+    /// Shape.
+    pub shape: Shape,
+}
+
+/// Result of a point query against one obstacle.
+#[derive(Clone, Copy, Debug)]
+pub struct Proximity {
+    /// Signed distance from the point to the surface, m (negative inside).
+    pub signed_distance: f64,
+    /// Closest point on the surface, world frame.
+    pub closest: Vector3<f64>,
+    /// Outward unit normal at `closest` (from the surface towards the point when outside).
+    pub normal: Vector3<f64>,
+}
+
+impl Obstacle {
+    /// Point query: signed distance, closest surface point and outward normal.
+    pub fn proximity(&self, p: &Vector3<f64>) -> Proximity {
+        let local = p - self.center;
+        let (closest_local, inside) = match &self.shape {
+            Shape::Box { half_extents } => {
+                let proj = Cuboid::new(to_p(half_extents)).project_local_point(to_p(&local), false);
+                (from_p(proj.point), proj.is_inside)
+            }
+            Shape::Cylinder {
+                axis,
+                radius,
+                half_length,
+            } => {
+                let a = axis.index();
+                match half_length {
+                    None => {
+                        let mut radial = local;
+                        radial[a] = 0.0;
+                        let r = radial.norm();
+                        let dir = if r > 1e-12 {
+                            radial / r
+                        } else {
+                            let mut d = Vector3::zeros();
+                            d[(a + 1) % 3] = 1.0;
+                            d
+                        };
+                        let mut c = dir * *radius;
+                        c[a] = local[a];
+                        (c, r < *radius)
+                    }
+                    Some(h) => {
+                        // parry's cylinder runs along its local y axis: permute.
+                        let perm = |v: &Vector3<f64>| -> Vector3<f64> {
+                            match axis {
+                                Axis::X => Vector3::new(v.y, v.x, v.z),
+                                Axis::Y => *v,
+                                Axis::Z => Vector3::new(v.x, v.z, v.y),
+                            }
+                        };
+                        let proj = Cylinder::new(*h, *radius).project_local_point(to_p(&perm(&local)), false);
+                        (perm(&from_p(proj.point)), proj.is_inside)
+                    }
+                }
+            }
+            Shape::Ellipsoid { semi_axes } => {
+                let e = Ellipsoid::new(*semi_axes);
+                (e.project_local_point(&local), e.contains_local_point(&local))
+            }
+        };
+        let delta = local - closest_local;
+        let dist = delta.norm();
+        let normal = if dist > 1e-12 {
+            if inside { -delta / dist } else { delta / dist }
+        } else {
+            self.surface_normal_local(&closest_local)
+        };
+        Proximity {
+            signed_distance: if inside { -dist } else { dist },
+            closest: closest_local + self.center,
+            normal,
+        }
+    }
+
+    /// Signed distance from `p` to the surface, m (negative inside).
+    pub fn signed_distance(&self, p: &Vector3<f64>) -> f64 {
+        self.proximity(p).signed_distance
+    }
+
+    /// Outward normal at a surface point given in the local frame.
+    fn surface_normal_local(&self, c: &Vector3<f64>) -> Vector3<f64> {
+        let n = match &self.shape {
+            Shape::Box { half_extents } => {
+                // Face whose slab is closest to being saturated.
+                let mut best = 0;
+                let mut best_ratio = f64::MIN;
+                for i in 0..3 {
+                    let r = c[i].abs() / half_extents[i].max(1e-12);
+                    if r > best_ratio {
+                        best_ratio = r;
+                        best = i;
+                    }
+                }
+                let mut n = Vector3::zeros();
+                n[best] = c[best].signum();
+                n
+            }
+            Shape::Cylinder { axis, .. } => {
+                let mut n = *c;
+                n[axis.index()] = 0.0;
+                n
+            }
+            Shape::Ellipsoid { semi_axes } => c.component_div(&semi_axes.component_mul(semi_axes)),
+        };
+        n.try_normalize(1e-12).unwrap_or_else(Vector3::z)
+    }
+
+    /// A conservative superset grown by `margin_m` on every side.
+    pub fn inflated(&self, margin_m: f64) -> Obstacle {
+        let shape = match &self.shape {
+            Shape::Box { half_extents } => Shape::Box {
+                half_extents: half_extents.add_scalar(margin_m),
+            },
+            Shape::Cylinder {
+                axis,
+                radius,
+                half_length,
+            } => Shape::Cylinder {
+                axis: *axis,
+                radius: radius + margin_m,
+                half_length: half_length.map(|h| h + margin_m),
+            },
+            Shape::Ellipsoid { semi_axes } => Shape::Ellipsoid {
+                semi_axes: semi_axes.add_scalar(margin_m),
+            },
+        };
+        Obstacle {
+            center: self.center,
+            shape,
+        }
+    }
+
+    /// Axis-aligned bounding box `(min, max)`; infinite cylinders extend to ±∞ along their axis.
+    pub fn aabb(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let half = match &self.shape {
+            Shape::Box { half_extents } => *half_extents,
+            Shape::Cylinder {
+                axis,
+                radius,
+                half_length,
+            } => {
+                let mut h = Vector3::repeat(*radius);
+                h[axis.index()] = half_length.unwrap_or(f64::INFINITY);
+                h
+            }
+            Shape::Ellipsoid { semi_axes } => *semi_axes,
+        };
+        (self.center - half, self.center + half)
+    }
+
+    /// Whether the obstacle intersects the sphere of `radius_m` around `p` (sensing test).
+    pub fn intersects_sphere(&self, p: &Vector3<f64>, radius_m: f64) -> bool {
+        self.signed_distance(p) <= radius_m
+    }
+
+    /// Short human name of the shape kind.
+    pub fn kind_name(&self) -> &'static str {
+        match self.shape {
+            Shape::Box { .. } => "box",
+            Shape::Cylinder { .. } => "cylinder",
+            Shape::Ellipsoid { .. } => "ellipsoid",
+        }
+    }
+}
+
+/// Flight volume and obstacles.
+#[derive(Clone, Debug, PartialEq)]
+pub struct World {
+    /// Lower corner of the flight bounds, m.
+    pub bounds_min: Vector3<f64>,
+    /// Upper corner of the flight bounds, m.
+    pub bounds_max: Vector3<f64>,
+    /// Static obstacles.
+    pub obstacles: Vec<Obstacle>,
+}
+
+impl World {
+    /// Smallest signed distance from `p` to any obstacle surface and the index of that
+    /// obstacle; `(∞, None)` for an empty world.
+    pub fn nearest(&self, p: &Vector3<f64>) -> (f64, Option<usize>) {
+        let mut best = (f64::INFINITY, None);
+        for (i, o) in self.obstacles.iter().enumerate() {
+            let d = o.signed_distance(p);
+            if d < best.0 {
+                best = (d, Some(i));
+            }
+        }
+        best
+    }
+
+    /// Whether `p` lies within the bounds.
+    pub fn in_bounds(&self, p: &Vector3<f64>) -> bool {
+        (0..3).all(|i| p[i] >= self.bounds_min[i] && p[i] <= self.bounds_max[i])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn box_distance_outside_inside() {
+        let o = Obstacle {
+            center: Vector3::new(5.0, 4.0, 2.5),
+            shape: Shape::Box {
+                half_extents: Vector3::new(0.5, 4.0, 2.5),
+            },
+        };
+        let p = o.proximity(&Vector3::new(3.0, 4.0, 2.0));
+        assert!((p.signed_distance - 1.5).abs() < 1e-12);
+        assert!((p.normal - Vector3::new(-1.0, 0.0, 0.0)).norm() < 1e-12);
+        // Corner distance.
+        let d = o.signed_distance(&Vector3::new(4.0, 9.0, 2.0));
+        assert!((d - (0.25f64 + 1.0).sqrt()).abs() < 1e-12);
+        assert!(o.signed_distance(&Vector3::new(5.0, 4.0, 2.5)) < -0.49);
+    }
+
+    #[test]
+    fn infinite_and_finite_cylinders() {
+        let inf = Obstacle {
+            center: Vector3::new(3.0, 0.2, 0.0),
+            shape: Shape::Cylinder {
+                axis: Axis::Z,
+                radius: 0.8,
+                half_length: None,
+            },
+        };
+        assert!((inf.signed_distance(&Vector3::new(5.0, 0.2, 100.0)) - 1.2).abs() < 1e-12);
+        assert!((inf.signed_distance(&Vector3::new(3.0, 0.6, -7.0)) + 0.4).abs() < 1e-12);
+        let fin = Obstacle {
+            center: Vector3::zeros(),
+            shape: Shape::Cylinder {
+                axis: Axis::X,
+                radius: 1.0,
+                half_length: Some(2.0),
+            },
+        };
+        assert!((fin.signed_distance(&Vector3::new(3.0, 0.0, 0.0)) - 1.0).abs() < 1e-12);
+        assert!((fin.signed_distance(&Vector3::new(0.0, 0.0, 3.0)) - 2.0).abs() < 1e-12);
+        let n = fin.proximity(&Vector3::new(0.0, 0.0, 3.0)).normal;
+        assert!((n - Vector3::z()).norm() < 1e-12);
+    }
+
+    #[test]
+    fn inflation_is_conservative() {
+        let shapes = [
+            Shape::Box { half_extents: Vector3::new(1.0, 0.5, 2.0) },
+            Shape::Cylinder { axis: Axis::Y, radius: 0.7, half_length: Some(1.0) },
+            Shape::Ellipsoid { semi_axes: Vector3::new(1.0, 0.7, 0.4) },
+        ];
+        for shape in shapes {
+            let o = Obstacle { center: Vector3::new(1.0, 2.0, 3.0), shape };
+            let inf = o.inflated(0.3);
+            for i in 0..200 {
+                let t = i as f64 * 0.7;
+                let p = o.center + Vector3::new(t.sin() * 2.0, (1.3 * t).cos() * 2.0, (0.7 * t).sin() * 3.0);
+                // Outside the inflated shape ⇒ at least 0.3 from the original.
+                if inf.signed_distance(&p) > 0.0 {
+                    assert!(o.signed_distance(&p) >= 0.3 - 1e-9, "{:?}", o.shape);
+                }
+            }
+        }
+    }
+}
