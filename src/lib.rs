@@ -10,6 +10,7 @@
 //!
 //! Nothing below `render` imports wgpu, winit or egui.
 
+pub mod control;
 pub mod dynamics;
 pub mod trajectory;
 pub mod world;

@@ -1,0 +1,237 @@
+//! Tracking controllers.
+//!
+//! Each controller maps (state, reference, gains, nominal vehicle) to a collective thrust and
+//! a body moment. Both share the position loop
+//! u = a_ref + g e3 − Kp e_p − Kd e_v − Ki ∫e_p (commanded specific force, world frame),
+//! T = m u·b_z, and the desired attitude q_d = (shortest arc e3 → û) ⊗ Rz(ψ_ref): the
+//! position loop commands the tilt. They differ in the attitude law:
+//! - [`ControllerKind::Pd`] (seed 000): M = J(ω̇_r − Kp_att sgn(q_e0) q_ev − Kd_att ω_e) + ω × Jω;
+//! - [`ControllerKind::Sliding`] (seed 001): s = ω_e + λ sgn(q_e0) q_ev,
+//!   M = ω × Jω + J ω̇_r − λ J sgn(q_e0) q̇_ev − K J s.
+//!
+//! ω_r, ω̇_r come from the differential-flatness feed-forward ([`flatness`]) when enabled.
+//! Invariant: for finite inputs every output is finite; a degenerate command (u ≈ 0) falls
+//! back to a level attitude instead of producing NaN.
+
+pub mod flatness;
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::dynamics::{Input, State, VehicleParams};
+use crate::trajectory::FlatOutput;
+
+/// Which attitude law to use.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ControllerKind {
+    /// Quaternion PD (seed 000).
+    Pd,
+    /// Quaternion sliding mode (seed 001).
+    #[default]
+    Sliding,
+}
+
+/// Gains of both controllers (each uses the ones it needs). Units: 1/s², 1/s, 1/s³.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Gains {
+    /// Position proportional gain Kp, 1/s².
+    pub kp: f64,
+    /// Position derivative gain Kd, 1/s.
+    pub kd: f64,
+    /// Position integral gain Ki, 1/s³ (0 disables the integral term).
+    pub ki: f64,
+    /// Attitude proportional gain of the PD law, 1/s².
+    pub kp_att: f64,
+    /// Attitude derivative gain of the PD law, 1/s.
+    pub kd_att: f64,
+    /// Sliding-surface slope λ, 1/s.
+    pub lambda: f64,
+    /// Sliding reaching gain K, 1/s.
+    pub k: f64,
+}
+
+/// Per-step outputs of a controller, for telemetry and plots.
+#[derive(Clone, Copy, Debug)]
+pub struct ControlOutput {
+    /// Commanded (unsaturated) input.
+    pub command: Input,
+    /// Desired attitude.
+    pub q_desired: UnitQuaternion<f64>,
+    /// Position error p − p_ref, m.
+    pub position_error: Vector3<f64>,
+    /// Attitude error angle between q and q_d, rad.
+    pub attitude_error_rad: f64,
+    /// Feed-forward body rate of the desired frame, rad/s.
+    pub omega_ref: Vector3<f64>,
+}
+
+/// A tracking controller with its integral state.
+#[derive(Clone, Debug)]
+pub struct Controller {
+    /// Attitude law.
+    pub kind: ControllerKind,
+    /// Gains, changeable between steps (the GUI's sliders write here).
+    pub gains: Gains,
+    /// Use differential-flatness feed-forward of body rate and acceleration.
+    pub feedforward: bool,
+    /// Bound on each component of the integrated position error, m·s (anti-windup).
+    pub integral_limit: f64,
+    integral: Vector3<f64>,
+}
+
+impl Controller {
+    /// New controller with zero integral state.
+    pub fn new(kind: ControllerKind, gains: Gains, feedforward: bool, integral_limit: f64) -> Self {
+        Self {
+            kind,
+            gains,
+            feedforward,
+            integral_limit,
+            integral: Vector3::zeros(),
+        }
+    }
+
+    /// Clear the integral state.
+    pub fn reset(&mut self) {
+        self.integral = Vector3::zeros();
+    }
+
+    /// Compute the command for one controller period of `dt_s` seconds.
+    pub fn update(
+        &mut self,
+        state: &State,
+        reference: &FlatOutput,
+        nominal: &VehicleParams,
+        dt_s: f64,
+    ) -> ControlOutput {
+        let g = &self.gains;
+        let e_p = state.p - reference.p;
+        let e_v = state.v - reference.v;
+        if g.ki != 0.0 && e_p.iter().all(|x| x.is_finite()) {
+            self.integral += e_p * dt_s;
+            let lim = self.integral_limit.abs();
+            self.integral = self.integral.map(|x| x.clamp(-lim, lim));
+        }
+        let g_vec = nominal.gravity();
+        // Commanded specific force (world frame): what the thrust must provide.
+        let u = reference.a - g_vec - e_p * g.kp - e_v * g.kd - self.integral * g.ki;
+        let q_d = desired_attitude(&u, reference.yaw);
+        let thrust = nominal.mass_kg * u.dot(&state.body_z());
+
+        let (omega_d, alpha_d) = if self.feedforward {
+            let ff = flatness::body_rates(reference, nominal.gravity_mps2);
+            (ff.omega, ff.alpha)
+        } else {
+            (Vector3::zeros(), Vector3::zeros())
+        };
+
+        // Error quaternion q_e = q_d* ⊗ q and rate error in the body frame.
+        let q_e = q_d.inverse() * state.q;
+        let r_e_t = q_e.inverse(); // rotates desired-frame vectors into the body frame
+        let omega = state.omega_body;
+        let omega_r = r_e_t * omega_d;
+        let omega_e = omega - omega_r;
+        // ω̇_r in the body frame: R_eᵀ α_d − ω × R_eᵀ ω_d.
+        let omega_r_dot = r_e_t * alpha_d - omega.cross(&omega_r);
+        let qe = q_e.quaternion();
+        let sgn = if qe.w >= 0.0 { 1.0 } else { -1.0 };
+        let q_ev = qe.imag();
+        let j: &Matrix3<f64> = &nominal.inertia;
+        let gyro = omega.cross(&(j * omega));
+        let moment = match self.kind {
+            ControllerKind::Pd => {
+                j * (omega_r_dot - q_ev * (g.kp_att * sgn) - omega_e * g.kd_att) + gyro
+            }
+            ControllerKind::Sliding => {
+                let s = omega_e + q_ev * (g.lambda * sgn);
+                // q̇_ev = ½ (q_e0 I + [q_ev]×) ω_e
+                let q_ev_dot = (omega_e * qe.w + q_ev.cross(&omega_e)) * 0.5;
+                gyro + j * omega_r_dot - j * q_ev_dot * (g.lambda * sgn) - j * s * g.k
+            }
+        };
+        ControlOutput {
+            command: Input {
+                thrust_n: thrust,
+                moment_body_nm: moment,
+            },
+            q_desired: q_d,
+            position_error: e_p,
+            attitude_error_rad: q_e.angle(),
+            omega_ref: omega_d,
+        }
+    }
+}
+
+/// Desired attitude whose body z axis is along `u`, composed with yaw `yaw_rad`:
+/// q_d = (shortest arc e3 → û) ⊗ Rz(ψ). A vanishing or non-finite `u` gives level attitude.
+pub fn desired_attitude(u: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
+    let yaw = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad);
+    let n = u.norm();
+    if !(n.is_finite() && n > 1e-9) {
+        return yaw;
+    }
+    let uh = u / n;
+    // q = (1 + e3·û, e3 × û) normalised; antiparallel case: rotate π about x.
+    let w = 1.0 + uh.z;
+    let tilt = if w < 1e-12 {
+        UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
+    } else {
+        let axis = Vector3::z().cross(&uh);
+        UnitQuaternion::new_normalize(nalgebra::Quaternion::from_parts(w, axis))
+    };
+    tilt * yaw
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::dynamics::STANDARD_GRAVITY;
+
+    #[test]
+    fn desired_attitude_points_body_z_along_u() {
+        for u in [
+            Vector3::new(1.0, 2.0, 9.0),
+            Vector3::new(-3.0, 0.5, 1.0),
+            Vector3::new(0.0, 0.0, 5.0),
+            Vector3::new(0.0, 0.0, -5.0),
+        ] {
+            let q = desired_attitude(&u, 0.7);
+            assert!((q * Vector3::z() - u.normalize()).norm() < 1e-12, "{u}");
+        }
+        assert_eq!(
+            desired_attitude(&Vector3::new(f64::NAN, 0.0, 0.0), 0.0),
+            UnitQuaternion::identity()
+        );
+    }
+
+    #[test]
+    fn hover_command_balances_gravity() {
+        let v = VehicleParams {
+            mass_kg: 2.0,
+            inertia: Matrix3::from_diagonal(&Vector3::new(0.0125, 0.0125, 0.025)),
+            collision_radius_m: 0.5,
+            thrust_min_n: 0.0,
+            thrust_max_n: 30.0,
+            moment_max_nm: Vector3::repeat(1.0),
+            arm_length_m: 0.2,
+            gravity_mps2: STANDARD_GRAVITY,
+        };
+        let gains = Gains {
+            kp: 5.0,
+            kd: 10.0,
+            ki: 0.0,
+            kp_att: 250.0,
+            kd_att: 50.0,
+            lambda: 20.0,
+            k: 20.0,
+        };
+        for kind in [ControllerKind::Pd, ControllerKind::Sliding] {
+            let mut c = Controller::new(kind, gains, true, 1.0);
+            let s = State::at_rest(Vector3::new(1.0, 2.0, 3.0));
+            let out = c.update(&s, &FlatOutput::hover(s.p), &v, 1e-3);
+            assert!((out.command.thrust_n - 2.0 * STANDARD_GRAVITY).abs() < 1e-12);
+            assert!(out.command.moment_body_nm.norm() < 1e-15);
+        }
+    }
+}
