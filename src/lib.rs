@@ -14,3 +14,6 @@ pub mod control;
 pub mod dynamics;
 pub mod trajectory;
 pub mod world;
+pub mod scenario;
+pub mod sim;
+pub mod util;

@@ -1,0 +1,287 @@
+//! The closed-loop simulation: reference source → controller → actuator limits → plant.
+//!
+//! One [`Simulation::step`] is one controller period: the reference is sampled, the
+//! controller computes a command from the nominal model, the command is clipped to the
+//! vehicle's limits and held while the plant (true mass and inertia, wind) integrates
+//! `substeps` plant steps. Time is `step_index × period`, so runs are bit-for-bit
+//! repeatable. Collisions are checked after every controller step against the true world.
+//! The flight stops at its duration, on divergence (position error beyond
+//! `sim.divergence_limit`) or if the state stops being finite; a collision is recorded (and
+//! marked) but the flight goes on, since the sim models no contact.
+
+mod summary;
+mod telemetry;
+
+pub use summary::Summary;
+pub use telemetry::{Sample, write_csv};
+
+use nalgebra::Vector3;
+
+use crate::control::Controller;
+use crate::dynamics::{Plant, State, VehicleParams, Wind};
+use crate::scenario::{Scenario, ScenarioError};
+use crate::trajectory::{FixedTrajectory, FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
+use crate::world::World;
+
+/// Why a flight ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// Still flying.
+    Running,
+    /// Flew its whole duration (or reached the goal, for planners).
+    Completed,
+    /// Position error exceeded `sim.divergence_limit`.
+    Diverged,
+    /// The state stopped being finite (stopped before it spread).
+    NonFinite,
+}
+
+/// Error building a simulation.
+pub type SimError = ScenarioError;
+
+/// A running flight.
+pub struct Simulation {
+    scenario: Scenario,
+    world: World,
+    nominal: VehicleParams,
+    plant: Plant,
+    wind: Wind,
+    controller: Controller,
+    source: Box<dyn ReferenceSource>,
+    state: State,
+    step_index: u64,
+    period_s: f64,
+    substeps: usize,
+    duration_s: f64,
+    telemetry: Vec<Sample>,
+    stop: StopReason,
+    agg: summary::Aggregates,
+}
+
+impl Simulation {
+    /// Build the flight a scenario describes.
+    pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
+        let world = scenario.world();
+        let nominal = scenario.vehicle_params();
+        let source: Box<dyn ReferenceSource> = Box::new(FixedTrajectory(scenario.trajectory()?));
+        Ok(Self::with_source(scenario, world, nominal, source))
+    }
+
+    /// Build a flight with an explicit reference source (a planner, or a test trajectory).
+    pub fn with_source(scenario: &Scenario, world: World, nominal: VehicleParams, source: Box<dyn ReferenceSource>) -> Self {
+        let sim = &scenario.sim;
+        let plant = Plant::new(nominal.with_model_error(sim.model_error), sim.integrator);
+        let period_s = 1.0 / sim.controller_rate_hz;
+        let duration_s = sim
+            .duration
+            .unwrap_or_else(|| source.duration().map_or(60.0, |d| d + sim.settle));
+        let start = State::at_rest(Vector3::from(scenario.mission.start));
+        let mut s = Self {
+            scenario: scenario.clone(),
+            world,
+            nominal,
+            plant,
+            wind: sim.wind_model(),
+            controller: scenario.controller(),
+            source,
+            state: start,
+            step_index: 0,
+            period_s,
+            substeps: sim.substeps(),
+            duration_s,
+            telemetry: Vec::with_capacity((duration_s / period_s) as usize + 2),
+            stop: StopReason::Running,
+            agg: summary::Aggregates::default(),
+        };
+        s.agg.observe_clearance(&s.world, &s.state, s.nominal.collision_radius_m, 0.0);
+        s
+    }
+
+    /// Sim time, s.
+    pub fn time(&self) -> f64 {
+        self.step_index as f64 * self.period_s
+    }
+
+    /// Controller period, s.
+    pub fn period(&self) -> f64 {
+        self.period_s
+    }
+
+    /// Planned flight duration, s (the flight may stop earlier).
+    pub fn duration_hint(&self) -> f64 {
+        self.duration_s
+    }
+
+    /// True state of the vehicle.
+    pub fn state(&self) -> &State {
+        &self.state
+    }
+
+    /// The true world.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+
+    /// Nominal vehicle (what the controller believes).
+    pub fn vehicle(&self) -> &VehicleParams {
+        &self.nominal
+    }
+
+    /// The scenario the flight came from.
+    pub fn scenario(&self) -> &Scenario {
+        &self.scenario
+    }
+
+    /// Every recorded controller step.
+    pub fn telemetry(&self) -> &[Sample] {
+        &self.telemetry
+    }
+
+    /// The last recorded step.
+    pub fn last_sample(&self) -> Option<&Sample> {
+        self.telemetry.last()
+    }
+
+    /// The controller, for live gain changes.
+    pub fn controller_mut(&mut self) -> &mut Controller {
+        &mut self.controller
+    }
+
+    /// The controller.
+    pub fn controller(&self) -> &Controller {
+        &self.controller
+    }
+
+    /// Change the plant's model error live (mass and inertia × (1 + e)).
+    pub fn set_model_error(&mut self, e: f64) {
+        if e.is_finite() && e > -0.9 {
+            self.plant = Plant::new(self.nominal.with_model_error(e), self.plant.integrator);
+        }
+    }
+
+    /// Change the wind live.
+    pub fn set_wind(&mut self, wind: Wind) {
+        self.wind = wind;
+    }
+
+    /// Why the flight stopped, or `Running`.
+    pub fn stop_reason(&self) -> StopReason {
+        self.stop
+    }
+
+    /// Whether the flight has ended.
+    pub fn is_finished(&self) -> bool {
+        self.stop != StopReason::Running
+    }
+
+    /// Whether the vehicle has touched an obstacle so far.
+    pub fn collided(&self) -> bool {
+        self.agg.first_collision_s.is_some()
+    }
+
+    /// The reference at the current time, without advancing anything (fixed trajectories);
+    /// for planners, the last reference used.
+    pub fn current_reference(&self) -> FlatOutput {
+        self.telemetry
+            .last()
+            .map_or_else(|| FlatOutput::hover(self.state.p), |s| s.reference)
+    }
+
+    /// The reference path sampled for drawing: the recorded references so far for planners,
+    /// the whole trajectory for fixed ones.
+    pub fn reference_path(&self) -> Vec<Vector3<f64>> {
+        if self.source.duration().is_some() {
+            if let Ok(traj) = self.scenario.trajectory() {
+                let d = traj.duration();
+                let n = ((d / 0.05).ceil() as usize).clamp(2, 4000);
+                return (0..=n).map(|i| traj.sample(d * i as f64 / n as f64).p).collect();
+            }
+        }
+        self.telemetry.iter().step_by(20).map(|s| s.reference.p).collect()
+    }
+
+    /// The planner's current plan, if the reference comes from a planner.
+    pub fn plan_preview(&self) -> Option<PlanPreview> {
+        self.source.preview()
+    }
+
+    /// The planner's counters, if any.
+    pub fn planner_stats(&self) -> Option<PlannerStats> {
+        self.source.stats()
+    }
+
+    /// Advance one controller period. Does nothing once the flight has ended.
+    pub fn step(&mut self) {
+        if self.is_finished() {
+            return;
+        }
+        let t = self.time();
+        let reference = self.source.reference(t, &self.state);
+        let out = self.controller.update(&self.state, &reference, &self.nominal, self.period_s);
+        let (input, saturated) = out.command.saturate(&self.plant.vehicle);
+        let dt = self.period_s / self.substeps as f64;
+        let mut next = self.state;
+        for k in 0..self.substeps {
+            let f_ext = self.wind.force(t + k as f64 * dt);
+            next = self.plant.step(&next, &input, &f_ext, dt);
+        }
+        let position_error_m = out.position_error.norm();
+        let clearance_m = self.agg.observe_clearance(&self.world, &self.state, self.nominal.collision_radius_m, t);
+        let sample = Sample {
+            t_s: t,
+            state: self.state,
+            reference,
+            command: out.command,
+            input,
+            saturated,
+            position_error_m,
+            attitude_error_rad: out.attitude_error_rad,
+            clearance_m,
+        };
+        self.agg.observe(&sample, &Vector3::from(self.scenario.mission.goal), self.scenario.mission.goal_tolerance);
+        self.telemetry.push(sample);
+        self.step_index += 1;
+        if !next.is_finite() {
+            // Keep the last finite state: nothing non-finite spreads into telemetry.
+            self.stop = StopReason::NonFinite;
+            return;
+        }
+        self.agg.path_length_m += (next.p - self.state.p).norm();
+        self.state = next;
+        let err_now = (self.state.p - reference.p).norm();
+        if !(err_now <= self.scenario.sim.divergence_limit) {
+            self.stop = StopReason::Diverged;
+        } else if self.time() >= self.duration_s - 1e-9 {
+            self.stop = StopReason::Completed;
+        } else if self.source.duration().is_none() {
+            let goal = Vector3::from(self.scenario.mission.goal);
+            if (self.state.p - goal).norm() < self.scenario.mission.goal_tolerance && self.state.v.norm() < 0.1 {
+                self.stop = StopReason::Completed;
+            }
+        }
+        if self.is_finished() {
+            // The final state is checked too.
+            self.agg.observe_clearance(&self.world, &self.state, self.nominal.collision_radius_m, self.time());
+        }
+    }
+
+    /// Step until `t_s` or the end of the flight.
+    pub fn run_until(&mut self, t_s: f64) {
+        while !self.is_finished() && self.time() < t_s - 1e-9 {
+            self.step();
+        }
+    }
+
+    /// Fly to the end.
+    pub fn run_to_end(&mut self) {
+        while !self.is_finished() {
+            self.step();
+        }
+    }
+
+    /// Figures of the flight so far. `wall_time_s` is the caller's measurement.
+    pub fn summary(&self, wall_time_s: f64) -> Summary {
+        summary::build(self, wall_time_s)
+    }
+}

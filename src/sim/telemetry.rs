@@ -1,0 +1,67 @@
+//! Per-step telemetry and its CSV form.
+
+use std::path::Path;
+
+use crate::dynamics::{Input, State};
+use crate::trajectory::FlatOutput;
+
+/// One controller step.
+#[derive(Clone, Copy, Debug)]
+pub struct Sample {
+    /// Sim time at the start of the step, s.
+    pub t_s: f64,
+    /// True state at `t_s`.
+    pub state: State,
+    /// Reference at `t_s`.
+    pub reference: FlatOutput,
+    /// Controller command before the actuator limits.
+    pub command: Input,
+    /// Input applied over the step (after the limits).
+    pub input: Input,
+    /// Whether any actuator limit clipped the command.
+    pub saturated: bool,
+    /// ‖p − p_ref‖, m.
+    pub position_error_m: f64,
+    /// Angle between q and the desired attitude, rad.
+    pub attitude_error_rad: f64,
+    /// Distance from the vehicle's collision sphere to the nearest obstacle, m (< 0: collision).
+    pub clearance_m: f64,
+}
+
+/// CSV header matching [`write_csv`]'s rows.
+pub const CSV_HEADER: &str = "t_s,px,py,pz,vx,vy,vz,qw,qx,qy,qz,wx,wy,wz,ref_px,ref_py,ref_pz,ref_vx,ref_vy,ref_vz,ref_ax,ref_ay,ref_az,ex,ey,ez,position_error_m,attitude_error_rad,thrust_cmd_n,thrust_n,mx_nm,my_nm,mz_nm,saturated,clearance_m";
+
+/// Write every sample as CSV, atomically (temp file, then rename).
+pub fn write_csv(path: &Path, samples: &[Sample]) -> std::io::Result<()> {
+    crate::util::write_atomic(path, |w| {
+        writeln!(w, "{CSV_HEADER}")?;
+        for s in samples {
+            let st = &s.state;
+            let q = st.q.quaternion();
+            let r = &s.reference;
+            let e = st.p - r.p;
+            let m = &s.input.moment_body_nm;
+            writeln!(
+                w,
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                s.t_s,
+                st.p.x, st.p.y, st.p.z,
+                st.v.x, st.v.y, st.v.z,
+                q.w, q.i, q.j, q.k,
+                st.omega_body.x, st.omega_body.y, st.omega_body.z,
+                r.p.x, r.p.y, r.p.z,
+                r.v.x, r.v.y, r.v.z,
+                r.a.x, r.a.y, r.a.z,
+                e.x, e.y, e.z,
+                s.position_error_m,
+                s.attitude_error_rad,
+                s.command.thrust_n,
+                s.input.thrust_n,
+                m.x, m.y, m.z,
+                u8::from(s.saturated),
+                s.clearance_m
+            )?;
+        }
+        Ok(())
+    })
+}
