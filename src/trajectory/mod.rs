@@ -68,6 +68,10 @@ impl Trajectory for Hover {
     }
 }
 
+mod error;
+mod polynomial;
 mod source;
 
+pub use error::TrajectoryError;
+pub use polynomial::{PiecewisePolynomial, PolySegment};
 pub use source::{FixedTrajectory, PlanPreview, PlannerStats, ReferenceSource};

@@ -1,0 +1,322 @@
+//! Piecewise polynomial trajectories: [`PolySegment`] and [`PiecewisePolynomial`].
+//!
+//! Each segment stores, per axis, polynomial coefficients in the *normalised* local time
+//! `τ = t_local / T ∈ [0, 1]` (ascending powers), so the coefficients stay well scaled for
+//! any segment duration `T`. Derivatives with respect to physical time follow from the
+//! chain rule, `dᵏp/dtᵏ = T⁻ᵏ · dᵏp/dτᵏ`, and are evaluated analytically by Horner's rule
+//! on the derivative coefficients.
+
+use nalgebra::Vector3;
+
+use super::{FlatOutput, Trajectory, TrajectoryError};
+
+/// Falling factorial `i · (i−1) · … · (i−k+1)` (the factor of τ^(i−k) in the k-th
+/// derivative of τ^i); 1 for `k = 0`, 0 for `k > i`.
+pub(crate) fn falling_factorial(i: usize, k: usize) -> f64 {
+    if k > i {
+        return 0.0;
+    }
+    ((i - k + 1)..=i).fold(1.0, |acc, m| acc * m as f64)
+}
+
+/// The `k`-th τ-derivative of `Σ cᵢ τⁱ` at `tau`, by Horner's rule on the derivative's
+/// coefficients `cᵢ · i!/(i−k)!`.
+pub(crate) fn poly_derivative(coeffs: &[f64], k: usize, tau: f64) -> f64 {
+    if coeffs.len() <= k {
+        return 0.0;
+    }
+    coeffs
+        .iter()
+        .enumerate()
+        .skip(k)
+        .rev()
+        .fold(0.0, |acc, (i, &c)| acc * tau + c * falling_factorial(i, k))
+}
+
+/// One polynomial piece of a [`PiecewisePolynomial`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PolySegment {
+    /// Duration `T` of the segment, s (finite, > 0).
+    pub duration_s: f64,
+    /// Per axis (x, y, z), coefficients `c₀, c₁, …` of `p(τ) = Σ cᵢ τⁱ` in metres, with
+    /// normalised time `τ = t_local / T ∈ [0, 1]`.
+    pub coeffs: [Vec<f64>; 3],
+}
+
+impl PolySegment {
+    /// The `order`-th time derivative (0 = position, 4 = snap) at local time `t_local_s`
+    /// (s since the segment's start), SI units. Not clamped: the polynomial is evaluated
+    /// as is, also outside `[0, T]`.
+    pub fn derivative(&self, t_local_s: f64, order: usize) -> Vector3<f64> {
+        let tau = t_local_s / self.duration_s;
+        let scale = self.duration_s.powi(-(order as i32));
+        Vector3::from_fn(|axis, _| poly_derivative(&self.coeffs[axis], order, tau) * scale)
+    }
+
+    /// `∫₀ᵀ ‖dᵏp/dtᵏ‖² dt` for `k = order`, exactly (closed form of the polynomial
+    /// integral): `T^(1−2k) Σᵢⱼ cᵢcⱼ · i!/(i−k)! · j!/(j−k)! / (i+j−2k+1)`.
+    pub fn integral_squared_derivative(&self, order: usize) -> f64 {
+        let k = order;
+        let mut total = 0.0;
+        for c in &self.coeffs {
+            for (i, &ci) in c.iter().enumerate().skip(k) {
+                for (j, &cj) in c.iter().enumerate().skip(k) {
+                    total += ci * cj * falling_factorial(i, k) * falling_factorial(j, k)
+                        / (i + j - 2 * k + 1) as f64;
+                }
+            }
+        }
+        total * self.duration_s.powi(1 - 2 * k as i32)
+    }
+}
+
+/// A trajectory made of consecutive [`PolySegment`]s; segment `i` starts when segment
+/// `i−1` ends. Outside `[0, duration]` it holds its start / end point at rest. Yaw is the
+/// constant [`PiecewisePolynomial::yaw`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PiecewisePolynomial {
+    segments: Vec<PolySegment>,
+    /// Start time of each segment, s, plus the total duration as last entry.
+    knot_times: Vec<f64>,
+    /// Constant yaw, rad (0 unless set).
+    pub yaw: f64,
+}
+
+impl PiecewisePolynomial {
+    /// Build from segments. Errors if there are none, a duration is not finite and
+    /// positive, or a coefficient list is empty or non-finite.
+    pub fn new(segments: Vec<PolySegment>) -> Result<Self, TrajectoryError> {
+        if segments.is_empty() {
+            return Err(TrajectoryError::InvalidPolynomial("no segments".into()));
+        }
+        let mut knot_times = Vec::with_capacity(segments.len() + 1);
+        let mut t = 0.0;
+        for (index, seg) in segments.iter().enumerate() {
+            if !(seg.duration_s.is_finite() && seg.duration_s > 0.0) {
+                return Err(TrajectoryError::InvalidDuration {
+                    index,
+                    value: seg.duration_s,
+                });
+            }
+            for (axis, c) in seg.coeffs.iter().enumerate() {
+                if c.is_empty() || c.iter().any(|x| !x.is_finite()) {
+                    return Err(TrajectoryError::InvalidPolynomial(format!(
+                        "segment {index}, axis {axis}: coefficients must be non-empty and finite"
+                    )));
+                }
+            }
+            knot_times.push(t);
+            t += seg.duration_s;
+        }
+        knot_times.push(t);
+        Ok(Self {
+            segments,
+            knot_times,
+            yaw: 0.0,
+        })
+    }
+
+    /// The same trajectory with constant yaw `yaw_rad`.
+    pub fn with_yaw(mut self, yaw_rad: f64) -> Self {
+        self.yaw = yaw_rad;
+        self
+    }
+
+    /// The segments, in order.
+    pub fn segments(&self) -> &[PolySegment] {
+        &self.segments
+    }
+
+    /// Knot times, s: the start of every segment, then the total duration
+    /// (`segments().len() + 1` entries, first 0).
+    pub fn knot_times(&self) -> &[f64] {
+        &self.knot_times
+    }
+
+    /// Positions at the knots (the waypoints for [`super::min_jerk`] / [`super::min_snap`]), m.
+    pub fn knot_positions(&self) -> Vec<Vector3<f64>> {
+        let mut out: Vec<_> = self.segments.iter().map(|s| s.derivative(0.0, 0)).collect();
+        let last = self.segments.last().expect("new() rejects empty");
+        out.push(last.derivative(last.duration_s, 0));
+        out
+    }
+
+    /// The `order`-th time derivative at trajectory time `t_s` (0 = position … 4 = snap),
+    /// with the hold-at-rest convention outside `[0, duration]` (position clamped to the end
+    /// points, every derivative zero). Inside, a knot time belongs to the segment it starts.
+    pub fn derivative(&self, t_s: f64, order: usize) -> Vector3<f64> {
+        let total = self.duration();
+        let (seg, t_local) = if t_s.is_nan() || t_s < 0.0 {
+            if order > 0 {
+                return Vector3::zeros();
+            }
+            (&self.segments[0], 0.0)
+        } else if t_s > total {
+            if order > 0 {
+                return Vector3::zeros();
+            }
+            let last = &self.segments[self.segments.len() - 1];
+            (last, last.duration_s)
+        } else {
+            // Index of the last segment whose start time is <= t.
+            let n = self.segments.len();
+            let idx = self.knot_times[..n]
+                .partition_point(|&k| k <= t_s)
+                .saturating_sub(1);
+            let seg = &self.segments[idx];
+            let t_local = (t_s - self.knot_times[idx]).clamp(0.0, seg.duration_s);
+            (seg, t_local)
+        };
+        seg.derivative(t_local, order)
+    }
+
+    /// `∫ ‖dᵏp/dtᵏ‖² dt` over the whole trajectory for `k = order`, exact.
+    pub fn integral_squared_derivative(&self, order: usize) -> f64 {
+        self.segments
+            .iter()
+            .map(|s| s.integral_squared_derivative(order))
+            .sum()
+    }
+
+    /// `∫ ‖snap‖² dt` over the whole trajectory, m²/s⁷ (exact).
+    pub fn snap_cost(&self) -> f64 {
+        self.integral_squared_derivative(4)
+    }
+
+    /// `∫ ‖jerk‖² dt` over the whole trajectory, m²/s⁵ (exact).
+    pub fn jerk_cost(&self) -> f64 {
+        self.integral_squared_derivative(3)
+    }
+}
+
+impl Trajectory for PiecewisePolynomial {
+    fn sample(&self, t_s: f64) -> FlatOutput {
+        FlatOutput {
+            p: self.derivative(t_s, 0),
+            v: self.derivative(t_s, 1),
+            a: self.derivative(t_s, 2),
+            j: self.derivative(t_s, 3),
+            s: self.derivative(t_s, 4),
+            yaw: self.yaw,
+            yaw_rate: 0.0,
+            yaw_acc: 0.0,
+        }
+    }
+
+    fn duration(&self) -> f64 {
+        self.knot_times[self.knot_times.len() - 1]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cubic_traj() -> PiecewisePolynomial {
+        // Segment 0: p(τ) = 1 + 2τ + 3τ² − τ³ (T = 2), segment 1 a quartic (T = 0.5).
+        PiecewisePolynomial::new(vec![
+            PolySegment {
+                duration_s: 2.0,
+                coeffs: [vec![1.0, 2.0, 3.0, -1.0], vec![0.0, 1.0], vec![5.0]],
+            },
+            PolySegment {
+                duration_s: 0.5,
+                coeffs: [
+                    vec![5.0, 0.0, 0.0, 0.0, 1.0],
+                    vec![1.0, -2.0, 0.5],
+                    vec![5.0, 0.0, 1.0],
+                ],
+            },
+        ])
+        .unwrap()
+    }
+
+    #[test]
+    fn evaluates_known_polynomial_and_chain_rule() {
+        let tr = cubic_traj();
+        assert_eq!(tr.duration(), 2.5);
+        let t = 0.6; // τ = 0.3
+        let tau: f64 = 0.3;
+        let s = tr.sample(t);
+        let p = 1.0 + 2.0 * tau + 3.0 * tau * tau - tau.powi(3);
+        let v = (2.0 + 6.0 * tau - 3.0 * tau * tau) / 2.0;
+        let a = (6.0 - 6.0 * tau) / 4.0;
+        let j = -6.0 / 8.0;
+        assert!((s.p.x - p).abs() < 1e-14);
+        assert!((s.v.x - v).abs() < 1e-14);
+        assert!((s.a.x - a).abs() < 1e-14);
+        assert!((s.j.x - j).abs() < 1e-14);
+        assert_eq!(s.s.x, 0.0);
+        assert!((s.p.y - tau).abs() < 1e-14);
+        assert!((s.v.y - 0.5).abs() < 1e-14);
+        // Quartic on segment 1: snap = 24 / T⁴.
+        let s1 = tr.sample(2.2);
+        assert!((s1.s.x - 24.0 / 0.5f64.powi(4)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn holds_end_points_at_rest_outside() {
+        let tr = cubic_traj();
+        let before = tr.sample(-1.0);
+        assert_eq!(before.p, Vector3::new(1.0, 0.0, 5.0));
+        assert_eq!(before.v, Vector3::zeros());
+        let after = tr.sample(10.0);
+        assert!((after.p - Vector3::new(6.0, -0.5, 6.0)).norm() < 1e-14);
+        assert_eq!(after.v, Vector3::zeros());
+        assert_eq!(after.a, Vector3::zeros());
+        assert_eq!(after.j, Vector3::zeros());
+        assert_eq!(after.s, Vector3::zeros());
+        let nan = tr.sample(f64::NAN);
+        assert!(nan.p.iter().all(|x| x.is_finite()));
+        assert_eq!(tr.knot_positions().len(), 3);
+    }
+
+    #[test]
+    fn squared_derivative_integral_matches_quadrature() {
+        let tr = cubic_traj();
+        for order in 0..=4 {
+            // Composite Simpson on each segment (exact for these low degrees up to rounding).
+            let mut q = 0.0;
+            for (i, seg) in tr.segments().iter().enumerate() {
+                let n = 2000;
+                let h = seg.duration_s / n as f64;
+                for m in 0..=n {
+                    let w = if m == 0 || m == n {
+                        1.0
+                    } else if m % 2 == 1 {
+                        4.0
+                    } else {
+                        2.0
+                    };
+                    let t = tr.knot_times()[i] + m as f64 * h;
+                    let d = seg.derivative(t - tr.knot_times()[i], order);
+                    q += w * d.norm_squared() * h / 3.0;
+                }
+            }
+            let exact = tr.integral_squared_derivative(order);
+            assert!(
+                (q - exact).abs() <= 1e-9 * exact.abs().max(1.0),
+                "order {order}: {q} vs {exact}"
+            );
+        }
+    }
+
+    #[test]
+    fn rejects_bad_segments() {
+        assert!(PiecewisePolynomial::new(vec![]).is_err());
+        let bad = |d: f64, c: Vec<f64>| {
+            PiecewisePolynomial::new(vec![PolySegment {
+                duration_s: d,
+                coeffs: [c, vec![0.0], vec![0.0]],
+            }])
+        };
+        assert!(matches!(
+            bad(0.0, vec![1.0]),
+            Err(TrajectoryError::InvalidDuration { .. })
+        ));
+        assert!(bad(f64::NAN, vec![1.0]).is_err());
+        assert!(bad(1.0, vec![]).is_err());
+        assert!(bad(1.0, vec![f64::INFINITY]).is_err());
+        assert!(bad(1.0, vec![1.0]).is_ok());
+    }
+}
