@@ -69,9 +69,18 @@ impl Trajectory for Hover {
 }
 
 mod error;
+mod min_jerk;
+mod min_snap;
 mod polynomial;
 mod source;
+#[cfg(test)]
+mod test_util;
 
 pub use error::TrajectoryError;
+pub use min_jerk::min_jerk;
+pub use min_snap::{
+    ALLOCATION_END_FACTOR, ALLOCATION_SEGMENT_FACTOR, MIN_SEGMENT_DURATION_S, allocate_durations,
+    min_snap,
+};
 pub use polynomial::{PiecewisePolynomial, PolySegment};
 pub use source::{FixedTrajectory, PlanPreview, PlannerStats, ReferenceSource};
