@@ -69,6 +69,7 @@ impl Trajectory for Hover {
 }
 
 mod error;
+mod lemniscate;
 mod min_jerk;
 mod min_snap;
 mod polynomial;
@@ -77,6 +78,7 @@ mod source;
 mod test_util;
 
 pub use error::TrajectoryError;
+pub use lemniscate::Lemniscate;
 pub use min_jerk::min_jerk;
 pub use min_snap::{
     ALLOCATION_END_FACTOR, ALLOCATION_SEGMENT_FACTOR, MIN_SEGMENT_DURATION_S, allocate_durations,
