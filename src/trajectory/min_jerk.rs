@@ -1,5 +1,5 @@
 //! Rest-to-rest minimum-jerk trajectories: one quintic per segment, stopping (v = a = 0) at
-//! every waypoint. Also the input validation shared with [`super::min_snap`].
+//! every waypoint. Also the input validation shared with [`super::min_snap()`].
 
 use nalgebra::Vector3;
 

@@ -1,6 +1,6 @@
 //! Minimum-snap trajectories (Mellinger & Kumar, 2011) and a simple segment-time rule.
 //!
-//! [`min_snap`] fits one 7th-order polynomial per segment through the waypoints, at rest
+//! [`min_snap()`] fits one 7th-order polynomial per segment through the waypoints, at rest
 //! (v = a = j = 0) at the first and last waypoint, with *free* velocity, acceleration and
 //! jerk at the interior waypoints, minimising `∫‖snap‖² dt`. It is solved per axis as an
 //! equality-constrained QP through one dense KKT solve. [`allocate_durations`] turns a
@@ -202,6 +202,11 @@ pub fn min_snap(
     Ok(tr)
 }
 
+/// `error <= tol`, false for NaN.
+fn within(error: f64, tol: f64) -> bool {
+    error <= tol
+}
+
 /// Relative tolerance of [`verify`].
 const VERIFY_TOL: f64 = 1e-6;
 
@@ -224,7 +229,7 @@ fn verify(tr: &PiecewisePolynomial, waypoints: &[Vector3<f64>]) -> Result<(), Tr
     for (i, seg) in segs.iter().enumerate() {
         let start = (seg.derivative(0.0, 0) - waypoints[i]).amax();
         let end = (seg.derivative(seg.duration_s, 0) - waypoints[i + 1]).amax();
-        if !(start <= pos_tol && end <= pos_tol) {
+        if !(within(start, pos_tol) && within(end, pos_tol)) {
             return fail(format!(
                 "segment {i} misses its waypoints by {:e} m",
                 start.max(end)
@@ -260,14 +265,14 @@ fn verify(tr: &PiecewisePolynomial, waypoints: &[Vector3<f64>]) -> Result<(), Tr
             let ends = right[0]
                 .amax()
                 .max(last.derivative(last.duration_s, order).amax());
-            if !(ends <= tol) {
+            if !within(ends, tol) {
                 return fail(format!("derivative {order} is {ends:e} at an end, not 0"));
             }
         }
         if order <= CONTINUITY_ORDER {
             for k in 0..segs.len() - 1 {
                 let jump = (left[k] - right[k + 1]).amax();
-                if !(jump <= tol) {
+                if !within(jump, tol) {
                     return fail(format!(
                         "derivative {order} jumps by {jump:e} at knot {}",
                         k + 1
@@ -292,12 +297,12 @@ fn verify(tr: &PiecewisePolynomial, waypoints: &[Vector3<f64>]) -> Result<(), Tr
 /// The factor 1.2 on every segment absorbs the speed overshoot of the min-snap curve at
 /// turns; the extra 0.6 on the first and last segment is the time spent accelerating from
 /// and braking to rest (a single segment gets both, 2.4 · d / v, close to the 35/16 · d / T
-/// peak speed of a rest-to-rest septic). With [`min_snap`], the resulting peak speed is
+/// peak speed of a rest-to-rest septic). With [`min_snap()`], the resulting peak speed is
 /// typically within about ±10 % of `cruise_speed_mps` (up to +20 % on sharp zig-zags).
 ///
 /// Returns `waypoints.len() − 1` durations (none for fewer than two waypoints). If
 /// `cruise_speed_mps` is not finite and positive, or a waypoint is not finite, the
-/// affected durations are NaN, which [`min_snap`] and [`super::min_jerk`] reject.
+/// affected durations are NaN, which [`min_snap()`] and [`super::min_jerk()`] reject.
 pub fn allocate_durations(waypoints: &[Vector3<f64>], cruise_speed_mps: f64) -> Vec<f64> {
     let n = waypoints.len().saturating_sub(1);
     let v = cruise_speed_mps;

@@ -133,7 +133,8 @@ impl PiecewisePolynomial {
         &self.knot_times
     }
 
-    /// Positions at the knots (the waypoints for [`super::min_jerk`] / [`super::min_snap`]), m.
+    /// Positions at the knots, m (the waypoints, for [`super::min_jerk()`] and
+    /// [`super::min_snap()`]).
     pub fn knot_positions(&self) -> Vec<Vector3<f64>> {
         let mut out: Vec<_> = self.segments.iter().map(|s| s.derivative(0.0, 0)).collect();
         let last = self.segments.last().expect("new() rejects empty");
