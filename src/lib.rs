@@ -12,8 +12,8 @@
 
 pub mod control;
 pub mod dynamics;
-pub mod trajectory;
-pub mod world;
 pub mod scenario;
 pub mod sim;
+pub mod trajectory;
 pub mod util;
+pub mod world;

@@ -166,7 +166,11 @@ impl Controller {
 /// Desired attitude whose body z axis is along `u`, composed with yaw `yaw_rad`:
 /// q_d = (shortest arc e3 → û) ⊗ Rz(ψ). A vanishing or non-finite `u` gives level attitude.
 pub fn desired_attitude(u: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
-    let yaw = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad);
+    let yaw = if yaw_rad == 0.0 {
+        UnitQuaternion::identity()
+    } else {
+        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad)
+    };
     let n = u.norm();
     if !(n.is_finite() && n > 1e-9) {
         return yaw;

@@ -175,9 +175,16 @@ pub fn derivative(
     input: &Input,
     f_ext_world_n: &Vector3<f64>,
 ) -> StateDot {
-    // Rotate the thrust with the normalised quaternion: thrust acts along body +z.
-    let qn = UnitQuaternion::new_normalize(*q);
-    let thrust_world = qn * Vector3::new(0.0, 0.0, input.thrust_n);
+    // Thrust acts along body +z: the third column of R(q/‖q‖), written out so the
+    // (slightly non-unit) RK stage quaternion is normalised with one division.
+    let (w, x, y, z) = (q.w, q.i, q.j, q.k);
+    let n2 = w * w + x * x + y * y + z * z;
+    let body_z = Vector3::new(
+        2.0 * (x * z + w * y),
+        2.0 * (y * z - w * x),
+        w * w - x * x - y * y + z * z,
+    ) / n2;
+    let thrust_world = body_z * input.thrust_n;
     let v_dot = vehicle.gravity() + (thrust_world + f_ext_world_n) / vehicle.mass_kg;
     let q_dot = q * Quaternion::from_parts(0.0, *omega) * 0.5;
     let j_omega = vehicle.inertia * omega;

@@ -53,6 +53,39 @@ impl PolySegment {
         Vector3::from_fn(|axis, _| poly_derivative(&self.coeffs[axis], order, tau) * scale)
     }
 
+    /// Position and its first four time derivatives at local time `t_local_s`, in one pass:
+    /// repeated synthetic division gives the Taylor coefficients bₖ = p⁽ᵏ⁾(τ)/k!, so the
+    /// k-th time derivative is k!·bₖ / Tᵏ.
+    pub fn derivatives_to_snap(&self, t_local_s: f64) -> [Vector3<f64>; 5] {
+        const FACT: [f64; 5] = [1.0, 1.0, 2.0, 6.0, 24.0];
+        let tau = t_local_s / self.duration_s;
+        let inv_t = 1.0 / self.duration_s;
+        let mut out = [Vector3::zeros(); 5];
+        for (axis, c) in self.coeffs.iter().enumerate() {
+            let n = c.len();
+            let mut b = [0.0f64; 8];
+            if n > b.len() {
+                for (k, o) in out.iter_mut().enumerate() {
+                    o[axis] = poly_derivative(c, k, tau) * inv_t.powi(k as i32);
+                }
+                continue;
+            }
+            b[..n].copy_from_slice(c);
+            let mut scale = 1.0;
+            for (k, o) in out.iter_mut().enumerate() {
+                if k >= n {
+                    break;
+                }
+                for i in (k..n - 1).rev() {
+                    b[i] += tau * b[i + 1];
+                }
+                o[axis] = b[k] * FACT[k] * scale;
+                scale *= inv_t;
+            }
+        }
+        out
+    }
+
     /// `∫₀ᵀ ‖dᵏp/dtᵏ‖² dt` for `k = order`, exactly (closed form of the polynomial
     /// integral): `T^(1−2k) Σᵢⱼ cᵢcⱼ · i!/(i−k)! · j!/(j−k)! / (i+j−2k+1)`.
     pub fn integral_squared_derivative(&self, order: usize) -> f64 {
@@ -146,29 +179,36 @@ impl PiecewisePolynomial {
     /// with the hold-at-rest convention outside `[0, duration]` (position clamped to the end
     /// points, every derivative zero). Inside, a knot time belongs to the segment it starts.
     pub fn derivative(&self, t_s: f64, order: usize) -> Vector3<f64> {
-        let total = self.duration();
-        let (seg, t_local) = if t_s.is_nan() || t_s < 0.0 {
-            if order > 0 {
-                return Vector3::zeros();
-            }
-            (&self.segments[0], 0.0)
-        } else if t_s > total {
-            if order > 0 {
-                return Vector3::zeros();
-            }
+        match self.locate(t_s) {
+            Some((seg, t_local)) => seg.derivative(t_local, order),
+            None if order == 0 => self.clamped_end(t_s),
+            None => Vector3::zeros(),
+        }
+    }
+
+    /// The segment containing `t_s` and the local time, or `None` outside `[0, duration]`
+    /// (and for NaN).
+    fn locate(&self, t_s: f64) -> Option<(&PolySegment, f64)> {
+        if !(t_s >= 0.0 && t_s <= self.duration()) {
+            return None;
+        }
+        let n = self.segments.len();
+        let idx = self.knot_times[..n]
+            .partition_point(|&k| k <= t_s)
+            .saturating_sub(1);
+        let seg = &self.segments[idx];
+        Some((seg, (t_s - self.knot_times[idx]).clamp(0.0, seg.duration_s)))
+    }
+
+    /// The end point held outside `[0, duration]`: the start before (and for NaN), the
+    /// goal after.
+    fn clamped_end(&self, t_s: f64) -> Vector3<f64> {
+        if t_s > self.duration() {
             let last = &self.segments[self.segments.len() - 1];
-            (last, last.duration_s)
+            last.derivative(last.duration_s, 0)
         } else {
-            // Index of the last segment whose start time is <= t.
-            let n = self.segments.len();
-            let idx = self.knot_times[..n]
-                .partition_point(|&k| k <= t_s)
-                .saturating_sub(1);
-            let seg = &self.segments[idx];
-            let t_local = (t_s - self.knot_times[idx]).clamp(0.0, seg.duration_s);
-            (seg, t_local)
-        };
-        seg.derivative(t_local, order)
+            self.segments[0].derivative(0.0, 0)
+        }
     }
 
     /// `∫ ‖dᵏp/dtᵏ‖² dt` over the whole trajectory for `k = order`, exact.
@@ -192,12 +232,20 @@ impl PiecewisePolynomial {
 
 impl Trajectory for PiecewisePolynomial {
     fn sample(&self, t_s: f64) -> FlatOutput {
+        let Some((seg, t_local)) = self.locate(t_s) else {
+            return FlatOutput {
+                p: self.clamped_end(t_s),
+                yaw: self.yaw,
+                ..Default::default()
+            };
+        };
+        let [p, v, a, j, s] = seg.derivatives_to_snap(t_local);
         FlatOutput {
-            p: self.derivative(t_s, 0),
-            v: self.derivative(t_s, 1),
-            a: self.derivative(t_s, 2),
-            j: self.derivative(t_s, 3),
-            s: self.derivative(t_s, 4),
+            p,
+            v,
+            a,
+            j,
+            s,
             yaw: self.yaw,
             yaw_rate: 0.0,
             yaw_acc: 0.0,
@@ -319,5 +367,27 @@ mod tests {
         assert!(bad(1.0, vec![]).is_err());
         assert!(bad(1.0, vec![f64::INFINITY]).is_err());
         assert!(bad(1.0, vec![1.0]).is_ok());
+    }
+
+    #[test]
+    fn one_pass_derivatives_match_per_order_evaluation() {
+        let seg = PolySegment {
+            duration_s: 2.5,
+            coeffs: [
+                vec![1.0, -2.0, 0.5, 3.0, -1.0, 0.25, 0.1, -0.05],
+                vec![0.0, 1.0, 2.0, -3.0, 0.7],
+                vec![4.0],
+            ],
+        };
+        for &t in &[0.0, 0.3, 1.7, 2.5] {
+            let all = seg.derivatives_to_snap(t);
+            for (k, d) in all.iter().enumerate() {
+                let one = seg.derivative(t, k);
+                assert!(
+                    (d - one).norm() <= 1e-12 * (1.0 + one.norm()),
+                    "order {k} at {t}: {d} vs {one}"
+                );
+            }
+        }
     }
 }
