@@ -1,0 +1,83 @@
+// Screen-space-width ribbons: one instance per segment, six vertices per instance.
+// Each segment is expanded in pixels perpendicular to its projected direction and
+// extended by half its width at both ends so that consecutive segments join without gaps.
+
+struct Globals {
+    view_proj: mat4x4<f32>,
+    eye: vec4<f32>,
+    light_dir: vec4<f32>,
+    // x, y: viewport size in pixels; z: near plane distance; w: unused.
+    viewport: vec4<f32>,
+};
+
+@group(0) @binding(0) var<uniform> globals: Globals;
+
+struct SegmentIn {
+    @builtin(vertex_index) vertex: u32,
+    // xyz: first end (world); w: width in pixels.
+    @location(0) p0: vec4<f32>,
+    // xyz: second end (world).
+    @location(1) p1: vec4<f32>,
+    @location(2) c0: vec4<f32>,
+    @location(3) c1: vec4<f32>,
+};
+
+struct VertexOut {
+    @builtin(position) clip: vec4<f32>,
+    @location(0) color: vec4<f32>,
+};
+
+@vertex
+fn vs_main(s: SegmentIn) -> VertexOut {
+    var a = globals.view_proj * vec4<f32>(s.p0.xyz, 1.0);
+    var b = globals.view_proj * vec4<f32>(s.p1.xyz, 1.0);
+    let near = globals.viewport.z;
+    var out: VertexOut;
+    if a.w < near && b.w < near {
+        // Entirely behind the camera: a degenerate triangle outside the view.
+        out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
+        out.color = vec4<f32>(0.0);
+        return out;
+    }
+    // Clip the segment to the near plane so the projection stays valid.
+    if a.w < near {
+        a = mix(a, b, (near - a.w) / (b.w - a.w));
+    } else if b.w < near {
+        b = mix(b, a, (near - b.w) / (a.w - b.w));
+    }
+    let half_vp = globals.viewport.xy * 0.5;
+    let sa = a.xy / a.w * half_vp;
+    let sb = b.xy / b.w * half_vp;
+    var dir = sb - sa;
+    let len = length(dir);
+    if len < 1e-4 {
+        dir = vec2<f32>(1.0, 0.0);
+    } else {
+        dir = dir / len;
+    }
+    let perp = vec2<f32>(-dir.y, dir.x);
+    // Corner table: (end, side) for two triangles.
+    var ends = array<f32, 6>(0.0, 0.0, 1.0, 1.0, 0.0, 1.0);
+    var sides = array<f32, 6>(-1.0, 1.0, -1.0, -1.0, 1.0, 1.0);
+    let end = ends[s.vertex];
+    let side = sides[s.vertex];
+    let half_w = s.p0.w * 0.5;
+    var clip = a;
+    var color = s.c0;
+    var along = -half_w;
+    if end > 0.5 {
+        clip = b;
+        color = s.c1;
+        along = half_w;
+    }
+    let offset_px = perp * side * half_w + dir * along;
+    clip = vec4<f32>(clip.xy + offset_px / half_vp * clip.w, clip.z, clip.w);
+    out.clip = clip;
+    out.color = color;
+    return out;
+}
+
+@fragment
+fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
+    return in.color;
+}

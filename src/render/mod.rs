@@ -1,0 +1,22 @@
+//! The scene renderer shared by the GUI and the headless exporter.
+//!
+//! - [`Scene`]: plain data for one frame (world, obstacles, vehicle, lines, markers),
+//!   built from a simulation by [`SceneBuilder`];
+//! - [`Camera`]: an orbit camera;
+//! - [`SceneRenderer`]: draws a scene into any wgpu colour target (window or texture);
+//! - [`OffscreenRenderer`]: a headless host that returns `image::RgbaImage`s;
+//! - [`overlay`]: egui plots and HUD, reusable in the GUI and paintable offscreen.
+//!
+//! Nothing here knows about windows; nothing below this module knows about wgpu.
+
+mod camera;
+mod mesh;
+mod offscreen;
+pub mod overlay;
+mod renderer;
+mod scene;
+
+pub use camera::Camera;
+pub use offscreen::{OFFSCREEN_FORMAT, OffscreenRenderer, RenderError};
+pub use renderer::SceneRenderer;
+pub use scene::{DronePose, Marker, Polyline, Rgba, Scene, SceneObstacle, SensingSphere, palette};

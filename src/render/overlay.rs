@@ -1,0 +1,302 @@
+//! The 2-D overlay: telemetry plots and a heads-up display, as plain egui code.
+//!
+//! [`telemetry_plots`] and [`hud`] only take an `egui::Ui`, so the GUI calls them in its
+//! panels and the headless exporter calls them through [`OverlayRenderer`], which runs an
+//! egui pass offscreen and paints it over an already rendered frame with `egui_wgpu`.
+//!
+//! The plots are the seeds' four: position error norm [m], attitude error angle [rad],
+//! applied moment [N·m] (three components) and applied thrust [N], over sim time.
+
+use egui_plot::{Legend, Line, Plot, PlotPoints};
+
+/// One telemetry row as the plots need it. Implemented for `crate::sim::Sample`; any
+/// other row type (a test fixture, a recorded log) can implement it too.
+pub trait TelemetryRow {
+    /// Sim time, s.
+    fn t_s(&self) -> f64;
+    /// Norm of the position error, m.
+    fn position_error_m(&self) -> f64;
+    /// Attitude error angle, rad.
+    fn attitude_error_rad(&self) -> f64;
+    /// Applied (saturated) body moment, N·m.
+    fn moment_nm(&self) -> [f64; 3];
+    /// Applied (saturated) collective thrust, N.
+    fn thrust_n(&self) -> f64;
+}
+
+/// What the heads-up display shows.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Hud {
+    /// Sim time, s.
+    pub t_s: f64,
+    /// Speed, m/s.
+    pub speed_mps: f64,
+    /// Distance to the nearest obstacle surface, m (∞ in an empty world).
+    pub clearance_m: f64,
+    /// Planner / solver status in a few words ("fixed trajectory", "replanning", …).
+    pub solver_status: String,
+    /// Whether the vehicle has collided.
+    pub collided: bool,
+}
+
+/// At most this many points per plotted line; longer series are decimated evenly.
+const MAX_PLOT_POINTS: usize = 800;
+
+fn series<S: TelemetryRow>(rows: &[S], f: impl Fn(&S) -> f64) -> PlotPoints<'static> {
+    let step = rows.len().div_ceil(MAX_PLOT_POINTS).max(1);
+    let mut pts: Vec<[f64; 2]> = rows.iter().step_by(step).map(|r| [r.t_s(), f(r)]).collect();
+    // Always include the latest sample so the plot reaches the current time.
+    if let Some(last) = rows.last()
+        && (rows.len() - 1) % step != 0
+    {
+        pts.push([last.t_s(), f(last)]);
+    }
+    PlotPoints::new(pts)
+}
+
+/// Draw the four telemetry plots stacked vertically, each `plot_height` points high, over
+/// the full width of `ui`. `id_salt` keeps plot ids unique when drawn more than once.
+pub fn telemetry_plots<S: TelemetryRow>(
+    ui: &mut egui::Ui,
+    rows: &[S],
+    plot_height: f32,
+    id_salt: &str,
+) {
+    let plot = |name: &str| {
+        Plot::new(format!("{id_salt}-{name}"))
+            .height(plot_height)
+            .allow_drag(false)
+            .allow_zoom(false)
+            .allow_scroll(false)
+            .allow_boxed_zoom(false)
+            .allow_double_click_reset(false)
+            .show_x(false)
+            .show_y(false)
+            .y_axis_min_width(2.0)
+            .include_y(0.0)
+    };
+    ui.label(egui::RichText::new("position error [m]").small().strong());
+    plot("pos").show(ui, |p| {
+        p.line(
+            Line::new("‖e_p‖", series(rows, |r| r.position_error_m()))
+                .color(egui::Color32::from_rgb(40, 110, 230)),
+        );
+    });
+    ui.label(egui::RichText::new("attitude error [rad]").small().strong());
+    plot("att").show(ui, |p| {
+        p.line(
+            Line::new("e_R", series(rows, |r| r.attitude_error_rad()))
+                .color(egui::Color32::from_rgb(160, 60, 200)),
+        );
+    });
+    ui.label(egui::RichText::new("moment [N·m]").small().strong());
+    plot("moment")
+        .legend(Legend::default().background_alpha(0.6))
+        .show(ui, |p| {
+            let colors = [
+                egui::Color32::from_rgb(220, 50, 50),
+                egui::Color32::from_rgb(40, 170, 60),
+                egui::Color32::from_rgb(40, 90, 230),
+            ];
+            for (i, name) in ["Mx", "My", "Mz"].into_iter().enumerate() {
+                p.line(Line::new(name, series(rows, |r| r.moment_nm()[i])).color(colors[i]));
+            }
+        });
+    ui.label(egui::RichText::new("thrust [N]").small().strong());
+    plot("thrust").show(ui, |p| {
+        p.line(
+            Line::new("T", series(rows, |r| r.thrust_n()))
+                .color(egui::Color32::from_rgb(240, 130, 20)),
+        );
+    });
+}
+
+/// Draw the heads-up display lines.
+pub fn hud(ui: &mut egui::Ui, h: &Hud) {
+    let mono = |s: String| egui::RichText::new(s).monospace();
+    ui.label(mono(format!("t     {:7.2} s", h.t_s)));
+    ui.label(mono(format!("speed {:7.2} m/s", h.speed_mps)));
+    let clearance = if h.clearance_m.is_finite() {
+        format!("clear {:7.2} m", h.clearance_m)
+    } else {
+        "clear       ∞".to_string()
+    };
+    ui.label(mono(clearance));
+    if !h.solver_status.is_empty() {
+        ui.label(mono(h.solver_status.clone()));
+    }
+    if h.collided {
+        ui.label(
+            egui::RichText::new("COLLISION")
+                .strong()
+                .color(egui::Color32::from_rgb(230, 20, 20)),
+        );
+    }
+}
+
+/// The layout the exporter uses: the HUD in the top-left corner and the four plots in a
+/// column on the right, both on translucent panels.
+pub fn overlay_layout<S: TelemetryRow>(ui: &mut egui::Ui, h: &Hud, rows: &[S]) {
+    let screen = ui.max_rect();
+    let frame = egui::Frame::new()
+        .fill(egui::Color32::from_rgba_unmultiplied(255, 255, 255, 200))
+        .corner_radius(4.0)
+        .inner_margin(6.0);
+    egui::Area::new(egui::Id::unique("squat-hud"))
+        .fixed_pos(screen.min + egui::vec2(8.0, 8.0))
+        .fade_in(false)
+        .interactable(false)
+        .show(ui.ctx(), |ui| {
+            frame.show(ui, |ui| hud(ui, h));
+        });
+    let width = (screen.width() * 0.34).max(120.0);
+    // Four plots plus their captions and the frame margins.
+    let plot_h = ((screen.height() - 16.0 - 12.0 - 4.0 * 18.0) / 4.0).max(20.0);
+    egui::Area::new(egui::Id::unique("squat-plots"))
+        .fixed_pos(egui::pos2(screen.max.x - width - 8.0, screen.min.y + 8.0))
+        .fade_in(false)
+        .interactable(false)
+        .show(ui.ctx(), |ui| {
+            frame.show(ui, |ui| {
+                ui.set_width(width - 12.0);
+                ui.spacing_mut().item_spacing.y = 2.0;
+                telemetry_plots(ui, rows, plot_h, "squat-overlay");
+            });
+        });
+}
+
+/// Paints egui output over a frame offscreen: owns an egui context and an
+/// `egui_wgpu::Renderer` for one target format.
+pub struct OverlayRenderer {
+    ctx: egui::Context,
+    renderer: egui_wgpu::Renderer,
+}
+
+impl OverlayRenderer {
+    /// Create the egui context (animations off, for reproducible frames) and renderer.
+    pub fn new(device: &wgpu::Device, target_format: wgpu::TextureFormat) -> Self {
+        let ctx = egui::Context::default();
+        ctx.all_styles_mut(|s| s.animation_time = 0.0);
+        ctx.set_visuals(egui::Visuals::light());
+        let renderer = egui_wgpu::Renderer::new(
+            device,
+            target_format,
+            egui_wgpu::RendererOptions::PREDICTABLE,
+        );
+        Self { ctx, renderer }
+    }
+
+    /// Run `ui_fn` and paint its output over `target` (loaded, not cleared). `t_s` is the
+    /// time given to egui (use sim time, never wall time). Runs the egui pass twice so
+    /// layouts that size themselves from the previous pass settle.
+    #[allow(clippy::too_many_arguments)]
+    pub fn paint(
+        &mut self,
+        device: &wgpu::Device,
+        queue: &wgpu::Queue,
+        encoder: &mut wgpu::CommandEncoder,
+        target: &wgpu::TextureView,
+        size_px: [u32; 2],
+        t_s: f64,
+        mut ui_fn: impl FnMut(&mut egui::Ui),
+    ) {
+        let ppp = (size_px[1] as f32 / 540.0).clamp(0.6, 2.0);
+        let screen = egui::Rect::from_min_size(
+            egui::Pos2::ZERO,
+            egui::vec2(size_px[0] as f32 / ppp, size_px[1] as f32 / ppp),
+        );
+        let mut output = None;
+        let mut to_free = Vec::new();
+        for _ in 0..2 {
+            let mut raw = egui::RawInput {
+                screen_rect: Some(screen),
+                time: Some(t_s),
+                max_texture_side: Some(device.limits().max_texture_dimension_2d as usize),
+                ..Default::default()
+            };
+            raw.viewports
+                .entry(egui::ViewportId::ROOT)
+                .or_default()
+                .native_pixels_per_point = Some(ppp);
+            let out = self.ctx.run_ui(raw, &mut ui_fn);
+            // Apply every texture delta of every pass so none is lost.
+            for (id, deltas) in &out.textures_delta.set {
+                for delta in deltas {
+                    self.renderer.update_texture(device, queue, *id, delta);
+                }
+            }
+            to_free.extend(out.textures_delta.free.iter().copied());
+            output = Some(out);
+        }
+        let out = output.expect("two passes ran");
+        let jobs = self.ctx.tessellate(out.shapes, out.pixels_per_point);
+        let screen_desc = egui_wgpu::ScreenDescriptor {
+            size_in_pixels: size_px,
+            pixels_per_point: out.pixels_per_point,
+        };
+        let extra = self
+            .renderer
+            .update_buffers(device, queue, encoder, &jobs, &screen_desc);
+        if !extra.is_empty() {
+            queue.submit(extra);
+        }
+        let mut pass = encoder
+            .begin_render_pass(&wgpu::RenderPassDescriptor {
+                label: Some("squat overlay"),
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: target,
+                    depth_slice: None,
+                    resolve_target: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Load,
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                depth_stencil_attachment: None,
+                timestamp_writes: None,
+                occlusion_query_set: None,
+                multiview_mask: None,
+            })
+            .forget_lifetime();
+        self.renderer.render(&mut pass, &jobs, &screen_desc);
+        drop(pass);
+        // Freed only after painting, as egui requires.
+        for id in &to_free {
+            self.renderer.free_texture(id);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    struct Row(f64);
+    impl TelemetryRow for Row {
+        fn t_s(&self) -> f64 {
+            self.0
+        }
+        fn position_error_m(&self) -> f64 {
+            self.0 * 2.0
+        }
+        fn attitude_error_rad(&self) -> f64 {
+            0.0
+        }
+        fn moment_nm(&self) -> [f64; 3] {
+            [0.0; 3]
+        }
+        fn thrust_n(&self) -> f64 {
+            1.0
+        }
+    }
+
+    #[test]
+    fn series_is_decimated_and_keeps_last_point() {
+        let rows: Vec<Row> = (0..2001).map(|i| Row(i as f64 * 0.01)).collect();
+        let pts = series(&rows, |r| r.position_error_m());
+        let pts = pts.points();
+        assert!(pts.len() <= MAX_PLOT_POINTS + 1, "{}", pts.len());
+        let last = pts.last().unwrap();
+        assert!((last.x - 20.0).abs() < 1e-9 && (last.y - 40.0).abs() < 1e-9);
+    }
+}
