@@ -24,6 +24,8 @@ enum Command {
     Run(RunArgs),
     /// List the named gain presets.
     Presets,
+    /// Render a still PNG, a GIF / MP4 animation or PNG frames of a flight, headlessly.
+    Render(squat::export::RenderArgs),
 }
 
 /// Options shared by every command that loads a scenario.
@@ -96,6 +98,7 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Run(args)) => run(&args),
+        Some(Command::Render(args)) => squat::export::run(&args).map_err(|e| format!("{e:#}")),
         Some(Command::Presets) => {
             for p in PRESETS {
                 println!("{:<18} {}", p.name, p.description);

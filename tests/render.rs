@@ -187,3 +187,327 @@ fn zero_size_is_an_error() {
     assert!(r.render(&scene, &cam, [0, 10]).is_err());
     assert!(r.render(&scene, &cam, [10, 0]).is_err());
 }
+
+// ---------------------------------------------------------------------------------------
+// Flights: scene from a simulation, golden images, exporter behaviour.
+
+use squat::export::{self, CameraMode, RenderArgs};
+use squat::render::{SceneBuilder, SceneOptions};
+use squat::scenario::Scenario;
+use squat::sim::Simulation;
+
+/// Mean absolute difference per channel (0–255) above which a golden comparison fails.
+/// Frames here are bit-identical run to run; the margin absorbs other Mesa/LLVM versions.
+const GOLDEN_TOLERANCE: f64 = 2.5;
+
+fn scenario_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(format!("{name}.toml"))
+}
+
+fn golden_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests")
+        .join("golden")
+}
+
+fn mean_abs_diff(a: &RgbaImage, b: &RgbaImage) -> f64 {
+    assert_eq!(a.dimensions(), b.dimensions());
+    let sum: u64 = a
+        .as_raw()
+        .iter()
+        .zip(b.as_raw())
+        .map(|(x, y)| (*x as i32 - *y as i32).unsigned_abs() as u64)
+        .sum();
+    sum as f64 / a.as_raw().len() as f64
+}
+
+/// Compare with `tests/golden/NAME.png`; `UPDATE_GOLDEN=1` rewrites it. On failure,
+/// `NAME.new.png` and `NAME.diff.png` (differences amplified 4×) are written beside it.
+fn check_golden(name: &str, img: &RgbaImage) {
+    let dir = golden_dir();
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{name}.png"));
+    if std::env::var_os("UPDATE_GOLDEN").is_some_and(|v| v == "1") {
+        img.save(&path).unwrap();
+        return;
+    }
+    let golden = match image::open(&path) {
+        Ok(g) => g.to_rgba8(),
+        Err(e) => panic!(
+            "missing golden image {} ({e}); create it with UPDATE_GOLDEN=1",
+            path.display()
+        ),
+    };
+    let new_path = dir.join(format!("{name}.new.png"));
+    let diff_path = dir.join(format!("{name}.diff.png"));
+    let mad = if golden.dimensions() == img.dimensions() {
+        mean_abs_diff(&golden, img)
+    } else {
+        f64::INFINITY
+    };
+    if mad > GOLDEN_TOLERANCE {
+        img.save(&new_path).unwrap();
+        if golden.dimensions() == img.dimensions() {
+            let diff = RgbaImage::from_fn(img.width(), img.height(), |x, y| {
+                let (p, q) = (img.get_pixel(x, y), golden.get_pixel(x, y));
+                let d = |c: usize| ((p[c] as i32 - q[c] as i32).unsigned_abs() * 4).min(255) as u8;
+                image::Rgba([d(0), d(1), d(2), 255])
+            });
+            diff.save(&diff_path).unwrap();
+        }
+        panic!(
+            "{name}: mean absolute difference {mad:.3} > {GOLDEN_TOLERANCE} against {}; see {} and {}",
+            path.display(),
+            new_path.display(),
+            diff_path.display()
+        );
+    }
+    let _ = std::fs::remove_file(new_path);
+    let _ = std::fs::remove_file(diff_path);
+}
+
+fn still(scenario: &str, at: f64, size: [u32; 2], camera: CameraMode, overlay: bool) -> RgbaImage {
+    let mut args = RenderArgs::new(scenario_path(scenario), "unused.png");
+    args.at = Some(at);
+    args.size = size;
+    args.camera = camera;
+    args.overlay = overlay;
+    match export::render_still(&args) {
+        Ok(img) => img,
+        Err(e) => panic!("rendering {scenario} at {at} s failed: {e:#}"),
+    }
+}
+
+#[test]
+fn golden_warehouse() {
+    check_golden(
+        "warehouse_t12",
+        &still("warehouse", 12.0, [320, 180], CameraMode::Fixed, false),
+    );
+    check_golden(
+        "warehouse_end",
+        &still("warehouse", 30.0, [320, 180], CameraMode::Fixed, false),
+    );
+    check_golden(
+        "warehouse_follow_t20",
+        &still("warehouse", 20.0, [320, 180], CameraMode::Follow, false),
+    );
+}
+
+#[test]
+fn golden_aggressive() {
+    check_golden(
+        "aggressive_orbit_t6",
+        &still("aggressive", 6.0, [320, 180], CameraMode::Orbit, false),
+    );
+}
+
+#[test]
+fn golden_overlay() {
+    check_golden(
+        "warehouse_overlay_t12",
+        &still("warehouse", 12.0, [480, 270], CameraMode::Fixed, true),
+    );
+}
+
+#[test]
+fn flight_frame_shows_obstacle_and_drone() {
+    let scenario = Scenario::load(&scenario_path("warehouse"), &[]).unwrap();
+    let mut sim = Simulation::new(&scenario).unwrap();
+    sim.run_until(8.0);
+    let scene = SceneBuilder::new().build(&sim, &SceneOptions::default());
+    let cam = Camera::framing(&scene.bounds_min, &scene.bounds_max);
+    let size = [320, 180];
+    let img = renderer().render(&scene, &cam, size).unwrap();
+    assert!(variance(&img) > 100.0, "frame looks blank");
+    let orange = img
+        .pixels()
+        .filter(|p| p[0] as i32 > p[1] as i32 + 30 && p[1] as i32 > p[2] as i32 + 20)
+        .count();
+    assert!(orange > 1000, "shelf colour missing ({orange} px)");
+    let at = cam.project(&sim.state().p, size).unwrap();
+    let dark = color_near(&img, at, 6, [40, 45, 55], 30);
+    let rotor = color_near(&img, at, 8, srgb8([0.20, 0.60, 0.95, 1.0]), 45);
+    assert!(dark || rotor, "no drone pixels near its projection {at:?}");
+    // Far from the drone (top-left corner: background) there are none.
+    assert!(!color_near(&img, [5.0, 5.0], 4, [40, 45, 55], 30));
+}
+
+#[test]
+fn stills_are_deterministic() {
+    let a = still("aggressive", 3.3, [160, 90], CameraMode::Follow, true);
+    let b = still("aggressive", 3.3, [160, 90], CameraMode::Follow, true);
+    assert!(
+        a.as_raw() == b.as_raw(),
+        "two renders of the same flight differ"
+    );
+}
+
+/// A fresh, empty directory for one test's outputs.
+fn scratch(name: &str) -> PathBuf {
+    let d = out_dir().join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn entries(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+fn anim_args(dir: &Path, file: &str) -> RenderArgs {
+    let mut args = RenderArgs::new(scenario_path("warehouse"), dir.join(file));
+    args.size = [96, 64];
+    args.fps = 10.0;
+    args.duration = Some(1.0);
+    args
+}
+
+#[test]
+fn animations_are_written_atomically_and_deterministically() {
+    let dir = scratch("anim");
+    let mut args = anim_args(&dir, "a.gif");
+    export::run(&args).unwrap();
+    let first = std::fs::read(dir.join("a.gif")).unwrap();
+    assert_eq!(&first[..6], b"GIF89a");
+    let mut opts = gif::DecodeOptions::new();
+    opts.set_color_output(gif::ColorOutput::RGBA);
+    let mut dec = opts
+        .read_info(std::fs::File::open(dir.join("a.gif")).unwrap())
+        .unwrap();
+    assert_eq!((dec.width(), dec.height()), (96, 64));
+    let mut n = 0;
+    while dec.read_next_frame().unwrap().is_some() {
+        n += 1;
+    }
+    assert_eq!(n, 11, "frames at t = 0, 0.1, …, 1.0");
+    args.out = dir.join("b.gif");
+    export::run(&args).unwrap();
+    assert!(
+        first == std::fs::read(dir.join("b.gif")).unwrap(),
+        "GIF export is not deterministic"
+    );
+
+    args.out = dir.join("frames/");
+    export::run(&args).unwrap();
+    let frames = entries(&dir.join("frames"));
+    assert_eq!(frames.len(), 11, "{frames:?}"); // t = 0, 0.1, …, 1.0
+    assert_eq!(frames[0], "frame_00000.png");
+    // Only the outputs, no temporaries.
+    assert_eq!(entries(&dir), ["a.gif", "b.gif", "frames"]);
+}
+
+#[test]
+fn mp4_export_or_clear_ffmpeg_error() {
+    let dir = scratch("mp4");
+    // Odd size: the encoder pads to even dimensions for yuv420p.
+    let mut args = anim_args(&dir, "a.mp4");
+    args.size = [95, 63];
+    match export::find_on_path("ffmpeg") {
+        Some(_) => {
+            export::run(&args).unwrap();
+            let bytes = std::fs::read(dir.join("a.mp4")).unwrap();
+            assert!(bytes.len() > 1000 && &bytes[4..8] == b"ftyp", "not an MP4");
+        }
+        None => {
+            let e = export::run(&args).unwrap_err().to_string();
+            assert!(e.contains("ffmpeg"), "{e}");
+            assert!(entries(&dir).is_empty());
+        }
+    }
+}
+
+#[test]
+fn bad_input_is_an_error_and_leaves_no_file() {
+    let dir = scratch("bad");
+    let cases: Vec<(RenderArgs, &str)> = vec![
+        (
+            {
+                let mut a = anim_args(&dir, "zero.png");
+                a.duration = None;
+                a.size = [0, 180];
+                a
+            },
+            "at least 1 pixel",
+        ),
+        (anim_args(&dir, "clip.webm"), "unknown output extension"),
+        (
+            {
+                let mut a = anim_args(&dir, "late.png");
+                a.duration = None;
+                a.at = Some(1000.0);
+                a
+            },
+            "past the end",
+        ),
+        (
+            {
+                let mut a = anim_args(&dir, "x.png");
+                a.duration = None;
+                a.out = dir.join("no-such-dir").join("x.png");
+                a
+            },
+            "cannot write",
+        ),
+        (
+            {
+                let mut a = anim_args(&dir, "x.png");
+                a.duration = None;
+                a.scenario = dir.join("missing.toml");
+                a
+            },
+            "missing.toml",
+        ),
+    ];
+    for (args, expect) in cases {
+        let e = match export::run(&args) {
+            Ok(()) => panic!("{:?} should fail", args.out),
+            Err(e) => format!("{e:#}"),
+        };
+        assert!(
+            e.contains(expect),
+            "error for {:?} should mention `{expect}`: {e}",
+            args.out
+        );
+        assert!(entries(&dir).is_empty(), "left behind: {:?}", entries(&dir));
+    }
+}
+
+#[test]
+fn ctrl_c_aborts_and_deletes_the_temporary_file() {
+    let dir = scratch("ctrlc");
+    let out = dir.join("long.gif");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_squat"))
+        .args([
+            "render",
+            scenario_path("warehouse").to_str().unwrap(),
+            "--out",
+        ])
+        .arg(&out)
+        .args(["--size", "640x360", "--quiet"])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until the temporary output exists (rendering has started), then interrupt.
+    let t0 = std::time::Instant::now();
+    while entries(&dir).is_empty() && t0.elapsed().as_secs() < 20 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(!entries(&dir).is_empty(), "the export never started");
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let status = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let exit = child.wait().unwrap();
+    assert!(!exit.success(), "an interrupted export must fail");
+    assert!(entries(&dir).is_empty(), "left behind: {:?}", entries(&dir));
+}

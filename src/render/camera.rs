@@ -43,8 +43,9 @@ impl Camera {
         let mut c = Self::default();
         let center = (bounds_min + bounds_max) * 0.5;
         let radius = ((bounds_max - bounds_min) * 0.5).norm().max(0.5);
-        c.target = center;
-        c.distance = radius / (c.fov_y * 0.5).sin() * 0.82;
+        // Aim a little below the centre so the floor, where most detail is, fills the frame.
+        c.target = center - Vector3::new(0.0, 0.0, 0.15 * (bounds_max.z - bounds_min.z));
+        c.distance = radius / (c.fov_y * 0.5).sin() * 0.92;
         c
     }
 

@@ -15,8 +15,10 @@ mod offscreen;
 pub mod overlay;
 mod renderer;
 mod scene;
+mod scene_from_sim;
 
 pub use camera::Camera;
 pub use offscreen::{OFFSCREEN_FORMAT, OffscreenRenderer, RenderError};
 pub use renderer::SceneRenderer;
 pub use scene::{DronePose, Marker, Polyline, Rgba, Scene, SceneObstacle, SensingSphere, palette};
+pub use scene_from_sim::{SceneBuilder, SceneOptions, TrailColoring, hud_from_sim, trail};

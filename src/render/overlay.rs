@@ -54,6 +54,21 @@ fn series<S: TelemetryRow>(rows: &[S], f: impl Fn(&S) -> f64) -> PlotPoints<'sta
     PlotPoints::new(pts)
 }
 
+/// A short axis label: `0`, `12`, `0.25`, `3e-6`.
+fn compact(v: f64) -> String {
+    let a = v.abs();
+    if a < 1e-12 {
+        "0".to_string()
+    } else if !(1e-2..1e4).contains(&a) {
+        format!("{v:.0e}")
+    } else if a >= 10.0 {
+        format!("{v:.0}")
+    } else {
+        let s = format!("{v:.2}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
 /// Draw the four telemetry plots stacked vertically, each `plot_height` points high, over
 /// the full width of `ui`. `id_salt` keeps plot ids unique when drawn more than once.
 pub fn telemetry_plots<S: TelemetryRow>(
@@ -72,7 +87,8 @@ pub fn telemetry_plots<S: TelemetryRow>(
             .allow_double_click_reset(false)
             .show_x(false)
             .show_y(false)
-            .y_axis_min_width(2.0)
+            .y_axis_min_width(28.0)
+            .y_axis_formatter(|mark, _range| compact(mark.value))
             .include_y(0.0)
     };
     ui.label(egui::RichText::new("position error [m]").small().strong());
@@ -298,5 +314,14 @@ mod tests {
         assert!(pts.len() <= MAX_PLOT_POINTS + 1, "{}", pts.len());
         let last = pts.last().unwrap();
         assert!((last.x - 20.0).abs() < 1e-9 && (last.y - 40.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn axis_labels_are_compact() {
+        assert_eq!(compact(0.0), "0");
+        assert_eq!(compact(0.25), "0.25");
+        assert_eq!(compact(2.0), "2");
+        assert_eq!(compact(150.0), "150");
+        assert_eq!(compact(-0.000002), "-2e-6");
     }
 }

@@ -1,0 +1,505 @@
+//! `squat render`: the headless host. Flies a scenario and writes a still PNG, an
+//! animated GIF, an MP4 (through ffmpeg) or a directory of numbered PNG frames.
+//!
+//! Invariants: output is atomic (written to a temporary path next to the target and
+//! renamed when complete; on any error or Ctrl-C nothing is left behind), and the same
+//! scenario and flags give the same frames bit for bit (frame times come from the sim
+//! clock, never from wall time).
+
+mod encode;
+mod output;
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use image::RgbaImage;
+
+pub use encode::{AnimFormat, find_on_path};
+pub use output::{PendingOutput, install_ctrlc_handler, interrupted};
+
+use crate::render::overlay::overlay_layout;
+use crate::render::{
+    Camera, OffscreenRenderer, SceneBuilder, SceneOptions, TrailColoring, hud_from_sim,
+};
+use crate::scenario::Scenario;
+use crate::sim::Simulation;
+
+/// Yaw rate of the `orbit` camera, rad per second of sim time.
+const ORBIT_RATE_RAD_S: f64 = 0.2;
+/// Highest accepted frame rate.
+const MAX_FPS: f64 = 240.0;
+
+/// How the camera moves during a render.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum CameraMode {
+    /// The default framing of the whole world, fixed.
+    #[default]
+    Fixed,
+    /// Closer, keeping the vehicle at the centre.
+    Follow,
+    /// The default framing, circling slowly around the world's centre.
+    Orbit,
+}
+
+/// How the trail is coloured (command-line form of [`TrailColoring`]).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TrailArg {
+    /// By speed.
+    #[default]
+    Speed,
+    /// By position error.
+    Error,
+    /// One colour.
+    Plain,
+}
+
+/// Arguments of `squat render`.
+#[derive(clap::Args, Clone, Debug)]
+pub struct RenderArgs {
+    /// Scenario file (TOML), or the name of a built-in scenario (`warehouse`, `aggressive`).
+    #[arg(value_name = "SCENARIO")]
+    pub scenario: PathBuf,
+    /// Output: FILE.png (still), FILE.gif or FILE.mp4 (animation), or DIR/ (numbered PNG frames).
+    #[arg(long, short, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Sim time of a still image, s (default: the end of the flight).
+    #[arg(long, value_name = "SECONDS")]
+    pub at: Option<f64>,
+    /// Image size in pixels.
+    #[arg(long, value_name = "WxH", default_value = "1280x720", value_parser = parse_size)]
+    pub size: [u32; 2],
+    /// Camera motion.
+    #[arg(long, value_enum, default_value_t = CameraMode::Fixed)]
+    pub camera: CameraMode,
+    /// Paint the telemetry plots and the HUD over the 3-D view.
+    #[arg(long)]
+    pub overlay: bool,
+    /// Draw obstacles translucent.
+    #[arg(long)]
+    pub see_through: bool,
+    /// Trail colouring.
+    #[arg(long, value_enum, default_value_t = TrailArg::Speed)]
+    pub trail: TrailArg,
+    /// Frames per second of an animation.
+    #[arg(long, default_value_t = 30.0)]
+    pub fps: f64,
+    /// Length of an animation in sim seconds (default: the whole flight).
+    #[arg(long, value_name = "SECONDS")]
+    pub duration: Option<f64>,
+    /// Multisample anti-aliasing: 1 (off) or 4.
+    #[arg(long, default_value_t = 4, value_parser = parse_msaa)]
+    pub msaa: u32,
+    /// Override a scenario key by its dotted path, e.g. `--set controller.kp=100` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Print nothing but errors (no progress bar, no timing report).
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+impl RenderArgs {
+    /// Arguments with the defaults of the command line for `scenario` and `out`.
+    pub fn new(scenario: impl Into<PathBuf>, out: impl Into<PathBuf>) -> Self {
+        Self {
+            scenario: scenario.into(),
+            out: out.into(),
+            at: None,
+            size: [1280, 720],
+            camera: CameraMode::Fixed,
+            overlay: false,
+            see_through: false,
+            trail: TrailArg::Speed,
+            fps: 30.0,
+            duration: None,
+            msaa: 4,
+            set: Vec::new(),
+            quiet: true,
+        }
+    }
+}
+
+/// Parse `WxH` (e.g. `640x360`). Zero is accepted here and rejected by [`run`] with a
+/// clearer message.
+pub fn parse_size(s: &str) -> Result<[u32; 2], String> {
+    let (w, h) = s
+        .split_once(['x', 'X', '×'])
+        .ok_or_else(|| format!("size must look like 640x360, got `{s}`"))?;
+    let p = |v: &str| {
+        v.trim()
+            .parse::<u32>()
+            .map_err(|_| format!("size must look like 640x360, got `{s}`"))
+    };
+    Ok([p(w)?, p(h)?])
+}
+
+/// Parse `--msaa`: 1 or 4.
+fn parse_msaa(s: &str) -> Result<u32, String> {
+    match s.trim() {
+        "1" => Ok(1),
+        "4" => Ok(4),
+        _ => Err(format!("--msaa must be 1 or 4, got `{s}`")),
+    }
+}
+
+/// What the output path asks for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum OutputKind {
+    /// One PNG.
+    Still,
+    /// An animation.
+    Animation(AnimFormat),
+}
+
+/// Decide the output kind from the path: `.png`, `.gif`, `.mp4`, or a trailing `/` (or an
+/// existing directory) for PNG frames.
+pub fn output_kind(out: &Path) -> Result<OutputKind> {
+    let s = out.to_string_lossy();
+    if s.ends_with('/') || s.ends_with(std::path::MAIN_SEPARATOR) || out.is_dir() {
+        return Ok(OutputKind::Animation(AnimFormat::PngDir));
+    }
+    let ext = out
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase())
+        .unwrap_or_default();
+    match ext.as_str() {
+        "png" => Ok(OutputKind::Still),
+        "gif" => Ok(OutputKind::Animation(AnimFormat::Gif)),
+        "mp4" => Ok(OutputKind::Animation(AnimFormat::Mp4)),
+        "" => bail!(
+            "output {} has no extension: use FILE.png (still), FILE.gif or FILE.mp4 (animation), or DIR/ (PNG frames)",
+            out.display()
+        ),
+        other => bail!(
+            "unknown output extension `.{other}` in {}: use .png (still), .gif or .mp4 (animation), or DIR/ (PNG frames)",
+            out.display()
+        ),
+    }
+}
+
+fn validate(args: &RenderArgs) -> Result<OutputKind> {
+    let [w, h] = args.size;
+    if w == 0 || h == 0 {
+        bail!("--size {w}x{h}: width and height must be at least 1 pixel");
+    }
+    if w > 8192 || h > 8192 {
+        bail!("--size {w}x{h}: at most 8192 pixels per side");
+    }
+    let kind = output_kind(&args.out)?;
+    match kind {
+        OutputKind::Still => {
+            if args.duration.is_some() {
+                bail!("--duration applies to animations (.gif, .mp4, DIR/), not to a .png still");
+            }
+        }
+        OutputKind::Animation(_) => {
+            if args.at.is_some() {
+                bail!("--at applies to a .png still; for an animation use --duration");
+            }
+            if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= MAX_FPS) {
+                bail!("--fps {}: must be in (0, {MAX_FPS}]", args.fps);
+            }
+            if let Some(d) = args.duration
+                && !(d.is_finite() && d > 0.0)
+            {
+                bail!("--duration {d}: must be a positive number of seconds");
+            }
+        }
+    }
+    if let Some(t) = args.at
+        && !(t.is_finite() && t >= 0.0)
+    {
+        bail!("--at {t}: must be a non-negative number of seconds");
+    }
+    Ok(kind)
+}
+
+/// The frame-by-frame state of one render: simulation, scene builder, camera, renderer.
+struct Session {
+    sim: Simulation,
+    builder: SceneBuilder,
+    opts: SceneOptions,
+    base_camera: Camera,
+    mode: CameraMode,
+    overlay: bool,
+    size: [u32; 2],
+    renderer: OffscreenRenderer,
+}
+
+impl Session {
+    fn new(args: &RenderArgs) -> Result<Self> {
+        let scenario = Scenario::load(&args.scenario, &args.set)?;
+        let sim = Simulation::new(&scenario)?;
+        let world = sim.world();
+        let base_camera = Camera::framing(&world.bounds_min, &world.bounds_max);
+        let renderer = OffscreenRenderer::with_msaa(args.msaa)?;
+        let opts = SceneOptions {
+            see_through: args.see_through,
+            trail: match args.trail {
+                TrailArg::Speed => TrailColoring::Speed,
+                TrailArg::Error => TrailColoring::Error,
+                TrailArg::Plain => TrailColoring::Plain,
+            },
+            ..SceneOptions::default()
+        };
+        Ok(Self {
+            sim,
+            builder: SceneBuilder::new(),
+            opts,
+            base_camera,
+            mode: args.camera,
+            overlay: args.overlay,
+            size: args.size,
+            renderer,
+        })
+    }
+
+    fn camera(&self) -> Camera {
+        let mut c = self.base_camera;
+        match self.mode {
+            CameraMode::Fixed => {}
+            CameraMode::Orbit => c.orbit(ORBIT_RATE_RAD_S * self.sim.time(), 0.0),
+            CameraMode::Follow => {
+                let w = self.sim.world();
+                let radius = ((w.bounds_max - w.bounds_min) * 0.5).norm();
+                let p = self.sim.state().p;
+                c.follow(p);
+                c.distance = (radius * 0.45).clamp(1.5, 40.0);
+                c.pitch = 0.45;
+                c.yaw = chase_yaw(self.sim.telemetry(), &p, c.yaw);
+            }
+        }
+        c
+    }
+
+    /// Render the current instant.
+    fn frame(&mut self) -> Result<RgbaImage> {
+        let scene = self.builder.build(&self.sim, &self.opts);
+        let camera = self.camera();
+        let img = if self.overlay {
+            let hud = hud_from_sim(&self.sim);
+            let rows = self.sim.telemetry();
+            self.renderer.render_with_overlay(
+                &scene,
+                &camera,
+                self.size,
+                Some((self.sim.time(), |ui: &mut egui::Ui| {
+                    overlay_layout(ui, &hud, rows)
+                })),
+            )?
+        } else {
+            self.renderer.render(&scene, &camera, self.size)?
+        };
+        Ok(img)
+    }
+
+    /// Advance to `t_s`, failing if the flight ends before it.
+    fn seek(&mut self, t_s: f64) -> Result<()> {
+        let end = self.sim.duration_hint();
+        if t_s > end + 1e-9 {
+            bail!("--at {t_s} s is past the end of the flight ({end:.3} s)");
+        }
+        self.sim.run_until(t_s);
+        if self.sim.is_finished() && self.sim.time() + self.sim.period() < t_s - 1e-9 {
+            bail!(
+                "--at {t_s} s is past the end of the flight: it stopped at {:.3} s ({:?})",
+                self.sim.time(),
+                self.sim.stop_reason()
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Yaw that puts the eye behind the vehicle's recent horizontal motion (its displacement
+/// over the last [`CHASE_WINDOW_S`]), blended towards `default_yaw` when it barely moved, so
+/// the view turns smoothly and never jumps when the vehicle stops.
+fn chase_yaw(
+    telemetry: &[crate::sim::Sample],
+    p: &nalgebra::Vector3<f64>,
+    default_yaw: f64,
+) -> f64 {
+    let Some(last) = telemetry.last() else {
+        return default_yaw;
+    };
+    let t_old = last.t_s - CHASE_WINDOW_S;
+    let i = telemetry.partition_point(|s| s.t_s < t_old);
+    let old = telemetry[i.min(telemetry.len() - 1)].state.p;
+    let d = nalgebra::Vector2::new(p.x - old.x, p.y - old.y);
+    let weight = (d.norm() / 0.5).clamp(0.0, 1.0);
+    if weight == 0.0 {
+        return default_yaw;
+    }
+    let chase = (-d.y).atan2(-d.x);
+    // Shortest-arc blend between the two angles.
+    let delta = (chase - default_yaw + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+        - std::f64::consts::PI;
+    default_yaw + weight * delta
+}
+
+/// Window of the follow camera's motion estimate, s.
+const CHASE_WINDOW_S: f64 = 1.5;
+
+/// Render a still image in memory (what `squat render … --out FILE.png` writes).
+pub fn render_still(args: &RenderArgs) -> Result<RgbaImage> {
+    let [w, h] = args.size;
+    if w == 0 || h == 0 {
+        bail!("--size {w}x{h}: width and height must be at least 1 pixel");
+    }
+    let mut s = Session::new(args)?;
+    let t = args.at.unwrap_or_else(|| s.sim.duration_hint());
+    s.seek(t)?;
+    s.frame()
+}
+
+/// Timings of an animation export.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct AnimStats {
+    /// Frames written.
+    pub frames: usize,
+    /// Time stepping the simulation.
+    pub sim: Duration,
+    /// Time building scenes, rendering and reading frames back.
+    pub render: Duration,
+    /// Busy time of the encoder thread (overlaps rendering).
+    pub encode: Duration,
+    /// Wall time of the whole export.
+    pub wall: Duration,
+}
+
+impl AnimStats {
+    fn per_frame_ms(&self, d: Duration) -> f64 {
+        d.as_secs_f64() * 1e3 / self.frames.max(1) as f64
+    }
+
+    /// One-line report: sim, render and encode ms/frame and the wall time.
+    pub fn report(&self) -> String {
+        format!(
+            "{} frames in {:.2} s wall: sim {:.1} ms/frame, render {:.1} ms/frame, encode {:.1} ms/frame (encoder thread, overlapped)",
+            self.frames,
+            self.wall.as_secs_f64(),
+            self.per_frame_ms(self.sim),
+            self.per_frame_ms(self.render),
+            self.per_frame_ms(self.encode),
+        )
+    }
+}
+
+/// Run `squat render`: validate, fly, render and write the output atomically.
+pub fn run(args: &RenderArgs) -> Result<()> {
+    let kind = validate(args)?;
+    install_ctrlc_handler();
+    match kind {
+        OutputKind::Still => {
+            // Reserve the output first: an unwritable path fails before any rendering.
+            let pending = PendingOutput::file(&args.out)?;
+            let t0 = Instant::now();
+            let img = render_still(args)?;
+            output::check_interrupted()?;
+            encode::save_png(&img, pending.path())?;
+            pending.commit()?;
+            if !args.quiet {
+                eprintln!(
+                    "wrote {} ({}×{}) in {:.2} s",
+                    args.out.display(),
+                    args.size[0],
+                    args.size[1],
+                    t0.elapsed().as_secs_f64()
+                );
+            }
+            Ok(())
+        }
+        OutputKind::Animation(format) => {
+            let stats = render_animation(args, format)?;
+            if !args.quiet {
+                eprintln!("wrote {}: {}", args.out.display(), stats.report());
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Render an animation into `args.out`; returns the timings.
+pub fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimStats> {
+    let wall0 = Instant::now();
+    let pending = match format {
+        AnimFormat::PngDir => PendingOutput::dir(&args.out)?,
+        _ => PendingOutput::file(&args.out)?,
+    };
+    let mut session = Session::new(args)?;
+    let end = session.sim.duration_hint();
+    let duration = args.duration.unwrap_or(end);
+    let frames = (duration * args.fps + 1e-9).floor() as usize + 1;
+    let mut encoder = encode::Encoder::spawn(format, pending.path(), args.size, args.fps)?;
+    let bar = progress_bar(frames as u64, args.quiet);
+    let mut stats = AnimStats {
+        frames,
+        ..Default::default()
+    };
+    for i in 0..frames {
+        output::check_interrupted()?;
+        let t = i as f64 / args.fps;
+        let t0 = Instant::now();
+        session.sim.run_until(t);
+        let t1 = Instant::now();
+        let img = session
+            .frame()
+            .with_context(|| format!("rendering frame {i} (t = {t:.3} s)"))?;
+        let t2 = Instant::now();
+        encoder.push(img)?;
+        stats.sim += t1 - t0;
+        stats.render += t2 - t1;
+        bar.inc(1);
+    }
+    output::check_interrupted()?;
+    stats.encode = encoder.finish()?;
+    bar.finish_and_clear();
+    pending.commit()?;
+    stats.wall = wall0.elapsed();
+    Ok(stats)
+}
+
+fn progress_bar(len: u64, quiet: bool) -> indicatif::ProgressBar {
+    if quiet {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::with_draw_target(
+        Some(len),
+        indicatif::ProgressDrawTarget::stderr(),
+    );
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} rendering [{bar:30}] {pos}/{len} frames, {per_sec}, ETA {eta}",
+    ) {
+        bar.set_style(style.progress_chars("=> "));
+    }
+    bar
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_and_extensions_parse() {
+        assert_eq!(parse_size("640x360").unwrap(), [640, 360]);
+        assert_eq!(parse_size("0x10").unwrap(), [0, 10]);
+        assert!(parse_size("640").is_err());
+        assert!(parse_size("ax3").is_err());
+        assert_eq!(output_kind(Path::new("a.PNG")).unwrap(), OutputKind::Still);
+        assert_eq!(
+            output_kind(Path::new("a.gif")).unwrap(),
+            OutputKind::Animation(AnimFormat::Gif)
+        );
+        assert_eq!(
+            output_kind(Path::new("a.mp4")).unwrap(),
+            OutputKind::Animation(AnimFormat::Mp4)
+        );
+        assert_eq!(
+            output_kind(Path::new("frames/")).unwrap(),
+            OutputKind::Animation(AnimFormat::PngDir)
+        );
+        let e = output_kind(Path::new("a.webm")).unwrap_err().to_string();
+        assert!(e.contains(".webm"), "{e}");
+        assert!(output_kind(Path::new("noext")).is_err());
+    }
+}

@@ -1,0 +1,262 @@
+//! Building a [`Scene`] (and the overlay's [`Hud`]) from a running [`Simulation`].
+//!
+//! Both hosts call this every frame, so what the GUI shows and what the exporter writes
+//! are the same picture. [`SceneBuilder`] caches what does not change during a flight
+//! (the fixed reference path) so per-frame work stays proportional to what moved.
+
+use nalgebra::Vector3;
+
+use super::overlay::{Hud, TelemetryRow};
+use super::scene::{
+    DronePose, Marker, Polyline, Rgba, Scene, SceneObstacle, SensingSphere, palette,
+};
+use crate::sim::{Sample, Simulation};
+
+/// At most this many vertices in the trail; older parts are decimated evenly.
+const MAX_TRAIL_POINTS: usize = 1500;
+
+/// How the flown trail is coloured.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TrailColoring {
+    /// By speed, blue (slow) to red (the fastest speed of the flight so far).
+    #[default]
+    Speed,
+    /// By position error, blue (0) to red (0.5 m or more).
+    Error,
+    /// One colour.
+    Plain,
+}
+
+/// What to include when building a scene.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SceneOptions {
+    /// Draw obstacles translucent.
+    pub see_through: bool,
+    /// Draw the planner's sensing sphere (when there is a planner with a finite range).
+    pub show_sensing: bool,
+    /// Draw the reference path.
+    pub show_reference: bool,
+    /// Draw the planner's current plan and knots.
+    pub show_plan: bool,
+    /// Trail colouring.
+    pub trail: TrailColoring,
+}
+
+impl Default for SceneOptions {
+    fn default() -> Self {
+        Self {
+            see_through: false,
+            show_sensing: true,
+            show_reference: true,
+            show_plan: true,
+            trail: TrailColoring::Speed,
+        }
+    }
+}
+
+impl TelemetryRow for Sample {
+    fn t_s(&self) -> f64 {
+        self.t_s
+    }
+    fn position_error_m(&self) -> f64 {
+        self.position_error_m
+    }
+    fn attitude_error_rad(&self) -> f64 {
+        self.attitude_error_rad
+    }
+    fn moment_nm(&self) -> [f64; 3] {
+        let m = self.input.moment_body_nm;
+        [m.x, m.y, m.z]
+    }
+    fn thrust_n(&self) -> f64 {
+        self.input.thrust_n
+    }
+}
+
+/// Builds scenes from a simulation, caching the fixed reference path between frames.
+#[derive(Clone, Debug, Default)]
+pub struct SceneBuilder {
+    reference_cache: Option<Vec<Vector3<f64>>>,
+}
+
+impl SceneBuilder {
+    /// A builder with an empty cache. Use one builder per flight (or call [`Self::reset`]).
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    /// Forget cached data (after the scenario changed).
+    pub fn reset(&mut self) {
+        self.reference_cache = None;
+    }
+
+    /// The scene of the simulation's current instant.
+    pub fn build(&mut self, sim: &Simulation, opts: &SceneOptions) -> Scene {
+        let world = sim.world();
+        let preview = sim.plan_preview();
+        let mut scene = Scene::new(world.bounds_min, world.bounds_max);
+        scene.see_through = opts.see_through;
+        scene.obstacles = world
+            .obstacles
+            .iter()
+            .enumerate()
+            .map(|(i, o)| SceneObstacle {
+                obstacle: o.clone(),
+                known: preview
+                    .as_ref()
+                    .and_then(|p| p.known_obstacles.get(i).copied())
+                    .unwrap_or(true),
+            })
+            .collect();
+
+        let state = sim.state();
+        let vehicle = sim.vehicle();
+        let thrust = sim
+            .last_sample()
+            .map_or(vehicle.mass_kg * vehicle.gravity_mps2, |s| s.input.thrust_n);
+        scene.drone = Some(DronePose {
+            p: state.p,
+            q: state.q,
+            arm_length_m: vehicle.arm_length_m,
+            thrust_n: thrust,
+            mass_kg: vehicle.mass_kg,
+            gravity_mps2: vehicle.gravity_mps2,
+        });
+        scene.collided = sim.collided();
+
+        let extent = (world.bounds_max - world.bounds_min).max().max(1.0);
+        if opts.show_reference {
+            let reference = if preview.is_none() {
+                self.reference_cache
+                    .get_or_insert_with(|| sim.reference_path())
+                    .clone()
+            } else {
+                sim.reference_path()
+            };
+            scene.polylines.push(Polyline {
+                points: reference,
+                color: palette::REFERENCE,
+                vertex_colors: None,
+                width_px: 2.0,
+            });
+        }
+        if let Some(p) = &preview {
+            if opts.show_plan {
+                if !p.guidance_path.is_empty() {
+                    scene.polylines.push(Polyline {
+                        points: p.guidance_path.clone(),
+                        color: palette::GUIDANCE,
+                        vertex_colors: None,
+                        width_px: 1.5,
+                    });
+                }
+                if !p.curve.is_empty() {
+                    scene.polylines.push(Polyline {
+                        points: p.curve.clone(),
+                        color: palette::PLAN,
+                        vertex_colors: None,
+                        width_px: 3.0,
+                    });
+                }
+                scene.plan_knots = p.knots.clone();
+                if let Some(g) = p.guidance_goal {
+                    scene.markers.push(Marker {
+                        position: g,
+                        color: palette::GUIDANCE,
+                        radius_m: 0.012 * extent,
+                    });
+                }
+            }
+            if opts.show_sensing && p.sensing_radius_m.is_finite() && p.sensing_radius_m > 0.0 {
+                scene.sensing = Some(SensingSphere {
+                    center: state.p,
+                    radius_m: p.sensing_radius_m,
+                });
+            }
+        }
+        scene.polylines.push(trail(sim.telemetry(), opts.trail));
+
+        let mission = &sim.scenario().mission;
+        let r = 0.02 * extent;
+        let v3 = |a: &[f64; 3]| Vector3::new(a[0], a[1], a[2]);
+        scene.markers.push(Marker {
+            position: v3(&mission.start),
+            color: palette::START,
+            radius_m: r,
+        });
+        for w in &mission.waypoints {
+            scene.markers.push(Marker {
+                position: v3(w),
+                color: palette::WAYPOINT,
+                radius_m: r * 0.7,
+            });
+        }
+        scene.markers.push(Marker {
+            position: v3(&mission.goal),
+            color: palette::GOAL,
+            radius_m: r,
+        });
+        scene
+    }
+}
+
+/// The flown path so far as a coloured polyline.
+pub fn trail(samples: &[Sample], coloring: TrailColoring) -> Polyline {
+    let step = samples.len().div_ceil(MAX_TRAIL_POINTS).max(1);
+    let mut picked: Vec<&Sample> = samples.iter().step_by(step).collect();
+    if let Some(last) = samples.last()
+        && (samples.len() - 1) % step != 0
+    {
+        picked.push(last);
+    }
+    let points: Vec<Vector3<f64>> = picked.iter().map(|s| s.state.p).collect();
+    let vertex_colors: Option<Vec<Rgba>> = match coloring {
+        TrailColoring::Plain => None,
+        TrailColoring::Speed => {
+            let vmax = picked
+                .iter()
+                .map(|s| s.state.v.norm())
+                .fold(1.0f64, f64::max);
+            Some(
+                picked
+                    .iter()
+                    .map(|s| palette::ramp(s.state.v.norm() / vmax))
+                    .collect(),
+            )
+        }
+        TrailColoring::Error => Some(
+            picked
+                .iter()
+                .map(|s| palette::ramp(s.position_error_m / 0.5))
+                .collect(),
+        ),
+    };
+    Polyline {
+        points,
+        color: [0.10, 0.10, 0.12, 1.0],
+        vertex_colors,
+        width_px: 3.5,
+    }
+}
+
+/// The heads-up display of the simulation's current instant.
+pub fn hud_from_sim(sim: &Simulation) -> Hud {
+    let last = sim.last_sample();
+    let solver_status = match (sim.plan_preview(), sim.planner_stats()) {
+        (Some(_), Some(stats)) => match &stats.stop_reason {
+            Some(r) => format!("planner stopped: {r}"),
+            None => format!(
+                "replans {} (failed {}, late {})",
+                stats.replans, stats.failed_solves, stats.late_solves
+            ),
+        },
+        _ => "fixed trajectory".to_string(),
+    };
+    Hud {
+        t_s: sim.time(),
+        speed_mps: sim.state().v.norm(),
+        clearance_m: last.map_or(f64::INFINITY, |s| s.clearance_m),
+        solver_status,
+        collided: sim.collided(),
+    }
+}
