@@ -12,10 +12,10 @@
 
 pub mod control;
 pub mod dynamics;
-pub mod export;
 pub mod render;
+pub mod trajectory;
+pub mod world;
 pub mod scenario;
 pub mod sim;
-pub mod trajectory;
 pub mod util;
-pub mod world;
+pub mod export;

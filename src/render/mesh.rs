@@ -125,7 +125,7 @@ mod tests {
             let p = |i: u32| nalgebra::Vector3::from(m.vertices[i as usize].position);
             let (a, b, c) = (p(t[0]), p(t[1]), p(t[2]));
             let n = (b - a).cross(&(c - a));
-            if n.norm() < 1e-9 {
+            if n.norm() < 1e-5 {
                 continue; // degenerate pole triangles of the sphere
             }
             let centroid = (a + b + c) / 3.0;

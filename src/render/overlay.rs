@@ -47,7 +47,7 @@ fn series<S: TelemetryRow>(rows: &[S], f: impl Fn(&S) -> f64) -> PlotPoints<'sta
     let mut pts: Vec<[f64; 2]> = rows.iter().step_by(step).map(|r| [r.t_s(), f(r)]).collect();
     // Always include the latest sample so the plot reaches the current time.
     if let Some(last) = rows.last()
-        && (rows.len() - 1) % step != 0
+        && !(rows.len() - 1).is_multiple_of(step)
     {
         pts.push([last.t_s(), f(last)]);
     }

@@ -205,7 +205,7 @@ pub fn trail(samples: &[Sample], coloring: TrailColoring) -> Polyline {
     let step = samples.len().div_ceil(MAX_TRAIL_POINTS).max(1);
     let mut picked: Vec<&Sample> = samples.iter().step_by(step).collect();
     if let Some(last) = samples.last()
-        && (samples.len() - 1) % step != 0
+        && !(samples.len() - 1).is_multiple_of(step)
     {
         picked.push(last);
     }
