@@ -9,7 +9,8 @@ use std::path::{Path, PathBuf};
 use image::RgbaImage;
 use nalgebra::{UnitQuaternion, Vector3};
 use squat::render::{
-    Camera, DronePose, Marker, OffscreenRenderer, Polyline, Scene, SceneObstacle, palette,
+    Camera, DronePose, Marker, OffscreenRenderer, Polyline, Scene, SceneObstacle, SensingSphere,
+    palette,
 };
 use squat::world::{Axis, Obstacle, Shape};
 
@@ -177,6 +178,42 @@ fn synthetic_frame_is_deterministic_and_size_independent_of_history() {
     let c = r.render(&scene, &cam, [101, 37]).unwrap();
     assert_eq!(c.dimensions(), (101, 37));
     assert!(variance(&c) > 10.0);
+}
+
+#[test]
+fn planner_features_render() {
+    // Sensing sphere, plan knots, see-through obstacles and the collision halo.
+    let mut r = renderer();
+    let mut scene = synthetic_scene();
+    let cam = Camera::framing(&scene.bounds_min, &scene.bounds_max);
+    let plain = r.render(&scene, &cam, [320, 180]).unwrap();
+    scene.see_through = true;
+    scene.collided = true;
+    scene.sensing = Some(SensingSphere {
+        center: scene.drone.unwrap().p,
+        radius_m: 2.0,
+    });
+    scene.plan_knots = (0..6)
+        .map(|i| Vector3::new(2.5 + i as f64 * 0.5, 2.0, 2.0))
+        .collect();
+    let full = r.render(&scene, &cam, [320, 180]).unwrap();
+    full.save(out_dir().join("planner_features.png")).unwrap();
+    let at = cam.project(&scene.drone.unwrap().p, [320, 180]).unwrap();
+    // The collision ring is pure red near the drone.
+    assert!(
+        color_near(&full, at, 20, [255, 0, 0], 40),
+        "no collision mark near {at:?}"
+    );
+    assert!(!color_near(&plain, at, 20, [255, 0, 0], 40));
+    // See-through lets the floor grid show through the box: its pixels get lighter/greyer.
+    let box_px = cam
+        .project(&Vector3::new(5.0, 5.0, 1.0), [320, 180])
+        .unwrap();
+    let (a, b) = (
+        plain.get_pixel(box_px[0] as u32, box_px[1] as u32),
+        full.get_pixel(box_px[0] as u32, box_px[1] as u32),
+    );
+    assert!(a != b, "see-through changed nothing at {box_px:?}");
 }
 
 #[test]

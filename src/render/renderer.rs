@@ -5,9 +5,9 @@
 //! window surface and an offscreen texture. Per frame it only rewrites three growable
 //! buffers (globals, mesh instances, line segments); meshes are uploaded once.
 //!
-//! Draw order: opaque meshes (depth write), ribbons (depth test, blended), then
-//! translucent meshes (depth test, no depth write, blended) — faded obstacles, the
-//! collision halo and the sensing sphere.
+//! Draw order: opaque meshes (depth write), ribbons (depth test, blended), translucent
+//! meshes (depth test, no depth write, blended, back to front) — faded obstacles, the
+//! collision halo and the sensing sphere — and last the collision ring.
 
 use bytemuck::{Pod, Zeroable};
 use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion, Vector3};
@@ -145,6 +145,9 @@ pub struct SceneRenderer {
     opaque: [Vec<Instance>; MESH_COUNT],
     translucent: Vec<(f32, MeshKind, Instance)>,
     segments: Vec<Segment>,
+    /// Segments drawn after the translucent meshes (the collision ring), so no halo or
+    /// sensing sphere tints them.
+    late_segments: Vec<Segment>,
     instance_bytes: Vec<Instance>,
     /// Clear colour (sRGB).
     pub background: Rgba,
@@ -369,6 +372,7 @@ impl SceneRenderer {
             opaque: Default::default(),
             translucent: Vec::new(),
             segments: Vec::new(),
+            late_segments: Vec::new(),
             instance_bytes: Vec::new(),
             background: [0.93, 0.94, 0.96, 1.0],
         }
@@ -434,6 +438,8 @@ impl SceneRenderer {
             .extend(self.translucent.iter().map(|(_, _, inst)| *inst));
         self.instance_buffer
             .write(device, queue, bytemuck::cast_slice(&self.instance_bytes));
+        let early_segments = self.segments.len() as u32;
+        self.segments.extend_from_slice(&self.late_segments);
         self.segment_buffer
             .write(device, queue, bytemuck::cast_slice(&self.segments));
 
@@ -492,10 +498,10 @@ impl SceneRenderer {
         }
 
         // Ribbons.
-        if !self.segments.is_empty() {
+        if early_segments > 0 {
             pass.set_pipeline(&self.line_pipeline);
             pass.set_vertex_buffer(0, self.segment_buffer.buffer.slice(..));
-            pass.draw(0..6, 0..self.segments.len() as u32);
+            pass.draw(0..6, 0..early_segments);
         }
 
         // Translucent meshes, back to front; consecutive instances of one mesh share a draw.
@@ -519,6 +525,14 @@ impl SceneRenderer {
                 );
                 i = j;
             }
+        }
+
+        // Late ribbons, over the translucent layer.
+        let total = self.segments.len() as u32;
+        if total > early_segments {
+            pass.set_pipeline(&self.line_pipeline);
+            pass.set_vertex_buffer(0, self.segment_buffer.buffer.slice(..));
+            pass.draw(0..6, early_segments..total);
         }
     }
 
@@ -642,6 +656,7 @@ impl SceneRenderer {
         }
         self.translucent.clear();
         self.segments.clear();
+        self.late_segments.clear();
         let eye = camera.eye();
         let (bmin, bmax) = (scene.bounds_min, scene.bounds_max);
         let extent = bmax - bmin;
@@ -899,6 +914,8 @@ impl SceneRenderer {
                 let p0 = d.p + Vector3::new(a0.cos(), a0.sin(), 0.0) * r;
                 let p1 = d.p + Vector3::new(a1.cos(), a1.sin(), 0.0) * r;
                 self.push_segment(&p0, &p1, ring, ring, 4.0);
+                let seg = self.segments.pop().expect("just pushed");
+                self.late_segments.push(seg);
             }
         }
     }
