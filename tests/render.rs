@@ -235,7 +235,7 @@ use squat::sim::Simulation;
 
 /// Mean absolute difference per channel (0–255) above which a golden comparison fails.
 /// Frames here are bit-identical run to run; the margin absorbs other Mesa/LLVM versions.
-const GOLDEN_TOLERANCE: f64 = 2.5;
+const GOLDEN_TOLERANCE: f64 = 1.0;
 
 fn scenario_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

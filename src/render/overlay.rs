@@ -40,7 +40,7 @@ pub struct Hud {
 }
 
 /// At most this many points per plotted line; longer series are decimated evenly.
-const MAX_PLOT_POINTS: usize = 800;
+const MAX_PLOT_POINTS: usize = 500;
 
 fn series<S: TelemetryRow>(rows: &[S], f: impl Fn(&S) -> f64) -> PlotPoints<'static> {
     let step = rows.len().div_ceil(MAX_PLOT_POINTS).max(1);
@@ -186,6 +186,8 @@ pub fn overlay_layout<S: TelemetryRow>(ui: &mut egui::Ui, h: &Hud, rows: &[S]) {
 pub struct OverlayRenderer {
     ctx: egui::Context,
     renderer: egui_wgpu::Renderer,
+    /// Screen size of the previous paint; a new size re-runs the layout pass.
+    last_size: Option<[u32; 2]>,
 }
 
 impl OverlayRenderer {
@@ -199,12 +201,17 @@ impl OverlayRenderer {
             target_format,
             egui_wgpu::RendererOptions::PREDICTABLE,
         );
-        Self { ctx, renderer }
+        Self {
+            ctx,
+            renderer,
+            last_size: None,
+        }
     }
 
     /// Run `ui_fn` and paint its output over `target` (loaded, not cleared). `t_s` is the
-    /// time given to egui (use sim time, never wall time). Runs the egui pass twice so
-    /// layouts that size themselves from the previous pass settle.
+    /// time given to egui (use sim time, never wall time). The first paint at a size runs
+    /// the egui pass twice so layouts that size themselves from the previous pass settle;
+    /// later paints run it once (the previous frame's layout is already settled).
     #[allow(clippy::too_many_arguments)]
     pub fn paint(
         &mut self,
@@ -223,7 +230,9 @@ impl OverlayRenderer {
         );
         let mut output = None;
         let mut to_free = Vec::new();
-        for _ in 0..2 {
+        let passes = if self.last_size == Some(size_px) { 1 } else { 2 };
+        self.last_size = Some(size_px);
+        for _ in 0..passes {
             let mut raw = egui::RawInput {
                 screen_rect: Some(screen),
                 time: Some(t_s),
@@ -244,7 +253,7 @@ impl OverlayRenderer {
             to_free.extend(out.textures_delta.free.iter().copied());
             output = Some(out);
         }
-        let out = output.expect("two passes ran");
+        let out = output.expect("at least one pass ran");
         let jobs = self.ctx.tessellate(out.shapes, out.pixels_per_point);
         let screen_desc = egui_wgpu::ScreenDescriptor {
             size_in_pixels: size_px,
