@@ -236,6 +236,12 @@ use squat::sim::Simulation;
 /// Mean absolute difference per channel (0–255) above which a golden comparison fails.
 /// Frames here are bit-identical run to run; the margin absorbs other Mesa/LLVM versions.
 const GOLDEN_TOLERANCE: f64 = 1.0;
+/// A small object that moved (the drone, a marker) barely changes the mean, so the
+/// comparison also fails when more than this fraction of pixels differ strongly (by more
+/// than [`STRONG_DIFF`] in some channel); anti-aliasing differences stay below that.
+const GOLDEN_STRONG_FRACTION: f64 = 0.001;
+/// Channel difference counted as strong.
+const STRONG_DIFF: i32 = 64;
 
 fn scenario_path(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -247,6 +253,16 @@ fn golden_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("tests")
         .join("golden")
+}
+
+/// Fraction of pixels with a channel differing by more than [`STRONG_DIFF`].
+fn strong_diff_fraction(a: &RgbaImage, b: &RgbaImage) -> f64 {
+    let n = a
+        .pixels()
+        .zip(b.pixels())
+        .filter(|(p, q)| (0..3).any(|c| (p[c] as i32 - q[c] as i32).abs() > STRONG_DIFF))
+        .count();
+    n as f64 / (a.width() * a.height()) as f64
 }
 
 fn mean_abs_diff(a: &RgbaImage, b: &RgbaImage) -> f64 {
@@ -279,12 +295,15 @@ fn check_golden(name: &str, img: &RgbaImage) {
     };
     let new_path = dir.join(format!("{name}.new.png"));
     let diff_path = dir.join(format!("{name}.diff.png"));
-    let mad = if golden.dimensions() == img.dimensions() {
-        mean_abs_diff(&golden, img)
+    let (mad, strong) = if golden.dimensions() == img.dimensions() {
+        (
+            mean_abs_diff(&golden, img),
+            strong_diff_fraction(&golden, img),
+        )
     } else {
-        f64::INFINITY
+        (f64::INFINITY, 1.0)
     };
-    if mad > GOLDEN_TOLERANCE {
+    if mad > GOLDEN_TOLERANCE || strong > GOLDEN_STRONG_FRACTION {
         img.save(&new_path).unwrap();
         if golden.dimensions() == img.dimensions() {
             let diff = RgbaImage::from_fn(img.width(), img.height(), |x, y| {
@@ -295,7 +314,10 @@ fn check_golden(name: &str, img: &RgbaImage) {
             diff.save(&diff_path).unwrap();
         }
         panic!(
-            "{name}: mean absolute difference {mad:.3} > {GOLDEN_TOLERANCE} against {}; see {} and {}",
+            "{name}: mean absolute difference {mad:.3} (limit {GOLDEN_TOLERANCE}), {:.3} % of pixels \
+             differ strongly (limit {:.3} %) against {}; see {} and {}",
+            strong * 100.0,
+            GOLDEN_STRONG_FRACTION * 100.0,
             path.display(),
             new_path.display(),
             diff_path.display()
