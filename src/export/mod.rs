@@ -269,6 +269,13 @@ impl Session {
                 c.yaw = chase_yaw(self.sim.telemetry(), &p, c.yaw);
             }
         }
+        if self.overlay {
+            // The plots cover the right third: centre the world in the rest, a bit smaller.
+            let aspect = self.size[0] as f64 / self.size[1].max(1) as f64;
+            let width_over_distance = 2.0 * (c.fov_y * 0.5).tan() * aspect;
+            c.zoom(1.15);
+            c.pan(0.17 * width_over_distance, 0.0);
+        }
         c
     }
 

@@ -4,8 +4,8 @@
 //! panels and the headless exporter calls them through [`OverlayRenderer`], which runs an
 //! egui pass offscreen and paints it over an already rendered frame with `egui_wgpu`.
 //!
-//! The plots are the seeds' four: position error norm [m], attitude error angle [rad],
-//! applied moment [N·m] (three components) and applied thrust [N], over sim time.
+//! The plots are the seeds' four: position error norm (m), attitude error angle (rad),
+//! applied moment (N·m, three components) and applied thrust (N), over sim time.
 
 use egui_plot::{Legend, Line, Plot, PlotPoints};
 
@@ -230,7 +230,11 @@ impl OverlayRenderer {
         );
         let mut output = None;
         let mut to_free = Vec::new();
-        let passes = if self.last_size == Some(size_px) { 1 } else { 2 };
+        let passes = if self.last_size == Some(size_px) {
+            1
+        } else {
+            2
+        };
         self.last_size = Some(size_px);
         for _ in 0..passes {
             let mut raw = egui::RawInput {

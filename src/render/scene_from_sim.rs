@@ -177,7 +177,7 @@ impl SceneBuilder {
         scene.polylines.push(trail(sim.telemetry(), opts.trail));
 
         let mission = &sim.scenario().mission;
-        let r = 0.02 * extent;
+        let r = 0.012 * extent;
         let v3 = |a: &[f64; 3]| Vector3::new(a[0], a[1], a[2]);
         scene.markers.push(Marker {
             position: v3(&mission.start),
