@@ -570,3 +570,27 @@ fn ctrl_c_aborts_and_deletes_the_temporary_file() {
     assert!(!exit.success(), "an interrupted export must fail");
     assert!(entries(&dir).is_empty(), "left behind: {:?}", entries(&dir));
 }
+
+#[test]
+fn missing_adapter_is_a_clear_error_not_a_panic() {
+    let dir = scratch("noadapter");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_squat"))
+        .args([
+            "render",
+            scenario_path("warehouse").to_str().unwrap(),
+            "--out",
+        ])
+        .arg(dir.join("x.png"))
+        .args(["--size", "64x64"])
+        // Vulkan only, with no driver to load.
+        .env("WGPU_BACKEND", "vulkan")
+        .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+        .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("no graphics adapter"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(entries(&dir).is_empty(), "left behind: {:?}", entries(&dir));
+}

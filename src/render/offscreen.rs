@@ -39,6 +39,22 @@ pub enum RenderError {
     Readback(String),
 }
 
+/// An adapter from a fresh instance limited to `backends`.
+fn request_adapter(backends: wgpu::Backends) -> Result<wgpu::Adapter, String> {
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    desc.backends = backends;
+    // Validation layers are slow on lavapipe and not needed here.
+    desc.flags = wgpu::InstanceFlags::empty();
+    let instance = wgpu::Instance::new(desc);
+    pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+        power_preference: wgpu::PowerPreference::HighPerformance,
+        force_fallback_adapter: false,
+        compatible_surface: None,
+        apply_limit_buckets: false,
+    }))
+    .map_err(|e| e.to_string())
+}
+
 struct Target {
     size: [u32; 2],
     texture: wgpu::Texture,
@@ -66,18 +82,15 @@ impl OffscreenRenderer {
 
     /// As [`Self::new`] with a given MSAA sample count (1 or 4).
     pub fn with_msaa(msaa_samples: u32) -> Result<Self, RenderError> {
-        let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
-        desc.backends = wgpu::Backends::PRIMARY;
-        // Validation layers are slow on lavapipe and not needed in release use.
-        desc.flags = wgpu::InstanceFlags::empty();
-        let instance = wgpu::Instance::new(desc);
-        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
-            power_preference: wgpu::PowerPreference::HighPerformance,
-            force_fallback_adapter: false,
-            compatible_surface: None,
-            apply_limit_buckets: false,
-        }))
-        .map_err(|e| RenderError::NoAdapter(e.to_string()))?;
+        // `WGPU_BACKEND` (e.g. `vulkan`, `gl`) picks the backends; otherwise Vulkan / Metal /
+        // DX12 first and OpenGL only as a fallback.
+        let adapter = match wgpu::Backends::from_env() {
+            Some(backends) => request_adapter(backends),
+            None => request_adapter(wgpu::Backends::PRIMARY).or_else(|primary| {
+                request_adapter(wgpu::Backends::GL).map_err(|gl| format!("{primary}; OpenGL: {gl}"))
+            }),
+        }
+        .map_err(RenderError::NoAdapter)?;
         let info = adapter.get_info();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("squat offscreen"),
