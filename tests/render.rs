@@ -120,9 +120,7 @@ fn srgb8(c: [f32; 4]) -> [u8; 3] {
 }
 
 fn out_dir() -> PathBuf {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("target")
-        .join("render-tests");
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("render-tests");
     std::fs::create_dir_all(&d).unwrap();
     d
 }
