@@ -1,4 +1,5 @@
-// Screen-space-width ribbons: one instance per segment, six vertices per instance.
+// Screen-space-width ribbons: six vertices per segment (the segment's data repeated in each),
+// corner = vertex_index % 6.
 // Each segment is expanded in pixels perpendicular to its projected direction and
 // extended by half its width at both ends so that consecutive segments join without gaps.
 
@@ -59,8 +60,9 @@ fn vs_main(s: SegmentIn) -> VertexOut {
     // Corner table: (end, side) for two triangles.
     var ends = array<f32, 6>(0.0, 0.0, 1.0, 1.0, 0.0, 1.0);
     var sides = array<f32, 6>(-1.0, 1.0, -1.0, -1.0, 1.0, 1.0);
-    let end = ends[s.vertex];
-    let side = sides[s.vertex];
+    let corner = s.vertex % 6u;
+    let end = ends[corner];
+    let side = sides[corner];
     let half_w = s.p0.w * 0.5;
     var clip = a;
     var color = s.c0;

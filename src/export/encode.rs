@@ -191,10 +191,21 @@ fn quantize_batch(
     let nq = color_quant::NeuQuant::new(GIF_SPEED, 255, &sample);
     let mut palette = nq.color_map_rgb();
     palette.resize(256 * 3, 0);
-    let lut: Vec<u8> = (0..65536u32)
-        .into_par_iter()
-        .with_min_len(4096)
-        .map(|k| {
+    // Look up only the colours that occur: a batch holds a few thousand of the 65536.
+    let key = |p: &[u8]| {
+        ((p[0] as usize >> 3) << 11) | ((p[1] as usize >> 2) << 5) | (p[2] as usize >> 3)
+    };
+    let mut used = vec![false; 65536];
+    for img in batch {
+        for p in img.as_raw().chunks_exact(4) {
+            used[key(p)] = true;
+        }
+    }
+    let keys: Vec<u32> = (0..65536u32).filter(|&k| used[k as usize]).collect();
+    let values: Vec<u8> = keys
+        .par_iter()
+        .with_min_len(256)
+        .map(|&k| {
             let r = ((k >> 11) & 31) as u8;
             let g = ((k >> 5) & 63) as u8;
             let b = (k & 31) as u8;
@@ -207,6 +218,10 @@ fn quantize_batch(
             nq.index_of(&px) as u8
         })
         .collect();
+    let mut lut = vec![0u8; 65536];
+    for (k, v) in keys.iter().zip(values) {
+        lut[*k as usize] = v;
+    }
     batch
         .par_iter()
         .enumerate()
@@ -218,9 +233,6 @@ fn quantize_batch(
             };
             let cur = img.as_raw();
             let mut indices = Vec::with_capacity(n_px);
-            let key = |p: &[u8]| {
-                ((p[0] as usize >> 3) << 11) | ((p[1] as usize >> 2) << 5) | (p[2] as usize >> 3)
-            };
             match prev {
                 Some(prev) => {
                     for (p, q) in cur.chunks_exact(4).zip(prev.as_raw().chunks_exact(4)) {

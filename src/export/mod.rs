@@ -443,9 +443,15 @@ pub fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimSta
         frames,
         ..Default::default()
     };
+    stats.frames = 0;
     for i in 0..frames {
         output::check_interrupted()?;
         let t = i as f64 / args.fps;
+        // Without --duration, stop after the first frame past the end of a flight that
+        // ended early (a planner reaching its goal, a divergence); with it, hold the end.
+        if args.duration.is_none() && session.sim.is_finished() && t > session.sim.time() {
+            break;
+        }
         let t0 = Instant::now();
         session.sim.run_until(t);
         let t1 = Instant::now();
@@ -456,6 +462,7 @@ pub fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimSta
         encoder.push(img)?;
         stats.sim += t1 - t0;
         stats.render += t2 - t1;
+        stats.frames += 1;
         bar.inc(1);
     }
     output::check_interrupted()?;

@@ -148,6 +148,8 @@ pub struct SceneRenderer {
     /// Segments drawn after the translucent meshes (the collision ring), so no halo or
     /// sensing sphere tints them.
     late_segments: Vec<Segment>,
+    /// `segments`, each repeated once per ribbon corner, as uploaded.
+    segment_vertices: Vec<Segment>,
     instance_bytes: Vec<Instance>,
     /// Clear colour (sRGB).
     pub background: Rgba,
@@ -222,9 +224,12 @@ impl SceneRenderer {
             }),
         ];
         let segment_attrs = wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4, 2 => Float32x4, 3 => Float32x4];
+        // Each segment is stored six times (one per ribbon corner) and drawn without
+        // instancing: lavapipe pays a fixed cost per instance, which made thousands of
+        // one-segment instances the most expensive part of a frame.
         let segment_buffers = [Some(wgpu::VertexBufferLayout {
             array_stride: std::mem::size_of::<Segment>() as u64,
-            step_mode: wgpu::VertexStepMode::Instance,
+            step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &segment_attrs,
         })];
         let multisample = wgpu::MultisampleState {
@@ -373,6 +378,7 @@ impl SceneRenderer {
             translucent: Vec::new(),
             segments: Vec::new(),
             late_segments: Vec::new(),
+            segment_vertices: Vec::new(),
             instance_bytes: Vec::new(),
             background: [0.93, 0.94, 0.96, 1.0],
         }
@@ -440,8 +446,13 @@ impl SceneRenderer {
             .write(device, queue, bytemuck::cast_slice(&self.instance_bytes));
         let early_segments = self.segments.len() as u32;
         self.segments.extend_from_slice(&self.late_segments);
+        let total = self.segments.len() as u32;
+        self.segment_vertices.clear();
+        for seg in &self.segments {
+            self.segment_vertices.extend_from_slice(&[*seg; 6]);
+        }
         self.segment_buffer
-            .write(device, queue, bytemuck::cast_slice(&self.segments));
+            .write(device, queue, bytemuck::cast_slice(&self.segment_vertices));
 
         let (view, resolve) = match &self.attachments.as_ref().expect("attachments").msaa_view {
             Some(msaa) => (msaa, Some(target)),
@@ -501,7 +512,7 @@ impl SceneRenderer {
         if early_segments > 0 {
             pass.set_pipeline(&self.line_pipeline);
             pass.set_vertex_buffer(0, self.segment_buffer.buffer.slice(..));
-            pass.draw(0..6, 0..early_segments);
+            pass.draw(0..6 * early_segments, 0..1);
         }
 
         // Translucent meshes, back to front; consecutive instances of one mesh share a draw.
@@ -528,11 +539,10 @@ impl SceneRenderer {
         }
 
         // Late ribbons, over the translucent layer.
-        let total = self.segments.len() as u32;
         if total > early_segments {
             pass.set_pipeline(&self.line_pipeline);
             pass.set_vertex_buffer(0, self.segment_buffer.buffer.slice(..));
-            pass.draw(0..6, early_segments..total);
+            pass.draw(6 * early_segments..6 * total, 0..1);
         }
     }
 
