@@ -7,11 +7,26 @@ struct Globals {
     view_proj: mat4x4<f32>,
     eye: vec4<f32>,
     light_dir: vec4<f32>,
-    // x, y: viewport size in pixels; z: near plane distance; w: unused.
+    // x, y: viewport size in pixels; z: near plane distance; w: 1 to encode the output
+    // to sRGB in the shader (the target is not an sRGB format), 0 otherwise.
     viewport: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> globals: Globals;
+
+// Linear to sRGB transfer function, for targets that are not sRGB formats.
+fn encode_srgb(c: vec3<f32>) -> vec3<f32> {
+    let lo = c * 12.92;
+    let hi = 1.055 * pow(max(c, vec3<f32>(0.0)), vec3<f32>(1.0 / 2.4)) - 0.055;
+    return select(hi, lo, c <= vec3<f32>(0.0031308));
+}
+
+fn output(c: vec4<f32>) -> vec4<f32> {
+    if globals.viewport.w > 0.5 {
+        return vec4<f32>(encode_srgb(c.rgb), c.a);
+    }
+    return c;
+}
 
 struct SegmentIn {
     @builtin(vertex_index) vertex: u32,
@@ -81,5 +96,5 @@ fn vs_main(s: SegmentIn) -> VertexOut {
 
 @fragment
 fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
-    return in.color;
+    return output(in.color);
 }

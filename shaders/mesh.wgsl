@@ -7,11 +7,26 @@ struct Globals {
     eye: vec4<f32>,
     // xyz: direction towards the light (world, unit).
     light_dir: vec4<f32>,
-    // x, y: viewport size in pixels; z: near plane distance; w: unused.
+    // x, y: viewport size in pixels; z: near plane distance; w: 1 to encode the output
+    // to sRGB in the shader (the target is not an sRGB format), 0 otherwise.
     viewport: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> globals: Globals;
+
+// Linear to sRGB transfer function, for targets that are not sRGB formats.
+fn encode_srgb(c: vec3<f32>) -> vec3<f32> {
+    let lo = c * 12.92;
+    let hi = 1.055 * pow(max(c, vec3<f32>(0.0)), vec3<f32>(1.0 / 2.4)) - 0.055;
+    return select(hi, lo, c <= vec3<f32>(0.0031308));
+}
+
+fn output(c: vec4<f32>) -> vec4<f32> {
+    if globals.viewport.w > 0.5 {
+        return vec4<f32>(encode_srgb(c.rgb), c.a);
+    }
+    return c;
+}
 
 struct VertexIn {
     @location(0) position: vec3<f32>,
@@ -53,7 +68,7 @@ fn vs_main(v: VertexIn) -> VertexOut {
 @fragment
 fn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
     if in.unlit > 0.5 {
-        return in.color;
+        return output(in.color);
     }
     var n = normalize(in.normal);
     if !front {
@@ -63,5 +78,5 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) ve
     let sun = max(dot(n, globals.light_dir.xyz), 0.0);
     let head = max(dot(n, to_eye), 0.0);
     let shade = 0.32 + 0.53 * sun + 0.20 * head;
-    return vec4<f32>(in.color.rgb * shade, in.color.a);
+    return output(vec4<f32>(in.color.rgb * shade, in.color.a));
 }

@@ -592,3 +592,87 @@ fn missing_adapter_is_a_clear_error_not_a_panic() {
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert!(entries(&dir).is_empty(), "left behind: {:?}", entries(&dir));
 }
+
+/// Render with [`squat::render::SceneRenderer`] directly into a caller-owned texture of
+/// `format`, as a window host does, and read it back.
+fn render_with_scene_renderer(
+    scene: &Scene,
+    cam: &Camera,
+    size: [u32; 2],
+    format: wgpu::TextureFormat,
+) -> RgbaImage {
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
+    let adapter =
+        pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default()))
+            .expect("a wgpu adapter (install mesa-vulkan-drivers)");
+    let (device, queue) =
+        pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor::default())).unwrap();
+    let mut sr = squat::render::SceneRenderer::new(&device, format, 4);
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: None,
+        size: wgpu::Extent3d {
+            width: size[0],
+            height: size[1],
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        view_formats: &[],
+    });
+    let view = texture.create_view(&Default::default());
+    let row = (size[0] * 4).div_ceil(256) * 256;
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: (row * size[1]) as u64,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut encoder = device.create_command_encoder(&Default::default());
+    sr.render(&device, &queue, &mut encoder, &view, size, scene, cam);
+    encoder.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(row),
+                rows_per_image: None,
+            },
+        },
+        texture.size(),
+    );
+    queue.submit([encoder.finish()]);
+    buffer.map_async(wgpu::MapMode::Read, .., |r| r.unwrap());
+    device.poll(wgpu::PollType::wait_indefinitely()).unwrap();
+    let data = buffer.get_mapped_range(..).unwrap();
+    let mut px = Vec::new();
+    for y in 0..size[1] as usize {
+        px.extend_from_slice(&data[y * row as usize..y * row as usize + size[0] as usize * 4]);
+    }
+    RgbaImage::from_raw(size[0], size[1], px).unwrap()
+}
+
+#[test]
+fn srgb_and_plain_targets_look_the_same() {
+    // A window surface is often `Bgra8Unorm` / `Rgba8Unorm` (not sRGB): the shaders encode
+    // to sRGB themselves there, so the GUI shows what the exporter writes.
+    let scene = synthetic_scene();
+    let cam = Camera::framing(&scene.bounds_min, &scene.bounds_max);
+    let size = [200, 120];
+    let srgb = render_with_scene_renderer(&scene, &cam, size, wgpu::TextureFormat::Rgba8UnormSrgb);
+    let plain = render_with_scene_renderer(&scene, &cam, size, wgpu::TextureFormat::Rgba8Unorm);
+    let offscreen = renderer().render(&scene, &cam, size).unwrap();
+    assert!(
+        srgb.as_raw() == offscreen.as_raw(),
+        "SceneRenderer into an sRGB texture differs from OffscreenRenderer"
+    );
+    // Blending and anti-aliasing happen in different spaces, so allow small differences.
+    let mad = mean_abs_diff(&srgb, &plain);
+    assert!(
+        mad < 1.5,
+        "plain target differs from the sRGB one by {mad:.2} on average"
+    );
+}

@@ -424,7 +424,7 @@ impl SceneRenderer {
                 size_px[0] as f32,
                 size_px[1] as f32,
                 camera.near() as f32,
-                0.0,
+                if self.srgb_target { 0.0 } else { 1.0 },
             ],
         };
         queue.write_buffer(&self.globals_buffer, 0, bytemuck::bytes_of(&globals));
@@ -458,7 +458,12 @@ impl SceneRenderer {
             Some(msaa) => (msaa, Some(target)),
             None => (target, None),
         };
-        let bg = self.color(self.background);
+        // The clear colour is written as is: linear for an sRGB target, sRGB otherwise.
+        let bg = if self.srgb_target {
+            self.color(self.background)
+        } else {
+            self.background
+        };
         let depth_view = &self.attachments.as_ref().expect("attachments").depth_view;
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("squat scene"),
@@ -588,18 +593,15 @@ impl SceneRenderer {
         });
     }
 
-    /// Convert an sRGB scene colour to what the target expects.
+    /// Convert an sRGB scene colour to linear for shading. Shaders encode back to sRGB
+    /// themselves when the target is not an sRGB format, so both kinds look the same.
     fn color(&self, c: Rgba) -> [f32; 4] {
-        if self.srgb_target {
-            [
-                srgb_to_linear(c[0]),
-                srgb_to_linear(c[1]),
-                srgb_to_linear(c[2]),
-                c[3],
-            ]
-        } else {
-            c
-        }
+        [
+            srgb_to_linear(c[0]),
+            srgb_to_linear(c[1]),
+            srgb_to_linear(c[2]),
+            c[3],
+        ]
     }
 
     fn push_opaque(&mut self, kind: MeshKind, model: &Matrix4<f64>, color: Rgba, unlit: bool) {
