@@ -99,7 +99,8 @@ pub struct RenderArgs {
 }
 
 impl RenderArgs {
-    /// Arguments with the defaults of the command line for `scenario` and `out`.
+    /// Arguments with the command line's defaults for `scenario` and `out`, except that
+    /// `quiet` is on (no progress bar or report when called as a library).
     pub fn new(scenario: impl Into<PathBuf>, out: impl Into<PathBuf>) -> Self {
         Self {
             scenario: scenario.into(),
