@@ -36,7 +36,7 @@ pub enum CameraMode {
     /// The default framing of the whole world, fixed.
     #[default]
     Fixed,
-    /// Closer, keeping the vehicle at the centre.
+    /// Closer, the vehicle at the centre, seen from behind its recent motion.
     Follow,
     /// The default framing, circling slowly around the world's centre.
     Orbit,
@@ -90,9 +90,13 @@ pub struct RenderArgs {
     /// Multisample anti-aliasing: 1 (off) or 4.
     #[arg(long, default_value_t = 4, value_parser = parse_msaa)]
     pub msaa: u32,
-    /// Override a scenario key by its dotted path, e.g. `--set controller.kp=100` (repeatable).
+    /// Override a scenario key by its dotted path, e.g. `--set controller.kp=100` (repeatable;
+    /// applied in order, after any preset).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Apply a named gain preset (see `squat presets`).
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<String>,
     /// Print nothing but errors (no progress bar, no timing report).
     #[arg(long, short)]
     pub quiet: bool,
@@ -115,6 +119,7 @@ impl RenderArgs {
             duration: None,
             msaa: 4,
             set: Vec::new(),
+            preset: None,
             quiet: true,
         }
     }
@@ -229,7 +234,19 @@ struct Session {
 
 impl Session {
     fn new(args: &RenderArgs) -> Result<Self> {
-        let scenario = Scenario::load(&args.scenario, &args.set)?;
+        let mut sets = Vec::new();
+        if let Some(name) = &args.preset {
+            let p = crate::scenario::preset(name).with_context(|| {
+                let names: Vec<_> = crate::scenario::PRESETS.iter().map(|p| p.name).collect();
+                format!(
+                    "--preset {name}: no such preset (known: {})",
+                    names.join(", ")
+                )
+            })?;
+            sets.extend(p.sets.iter().map(|s| s.to_string()));
+        }
+        sets.extend(args.set.iter().cloned());
+        let scenario = Scenario::load(&args.scenario, &sets)?;
         let sim = Simulation::new(&scenario)?;
         let world = sim.world();
         let base_camera = Camera::framing(&world.bounds_min, &world.bounds_max);
