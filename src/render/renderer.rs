@@ -843,7 +843,7 @@ impl SceneRenderer {
             let dist = (d.p - camera.eye()).norm().max(1e-6);
             h / (2.0 * dist * (camera.fov_y * 0.5).tan())
         };
-        let min_arm_px = (0.012 * size_px[1] as f64).clamp(3.0, 12.0);
+        let min_arm_px = (0.02 * size_px[1] as f64).clamp(4.0, 14.0);
         let arm = d.arm_length_m.max(1e-3).max(min_arm_px / px_per_m);
         let rot: Matrix3<f64> = *d.q.to_rotation_matrix().matrix();
         let body_model =
