@@ -12,6 +12,8 @@
 
 pub mod control;
 pub mod dynamics;
+pub mod export;
+pub mod render;
 pub mod scenario;
 pub mod sim;
 pub mod trajectory;
