@@ -197,14 +197,14 @@ impl Simulation {
     /// The reference path sampled for drawing: the recorded references so far for planners,
     /// the whole trajectory for fixed ones.
     pub fn reference_path(&self) -> Vec<Vector3<f64>> {
-        if self.source.duration().is_some() {
-            if let Ok(traj) = self.scenario.trajectory() {
-                let d = traj.duration();
-                let n = ((d / 0.05).ceil() as usize).clamp(2, 4000);
-                return (0..=n)
-                    .map(|i| traj.sample(d * i as f64 / n as f64).p)
-                    .collect();
-            }
+        if self.source.duration().is_some()
+            && let Ok(traj) = self.scenario.trajectory()
+        {
+            let d = traj.duration();
+            let n = ((d / 0.05).ceil() as usize).clamp(2, 4000);
+            return (0..=n)
+                .map(|i| traj.sample(d * i as f64 / n as f64).p)
+                .collect();
         }
         self.telemetry
             .iter()
@@ -273,7 +273,8 @@ impl Simulation {
         self.agg.path_length_m += (next.p - self.state.p).norm();
         self.state = next;
         let err_now = (self.state.p - reference.p).norm();
-        if !(err_now <= self.scenario.sim.divergence_limit) {
+        // NaN counts as diverged.
+        if err_now.is_nan() || err_now > self.scenario.sim.divergence_limit {
             self.stop = StopReason::Diverged;
         } else if self.time() >= self.duration_s - 1e-9 {
             self.stop = StopReason::Completed;
