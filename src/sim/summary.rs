@@ -225,22 +225,22 @@ impl Summary {
         let _ = writeln!(s, "min clearance          {:.4} m", self.min_clearance_m);
         let _ = writeln!(
             s,
-            "RMS position error     {:.6} m",
+            "RMS position error     {:.3e} m",
             self.rms_position_error_m
         );
         let _ = writeln!(
             s,
-            "max position error     {:.6} m",
+            "max position error     {:.3e} m",
             self.max_position_error_m
         );
         let _ = writeln!(
             s,
-            "final position error   {:.6} m",
+            "final position error   {:.3e} m",
             self.final_position_error_m
         );
         let _ = writeln!(
             s,
-            "max attitude error     {:.5} rad",
+            "max attitude error     {:.3e} rad",
             self.max_attitude_error_rad
         );
         let _ = writeln!(s, "max thrust             {:.4} N", self.max_thrust_n);
