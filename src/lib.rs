@@ -11,5 +11,6 @@
 //! Nothing below `render` imports wgpu, winit or egui.
 
 pub mod dynamics;
+pub mod planning;
 pub mod trajectory;
 pub mod world;

@@ -119,7 +119,9 @@ impl Input {
                 true,
             );
         }
-        let thrust = self.thrust_n.clamp(vehicle.thrust_min_n, vehicle.thrust_max_n);
+        let thrust = self
+            .thrust_n
+            .clamp(vehicle.thrust_min_n, vehicle.thrust_max_n);
         let mut sat = thrust != self.thrust_n;
         let mut m = self.moment_body_nm;
         for i in 0..3 {
@@ -215,9 +217,23 @@ impl Plant {
 
     /// Advance `state` by `dt_s` with the (already saturated) `input` held constant and an
     /// external world-frame force. Returns the new state with a unit quaternion.
-    pub fn step(&self, state: &State, input: &Input, f_ext_world_n: &Vector3<f64>, dt_s: f64) -> State {
+    pub fn step(
+        &self,
+        state: &State,
+        input: &Input,
+        f_ext_world_n: &Vector3<f64>,
+        dt_s: f64,
+    ) -> State {
         let f = |v: &Vector3<f64>, q: &Quaternion<f64>, w: &Vector3<f64>| {
-            derivative(&self.vehicle, &self.inertia_inv, v, q, w, input, f_ext_world_n)
+            derivative(
+                &self.vehicle,
+                &self.inertia_inv,
+                v,
+                q,
+                w,
+                input,
+                f_ext_world_n,
+            )
         };
         let q0 = *state.q.quaternion();
         let (p, v, q, w) = match self.integrator {
@@ -254,7 +270,8 @@ impl Plant {
                     state.v + (k1.v_dot + k2.v_dot * 2.0 + k3.v_dot * 2.0 + k4.v_dot) * s,
                     q0 + (k1.q_dot + k2.q_dot * 2.0 + k3.q_dot * 2.0 + k4.q_dot) * s,
                     state.omega_body
-                        + (k1.omega_dot + k2.omega_dot * 2.0 + k3.omega_dot * 2.0 + k4.omega_dot) * s,
+                        + (k1.omega_dot + k2.omega_dot * 2.0 + k3.omega_dot * 2.0 + k4.omega_dot)
+                            * s,
                 )
             }
         };
@@ -322,7 +339,15 @@ mod tests {
         let energy = |s: &State| 0.5 * s.omega_body.dot(&(v.inertia * s.omega_body));
         let e0 = energy(&s);
         for _ in 0..5000 {
-            s = plant.step(&s, &Input { thrust_n: 0.0, moment_body_nm: Vector3::zeros() }, &Vector3::zeros(), 1e-3);
+            s = plant.step(
+                &s,
+                &Input {
+                    thrust_n: 0.0,
+                    moment_body_nm: Vector3::zeros(),
+                },
+                &Vector3::zeros(),
+                1e-3,
+            );
         }
         assert!((s.q.quaternion().norm() - 1.0).abs() < 1e-12);
         assert!(((energy(&s) - e0) / e0).abs() < 1e-8);
@@ -345,11 +370,19 @@ mod tests {
     #[test]
     fn saturation_clips_and_replaces_nan() {
         let v = vehicle();
-        let (u, sat) = Input { thrust_n: 100.0, moment_body_nm: Vector3::new(1.0, -1.0, 0.0) }.saturate(&v);
+        let (u, sat) = Input {
+            thrust_n: 100.0,
+            moment_body_nm: Vector3::new(1.0, -1.0, 0.0),
+        }
+        .saturate(&v);
         assert!(sat);
         assert_eq!(u.thrust_n, 6.0);
         assert_eq!(u.moment_body_nm, Vector3::new(0.1, -0.1, 0.0));
-        let (u, sat) = Input { thrust_n: f64::NAN, moment_body_nm: Vector3::zeros() }.saturate(&v);
+        let (u, sat) = Input {
+            thrust_n: f64::NAN,
+            moment_body_nm: Vector3::zeros(),
+        }
+        .saturate(&v);
         assert!(sat && u.thrust_n == 0.0);
     }
 }

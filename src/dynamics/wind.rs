@@ -32,7 +32,8 @@ impl Wind {
         let w = 2.0 * std::f64::consts::PI * self.gust_frequency_hz;
         // Three incommensurate components per axis, normalised so the peak is ≤ amplitude.
         let g = |phase: f64| {
-            ((w * t_s + phase).sin() + 0.5 * (2.618 * w * t_s + 2.0 * phase).sin()
+            ((w * t_s + phase).sin()
+                + 0.5 * (2.618 * w * t_s + 2.0 * phase).sin()
                 + 0.25 * (4.236 * w * t_s + 3.0 * phase).sin())
                 / 1.75
         };

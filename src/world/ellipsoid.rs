@@ -62,7 +62,11 @@ impl Ellipsoid {
             lo = lo.max(-min_e2);
         }
         // f is decreasing on (lo, ∞). Upper bracket: t with f(t) ≤ 0.
-        let mut hi = if inside { 0.0 } else { (e.max() * y.norm()).max(1e-12) };
+        let mut hi = if inside {
+            0.0
+        } else {
+            (e.max() * y.norm()).max(1e-12)
+        };
         while f(hi) > 0.0 {
             hi *= 2.0;
         }
@@ -118,12 +122,18 @@ mod tests {
         let e = Ellipsoid::new(Vector3::new(1.25, 0.95, 0.6));
         for i in 0..50 {
             let t = i as f64;
-            let y = Vector3::new(2.0 * (0.3 * t).sin(), 1.7 * (0.7 * t).cos(), 1.5 * (1.1 * t).sin() + 0.1);
+            let y = Vector3::new(
+                2.0 * (0.3 * t).sin(),
+                1.7 * (0.7 * t).cos(),
+                1.5 * (1.1 * t).sin() + 0.1,
+            );
             let x = e.project_local_point(&y);
             // On the surface.
             assert!((x.component_div(&e.semi_axes).norm() - 1.0).abs() < 1e-12);
             // y − x is parallel to the surface normal.
-            let n = x.component_div(&e.semi_axes.component_mul(&e.semi_axes)).normalize();
+            let n = x
+                .component_div(&e.semi_axes.component_mul(&e.semi_axes))
+                .normalize();
             let d = y - x;
             if d.norm() > 1e-9 {
                 assert!(d.normalize().cross(&n).norm() < 1e-7, "{y} {x}");
@@ -133,7 +143,8 @@ mod tests {
                 for k in 0..400 {
                     let th = k as f64 * 0.0157 * 5.0;
                     let ph = k as f64 * 0.39;
-                    let s = Vector3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()).component_mul(&e.semi_axes);
+                    let s = Vector3::new(th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos())
+                        .component_mul(&e.semi_axes);
                     assert!((y - s).norm() >= (y - x).norm() - 1e-9);
                 }
             }

@@ -134,14 +134,18 @@ impl Obstacle {
                                 Axis::Z => Vector3::new(v.x, v.z, v.y),
                             }
                         };
-                        let proj = Cylinder::new(*h, *radius).project_local_point(to_p(&perm(&local)), false);
+                        let proj = Cylinder::new(*h, *radius)
+                            .project_local_point(to_p(&perm(&local)), false);
                         (perm(&from_p(proj.point)), proj.is_inside)
                     }
                 }
             }
             Shape::Ellipsoid { semi_axes } => {
                 let e = Ellipsoid::new(*semi_axes);
-                (e.project_local_point(&local), e.contains_local_point(&local))
+                (
+                    e.project_local_point(&local),
+                    e.contains_local_point(&local),
+                )
             }
         };
         let delta = local - closest_local;
@@ -330,16 +334,28 @@ mod tests {
     #[test]
     fn inflation_is_conservative() {
         let shapes = [
-            Shape::Box { half_extents: Vector3::new(1.0, 0.5, 2.0) },
-            Shape::Cylinder { axis: Axis::Y, radius: 0.7, half_length: Some(1.0) },
-            Shape::Ellipsoid { semi_axes: Vector3::new(1.0, 0.7, 0.4) },
+            Shape::Box {
+                half_extents: Vector3::new(1.0, 0.5, 2.0),
+            },
+            Shape::Cylinder {
+                axis: Axis::Y,
+                radius: 0.7,
+                half_length: Some(1.0),
+            },
+            Shape::Ellipsoid {
+                semi_axes: Vector3::new(1.0, 0.7, 0.4),
+            },
         ];
         for shape in shapes {
-            let o = Obstacle { center: Vector3::new(1.0, 2.0, 3.0), shape };
+            let o = Obstacle {
+                center: Vector3::new(1.0, 2.0, 3.0),
+                shape,
+            };
             let inf = o.inflated(0.3);
             for i in 0..200 {
                 let t = i as f64 * 0.7;
-                let p = o.center + Vector3::new(t.sin() * 2.0, (1.3 * t).cos() * 2.0, (0.7 * t).sin() * 3.0);
+                let p = o.center
+                    + Vector3::new(t.sin() * 2.0, (1.3 * t).cos() * 2.0, (0.7 * t).sin() * 3.0);
                 // Outside the inflated shape ⇒ at least 0.3 from the original.
                 if inf.signed_distance(&p) > 0.0 {
                     assert!(o.signed_distance(&p) >= 0.3 - 1e-9, "{:?}", o.shape);

@@ -1,0 +1,279 @@
+//! [`PlannerConfig`]: the `[planner]` table of a scenario. Every field has a default equal
+//! to seed 000's value, so `[planner] kind = "mpc"` alone flies the seed's planner.
+
+use serde::{Deserialize, Serialize};
+
+/// Which planner a scenario uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum PlannerKind {
+    /// Receding-horizon MPC over a chain of integrators with sequential convex programming.
+    #[default]
+    Mpc,
+}
+
+/// The MPC's prediction model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum PlannerModel {
+    /// Seed 000's formulation 1: a chain of integrators per axis, input snap.
+    #[default]
+    Integrator,
+}
+
+/// Configuration of the receding-horizon planner (`[planner]`).
+///
+/// Cost of one plan with knots `k = 0..N` and step `dt = horizon_s / steps`:
+/// `J = position_weight Σ_{k=1..N} ‖p_k − g‖² + snap_weight Σ_{k=0..N−1} ‖s_k‖²
+///      + terminal_weight ‖p_N − g‖² / d`,
+/// where `g` is the (intermediate) goal and `d` is `max(1 m, ‖p_0 − g‖)` when
+/// `terminal_normalised` is true and 1 m otherwise. Seed 000's `Σ‖s‖²dt + 1e5‖p_N − g‖² /
+/// (2‖p_0 − g‖)` is `snap_weight = dt = 0.2`, `terminal_weight = 5e4`.
+///
+/// Timing: a replan starts every `replan_period_s` of sim time; it plans from the state the
+/// current plan reaches `solve_budget_s` later, and the new plan takes over at that time.
+/// Whether a solve is "late" is decided by its measured wall time, but a late plan is only
+/// discarded when `enforce_wall_budget` is true: by default a flight is bit-for-bit
+/// deterministic for the same scenario and flags (wall time is measured and reported in
+/// `late_solves`, never acted on).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PlannerConfig {
+    /// Planner family; only `"mpc"`.
+    pub kind: PlannerKind,
+    /// Prediction model; only `"integrator"`.
+    pub model: PlannerModel,
+    /// Horizon length, s.
+    pub horizon_s: f64,
+    /// Number of steps (knots after the start) in the horizon.
+    pub steps: usize,
+    /// Sensing radius, m: only obstacles intersecting this sphere around the vehicle become
+    /// known (and stay known). `inf` knows the whole world.
+    pub sensing_radius_m: f64,
+    /// Solve budget, s: each plan starts this far ahead on the current plan.
+    pub solve_budget_s: f64,
+    /// Replan period, s of sim time.
+    pub replan_period_s: f64,
+    /// Discard plans whose measured wall time exceeds `solve_budget_s` (makes flights depend
+    /// on the machine; off by default).
+    pub enforce_wall_budget: bool,
+    /// Weight of the stage position cost Σ‖p_k − g‖², 1/m².
+    pub position_weight: f64,
+    /// Weight of the snap cost Σ‖s_k‖².
+    pub snap_weight: f64,
+    /// Weight of the terminal position cost.
+    pub terminal_weight: f64,
+    /// Divide the terminal cost by the distance from the plan's start to the goal (≥ 1 m).
+    pub terminal_normalised: bool,
+    /// Per-axis speed limit, m/s.
+    pub max_velocity_mps: f64,
+    /// Per-axis acceleration limit, m/s².
+    pub max_acceleration_mps2: f64,
+    /// Per-axis jerk limit, m/s³.
+    pub max_jerk_mps3: f64,
+    /// Per-axis snap limit, m/s⁴.
+    pub max_snap_mps4: f64,
+    /// The flight ends when the reference is within this distance of the goal, at rest.
+    pub goal_tolerance_m: f64,
+    /// Extra clearance kept from the inflated obstacles by every constraint, m.
+    pub constraint_margin_m: f64,
+    /// Obstacles whose inflated surface is within this distance of a knot of the previous
+    /// iterate get a tangent half-space at that knot, m.
+    pub activation_distance_m: f64,
+    /// Limits used by more than this fraction in the first guess enter the QP from the
+    /// start; the rest only once a solution breaks them (0 = always all of them).
+    pub bound_activation: f64,
+    /// Maximum sequential-convex-programming iterations (QPs) per replan.
+    pub scp_max_iterations: usize,
+    /// SCP stops when, at every nearly active obstacle constraint, the tangent plane of the
+    /// last linearisation is within this distance of the true surface distance, m.
+    pub scp_tolerance_m: f64,
+    /// Points checked inside every step of the continuous plan (0 = knots only).
+    pub subknot_samples: usize,
+    /// Sub-knot points where the warm start passes closer than this to an inflated
+    /// obstacle get a tangent half-space in the first QP, m.
+    pub subknot_activation_m: f64,
+    /// Clarabel's gap and feasibility tolerance.
+    pub solver_tolerance: f64,
+    /// Clarabel's iteration limit per QP.
+    pub solver_max_iterations: u32,
+    /// Clarabel's iterative refinement of the KKT solves (off: faster, and these QPs are
+    /// well scaled; a failed solve keeps the previous plan anyway).
+    pub solver_iterative_refinement: bool,
+    /// Use the global guidance path when the plan stalls.
+    pub guidance: bool,
+    /// Seed the very first plan's SCP with the guidance path over the obstacles known at
+    /// take-off (instead of hovering at the start), which picks the shortest way around.
+    pub guided_cold_start: bool,
+    /// Cell size of the guidance grid, m.
+    pub guidance_cell_m: f64,
+    /// Replans without progress that trigger the guidance.
+    pub stall_replans: usize,
+    /// Progress (decrease of the best distance to the goal) that counts, m.
+    pub stall_progress_m: f64,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        Self {
+            kind: PlannerKind::Mpc,
+            model: PlannerModel::Integrator,
+            horizon_s: 3.0,
+            steps: 15,
+            sensing_radius_m: 5.0,
+            solve_budget_s: 0.5,
+            replan_period_s: 0.5,
+            enforce_wall_budget: false,
+            position_weight: 0.0,
+            snap_weight: 0.2,
+            terminal_weight: 5e4,
+            terminal_normalised: true,
+            max_velocity_mps: 3.0,
+            max_acceleration_mps2: 2.0,
+            max_jerk_mps3: 10.0,
+            max_snap_mps4: 300.0,
+            goal_tolerance_m: 0.2,
+            constraint_margin_m: 1e-3,
+            activation_distance_m: 1.5,
+            bound_activation: 0.5,
+            scp_max_iterations: 8,
+            scp_tolerance_m: 0.01,
+            subknot_samples: 4,
+            subknot_activation_m: 0.05,
+            solver_tolerance: 1e-7,
+            solver_max_iterations: 100,
+            solver_iterative_refinement: false,
+            guidance: true,
+            guided_cold_start: true,
+            guidance_cell_m: 0.5,
+            stall_replans: 6,
+            stall_progress_m: 0.5,
+        }
+    }
+}
+
+impl PlannerConfig {
+    /// Step of the horizon, s.
+    pub fn dt_s(&self) -> f64 {
+        self.horizon_s / self.steps as f64
+    }
+
+    /// Check every value; each error names its key (`planner.steps must be ≥ 1`).
+    pub fn validate(&self) -> Result<(), Vec<String>> {
+        let mut errs = Vec::new();
+        let mut positive = |key: &str, v: f64| {
+            if !(v > 0.0) || v.is_nan() {
+                errs.push(format!("planner.{key} must be > 0 (got {v})"));
+            }
+        };
+        positive("horizon_s", self.horizon_s);
+        positive("sensing_radius_m", self.sensing_radius_m);
+        positive("replan_period_s", self.replan_period_s);
+        positive("max_velocity_mps", self.max_velocity_mps);
+        positive("max_acceleration_mps2", self.max_acceleration_mps2);
+        positive("max_jerk_mps3", self.max_jerk_mps3);
+        positive("max_snap_mps4", self.max_snap_mps4);
+        positive("goal_tolerance_m", self.goal_tolerance_m);
+        positive("scp_tolerance_m", self.scp_tolerance_m);
+        positive("solver_tolerance", self.solver_tolerance);
+        positive("guidance_cell_m", self.guidance_cell_m);
+        let mut finite = |key: &str, v: f64, allow_inf: bool| {
+            if v.is_nan() || (!allow_inf && v.is_infinite()) {
+                errs.push(format!("planner.{key} must be finite (got {v})"));
+            }
+        };
+        finite("horizon_s", self.horizon_s, false);
+        finite("sensing_radius_m", self.sensing_radius_m, true);
+        finite("replan_period_s", self.replan_period_s, false);
+        finite("solve_budget_s", self.solve_budget_s, false);
+        for (key, v) in [
+            ("max_velocity_mps", self.max_velocity_mps),
+            ("max_acceleration_mps2", self.max_acceleration_mps2),
+            ("max_jerk_mps3", self.max_jerk_mps3),
+            ("max_snap_mps4", self.max_snap_mps4),
+        ] {
+            finite(key, v, false);
+        }
+        let mut nonneg = |key: &str, v: f64| {
+            if !(v >= 0.0) || v.is_infinite() {
+                errs.push(format!("planner.{key} must be ≥ 0 and finite (got {v})"));
+            }
+        };
+        nonneg("solve_budget_s", self.solve_budget_s);
+        nonneg("position_weight", self.position_weight);
+        nonneg("snap_weight", self.snap_weight);
+        nonneg("terminal_weight", self.terminal_weight);
+        nonneg("constraint_margin_m", self.constraint_margin_m);
+        nonneg("activation_distance_m", self.activation_distance_m);
+        nonneg("stall_progress_m", self.stall_progress_m);
+        nonneg("bound_activation", self.bound_activation);
+        nonneg("subknot_activation_m", self.subknot_activation_m);
+        if self.steps < 1 {
+            errs.push("planner.steps must be ≥ 1".to_string());
+        }
+        if self.scp_max_iterations < 1 {
+            errs.push("planner.scp_max_iterations must be ≥ 1".to_string());
+        }
+        if self.solver_max_iterations < 1 {
+            errs.push("planner.solver_max_iterations must be ≥ 1".to_string());
+        }
+        if self.stall_replans < 1 {
+            errs.push("planner.stall_replans must be ≥ 1".to_string());
+        }
+        if self.position_weight == 0.0 && self.terminal_weight == 0.0 {
+            errs.push(
+                "planner.position_weight and planner.terminal_weight cannot both be 0 (nothing pulls towards the goal)"
+                    .to_string(),
+            );
+        }
+        if self.steps >= 1 && self.horizon_s > 0.0 && self.solve_budget_s >= self.horizon_s {
+            errs.push(format!(
+                "planner.solve_budget_s ({}) must be shorter than planner.horizon_s ({})",
+                self.solve_budget_s, self.horizon_s
+            ));
+        }
+        if errs.is_empty() { Ok(()) } else { Err(errs) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_seed_000_and_valid() {
+        let c = PlannerConfig::default();
+        assert_eq!(c.steps, 15);
+        assert_eq!(c.horizon_s, 3.0);
+        assert_eq!(c.max_snap_mps4, 300.0);
+        assert!((c.dt_s() - 0.2).abs() < 1e-15);
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn bad_values_name_their_key() {
+        let c = PlannerConfig {
+            steps: 0,
+            max_jerk_mps3: -1.0,
+            ..Default::default()
+        };
+        let e = c.validate().unwrap_err();
+        assert!(e.iter().any(|m| m == "planner.steps must be ≥ 1"), "{e:?}");
+        assert!(
+            e.iter()
+                .any(|m| m.starts_with("planner.max_jerk_mps3 must be > 0")),
+            "{e:?}"
+        );
+    }
+
+    #[test]
+    fn toml_rejects_unknown_keys_and_fills_defaults() {
+        let c: PlannerConfig =
+            toml::from_str("kind = \"mpc\"\nsteps = 30\nsensing_radius_m = inf").unwrap();
+        assert_eq!(c.steps, 30);
+        assert!(c.sensing_radius_m.is_infinite());
+        assert_eq!(c.horizon_s, 3.0);
+        assert!(toml::from_str::<PlannerConfig>("stepz = 3").is_err());
+        assert!(toml::from_str::<PlannerConfig>("model = \"full\"").is_err());
+    }
+}

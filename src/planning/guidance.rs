@@ -1,0 +1,306 @@
+//! Global guidance: A* on a coarse 3-D occupancy grid of the *known* (inflated) obstacles
+//! over the flight bounds. The MPC is local and can stall in front of a dead end; the
+//! guidance path gives it an intermediate goal around it. A search that finds no path is
+//! the planner's evidence that the goal cannot be reached through what it knows.
+//!
+//! A cell is blocked when its centre lies inside a known inflated obstacle.
+
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use nalgebra::Vector3;
+
+use crate::world::Obstacle;
+
+/// Occupancy grid over the flight bounds.
+#[derive(Clone, Debug)]
+pub struct GuidanceGrid {
+    /// Centre of cell (0, 0, 0), m.
+    origin: Vector3<f64>,
+    /// Cell size, m.
+    cell_m: f64,
+    /// Cells per axis.
+    dims: [usize; 3],
+    /// Blocked flags, x fastest.
+    blocked: Vec<bool>,
+}
+
+#[derive(Copy, Clone, PartialEq)]
+struct Open {
+    f: f64,
+    g: f64,
+    idx: usize,
+}
+
+impl Eq for Open {}
+
+impl Ord for Open {
+    fn cmp(&self, other: &Self) -> Ordering {
+        // Min-heap on f, ties broken by larger g then index (deterministic).
+        other
+            .f
+            .total_cmp(&self.f)
+            .then(self.g.total_cmp(&other.g))
+            .then(other.idx.cmp(&self.idx))
+    }
+}
+
+impl PartialOrd for Open {
+    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
+        Some(self.cmp(other))
+    }
+}
+
+impl GuidanceGrid {
+    /// An empty grid covering `[min, max]` with cubes of `cell_m`.
+    pub fn new(min: Vector3<f64>, max: Vector3<f64>, cell_m: f64) -> Self {
+        let mut dims = [1usize; 3];
+        for i in 0..3 {
+            dims[i] = (((max[i] - min[i]) / cell_m).floor() as usize + 1).max(1);
+        }
+        let span = Vector3::new(
+            (dims[0] - 1) as f64 * cell_m,
+            (dims[1] - 1) as f64 * cell_m,
+            (dims[2] - 1) as f64 * cell_m,
+        );
+        // Centre the lattice in the bounds.
+        let origin = min + ((max - min) - span) / 2.0;
+        Self {
+            origin,
+            cell_m,
+            dims,
+            blocked: vec![false; dims[0] * dims[1] * dims[2]],
+        }
+    }
+
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.blocked.len()
+    }
+
+    /// Whether the grid has no cells (never: at least one cell per axis).
+    pub fn is_empty(&self) -> bool {
+        self.blocked.is_empty()
+    }
+
+    fn index(&self, c: [usize; 3]) -> usize {
+        c[0] + self.dims[0] * (c[1] + self.dims[1] * c[2])
+    }
+
+    fn coords(&self, idx: usize) -> [usize; 3] {
+        let x = idx % self.dims[0];
+        let y = (idx / self.dims[0]) % self.dims[1];
+        let z = idx / (self.dims[0] * self.dims[1]);
+        [x, y, z]
+    }
+
+    /// Centre of cell `idx`, m.
+    pub fn center(&self, idx: usize) -> Vector3<f64> {
+        let c = self.coords(idx);
+        self.origin + Vector3::new(c[0] as f64, c[1] as f64, c[2] as f64) * self.cell_m
+    }
+
+    fn cell_of(&self, p: &Vector3<f64>) -> [usize; 3] {
+        let mut c = [0usize; 3];
+        for i in 0..3 {
+            let f = ((p[i] - self.origin[i]) / self.cell_m).round();
+            c[i] = f.clamp(0.0, (self.dims[i] - 1) as f64) as usize;
+        }
+        c
+    }
+
+    /// Mark the cells whose centre is inside `inflated` (an already inflated obstacle).
+    pub fn mark(&mut self, inflated: &Obstacle) {
+        let (lo, hi) = inflated.aabb();
+        let mut r0 = [0usize; 3];
+        let mut r1 = [0usize; 3];
+        for i in 0..3 {
+            let a = ((lo[i] - self.origin[i]) / self.cell_m).floor().max(0.0);
+            let b = ((hi[i] - self.origin[i]) / self.cell_m)
+                .ceil()
+                .min((self.dims[i] - 1) as f64);
+            if b < 0.0 || a > (self.dims[i] - 1) as f64 {
+                return;
+            }
+            r0[i] = a as usize;
+            r1[i] = b as usize;
+        }
+        for z in r0[2]..=r1[2] {
+            for y in r0[1]..=r1[1] {
+                for x in r0[0]..=r1[0] {
+                    let idx = self.index([x, y, z]);
+                    if !self.blocked[idx] && inflated.signed_distance(&self.center(idx)) < 0.0 {
+                        self.blocked[idx] = true;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The free cell nearest to `p` (searching outwards a few cells), if any.
+    fn nearest_free(&self, p: &Vector3<f64>) -> Option<usize> {
+        let c = self.cell_of(p);
+        let mut best: Option<(f64, usize)> = None;
+        for r in 0..=3i64 {
+            for dz in -r..=r {
+                for dy in -r..=r {
+                    for dx in -r..=r {
+                        if dx.abs().max(dy.abs()).max(dz.abs()) != r {
+                            continue;
+                        }
+                        let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
+                        if (0..3).any(|i| q[i] < 0 || q[i] >= self.dims[i] as i64) {
+                            continue;
+                        }
+                        let idx = self.index([q[0] as usize, q[1] as usize, q[2] as usize]);
+                        if self.blocked[idx] {
+                            continue;
+                        }
+                        let d = (self.center(idx) - p).norm();
+                        if best.is_none_or(|(bd, bi)| d < bd || (d == bd && idx < bi)) {
+                            best = Some((d, idx));
+                        }
+                    }
+                }
+            }
+            if best.is_some() {
+                break;
+            }
+        }
+        best.map(|(_, i)| i)
+    }
+
+    /// Shortest 26-connected path of free cell centres from `from` to `to`, starting with
+    /// `from` and ending with `to`; `None` when no free path exists.
+    pub fn search(&self, from: &Vector3<f64>, to: &Vector3<f64>) -> Option<Vec<Vector3<f64>>> {
+        let s = self.nearest_free(from)?;
+        let g = self.nearest_free(to)?;
+        let n = self.len();
+        let mut cost = vec![f64::INFINITY; n];
+        let mut parent = vec![usize::MAX; n];
+        let mut closed = vec![false; n];
+        let goal_c = self.center(g);
+        let h = |i: usize| (self.center(i) - goal_c).norm();
+        let mut open = BinaryHeap::new();
+        cost[s] = 0.0;
+        open.push(Open {
+            f: h(s),
+            g: 0.0,
+            idx: s,
+        });
+        let mut steps = Vec::with_capacity(26);
+        for dz in -1i64..=1 {
+            for dy in -1i64..=1 {
+                for dx in -1i64..=1 {
+                    if dx != 0 || dy != 0 || dz != 0 {
+                        let len = ((dx * dx + dy * dy + dz * dz) as f64).sqrt() * self.cell_m;
+                        steps.push(([dx, dy, dz], len));
+                    }
+                }
+            }
+        }
+        while let Some(Open { idx, g: gc, .. }) = open.pop() {
+            if closed[idx] {
+                continue;
+            }
+            closed[idx] = true;
+            if idx == g {
+                break;
+            }
+            let c = self.coords(idx);
+            for (d, len) in &steps {
+                let q = [c[0] as i64 + d[0], c[1] as i64 + d[1], c[2] as i64 + d[2]];
+                if (0..3).any(|i| q[i] < 0 || q[i] >= self.dims[i] as i64) {
+                    continue;
+                }
+                let j = self.index([q[0] as usize, q[1] as usize, q[2] as usize]);
+                if self.blocked[j] || closed[j] {
+                    continue;
+                }
+                let ng = gc + len;
+                if ng < cost[j] {
+                    cost[j] = ng;
+                    parent[j] = idx;
+                    open.push(Open {
+                        f: ng + h(j),
+                        g: ng,
+                        idx: j,
+                    });
+                }
+            }
+        }
+        if !closed[g] {
+            return None;
+        }
+        let mut cells = vec![g];
+        let mut cur = g;
+        while cur != s {
+            cur = parent[cur];
+            cells.push(cur);
+        }
+        cells.reverse();
+        let mut path = Vec::with_capacity(cells.len() + 2);
+        path.push(*from);
+        path.extend(cells.iter().map(|&i| self.center(i)));
+        path.push(*to);
+        Some(path)
+    }
+}
+
+/// The point at arc length `lookahead_m` along `path` measured from its start (its end if
+/// the path is shorter).
+pub fn point_along(path: &[Vector3<f64>], lookahead_m: f64) -> Vector3<f64> {
+    let mut left = lookahead_m;
+    for w in path.windows(2) {
+        let seg = (w[1] - w[0]).norm();
+        if seg >= left && seg > 0.0 {
+            return w[0] + (w[1] - w[0]) * (left / seg);
+        }
+        left -= seg;
+    }
+    *path.last().expect("non-empty path")
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::Shape;
+
+    #[test]
+    fn finds_a_way_around_a_wall_and_none_through_a_closed_one() {
+        let mut g = GuidanceGrid::new(Vector3::zeros(), Vector3::new(10.0, 10.0, 4.0), 0.5);
+        // Wall across y = 5 with a gap at x > 8.
+        g.mark(&Obstacle {
+            center: Vector3::new(4.0, 5.0, 2.0),
+            shape: Shape::Box {
+                half_extents: Vector3::new(4.0, 0.3, 3.0),
+            },
+        });
+        let p = g
+            .search(&Vector3::new(2.0, 1.0, 2.0), &Vector3::new(2.0, 9.0, 2.0))
+            .expect("path around the wall");
+        assert!(p.iter().any(|q| q.x > 8.0));
+        // Close the gap.
+        g.mark(&Obstacle {
+            center: Vector3::new(9.0, 5.0, 2.0),
+            shape: Shape::Box {
+                half_extents: Vector3::new(1.5, 0.3, 3.0),
+            },
+        });
+        assert!(
+            g.search(&Vector3::new(2.0, 1.0, 2.0), &Vector3::new(2.0, 9.0, 2.0))
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn point_along_interpolates() {
+        let path = [
+            Vector3::zeros(),
+            Vector3::new(1.0, 0.0, 0.0),
+            Vector3::new(1.0, 2.0, 0.0),
+        ];
+        assert!((point_along(&path, 2.0) - Vector3::new(1.0, 1.0, 0.0)).norm() < 1e-12);
+        assert_eq!(point_along(&path, 10.0), path[2]);
+    }
+}

@@ -1,0 +1,28 @@
+//! Planning: the receding-horizon MPC of seed 000 (formulation 1, chain of integrators)
+//! for unknown cluttered worlds, and the global guidance it falls back on.
+//!
+//! - [`chain`]: the exact zero-order-hold chain of integrators and the piecewise-quartic
+//!   [`Plan`] it produces;
+//! - [`qp`]: one convex subproblem assembled for clarabel;
+//! - [`mpc`]: [`MpcPlanner`], sensing, sequential convex programming, replan timing, the
+//!   [`ReferenceSource`](crate::trajectory::ReferenceSource) the simulation flies;
+//! - [`guidance`]: A* over the known obstacles for dead ends;
+//! - [`config`]: [`PlannerConfig`], the `[planner]` table.
+//!
+//! Names: times end in `_s`, `t0_s` is a plan's first knot; `step` indexes the N steps of a
+//! horizon (knot `k` is at `t0 + k·dt`); `tau_s` is time inside a step. Obstacles handed to
+//! the optimiser are always already inflated by the collision radius.
+
+pub mod chain;
+pub mod config;
+pub mod guidance;
+pub mod mpc;
+pub mod qp;
+
+pub use chain::{ChainState, Discretisation, Plan};
+pub use config::{PlannerConfig, PlannerKind, PlannerModel};
+pub use guidance::GuidanceGrid;
+pub use mpc::{
+    LocalProblem, MpcPlanner, PlannerError, PlannerOnlyFlight, Progress, ScpResult, SolveFailure,
+    benchmark_problem_a, fly_planner_only, plan_cost, solve_scp,
+};

@@ -1,0 +1,914 @@
+//! [`MpcPlanner`]: the receding-horizon planner flown as a [`ReferenceSource`].
+//!
+//! Each replan (every `replan_period_s` of sim time) senses, then solves a short sequence
+//! of convex QPs (sequential convex programming): at every knot, and at the sub-knot times
+//! where an earlier iterate's continuous polynomial cut into an obstacle, the inflated
+//! obstacle is replaced by its tangent half-space at the projection of the previous
+//! iterate. The first iterate is the current plan shifted to the new start. Every
+//! half-space is a supporting plane of a convex obstacle, so a plan that satisfies them is
+//! collision-free there; the continuous check between knots decides acceptance.
+//!
+//! Invariants: every accepted plan ends at rest, stays in the flight bounds and the
+//! sensing ball shrunk by the collision radius, and clears every known inflated obstacle
+//! at its knots and at every checked sub-knot time. A failed, infeasible or (optionally)
+//! late solve keeps the previous plan. Nothing depends on wall-clock time unless
+//! `enforce_wall_budget` is set.
+
+use std::collections::VecDeque;
+use std::time::Instant;
+
+use nalgebra::Vector3;
+
+use super::chain::{ChainState, Plan};
+use super::config::PlannerConfig;
+use super::guidance::{GuidanceGrid, point_along};
+use super::qp::{BallPoint, Cut, QpProblem, QpSettings, bound_index};
+use crate::dynamics::State;
+use crate::trajectory::{FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
+use crate::world::{Obstacle, World};
+
+/// Why a planner cannot be built.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+pub enum PlannerError {
+    /// Invalid configuration values (each message names its key).
+    #[error("invalid planner configuration: {}", .0.join("; "))]
+    Config(Vec<String>),
+    /// The mission cannot be flown.
+    #[error("{0}")]
+    Mission(String),
+}
+
+/// Why one replan produced no plan.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SolveFailure {
+    /// The QP solver failed or found the problem infeasible.
+    Solver(String),
+    /// SCP ran out of iterations without a plan that passes the continuous check.
+    Unsafe,
+}
+
+/// Outcome of one SCP solve.
+#[derive(Clone, Debug)]
+pub struct ScpResult {
+    /// The accepted plan.
+    pub plan: Plan,
+    /// QPs solved.
+    pub qps: usize,
+    /// Interior-point iterations summed over the QPs.
+    pub iterations: usize,
+}
+
+/// The local problem of one replan: everything the SCP needs.
+#[derive(Clone, Debug)]
+pub struct LocalProblem<'a> {
+    /// Plan start state and its time.
+    pub start: ChainState,
+    /// Sim time of the start, s.
+    pub t0_s: f64,
+    /// (Intermediate) goal.
+    pub goal: Vector3<f64>,
+    /// Known obstacles, inflated by the collision radius.
+    pub obstacles: Vec<&'a Obstacle>,
+    /// Flight bounds shrunk by the collision radius.
+    pub bounds: (Vector3<f64>, Vector3<f64>),
+    /// Sensing ball (centre, radius already shrunk) when sensing is finite.
+    pub ball: Option<(Vector3<f64>, f64)>,
+}
+
+/// What the continuous check found wrong with a plan.
+#[derive(Default, Debug)]
+struct Violations {
+    /// Sub-knot times (step, τ) that cut into an obstacle.
+    obstacle_points: Vec<(usize, f64)>,
+    /// Knots inside an obstacle or out of bounds (handled by re-linearisation).
+    knots: usize,
+    /// Sub-knot limit cuts to add.
+    limit_cuts: Vec<Cut>,
+    /// Sub-knot points outside the sensing ball.
+    ball_points: Vec<BallPoint>,
+}
+
+impl Violations {
+    fn is_empty(&self) -> bool {
+        self.obstacle_points.is_empty()
+            && self.knots == 0
+            && self.limit_cuts.is_empty()
+            && self.ball_points.is_empty()
+    }
+}
+
+/// Sequential convex programming for one replan. `guess` is sampled at the knot and
+/// sub-knot times for the first linearisation.
+pub fn solve_scp(
+    cfg: &PlannerConfig,
+    prob: &LocalProblem<'_>,
+    guess: &Plan,
+) -> Result<ScpResult, SolveFailure> {
+    let n = cfg.steps;
+    let dt = cfg.dt_s();
+    let lim = [
+        cfg.max_velocity_mps,
+        cfg.max_acceleration_mps2,
+        cfg.max_jerk_mps3,
+        cfg.max_snap_mps4,
+    ];
+    let d_goal = if cfg.terminal_normalised {
+        (prob.start.p - prob.goal).norm().max(1.0)
+    } else {
+        1.0
+    };
+    let mut qp = QpProblem {
+        start: prob.start,
+        goal: prob.goal,
+        dt_s: dt,
+        steps: n,
+        position_weight: cfg.position_weight,
+        snap_weight: cfg.snap_weight,
+        terminal_weight: cfg.terminal_weight / d_goal,
+        limits: lim,
+        cuts: Vec::new(),
+        ball: prob.ball,
+        ball_points: (0..n).map(|k| BallPoint { step: k, tau_s: dt }).collect(),
+        bound_mask: None,
+    };
+    // Limits that the guess uses by more than half are constrained from the start; the
+    // others are added when a solution breaks them.
+    let mut mask = vec![false; 12 * n];
+    for k in 0..n {
+        let (x, s) = guess.state_at(prob.t0_s + (k as f64 + 1.0) * dt);
+        let (_, s_k) = guess.state_at(prob.t0_s + (k as f64 + 0.5) * dt);
+        let _ = s;
+        for ax in 0..3 {
+            for order in 1..=4 {
+                let val = if order == 4 {
+                    s_k[ax]
+                } else {
+                    x.order(order)[ax]
+                };
+                if val.abs() > cfg.bound_activation * lim[order - 1] {
+                    mask[bound_index(k, ax, order)] = true;
+                }
+            }
+        }
+    }
+    let settings = QpSettings {
+        tolerance: cfg.solver_tolerance,
+        max_iterations: cfg.solver_max_iterations,
+        iterative_refinement: cfg.solver_iterative_refinement,
+    };
+    let mut sub_points: Vec<(usize, f64)> = Vec::new();
+    let mut limit_cuts: Vec<Cut> = Vec::new();
+    let mut reference = guess.clone();
+    let mut best_safe: Option<Plan> = None;
+    let mut iterations = 0usize;
+    let mut qps = 0usize;
+    for it in 0..cfg.scp_max_iterations {
+        qp.cuts.clear();
+        let t0 = prob.t0_s;
+        let mut lin = Vec::new();
+        for k in 0..n {
+            linearise_at(cfg, prob, &reference, t0, k, dt, dt, &mut qp.cuts, &mut lin);
+        }
+        for &(k, tau) in &sub_points {
+            linearise_at(
+                cfg,
+                prob,
+                &reference,
+                t0,
+                k,
+                tau,
+                dt,
+                &mut qp.cuts,
+                &mut lin,
+            );
+        }
+        // Sub-knot times where the reference runs close to an obstacle get their tangent
+        // planes up front (the warm start predicts where the polynomial will graze).
+        if it == 0 && cfg.subknot_samples > 0 {
+            for k in 0..n {
+                for i in 1..=cfg.subknot_samples {
+                    let tau = dt * i as f64 / (cfg.subknot_samples + 1) as f64;
+                    let x = reference.sample(t0 + k as f64 * dt + tau);
+                    // Likewise v and a, which are polynomials between the knots and can
+                    // overshoot their knot limits there.
+                    for (order, val, l) in [(1, x.v, lim[0]), (2, x.a, lim[1])] {
+                        for a in 0..3 {
+                            if val[a].abs() > 0.9 * l {
+                                let mut nrm = Vector3::zeros();
+                                nrm[a] = -val[a].signum();
+                                limit_cuts.push(Cut {
+                                    step: k,
+                                    tau_s: tau,
+                                    order,
+                                    normal: nrm,
+                                    rhs: -l,
+                                });
+                            }
+                        }
+                    }
+                    let p = x.p;
+                    if prob
+                        .obstacles
+                        .iter()
+                        .any(|o| o.signed_distance(&p) < cfg.subknot_activation_m)
+                    {
+                        sub_points.push((k, tau));
+                        linearise_at(
+                            cfg,
+                            prob,
+                            &reference,
+                            t0,
+                            k,
+                            tau,
+                            dt,
+                            &mut qp.cuts,
+                            &mut lin,
+                        );
+                    }
+                }
+            }
+        }
+        qp.cuts.extend_from_slice(&limit_cuts);
+        let mut tries = 0;
+        let plan = loop {
+            qp.bound_mask = Some(mask.clone());
+            let sol = qp
+                .solve(&settings)
+                .map_err(|e| SolveFailure::Solver(e.to_string()))?;
+            qps += 1;
+            iterations += sol.iterations as usize;
+            let plan = Plan::rollout(t0, dt, prob.start, sol.snaps);
+            tries += 1;
+            // A relaxation that broke a left-out limit is not this linearisation's
+            // solution: add the broken limits (after three tries, all) and solve again.
+            if add_broken_limits(&plan, &lim, &mut mask) == 0 {
+                break plan;
+            }
+            if tries >= 3 {
+                mask.iter_mut().for_each(|m| *m = true);
+            }
+        };
+        let viol = check_plan(cfg, prob, &plan);
+        // Converged when re-linearising at the new iterate could not relax any nearly
+        // active obstacle constraint by more than the tolerance: the gap between the true
+        // distance and the tangent plane (≥ 0 for convex obstacles) is small wherever the
+        // plane is within 5 cm of active.
+        let moved = lin
+            .iter()
+            .filter_map(|&(ci, oi)| {
+                let c = &qp.cuts[ci];
+                let p = plan.sample(t0 + c.step as f64 * dt + c.tau_s).p;
+                let plane = c.normal.dot(&p) - (c.rhs - cfg.constraint_margin_m);
+                (plane < 0.05).then(|| prob.obstacles[oi].signed_distance(&p) - plane)
+            })
+            .fold(0.0, f64::max);
+        let safe = viol.is_empty();
+        if safe {
+            best_safe = Some(plan.clone());
+            if moved <= cfg.scp_tolerance_m {
+                break;
+            }
+        } else {
+            for p in viol.obstacle_points {
+                if !sub_points.contains(&p) {
+                    sub_points.push(p);
+                }
+            }
+            limit_cuts.extend(viol.limit_cuts);
+            for b in viol.ball_points {
+                if !qp.ball_points.contains(&b) {
+                    qp.ball_points.push(b);
+                }
+            }
+        }
+        reference = plan;
+    }
+    match best_safe {
+        Some(plan) => Ok(ScpResult {
+            plan,
+            qps,
+            iterations,
+        }),
+        None => Err(SolveFailure::Unsafe),
+    }
+}
+
+/// Mark every knot limit the plan breaks (beyond a relative 1e-6) in `mask`; returns how
+/// many were newly marked (a broken limit already in the mask cannot happen beyond the
+/// solver tolerance and is ignored).
+fn add_broken_limits(plan: &Plan, lim: &[f64; 4], mask: &mut [bool]) -> usize {
+    let mut added = 0;
+    let n = plan.steps();
+    for k in 0..n {
+        for ax in 0..3 {
+            for order in 1..=4 {
+                if order < 4 && k + 1 == n {
+                    continue;
+                }
+                let val = if order == 4 {
+                    plan.snaps[k][ax]
+                } else {
+                    plan.knots[k + 1].order(order)[ax]
+                };
+                let i = bound_index(k, ax, order);
+                if !mask[i] && val.abs() > lim[order - 1] * (1.0 + 1e-6) {
+                    mask[i] = true;
+                    added += 1;
+                }
+            }
+        }
+    }
+    added
+}
+
+/// Tangent half-spaces (obstacles and bounds) at `τ` into step `k`, linearised at the
+/// reference curve. Obstacle cuts are also recorded in `linearised` as (cut index in
+/// `cuts`, obstacle index).
+#[allow(clippy::too_many_arguments)]
+fn linearise_at(
+    cfg: &PlannerConfig,
+    prob: &LocalProblem<'_>,
+    reference: &Plan,
+    t0: f64,
+    k: usize,
+    tau: f64,
+    dt: f64,
+    cuts: &mut Vec<Cut>,
+    linearised: &mut Vec<(usize, usize)>,
+) {
+    let p = reference.sample(t0 + k as f64 * dt + tau).p;
+    for (oi, o) in prob.obstacles.iter().enumerate() {
+        let prox = o.proximity(&p);
+        if prox.signed_distance < cfg.activation_distance_m {
+            linearised.push((cuts.len(), oi));
+            cuts.push(Cut {
+                step: k,
+                tau_s: tau,
+                order: 0,
+                normal: prox.normal,
+                rhs: prox.normal.dot(&prox.closest) + cfg.constraint_margin_m,
+            });
+        }
+    }
+    let (lo, hi) = prob.bounds;
+    for ax in 0..3 {
+        let mut e = Vector3::zeros();
+        e[ax] = 1.0;
+        if p[ax] - lo[ax] < cfg.activation_distance_m {
+            cuts.push(Cut {
+                step: k,
+                tau_s: tau,
+                order: 0,
+                normal: e,
+                rhs: lo[ax],
+            });
+        }
+        if hi[ax] - p[ax] < cfg.activation_distance_m {
+            cuts.push(Cut {
+                step: k,
+                tau_s: tau,
+                order: 0,
+                normal: -e,
+                rhs: -hi[ax],
+            });
+        }
+    }
+}
+
+/// Check the continuous plan: knots and `subknot_samples` interior points per step against
+/// the obstacles, the bounds, the sensing ball and the v/a limits (j is linear and s
+/// constant inside a step, so their knot bounds hold throughout).
+fn check_plan(cfg: &PlannerConfig, prob: &LocalProblem<'_>, plan: &Plan) -> Violations {
+    let mut v = Violations::default();
+    let dt = plan.dt_s;
+    let m = cfg.subknot_samples;
+    let reach = 3f64.sqrt() * cfg.max_velocity_mps * dt * 1.5 + cfg.activation_distance_m;
+    let (lo, hi) = prob.bounds;
+    let tol = 1e-6;
+    for k in 0..plan.steps() {
+        let x0 = plan.knots[k];
+        let s = plan.snaps[k];
+        // Knot k+1.
+        let pk = plan.knots[k + 1].p;
+        let knot_bad = prob.obstacles.iter().any(|o| o.signed_distance(&pk) < -tol)
+            || (0..3).any(|i| pk[i] < lo[i] - tol || pk[i] > hi[i] + tol);
+        if knot_bad {
+            v.knots += 1;
+        }
+        if m == 0 {
+            continue;
+        }
+        let near: Vec<&&Obstacle> = prob
+            .obstacles
+            .iter()
+            .filter(|o| o.signed_distance(&x0.p) < reach)
+            .collect();
+        for i in 1..=m {
+            let tau = dt * i as f64 / (m + 1) as f64;
+            let x = x0.advance(&s, tau);
+            if near.iter().any(|o| o.signed_distance(&x.p) < -tol)
+                || (0..3).any(|a| x.p[a] < lo[a] - tol || x.p[a] > hi[a] + tol)
+            {
+                v.obstacle_points.push((k, tau));
+            }
+            if let Some((c, r)) = prob.ball
+                && (x.p - c).norm() > r + tol
+            {
+                v.ball_points.push(BallPoint {
+                    step: k,
+                    tau_s: tau,
+                });
+            }
+            for (order, lim) in [(1, cfg.max_velocity_mps), (2, cfg.max_acceleration_mps2)] {
+                let val = x.order(order);
+                for a in 0..3 {
+                    if val[a].abs() > lim * (1.0 + 1e-6) {
+                        let mut nrm = Vector3::zeros();
+                        nrm[a] = -val[a].signum();
+                        v.limit_cuts.push(Cut {
+                            step: k,
+                            tau_s: tau,
+                            order,
+                            normal: nrm,
+                            rhs: -lim,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    v
+}
+
+/// How a flight ended (or why it has not yet).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Progress {
+    /// Still flying towards the goal.
+    Flying,
+    /// The plan start came within the goal tolerance.
+    Reached,
+    /// The planner stopped safely (at rest on its last plan) for the given reason.
+    Stopped(String),
+}
+
+/// The receding-horizon MPC planner.
+pub struct MpcPlanner {
+    cfg: PlannerConfig,
+    world: World,
+    collision_radius_m: f64,
+    inflated: Vec<Obstacle>,
+    known: Vec<bool>,
+    bounds: (Vector3<f64>, Vector3<f64>),
+    goal: Vector3<f64>,
+    /// Plans by take-over time; the front is flying now.
+    plans: VecDeque<Plan>,
+    replan_index: u64,
+    stats: PlannerStats,
+    progress: Progress,
+    /// Distance to the goal at the start of each replan.
+    history: Vec<f64>,
+    guidance_on: bool,
+    grid: Option<GuidanceGrid>,
+    grid_marked: Vec<bool>,
+    guidance_path: Vec<Vector3<f64>>,
+    guidance_goal: Option<Vector3<f64>>,
+    last_sense_p: Vector3<f64>,
+    /// Knots of every plan start (the executed knots), for checks.
+    executed_knots: Vec<Vector3<f64>>,
+    qps: Vec<usize>,
+}
+
+impl MpcPlanner {
+    /// Build a planner for flying from `start` to `goal` in `world` with a vehicle of
+    /// collision radius `collision_radius_m`. Fails with a clear message on bad
+    /// configuration values, a start or goal inside an (inflated) obstacle or a goal outside
+    /// the bounds.
+    pub fn new(
+        cfg: PlannerConfig,
+        world: &World,
+        start: Vector3<f64>,
+        goal: Vector3<f64>,
+        collision_radius_m: f64,
+    ) -> Result<Self, PlannerError> {
+        cfg.validate().map_err(PlannerError::Config)?;
+        if !(collision_radius_m >= 0.0) || !collision_radius_m.is_finite() {
+            return Err(PlannerError::Mission(format!(
+                "vehicle collision radius must be ≥ 0 (got {collision_radius_m})"
+            )));
+        }
+        let r = collision_radius_m;
+        let lo = world.bounds_min.add_scalar(r);
+        let hi = world.bounds_max.add_scalar(-r);
+        if (0..3).any(|i| lo[i] > hi[i]) {
+            return Err(PlannerError::Mission(
+                "the flight bounds are smaller than the vehicle".to_string(),
+            ));
+        }
+        let inside = |p: &Vector3<f64>| (0..3).all(|i| p[i] >= lo[i] && p[i] <= hi[i]);
+        for (name, p) in [("start", start), ("goal", goal)] {
+            if !inside(&p) {
+                return Err(PlannerError::Mission(format!(
+                    "mission.{name} {:?} is outside the flight bounds (shrunk by the collision radius {r} m)",
+                    p.as_slice()
+                )));
+            }
+            for (i, o) in world.obstacles.iter().enumerate() {
+                let d = o.signed_distance(&p);
+                if d < r {
+                    return Err(PlannerError::Mission(format!(
+                        "mission.{name} {:?} is inside obstacle {i} ({}) inflated by the collision radius {r} m (clearance {d:.3} m)",
+                        p.as_slice(),
+                        o.kind_name()
+                    )));
+                }
+            }
+        }
+        let inflated = world.obstacles.iter().map(|o| o.inflated(r)).collect();
+        let n_obs = world.obstacles.len();
+        Ok(Self {
+            cfg,
+            world: world.clone(),
+            collision_radius_m: r,
+            inflated,
+            known: vec![false; n_obs],
+            bounds: (lo, hi),
+            goal,
+            plans: VecDeque::from([Plan::hold(0.0, start)]),
+            replan_index: 0,
+            stats: PlannerStats::default(),
+            progress: Progress::Flying,
+            history: Vec::new(),
+            guidance_on: false,
+            grid: None,
+            grid_marked: vec![false; n_obs],
+            guidance_path: Vec::new(),
+            guidance_goal: None,
+            last_sense_p: start,
+            executed_knots: vec![start],
+            qps: Vec::new(),
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &PlannerConfig {
+        &self.cfg
+    }
+
+    /// How the flight stands.
+    pub fn progress(&self) -> &Progress {
+        &self.progress
+    }
+
+    /// Whether the planner has finished (goal reached or stopped); the last plan then
+    /// brings the vehicle to rest.
+    pub fn finished(&self) -> bool {
+        self.progress != Progress::Flying
+    }
+
+    /// Start positions of every accepted plan (the knots the vehicle is sent through).
+    pub fn executed_knots(&self) -> &[Vector3<f64>] {
+        &self.executed_knots
+    }
+
+    /// QPs solved per replan.
+    pub fn qps_per_replan(&self) -> &[usize] {
+        &self.qps
+    }
+
+    /// Which obstacles the planner knows.
+    pub fn known(&self) -> &[bool] {
+        &self.known
+    }
+
+    /// The plan flying at sim time `t_s` (the latest one that has taken over).
+    pub fn plan_at(&self, t_s: f64) -> &Plan {
+        self.plans
+            .iter()
+            .rev()
+            .find(|p| p.t0_s <= t_s + 1e-12)
+            .unwrap_or_else(|| self.plans.front().expect("at least one plan"))
+    }
+
+    /// Every plan still queued (the flying one first).
+    pub fn plans(&self) -> impl Iterator<Item = &Plan> {
+        self.plans.iter()
+    }
+
+    fn sense(&mut self, p: &Vector3<f64>) {
+        self.last_sense_p = *p;
+        for (i, o) in self.world.obstacles.iter().enumerate() {
+            if !self.known[i] && o.intersects_sphere(p, self.cfg.sensing_radius_m) {
+                self.known[i] = true;
+            }
+        }
+    }
+
+    /// Replan now (sim time `t_s`, vehicle state `state`). Normally driven by
+    /// [`ReferenceSource::reference`].
+    pub fn replan(&mut self, t_s: f64, state: &State) {
+        self.sense(&state.p);
+        let t_start = t_s + self.cfg.solve_budget_s;
+        let current = self.plan_at(t_start).clone();
+        let (x0, _) = current.state_at(t_start);
+        let d_goal = (x0.p - self.goal).norm();
+        if d_goal <= self.cfg.goal_tolerance_m {
+            self.progress = Progress::Reached;
+            return;
+        }
+        self.history.push(d_goal);
+        self.update_guidance(&x0.p);
+        if self.finished() {
+            return;
+        }
+        let goal = self.guidance_goal.unwrap_or(self.goal);
+        let r = self.cfg.sensing_radius_m;
+        let ball = if r.is_finite() {
+            Some((state.p, r - self.collision_radius_m))
+        } else {
+            None
+        };
+        let cold_guess = if self.replan_index == 0 && self.cfg.guided_cold_start {
+            self.cold_guess(&x0, t_start, &goal)
+        } else {
+            None
+        };
+        let obstacles: Vec<&Obstacle> = self
+            .inflated
+            .iter()
+            .zip(&self.known)
+            .filter(|(_, k)| **k)
+            .map(|(o, _)| o)
+            .collect();
+        let prob = LocalProblem {
+            start: x0,
+            t0_s: t_start,
+            goal,
+            obstacles,
+            bounds: self.bounds,
+            ball,
+        };
+        let clock = Instant::now();
+        let result = solve_scp(&self.cfg, &prob, cold_guess.as_ref().unwrap_or(&current));
+        let wall_s = clock.elapsed().as_secs_f64();
+        self.stats.replans += 1;
+        self.stats.solve_ms.push(wall_s * 1e3);
+        let late = wall_s > self.cfg.solve_budget_s;
+        if late {
+            self.stats.late_solves += 1;
+        }
+        match result {
+            Ok(res) => {
+                self.stats.qp_iterations.push(res.iterations);
+                self.qps.push(res.qps);
+                if late && self.cfg.enforce_wall_budget {
+                    return;
+                }
+                self.executed_knots.push(res.plan.knots[0].p);
+                // Plans taking over after this one are superseded.
+                while self.plans.len() > 1 && self.plans.back().is_some_and(|p| p.t0_s >= t_start) {
+                    self.plans.pop_back();
+                }
+                self.plans.push_back(res.plan);
+            }
+            Err(_) => {
+                self.stats.failed_solves += 1;
+                self.stats.qp_iterations.push(0);
+                self.qps.push(0);
+            }
+        }
+    }
+
+    /// The guidance grid with every known obstacle marked.
+    fn marked_grid(&mut self) -> &GuidanceGrid {
+        let grid = self.grid.get_or_insert_with(|| {
+            GuidanceGrid::new(self.bounds.0, self.bounds.1, self.cfg.guidance_cell_m)
+        });
+        for (i, o) in self.inflated.iter().enumerate() {
+            if self.known[i] && !self.grid_marked[i] {
+                grid.mark(o);
+                self.grid_marked[i] = true;
+            }
+        }
+        grid
+    }
+
+    /// First-plan guess: the knots move along the guidance path at half the speed limit.
+    fn cold_guess(&mut self, x0: &ChainState, t0_s: f64, goal: &Vector3<f64>) -> Option<Plan> {
+        let path = self.marked_grid().search(&x0.p, goal)?;
+        let dt = self.cfg.dt_s();
+        let knots = (0..=self.cfg.steps)
+            .map(|k| {
+                ChainState::at_rest(point_along(
+                    &path,
+                    0.5 * self.cfg.max_velocity_mps * dt * k as f64,
+                ))
+            })
+            .collect();
+        Some(Plan {
+            t0_s,
+            dt_s: dt,
+            knots,
+            snaps: vec![Vector3::zeros(); self.cfg.steps],
+        })
+    }
+
+    fn update_guidance(&mut self, p: &Vector3<f64>) {
+        if !self.cfg.guidance {
+            return;
+        }
+        let w = self.cfg.stall_replans;
+        if !self.guidance_on && self.history.len() > w {
+            let h = &self.history;
+            let before = h[..h.len() - w]
+                .iter()
+                .cloned()
+                .fold(f64::INFINITY, f64::min);
+            let recent = h[h.len() - w..]
+                .iter()
+                .cloned()
+                .fold(f64::INFINITY, f64::min);
+            if before - recent < self.cfg.stall_progress_m {
+                self.guidance_on = true;
+            }
+        }
+        if !self.guidance_on {
+            return;
+        }
+        let goal = self.goal;
+        match self.marked_grid().search(p, &goal) {
+            Some(path) => {
+                let look = if self.cfg.sensing_radius_m.is_finite() {
+                    (self.cfg.sensing_radius_m - self.collision_radius_m) * 0.8
+                } else {
+                    self.cfg.max_velocity_mps * self.cfg.horizon_s
+                };
+                let target = point_along(&path, look.max(self.cfg.guidance_cell_m));
+                self.guidance_goal = Some(target);
+                self.guidance_path = path;
+            }
+            None => {
+                self.guidance_goal = None;
+                self.guidance_path.clear();
+                let reason =
+                    "no path to the goal through the known obstacles (guidance search exhausted)"
+                        .to_string();
+                self.stats.stop_reason = Some(reason.clone());
+                self.progress = Progress::Stopped(reason);
+            }
+        }
+    }
+
+    /// Drop plans that have been superseded by time `t_s`.
+    fn advance(&mut self, t_s: f64) {
+        while self.plans.len() > 1 && self.plans[1].t0_s <= t_s + 1e-12 {
+            self.plans.pop_front();
+        }
+    }
+
+    /// Next scheduled replan time, s.
+    pub fn next_replan_s(&self) -> f64 {
+        self.replan_index as f64 * self.cfg.replan_period_s
+    }
+}
+
+impl ReferenceSource for MpcPlanner {
+    fn reference(&mut self, t_s: f64, state: &State) -> FlatOutput {
+        while !self.finished() && t_s + 1e-9 >= self.next_replan_s() {
+            let tr = self.next_replan_s();
+            self.replan(tr, state);
+            self.replan_index += 1;
+        }
+        self.advance(t_s);
+        self.plan_at(t_s).sample(t_s)
+    }
+
+    fn duration(&self) -> Option<f64> {
+        None
+    }
+
+    fn preview(&self) -> Option<PlanPreview> {
+        let plan = self.plans.back().expect("at least one plan");
+        Some(PlanPreview {
+            knots: plan.knots.iter().map(|k| k.p).collect(),
+            curve: plan.curve(8),
+            sensing_radius_m: self.cfg.sensing_radius_m,
+            known_obstacles: self.known.clone(),
+            guidance_goal: self.guidance_goal,
+            guidance_path: self.guidance_path.clone(),
+        })
+    }
+
+    fn stats(&self) -> Option<PlannerStats> {
+        Some(self.stats.clone())
+    }
+}
+
+/// The benchmark's cost of a plan: `Σ_{k=1..N} w_p‖p_k − g‖² + w_s Σ_{k=0..N−1} ‖s_k‖²`.
+pub fn plan_cost(plan: &Plan, goal: &Vector3<f64>, position_weight: f64, snap_weight: f64) -> f64 {
+    let pos: f64 = plan.knots[1..]
+        .iter()
+        .map(|k| (k.p - goal).norm_squared())
+        .sum();
+    let snap: f64 = plan.snaps.iter().map(|s| s.norm_squared()).sum();
+    position_weight * pos + snap_weight * snap
+}
+
+/// A flight with perfect tracking: the vehicle is wherever the reference is.
+#[derive(Clone, Debug)]
+pub struct PlannerOnlyFlight {
+    /// Reference samples `(t, flat output)` every `dt_s`.
+    pub samples: Vec<(f64, FlatOutput)>,
+    /// How it ended.
+    pub progress: Progress,
+    /// Sim time when the planner finished, s (`None` if it ran out of time).
+    pub finished_s: Option<f64>,
+}
+
+/// Fly `planner` with perfect tracking, sampling its reference every `dt_s` until it
+/// finishes (goal reached or stopped; then until its last plan is at rest) or `max_s`.
+pub fn fly_planner_only(planner: &mut MpcPlanner, dt_s: f64, max_s: f64) -> PlannerOnlyFlight {
+    let mut samples = Vec::new();
+    let mut state = State::at_rest(planner.plan_at(0.0).knots[0].p);
+    let mut finished_s = None;
+    let mut i = 0u64;
+    loop {
+        let t = i as f64 * dt_s;
+        if t > max_s + 1e-9 {
+            break;
+        }
+        let r = planner.reference(t, &state);
+        state.p = r.p;
+        state.v = r.v;
+        samples.push((t, r));
+        if planner.finished() && finished_s.is_none() {
+            finished_s = Some(t);
+        }
+        if let Some(tf) = finished_s {
+            let end = planner.plans().last().map_or(tf, |p| p.end_s());
+            if t >= end {
+                break;
+            }
+        }
+        i += 1;
+    }
+    PlannerOnlyFlight {
+        samples,
+        progress: planner.progress().clone(),
+        finished_s,
+    }
+}
+
+/// Benchmark problem A of REFERENCE.md: its planner settings, world, start, goal and the
+/// obstacle margin (used as the collision radius).
+pub fn benchmark_problem_a() -> (PlannerConfig, World, Vector3<f64>, Vector3<f64>, f64) {
+    use crate::world::{Axis, Shape};
+    let cfg = PlannerConfig {
+        horizon_s: 3.0,
+        steps: 30,
+        sensing_radius_m: f64::INFINITY,
+        solve_budget_s: 0.0,
+        replan_period_s: 0.1,
+        position_weight: 1.0,
+        snap_weight: 1e-3,
+        terminal_weight: 0.0,
+        terminal_normalised: false,
+        max_velocity_mps: 3.0,
+        max_acceleration_mps2: 5.0,
+        max_jerk_mps3: 20.0,
+        max_snap_mps4: 100.0,
+        goal_tolerance_m: 0.1,
+        constraint_margin_m: 0.0,
+        guidance: false,
+        ..PlannerConfig::default()
+    };
+    let cyl = |x: f64, y: f64| Obstacle {
+        center: Vector3::new(x, y, 0.0),
+        shape: Shape::Cylinder {
+            axis: Axis::Z,
+            radius: 0.8,
+            half_length: None,
+        },
+    };
+    let world = World {
+        bounds_min: Vector3::new(-10.0, -10.0, -10.0),
+        bounds_max: Vector3::new(20.0, 10.0, 10.0),
+        obstacles: vec![
+            cyl(3.0, 0.2),
+            cyl(5.5, -0.5),
+            cyl(7.5, 0.4),
+            Obstacle {
+                center: Vector3::new(4.5, 1.5, 1.5),
+                shape: Shape::Ellipsoid {
+                    semi_axes: Vector3::new(1.0, 0.7, 0.7),
+                },
+            },
+        ],
+    };
+    (
+        cfg,
+        world,
+        Vector3::new(0.0, 0.0, 1.0),
+        Vector3::new(10.0, 0.0, 1.0),
+        0.25,
+    )
+}

@@ -1,0 +1,424 @@
+//! One convex subproblem of the MPC: a sparse QP (plus second-order cones for the sensing
+//! ball) over the knot states, assembled for clarabel.
+//!
+//! Decision variables, stage by stage (an ordering that keeps the KKT system banded):
+//! for knots `k = 1..N−1` the 12 values `(p, v, a, j)` per axis, and for knot `N` only `p`
+//! (its `v = a = j = 0` is the terminal stop, substituted as constants, like knot 0's given
+//! state). The snap is eliminated: `s_k = (j_{k+1} − j_k)/dt` is exact for the ZOH chain,
+//! so the dynamics leave three equality rows per axis and step. Every constraint is a
+//! [`Cut`]: a linear inequality on one derivative of the continuous plan at a time inside
+//! a step (at a knot or between knots).
+
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+use nalgebra::Vector3;
+
+use super::chain::{ChainState, Discretisation};
+
+/// A linear inequality `n · x⁽ᵒ⁾(t_k + τ) ≥ rhs` on derivative `order` of the plan at
+/// `τ` into step `step` (`0 < τ ≤ dt`; `τ = dt` is knot `step + 1`).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Cut {
+    /// Step index, 0..N−1.
+    pub step: usize,
+    /// Time into the step, s.
+    pub tau_s: f64,
+    /// Derivative order (0 = position).
+    pub order: usize,
+    /// Direction.
+    pub normal: Vector3<f64>,
+    /// Lower bound of `n · x`.
+    pub rhs: f64,
+}
+
+/// A point of the plan that must stay inside a ball (the sensing sphere).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct BallPoint {
+    /// Step index, 0..N−1.
+    pub step: usize,
+    /// Time into the step, s (`dt` = the next knot).
+    pub tau_s: f64,
+}
+
+/// Data of one QP.
+#[derive(Clone, Debug)]
+pub struct QpProblem {
+    /// Plan start (knot 0), fixed.
+    pub start: ChainState,
+    /// Goal of the cost, m.
+    pub goal: Vector3<f64>,
+    /// Step, s.
+    pub dt_s: f64,
+    /// Number of steps N ≥ 1.
+    pub steps: usize,
+    /// Stage position weight.
+    pub position_weight: f64,
+    /// Snap weight.
+    pub snap_weight: f64,
+    /// Terminal position weight (already normalised).
+    pub terminal_weight: f64,
+    /// Per-axis limits of v, a, j, s.
+    pub limits: [f64; 4],
+    /// Which two-sided limit rows to include, by [`bound_index`]; `None` includes all.
+    /// Leaving out limits that cannot be active keeps the KKT system small; the caller
+    /// checks the solution against every limit.
+    pub bound_mask: Option<Vec<bool>>,
+    /// Linear cuts (obstacles, bounds, sub-knot limits).
+    pub cuts: Vec<Cut>,
+    /// Ball that `ball_points` must stay in: centre and radius.
+    pub ball: Option<(Vector3<f64>, f64)>,
+    /// Points constrained to the ball.
+    pub ball_points: Vec<BallPoint>,
+}
+
+/// Clarabel's answer.
+#[derive(Clone, Debug)]
+pub struct QpSolution {
+    /// Snaps s_0..s_{N−1}.
+    pub snaps: Vec<Vector3<f64>>,
+    /// Interior-point iterations.
+    pub iterations: u32,
+    /// Wall time of assembly and solver setup (equilibration, ordering), s.
+    pub setup_s: f64,
+    /// Wall time of the interior-point iterations, s.
+    pub solve_s: f64,
+}
+
+/// Why a QP gave no plan.
+#[derive(Clone, Debug, PartialEq)]
+pub enum QpError {
+    /// Clarabel rejected the data.
+    Setup(String),
+    /// Solver status other than solved.
+    Status(String),
+}
+
+impl std::fmt::Display for QpError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            QpError::Setup(s) => write!(f, "QP setup failed: {s}"),
+            QpError::Status(s) => write!(f, "QP not solved: {s}"),
+        }
+    }
+}
+
+/// Solver settings of a QP.
+#[derive(Clone, Copy, Debug)]
+pub struct QpSettings {
+    /// Gap / feasibility tolerance.
+    pub tolerance: f64,
+    /// Iteration limit.
+    pub max_iterations: u32,
+    /// Iterative refinement of every KKT solve (clarabel's default; costs about 40 % of
+    /// the solve time on these well-scaled QPs).
+    pub iterative_refinement: bool,
+}
+
+/// Index of the limit row of derivative `order` (1 = v, 2 = a, 3 = j at knot `step + 1`;
+/// 4 = the snap of step `step`) on `axis` in [`QpProblem::bound_mask`].
+pub fn bound_index(step: usize, axis: usize, order: usize) -> usize {
+    (step * 3 + axis) * 4 + (order - 1)
+}
+
+/// A sparse linear form `Σ c_i x_i + c0`.
+#[derive(Clone, Debug, Default)]
+struct Lin {
+    terms: Vec<(usize, f64)>,
+    c0: f64,
+}
+
+impl Lin {
+    fn add(&mut self, other: &Lin, scale: f64) {
+        for &(i, c) in &other.terms {
+            self.terms.push((i, c * scale));
+        }
+        self.c0 += other.c0 * scale;
+    }
+}
+
+/// Variable layout.
+struct Layout {
+    steps: usize,
+}
+
+impl Layout {
+    fn n_vars(&self) -> usize {
+        12 * self.steps - 9
+    }
+
+    /// State component `order` of `axis` at knot `k` as a linear form.
+    fn comp(&self, start: &ChainState, k: usize, axis: usize, order: usize) -> Lin {
+        if k == 0 {
+            return Lin {
+                terms: Vec::new(),
+                c0: start.order(order)[axis],
+            };
+        }
+        if k == self.steps && order > 0 {
+            return Lin::default();
+        }
+        Lin {
+            terms: vec![(12 * (k - 1) + 3 * order + axis, 1.0)],
+            c0: 0.0,
+        }
+    }
+
+    /// Snap of step k on `axis`.
+    fn snap(&self, start: &ChainState, k: usize, axis: usize, dt: f64) -> Lin {
+        let mut l = self.comp(start, k + 1, axis, 3);
+        l.add(&self.comp(start, k, axis, 3), -1.0);
+        let mut out = Lin::default();
+        out.add(&l, 1.0 / dt);
+        out
+    }
+
+    /// Derivative `order` on `axis` at `τ` into step `k`.
+    fn at(
+        &self,
+        start: &ChainState,
+        k: usize,
+        tau: f64,
+        axis: usize,
+        order: usize,
+        dt: f64,
+    ) -> Lin {
+        if (tau - dt).abs() <= 1e-12 * dt.max(1.0) {
+            return self.comp(start, k + 1, axis, order);
+        }
+        let row = Discretisation::sub_step_row(tau, order);
+        let mut out = Lin::default();
+        for (o, &c) in row.iter().enumerate().take(4) {
+            if c != 0.0 {
+                out.add(&self.comp(start, k, axis, o), c);
+            }
+        }
+        if row[4] != 0.0 {
+            out.add(&self.snap(start, k, axis, dt), row[4]);
+        }
+        out
+    }
+}
+
+/// Assembles rows of `A x + s = b` for one cone kind.
+#[derive(Default)]
+struct Rows {
+    i: Vec<usize>,
+    j: Vec<usize>,
+    v: Vec<f64>,
+    b: Vec<f64>,
+}
+
+impl Rows {
+    /// Row `lin(x) = 0` (zero cone) or `lin(x) ≤ 0` (nonnegative cone).
+    fn push(&mut self, lin: &Lin) {
+        let r = self.b.len();
+        for &(c, v) in &lin.terms {
+            self.i.push(r);
+            self.j.push(c);
+            self.v.push(v);
+        }
+        self.b.push(-lin.c0);
+    }
+    fn len(&self) -> usize {
+        self.b.len()
+    }
+}
+
+/// Objective `½ xᵀPx + qᵀx` accumulated from weighted squares.
+struct Objective {
+    i: Vec<usize>,
+    j: Vec<usize>,
+    v: Vec<f64>,
+    q: Vec<f64>,
+}
+
+impl Objective {
+    /// Add `w (lin(x))²`.
+    fn add_square(&mut self, w: f64, lin: &Lin) {
+        if w == 0.0 {
+            return;
+        }
+        for &(a, ca) in &lin.terms {
+            for &(b, cb) in &lin.terms {
+                if a <= b {
+                    // P_ab = 2w·c_a·c_b (upper triangle; repeated indices add up correctly).
+                    self.i.push(a);
+                    self.j.push(b);
+                    self.v.push(2.0 * w * ca * cb);
+                }
+            }
+            self.q[a] += 2.0 * w * lin.c0 * ca;
+        }
+    }
+}
+
+impl QpProblem {
+    /// Assemble and solve with clarabel.
+    pub fn solve(&self, settings: &QpSettings) -> Result<QpSolution, QpError> {
+        let clock = std::time::Instant::now();
+        let n_steps = self.steps;
+        assert!(n_steps >= 1, "a QP needs at least one step");
+        let lay = Layout { steps: n_steps };
+        let n = lay.n_vars();
+        let dt = self.dt_s;
+        let st = &self.start;
+        let mut obj = Objective {
+            i: Vec::new(),
+            j: Vec::new(),
+            v: Vec::new(),
+            q: vec![0.0; n],
+        };
+        let mut eq = Rows::default();
+        let mut ineq = Rows::default();
+        let mut soc = Rows::default();
+        let phi = Discretisation::new(dt);
+
+        for k in 0..n_steps {
+            for ax in 0..3 {
+                // Cost.
+                let mut e = lay.comp(st, k + 1, ax, 0);
+                e.c0 -= self.goal[ax];
+                obj.add_square(self.position_weight, &e);
+                if k + 1 == n_steps {
+                    obj.add_square(self.terminal_weight, &e);
+                }
+                let s = lay.snap(st, k, ax, dt);
+                obj.add_square(self.snap_weight, &s);
+                // Dynamics: x_{k+1}[o] = Σ Φ[o][i] x_k[i] + Γ[o] s_k, o = p, v, a.
+                for o in 0..3 {
+                    let mut row = lay.comp(st, k + 1, ax, o);
+                    for i in o..4 {
+                        let c = phi.phi[(o, i)];
+                        if c != 0.0 {
+                            row.add(&lay.comp(st, k, ax, i), -c);
+                        }
+                    }
+                    row.add(&s, -phi.gamma[o]);
+                    eq.push(&row);
+                }
+                let wanted = |order: usize| {
+                    self.bound_mask
+                        .as_ref()
+                        .is_none_or(|m| m[bound_index(k, ax, order)])
+                };
+                // Snap bounds ±s ≤ s_max.
+                if wanted(4) {
+                    let mut up = s.clone();
+                    up.c0 -= self.limits[3];
+                    ineq.push(&up);
+                    let mut lo = Lin::default();
+                    lo.add(&s, -1.0);
+                    lo.c0 -= self.limits[3];
+                    ineq.push(&lo);
+                }
+                // v, a, j bounds at knots 1..N−1 (knot N is at rest).
+                if k + 1 < n_steps {
+                    for o in (1..4).filter(|&o| wanted(o)) {
+                        let x = lay.comp(st, k + 1, ax, o);
+                        let mut up = x.clone();
+                        up.c0 -= self.limits[o - 1];
+                        ineq.push(&up);
+                        let mut lo = Lin::default();
+                        lo.add(&x, -1.0);
+                        lo.c0 -= self.limits[o - 1];
+                        ineq.push(&lo);
+                    }
+                }
+            }
+        }
+        for cut in &self.cuts {
+            // n·x ≥ rhs  ⇔  rhs − n·x ≤ 0.
+            let mut row = Lin {
+                terms: Vec::new(),
+                c0: cut.rhs,
+            };
+            for ax in 0..3 {
+                if cut.normal[ax] != 0.0 {
+                    row.add(
+                        &lay.at(st, cut.step, cut.tau_s, ax, cut.order, dt),
+                        -cut.normal[ax],
+                    );
+                }
+            }
+            ineq.push(&row);
+        }
+        let mut socs = 0;
+        if let Some((c, r)) = self.ball {
+            for bp in &self.ball_points {
+                // s = (r, c − p) ∈ SOC: row 0 is the constant r; rows 1..3 are p − c with A = I.
+                soc.push(&Lin {
+                    terms: Vec::new(),
+                    c0: -r,
+                });
+                for ax in 0..3 {
+                    let mut p = lay.at(st, bp.step, bp.tau_s, ax, 0, dt);
+                    // Row: A x + s = b with s = c − p ⇒ A = coefficients of p, b = c − p.c0.
+                    p.c0 -= c[ax];
+                    soc.push(&p);
+                }
+                socs += 1;
+            }
+        }
+        // Stack rows: zero cone, nonnegative cone, SOCs.
+        let m = eq.len() + ineq.len() + soc.len();
+        let mut ai = Vec::with_capacity(eq.i.len() + ineq.i.len() + soc.i.len());
+        let mut aj = Vec::with_capacity(ai.capacity());
+        let mut av = Vec::with_capacity(ai.capacity());
+        let mut b = Vec::with_capacity(m);
+        let mut off = 0;
+        for rows in [&eq, &ineq, &soc] {
+            ai.extend(rows.i.iter().map(|r| r + off));
+            aj.extend_from_slice(&rows.j);
+            av.extend_from_slice(&rows.v);
+            b.extend_from_slice(&rows.b);
+            off += rows.len();
+        }
+        let a = CscMatrix::new_from_triplets(m, n, ai, aj, av);
+        let p = CscMatrix::new_from_triplets(n, n, obj.i, obj.j, obj.v);
+        let mut cones = vec![
+            SupportedConeT::ZeroConeT(eq.len()),
+            SupportedConeT::NonnegativeConeT(ineq.len()),
+        ];
+        cones.extend((0..socs).map(|_| SupportedConeT::SecondOrderConeT(4)));
+        let tol = settings.tolerance;
+        let set = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .max_iter(settings.max_iterations)
+            .tol_gap_abs(tol)
+            .tol_gap_rel(tol)
+            .tol_feas(tol)
+            .iterative_refinement_enable(settings.iterative_refinement)
+            .build()
+            .map_err(|e| QpError::Setup(e.to_string()))?;
+        let mut solver = DefaultSolver::new(&p, &obj.q, &a, &b, &cones, set)
+            .map_err(|e| QpError::Setup(e.to_string()))?;
+        let setup_s = clock.elapsed().as_secs_f64();
+
+        solver.solve();
+        let solve_s = clock.elapsed().as_secs_f64() - setup_s;
+        let sol = &solver.solution;
+        match sol.status {
+            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+            other => return Err(QpError::Status(format!("{other:?}"))),
+        }
+        let x = &sol.x;
+        let snaps = (0..n_steps)
+            .map(|k| {
+                let mut s = Vector3::zeros();
+                for ax in 0..3 {
+                    let l = lay.snap(st, k, ax, dt);
+                    s[ax] = l.c0 + l.terms.iter().map(|&(i, c)| c * x[i]).sum::<f64>();
+                }
+                s
+            })
+            .collect();
+        Ok(QpSolution {
+            snaps,
+            iterations: sol.iterations,
+            setup_s,
+            solve_s,
+        })
+    }
+}
