@@ -10,7 +10,11 @@
 //!
 //! Nothing below `render` imports wgpu, winit or egui.
 
+pub mod control;
 pub mod dynamics;
 pub mod planning;
 pub mod trajectory;
 pub mod world;
+pub mod scenario;
+pub mod sim;
+pub mod util;

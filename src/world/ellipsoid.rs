@@ -161,7 +161,8 @@ mod tests {
             let exact = (y - e.project_local_point(&y)).norm() - 0.2;
             let pos12 = Pose::from_translation(PVec::new(y.x, y.y, y.z));
             let d = distance_support_map_support_map(&pos12, &e, &ball);
-            assert!((d - exact).abs() < 1e-6, "{d} vs {exact}");
+            // GJK stops at a relative tolerance of about 1e-6.
+            assert!((d - exact).abs() < 1e-5, "{d} vs {exact}");
         }
     }
 }
