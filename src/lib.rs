@@ -13,8 +13,8 @@
 pub mod control;
 pub mod dynamics;
 pub mod planning;
-pub mod trajectory;
-pub mod world;
 pub mod scenario;
 pub mod sim;
+pub mod trajectory;
 pub mod util;
+pub mod world;

@@ -47,7 +47,10 @@ impl ScenarioArgs {
         if let Some(name) = &self.preset {
             let p = preset(name).ok_or_else(|| {
                 let names: Vec<_> = PRESETS.iter().map(|p| p.name).collect();
-                format!("--preset {name}: no such preset (known: {})", names.join(", "))
+                format!(
+                    "--preset {name}: no such preset (known: {})",
+                    names.join(", ")
+                )
             })?;
             sets.extend(p.sets.iter().map(|s| s.to_string()));
         }
@@ -82,7 +85,8 @@ fn run(args: &RunArgs) -> Result<(), String> {
         print!("{}", summary.human());
     }
     if let Some(path) = &args.csv {
-        write_csv(path, sim.telemetry()).map_err(|e| format!("{}: cannot write CSV: {e}", path.display()))?;
+        write_csv(path, sim.telemetry())
+            .map_err(|e| format!("{}: cannot write CSV: {e}", path.display()))?;
     }
     if let Some(path) = &args.summary_json {
         let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
@@ -99,7 +103,15 @@ fn main() -> ExitCode {
         Some(Command::Presets) => {
             for p in PRESETS {
                 println!("{:<18} {}", p.name, p.description);
-                println!("{:<18} {}", "", p.sets.iter().map(|s| format!("--set {s}")).collect::<Vec<_>>().join(" "));
+                println!(
+                    "{:<18} {}",
+                    "",
+                    p.sets
+                        .iter()
+                        .map(|s| format!("--set {s}"))
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                );
             }
             Ok(())
         }

@@ -9,7 +9,8 @@ use squat::sim::{Simulation, StopReason};
 
 fn load(name: &str, sets: &[&str]) -> Scenario {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    Scenario::load(Path::new(&format!("scenarios/{name}.toml")), &sets).unwrap_or_else(|e| panic!("{e}"))
+    Scenario::load(Path::new(&format!("scenarios/{name}.toml")), &sets)
+        .unwrap_or_else(|e| panic!("{e}"))
 }
 
 fn fly(s: &Scenario) -> Simulation {
@@ -19,7 +20,12 @@ fn fly(s: &Scenario) -> Simulation {
 }
 
 fn with_preset(name: &str, extra: &[&str]) -> Vec<String> {
-    let mut v: Vec<String> = preset(name).unwrap().sets.iter().map(|s| s.to_string()).collect();
+    let mut v: Vec<String> = preset(name)
+        .unwrap()
+        .sets
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
     v.extend(extra.iter().map(|s| s.to_string()));
     v
 }
@@ -39,7 +45,10 @@ fn euler_converges_to_rk4_as_dt_shrinks() {
     let s = load("warehouse", &[]);
     let v = s.vehicle_params();
     // Open-loop spin-up and tilt: a fixed input over 1 s.
-    let input = Input { thrust_n: v.mass_kg * 11.0, moment_body_nm: Vector3::new(2e-4, -1e-4, 5e-5) };
+    let input = Input {
+        thrust_n: v.mass_kg * 11.0,
+        moment_body_nm: Vector3::new(2e-4, -1e-4, 5e-5),
+    };
     let run = |integ: Integrator, dt: f64| {
         let plant = Plant::new(v.clone(), integ);
         let mut st = State::at_rest(Vector3::zeros());
@@ -53,7 +62,10 @@ fn euler_converges_to_rk4_as_dt_shrinks() {
     let mut last = f64::INFINITY;
     for dt in [1e-2, 5e-3, 2.5e-3, 1.25e-3] {
         let e = (run(Integrator::Euler, dt).p - reference.p).norm();
-        assert!(e < last * 0.6, "Euler error {e} at dt {dt} did not shrink (previous {last})");
+        assert!(
+            e < last * 0.6,
+            "Euler error {e} at dt {dt} did not shrink (previous {last})"
+        );
         last = e;
     }
     // RK4 at a coarse step is already far better than Euler at a fine one.
@@ -68,37 +80,74 @@ fn warehouse_reaches_goal_with_mm_tracking() {
     assert!(sum.reached_goal, "{}", sum.human());
     assert!(!sum.collided);
     assert!(sum.min_clearance_m > 0.1, "{}", sum.min_clearance_m);
-    assert!(sum.rms_position_error_m <= 5e-3, "RMS {}", sum.rms_position_error_m);
+    assert!(
+        sum.rms_position_error_m <= 5e-3,
+        "RMS {}",
+        sum.rms_position_error_m
+    );
 }
 
 #[test]
 fn warehouse_with_model_error_and_integral() {
     let sum = fly(&load("warehouse", &["sim.model_error=0.05"])).summary(0.0);
-    assert!(sum.rms_position_error_m <= 10e-3, "5 % error: RMS {}", sum.rms_position_error_m);
-    assert!(sum.rms_position_error_m > 1e-3, "the offset should show without integral: {}", sum.rms_position_error_m);
-    let with_i = fly(&load("warehouse", &["sim.model_error=0.05", "controller.ki=300"])).summary(0.0);
-    assert!(with_i.rms_position_error_m <= 5e-3, "with integral: RMS {}", with_i.rms_position_error_m);
+    assert!(
+        sum.rms_position_error_m <= 10e-3,
+        "5 % error: RMS {}",
+        sum.rms_position_error_m
+    );
+    assert!(
+        sum.rms_position_error_m > 1e-3,
+        "the offset should show without integral: {}",
+        sum.rms_position_error_m
+    );
+    let with_i = fly(&load(
+        "warehouse",
+        &["sim.model_error=0.05", "controller.ki=300"],
+    ))
+    .summary(0.0);
+    assert!(
+        with_i.rms_position_error_m <= 5e-3,
+        "with integral: RMS {}",
+        with_i.rms_position_error_m
+    );
     assert!(with_i.rms_position_error_m < sum.rms_position_error_m);
 }
 
 #[test]
 fn seed_sliding_preset_diverges_with_finite_numbers() {
-    let s = Scenario::load(Path::new("scenarios/warehouse.toml"), &with_preset("seed001-sliding", &[])).unwrap();
+    let s = Scenario::load(
+        Path::new("scenarios/warehouse.toml"),
+        &with_preset("seed001-sliding", &[]),
+    )
+    .unwrap();
     let sim = fly(&s);
     let sum = sim.summary(0.0);
     assert!(sum.diverged, "{}", sum.human());
     assert_eq!(sim.stop_reason(), StopReason::Diverged);
     assert!(sim.state().is_finite());
-    assert!(sim.telemetry().iter().all(|t| t.position_error_m.is_finite() && t.input.thrust_n.is_finite()));
+    assert!(
+        sim.telemetry()
+            .iter()
+            .all(|t| t.position_error_m.is_finite() && t.input.thrust_n.is_finite())
+    );
     // The stable preset flies the same mission.
-    let ok = fly(&Scenario::load(Path::new("scenarios/warehouse.toml"), &with_preset("stable", &[])).unwrap()).summary(0.0);
+    let ok = fly(&Scenario::load(
+        Path::new("scenarios/warehouse.toml"),
+        &with_preset("stable", &[]),
+    )
+    .unwrap())
+    .summary(0.0);
     assert!(ok.reached_goal && !ok.diverged);
 }
 
 #[test]
 fn every_preset_runs_without_panic_or_nan() {
     for p in PRESETS {
-        let s = Scenario::load(Path::new("scenarios/warehouse.toml"), &with_preset(p.name, &["sim.duration=5"])).unwrap();
+        let s = Scenario::load(
+            Path::new("scenarios/warehouse.toml"),
+            &with_preset(p.name, &["sim.duration=5"]),
+        )
+        .unwrap();
         let sim = fly(&s);
         assert!(sim.state().is_finite(), "{}", p.name);
         let sum = sim.summary(0.0);
@@ -110,29 +159,55 @@ fn every_preset_runs_without_panic_or_nan() {
 fn feedforward_cuts_error_on_aggressive_scenario() {
     let with = fly(&load("aggressive", &[])).summary(0.0);
     let without = fly(&load("aggressive", &["controller.feedforward=false"])).summary(0.0);
-    assert!(with.max_speed_mps >= 4.0, "not aggressive: {} m/s", with.max_speed_mps);
+    assert!(
+        with.max_speed_mps >= 4.0,
+        "not aggressive: {} m/s",
+        with.max_speed_mps
+    );
     assert!(!with.diverged && !without.diverged);
     let ratio = without.rms_position_error_m / with.rms_position_error_m;
-    assert!(ratio >= 2.0, "feed-forward only cut RMS by {ratio:.2}× ({} vs {})", without.rms_position_error_m, with.rms_position_error_m);
+    assert!(
+        ratio >= 2.0,
+        "feed-forward only cut RMS by {ratio:.2}× ({} vs {})",
+        without.rms_position_error_m,
+        with.rms_position_error_m
+    );
 }
 
 #[test]
 fn lateral_acceleration_of_aggressive_reaches_one_g() {
     let sim = fly(&load("aggressive", &[]));
-    let max_lat = sim.telemetry().iter().map(|s| s.reference.a.xy().norm()).fold(0.0, f64::max);
+    let max_lat = sim
+        .telemetry()
+        .iter()
+        .map(|s| s.reference.a.xy().norm())
+        .fold(0.0, f64::max);
     assert!(max_lat >= 9.8, "peak lateral acceleration {max_lat} m/s²");
 }
 
 #[test]
 fn two_runs_are_bit_identical() {
-    let s = load("warehouse", &["sim.model_error=0.05", "sim.gust=[0.05, 0.05, 0.02]", "sim.duration=8"]);
+    let s = load(
+        "warehouse",
+        &[
+            "sim.model_error=0.05",
+            "sim.gust=[0.05, 0.05, 0.02]",
+            "sim.duration=8",
+        ],
+    );
     let a = fly(&s);
     let b = fly(&s);
     assert_eq!(a.telemetry().len(), b.telemetry().len());
     for (x, y) in a.telemetry().iter().zip(b.telemetry()) {
         assert_eq!(x.state.p.map(f64::to_bits), y.state.p.map(f64::to_bits));
-        assert_eq!(x.state.q.coords.map(f64::to_bits), y.state.q.coords.map(f64::to_bits));
-        assert_eq!(x.input.moment_body_nm.map(f64::to_bits), y.input.moment_body_nm.map(f64::to_bits));
+        assert_eq!(
+            x.state.q.coords.map(f64::to_bits),
+            y.state.q.coords.map(f64::to_bits)
+        );
+        assert_eq!(
+            x.input.moment_body_nm.map(f64::to_bits),
+            y.input.moment_body_nm.map(f64::to_bits)
+        );
     }
 }
 
@@ -145,7 +220,9 @@ fn every_shipped_scenario_parses_and_flies_without_collision() {
         }
         let s = Scenario::load(&path, &[]).unwrap_or_else(|e| panic!("{e}"));
         // Fixed-trajectory scenarios fly whole; planner scenarios are flown by their own tests.
-        let Ok(mut sim) = Simulation::new(&s) else { continue };
+        let Ok(mut sim) = Simulation::new(&s) else {
+            continue;
+        };
         sim.run_until(sim.duration_hint().min(40.0));
         let sum = sim.summary(0.0);
         assert!(!sum.collided, "{}: collided", path.display());
@@ -155,16 +232,38 @@ fn every_shipped_scenario_parses_and_flies_without_collision() {
 
 #[test]
 fn wind_pushes_and_the_controller_holds() {
-    let calm = fly(&load("warehouse", &["trajectory.kind=hover", "sim.duration=5"])).summary(0.0);
-    let windy = fly(&load("warehouse", &["trajectory.kind=hover", "sim.duration=5", "sim.wind=[0.2, 0.0, 0.0]"])).summary(0.0);
+    let calm = fly(&load(
+        "warehouse",
+        &["trajectory.kind=hover", "sim.duration=5"],
+    ))
+    .summary(0.0);
+    let windy = fly(&load(
+        "warehouse",
+        &[
+            "trajectory.kind=hover",
+            "sim.duration=5",
+            "sim.wind=[0.2, 0.0, 0.0]",
+        ],
+    ))
+    .summary(0.0);
     assert!(windy.max_position_error_m > calm.max_position_error_m + 1e-4);
     // Steady offset ≈ F / (m Kp) = 0.2 / (0.25·100) = 8 mm.
-    assert!((windy.final_position_error_m - 0.008).abs() < 0.002, "{}", windy.final_position_error_m);
+    assert!(
+        (windy.final_position_error_m - 0.008).abs() < 0.002,
+        "{}",
+        windy.final_position_error_m
+    );
 }
 
 #[test]
 fn actuator_limits_are_respected_and_recorded() {
-    let s = load("warehouse", &["vehicle.moment_max=[0.0004, 0.0004, 0.0004]", "sim.duration=10"]);
+    let s = load(
+        "warehouse",
+        &[
+            "vehicle.moment_max=[0.0004, 0.0004, 0.0004]",
+            "sim.duration=10",
+        ],
+    );
     let sim = fly(&s);
     let sum = sim.summary(0.0);
     assert!(sum.max_moment_nm <= 0.0004 + 1e-15);

@@ -67,8 +67,12 @@ pub struct LocalProblem<'a> {
     pub t0_s: f64,
     /// (Intermediate) goal.
     pub goal: Vector3<f64>,
-    /// Known obstacles, inflated by the collision radius.
+    /// Known obstacles (true shapes; the optimiser keeps `radius_m` from them).
     pub obstacles: Vec<&'a Obstacle>,
+    /// Collision radius: the exact inflation. A tangent plane of the true (convex) surface
+    /// moved out by `radius_m` bounds the Minkowski sum exactly, with no approximation of
+    /// the grown shape.
+    pub radius_m: f64,
     /// Flight bounds shrunk by the collision radius.
     pub bounds: (Vector3<f64>, Vector3<f64>),
     /// Sensing ball (centre, radius already shrunk) when sensing is finite.
@@ -210,7 +214,7 @@ pub fn solve_scp(
                     if prob
                         .obstacles
                         .iter()
-                        .any(|o| o.signed_distance(&p) < cfg.subknot_activation_m)
+                        .any(|o| o.signed_distance(&p) - prob.radius_m < cfg.subknot_activation_m)
                     {
                         sub_points.push((k, tau));
                         linearise_at(
@@ -259,7 +263,8 @@ pub fn solve_scp(
                 let c = &qp.cuts[ci];
                 let p = plan.sample(t0 + c.step as f64 * dt + c.tau_s).p;
                 let plane = c.normal.dot(&p) - (c.rhs - cfg.constraint_margin_m);
-                (plane < 0.05).then(|| prob.obstacles[oi].signed_distance(&p) - plane)
+                (plane < 0.05)
+                    .then(|| prob.obstacles[oi].signed_distance(&p) - prob.radius_m - plane)
             })
             .fold(0.0, f64::max);
         let safe = viol.is_empty();
@@ -339,14 +344,14 @@ fn linearise_at(
     let p = reference.sample(t0 + k as f64 * dt + tau).p;
     for (oi, o) in prob.obstacles.iter().enumerate() {
         let prox = o.proximity(&p);
-        if prox.signed_distance < cfg.activation_distance_m {
+        if prox.signed_distance - prob.radius_m < cfg.activation_distance_m {
             linearised.push((cuts.len(), oi));
             cuts.push(Cut {
                 step: k,
                 tau_s: tau,
                 order: 0,
                 normal: prox.normal,
-                rhs: prox.normal.dot(&prox.closest) + cfg.constraint_margin_m,
+                rhs: prox.normal.dot(&prox.closest) + prob.radius_m + cfg.constraint_margin_m,
             });
         }
     }
@@ -390,7 +395,10 @@ fn check_plan(cfg: &PlannerConfig, prob: &LocalProblem<'_>, plan: &Plan) -> Viol
         let s = plan.snaps[k];
         // Knot k+1.
         let pk = plan.knots[k + 1].p;
-        let knot_bad = prob.obstacles.iter().any(|o| o.signed_distance(&pk) < -tol)
+        let knot_bad = prob
+            .obstacles
+            .iter()
+            .any(|o| o.signed_distance(&pk) - prob.radius_m < -tol)
             || (0..3).any(|i| pk[i] < lo[i] - tol || pk[i] > hi[i] + tol);
         if knot_bad {
             v.knots += 1;
@@ -401,12 +409,14 @@ fn check_plan(cfg: &PlannerConfig, prob: &LocalProblem<'_>, plan: &Plan) -> Viol
         let near: Vec<&&Obstacle> = prob
             .obstacles
             .iter()
-            .filter(|o| o.signed_distance(&x0.p) < reach)
+            .filter(|o| o.signed_distance(&x0.p) - prob.radius_m < reach)
             .collect();
         for i in 1..=m {
             let tau = dt * i as f64 / (m + 1) as f64;
             let x = x0.advance(&s, tau);
-            if near.iter().any(|o| o.signed_distance(&x.p) < -tol)
+            if near
+                .iter()
+                .any(|o| o.signed_distance(&x.p) - prob.radius_m < -tol)
                 || (0..3).any(|a| x.p[a] < lo[a] - tol || x.p[a] > hi[a] + tol)
             {
                 v.obstacle_points.push((k, tau));
@@ -419,20 +429,44 @@ fn check_plan(cfg: &PlannerConfig, prob: &LocalProblem<'_>, plan: &Plan) -> Viol
                     tau_s: tau,
                 });
             }
-            for (order, lim) in [(1, cfg.max_velocity_mps), (2, cfg.max_acceleration_mps2)] {
-                let val = x.order(order);
-                for a in 0..3 {
-                    if val[a].abs() > lim * (1.0 + 1e-6) {
-                        let mut nrm = Vector3::zeros();
-                        nrm[a] = -val[a].signum();
-                        v.limit_cuts.push(Cut {
-                            step: k,
-                            tau_s: tau,
-                            order,
-                            normal: nrm,
-                            rhs: -lim,
-                        });
-                    }
+        }
+        // v (cubic) and a (quadratic) peak between the knots where their derivative
+        // vanishes: check them exactly there.
+        for ax in 0..3 {
+            let (a0, j0, s0) = (x0.a[ax], x0.j[ax], s[ax]);
+            let mut times: Vec<(usize, f64)> = Vec::new();
+            if s0 != 0.0 {
+                times.push((2, -j0 / s0));
+                // a(τ) = a0 + j0 τ + s0 τ²/2 = 0.
+                let disc = j0 * j0 - 2.0 * s0 * a0;
+                if disc >= 0.0 {
+                    let r = disc.sqrt();
+                    times.push((1, (-j0 + r) / s0));
+                    times.push((1, (-j0 - r) / s0));
+                }
+            } else if j0 != 0.0 {
+                times.push((1, -a0 / j0));
+            }
+            for (order, tau) in times {
+                if !(tau > 1e-9 && tau < dt - 1e-9) {
+                    continue;
+                }
+                let lim = if order == 1 {
+                    cfg.max_velocity_mps
+                } else {
+                    cfg.max_acceleration_mps2
+                };
+                let val = x0.advance(&s, tau).order(order)[ax];
+                if val.abs() > lim * (1.0 + 1e-6) {
+                    let mut nrm = Vector3::zeros();
+                    nrm[ax] = -val.signum();
+                    v.limit_cuts.push(Cut {
+                        step: k,
+                        tau_s: tau,
+                        order,
+                        normal: nrm,
+                        rhs: -lim,
+                    });
                 }
             }
         }
@@ -456,6 +490,7 @@ pub struct MpcPlanner {
     cfg: PlannerConfig,
     world: World,
     collision_radius_m: f64,
+    /// Obstacles grown by the collision radius, for the guidance grid only.
     inflated: Vec<Obstacle>,
     known: Vec<bool>,
     bounds: (Vector3<f64>, Vector3<f64>),
@@ -633,7 +668,8 @@ impl MpcPlanner {
             None
         };
         let obstacles: Vec<&Obstacle> = self
-            .inflated
+            .world
+            .obstacles
             .iter()
             .zip(&self.known)
             .filter(|(_, k)| **k)
@@ -644,6 +680,7 @@ impl MpcPlanner {
             t0_s: t_start,
             goal,
             obstacles,
+            radius_m: self.collision_radius_m,
             bounds: self.bounds,
             ball,
         };
@@ -800,6 +837,10 @@ impl ReferenceSource for MpcPlanner {
 
     fn stats(&self) -> Option<PlannerStats> {
         Some(self.stats.clone())
+    }
+
+    fn stopped(&self) -> bool {
+        matches!(self.progress, Progress::Stopped(_))
     }
 }
 

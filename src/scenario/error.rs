@@ -49,21 +49,31 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
     let root = DeTable::parse(text).ok()?;
     fn walk(t: &DeTable<'_>, prefix: &str, offset: usize) -> Option<String> {
         for (k, v) in t.iter() {
-            let name = if prefix.is_empty() { k.get_ref().to_string() } else { format!("{prefix}.{}", k.get_ref()) };
+            let name = if prefix.is_empty() {
+                k.get_ref().to_string()
+            } else {
+                format!("{prefix}.{}", k.get_ref())
+            };
             // Parent table spans do not always cover their children: search every child.
             let deeper = match v.get_ref() {
                 DeValue::Table(t) => walk(t, &name, offset),
-                DeValue::Array(a) => a.iter().enumerate().find_map(|(i, item)| match item.get_ref() {
-                    DeValue::Table(t) => walk(t, &format!("{name}.{i}"), offset),
-                    _ => None,
-                }),
+                DeValue::Array(a) => {
+                    a.iter()
+                        .enumerate()
+                        .find_map(|(i, item)| match item.get_ref() {
+                            DeValue::Table(t) => walk(t, &format!("{name}.{i}"), offset),
+                            _ => None,
+                        })
+                }
                 _ => None,
             };
             if deeper.is_some() {
                 return deeper;
             }
             let (span, kspan) = (v.span(), k.span());
-            if (span.start <= offset && offset < span.end) || (kspan.start <= offset && offset < kspan.end) {
+            if (span.start <= offset && offset < span.end)
+                || (kspan.start <= offset && offset < kspan.end)
+            {
                 return Some(name);
             }
         }
@@ -151,8 +161,17 @@ impl ScenarioError {
 
     /// A validation error at a dotted key: located in the file when it is there, else
     /// attributed to the override that set it.
-    pub(crate) fn invalid(origin: &str, text: &str, overrides: &[String], key: &str, message: String) -> Self {
-        let from_set = overrides.iter().rev().find(|o| o.split('=').next().map(str::trim) == Some(key));
+    pub(crate) fn invalid(
+        origin: &str,
+        text: &str,
+        overrides: &[String],
+        key: &str,
+        message: String,
+    ) -> Self {
+        let from_set = overrides
+            .iter()
+            .rev()
+            .find(|o| o.split('=').next().map(str::trim) == Some(key));
         if let Some(o) = from_set {
             let mut e = Self::plain(&format!("--set {o}"), message);
             e.key = Some(key.into());

@@ -21,13 +21,21 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::{Controller, ControllerKind, Gains};
 use crate::dynamics::{Integrator, STANDARD_GRAVITY, VehicleParams, Wind};
+use crate::planning::PlannerConfig;
 use crate::trajectory::{self, Trajectory};
-use crate::world::{Axis, Obstacle, Shape, World};
+use crate::world::{Axis, Obstacle, RandomForestConfig, Shape, World};
 
 /// Scenarios shipped inside the binary, by name.
 pub const BUILTIN: &[(&str, &str)] = &[
     ("warehouse", include_str!("../../scenarios/warehouse.toml")),
-    ("aggressive", include_str!("../../scenarios/aggressive.toml")),
+    (
+        "aggressive",
+        include_str!("../../scenarios/aggressive.toml"),
+    ),
+    ("forest", include_str!("../../scenarios/forest.toml")),
+    ("city", include_str!("../../scenarios/city.toml")),
+    ("trap", include_str!("../../scenarios/trap.toml")),
+    ("bench_mpc", include_str!("../../scenarios/bench_mpc.toml")),
 ];
 
 /// A whole scenario, as written in a TOML file.
@@ -52,6 +60,9 @@ pub struct Scenario {
     /// Reference trajectory (used when there is no planner).
     #[serde(default)]
     pub trajectory: TrajectoryConfig,
+    /// Receding-horizon planner; when present it replaces `[trajectory]` as the reference.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planner: Option<PlannerConfig>,
     /// Tracking controller.
     #[serde(default)]
     pub controller: ControllerConfig,
@@ -71,6 +82,9 @@ pub struct WorldConfig {
     pub bounds_min: [f64; 3],
     /// Upper corner, m.
     pub bounds_max: [f64; 3],
+    /// Seeded random obstacles added to `[[obstacles]]` (seed 000's forest).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub random_forest: Option<RandomForestConfig>,
 }
 
 /// One `[[obstacles]]` entry. Which keys apply depends on `shape`.
@@ -381,16 +395,20 @@ impl Scenario {
 
     /// A built-in scenario by name, with overrides.
     pub fn builtin(name: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
-        let (_, text) = BUILTIN
-            .iter()
-            .find(|(n, _)| *n == name)
-            .ok_or_else(|| ScenarioError::plain(name, format!("no built-in scenario named `{name}`")))?;
+        let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name).ok_or_else(|| {
+            ScenarioError::plain(name, format!("no built-in scenario named `{name}`"))
+        })?;
         Self::from_toml(text, name, overrides)
     }
 
     /// Parse `text` (named `origin` in errors), apply overrides, validate.
-    pub fn from_toml(text: &str, origin: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
-        let mut table: toml::Table = toml::from_str(text).map_err(|e| ScenarioError::from_toml(origin, text, &e))?;
+    pub fn from_toml(
+        text: &str,
+        origin: &str,
+        overrides: &[String],
+    ) -> Result<Scenario, ScenarioError> {
+        let mut table: toml::Table =
+            toml::from_str(text).map_err(|e| ScenarioError::from_toml(origin, text, &e))?;
         // The file alone must be valid, so that an error after the overrides is theirs.
         let mut scenario: Scenario = table
             .clone()
@@ -406,7 +424,9 @@ impl Scenario {
         }
         scenario.origin = origin.to_string();
         if let Err((key, message)) = scenario.validate() {
-            return Err(ScenarioError::invalid(origin, text, overrides, &key, message));
+            return Err(ScenarioError::invalid(
+                origin, text, overrides, &key, message,
+            ));
         }
         Ok(scenario)
     }
@@ -436,7 +456,10 @@ impl Scenario {
             if v.iter().all(|x| x.is_finite() && *x > 0.0) {
                 Ok(())
             } else {
-                Err((key.into(), format!("every component must be a finite number > 0, got {v:?}")))
+                Err((
+                    key.into(),
+                    format!("every component must be a finite number > 0, got {v:?}"),
+                ))
             }
         }
         fn nonneg(key: &str, v: f64) -> Result<(), (String, String)> {
@@ -450,7 +473,10 @@ impl Scenario {
         finite3("world.bounds_min", &w.bounds_min)?;
         finite3("world.bounds_max", &w.bounds_max)?;
         if (0..3).any(|i| w.bounds_max[i] <= w.bounds_min[i]) {
-            return Err(("world.bounds_max".into(), "must exceed world.bounds_min on every axis".into()));
+            return Err((
+                "world.bounds_max".into(),
+                "must exceed world.bounds_min on every axis".into(),
+            ));
         }
         for (i, o) in self.obstacles.iter().enumerate() {
             let k = |f: &str| format!("obstacles.{i}.{f}");
@@ -469,20 +495,53 @@ impl Scenario {
             ];
             for (name, there) in present {
                 if there && !allowed.contains(&name) {
-                    return Err((k(name), format!("does not apply to a {:?} (its keys: {})", o.shape, allowed.join(", "))));
+                    return Err((
+                        k(name),
+                        format!(
+                            "does not apply to a {:?} (its keys: {})",
+                            o.shape,
+                            allowed.join(", ")
+                        ),
+                    ));
                 }
             }
             match o.shape {
-                ShapeKind::Box => positive3(&k("half_extents"), &o.half_extents.ok_or((k("half_extents"), "is required for a box".into()))?)?,
+                ShapeKind::Box => positive3(
+                    &k("half_extents"),
+                    &o.half_extents
+                        .ok_or((k("half_extents"), "is required for a box".into()))?,
+                )?,
                 ShapeKind::Cylinder => {
-                    o.axis.ok_or((k("axis"), "is required for a cylinder (\"x\" | \"y\" | \"z\")".into()))?;
-                    positive(&k("radius"), o.radius.ok_or((k("radius"), "is required for a cylinder".into()))?)?;
+                    o.axis.ok_or((
+                        k("axis"),
+                        "is required for a cylinder (\"x\" | \"y\" | \"z\")".into(),
+                    ))?;
+                    positive(
+                        &k("radius"),
+                        o.radius
+                            .ok_or((k("radius"), "is required for a cylinder".into()))?,
+                    )?;
                     if let Some(h) = o.half_length {
                         positive(&k("half_length"), h)?;
                     }
                 }
-                ShapeKind::Ellipsoid => positive3(&k("semi_axes"), &o.semi_axes.ok_or((k("semi_axes"), "is required for an ellipsoid".into()))?)?,
+                ShapeKind::Ellipsoid => positive3(
+                    &k("semi_axes"),
+                    &o.semi_axes
+                        .ok_or((k("semi_axes"), "is required for an ellipsoid".into()))?,
+                )?,
             }
+        }
+        if let Some(f) = &w.random_forest {
+            f.validate()?;
+        }
+        if let Some(p) = &self.planner
+            && let Err(errs) = p.validate()
+        {
+            // Each message starts with its dotted key.
+            let first = &errs[0];
+            let (key, msg) = first.split_once(' ').unwrap_or((first.as_str(), ""));
+            return Err((key.to_string(), msg.to_string()));
         }
         let m = &self.mission;
         finite3("mission.start", &m.start)?;
@@ -494,17 +553,34 @@ impl Scenario {
         let v = &self.vehicle;
         positive("vehicle.mass", v.mass)?;
         let j = v.inertia.matrix();
-        if !j.iter().all(|x| x.is_finite()) || (j - j.transpose()).norm() > 1e-12 * j.norm() || j.cholesky().is_none() {
-            return Err(("vehicle.inertia".into(), "must be symmetric positive definite".into()));
+        if !j.iter().all(|x| x.is_finite())
+            || (j - j.transpose()).norm() > 1e-12 * j.norm()
+            || j.cholesky().is_none()
+        {
+            return Err((
+                "vehicle.inertia".into(),
+                "must be symmetric positive definite".into(),
+            ));
         }
         nonneg("vehicle.collision_radius", v.collision_radius)?;
         nonneg("vehicle.thrust_min", v.thrust_min)?;
         positive("vehicle.thrust_max", v.thrust_max)?;
         if v.thrust_max <= v.thrust_min {
-            return Err(("vehicle.thrust_max".into(), "must exceed vehicle.thrust_min".into()));
+            return Err((
+                "vehicle.thrust_max".into(),
+                "must exceed vehicle.thrust_min".into(),
+            ));
         }
         if v.thrust_max <= v.mass * v.gravity {
-            return Err(("vehicle.thrust_max".into(), format!("{} N cannot lift {} kg (needs > {:.3} N)", v.thrust_max, v.mass, v.mass * v.gravity)));
+            return Err((
+                "vehicle.thrust_max".into(),
+                format!(
+                    "{} N cannot lift {} kg (needs > {:.3} N)",
+                    v.thrust_max,
+                    v.mass,
+                    v.mass * v.gravity
+                ),
+            ));
         }
         positive3("vehicle.moment_max", &v.moment_max)?;
         positive("vehicle.arm_length", v.arm_length)?;
@@ -513,43 +589,92 @@ impl Scenario {
         if let Some(d) = &t.durations {
             let legs = m.waypoints.len() + 1;
             if d.len() != legs {
-                return Err(("trajectory.durations".into(), format!("needs {legs} entries (start → {} waypoints → goal), got {}", m.waypoints.len(), d.len())));
+                return Err((
+                    "trajectory.durations".into(),
+                    format!(
+                        "needs {legs} entries (start → {} waypoints → goal), got {}",
+                        m.waypoints.len(),
+                        d.len()
+                    ),
+                ));
             }
             if let Some(x) = d.iter().find(|x| !(x.is_finite() && **x > 0.0)) {
-                return Err(("trajectory.durations".into(), format!("every duration must be > 0 s, got {x}")));
+                return Err((
+                    "trajectory.durations".into(),
+                    format!("every duration must be > 0 s, got {x}"),
+                ));
             }
         }
         if let Some(s) = t.speed {
             positive("trajectory.speed", s)?;
         }
         if t.kind == TrajectoryKind::Lemniscate {
-            finite3("trajectory.center", &t.center.ok_or(("trajectory.center".to_string(), "is required for a lemniscate".to_string()))?)?;
-            for (key, val) in [("amplitude", t.amplitude), ("period", t.period), ("laps", t.laps)] {
-                positive(&format!("trajectory.{key}"), val.ok_or((format!("trajectory.{key}"), "is required for a lemniscate".into()))?)?;
+            finite3(
+                "trajectory.center",
+                &t.center.ok_or((
+                    "trajectory.center".to_string(),
+                    "is required for a lemniscate".to_string(),
+                ))?,
+            )?;
+            for (key, val) in [
+                ("amplitude", t.amplitude),
+                ("period", t.period),
+                ("laps", t.laps),
+            ] {
+                positive(
+                    &format!("trajectory.{key}"),
+                    val.ok_or((
+                        format!("trajectory.{key}"),
+                        "is required for a lemniscate".into(),
+                    ))?,
+                )?;
             }
             nonneg("trajectory.ramp", t.ramp.unwrap_or(0.0))?;
         }
         let c = &self.controller;
-        for (key, val) in [("kp", c.kp), ("kd", c.kd), ("ki", c.ki), ("kp_att", c.kp_att), ("kd_att", c.kd_att), ("lambda", c.lambda), ("k", c.k)] {
+        for (key, val) in [
+            ("kp", c.kp),
+            ("kd", c.kd),
+            ("ki", c.ki),
+            ("kp_att", c.kp_att),
+            ("kd_att", c.kd_att),
+            ("lambda", c.lambda),
+            ("k", c.k),
+        ] {
             nonneg(&format!("controller.{key}"), val)?;
         }
         nonneg("controller.integral_limit", c.integral_limit)?;
         let s = &self.sim;
         positive("sim.dt", s.dt)?;
         if s.dt > 0.1 {
-            return Err(("sim.dt".into(), format!("{} s is too coarse for the attitude dynamics (≤ 0.1 s)", s.dt)));
+            return Err((
+                "sim.dt".into(),
+                format!(
+                    "{} s is too coarse for the attitude dynamics (≤ 0.1 s)",
+                    s.dt
+                ),
+            ));
         }
         positive("sim.controller_rate_hz", s.controller_rate_hz)?;
         let ratio = (1.0 / s.controller_rate_hz) / s.dt;
         if ratio < 0.999 || (ratio - ratio.round()).abs() > 1e-6 {
-            return Err(("sim.controller_rate_hz".into(), format!("its period must be a whole number (≥ 1) of sim.dt = {} s", s.dt)));
+            return Err((
+                "sim.controller_rate_hz".into(),
+                format!(
+                    "its period must be a whole number (≥ 1) of sim.dt = {} s",
+                    s.dt
+                ),
+            ));
         }
         if let Some(d) = s.duration {
             positive("sim.duration", d)?;
         }
         nonneg("sim.settle", s.settle)?;
         if !(s.model_error.is_finite() && s.model_error > -0.9 && s.model_error < 10.0) {
-            return Err(("sim.model_error".into(), format!("must lie in (-0.9, 10), got {}", s.model_error)));
+            return Err((
+                "sim.model_error".into(),
+                format!("must lie in (-0.9, 10), got {}", s.model_error),
+            ));
         }
         finite3("sim.wind", &s.wind)?;
         finite3("sim.gust", &s.gust)?;
@@ -566,18 +691,36 @@ impl Scenario {
             let (d, idx) = world.nearest(&p);
             if d < r {
                 let i = idx.unwrap_or(0);
-                return Err((key.into(), format!("lies inside obstacle {i} ({}) or within the collision radius {r} m of it (clearance {d:.3} m)", world.obstacles[i].kind_name())));
+                return Err((
+                    key.into(),
+                    format!(
+                        "lies inside obstacle {i} ({}) or within the collision radius {r} m of it (clearance {d:.3} m)",
+                        world.obstacles[i].kind_name()
+                    ),
+                ));
             }
         }
         Ok(())
     }
 
-    /// The world with its obstacles.
+    /// The world with its obstacles (the listed ones, then the random forest's).
     pub fn world(&self) -> World {
+        let mut obstacles: Vec<Obstacle> = self
+            .obstacles
+            .iter()
+            .map(ObstacleConfig::obstacle)
+            .collect();
+        if let Some(f) = &self.world.random_forest {
+            obstacles.extend(f.generate(
+                &Vector3::from(self.mission.start),
+                &Vector3::from(self.mission.goal),
+                self.vehicle.collision_radius,
+            ));
+        }
         World {
             bounds_min: Vector3::from(self.world.bounds_min),
             bounds_max: Vector3::from(self.world.bounds_max),
-            obstacles: self.obstacles.iter().map(ObstacleConfig::obstacle).collect(),
+            obstacles,
         }
     }
 
@@ -620,18 +763,26 @@ impl Scenario {
             Some(d) => d.clone(),
             None => trajectory::allocate_durations(&route, t.speed.unwrap_or(1.0)),
         };
-        let wrap = |e: trajectory::TrajectoryError| ScenarioError::plain(&self.origin, format!("trajectory: {e}"));
+        let wrap = |e: trajectory::TrajectoryError| {
+            ScenarioError::plain(&self.origin, format!("trajectory: {e}"))
+        };
         Ok(match t.kind {
-            TrajectoryKind::MinJerk => Box::new(trajectory::min_jerk(&route, &durations()).map_err(wrap)?),
-            TrajectoryKind::MinSnap => Box::new(trajectory::min_snap(&route, &durations()).map_err(wrap)?),
-            TrajectoryKind::Lemniscate => Box::new(trajectory::Lemniscate::new(
-                Vector3::from(t.center.unwrap_or(self.mission.start)),
-                t.amplitude.unwrap_or(1.0),
-                t.period.unwrap_or(4.0),
-                t.laps.unwrap_or(1.0),
-                t.ramp.unwrap_or(0.0),
-            )
-            .map_err(wrap)?),
+            TrajectoryKind::MinJerk => {
+                Box::new(trajectory::min_jerk(&route, &durations()).map_err(wrap)?)
+            }
+            TrajectoryKind::MinSnap => {
+                Box::new(trajectory::min_snap(&route, &durations()).map_err(wrap)?)
+            }
+            TrajectoryKind::Lemniscate => Box::new(
+                trajectory::Lemniscate::new(
+                    Vector3::from(t.center.unwrap_or(self.mission.start)),
+                    t.amplitude.unwrap_or(1.0),
+                    t.period.unwrap_or(4.0),
+                    t.laps.unwrap_or(1.0),
+                    t.ramp.unwrap_or(0.0),
+                )
+                .map_err(wrap)?,
+            ),
             TrajectoryKind::Hover => Box::new(trajectory::Hover {
                 p: Vector3::from(self.mission.start),
                 yaw: 0.0,

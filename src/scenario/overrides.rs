@@ -21,29 +21,40 @@ pub fn apply_override(root: &mut toml::Table, set: &str) -> Result<(), String> {
     result
 }
 
-fn set_path(node: &mut toml::Value, parts: &[&str], value: toml::Value, walked: &str) -> Result<(), String> {
+fn set_path(
+    node: &mut toml::Value,
+    parts: &[&str],
+    value: toml::Value,
+    walked: &str,
+) -> Result<(), String> {
     let Some((part, rest)) = parts.split_first() else {
         *node = value;
         return Ok(());
     };
-    let here = if walked.is_empty() { part.to_string() } else { format!("{walked}.{part}") };
+    let here = if walked.is_empty() {
+        part.to_string()
+    } else {
+        format!("{walked}.{part}")
+    };
     match node {
         toml::Value::Table(t) => {
             if rest.is_empty() {
                 t.insert(part.to_string(), value);
                 return Ok(());
             }
-            let child = t.entry(part.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
+            let child = t
+                .entry(part.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
             set_path(child, rest, value, &here)
         }
         toml::Value::Array(items) => {
             let len = items.len();
-            let idx: usize = part
-                .parse()
-                .map_err(|_| format!("`{walked}` is a list: index it by number (e.g. {walked}.0)"))?;
-            let item = items
-                .get_mut(idx)
-                .ok_or_else(|| format!("`{walked}` has {len} entries; index {idx} does not exist"))?;
+            let idx: usize = part.parse().map_err(|_| {
+                format!("`{walked}` is a list: index it by number (e.g. {walked}.0)")
+            })?;
+            let item = items.get_mut(idx).ok_or_else(|| {
+                format!("`{walked}` has {len} entries; index {idx} does not exist")
+            })?;
             set_path(item, rest, value, &here)
         }
         _ => Err(format!("`{walked}` is a value, not a table")),
@@ -73,8 +84,16 @@ mod tests {
         assert_eq!(t["a"]["kind"].as_str(), Some("pd"));
         assert_eq!(t["b"]["c"].as_array().unwrap().len(), 2);
         assert_eq!(t["obs"].as_array().unwrap()[0]["r"].as_float(), Some(3.5));
-        assert!(apply_override(&mut t, "obs.3.r=1").unwrap_err().contains("index 3"));
-        assert!(apply_override(&mut t, "a.x.y=1").unwrap_err().contains("not a table"));
+        assert!(
+            apply_override(&mut t, "obs.3.r=1")
+                .unwrap_err()
+                .contains("index 3")
+        );
+        assert!(
+            apply_override(&mut t, "a.x.y=1")
+                .unwrap_err()
+                .contains("not a table")
+        );
         assert!(apply_override(&mut t, "novalue").is_err());
     }
 }

@@ -20,32 +20,68 @@ pub const PRESETS: &[Preset] = &[
     Preset {
         name: "seed001-p",
         description: "seed 001 (Kp, Kd, λ, K) = (100, 0, 0, 0): no damping, no attitude correction",
-        sets: &["controller.kind=sliding", "controller.kp=100", "controller.kd=0", "controller.lambda=0", "controller.k=0"],
+        sets: &[
+            "controller.kind=sliding",
+            "controller.kp=100",
+            "controller.kd=0",
+            "controller.lambda=0",
+            "controller.k=0",
+        ],
     },
     Preset {
         name: "seed001-pd",
         description: "seed 001 (100, 10, 0, 0): damped position loop, no attitude correction",
-        sets: &["controller.kind=sliding", "controller.kp=100", "controller.kd=10", "controller.lambda=0", "controller.k=0"],
+        sets: &[
+            "controller.kind=sliding",
+            "controller.kp=100",
+            "controller.kd=10",
+            "controller.lambda=0",
+            "controller.k=0",
+        ],
     },
     Preset {
         name: "seed001-lambda5",
         description: "seed 001 (100, 10, 5, 0): sliding surface without reaching gain",
-        sets: &["controller.kind=sliding", "controller.kp=100", "controller.kd=10", "controller.lambda=5", "controller.k=0"],
+        sets: &[
+            "controller.kind=sliding",
+            "controller.kp=100",
+            "controller.kd=10",
+            "controller.lambda=5",
+            "controller.k=0",
+        ],
     },
     Preset {
         name: "seed001-sliding",
         description: "seed 001 (100, 10, 20, 20): attitude loop no faster than the position loop; diverges on the coupled vehicle",
-        sets: &["controller.kind=sliding", "controller.kp=100", "controller.kd=10", "controller.lambda=20", "controller.k=20"],
+        sets: &[
+            "controller.kind=sliding",
+            "controller.kp=100",
+            "controller.kd=10",
+            "controller.lambda=20",
+            "controller.k=20",
+        ],
     },
     Preset {
         name: "stable",
         description: "(100, 20, 80, 80): attitude loop 4× faster than the position loop (the warehouse default)",
-        sets: &["controller.kind=sliding", "controller.kp=100", "controller.kd=20", "controller.lambda=80", "controller.k=80"],
+        sets: &[
+            "controller.kind=sliding",
+            "controller.kp=100",
+            "controller.kd=20",
+            "controller.lambda=80",
+            "controller.k=80",
+        ],
     },
     Preset {
         name: "gentle",
         description: "(16, 8, 20, 20): slow position loop under seed 001's attitude gains; stable",
-        sets: &["controller.kind=sliding", "controller.kp=16", "controller.kd=8", "controller.lambda=20", "controller.k=20"],
+        sets: &[
+            "controller.kind=sliding",
+            "controller.kp=16",
+            "controller.kd=8",
+            "controller.lambda=20",
+            "controller.k=20",
+        ],
     },
 ];
 

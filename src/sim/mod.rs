@@ -19,6 +19,7 @@ use nalgebra::Vector3;
 
 use crate::control::Controller;
 use crate::dynamics::{Plant, State, VehicleParams, Wind};
+use crate::planning::MpcPlanner;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::trajectory::{FixedTrajectory, FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
 use crate::world::World;
@@ -64,12 +65,29 @@ impl Simulation {
     pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
         let world = scenario.world();
         let nominal = scenario.vehicle_params();
-        let source: Box<dyn ReferenceSource> = Box::new(FixedTrajectory(scenario.trajectory()?));
+        let source: Box<dyn ReferenceSource> = match &scenario.planner {
+            Some(cfg) => Box::new(
+                MpcPlanner::new(
+                    cfg.clone(),
+                    &world,
+                    Vector3::from(scenario.mission.start),
+                    Vector3::from(scenario.mission.goal),
+                    nominal.collision_radius_m,
+                )
+                .map_err(|e| ScenarioError::plain(&scenario.origin, format!("planner: {e}")))?,
+            ),
+            None => Box::new(FixedTrajectory(scenario.trajectory()?)),
+        };
         Ok(Self::with_source(scenario, world, nominal, source))
     }
 
     /// Build a flight with an explicit reference source (a planner, or a test trajectory).
-    pub fn with_source(scenario: &Scenario, world: World, nominal: VehicleParams, source: Box<dyn ReferenceSource>) -> Self {
+    pub fn with_source(
+        scenario: &Scenario,
+        world: World,
+        nominal: VehicleParams,
+        source: Box<dyn ReferenceSource>,
+    ) -> Self {
         let sim = &scenario.sim;
         let plant = Plant::new(nominal.with_model_error(sim.model_error), sim.integrator);
         let period_s = 1.0 / sim.controller_rate_hz;
@@ -94,7 +112,8 @@ impl Simulation {
             stop: StopReason::Running,
             agg: summary::Aggregates::default(),
         };
-        s.agg.observe_clearance(&s.world, &s.state, s.nominal.collision_radius_m, 0.0);
+        s.agg
+            .observe_clearance(&s.world, &s.state, s.nominal.collision_radius_m, 0.0);
         s
     }
 
@@ -195,10 +214,16 @@ impl Simulation {
             if let Ok(traj) = self.scenario.trajectory() {
                 let d = traj.duration();
                 let n = ((d / 0.05).ceil() as usize).clamp(2, 4000);
-                return (0..=n).map(|i| traj.sample(d * i as f64 / n as f64).p).collect();
+                return (0..=n)
+                    .map(|i| traj.sample(d * i as f64 / n as f64).p)
+                    .collect();
             }
         }
-        self.telemetry.iter().step_by(20).map(|s| s.reference.p).collect()
+        self.telemetry
+            .iter()
+            .step_by(20)
+            .map(|s| s.reference.p)
+            .collect()
     }
 
     /// The planner's current plan, if the reference comes from a planner.
@@ -218,7 +243,9 @@ impl Simulation {
         }
         let t = self.time();
         let reference = self.source.reference(t, &self.state);
-        let out = self.controller.update(&self.state, &reference, &self.nominal, self.period_s);
+        let out = self
+            .controller
+            .update(&self.state, &reference, &self.nominal, self.period_s);
         let (input, saturated) = out.command.saturate(&self.plant.vehicle);
         let dt = self.period_s / self.substeps as f64;
         let mut next = self.state;
@@ -227,7 +254,12 @@ impl Simulation {
             next = self.plant.step(&next, &input, &f_ext, dt);
         }
         let position_error_m = out.position_error.norm();
-        let clearance_m = self.agg.observe_clearance(&self.world, &self.state, self.nominal.collision_radius_m, t);
+        let clearance_m = self.agg.observe_clearance(
+            &self.world,
+            &self.state,
+            self.nominal.collision_radius_m,
+            t,
+        );
         let sample = Sample {
             t_s: t,
             state: self.state,
@@ -239,7 +271,11 @@ impl Simulation {
             attitude_error_rad: out.attitude_error_rad,
             clearance_m,
         };
-        self.agg.observe(&sample, &Vector3::from(self.scenario.mission.goal), self.scenario.mission.goal_tolerance);
+        self.agg.observe(
+            &sample,
+            &Vector3::from(self.scenario.mission.goal),
+            self.scenario.mission.goal_tolerance,
+        );
         self.telemetry.push(sample);
         self.step_index += 1;
         if !next.is_finite() {
@@ -256,13 +292,23 @@ impl Simulation {
             self.stop = StopReason::Completed;
         } else if self.source.duration().is_none() {
             let goal = Vector3::from(self.scenario.mission.goal);
-            if (self.state.p - goal).norm() < self.scenario.mission.goal_tolerance && self.state.v.norm() < 0.1 {
+            if (self.state.p - goal).norm() < self.scenario.mission.goal_tolerance
+                && self.state.v.norm() < 0.1
+            {
+                self.stop = StopReason::Completed;
+            } else if self.source.stopped() && self.state.v.norm() < 0.05 {
+                // The planner gave up and its last plan has brought the vehicle to rest.
                 self.stop = StopReason::Completed;
             }
         }
         if self.is_finished() {
             // The final state is checked too.
-            self.agg.observe_clearance(&self.world, &self.state, self.nominal.collision_radius_m, self.time());
+            self.agg.observe_clearance(
+                &self.world,
+                &self.state,
+                self.nominal.collision_radius_m,
+                self.time(),
+            );
         }
     }
 

@@ -26,7 +26,13 @@ pub(super) struct Aggregates {
 
 impl Aggregates {
     /// Check the clearance of `state` and record the minimum; returns it.
-    pub fn observe_clearance(&mut self, world: &World, state: &State, radius: f64, t_s: f64) -> f64 {
+    pub fn observe_clearance(
+        &mut self,
+        world: &World,
+        state: &State,
+        radius: f64,
+        t_s: f64,
+    ) -> f64 {
         let c = world.nearest(&state.p).0 - radius;
         if self.min_clearance.is_none_or(|m| c < m) {
             self.min_clearance = Some(c);
@@ -143,7 +149,10 @@ pub(super) fn build(sim: &Simulation, wall_time_s: f64) -> Summary {
     let a = &sim.agg;
     let goal = Vector3::from(sim.scenario.mission.goal);
     let final_goal = (sim.state.p - goal).norm();
-    let final_err = sim.telemetry.last().map_or(0.0, |s| (sim.state.p - s.reference.p).norm());
+    let final_err = sim
+        .telemetry
+        .last()
+        .map_or(0.0, |s| (sim.state.p - s.reference.p).norm());
     let planner = sim.source.stats().map(|st| {
         let iters: Vec<f64> = st.qp_iterations.iter().map(|&i| i as f64).collect();
         PlannerSummary {
@@ -164,19 +173,31 @@ pub(super) fn build(sim: &Simulation, wall_time_s: f64) -> Summary {
         collided: a.first_collision_s.is_some(),
         first_collision_s: a.first_collision_s,
         min_clearance_m: a.min_clearance.unwrap_or(f64::INFINITY).min(1e9),
-        rms_position_error_m: if a.steps > 0 { (a.sum_sq_error / a.steps as f64).sqrt() } else { 0.0 },
+        rms_position_error_m: if a.steps > 0 {
+            (a.sum_sq_error / a.steps as f64).sqrt()
+        } else {
+            0.0
+        },
         max_position_error_m: a.max_error,
         final_position_error_m: final_err,
         final_goal_distance_m: final_goal,
         max_attitude_error_rad: a.max_att_error,
         max_thrust_n: a.max_thrust,
         max_moment_nm: a.max_moment,
-        saturated_fraction: if a.steps > 0 { a.saturated_steps as f64 / a.steps as f64 } else { 0.0 },
+        saturated_fraction: if a.steps > 0 {
+            a.saturated_steps as f64 / a.steps as f64
+        } else {
+            0.0
+        },
         diverged: matches!(sim.stop, StopReason::Diverged | StopReason::NonFinite),
         stop_reason: sim.stop,
         sim_time_s: sim_time,
         wall_time_s,
-        real_time_factor: if wall_time_s > 0.0 { sim_time / wall_time_s } else { 0.0 },
+        real_time_factor: if wall_time_s > 0.0 {
+            sim_time / wall_time_s
+        } else {
+            0.0
+        },
         steps: a.steps,
         time_to_goal_s: a.time_to_goal_s,
         path_length_m: a.path_length_m,
@@ -194,28 +215,74 @@ impl Summary {
         let _ = writeln!(s, "stop reason            {:?}", self.stop_reason);
         let _ = writeln!(s, "reached goal           {}", self.reached_goal);
         let _ = writeln!(s, "diverged               {}", self.diverged);
-        let _ = writeln!(s, "collided               {}{}", self.collided, self.first_collision_s.map_or(String::new(), |t| format!(" (first at {t:.3} s)")));
+        let _ = writeln!(
+            s,
+            "collided               {}{}",
+            self.collided,
+            self.first_collision_s
+                .map_or(String::new(), |t| format!(" (first at {t:.3} s)"))
+        );
         let _ = writeln!(s, "min clearance          {:.4} m", self.min_clearance_m);
-        let _ = writeln!(s, "RMS position error     {:.6} m", self.rms_position_error_m);
-        let _ = writeln!(s, "max position error     {:.6} m", self.max_position_error_m);
-        let _ = writeln!(s, "final position error   {:.6} m", self.final_position_error_m);
-        let _ = writeln!(s, "max attitude error     {:.5} rad", self.max_attitude_error_rad);
+        let _ = writeln!(
+            s,
+            "RMS position error     {:.6} m",
+            self.rms_position_error_m
+        );
+        let _ = writeln!(
+            s,
+            "max position error     {:.6} m",
+            self.max_position_error_m
+        );
+        let _ = writeln!(
+            s,
+            "final position error   {:.6} m",
+            self.final_position_error_m
+        );
+        let _ = writeln!(
+            s,
+            "max attitude error     {:.5} rad",
+            self.max_attitude_error_rad
+        );
         let _ = writeln!(s, "max thrust             {:.4} N", self.max_thrust_n);
         let _ = writeln!(s, "max moment             {:.5} N·m", self.max_moment_nm);
-        let _ = writeln!(s, "saturated              {:.2} %", 100.0 * self.saturated_fraction);
-        let _ = writeln!(s, "path length            {:.3} m   max speed {:.3} m/s", self.path_length_m, self.max_speed_mps);
+        let _ = writeln!(
+            s,
+            "saturated              {:.2} %",
+            100.0 * self.saturated_fraction
+        );
+        let _ = writeln!(
+            s,
+            "path length            {:.3} m   max speed {:.3} m/s",
+            self.path_length_m, self.max_speed_mps
+        );
         if let Some(t) = self.time_to_goal_s {
             let _ = writeln!(s, "time to goal           {t:.3} s");
         }
         if let Some(p) = &self.planner {
-            let _ = writeln!(s, "replans                {} (failed {}, late {})", p.replans, p.failed_solves, p.late_solves);
-            let _ = writeln!(s, "solve time             median {:.3} ms, p90 {:.3} ms, max {:.3} ms", p.solve_ms_median, p.solve_ms_p90, p.solve_ms_max);
-            let _ = writeln!(s, "QP iterations          median {}", p.qp_iterations_median);
+            let _ = writeln!(
+                s,
+                "replans                {} (failed {}, late {})",
+                p.replans, p.failed_solves, p.late_solves
+            );
+            let _ = writeln!(
+                s,
+                "solve time             median {:.3} ms, p90 {:.3} ms, max {:.3} ms",
+                p.solve_ms_median, p.solve_ms_p90, p.solve_ms_max
+            );
+            let _ = writeln!(
+                s,
+                "QP iterations          median {}",
+                p.qp_iterations_median
+            );
             if let Some(r) = &p.planner_stop_reason {
                 let _ = writeln!(s, "planner stopped        {r}");
             }
         }
-        let _ = writeln!(s, "sim time               {:.3} s in {} steps, wall {:.3} s ({:.0}× real time)", self.sim_time_s, self.steps, self.wall_time_s, self.real_time_factor);
+        let _ = writeln!(
+            s,
+            "sim time               {:.3} s in {} steps, wall {:.3} s ({:.0}× real time)",
+            self.sim_time_s, self.steps, self.wall_time_s, self.real_time_factor
+        );
         s
     }
 }

@@ -56,6 +56,10 @@ pub trait ReferenceSource: Send {
     fn stats(&self) -> Option<PlannerStats> {
         None
     }
+    /// Whether a planner has given up (it holds its last plan, which ends at rest).
+    fn stopped(&self) -> bool {
+        false
+    }
 }
 
 /// A fixed trajectory as a reference source.

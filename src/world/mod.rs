@@ -8,8 +8,10 @@
 //! by `r` on every side (semi-axes, radius and half-extents plus `r`).
 
 mod ellipsoid;
+mod forest;
 
 pub use ellipsoid::Ellipsoid;
+pub use forest::{RandomForestConfig, SplitMix64};
 
 use nalgebra::Vector3;
 use parry3d_f64::math::Vector as PVec;

@@ -1,0 +1,303 @@
+//! Whole flights of the receding-horizon MPC (`[planner] kind = "mpc"`).
+
+use nalgebra::Vector3;
+use squat::planning::*;
+use squat::scenario::Scenario;
+use squat::sim::Simulation;
+use squat::trajectory::ReferenceSource;
+use squat::world::World;
+
+/// Smallest clearance of the densely sampled reference from the inflated obstacles.
+fn min_clearance(samples: &[(f64, squat::trajectory::FlatOutput)], world: &World, r: f64) -> f64 {
+    samples
+        .iter()
+        .map(|(_, s)| world.nearest(&s.p).0 - r)
+        .fold(f64::INFINITY, f64::min)
+}
+
+fn load(name: &str, sets: &[&str]) -> Scenario {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    Scenario::load(
+        std::path::Path::new(&format!("scenarios/{name}.toml")),
+        &sets,
+    )
+    .expect("scenario loads")
+}
+
+fn planner_for(sc: &Scenario) -> MpcPlanner {
+    MpcPlanner::new(
+        sc.planner.clone().expect("has a planner"),
+        &sc.world(),
+        Vector3::from(sc.mission.start),
+        Vector3::from(sc.mission.goal),
+        sc.vehicle.collision_radius,
+    )
+    .expect("planner builds")
+}
+
+#[test]
+fn benchmark_a_cross_checks() {
+    let (cfg, world, start, goal, r) = benchmark_problem_a();
+    // The cold plan in the homotopy that passes below (−y) the cylinders: REFERENCE's
+    // 1726.34 with the benchmark's cost definition, knot constraints only.
+    let knots_only = PlannerConfig {
+        subknot_samples: 0,
+        scp_max_iterations: 30,
+        scp_tolerance_m: 1e-6,
+        ..cfg.clone()
+    };
+    let prob = LocalProblem {
+        start: ChainState::at_rest(start),
+        t0_s: 0.0,
+        goal,
+        obstacles: world.obstacles.iter().collect(),
+        radius_m: r,
+        bounds: (
+            world.bounds_min.add_scalar(r),
+            world.bounds_max.add_scalar(-r),
+        ),
+        ball: None,
+    };
+    let below = Plan {
+        t0_s: 0.0,
+        dt_s: 0.1,
+        knots: (0..=30)
+            .map(|k| ChainState::at_rest(Vector3::new(10.0 * k as f64 / 30.0, -2.0, 1.0)))
+            .collect(),
+        snaps: vec![Vector3::zeros(); 30],
+    };
+    let cold = solve_scp(&knots_only, &prob, &below).expect("cold plan");
+    let cost = plan_cost(&cold.plan, &goal, 1.0, 1e-3);
+    assert!((cost - 1726.34).abs() < 0.05, "cold cost {cost}");
+
+    // Closed loop, planner only, as the benchmark defines it.
+    let mut pl = MpcPlanner::new(cfg, &world, start, goal, r).unwrap();
+    let flight = fly_planner_only(&mut pl, 0.1, 12.0);
+    assert_eq!(flight.progress, Progress::Reached);
+    let st = pl.stats().unwrap();
+    assert!((50..=54).contains(&st.replans), "replans {}", st.replans);
+    assert_eq!(st.failed_solves, 0);
+    let path: f64 = pl
+        .executed_knots()
+        .windows(2)
+        .map(|w| (w[1] - w[0]).norm())
+        .sum();
+    assert!((path - 11.01).abs() < 0.1, "path {path}");
+    // Every executed knot is outside every inflated obstacle, and the path passes below.
+    for p in pl.executed_knots() {
+        for o in &world.obstacles {
+            assert!(o.signed_distance(p) - r >= -1e-6, "knot {p:?} inside");
+        }
+    }
+    assert!(pl.executed_knots().iter().any(|p| p.y < -1.5));
+    // Between the knots too (sub-knot checks), with the default sampling.
+    assert!(min_clearance(&flight.samples, &world, r) > -1e-3);
+}
+
+#[test]
+fn bench_toml_is_problem_a_and_flies_clear() {
+    let sc = load("bench_mpc", &[]);
+    let (cfg, world, start, goal, r) = benchmark_problem_a();
+    let p = sc.planner.clone().unwrap();
+    assert_eq!(
+        (p.steps, p.horizon_s, p.replan_period_s, p.solve_budget_s),
+        (cfg.steps, cfg.horizon_s, 0.1, 0.0)
+    );
+    assert_eq!(sc.world().obstacles, world.obstacles);
+    assert_eq!(
+        (
+            Vector3::from(sc.mission.start),
+            Vector3::from(sc.mission.goal),
+            sc.vehicle.collision_radius
+        ),
+        (start, goal, r)
+    );
+    let mut sim = Simulation::new(&sc).unwrap();
+    sim.run_to_end();
+    let s = sim.summary(1.0);
+    assert!(s.reached_goal && !s.collided, "{}", s.human());
+    let pl = s.planner.unwrap();
+    assert!((50..=54).contains(&pl.replans), "{}", pl.replans);
+}
+
+#[test]
+fn forest_flies_with_the_full_dynamics() {
+    let sc = load("forest", &[]);
+    let mut sim = Simulation::new(&sc).unwrap();
+    sim.run_to_end();
+    let s = sim.summary(1.0);
+    assert!(
+        s.reached_goal && !s.collided && !s.diverged,
+        "{}",
+        s.human()
+    );
+    assert!(s.saturated_fraction == 0.0, "{}", s.human());
+    // Deterministic: the same flight twice.
+    let mut again = Simulation::new(&sc).unwrap();
+    again.run_to_end();
+    assert_eq!(sim.state(), again.state());
+}
+
+#[test]
+fn forest_seeds_0_to_19_reach_the_goal_safely() {
+    use rayon::prelude::*;
+    let results: Vec<(u64, String)> = (0u64..20)
+        .into_par_iter()
+        .filter_map(|seed| {
+            let sc = load("forest", &[&format!("world.random_forest.seed={seed}")]);
+            let world = sc.world();
+            let r = sc.vehicle.collision_radius;
+            let mut pl = planner_for(&sc);
+            let f = fly_planner_only(&mut pl, 0.02, 90.0);
+            let cfg = pl.config().clone();
+            let clear = min_clearance(&f.samples, &world, r);
+            let lim_ok = f.samples.iter().all(|(_, s)| {
+                (0..3).all(|i| {
+                    s.v[i].abs() <= cfg.max_velocity_mps * (1.0 + 1e-4)
+                        && s.a[i].abs() <= cfg.max_acceleration_mps2 * (1.0 + 1e-4)
+                        && s.j[i].abs() <= cfg.max_jerk_mps3 * (1.0 + 1e-4)
+                        && s.s[i].abs() <= cfg.max_snap_mps4 * (1.0 + 1e-4)
+                })
+            });
+            let st = pl.stats().unwrap();
+            let ok = f.progress == Progress::Reached && clear >= -1e-3 && lim_ok;
+            (!ok).then(|| {
+                (
+                    seed,
+                    format!(
+                        "{:?} clearance {clear:.4} limits ok {lim_ok} replans {} failed {}",
+                        f.progress, st.replans, st.failed_solves
+                    ),
+                )
+            })
+        })
+        .collect();
+    assert!(results.is_empty(), "{results:?}");
+}
+
+#[test]
+fn trap_is_escaped_with_the_guidance() {
+    let sc = load("trap", &[]);
+    let world = sc.world();
+    let mut pl = planner_for(&sc);
+    let f = fly_planner_only(&mut pl, 0.02, 90.0);
+    assert_eq!(f.progress, Progress::Reached, "{:?}", pl.stats());
+    assert!(min_clearance(&f.samples, &world, 0.5) >= -1e-3);
+    // Without the guidance it stays stuck in the cup.
+    let mut stuck = MpcPlanner::new(
+        PlannerConfig {
+            guidance: false,
+            guided_cold_start: false,
+            ..sc.planner.clone().unwrap()
+        },
+        &world,
+        Vector3::from(sc.mission.start),
+        Vector3::from(sc.mission.goal),
+        0.5,
+    )
+    .unwrap();
+    let g = fly_planner_only(&mut stuck, 0.02, 40.0);
+    assert_ne!(g.progress, Progress::Reached);
+}
+
+fn boxed_in(sets: &[&str]) -> Scenario {
+    let mut text = std::fs::read_to_string("scenarios/trap.toml").unwrap();
+    // Close the cup's mouth: the start is boxed in.
+    text.push_str("\n[[obstacles]]\nshape = \"box\"\ncenter = [5.0, -2.0, 5.0]\nhalf_extents = [4.2, 0.2, 4.2]\n");
+    text = text.replace(
+        "[5.0, 4.5, 1.0]\nhalf_extents = [4.2, 2.7, 0.2]",
+        "[5.0, 2.5, 1.0]\nhalf_extents = [4.2, 4.7, 0.2]",
+    );
+    text = text.replace(
+        "[5.0, 4.5, 9.0]\nhalf_extents = [4.2, 2.7, 0.2]",
+        "[5.0, 2.5, 9.0]\nhalf_extents = [4.2, 4.7, 0.2]",
+    );
+    text = text.replace(
+        "[1.0, 4.5, 5.0]\nhalf_extents = [0.2, 2.7, 4.2]",
+        "[1.0, 2.5, 5.0]\nhalf_extents = [0.2, 4.7, 4.2]",
+    );
+    text = text.replace(
+        "[9.0, 4.5, 5.0]\nhalf_extents = [0.2, 2.7, 4.2]",
+        "[9.0, 2.5, 5.0]\nhalf_extents = [0.2, 4.7, 4.2]",
+    );
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    Scenario::from_toml(&text, "boxed-in", &sets).unwrap()
+}
+
+#[test]
+fn boxed_in_start_stops_safely() {
+    let sc = boxed_in(&["sim.duration=40"]);
+    let mut sim = Simulation::new(&sc).unwrap();
+    sim.run_to_end();
+    let s = sim.summary(1.0);
+    assert!(
+        !s.reached_goal && !s.collided && !s.diverged,
+        "{}",
+        s.human()
+    );
+    let pl = s.planner.as_ref().unwrap();
+    assert!(
+        pl.planner_stop_reason
+            .as_deref()
+            .unwrap_or("")
+            .contains("no path"),
+        "{}",
+        s.human()
+    );
+    assert!(sim.state().v.norm() < 0.05);
+}
+
+#[test]
+fn bad_inputs_give_clear_errors() {
+    let try_set = |sets: &[&str]| -> String {
+        let sc = load("trap", &[]);
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let text = std::fs::read_to_string("scenarios/trap.toml").unwrap();
+        match Scenario::from_toml(&text, "trap", &sets) {
+            Err(e) => e.to_string(),
+            Ok(sc2) => match Simulation::new(&sc2) {
+                Err(e) => e.to_string(),
+                Ok(_) => {
+                    let _ = sc;
+                    "accepted".to_string()
+                }
+            },
+        }
+    };
+    assert!(
+        try_set(&["planner.steps=0"]).contains("planner.steps"),
+        "{}",
+        try_set(&["planner.steps=0"])
+    );
+    assert!(try_set(&["planner.max_velocity_mps=0"]).contains("planner.max_velocity_mps"));
+    assert!(try_set(&["planner.max_snap_mps4=-3"]).contains("planner.max_snap_mps4"));
+    assert!(try_set(&["mission.goal=[5.0, 7.0, 5.0]"]).contains("mission.goal"));
+    assert!(try_set(&["mission.start=[5.0, 7.0, 5.0]"]).contains("mission.start"));
+    assert!(try_set(&["mission.goal=[5.0, 70.0, 5.0]"]).contains("mission.goal"));
+    assert!(try_set(&["planner.stepz=3"]).contains("stepz"));
+}
+
+mod random_worlds {
+    use super::*;
+    use proptest::prelude::*;
+    use squat::world::RandomForestConfig;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 6, .. ProptestConfig::default() })]
+        #[test]
+        fn executed_path_never_collides(seed in 0u64..10_000, count in 5usize..25) {
+            let start = Vector3::new(5.0, 0.0, 5.0);
+            let goal = Vector3::new(5.0, 25.0, 5.0);
+            let forest = RandomForestConfig { count, seed, map_max: [10.0, 25.0, 10.0], ..Default::default() };
+            let world = World {
+                bounds_min: Vector3::new(-10.0, -5.0, 0.0),
+                bounds_max: Vector3::new(20.0, 30.0, 15.0),
+                obstacles: forest.generate(&start, &goal, 0.5),
+            };
+            let mut pl = MpcPlanner::new(PlannerConfig::default(), &world, start, goal, 0.5).unwrap();
+            let f = fly_planner_only(&mut pl, 0.02, 40.0);
+            let clear = min_clearance(&f.samples, &world, 0.5);
+            prop_assert!(clear >= -1e-3, "clearance {} ({:?})", clear, f.progress);
+        }
+    }
+}
