@@ -100,6 +100,10 @@ pub struct PlannerConfig {
     /// Clarabel's iterative refinement of the KKT solves (off: faster, and these QPs are
     /// well scaled; a failed solve keeps the previous plan anyway).
     pub solver_iterative_refinement: bool,
+    /// Clarabel's Ruiz equilibration of the QP data. Needed by the seed's weights (a large
+    /// distance-normalised terminal weight and the sensing cones); benchmark A's QP is well
+    /// scaled and solves in about 30 % fewer iterations without it.
+    pub solver_equilibrate: bool,
     /// Use the global guidance path when the plan stalls.
     pub guidance: bool,
     /// Seed the very first plan's SCP with the guidance path over the obstacles known at
@@ -134,7 +138,7 @@ impl Default for PlannerConfig {
             max_snap_mps4: 300.0,
             goal_tolerance_m: 0.2,
             constraint_margin_m: 0.01,
-            activation_distance_m: 1.5,
+            activation_distance_m: 1.0,
             bound_activation: 0.5,
             scp_max_iterations: 8,
             scp_tolerance_m: 0.01,
@@ -143,6 +147,7 @@ impl Default for PlannerConfig {
             solver_tolerance: 1e-7,
             solver_max_iterations: 100,
             solver_iterative_refinement: false,
+            solver_equilibrate: true,
             guidance: true,
             guided_cold_start: true,
             guidance_cell_m: 0.5,

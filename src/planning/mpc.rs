@@ -159,6 +159,7 @@ pub fn solve_scp(
         tolerance: cfg.solver_tolerance,
         max_iterations: cfg.solver_max_iterations,
         iterative_refinement: cfg.solver_iterative_refinement,
+        equilibrate: cfg.solver_equilibrate,
     };
     let mut sub_points: Vec<(usize, f64)> = Vec::new();
     let mut limit_cuts: Vec<Cut> = Vec::new();
@@ -166,7 +167,7 @@ pub fn solve_scp(
     let mut best_safe: Option<Plan> = None;
     let mut iterations = 0usize;
     let mut qps = 0usize;
-    for it in 0..cfg.scp_max_iterations {
+    'scp: for it in 0..cfg.scp_max_iterations {
         qp.cuts.clear();
         let t0 = prob.t0_s;
         let mut lin = Vec::new();
@@ -236,9 +237,12 @@ pub fn solve_scp(
         let mut tries = 0;
         let plan = loop {
             qp.bound_mask = Some(mask.clone());
-            let sol = qp
-                .solve(&settings)
-                .map_err(|e| SolveFailure::Solver(e.to_string()))?;
+            let sol = match qp.solve(&settings) {
+                Ok(sol) => sol,
+                // A later iteration that fails leaves the last safe iterate standing.
+                Err(_) if best_safe.is_some() => break 'scp,
+                Err(e) => return Err(SolveFailure::Solver(e.to_string())),
+            };
             qps += 1;
             iterations += sol.iterations as usize;
             let plan = Plan::rollout(t0, dt, prob.start, sol.snaps);
@@ -486,6 +490,7 @@ pub enum Progress {
 }
 
 /// The receding-horizon MPC planner.
+#[derive(Clone)]
 pub struct MpcPlanner {
     cfg: PlannerConfig,
     world: World,
@@ -920,6 +925,8 @@ pub fn benchmark_problem_a() -> (PlannerConfig, World, Vector3<f64>, Vector3<f64
         goal_tolerance_m: 0.1,
         constraint_margin_m: 0.0,
         guidance: false,
+        activation_distance_m: 0.6,
+        solver_equilibrate: false,
         ..PlannerConfig::default()
     };
     let cyl = |x: f64, y: f64| Obstacle {

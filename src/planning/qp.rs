@@ -114,6 +114,8 @@ pub struct QpSettings {
     /// Iterative refinement of every KKT solve (clarabel's default; costs about 40 % of
     /// the solve time on these well-scaled QPs).
     pub iterative_refinement: bool,
+    /// Clarabel's Ruiz equilibration of the data.
+    pub equilibrate: bool,
 }
 
 /// Index of the limit row of derivative `order` (1 = v, 2 = a, 3 = j at knot `step + 1`;
@@ -390,12 +392,12 @@ impl QpProblem {
             .tol_gap_rel(tol)
             .tol_feas(tol)
             .iterative_refinement_enable(settings.iterative_refinement)
+            .equilibrate_enable(settings.equilibrate)
             .build()
             .map_err(|e| QpError::Setup(e.to_string()))?;
         let mut solver = DefaultSolver::new(&p, &obj.q, &a, &b, &cones, set)
             .map_err(|e| QpError::Setup(e.to_string()))?;
         let setup_s = clock.elapsed().as_secs_f64();
-
         solver.solve();
         let solve_s = clock.elapsed().as_secs_f64() - setup_s;
         let sol = &solver.solution;
