@@ -22,7 +22,7 @@ use nalgebra::Vector3;
 use super::chain::{ChainState, Plan};
 use super::config::PlannerConfig;
 use super::guidance::{GuidanceGrid, point_along};
-use super::qp::{BallPoint, Cut, QpProblem, QpSettings, bound_index};
+use super::qp::{BOUND_ROWS, BallPoint, Cut, QpProblem, QpSettings, bernstein_inner, bound_index};
 use crate::dynamics::State;
 use crate::trajectory::{FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
 use crate::world::{Obstacle, World};
@@ -86,8 +86,9 @@ struct Violations {
     obstacle_points: Vec<(usize, f64)>,
     /// Knots inside an obstacle or out of bounds (handled by re-linearisation).
     knots: usize,
-    /// Sub-knot limit cuts to add.
-    limit_cuts: Vec<Cut>,
+    /// Between-knot limit violations: the cut at the peak and, from step 1 on, the
+    /// Bernstein rows (mask indices) that rule the violation out for the whole step.
+    limit_cuts: Vec<(Cut, Vec<usize>)>,
     /// Sub-knot points outside the sensing ball.
     ball_points: Vec<BallPoint>,
 }
@@ -137,11 +138,11 @@ pub fn solve_scp(
     };
     // Limits that the guess uses by more than half are constrained from the start; the
     // others are added when a solution breaks them.
-    let mut mask = vec![false; 12 * n];
+    let mut mask = vec![false; 3 * BOUND_ROWS * n];
     for k in 0..n {
-        let (x, s) = guess.state_at(prob.t0_s + (k as f64 + 1.0) * dt);
+        let (x, _) = guess.state_at(prob.t0_s + (k as f64 + 1.0) * dt);
         let (_, s_k) = guess.state_at(prob.t0_s + (k as f64 + 0.5) * dt);
-        let _ = s;
+        let (x_k, _) = guess.state_at(prob.t0_s + k as f64 * dt);
         for ax in 0..3 {
             for order in 1..=4 {
                 let val = if order == 4 {
@@ -151,6 +152,12 @@ pub fn solve_scp(
                 };
                 if val.abs() > cfg.bound_activation * lim[order - 1] {
                     mask[bound_index(k, ax, order)] = true;
+                }
+            }
+            let b = bernstein_inner(x_k.v[ax], x_k.a[ax], x_k.j[ax], dt);
+            for (i, (bv, l)) in b.iter().zip([lim[0], lim[0], lim[1]]).enumerate() {
+                if k >= 1 && bv.abs() > cfg.bound_activation * l {
+                    mask[bound_index(k, ax, 5 + i)] = true;
                 }
             }
         }
@@ -194,23 +201,6 @@ pub fn solve_scp(
                 for i in 1..=cfg.subknot_samples {
                     let tau = dt * i as f64 / (cfg.subknot_samples + 1) as f64;
                     let x = reference.sample(t0 + k as f64 * dt + tau);
-                    // Likewise v and a, which are polynomials between the knots and can
-                    // overshoot their knot limits there.
-                    for (order, val, l) in [(1, x.v, lim[0]), (2, x.a, lim[1])] {
-                        for a in 0..3 {
-                            if val[a].abs() > 0.9 * l {
-                                let mut nrm = Vector3::zeros();
-                                nrm[a] = -val[a].signum();
-                                limit_cuts.push(Cut {
-                                    step: k,
-                                    tau_s: tau,
-                                    order,
-                                    normal: nrm,
-                                    rhs: -l,
-                                });
-                            }
-                        }
-                    }
                     let p = x.p;
                     if prob
                         .obstacles
@@ -249,7 +239,8 @@ pub fn solve_scp(
             tries += 1;
             // A relaxation that broke a left-out limit is not this linearisation's
             // solution: add the broken limits (after three tries, all) and solve again.
-            if add_broken_limits(&plan, &lim, &mut mask) == 0 {
+            let broken = add_broken_limits(&plan, &lim, &mut mask);
+            if broken == 0 {
                 break plan;
             }
             if tries >= 3 {
@@ -283,7 +274,15 @@ pub fn solve_scp(
                     sub_points.push(p);
                 }
             }
-            limit_cuts.extend(viol.limit_cuts);
+            for (cut, rows) in viol.limit_cuts {
+                // Prefer the Bernstein rows (one settles the whole step); the cut at the
+                // peak when there are none or they are in already.
+                if !rows.is_empty() && rows.iter().any(|&r| !mask[r]) {
+                    rows.iter().for_each(|&r| mask[r] = true);
+                } else {
+                    limit_cuts.push(cut);
+                }
+            }
             for b in viol.ball_points {
                 if !qp.ball_points.contains(&b) {
                     qp.ball_points.push(b);
@@ -464,13 +463,21 @@ fn check_plan(cfg: &PlannerConfig, prob: &LocalProblem<'_>, plan: &Plan) -> Viol
                 if val.abs() > lim * (1.0 + 1e-6) {
                     let mut nrm = Vector3::zeros();
                     nrm[ax] = -val.signum();
-                    v.limit_cuts.push(Cut {
-                        step: k,
-                        tau_s: tau,
-                        order,
-                        normal: nrm,
-                        rhs: -lim,
-                    });
+                    let rows = match (k, order) {
+                        (0, _) => vec![],
+                        (_, 1) => vec![bound_index(k, ax, 5), bound_index(k, ax, 6)],
+                        _ => vec![bound_index(k, ax, 7)],
+                    };
+                    v.limit_cuts.push((
+                        Cut {
+                            step: k,
+                            tau_s: tau,
+                            order,
+                            normal: nrm,
+                            rhs: -lim,
+                        },
+                        rows,
+                    ));
                 }
             }
         }

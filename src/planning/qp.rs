@@ -118,10 +118,26 @@ pub struct QpSettings {
     pub equilibrate: bool,
 }
 
-/// Index of the limit row of derivative `order` (1 = v, 2 = a, 3 = j at knot `step + 1`;
-/// 4 = the snap of step `step`) on `axis` in [`QpProblem::bound_mask`].
+/// Limit rows per step and axis in [`QpProblem::bound_mask`].
+pub const BOUND_ROWS: usize = 7;
+
+/// Index in [`QpProblem::bound_mask`] of a two-sided limit row on `axis`: `order` 1, 2, 3
+/// are v, a, j at knot `step + 1`; 4 is the snap of step `step`; 5 and 6 are the inner
+/// Bernstein coefficients of the cubic v(τ) over step `step`, 7 the inner one of the
+/// quadratic a(τ). By the convex-hull property of the Bernstein basis, rows 5–7 together
+/// with the knot limits bound v and a over the whole step, not only at the knots.
 pub fn bound_index(step: usize, axis: usize, order: usize) -> usize {
-    (step * 3 + axis) * 4 + (order - 1)
+    (step * 3 + axis) * BOUND_ROWS + (order - 1)
+}
+
+/// The inner Bernstein coefficients `(v b1, v b2, a b1)` of v(τ) and a(τ) over a step of
+/// `dt_s` that starts at `(v, a, j)`.
+pub fn bernstein_inner(v: f64, a: f64, j: f64, dt_s: f64) -> [f64; 3] {
+    [
+        v + a * dt_s / 3.0,
+        v + 2.0 * a * dt_s / 3.0 + j * dt_s * dt_s / 6.0,
+        a + j * dt_s / 2.0,
+    ]
 }
 
 /// A sparse linear form `Σ c_i x_i + c0`.
@@ -314,6 +330,31 @@ impl QpProblem {
                     lo.add(&s, -1.0);
                     lo.c0 -= self.limits[3];
                     ineq.push(&lo);
+                }
+                // Bernstein rows over step k (k ≥ 1: step 0 starts from constants).
+                if k >= 1 {
+                    for (order, c, limit) in [
+                        (5, [1.0, dt / 3.0, 0.0], self.limits[0]),
+                        (6, [1.0, 2.0 * dt / 3.0, dt * dt / 6.0], self.limits[0]),
+                        (7, [0.0, 1.0, dt / 2.0], self.limits[1]),
+                    ] {
+                        if !wanted(order) {
+                            continue;
+                        }
+                        let mut b = Lin::default();
+                        for (o, &ci) in c.iter().enumerate() {
+                            if ci != 0.0 {
+                                b.add(&lay.comp(st, k, ax, o + 1), ci);
+                            }
+                        }
+                        let mut up = b.clone();
+                        up.c0 -= limit;
+                        ineq.push(&up);
+                        let mut lo = Lin::default();
+                        lo.add(&b, -1.0);
+                        lo.c0 -= limit;
+                        ineq.push(&lo);
+                    }
                 }
                 // v, a, j bounds at knots 1..N−1 (knot N is at rest).
                 if k + 1 < n_steps {
