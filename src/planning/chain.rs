@@ -36,11 +36,11 @@ impl Discretisation {
         let mut gamma_m = Matrix4::identity() * dt_s;
         let mut term = Matrix4::identity();
         let mut fact = 1.0;
-        for k in 1..4 {
+        for k in 1..4i32 {
             term *= a;
             fact *= k as f64;
-            phi += term * dt_s.powi(k as i32) / fact;
-            gamma_m += term * dt_s.powi(k as i32 + 1) / (fact * (k as f64 + 1.0));
+            phi += term * dt_s.powi(k) / fact;
+            gamma_m += term * dt_s.powi(k + 1) / (fact * (k as f64 + 1.0));
         }
         Self {
             dt_s,

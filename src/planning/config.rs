@@ -144,7 +144,7 @@ impl Default for PlannerConfig {
             scp_tolerance_m: 0.01,
             subknot_samples: 6,
             subknot_activation_m: 0.05,
-            solver_tolerance: 1e-7,
+            solver_tolerance: 1e-6,
             solver_max_iterations: 100,
             solver_iterative_refinement: false,
             solver_equilibrate: true,
@@ -167,7 +167,7 @@ impl PlannerConfig {
     pub fn validate(&self) -> Result<(), Vec<String>> {
         let mut errs = Vec::new();
         let mut positive = |key: &str, v: f64| {
-            if !(v > 0.0) || v.is_nan() {
+            if v.is_nan() || v <= 0.0 {
                 errs.push(format!("planner.{key} must be > 0 (got {v})"));
             }
         };
@@ -200,7 +200,7 @@ impl PlannerConfig {
             finite(key, v, false);
         }
         let mut nonneg = |key: &str, v: f64| {
-            if !(v >= 0.0) || v.is_infinite() {
+            if v.is_nan() || v < 0.0 || v.is_infinite() {
                 errs.push(format!("planner.{key} must be ≥ 0 and finite (got {v})"));
             }
         };

@@ -538,7 +538,7 @@ impl MpcPlanner {
         collision_radius_m: f64,
     ) -> Result<Self, PlannerError> {
         cfg.validate().map_err(PlannerError::Config)?;
-        if !(collision_radius_m >= 0.0) || !collision_radius_m.is_finite() {
+        if !collision_radius_m.is_finite() || collision_radius_m < 0.0 {
             return Err(PlannerError::Mission(format!(
                 "vehicle collision radius must be ≥ 0 (got {collision_radius_m})"
             )));

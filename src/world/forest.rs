@@ -82,7 +82,7 @@ impl RandomForestConfig {
     pub fn validate(&self) -> Result<(), (String, String)> {
         let k = |f: &str| format!("world.random_forest.{f}");
         if (0..3).any(|i| {
-            !(self.map_max[i] > self.map_min[i])
+            self.map_max[i] <= self.map_min[i]
                 || !self.map_min[i].is_finite()
                 || !self.map_max[i].is_finite()
         }) {
