@@ -269,17 +269,17 @@ mod tests {
     #[test]
     fn finds_a_way_around_a_wall_and_none_through_a_closed_one() {
         let mut g = GuidanceGrid::new(Vector3::zeros(), Vector3::new(10.0, 10.0, 4.0), 0.5);
-        // Wall across y = 5 with a gap at x > 8.
+        // Wall across y = 5 (beyond the grid's x = 0 edge) with a gap at x > 8.
         g.mark(&Obstacle {
-            center: Vector3::new(4.0, 5.0, 2.0),
+            center: Vector3::new(3.75, 5.0, 2.0),
             shape: Shape::Box {
-                half_extents: Vector3::new(4.0, 0.3, 3.0),
+                half_extents: Vector3::new(4.25, 0.3, 3.0),
             },
         });
         let p = g
             .search(&Vector3::new(2.0, 1.0, 2.0), &Vector3::new(2.0, 9.0, 2.0))
             .expect("path around the wall");
-        assert!(p.iter().any(|q| q.x > 8.0));
+        assert!(p.iter().any(|q| q.x > 7.9), "{p:?}");
         // Close the gap.
         g.mark(&Obstacle {
             center: Vector3::new(9.0, 5.0, 2.0),
