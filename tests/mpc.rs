@@ -141,38 +141,33 @@ fn forest_flies_with_the_full_dynamics() {
 #[test]
 fn forest_seeds_0_to_19_reach_the_goal_safely() {
     use rayon::prelude::*;
-    let results: Vec<(u64, String)> = (0u64..20)
+    // Full rigid-body flights with seed 000's PD controller, one per forest seed.
+    let failures: Vec<(u64, String)> = (0u64..20)
         .into_par_iter()
         .filter_map(|seed| {
             let sc = load("forest", &[&format!("world.random_forest.seed={seed}")]);
-            let world = sc.world();
-            let r = sc.vehicle.collision_radius;
-            let mut pl = planner_for(&sc);
-            let f = fly_planner_only(&mut pl, 0.02, 90.0);
-            let cfg = pl.config().clone();
-            let clear = min_clearance(&f.samples, &world, r);
-            let lim_ok = f.samples.iter().all(|(_, s)| {
-                (0..3).all(|i| {
-                    s.v[i].abs() <= cfg.max_velocity_mps * (1.0 + 1e-4)
-                        && s.a[i].abs() <= cfg.max_acceleration_mps2 * (1.0 + 1e-4)
-                        && s.j[i].abs() <= cfg.max_jerk_mps3 * (1.0 + 1e-4)
-                        && s.s[i].abs() <= cfg.max_snap_mps4 * (1.0 + 1e-4)
-                })
+            let cfg = sc.planner.clone().unwrap();
+            let mut sim = Simulation::new(&sc).unwrap();
+            sim.run_to_end();
+            let s = sim.summary(1.0);
+            // The reference the vehicle was given never breaks the planner's limits.
+            let within = |x: &Vector3<f64>, lim: f64| x.amax() <= lim * (1.0 + 1e-4);
+            let lim_ok = sim.telemetry().iter().all(|t| {
+                let r = &t.reference;
+                within(&r.v, cfg.max_velocity_mps)
+                    && within(&r.a, cfg.max_acceleration_mps2)
+                    && within(&r.j, cfg.max_jerk_mps3)
+                    && within(&r.s, cfg.max_snap_mps4)
             });
-            let st = pl.stats().unwrap();
-            let ok = f.progress == Progress::Reached && clear >= -1e-3 && lim_ok;
-            (!ok).then(|| {
-                (
-                    seed,
-                    format!(
-                        "{:?} clearance {clear:.4} limits ok {lim_ok} replans {} failed {}",
-                        f.progress, st.replans, st.failed_solves
-                    ),
-                )
-            })
+            let ok = s.reached_goal
+                && !s.collided
+                && !s.diverged
+                && s.saturated_fraction == 0.0
+                && lim_ok;
+            (!ok).then(|| (seed, format!("reference limits ok {lim_ok}\n{}", s.human())))
         })
         .collect();
-    assert!(results.is_empty(), "{results:?}");
+    assert!(failures.is_empty(), "{failures:#?}");
 }
 
 #[test]

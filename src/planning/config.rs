@@ -35,7 +35,9 @@ pub enum PlannerModel {
 /// Whether a solve is "late" is decided by its measured wall time, but a late plan is only
 /// discarded when `enforce_wall_budget` is true: by default a flight is bit-for-bit
 /// deterministic for the same scenario and flags (wall time is measured and reported in
-/// `late_solves`, never acted on).
+/// `late_solves`, never acted on). A zero budget models instantaneous solves (benchmark
+/// A): the plan starts from the current plan's state at the replan time, and a solve
+/// counts as late only past the replan period.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct PlannerConfig {

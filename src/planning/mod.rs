@@ -23,6 +23,6 @@ pub use chain::{ChainState, Discretisation, Plan};
 pub use config::{PlannerConfig, PlannerKind, PlannerModel};
 pub use guidance::GuidanceGrid;
 pub use mpc::{
-    LocalProblem, MpcPlanner, PlannerError, PlannerOnlyFlight, Progress, ScpResult, SolveFailure,
-    benchmark_problem_a, fly_planner_only, plan_cost, solve_scp,
+    FailureCounts, LocalProblem, MpcPlanner, PlannerError, PlannerOnlyFlight, Progress, ScpResult,
+    SolveFailure, benchmark_problem_a, fly_planner_only, plan_cost, solve_scp,
 };

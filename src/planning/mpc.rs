@@ -41,7 +41,9 @@ pub enum PlannerError {
 /// Why one replan produced no plan.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SolveFailure {
-    /// The QP solver failed or found the problem infeasible.
+    /// The QP is (primal) infeasible: no plan satisfies the linearised constraints.
+    Infeasible(String),
+    /// The QP solver stopped without a solution (iterations, numerical trouble).
     Solver(String),
     /// SCP ran out of iterations without a plan that passes the continuous check.
     Unsafe,
@@ -231,6 +233,7 @@ pub fn solve_scp(
                 Ok(sol) => sol,
                 // A later iteration that fails leaves the last safe iterate standing.
                 Err(_) if best_safe.is_some() => break 'scp,
+                Err(e) if e.is_infeasible() => return Err(SolveFailure::Infeasible(e.to_string())),
                 Err(e) => return Err(SolveFailure::Solver(e.to_string())),
             };
             qps += 1;
@@ -523,6 +526,21 @@ pub struct MpcPlanner {
     /// Knots of every plan start (the executed knots), for checks.
     executed_knots: Vec<Vector3<f64>>,
     qps: Vec<usize>,
+    counters: FailureCounts,
+}
+
+/// Replans that kept the previous plan, by kind (their sum, less `late_discarded`, is
+/// [`PlannerStats::failed_solves`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FailureCounts {
+    /// QP infeasible.
+    pub infeasible: usize,
+    /// QP solver gave up (iteration limit, numerical error, insufficient progress).
+    pub solver_errors: usize,
+    /// SCP ran out of iterations without a plan that passes the continuous check.
+    pub unsafe_plans: usize,
+    /// Solved but over the wall-clock budget, discarded (`enforce_wall_budget` only).
+    pub late_discarded: usize,
 }
 
 impl MpcPlanner {
@@ -593,6 +611,7 @@ impl MpcPlanner {
             last_sense_p: start,
             executed_knots: vec![start],
             qps: Vec::new(),
+            counters: FailureCounts::default(),
         })
     }
 
@@ -615,6 +634,11 @@ impl MpcPlanner {
     /// Start positions of every accepted plan (the knots the vehicle is sent through).
     pub fn executed_knots(&self) -> &[Vector3<f64>] {
         &self.executed_knots
+    }
+
+    /// Replans that kept the previous plan, by kind.
+    pub fn failure_counts(&self) -> FailureCounts {
+        self.counters
     }
 
     /// QPs solved per replan.
@@ -701,7 +725,14 @@ impl MpcPlanner {
         let wall_s = clock.elapsed().as_secs_f64();
         self.stats.replans += 1;
         self.stats.solve_ms.push(wall_s * 1e3);
-        let late = wall_s > self.cfg.solve_budget_s;
+        // With a zero budget (idealised instantaneous solves) the only deadline left is the
+        // next replan.
+        let deadline_s = if self.cfg.solve_budget_s > 0.0 {
+            self.cfg.solve_budget_s
+        } else {
+            self.cfg.replan_period_s
+        };
+        let late = wall_s > deadline_s;
         if late {
             self.stats.late_solves += 1;
         }
@@ -710,6 +741,7 @@ impl MpcPlanner {
                 self.stats.qp_iterations.push(res.iterations);
                 self.qps.push(res.qps);
                 if late && self.cfg.enforce_wall_budget {
+                    self.counters.late_discarded += 1;
                     return;
                 }
                 self.executed_knots.push(res.plan.knots[0].p);
@@ -719,7 +751,12 @@ impl MpcPlanner {
                 }
                 self.plans.push_back(res.plan);
             }
-            Err(_) => {
+            Err(f) => {
+                match f {
+                    SolveFailure::Infeasible(_) => self.counters.infeasible += 1,
+                    SolveFailure::Solver(_) => self.counters.solver_errors += 1,
+                    SolveFailure::Unsafe => self.counters.unsafe_plans += 1,
+                }
                 self.stats.failed_solves += 1;
                 self.stats.qp_iterations.push(0);
                 self.qps.push(0);

@@ -93,6 +93,15 @@ pub enum QpError {
     Setup(String),
     /// Solver status other than solved.
     Status(String),
+    /// Clarabel certified (primal) infeasibility.
+    Infeasible(String),
+}
+
+impl QpError {
+    /// Whether the QP was found infeasible (rather than unsolved).
+    pub fn is_infeasible(&self) -> bool {
+        matches!(self, QpError::Infeasible(_))
+    }
 }
 
 impl std::fmt::Display for QpError {
@@ -100,6 +109,7 @@ impl std::fmt::Display for QpError {
         match self {
             QpError::Setup(s) => write!(f, "QP setup failed: {s}"),
             QpError::Status(s) => write!(f, "QP not solved: {s}"),
+            QpError::Infeasible(s) => write!(f, "QP infeasible: {s}"),
         }
     }
 }
@@ -444,6 +454,9 @@ impl QpProblem {
         let sol = &solver.solution;
         match sol.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
+                return Err(QpError::Infeasible(format!("{:?}", sol.status)));
+            }
             other => return Err(QpError::Status(format!("{other:?}"))),
         }
         let x = &sol.x;
