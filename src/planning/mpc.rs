@@ -1,18 +1,22 @@
 //! [`MpcPlanner`]: the receding-horizon planner flown as a [`ReferenceSource`].
 //!
 //! Each replan (every `replan_period_s` of sim time) senses, then solves a short sequence
-//! of convex QPs (sequential convex programming): at every knot, and at the sub-knot times
-//! where an earlier iterate's continuous polynomial cut into an obstacle, the inflated
-//! obstacle is replaced by its tangent half-space at the projection of the previous
-//! iterate. The first iterate is the current plan shifted to the new start. Every
-//! half-space is a supporting plane of a convex obstacle, so a plan that satisfies them is
-//! collision-free there; the continuous check between knots decides acceptance.
+//! of convex QPs (sequential convex programming). At every knot, and at the sub-knot times
+//! where the warm start grazes an obstacle or an earlier iterate's continuous polynomial
+//! cut into one, the obstacle grown by the collision radius is replaced by the tangent
+//! plane of the *true* surface at the projection of the previous iterate, moved out by the
+//! radius. For a convex obstacle that half-space lies outside the exact Minkowski sum, so
+//! the inflation is exact (no grown-shape approximation). The first iterate is the current
+//! plan shifted to the new start (the very first plan: the guidance path). Limits that
+//! the warm start does not approach enter the QP only when a solution breaks them; v and a
+//! between knots are bounded by the inner Bernstein coefficients of their polynomials.
 //!
 //! Invariants: every accepted plan ends at rest, stays in the flight bounds and the
-//! sensing ball shrunk by the collision radius, and clears every known inflated obstacle
-//! at its knots and at every checked sub-knot time. A failed, infeasible or (optionally)
-//! late solve keeps the previous plan. Nothing depends on wall-clock time unless
-//! `enforce_wall_budget` is set.
+//! sensing ball shrunk by the collision radius, keeps the collision radius (plus
+//! `constraint_margin_m` in the QP) from every known obstacle at its knots and at every
+//! checked sub-knot time, and respects the v/a/j/s limits everywhere (v and a at their
+//! exact extrema). A failed, infeasible or (optionally) late solve keeps the previous
+//! plan. Nothing depends on wall-clock time unless `enforce_wall_budget` is set.
 
 use std::collections::VecDeque;
 use std::time::Instant;
