@@ -352,9 +352,15 @@ fn linearise_at(
     linearised: &mut Vec<(usize, usize)>,
 ) {
     let p = reference.sample(t0 + k as f64 * dt + tau).p;
+    // Knots take every obstacle near them; a sub-knot point only the ones it grazes.
+    let act = if (tau - dt).abs() <= 1e-12 {
+        cfg.activation_distance_m
+    } else {
+        cfg.subknot_activation_m.max(cfg.constraint_margin_m)
+    };
     for (oi, o) in prob.obstacles.iter().enumerate() {
         let prox = o.proximity(&p);
-        if prox.signed_distance - prob.radius_m < cfg.activation_distance_m {
+        if prox.signed_distance - prob.radius_m < act {
             linearised.push((cuts.len(), oi));
             cuts.push(Cut {
                 step: k,
@@ -369,7 +375,7 @@ fn linearise_at(
     for ax in 0..3 {
         let mut e = Vector3::zeros();
         e[ax] = 1.0;
-        if p[ax] - lo[ax] < cfg.activation_distance_m {
+        if p[ax] - lo[ax] < act {
             cuts.push(Cut {
                 step: k,
                 tau_s: tau,
@@ -378,7 +384,7 @@ fn linearise_at(
                 rhs: lo[ax],
             });
         }
-        if hi[ax] - p[ax] < cfg.activation_distance_m {
+        if hi[ax] - p[ax] < act {
             cuts.push(Cut {
                 step: k,
                 tau_s: tau,
