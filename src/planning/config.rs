@@ -108,8 +108,9 @@ pub struct PlannerConfig {
     pub solver_equilibrate: bool,
     /// Use the global guidance path when the plan stalls.
     pub guidance: bool,
-    /// Seed the very first plan's SCP with the guidance path over the obstacles known at
-    /// take-off (instead of hovering at the start), which picks the shortest way around.
+    /// Seed the SCP of a plan that starts from the initial hover (no plan accepted yet) with
+    /// the guidance path over the known obstacles instead of the hover itself; this picks
+    /// the shortest way around what is in front.
     pub guided_cold_start: bool,
     /// Cell size of the guidance grid, m.
     pub guidance_cell_m: f64,

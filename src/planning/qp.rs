@@ -478,3 +478,108 @@ impl QpProblem {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::planning::chain::Plan;
+
+    fn problem() -> QpProblem {
+        QpProblem {
+            start: ChainState {
+                p: Vector3::new(0.0, 0.0, 1.0),
+                v: Vector3::new(1.0, 0.0, 0.0),
+                ..Default::default()
+            },
+            goal: Vector3::new(4.0, 1.0, 1.0),
+            dt_s: 0.2,
+            steps: 15,
+            position_weight: 1.0,
+            snap_weight: 1e-3,
+            terminal_weight: 0.0,
+            limits: [2.0, 3.0, 10.0, 100.0],
+            bound_mask: None,
+            cuts: Vec::new(),
+            ball: None,
+            ball_points: Vec::new(),
+        }
+    }
+
+    fn settings() -> QpSettings {
+        QpSettings {
+            tolerance: 1e-8,
+            max_iterations: 100,
+            iterative_refinement: true,
+            equilibrate: true,
+        }
+    }
+
+    #[test]
+    fn solution_ends_at_rest_and_keeps_every_limit_and_cut() {
+        let mut qp = problem();
+        // A wall x ≤ 3 at every knot.
+        qp.cuts = (0..15)
+            .map(|k| Cut {
+                step: k,
+                tau_s: 0.2,
+                order: 0,
+                normal: -Vector3::x(),
+                rhs: -3.0,
+            })
+            .collect();
+        let sol = qp.solve(&settings()).unwrap();
+        let plan = Plan::rollout(0.0, 0.2, qp.start, sol.snaps.clone());
+        let end = plan.knots.last().unwrap();
+        assert!(
+            end.v.norm() < 1e-6 && end.a.norm() < 1e-6 && end.j.norm() < 1e-6,
+            "{end:?}"
+        );
+        for k in &plan.knots[1..] {
+            assert!(k.p.x <= 3.0 + 1e-6);
+            assert!(
+                k.v.amax() <= 2.0 + 1e-6 && k.a.amax() <= 3.0 + 1e-6 && k.j.amax() <= 10.0 + 1e-6
+            );
+        }
+        assert!(sol.snaps.iter().all(|s| s.amax() <= 100.0 + 1e-6));
+        // The wall is active: the plan presses against it.
+        assert!(plan.knots.iter().any(|k| k.p.x > 2.99));
+    }
+
+    #[test]
+    fn bernstein_rows_bound_v_and_a_between_knots() {
+        // Tight velocity limit: with all rows (mask None) the Bernstein rows are in.
+        let mut qp = problem();
+        qp.limits[0] = 1.2;
+        let sol = qp.solve(&settings()).unwrap();
+        let plan = Plan::rollout(0.0, 0.2, qp.start, sol.snaps);
+        for k in 1..15 {
+            for i in 0..=50 {
+                let t = 0.2 * (k as f64 + i as f64 / 50.0);
+                let x = plan.sample(t);
+                assert!(x.v.amax() <= 1.2 + 1e-6, "v {} at {t}", x.v.amax());
+                assert!(x.a.amax() <= 3.0 + 1e-6, "a {} at {t}", x.a.amax());
+            }
+        }
+        let b = bernstein_inner(1.0, 2.0, -3.0, 0.3);
+        assert!(
+            (b[0] - 1.2).abs() < 1e-12
+                && (b[1] - (1.0 + 0.4 - 0.045)).abs() < 1e-12
+                && (b[2] - 1.55).abs() < 1e-12
+        );
+    }
+
+    #[test]
+    fn infeasible_problems_say_so() {
+        let mut qp = problem();
+        // x ≥ 50 at the first knot is out of reach in 0.2 s.
+        qp.cuts.push(Cut {
+            step: 0,
+            tau_s: 0.2,
+            order: 0,
+            normal: Vector3::x(),
+            rhs: 50.0,
+        });
+        let e = qp.solve(&settings()).unwrap_err();
+        assert!(e.is_infeasible(), "{e}");
+    }
+}
