@@ -21,8 +21,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::control::{Controller, ControllerKind, Gains};
 use crate::dynamics::{Integrator, STANDARD_GRAVITY, VehicleParams, Wind};
+use crate::planning::PlannerConfig;
 use crate::trajectory::{self, Trajectory};
-use crate::world::{Axis, Obstacle, Shape, World};
+use crate::world::{Axis, Obstacle, RandomForestConfig, Shape, World};
 
 /// Scenarios shipped inside the binary, by name.
 pub const BUILTIN: &[(&str, &str)] = &[
@@ -31,6 +32,10 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "aggressive",
         include_str!("../../scenarios/aggressive.toml"),
     ),
+    ("forest", include_str!("../../scenarios/forest.toml")),
+    ("city", include_str!("../../scenarios/city.toml")),
+    ("trap", include_str!("../../scenarios/trap.toml")),
+    ("bench_mpc", include_str!("../../scenarios/bench_mpc.toml")),
 ];
 
 /// A whole scenario, as written in a TOML file.
@@ -55,6 +60,9 @@ pub struct Scenario {
     /// Reference trajectory (used when there is no planner).
     #[serde(default)]
     pub trajectory: TrajectoryConfig,
+    /// Receding-horizon planner; when present it replaces `[trajectory]` as the reference.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planner: Option<PlannerConfig>,
     /// Tracking controller.
     #[serde(default)]
     pub controller: ControllerConfig,
@@ -74,6 +82,9 @@ pub struct WorldConfig {
     pub bounds_min: [f64; 3],
     /// Upper corner, m.
     pub bounds_max: [f64; 3],
+    /// Seeded random obstacles added to `[[obstacles]]` (seed 000's forest).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub random_forest: Option<RandomForestConfig>,
 }
 
 /// One `[[obstacles]]` entry. Which keys apply depends on `shape`.
@@ -521,6 +532,17 @@ impl Scenario {
                 )?,
             }
         }
+        if let Some(f) = &w.random_forest {
+            f.validate()?;
+        }
+        if let Some(p) = &self.planner
+            && let Err(errs) = p.validate()
+        {
+            // Each message starts with its dotted key.
+            let first = &errs[0];
+            let (key, msg) = first.split_once(' ').unwrap_or((first.as_str(), ""));
+            return Err((key.to_string(), msg.to_string()));
+        }
         let m = &self.mission;
         finite3("mission.start", &m.start)?;
         finite3("mission.goal", &m.goal)?;
@@ -681,16 +703,24 @@ impl Scenario {
         Ok(())
     }
 
-    /// The world with its obstacles.
+    /// The world with its obstacles (the listed ones, then the random forest's).
     pub fn world(&self) -> World {
+        let mut obstacles: Vec<Obstacle> = self
+            .obstacles
+            .iter()
+            .map(ObstacleConfig::obstacle)
+            .collect();
+        if let Some(f) = &self.world.random_forest {
+            obstacles.extend(f.generate(
+                &Vector3::from(self.mission.start),
+                &Vector3::from(self.mission.goal),
+                self.vehicle.collision_radius,
+            ));
+        }
         World {
             bounds_min: Vector3::from(self.world.bounds_min),
             bounds_max: Vector3::from(self.world.bounds_max),
-            obstacles: self
-                .obstacles
-                .iter()
-                .map(ObstacleConfig::obstacle)
-                .collect(),
+            obstacles,
         }
     }
 

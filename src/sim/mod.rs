@@ -19,6 +19,7 @@ use nalgebra::Vector3;
 
 use crate::control::Controller;
 use crate::dynamics::{Plant, State, VehicleParams, Wind};
+use crate::planning::MpcPlanner;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::trajectory::{FixedTrajectory, FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
 use crate::world::World;
@@ -64,7 +65,19 @@ impl Simulation {
     pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
         let world = scenario.world();
         let nominal = scenario.vehicle_params();
-        let source: Box<dyn ReferenceSource> = Box::new(FixedTrajectory(scenario.trajectory()?));
+        let source: Box<dyn ReferenceSource> = match &scenario.planner {
+            Some(cfg) => Box::new(
+                MpcPlanner::new(
+                    cfg.clone(),
+                    &world,
+                    Vector3::from(scenario.mission.start),
+                    Vector3::from(scenario.mission.goal),
+                    nominal.collision_radius_m,
+                )
+                .map_err(|e| ScenarioError::plain(&scenario.origin, format!("planner: {e}")))?,
+            ),
+            None => Box::new(FixedTrajectory(scenario.trajectory()?)),
+        };
         Ok(Self::with_source(scenario, world, nominal, source))
     }
 
@@ -283,6 +296,9 @@ impl Simulation {
             if (self.state.p - goal).norm() < self.scenario.mission.goal_tolerance
                 && self.state.v.norm() < 0.1
             {
+                self.stop = StopReason::Completed;
+            } else if self.source.stopped() && self.state.v.norm() < 0.05 {
+                // The planner gave up and its last plan has brought the vehicle to rest.
                 self.stop = StopReason::Completed;
             }
         }
