@@ -212,8 +212,11 @@ impl Obstacle {
                 radius: radius + margin_m,
                 half_length: half_length.map(|h| h + margin_m),
             },
+            // Adding the margin to each semi-axis is NOT a superset of the margin-offset
+            // body for elongated ellipsoids. Scaling by (a_min + r) / a_min is: the ball of
+            // radius r lies inside (r / a_min)·E, and E ⊕ sE = (1 + s)E for convex E.
             Shape::Ellipsoid { semi_axes } => Shape::Ellipsoid {
-                semi_axes: semi_axes.add_scalar(margin_m),
+                semi_axes: semi_axes * ((semi_axes.min() + margin_m) / semi_axes.min()),
             },
         };
         Obstacle {
@@ -347,6 +350,10 @@ mod tests {
             Shape::Ellipsoid {
                 semi_axes: Vector3::new(1.0, 0.7, 0.4),
             },
+            // Elongated: adding r to each semi-axis would not be conservative here.
+            Shape::Ellipsoid {
+                semi_axes: Vector3::new(2.97, 0.56, 2.57),
+            },
         ];
         for shape in shapes {
             let o = Obstacle {
@@ -354,14 +361,21 @@ mod tests {
                 shape,
             };
             let inf = o.inflated(0.3);
-            for i in 0..200 {
-                let t = i as f64 * 0.7;
-                let p = o.center
-                    + Vector3::new(t.sin() * 2.0, (1.3 * t).cos() * 2.0, (0.7 * t).sin() * 3.0);
-                // Outside the inflated shape ⇒ at least 0.3 from the original.
-                if inf.signed_distance(&p) > 0.0 {
-                    assert!(o.signed_distance(&p) >= 0.3 - 1e-9, "{:?}", o.shape);
-                }
+            // Points just outside the inflated surface, all around it, are ≥ 0.3 m away.
+            for i in 0..2000 {
+                let z = -1.0 + 2.0 * (i as f64 + 0.5) / 2000.0;
+                let phi = i as f64 * 2.399_963;
+                let r = (1.0 - z * z).sqrt();
+                let dir = Vector3::new(r * phi.cos(), r * phi.sin(), z);
+                let far = o.center + dir * 50.0;
+                let prox = inf.proximity(&far);
+                let p = prox.closest + prox.normal * 1e-9;
+                assert!(
+                    o.signed_distance(&p) >= 0.3 - 1e-7,
+                    "{:?} at {p}: {}",
+                    o.shape,
+                    o.signed_distance(&p)
+                );
             }
         }
     }
