@@ -12,8 +12,9 @@
 
 pub mod control;
 pub mod dynamics;
-pub mod trajectory;
-pub mod world;
+pub mod planning;
 pub mod scenario;
 pub mod sim;
+pub mod trajectory;
 pub mod util;
+pub mod world;
