@@ -1,6 +1,32 @@
-//! Planning: receding-horizon MPC over the world.
+//! Planning: the receding-horizon MPC of seed 000 for unknown cluttered worlds, with two
+//! prediction models (formulation 1, chain of integrators; formulation 2, the full
+//! quaternion rigid body), and the global guidance it falls back on.
 //!
-//! - [`quadrotor`]: formulation 2 of seed 000, the full quaternion rigid-body model solved
-//!   by SQP.
+//! - [`chain`]: the exact zero-order-hold chain of integrators and the piecewise-quartic
+//!   [`Plan`] it produces;
+//! - [`qp`]: one convex subproblem assembled for clarabel;
+//! - [`mpc`]: [`MpcPlanner`], sensing, sequential convex programming, replan timing, the
+//!   [`ReferenceSource`](crate::trajectory::ReferenceSource) the simulation flies;
+//! - [`guidance`]: A* over the known obstacles for dead ends;
+//! - [`config`]: [`PlannerConfig`], the `[planner]` table;
+//! - [`quadrotor`]: formulation 2 (`planner.model = "quadrotor"`): the rigid-body model,
+//!   its plans and the SQP that solves them.
+//!
+//! Names: times end in `_s`, `t0_s` is a plan's first knot; `step` indexes the N steps of a
+//! horizon (knot `k` is at `t0 + k·dt`); `tau_s` is time inside a step. Obstacles handed to
+//! the optimiser are always already inflated by the collision radius.
 
+pub mod chain;
+pub mod config;
+pub mod guidance;
+pub mod mpc;
+pub mod qp;
 pub mod quadrotor;
+
+pub use chain::{ChainState, Discretisation, Plan};
+pub use config::{PlannerConfig, PlannerKind, PlannerModel};
+pub use guidance::GuidanceGrid;
+pub use mpc::{
+    LocalProblem, MpcPlanner, PlannerError, PlannerOnlyFlight, Progress, ScpResult, SolveFailure,
+    benchmark_problem_a, fly_planner_only, plan_cost, solve_scp,
+};
