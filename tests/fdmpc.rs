@@ -46,6 +46,7 @@ fn one_solve_from_rest_heads_for_the_goal_within_limits() {
         t0_s: 0.0,
         goal,
         obstacles: vec![],
+        radius_m: 0.5,
         bounds: (Vector3::new(0.5, -1.0, 0.5), Vector3::new(9.5, 39.5, 9.5)),
         ball: Some((start, 4.5)),
     };

@@ -19,6 +19,11 @@ pub enum PlannerModel {
     /// Seed 000's formulation 1: a chain of integrators per axis, input snap.
     #[default]
     Integrator,
+    /// Seed 000's formulation 2: the quaternion rigid body with inputs thrust and body
+    /// moment, solved by SQP ([`crate::planning::quadrotor`]). Its input limits are the
+    /// vehicle's thrust and moment limits; `max_acceleration_mps2`, `max_jerk_mps3`,
+    /// `max_snap_mps4` and `snap_weight` do not apply to it.
+    Quadrotor,
 }
 
 /// Configuration of the receding-horizon planner (`[planner]`).
@@ -111,6 +116,17 @@ pub struct PlannerConfig {
     pub stall_replans: usize,
     /// Progress (decrease of the best distance to the goal) that counts, m.
     pub stall_progress_m: f64,
+    /// `model = "quadrotor"`: weight K_f of Σ f_B², 1/N² (seed 000: 0.01).
+    pub thrust_weight: f64,
+    /// `model = "quadrotor"`: weight K_M of Σ ‖M_B‖², 1/(N·m)² (seed 000: 20).
+    pub moment_weight: f64,
+    /// `model = "quadrotor"`: RK4 steps per horizon step of the prediction model.
+    pub model_substeps: usize,
+    /// `model = "quadrotor"`: SQP iterations (QPs) per replan, warm-started from the
+    /// shifted plan.
+    pub sqp_max_iterations: usize,
+    /// `model = "quadrotor"`: SQP iterations of the first plan (cold start from hover).
+    pub sqp_first_iterations: usize,
 }
 
 impl Default for PlannerConfig {
@@ -148,6 +164,11 @@ impl Default for PlannerConfig {
             guidance_cell_m: 0.5,
             stall_replans: 6,
             stall_progress_m: 0.5,
+            thrust_weight: 0.01,
+            moment_weight: 20.0,
+            model_substeps: 2,
+            sqp_max_iterations: 3,
+            sqp_first_iterations: 12,
         }
     }
 }
@@ -208,6 +229,17 @@ impl PlannerConfig {
         nonneg("stall_progress_m", self.stall_progress_m);
         nonneg("bound_activation", self.bound_activation);
         nonneg("subknot_activation_m", self.subknot_activation_m);
+        nonneg("thrust_weight", self.thrust_weight);
+        nonneg("moment_weight", self.moment_weight);
+        for (key, v) in [
+            ("model_substeps", self.model_substeps),
+            ("sqp_max_iterations", self.sqp_max_iterations),
+            ("sqp_first_iterations", self.sqp_first_iterations),
+        ] {
+            if v < 1 {
+                errs.push(format!("planner.{key} must be ≥ 1"));
+            }
+        }
         if self.steps < 1 {
             errs.push("planner.steps must be ≥ 1".to_string());
         }

@@ -9,6 +9,7 @@
 //!   [`ReferenceSource`](crate::trajectory::ReferenceSource) the simulation flies;
 //! - [`guidance`]: A* over the known obstacles for dead ends;
 //! - [`config`]: [`PlannerConfig`], the `[planner]` table;
+//! - [`flown`]: [`FlownPlan`], a plan of either model as the planner queues and flies it;
 //! - [`quadrotor`]: formulation 2 (`planner.model = "quadrotor"`): the rigid-body model,
 //!   its plans and the SQP that solves them.
 //!
@@ -18,6 +19,7 @@
 
 pub mod chain;
 pub mod config;
+pub mod flown;
 pub mod guidance;
 pub mod mpc;
 pub mod qp;
@@ -25,6 +27,7 @@ pub mod quadrotor;
 
 pub use chain::{ChainState, Discretisation, Plan};
 pub use config::{PlannerConfig, PlannerKind, PlannerModel};
+pub use flown::FlownPlan;
 pub use guidance::GuidanceGrid;
 pub use mpc::{
     LocalProblem, MpcPlanner, PlannerError, PlannerOnlyFlight, Progress, ScpResult, SolveFailure,

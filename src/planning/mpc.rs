@@ -8,6 +8,11 @@
 //! half-space is a supporting plane of a convex obstacle, so a plan that satisfies them is
 //! collision-free there; the continuous check between knots decides acceptance.
 //!
+//! With `model = "quadrotor"` the same planner (sensing, timing, guidance, fallback) solves
+//! each replan with the full-dynamics SQP of [`super::quadrotor`] instead, warm-started from
+//! the current plan's inputs shifted to the new start; plans of either model are queued and
+//! flown as a [`FlownPlan`].
+//!
 //! Invariants: every accepted plan ends at rest, stays in the flight bounds and the
 //! sensing ball shrunk by the collision radius, and clears every known inflated obstacle
 //! at its knots and at every checked sub-knot time. A failed, infeasible or (optionally)
@@ -20,10 +25,12 @@ use std::time::Instant;
 use nalgebra::Vector3;
 
 use super::chain::{ChainState, Plan};
-use super::config::PlannerConfig;
+use super::config::{PlannerConfig, PlannerModel};
+use super::flown::FlownPlan;
 use super::guidance::{GuidanceGrid, point_along};
 use super::qp::{BallPoint, Cut, QpProblem, QpSettings, bound_index};
-use crate::dynamics::State;
+use super::quadrotor::{QuadModel, QuadPlan, SqpConfig, SqpProblem, solve_sqp, warm_start};
+use crate::dynamics::{State, VehicleParams};
 use crate::trajectory::{FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
 use crate::world::{Obstacle, World};
 
@@ -486,6 +493,7 @@ pub enum Progress {
 }
 
 /// The receding-horizon MPC planner.
+#[derive(Clone)]
 pub struct MpcPlanner {
     cfg: PlannerConfig,
     world: World,
@@ -496,7 +504,9 @@ pub struct MpcPlanner {
     bounds: (Vector3<f64>, Vector3<f64>),
     goal: Vector3<f64>,
     /// Plans by take-over time; the front is flying now.
-    plans: VecDeque<Plan>,
+    plans: VecDeque<FlownPlan>,
+    /// The prediction model of `model = "quadrotor"`.
+    quad_model: Option<QuadModel>,
     replan_index: u64,
     stats: PlannerStats,
     progress: Progress,
@@ -518,12 +528,45 @@ impl MpcPlanner {
     /// collision radius `collision_radius_m`. Fails with a clear message on bad
     /// configuration values, a start or goal inside an (inflated) obstacle or a goal outside
     /// the bounds.
+    ///
+    /// `model = "quadrotor"` needs the vehicle's dynamics: use [`MpcPlanner::with_vehicle`].
     pub fn new(
         cfg: PlannerConfig,
         world: &World,
         start: Vector3<f64>,
         goal: Vector3<f64>,
         collision_radius_m: f64,
+    ) -> Result<Self, PlannerError> {
+        if cfg.model == PlannerModel::Quadrotor {
+            return Err(PlannerError::Mission(
+                "planner.model = \"quadrotor\" needs the vehicle (build the planner with MpcPlanner::with_vehicle)"
+                    .to_string(),
+            ));
+        }
+        Self::build(cfg, world, start, goal, collision_radius_m, None)
+    }
+
+    /// Build a planner for `vehicle` (its collision radius and, for `model = "quadrotor"`,
+    /// its mass, inertia, gravity and actuator limits as the prediction model). Same
+    /// checks as [`MpcPlanner::new`].
+    pub fn with_vehicle(
+        cfg: PlannerConfig,
+        world: &World,
+        start: Vector3<f64>,
+        goal: Vector3<f64>,
+        vehicle: &VehicleParams,
+    ) -> Result<Self, PlannerError> {
+        let model = (cfg.model == PlannerModel::Quadrotor).then(|| QuadModel::new(vehicle.clone()));
+        Self::build(cfg, world, start, goal, vehicle.collision_radius_m, model)
+    }
+
+    fn build(
+        cfg: PlannerConfig,
+        world: &World,
+        start: Vector3<f64>,
+        goal: Vector3<f64>,
+        collision_radius_m: f64,
+        quad_model: Option<QuadModel>,
     ) -> Result<Self, PlannerError> {
         cfg.validate().map_err(PlannerError::Config)?;
         if !(collision_radius_m >= 0.0) || !collision_radius_m.is_finite() {
@@ -559,6 +602,17 @@ impl MpcPlanner {
             }
         }
         let inflated = world.obstacles.iter().map(|o| o.inflated(r)).collect();
+        let first = match &quad_model {
+            Some(m) => FlownPlan::Quadrotor(QuadPlan::hold(
+                m,
+                0.0,
+                cfg.dt_s(),
+                cfg.model_substeps,
+                0,
+                start,
+            )),
+            None => FlownPlan::Integrator(Plan::hold(0.0, start)),
+        };
         let n_obs = world.obstacles.len();
         Ok(Self {
             cfg,
@@ -568,7 +622,8 @@ impl MpcPlanner {
             known: vec![false; n_obs],
             bounds: (lo, hi),
             goal,
-            plans: VecDeque::from([Plan::hold(0.0, start)]),
+            plans: VecDeque::from([first]),
+            quad_model,
             replan_index: 0,
             stats: PlannerStats::default(),
             progress: Progress::Flying,
@@ -616,16 +671,16 @@ impl MpcPlanner {
     }
 
     /// The plan flying at sim time `t_s` (the latest one that has taken over).
-    pub fn plan_at(&self, t_s: f64) -> &Plan {
+    pub fn plan_at(&self, t_s: f64) -> &FlownPlan {
         self.plans
             .iter()
             .rev()
-            .find(|p| p.t0_s <= t_s + 1e-12)
+            .find(|p| p.t0_s() <= t_s + 1e-12)
             .unwrap_or_else(|| self.plans.front().expect("at least one plan"))
     }
 
     /// Every plan still queued (the flying one first).
-    pub fn plans(&self) -> impl Iterator<Item = &Plan> {
+    pub fn plans(&self) -> impl Iterator<Item = &FlownPlan> {
         self.plans.iter()
     }
 
@@ -644,7 +699,7 @@ impl MpcPlanner {
         self.sense(&state.p);
         let t_start = t_s + self.cfg.solve_budget_s;
         let current = self.plan_at(t_start).clone();
-        let (x0, _) = current.state_at(t_start);
+        let x0 = current.chain_state_at(t_start);
         let d_goal = (x0.p - self.goal).norm();
         if d_goal <= self.cfg.goal_tolerance_m {
             self.progress = Progress::Reached;
@@ -662,11 +717,12 @@ impl MpcPlanner {
         } else {
             None
         };
-        let cold_guess = if self.replan_index == 0 && self.cfg.guided_cold_start {
-            self.cold_guess(&x0, t_start, &goal)
-        } else {
-            None
-        };
+        let cold_guess =
+            if self.replan_index == 0 && self.cfg.guided_cold_start && self.quad_model.is_none() {
+                self.cold_guess(&x0, t_start, &goal)
+            } else {
+                None
+            };
         let obstacles: Vec<&Obstacle> = self
             .world
             .obstacles
@@ -675,17 +731,78 @@ impl MpcPlanner {
             .filter(|(_, k)| **k)
             .map(|(o, _)| o)
             .collect();
-        let prob = LocalProblem {
-            start: x0,
-            t0_s: t_start,
-            goal,
-            obstacles,
-            radius_m: self.collision_radius_m,
-            bounds: self.bounds,
-            ball,
-        };
         let clock = Instant::now();
-        let result = solve_scp(&self.cfg, &prob, cold_guess.as_ref().unwrap_or(&current));
+        // (plan, QPs, interior-point iterations) or a failure.
+        let result: Option<(FlownPlan, usize, usize)> = match &self.quad_model {
+            None => {
+                let prob = LocalProblem {
+                    start: x0,
+                    t0_s: t_start,
+                    goal,
+                    obstacles,
+                    radius_m: self.collision_radius_m,
+                    bounds: self.bounds,
+                    ball,
+                };
+                let held;
+                let guess = match (cold_guess.as_ref(), current.as_integrator()) {
+                    (Some(g), _) | (None, Some(g)) => g,
+                    (None, None) => {
+                        held = Plan::hold(t_start, x0.p);
+                        &held
+                    }
+                };
+                solve_scp(&self.cfg, &prob, guess)
+                    .ok()
+                    .map(|r| (FlownPlan::Integrator(r.plan), r.qps, r.iterations))
+            }
+            Some(model) => {
+                let start = current.rigid_state_at(t_start, model.vehicle.gravity_mps2);
+                let sqp = SqpConfig::from_planner(&self.cfg, self.replan_index == 0);
+                let prob = SqpProblem {
+                    model,
+                    start,
+                    t0_s: t_start,
+                    goal,
+                    obstacles,
+                    radius_m: self.collision_radius_m,
+                    bounds: self.bounds,
+                    ball,
+                };
+                // Warm start: the current plan, shifted to the new start.
+                let tw = Instant::now();
+                let guess = current
+                    .as_quadrotor()
+                    .map_or_else(Vec::new, |p| warm_start(&sqp, &prob, p));
+                let t_warm = tw.elapsed().as_secs_f64() * 1e3;
+                let res = solve_sqp(&sqp, &prob, &guess);
+                if std::env::var("FD_DEBUG").is_ok() {
+                    eprintln!(
+                        "warm {t_warm:.3} ms, total {:.3} ms, obstacles {}",
+                        tw.elapsed().as_secs_f64() * 1e3,
+                        prob.obstacles.len()
+                    );
+                }
+                if std::env::var("FD_DEBUG").is_ok() {
+                    match &res {
+                        Ok(r) => eprintln!(
+                            "t {t_start:.1} ok improved {} conv {} sqp {} ipm {} d {:.2}",
+                            r.improved, r.converged, r.sqp_iterations, r.qp_iterations, d_goal
+                        ),
+                        Err(e) => eprintln!("t {t_start:.1} fail {e} d {d_goal:.2}"),
+                    }
+                }
+                match res {
+                    // An unimproved guess is the current plan re-rolled: keep the original.
+                    Ok(r) if r.improved || r.converged => Some((
+                        FlownPlan::Quadrotor(r.plan),
+                        r.sqp_iterations,
+                        r.qp_iterations,
+                    )),
+                    _ => None,
+                }
+            }
+        };
         let wall_s = clock.elapsed().as_secs_f64();
         self.stats.replans += 1;
         self.stats.solve_ms.push(wall_s * 1e3);
@@ -694,20 +811,21 @@ impl MpcPlanner {
             self.stats.late_solves += 1;
         }
         match result {
-            Ok(res) => {
-                self.stats.qp_iterations.push(res.iterations);
-                self.qps.push(res.qps);
+            Some((plan, qps, iterations)) => {
+                self.stats.qp_iterations.push(iterations);
+                self.qps.push(qps);
                 if late && self.cfg.enforce_wall_budget {
                     return;
                 }
-                self.executed_knots.push(res.plan.knots[0].p);
+                self.executed_knots.push(plan.start_position());
                 // Plans taking over after this one are superseded.
-                while self.plans.len() > 1 && self.plans.back().is_some_and(|p| p.t0_s >= t_start) {
+                while self.plans.len() > 1 && self.plans.back().is_some_and(|p| p.t0_s() >= t_start)
+                {
                     self.plans.pop_back();
                 }
-                self.plans.push_back(res.plan);
+                self.plans.push_back(plan);
             }
-            Err(_) => {
+            None => {
                 self.stats.failed_solves += 1;
                 self.stats.qp_iterations.push(0);
                 self.qps.push(0);
@@ -797,7 +915,7 @@ impl MpcPlanner {
 
     /// Drop plans that have been superseded by time `t_s`.
     fn advance(&mut self, t_s: f64) {
-        while self.plans.len() > 1 && self.plans[1].t0_s <= t_s + 1e-12 {
+        while self.plans.len() > 1 && self.plans[1].t0_s() <= t_s + 1e-12 {
             self.plans.pop_front();
         }
     }
@@ -826,7 +944,7 @@ impl ReferenceSource for MpcPlanner {
     fn preview(&self) -> Option<PlanPreview> {
         let plan = self.plans.back().expect("at least one plan");
         Some(PlanPreview {
-            knots: plan.knots.iter().map(|k| k.p).collect(),
+            knots: plan.knot_positions(),
             curve: plan.curve(8),
             sensing_radius_m: self.cfg.sensing_radius_m,
             known_obstacles: self.known.clone(),
@@ -869,7 +987,7 @@ pub struct PlannerOnlyFlight {
 /// finishes (goal reached or stopped; then until its last plan is at rest) or `max_s`.
 pub fn fly_planner_only(planner: &mut MpcPlanner, dt_s: f64, max_s: f64) -> PlannerOnlyFlight {
     let mut samples = Vec::new();
-    let mut state = State::at_rest(planner.plan_at(0.0).knots[0].p);
+    let mut state = State::at_rest(planner.plan_at(0.0).start_position());
     let mut finished_s = None;
     let mut i = 0u64;
     loop {

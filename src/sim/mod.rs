@@ -67,12 +67,12 @@ impl Simulation {
         let nominal = scenario.vehicle_params();
         let source: Box<dyn ReferenceSource> = match &scenario.planner {
             Some(cfg) => Box::new(
-                MpcPlanner::new(
+                MpcPlanner::with_vehicle(
                     cfg.clone(),
                     &world,
                     Vector3::from(scenario.mission.start),
                     Vector3::from(scenario.mission.goal),
-                    nominal.collision_radius_m,
+                    &nominal,
                 )
                 .map_err(|e| ScenarioError::plain(&scenario.origin, format!("planner: {e}")))?,
             ),

@@ -9,8 +9,8 @@
 //!
 //! Names: `k` indexes horizon steps (knot `k` at `t0 + k·dt`), `j` the RK4 sub-steps of a
 //! step, `tau_s` the time into a step; `δ` quantities are tangent-space increments about the
-//! previous iterate. Obstacles handed to the solver are already inflated by the collision
-//! radius.
+//! previous iterate. Obstacles handed to the solver are the true surfaces with the collision
+//! radius beside them (the plan keeps its sphere clear: an exact offset, as in formulation 1).
 
 pub mod model;
 pub mod plan;
@@ -18,4 +18,4 @@ pub mod sqp;
 
 pub use model::QuadModel;
 pub use plan::{QuadPlan, flat_output, yaw_of};
-pub use sqp::{SqpConfig, SqpFailure, SqpProblem, SqpResult, plan_cost, solve_sqp};
+pub use sqp::{SqpConfig, SqpFailure, SqpProblem, SqpResult, plan_cost, solve_sqp, warm_start};

@@ -7,7 +7,7 @@
 //! s.t. x_{k+1} = F(x_k, u_k)        (RK4, `substeps` steps per dt)
 //!      u_min ≤ u_k ≤ u_max          (thrust and moment limits of the vehicle)
 //!      v_N = 0, z_b(q_N) = e₃ (level, yaw free), ω_N = 0
-//!      inflated obstacles, flight bounds, sensing ball, |v_i| ≤ v_max  (soft, ℓ1 penalty)
+//!      sd(p, obstacle) ≥ r, flight bounds, sensing ball, |v_i| ≤ v_max  (soft, ℓ1 penalty)
 //! ```
 //! with `W = terminal_weight / max(1 m, ‖p_0 − g‖)` when normalised (seed 000:
 //! `1e5 / 2 = 5e4`).
@@ -15,8 +15,8 @@
 //! Method. Iterates are single-shooting rollouts of the input sequence, so they satisfy the
 //! dynamics exactly and the quaternion stays on its manifold. Each iteration linearises the
 //! RK4 map in tangent coordinates (analytic Jacobians, [`super::model`]) and the obstacle
-//! constraints (tangent half-spaces of the inflated obstacles at the previous iterate's
-//! points: every knot and every RK4 sub-step point, plus any point a dense check found
+//! constraints (supporting half-spaces of the obstacles offset by the collision radius, at
+//! the projections of the previous iterate's points: every knot and every RK4 sub-step point, plus any point a dense check found
 //! inside), and solves one sparse QP in the multiple-shooting variables `(δu_k, δx_{k+1})`
 //! ordered by time step (banded KKT), with exact Hessian of the (quadratic) cost plus a
 //! small Levenberg term. Terminal conditions are hard linearised equalities; obstacle, bound,
@@ -26,7 +26,7 @@
 //! multiplier), accepting `φ(α) ≤ φ(0) − 10⁻⁴ α Δ` where Δ is the QP's predicted decrease.
 //!
 //! Acceptance: a plan is returned only if a dense check (knots, sub-steps and
-//! `check_samples` points inside each sub-step) finds it clear of every inflated obstacle,
+//! `check_samples` points inside each sub-step) finds its sphere clear of every known obstacle,
 //! inside the bounds and sensing ball, under the speed limit, and at rest at its end within
 //! the terminal tolerances. Otherwise the solve fails and the caller keeps its old plan.
 
@@ -39,6 +39,7 @@ use nalgebra::{SMatrix, Vector3};
 use super::model::{InputVector, NU, NX, QuadModel, pack_input, unpack_input};
 use super::plan::QuadPlan;
 use crate::dynamics::{Input, State};
+use crate::planning::config::PlannerConfig;
 use crate::world::Obstacle;
 
 /// The sensing ball and the speed limit are imposed this much inside (m, m/s), so that
@@ -70,7 +71,7 @@ pub struct SqpConfig {
     /// Obstacles (and bounds, ball) closer than this to a point of the iterate get a
     /// linearised constraint there, m.
     pub activation_distance_m: f64,
-    /// Clearance kept from the inflated obstacles, m.
+    /// Clearance kept beyond the collision radius, m.
     pub constraint_margin_m: f64,
     /// Maximum SQP iterations (QPs).
     pub max_iterations: usize,
@@ -84,6 +85,8 @@ pub struct SqpConfig {
     pub trust_radius: f64,
     /// Levenberg regularisation added to the QP Hessian.
     pub regularisation: f64,
+    /// Trust region on every knot's attitude increment δθ (per component), rad.
+    pub attitude_trust_rad: f64,
     /// Extra points checked inside every RK4 sub-step.
     pub check_samples: usize,
     /// Terminal speed tolerance, m/s.
@@ -96,6 +99,41 @@ pub struct SqpConfig {
     pub solver_tolerance: f64,
     /// Clarabel's iteration limit.
     pub solver_max_iterations: u32,
+    /// Clarabel's iterative refinement of the KKT solves.
+    pub iterative_refinement: bool,
+}
+
+impl SqpConfig {
+    /// The SQP settings of a `[planner]` table with `model = "quadrotor"`: its horizon,
+    /// weights, speed limit, activation distance, margin and solver settings, and
+    /// `sqp_first_iterations` or `sqp_max_iterations` iterations. `subknot_samples` points
+    /// per step are checked (spread over the RK4 sub-steps).
+    pub fn from_planner(cfg: &PlannerConfig, first_plan: bool) -> Self {
+        let substeps = cfg.model_substeps.max(1);
+        Self {
+            steps: cfg.steps,
+            dt_s: cfg.dt_s(),
+            substeps,
+            position_weight: cfg.position_weight,
+            thrust_weight: cfg.thrust_weight,
+            moment_weight: cfg.moment_weight,
+            terminal_weight: cfg.terminal_weight,
+            terminal_normalised: cfg.terminal_normalised,
+            max_velocity_mps: cfg.max_velocity_mps,
+            activation_distance_m: cfg.activation_distance_m,
+            constraint_margin_m: cfg.constraint_margin_m,
+            max_iterations: if first_plan {
+                cfg.sqp_first_iterations
+            } else {
+                cfg.sqp_max_iterations
+            },
+            check_samples: cfg.subknot_samples.div_ceil(substeps).max(1),
+            solver_tolerance: cfg.solver_tolerance,
+            solver_max_iterations: cfg.solver_max_iterations,
+            iterative_refinement: cfg.solver_iterative_refinement,
+            ..Self::default()
+        }
+    }
 }
 
 impl Default for SqpConfig {
@@ -117,6 +155,7 @@ impl Default for SqpConfig {
             tolerance: 1e-4,
             penalty: 10.0,
             trust_radius: 0.5,
+            attitude_trust_rad: 0.1,
             regularisation: 1e-6,
             check_samples: 2,
             terminal_velocity_tol: 0.05,
@@ -124,6 +163,7 @@ impl Default for SqpConfig {
             terminal_rate_tol: 0.05,
             solver_tolerance: 1e-7,
             solver_max_iterations: 100,
+            iterative_refinement: false,
         }
     }
 }
@@ -139,8 +179,10 @@ pub struct SqpProblem<'a> {
     pub t0_s: f64,
     /// Goal position, m.
     pub goal: Vector3<f64>,
-    /// Known obstacles, already inflated by the collision radius.
+    /// Known obstacles (true surfaces); the vehicle's sphere must clear them.
     pub obstacles: Vec<&'a Obstacle>,
+    /// Collision radius: every point keeps at least this distance from every obstacle, m.
+    pub radius_m: f64,
     /// Flight bounds shrunk by the collision radius `(min, max)`, m.
     pub bounds: (Vector3<f64>, Vector3<f64>),
     /// Sensing ball `(centre, radius)` the plan must stay in, if sensing is finite.
@@ -260,7 +302,7 @@ fn soft_violation(
 ) -> f64 {
     let mut viol = 0.0;
     for o in &prob.obstacles {
-        let d = o.signed_distance(p);
+        let d = o.signed_distance(p) - prob.radius_m;
         if d < cfg.constraint_margin_m {
             viol += cfg.constraint_margin_m - d;
         }
@@ -357,9 +399,9 @@ fn check(cfg: &SqpConfig, prob: &SqpProblem<'_>, plan: &QuadPlan) -> (Vec<Point>
             if let Some(o) = prob
                 .obstacles
                 .iter()
-                .position(|o| o.signed_distance(&s.p) < -tol)
+                .position(|o| o.signed_distance(&s.p) < prob.radius_m - tol)
             {
-                what = Some(format!("inside inflated obstacle {o}"));
+                what = Some(format!("within the collision radius of known obstacle {o}"));
             } else if (0..3).any(|a| s.p[a] < lo[a] - tol || s.p[a] > hi[a] + tol) {
                 what = Some("outside the flight bounds".to_string());
             } else if prob.ball.is_some_and(|(c, r)| (s.p - c).norm() > r + tol) {
@@ -507,14 +549,11 @@ fn build_cuts(
                 });
             };
         for o in &prob.obstacles {
+            // Supporting half-space of the obstacle offset by the radius, at the projection.
             let prox = o.proximity(&s.p);
-            if prox.signed_distance < act {
-                push(
-                    0,
-                    prox.normal,
-                    prox.normal.dot(&prox.closest) + cfg.constraint_margin_m,
-                    sens(),
-                );
+            if prox.signed_distance - prob.radius_m < act {
+                let rhs = prox.normal.dot(&prox.closest) + prob.radius_m + cfg.constraint_margin_m;
+                push(0, prox.normal, rhs, sens());
             }
         }
         for a in 0..3 {
@@ -589,7 +628,8 @@ struct QpStep {
 }
 
 /// Variable layout: `[δu_0, δx_1, δu_1, δx_2, …, δu_{N−1}, δx_N]` (16 per step, banded by
-/// time), then one slack per cut, one speed slack per knot, one ball slack per knot.
+/// time), then one slack per cut the iterate violates (cuts it satisfies are hard: δ = 0
+/// meets them), one speed slack per knot, one ball slack per knot.
 #[allow(clippy::too_many_arguments)]
 fn solve_qp(
     cfg: &SqpConfig,
@@ -602,7 +642,17 @@ fn solve_qp(
 ) -> Result<QpStep, SqpFailure> {
     let n_steps = cfg.steps;
     let n_main = 16 * n_steps;
-    let vel0 = n_main + cuts.len();
+    let mut slack_of = Vec::with_capacity(cuts.len());
+    let mut n_soft = 0;
+    for c in cuts {
+        if c.normal.dot(&c.value) < c.rhs {
+            slack_of.push(Some(n_main + n_soft));
+            n_soft += 1;
+        } else {
+            slack_of.push(None);
+        }
+    }
+    let vel0 = n_main + n_soft;
     let ball0 = vel0 + n_steps;
     let n_ball = if prob.ball.is_some() { n_steps } else { 0 };
     let n = ball0 + n_ball;
@@ -717,7 +767,9 @@ fn solve_qp(
                 ineq.entry(row, ucol(c.step) + a, -g[NX + a]);
             }
         }
-        ineq.entry(row, n_main + i, -1.0);
+        if let Some(si) = slack_of[i] {
+            ineq.entry(row, si, -1.0);
+        }
         ineq.b.push(c.normal.dot(&c.value) - c.rhs);
         row += 1;
     }
@@ -734,6 +786,19 @@ fn solve_qp(
                 ineq.entry(row, vel0 + k - 1, -1.0);
                 ineq.b.push(cfg.max_velocity_mps - INNER_MARGIN - sg * v[a]);
                 row += 1;
+            }
+        }
+    }
+    // Trust region on the attitude increments, where the linearisation of the rotation holds.
+    let th = cfg.attitude_trust_rad;
+    if th.is_finite() {
+        for k in 1..=n_steps {
+            for a in 0..3 {
+                for sg in [1.0, -1.0] {
+                    ineq.entry(row, xcol(k) + 6 + a, sg);
+                    ineq.b.push(th);
+                    row += 1;
+                }
             }
         }
     }
@@ -784,11 +849,20 @@ fn solve_qp(
         .tol_gap_abs(tol)
         .tol_gap_rel(tol)
         .tol_feas(tol)
+        .iterative_refinement_enable(cfg.iterative_refinement)
         .build()
         .map_err(|e| SqpFailure::Solver(e.to_string()))?;
     let mut solver = DefaultSolver::new(&p_mat, &q, &a_mat, &b, &cones, settings)
         .map_err(|e| SqpFailure::Solver(e.to_string()))?;
     solver.solve();
+    if std::env::var("SQP_DEBUG").is_ok() {
+        eprintln!(
+            "  qp n {n} m {m} nnzA {} soft {n_soft} setup+solve {:.3} ms solve_time {:.3}",
+            a_mat.nnz(),
+            0.0,
+            solver.solution.solve_time * 1e3
+        );
+    }
     let sol = &solver.solution;
     match sol.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => {}
@@ -878,6 +952,41 @@ fn clamp_input(model: &QuadModel, u: &InputVector) -> Input {
     let lo = model.input_lower();
     let hi = model.input_upper();
     unpack_input(&InputVector::from_fn(|a, _| u[a].clamp(lo[a], hi[a])))
+}
+
+/// Warm start from the plan being flown: the inputs that reproduce `previous` from the new
+/// start on the new step grid. Each new step first takes `previous`'s mean input over its
+/// interval; that sequence is then rolled out under a time-varying LQR that tracks
+/// `previous`'s states at the new knots (at rest at its end once past it), which absorbs the
+/// misalignment when the plans' step grids are offset by a fraction of a step.
+pub fn warm_start(cfg: &SqpConfig, prob: &SqpProblem<'_>, previous: &QuadPlan) -> Vec<Input> {
+    let model = prob.model;
+    let dt = cfg.dt_s;
+    let samples = 8;
+    let mean: Vec<Input> = (0..cfg.steps)
+        .map(|k| {
+            let t = prob.t0_s + k as f64 * dt;
+            let sum = (0..samples).fold(InputVector::zeros(), |acc, i| {
+                acc + pack_input(&previous.input_at(t + dt * (i as f64 + 0.5) / samples as f64))
+            });
+            clamp_input(model, &(sum / samples as f64))
+        })
+        .collect();
+    let plan = QuadPlan::rollout(model, prob.t0_s, dt, cfg.substeps, prob.start, mean.clone());
+    let gains = lqr_gains(model, &linearise(cfg, model, &plan));
+    let mut x = prob.start;
+    let mut out = Vec::with_capacity(cfg.steps);
+    for k in 0..cfg.steps {
+        let target = previous.state_at(prob.t0_s + k as f64 * dt).0;
+        let u = pack_input(&mean[k]) + gains[k] * super::model::boxminus(&x, &target);
+        let ui = clamp_input(model, &u);
+        x = *model
+            .interval(&x, &ui, dt, cfg.substeps)
+            .last()
+            .expect("substeps ≥ 1");
+        out.push(ui);
+    }
+    out
 }
 
 /// Solve one replan by SQP from the initial input sequence `guess` (shorter sequences are
