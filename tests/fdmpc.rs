@@ -1,10 +1,20 @@
-//! Full-dynamics MPC (formulation 2): the SQP core and flights planned with it.
+//! Full-dynamics MPC (seed 000, formulation 2, `planner.model = "quadrotor"`): the SQP core
+//! and whole flights planned with it.
 
-use nalgebra::{Matrix3, Vector3};
-use squat::dynamics::{STANDARD_GRAVITY, State, VehicleParams};
+use std::path::Path;
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use rayon::prelude::*;
+use squat::dynamics::{Input, Integrator, Plant, STANDARD_GRAVITY, State, VehicleParams};
+use squat::planning::quadrotor::model::{
+    NU, NX, Tangent, boxminus, boxplus, pack_input, unpack_input,
+};
 use squat::planning::quadrotor::{QuadModel, SqpConfig, SqpProblem, solve_sqp};
+use squat::planning::{MpcPlanner, PlannerModel, Progress};
+use squat::scenario::Scenario;
+use squat::sim::Simulation;
+use squat::trajectory::ReferenceSource;
 use squat::world::{Axis, Obstacle, Shape};
-#[allow(unused_imports)]
 
 /// Seed 000's vehicle: 2 kg, J = diag(0.0125, 0.0125, 0.025), thrust [0.2, 1.3] m g,
 /// torque (m g / 4)·2·0.2·0.195 N·m per axis, collision radius 0.5 m.
@@ -23,56 +33,262 @@ fn seed000_vehicle() -> VehicleParams {
     }
 }
 
-fn within_limits(model: &QuadModel, u: &squat::dynamics::Input) -> bool {
-    let v = &model.vehicle;
+fn within_limits(v: &VehicleParams, u: &Input) -> bool {
     let eps = 1e-9;
     u.thrust_n >= v.thrust_min_n - eps
         && u.thrust_n <= v.thrust_max_n + eps
         && (0..3).all(|a| u.moment_body_nm[a].abs() <= v.moment_max_nm[a] + eps)
 }
 
+fn load(name: &str, sets: &[&str]) -> Scenario {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    Scenario::load(Path::new(&format!("scenarios/{name}.toml")), &sets).expect("scenario loads")
+}
+
+/// Seed 000's free-space problem: start (5, 0, 5), goal 40 m ahead, 5 m sensing.
+fn open_problem<'a>(model: &'a QuadModel, obstacles: Vec<&'a Obstacle>) -> SqpProblem<'a> {
+    let start = Vector3::new(5.0, 0.0, 5.0);
+    SqpProblem {
+        model,
+        start: State::at_rest(start),
+        t0_s: 0.0,
+        goal: Vector3::new(5.0, 40.0, 5.0),
+        obstacles,
+        radius_m: 0.5,
+        bounds: (
+            Vector3::new(-9.5, -4.5, 0.5),
+            Vector3::new(19.5, 44.5, 14.5),
+        ),
+        ball: Some((start, 4.5)),
+    }
+}
+
+#[test]
+fn rk4_jacobians_match_central_differences_at_an_aggressive_state() {
+    let model = QuadModel::new(seed000_vehicle());
+    let x = State {
+        p: Vector3::new(-1.0, 2.0, 0.5),
+        v: Vector3::new(2.5, -1.0, 0.8),
+        q: UnitQuaternion::from_euler_angles(0.6, -0.4, 2.5),
+        omega_body: Vector3::new(3.0, -2.0, 1.5),
+    };
+    let u = Input {
+        thrust_n: 25.0,
+        moment_body_nm: Vector3::new(-0.3, 0.35, 0.1),
+    };
+    for h in [0.05, 0.2] {
+        let (next, a, b) = model.step_jacobian(&x, &u, h);
+        let eps = 1e-6;
+        let mut worst = 0.0f64;
+        for i in 0..NX + NU {
+            let (fp, fm) = if i < NX {
+                let mut d = Tangent::zeros();
+                d[i] = eps;
+                (
+                    model.step(&boxplus(&x, &d), &u, h),
+                    model.step(&boxplus(&x, &(-d)), &u, h),
+                )
+            } else {
+                let (mut up, mut um) = (pack_input(&u), pack_input(&u));
+                up[i - NX] += eps;
+                um[i - NX] -= eps;
+                (
+                    model.step(&x, &unpack_input(&up), h),
+                    model.step(&x, &unpack_input(&um), h),
+                )
+            };
+            let fd = (boxminus(&fp, &next) - boxminus(&fm, &next)) / (2.0 * eps);
+            let an: Tangent = if i < NX {
+                a.column(i).into_owned()
+            } else {
+                b.column(i - NX).into_owned()
+            };
+            worst = worst.max((fd - an).norm() / (1.0 + fd.norm()));
+        }
+        assert!(worst < 1e-7, "h {h}: worst relative column error {worst:e}");
+    }
+}
+
 #[test]
 fn one_solve_from_rest_heads_for_the_goal_within_limits() {
     let model = QuadModel::new(seed000_vehicle());
     let cfg = SqpConfig {
-        max_iterations: 15,
+        max_iterations: 12,
         ..SqpConfig::default()
     };
-    let start = Vector3::new(5.0, 0.0, 5.0);
-    let goal = Vector3::new(5.0, 40.0, 5.0);
-    let prob = SqpProblem {
-        model: &model,
-        start: State::at_rest(start),
-        t0_s: 0.0,
-        goal,
-        obstacles: vec![],
-        radius_m: 0.5,
-        bounds: (Vector3::new(0.5, -1.0, 0.5), Vector3::new(9.5, 39.5, 9.5)),
-        ball: Some((start, 4.5)),
-    };
-    let t = std::time::Instant::now();
+    let prob = open_problem(&model, vec![]);
     let res = solve_sqp(&cfg, &prob, &[]).unwrap_or_else(|e| panic!("{e}"));
-    eprintln!(
-        "{:.2} ms, {} SQP, {} IPM, converged {}, cost {:.1}",
-        t.elapsed().as_secs_f64() * 1e3,
-        res.sqp_iterations,
-        res.qp_iterations,
-        res.converged,
-        res.cost
-    );
     let plan = &res.plan;
     let end = plan.knots.last().unwrap();
-    eprintln!("end p {} v {} z {}", end.p, end.v, end.q * Vector3::z());
-    for u in &plan.inputs {
-        eprintln!(
-            "{:.3} {:.4} {:.4} {:.4}",
-            u.thrust_n, u.moment_body_nm.x, u.moment_body_nm.y, u.moment_body_nm.z
-        );
-    }
     assert!(res.improved);
-    assert!(plan.inputs.iter().all(|u| within_limits(&model, u)));
-    // Towards the goal, ending at rest inside the sensing ball.
-    assert!(end.p.y > start.y + 2.0, "{}", end.p);
-    assert!(end.v.norm() < cfg.terminal_velocity_tol);
-    assert!((end.p - start).norm() <= 4.5 + 1e-6);
+    assert!(plan.inputs.iter().all(|u| within_limits(&model.vehicle, u)));
+    // Towards the goal, as far as the sensing ball allows, and at rest, level, at the end.
+    assert!(end.p.y > 4.0, "{}", end.p);
+    assert!((end.p - prob.start.p).norm() <= 4.5 + 1e-6);
+    assert!(end.v.norm() < cfg.terminal_velocity_tol, "{}", end.v);
+    assert!(end.omega_body.norm() < cfg.terminal_rate_tol);
+    assert!((end.q * Vector3::z() - Vector3::z()).norm() < cfg.terminal_tilt_tol);
+    // The cost fell from hovering in place.
+    let hover = squat::planning::quadrotor::QuadPlan::hold(&model, 0.0, 0.2, 1, 15, prob.start.p);
+    assert!(res.cost < squat::planning::quadrotor::plan_cost(&cfg, &prob, &hover));
+}
+
+#[test]
+fn one_solve_goes_around_an_obstacle_straight_ahead() {
+    let model = QuadModel::new(seed000_vehicle());
+    // A vertical cylinder across the straight line, slightly off-centre (seed 000 notes a
+    // dead-centre obstacle stalls any local planner).
+    let pole = Obstacle {
+        center: Vector3::new(5.2, 3.0, 0.0),
+        shape: Shape::Cylinder {
+            axis: Axis::Z,
+            radius: 0.6,
+            half_length: None,
+        },
+    };
+    let cfg = SqpConfig {
+        max_iterations: 12,
+        ..SqpConfig::default()
+    };
+    let prob = open_problem(&model, vec![&pole]);
+    let res = solve_sqp(&cfg, &prob, &[]).unwrap_or_else(|e| panic!("{e}"));
+    let plan = &res.plan;
+    assert!(plan.inputs.iter().all(|u| within_limits(&model.vehicle, u)));
+    let t_end = plan.end_s();
+    let n = 600;
+    let clearance = (0..=n)
+        .map(|i| pole.signed_distance(&plan.state_at(t_end * i as f64 / n as f64).0.p) - 0.5)
+        .fold(f64::INFINITY, f64::min);
+    assert!(clearance >= -1e-6, "clearance {clearance}");
+    assert!(plan.knots.last().unwrap().p.y > 3.0);
+}
+
+#[test]
+fn quadrotor_model_is_selected_by_set_and_needs_the_vehicle() {
+    let sc = load("forest", &["planner.model=quadrotor"]);
+    let cfg = sc.planner.clone().unwrap();
+    assert_eq!(cfg.model, PlannerModel::Quadrotor);
+    let start = Vector3::from(sc.mission.start);
+    let goal = Vector3::from(sc.mission.goal);
+    let err = MpcPlanner::new(cfg.clone(), &sc.world(), start, goal, 0.5)
+        .err()
+        .expect("needs the vehicle");
+    assert!(err.to_string().contains("with_vehicle"), "{err}");
+    assert!(MpcPlanner::with_vehicle(cfg, &sc.world(), start, goal, &sc.vehicle_params()).is_ok());
+    let bad = Scenario::load(
+        Path::new("scenarios/forest.toml"),
+        &["planner.model=fulldynamics".to_string()],
+    );
+    assert!(bad.is_err());
+}
+
+/// Fly the forest (seed `seed`) closed loop with plant and tracking controller, checking
+/// every accepted plan's inputs and the tracking error against the plan. Returns (max
+/// position error, RMS position error, largest |commanded − planned thrust|, reached).
+fn fly_checked(seed: u64) -> (f64, f64, f64, bool) {
+    let sc = load(
+        "forest",
+        &[
+            "planner.model=quadrotor",
+            &format!("world.random_forest.seed={seed}"),
+        ],
+    );
+    let world = sc.world();
+    let vehicle = sc.vehicle_params();
+    let mut pl = MpcPlanner::with_vehicle(
+        sc.planner.clone().unwrap(),
+        &world,
+        Vector3::from(sc.mission.start),
+        Vector3::from(sc.mission.goal),
+        &vehicle,
+    )
+    .unwrap();
+    let plant = Plant::new(vehicle.clone(), Integrator::Rk4);
+    let mut ctrl = sc.controller();
+    let dt = 1.0 / sc.sim.controller_rate_hz;
+    let sub = sc.sim.substeps();
+    let mut state = State::at_rest(Vector3::from(sc.mission.start));
+    let (mut max_err, mut sum_sq, mut n, mut max_df) = (0.0f64, 0.0, 0usize, 0.0f64);
+    let mut checked_t0 = f64::NEG_INFINITY;
+    for i in 0..6000 {
+        let t = i as f64 * dt;
+        let r = pl.reference(t, &state);
+        for p in pl.plans() {
+            let q = p.as_quadrotor().expect("quadrotor plans only");
+            if q.t0_s > checked_t0 {
+                assert!(
+                    q.inputs.iter().all(|u| within_limits(&vehicle, u)),
+                    "plan at {} breaks the input limits",
+                    q.t0_s
+                );
+                checked_t0 = q.t0_s;
+            }
+        }
+        let out = ctrl.update(&state, &r, &vehicle, dt);
+        if let Some(q) = pl.plan_at(t).as_quadrotor()
+            && t < q.end_s()
+        {
+            max_df = max_df.max((out.command.thrust_n - q.input_at(t).thrust_n).abs());
+        }
+        let (u, _) = out.command.saturate(&vehicle);
+        for _ in 0..sub {
+            state = plant.step(&state, &u, &Vector3::zeros(), dt / sub as f64);
+        }
+        let e = (state.p - pl.plan_at(t + dt).sample(t + dt).p).norm();
+        max_err = max_err.max(e);
+        sum_sq += e * e;
+        n += 1;
+        if pl.finished() && state.v.norm() < 0.05 {
+            break;
+        }
+    }
+    (
+        max_err,
+        (sum_sq / n as f64).sqrt(),
+        max_df,
+        *pl.progress() == Progress::Reached,
+    )
+}
+
+#[test]
+fn executed_flight_tracks_the_plan_and_plans_respect_the_input_limits() {
+    let (max_err, rms, max_df, reached) = fly_checked(3);
+    assert!(reached);
+    // Stated tolerance: within 2 cm of the plan everywhere, 5 mm RMS, with seed 000's PD
+    // gains; the controller's thrust reproduces the planned thrust within 1 N.
+    assert!(max_err < 0.02, "max tracking error {max_err} m");
+    assert!(rms < 0.005, "RMS tracking error {rms} m");
+    assert!(
+        max_df < 1.0,
+        "commanded vs planned thrust differ by {max_df} N"
+    );
+}
+
+fn quadrotor_flight(name: &str, sets: &[&str]) -> Result<(), String> {
+    let mut all = vec!["planner.model=quadrotor"];
+    all.extend_from_slice(sets);
+    let sc = load(name, &all);
+    let mut sim = Simulation::new(&sc).map_err(|e| e.to_string())?;
+    sim.run_to_end();
+    let s = sim.summary(1.0);
+    if s.reached_goal && !s.collided && !s.diverged {
+        Ok(())
+    } else {
+        Err(format!("{name} {sets:?}: {}", s.human()))
+    }
+}
+
+#[test]
+fn forest_seeds_0_to_9_and_city_reach_the_goal_without_collision() {
+    let seeds: Vec<String> = (0..10)
+        .map(|s| format!("world.random_forest.seed={s}"))
+        .collect();
+    let mut runs: Vec<(&str, Vec<&str>)> =
+        seeds.iter().map(|s| ("forest", vec![s.as_str()])).collect();
+    runs.push(("city", vec![]));
+    let failures: Vec<String> = runs
+        .par_iter()
+        .filter_map(|(name, sets)| quadrotor_flight(name, sets).err())
+        .collect();
+    assert!(failures.is_empty(), "{failures:#?}");
 }

@@ -127,6 +127,9 @@ pub struct PlannerConfig {
     pub sqp_max_iterations: usize,
     /// `model = "quadrotor"`: SQP iterations of the first plan (cold start from hover).
     pub sqp_first_iterations: usize,
+    /// `model = "quadrotor"`: clarabel's gap and feasibility tolerance for the SQP's QPs
+    /// (each QP only gives a step direction, so it needs less accuracy than formulation 1's).
+    pub sqp_solver_tolerance: f64,
 }
 
 impl Default for PlannerConfig {
@@ -166,8 +169,9 @@ impl Default for PlannerConfig {
             stall_progress_m: 0.5,
             thrust_weight: 0.01,
             moment_weight: 20.0,
-            model_substeps: 2,
-            sqp_max_iterations: 3,
+            model_substeps: 1,
+            sqp_max_iterations: 2,
+            sqp_solver_tolerance: 1e-5,
             sqp_first_iterations: 12,
         }
     }
@@ -197,6 +201,7 @@ impl PlannerConfig {
         positive("goal_tolerance_m", self.goal_tolerance_m);
         positive("scp_tolerance_m", self.scp_tolerance_m);
         positive("solver_tolerance", self.solver_tolerance);
+        positive("sqp_solver_tolerance", self.sqp_solver_tolerance);
         positive("guidance_cell_m", self.guidance_cell_m);
         let mut finite = |key: &str, v: f64, allow_inf: bool| {
             if v.is_nan() || (!allow_inf && v.is_infinite()) {
@@ -307,5 +312,23 @@ mod tests {
         assert_eq!(c.horizon_s, 3.0);
         assert!(toml::from_str::<PlannerConfig>("stepz = 3").is_err());
         assert!(toml::from_str::<PlannerConfig>("model = \"full\"").is_err());
+    }
+
+    #[test]
+    fn quadrotor_model_parses_with_seed_000_weights() {
+        let c: PlannerConfig = toml::from_str("model = \"quadrotor\"").unwrap();
+        assert_eq!(c.model, PlannerModel::Quadrotor);
+        assert_eq!((c.thrust_weight, c.moment_weight), (0.01, 20.0));
+        c.validate().unwrap();
+        let bad = PlannerConfig {
+            model_substeps: 0,
+            ..c
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .iter()
+                .any(|m| m == "planner.model_substeps must be ≥ 1")
+        );
     }
 }

@@ -770,28 +770,10 @@ impl MpcPlanner {
                     ball,
                 };
                 // Warm start: the current plan, shifted to the new start.
-                let tw = Instant::now();
                 let guess = current
                     .as_quadrotor()
                     .map_or_else(Vec::new, |p| warm_start(&sqp, &prob, p));
-                let t_warm = tw.elapsed().as_secs_f64() * 1e3;
                 let res = solve_sqp(&sqp, &prob, &guess);
-                if std::env::var("FD_DEBUG").is_ok() {
-                    eprintln!(
-                        "warm {t_warm:.3} ms, total {:.3} ms, obstacles {}",
-                        tw.elapsed().as_secs_f64() * 1e3,
-                        prob.obstacles.len()
-                    );
-                }
-                if std::env::var("FD_DEBUG").is_ok() {
-                    match &res {
-                        Ok(r) => eprintln!(
-                            "t {t_start:.1} ok improved {} conv {} sqp {} ipm {} d {:.2}",
-                            r.improved, r.converged, r.sqp_iterations, r.qp_iterations, d_goal
-                        ),
-                        Err(e) => eprintln!("t {t_start:.1} fail {e} d {d_goal:.2}"),
-                    }
-                }
                 match res {
                     // An unimproved guess is the current plan re-rolled: keep the original.
                     Ok(r) if r.improved || r.converged => Some((

@@ -12,23 +12,34 @@
 //! with `W = terminal_weight / max(1 m, ‖p_0 − g‖)` when normalised (seed 000:
 //! `1e5 / 2 = 5e4`).
 //!
-//! Method. Iterates are single-shooting rollouts of the input sequence, so they satisfy the
-//! dynamics exactly and the quaternion stays on its manifold. Each iteration linearises the
-//! RK4 map in tangent coordinates (analytic Jacobians, [`super::model`]) and the obstacle
-//! constraints (supporting half-spaces of the obstacles offset by the collision radius, at
-//! the projections of the previous iterate's points: every knot and every RK4 sub-step point, plus any point a dense check found
-//! inside), and solves one sparse QP in the multiple-shooting variables `(δu_k, δx_{k+1})`
-//! ordered by time step (banded KKT), with exact Hessian of the (quadratic) cost plus a
-//! small Levenberg term. Terminal conditions are hard linearised equalities; obstacle, bound,
-//! ball and speed rows carry ℓ1 slacks (an exact penalty, so the QP is always feasible
-//! while the previous plan is). The step is globalised by a backtracking line search on the
-//! ℓ1 merit `φ = J + μ_c V_soft + μ_T V_terminal` (μ_T ≥ 1.5 × the largest terminal
-//! multiplier), accepting `φ(α) ≤ φ(0) − 10⁻⁴ α Δ` where Δ is the QP's predicted decrease.
+//! Method (a Gauss–Newton SQP; with `max_iterations` 1–2 per replan, a real-time iteration
+//! scheme). Iterates are rollouts of the input sequence from the start, so they satisfy the
+//! dynamics exactly and the quaternion stays on its manifold (RK4 plus renormalisation; all
+//! increments live in the tangent space, `q ← q ⊗ exp(δθ/2)`). Each iteration:
+//! 1. linearises the RK4 map about the iterate in tangent coordinates (analytic Jacobians,
+//!    [`super::model`]), and the constraints at every knot, every RK4 sub-step point and
+//!    every point a dense check found in violation: obstacles by the supporting half-space
+//!    of the obstacle offset by the collision radius at the projection of the iterate's
+//!    point, bounds and sensing ball by their tangent planes, speed per axis;
+//! 2. solves one sparse QP with clarabel in the variables `(δu_k, δx_{k+1})` ordered by time
+//!    step (banded KKT): exact Hessian of the quadratic cost plus a small Levenberg term,
+//!    linearised dynamics and terminal conditions as equalities, input limits intersected
+//!    with a trust region on δu, a trust region on every knot's δθ, constraints the iterate
+//!    meets as hard rows and those it breaks with ℓ1 slacks (an exact penalty, so a newly
+//!    sensed obstacle cannot make the QP infeasible);
+//! 3. rolls the step out under a time-varying LQR about the QP's predicted states
+//!    (`u = ū + α δu + K (x ⊟ (x̄ ⊞ α δx))`), which keeps the nonlinear trial close to the
+//!    QP's prediction over the 3 s horizon, and backtracks on the ℓ1 merit
+//!    `φ = J + μ_c V_soft + μ_T V_terminal` until `φ(α) ≤ φ(0) − 10⁻⁴ α Δ`, Δ the QP's
+//!    predicted decrease (μ_c is `penalty` times the cost's gradient scale, μ_T ≥ 1.5 × the
+//!    largest terminal multiplier). The δu trust radius grows after full steps and shrinks
+//!    after short ones.
 //!
 //! Acceptance: a plan is returned only if a dense check (knots, sub-steps and
-//! `check_samples` points inside each sub-step) finds its sphere clear of every known obstacle,
-//! inside the bounds and sensing ball, under the speed limit, and at rest at its end within
-//! the terminal tolerances. Otherwise the solve fails and the caller keeps its old plan.
+//! `check_samples` points inside each sub-step) finds its sphere clear of every known
+//! obstacle, inside the bounds and sensing ball, under the speed limit, and at rest at its
+//! end within the terminal tolerances. Otherwise the solve fails and the caller keeps its
+//! old plan.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
@@ -128,7 +139,7 @@ impl SqpConfig {
                 cfg.sqp_max_iterations
             },
             check_samples: cfg.subknot_samples.div_ceil(substeps).max(1),
-            solver_tolerance: cfg.solver_tolerance,
+            solver_tolerance: cfg.sqp_solver_tolerance,
             solver_max_iterations: cfg.solver_max_iterations,
             iterative_refinement: cfg.solver_iterative_refinement,
             ..Self::default()
@@ -570,11 +581,9 @@ fn build_cuts(
                 push(1, -e * sg, -(cfg.max_velocity_mps - INNER_MARGIN), sens());
             }
         }
-        if let Some((c, r)) = prob
-            .ball
-            .filter(|_| !knot)
-            .map(|(c, r)| (c, r - INNER_MARGIN))
-        {
+        // Sensing ball: the tangent plane of the sphere through the point's direction (an
+        // outer approximation, tightened every iteration; the dense check has the last word).
+        if let Some((c, r)) = prob.ball.map(|(c, r)| (c, r - INNER_MARGIN)) {
             let d = s.p - c;
             let dn = d.norm();
             if dn > r - act && dn > 1e-9 {
@@ -629,7 +638,7 @@ struct QpStep {
 
 /// Variable layout: `[δu_0, δx_1, δu_1, δx_2, …, δu_{N−1}, δx_N]` (16 per step, banded by
 /// time), then one slack per cut the iterate violates (cuts it satisfies are hard: δ = 0
-/// meets them), one speed slack per knot, one ball slack per knot.
+/// meets them), one speed slack per knot.
 #[allow(clippy::too_many_arguments)]
 fn solve_qp(
     cfg: &SqpConfig,
@@ -653,9 +662,7 @@ fn solve_qp(
         }
     }
     let vel0 = n_main + n_soft;
-    let ball0 = vel0 + n_steps;
-    let n_ball = if prob.ball.is_some() { n_steps } else { 0 };
-    let n = ball0 + n_ball;
+    let n = vel0 + n_steps;
     let w_term = weights(cfg, prob);
     let reg = cfg.regularisation;
     // Objective ½ zᵀ P z + qᵀ z (P upper triangle; here diagonal).
@@ -809,39 +816,20 @@ fn solve_qp(
         row += 1;
     }
     let n_ineq = ineq.b.len();
-    // Sensing ball at every knot: (r + s_k, p̄_k + δp_k − c) ∈ SOC₄.
-    let mut soc = Rows::default();
-    if let Some((c, r)) = prob.ball.map(|(c, r)| (c, r - INNER_MARGIN)) {
-        for k in 1..=n_steps {
-            let r0 = 4 * (k - 1);
-            soc.entry(r0, ball0 + k - 1, -1.0);
-            soc.b.push(r);
-            let d = plan.knots[k].p - c;
-            for a in 0..3 {
-                soc.entry(r0 + 1 + a, xcol(k) + a, -1.0);
-                soc.b.push(d[a]);
-            }
-        }
-    }
-    let m = n_eq + n_ineq + soc.b.len();
+    let m = n_eq + n_ineq;
     let mut ai = eq.i;
     let mut aj = eq.j;
     let mut av = eq.v;
     ai.extend(ineq.i.iter().map(|r| r + n_eq));
     aj.extend(ineq.j);
     av.extend(ineq.v);
-    ai.extend(soc.i.iter().map(|r| r + n_eq + n_ineq));
-    aj.extend(soc.j);
-    av.extend(soc.v);
     let mut b = eq.b;
     b.extend(ineq.b);
-    b.extend(soc.b);
     let a_mat = CscMatrix::new_from_triplets(m, n, ai, aj, av);
-    let mut cones = vec![
+    let cones = [
         SupportedConeT::ZeroConeT(n_eq),
         SupportedConeT::NonnegativeConeT(n_ineq),
     ];
-    cones.extend((0..n_ball).map(|_| SupportedConeT::SecondOrderConeT(4)));
     let tol = cfg.solver_tolerance;
     let settings = DefaultSettingsBuilder::default()
         .verbose(false)
@@ -855,14 +843,6 @@ fn solve_qp(
     let mut solver = DefaultSolver::new(&p_mat, &q, &a_mat, &b, &cones, settings)
         .map_err(|e| SqpFailure::Solver(e.to_string()))?;
     solver.solve();
-    if std::env::var("SQP_DEBUG").is_ok() {
-        eprintln!(
-            "  qp n {n} m {m} nnzA {} soft {n_soft} setup+solve {:.3} ms solve_time {:.3}",
-            a_mat.nnz(),
-            0.0,
-            solver.solution.solve_time * 1e3
-        );
-    }
     let sol = &solver.solution;
     match sol.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => {}
@@ -1028,13 +1008,10 @@ pub fn solve_sqp(
     let mut converged = false;
     let mut improved = false;
     for _ in 0..cfg.max_iterations {
-        let clk = std::time::Instant::now();
         let pts = points(cfg, &extra);
         let lin = linearise(cfg, model, &plan);
-        let t_lin = clk.elapsed().as_secs_f64() * 1e3;
         let cuts = build_cuts(cfg, prob, &plan, &lin, &pts);
         let gains = lqr_gains(model, &lin);
-        let t_cuts = clk.elapsed().as_secs_f64() * 1e3;
         let step = match solve_qp(cfg, prob, &plan, &lin, &cuts, mu_c, trust) {
             Ok(s) => s,
             Err(e) => {
@@ -1045,20 +1022,11 @@ pub fn solve_sqp(
             }
         };
         sqp_iterations += 1;
-        let t_qp = clk.elapsed().as_secs_f64() * 1e3;
         qp_iterations += step.iterations as usize;
         mu_t = mu_t.max(1.5 * step.terminal_dual);
         let m0 = merit(cfg, prob, &plan, &pts);
         let (phi0, j0, soft0, term0) = (m0.value(mu_c, mu_t), m0.cost, m0.soft, m0.terminal);
         let pred = mu_c * soft0 + mu_t * term0 - step.obj;
-        if std::env::var("SQP_DEBUG").is_ok() {
-            eprintln!(
-                "it: phi0 {phi0:.4} j0 {j0:.4} pred {pred:.4} obj {:.4} soft0 {soft0:.4} term0 {term0:.4} mu_t {mu_t:.1} cuts {} ipm {}",
-                step.obj,
-                cuts.len(),
-                step.iterations
-            );
-        }
         if pred <= cfg.tolerance * (1.0 + j0.abs()) {
             converged = true;
             break;
@@ -1069,9 +1037,6 @@ pub fn solve_sqp(
             let trial = feedback_rollout(cfg, prob, &plan, &u, &step, &gains, alpha);
             let p = roll(trial.clone());
             let phi = merit(cfg, prob, &p, &pts).value(mu_c, mu_t);
-            if std::env::var("SQP_DEBUG").is_ok() {
-                eprintln!("  alpha {alpha} phi {phi:.4}");
-            }
             if phi <= phi0 - 1e-4 * alpha * pred {
                 accepted = Some((trial, p));
                 break;
@@ -1091,12 +1056,6 @@ pub fn solve_sqp(
         plan = p;
         improved = true;
         let (bad, reason) = check(cfg, prob, &plan);
-        if std::env::var("SQP_DEBUG").is_ok() {
-            eprintln!(
-                "  check: {reason:?} trust {trust} t_lin {t_lin:.3} t_cuts {t_cuts:.3} t_qp {t_qp:.3} t_all {:.3}",
-                clk.elapsed().as_secs_f64() * 1e3
-            );
-        }
         if reason.is_none() {
             best = Some((plan.clone(), true));
         }
