@@ -28,7 +28,7 @@ use super::chain::{ChainState, Plan};
 use super::config::{PlannerConfig, PlannerModel};
 use super::flown::FlownPlan;
 use super::guidance::{GuidanceGrid, point_along};
-use super::qp::{BallPoint, Cut, QpProblem, QpSettings, bound_index};
+use super::qp::{BOUND_ROWS, BallPoint, Cut, QpProblem, QpSettings, bernstein_inner, bound_index};
 use super::quadrotor::{QuadModel, QuadPlan, SqpConfig, SqpProblem, solve_sqp, warm_start};
 use crate::dynamics::{State, VehicleParams};
 use crate::trajectory::{FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
@@ -93,8 +93,9 @@ struct Violations {
     obstacle_points: Vec<(usize, f64)>,
     /// Knots inside an obstacle or out of bounds (handled by re-linearisation).
     knots: usize,
-    /// Sub-knot limit cuts to add.
-    limit_cuts: Vec<Cut>,
+    /// Between-knot limit violations: the cut at the peak and, from step 1 on, the
+    /// Bernstein rows (mask indices) that rule the violation out for the whole step.
+    limit_cuts: Vec<(Cut, Vec<usize>)>,
     /// Sub-knot points outside the sensing ball.
     ball_points: Vec<BallPoint>,
 }
@@ -144,11 +145,11 @@ pub fn solve_scp(
     };
     // Limits that the guess uses by more than half are constrained from the start; the
     // others are added when a solution breaks them.
-    let mut mask = vec![false; 12 * n];
+    let mut mask = vec![false; 3 * BOUND_ROWS * n];
     for k in 0..n {
-        let (x, s) = guess.state_at(prob.t0_s + (k as f64 + 1.0) * dt);
+        let (x, _) = guess.state_at(prob.t0_s + (k as f64 + 1.0) * dt);
         let (_, s_k) = guess.state_at(prob.t0_s + (k as f64 + 0.5) * dt);
-        let _ = s;
+        let (x_k, _) = guess.state_at(prob.t0_s + k as f64 * dt);
         for ax in 0..3 {
             for order in 1..=4 {
                 let val = if order == 4 {
@@ -160,12 +161,19 @@ pub fn solve_scp(
                     mask[bound_index(k, ax, order)] = true;
                 }
             }
+            let b = bernstein_inner(x_k.v[ax], x_k.a[ax], x_k.j[ax], dt);
+            for (i, (bv, l)) in b.iter().zip([lim[0], lim[0], lim[1]]).enumerate() {
+                if k >= 1 && bv.abs() > cfg.bound_activation * l {
+                    mask[bound_index(k, ax, 5 + i)] = true;
+                }
+            }
         }
     }
     let settings = QpSettings {
         tolerance: cfg.solver_tolerance,
         max_iterations: cfg.solver_max_iterations,
         iterative_refinement: cfg.solver_iterative_refinement,
+        equilibrate: cfg.solver_equilibrate,
     };
     let mut sub_points: Vec<(usize, f64)> = Vec::new();
     let mut limit_cuts: Vec<Cut> = Vec::new();
@@ -173,7 +181,7 @@ pub fn solve_scp(
     let mut best_safe: Option<Plan> = None;
     let mut iterations = 0usize;
     let mut qps = 0usize;
-    for it in 0..cfg.scp_max_iterations {
+    'scp: for it in 0..cfg.scp_max_iterations {
         qp.cuts.clear();
         let t0 = prob.t0_s;
         let mut lin = Vec::new();
@@ -200,23 +208,6 @@ pub fn solve_scp(
                 for i in 1..=cfg.subknot_samples {
                     let tau = dt * i as f64 / (cfg.subknot_samples + 1) as f64;
                     let x = reference.sample(t0 + k as f64 * dt + tau);
-                    // Likewise v and a, which are polynomials between the knots and can
-                    // overshoot their knot limits there.
-                    for (order, val, l) in [(1, x.v, lim[0]), (2, x.a, lim[1])] {
-                        for a in 0..3 {
-                            if val[a].abs() > 0.9 * l {
-                                let mut nrm = Vector3::zeros();
-                                nrm[a] = -val[a].signum();
-                                limit_cuts.push(Cut {
-                                    step: k,
-                                    tau_s: tau,
-                                    order,
-                                    normal: nrm,
-                                    rhs: -l,
-                                });
-                            }
-                        }
-                    }
                     let p = x.p;
                     if prob
                         .obstacles
@@ -243,16 +234,20 @@ pub fn solve_scp(
         let mut tries = 0;
         let plan = loop {
             qp.bound_mask = Some(mask.clone());
-            let sol = qp
-                .solve(&settings)
-                .map_err(|e| SolveFailure::Solver(e.to_string()))?;
+            let sol = match qp.solve(&settings) {
+                Ok(sol) => sol,
+                // A later iteration that fails leaves the last safe iterate standing.
+                Err(_) if best_safe.is_some() => break 'scp,
+                Err(e) => return Err(SolveFailure::Solver(e.to_string())),
+            };
             qps += 1;
             iterations += sol.iterations as usize;
             let plan = Plan::rollout(t0, dt, prob.start, sol.snaps);
             tries += 1;
             // A relaxation that broke a left-out limit is not this linearisation's
             // solution: add the broken limits (after three tries, all) and solve again.
-            if add_broken_limits(&plan, &lim, &mut mask) == 0 {
+            let broken = add_broken_limits(&plan, &lim, &mut mask);
+            if broken == 0 {
                 break plan;
             }
             if tries >= 3 {
@@ -286,7 +281,15 @@ pub fn solve_scp(
                     sub_points.push(p);
                 }
             }
-            limit_cuts.extend(viol.limit_cuts);
+            for (cut, rows) in viol.limit_cuts {
+                // Prefer the Bernstein rows (one settles the whole step); the cut at the
+                // peak when there are none or they are in already.
+                if !rows.is_empty() && rows.iter().any(|&r| !mask[r]) {
+                    rows.iter().for_each(|&r| mask[r] = true);
+                } else {
+                    limit_cuts.push(cut);
+                }
+            }
             for b in viol.ball_points {
                 if !qp.ball_points.contains(&b) {
                     qp.ball_points.push(b);
@@ -467,13 +470,21 @@ fn check_plan(cfg: &PlannerConfig, prob: &LocalProblem<'_>, plan: &Plan) -> Viol
                 if val.abs() > lim * (1.0 + 1e-6) {
                     let mut nrm = Vector3::zeros();
                     nrm[ax] = -val.signum();
-                    v.limit_cuts.push(Cut {
-                        step: k,
-                        tau_s: tau,
-                        order,
-                        normal: nrm,
-                        rhs: -lim,
-                    });
+                    let rows = match (k, order) {
+                        (0, _) => vec![],
+                        (_, 1) => vec![bound_index(k, ax, 5), bound_index(k, ax, 6)],
+                        _ => vec![bound_index(k, ax, 7)],
+                    };
+                    v.limit_cuts.push((
+                        Cut {
+                            step: k,
+                            tau_s: tau,
+                            order,
+                            normal: nrm,
+                            rhs: -lim,
+                        },
+                        rows,
+                    ));
                 }
             }
         }
@@ -569,7 +580,7 @@ impl MpcPlanner {
         quad_model: Option<QuadModel>,
     ) -> Result<Self, PlannerError> {
         cfg.validate().map_err(PlannerError::Config)?;
-        if !(collision_radius_m >= 0.0) || !collision_radius_m.is_finite() {
+        if !collision_radius_m.is_finite() || collision_radius_m < 0.0 {
             return Err(PlannerError::Mission(format!(
                 "vehicle collision radius must be ≥ 0 (got {collision_radius_m})"
             )));
@@ -1020,6 +1031,8 @@ pub fn benchmark_problem_a() -> (PlannerConfig, World, Vector3<f64>, Vector3<f64
         goal_tolerance_m: 0.1,
         constraint_margin_m: 0.0,
         guidance: false,
+        activation_distance_m: 0.6,
+        solver_equilibrate: false,
         ..PlannerConfig::default()
     };
     let cyl = |x: f64, y: f64| Obstacle {
