@@ -4,11 +4,17 @@
 //! the same flight setup. The planner is flown with perfect tracking up to just before a
 //! scheduled replan, cloned, and the replan itself is timed.
 //!
+//! Before criterion runs, every replan of whole planner-only flights (perfect tracking) over
+//! forest seeds 0–9 and the city is timed for both models: wall time, and on-CPU time of
+//! the thread (Linux `/proc/thread-self/schedstat`; on a shared machine wall time also
+//! counts the time other processes held the core). It prints median and p90 of both and the
+//! SQP/SCP and interior-point iterations per replan. `FDMPC_SKIP_FLIGHTS=1` skips it.
+//!
 //! `cargo bench --bench fdmpc`
 
 use std::path::Path;
 
-use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, criterion_group};
 use nalgebra::Vector3;
 use squat::dynamics::State;
 use squat::planning::MpcPlanner;
@@ -59,5 +65,92 @@ fn bench(c: &mut Criterion) {
     g.finish();
 }
 
+/// On-CPU time of this thread, ns (Linux only).
+fn thread_cpu_ns() -> Option<u64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    s.split_whitespace().next()?.parse().ok()
+}
+
+fn percentile(v: &mut [f64], q: f64) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Every replan of planner-only flights over forest seeds 0–9 and the city.
+fn flight_stats(model: &str) {
+    let mut wall = Vec::new();
+    let mut cpu = Vec::new();
+    let mut qps = Vec::new();
+    let mut ipm = Vec::new();
+    let mut runs: Vec<(&str, Vec<String>)> = (0..10)
+        .map(|s| ("forest", vec![format!("world.random_forest.seed={s}")]))
+        .collect();
+    runs.push(("city", vec![]));
+    for (name, mut sets) in runs {
+        sets.push(format!("planner.model={model}"));
+        let s =
+            Scenario::load(Path::new(&format!("scenarios/{name}.toml")), &sets).expect("scenario");
+        let mut pl = MpcPlanner::with_vehicle(
+            s.planner.clone().expect("planner"),
+            &s.world(),
+            Vector3::from(s.mission.start),
+            Vector3::from(s.mission.goal),
+            &s.vehicle_params(),
+        )
+        .expect("planner");
+        let mut state = State::at_rest(Vector3::from(s.mission.start));
+        let dt = 0.01;
+        for i in 0..9000u64 {
+            let t = i as f64 * dt;
+            let replans = !pl.finished() && t + 1e-9 >= pl.next_replan_s();
+            let (c0, w0) = (thread_cpu_ns(), std::time::Instant::now());
+            let r = pl.reference(t, &state);
+            if replans {
+                wall.push(w0.elapsed().as_secs_f64() * 1e3);
+                if let (Some(a), Some(b)) = (c0, thread_cpu_ns()) {
+                    cpu.push((b - a) as f64 * 1e-6);
+                }
+            }
+            state.p = r.p;
+            state.v = r.v;
+            if pl.finished() {
+                break;
+            }
+        }
+        qps.extend(pl.qps_per_replan().iter().map(|&q| q as f64));
+        ipm.extend(
+            pl.stats()
+                .expect("stats")
+                .qp_iterations
+                .iter()
+                .map(|&q| q as f64),
+        );
+    }
+    println!(
+        "{model:>10}: {} replans; wall median {:.2} ms p90 {:.2} ms; on-CPU median {:.2} ms p90 {:.2} ms; QPs per replan median {} max {}; IPM iterations per replan median {}",
+        wall.len(),
+        percentile(&mut wall, 0.5),
+        percentile(&mut wall, 0.9),
+        percentile(&mut cpu, 0.5),
+        percentile(&mut cpu, 0.9),
+        percentile(&mut qps, 0.5),
+        percentile(&mut qps, 1.0),
+        percentile(&mut ipm, 0.5),
+    );
+}
+
 criterion_group!(benches, bench);
-criterion_main!(benches);
+
+fn main() {
+    if std::env::var("FDMPC_SKIP_FLIGHTS").is_err() && !std::env::args().any(|a| a == "--list") {
+        println!("replans of planner-only flights, forest seeds 0-9 and city:");
+        for model in ["quadrotor", "integrator"] {
+            flight_stats(model);
+        }
+    }
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+}

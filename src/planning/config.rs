@@ -134,6 +134,10 @@ pub struct PlannerConfig {
     /// `model = "quadrotor"`: clarabel's gap and feasibility tolerance for the SQP's QPs
     /// (each QP only gives a step direction, so it needs less accuracy than formulation 1's).
     pub sqp_solver_tolerance: f64,
+    /// `model = "quadrotor"`: obstacles, bounds and the sensing sphere closer than this to
+    /// a point of the SQP's iterate get a linearised constraint there, m (its iterates move
+    /// further per iteration than formulation 1's, so it looks further).
+    pub sqp_activation_distance_m: f64,
 }
 
 impl Default for PlannerConfig {
@@ -177,6 +181,7 @@ impl Default for PlannerConfig {
             model_substeps: 1,
             sqp_max_iterations: 2,
             sqp_solver_tolerance: 1e-5,
+            sqp_activation_distance_m: 1.5,
             sqp_first_iterations: 12,
         }
     }
@@ -241,6 +246,7 @@ impl PlannerConfig {
         nonneg("subknot_activation_m", self.subknot_activation_m);
         nonneg("thrust_weight", self.thrust_weight);
         nonneg("moment_weight", self.moment_weight);
+        nonneg("sqp_activation_distance_m", self.sqp_activation_distance_m);
         for (key, v) in [
             ("model_substeps", self.model_substeps),
             ("sqp_max_iterations", self.sqp_max_iterations),

@@ -116,7 +116,7 @@ pub struct SqpConfig {
 
 impl SqpConfig {
     /// The SQP settings of a `[planner]` table with `model = "quadrotor"`: its horizon,
-    /// weights, speed limit, activation distance, margin and solver settings, and
+    /// weights, speed limit, margin, `sqp_*` values and clarabel settings, and
     /// `sqp_first_iterations` or `sqp_max_iterations` iterations. `subknot_samples` points
     /// per step are checked (spread over the RK4 sub-steps).
     pub fn from_planner(cfg: &PlannerConfig, first_plan: bool) -> Self {
@@ -131,7 +131,7 @@ impl SqpConfig {
             terminal_weight: cfg.terminal_weight,
             terminal_normalised: cfg.terminal_normalised,
             max_velocity_mps: cfg.max_velocity_mps,
-            activation_distance_m: cfg.activation_distance_m,
+            activation_distance_m: cfg.sqp_activation_distance_m,
             constraint_margin_m: cfg.constraint_margin_m,
             max_iterations: if first_plan {
                 cfg.sqp_first_iterations
@@ -266,6 +266,19 @@ fn weights(cfg: &SqpConfig, prob: &SqpProblem<'_>) -> f64 {
     cfg.terminal_weight / d
 }
 
+/// Distance from `p` to the obstacle's bounding box: a cheap lower bound of its distance
+/// to the obstacle, which spares the exact (iterative, for ellipsoids) projection of
+/// obstacles that are far away.
+fn box_distance(o: &Obstacle, p: &Vector3<f64>) -> f64 {
+    let (lo, hi) = o.aabb();
+    let mut d2 = 0.0;
+    for a in 0..3 {
+        let e = (lo[a] - p[a]).max(p[a] - hi[a]).max(0.0);
+        d2 += e * e;
+    }
+    d2.sqrt()
+}
+
 /// Cost J of a plan.
 pub fn plan_cost(cfg: &SqpConfig, prob: &SqpProblem<'_>, plan: &QuadPlan) -> f64 {
     let w_term = weights(cfg, prob);
@@ -313,6 +326,9 @@ fn soft_violation(
 ) -> f64 {
     let mut viol = 0.0;
     for o in &prob.obstacles {
+        if box_distance(o, p) >= prob.radius_m + cfg.constraint_margin_m {
+            continue;
+        }
         let d = o.signed_distance(p) - prob.radius_m;
         if d < cfg.constraint_margin_m {
             viol += cfg.constraint_margin_m - d;
@@ -407,11 +423,10 @@ fn check(cfg: &SqpConfig, prob: &SqpProblem<'_>, plan: &QuadPlan) -> (Vec<Point>
             };
             let s = point_state(plan, &pt);
             let mut what = None;
-            if let Some(o) = prob
-                .obstacles
-                .iter()
-                .position(|o| o.signed_distance(&s.p) < prob.radius_m - tol)
-            {
+            if let Some(o) = prob.obstacles.iter().position(|o| {
+                box_distance(o, &s.p) < prob.radius_m
+                    && o.signed_distance(&s.p) < prob.radius_m - tol
+            }) {
                 what = Some(format!("within the collision radius of known obstacle {o}"));
             } else if (0..3).any(|a| s.p[a] < lo[a] - tol || s.p[a] > hi[a] + tol) {
                 what = Some("outside the flight bounds".to_string());
@@ -560,6 +575,9 @@ fn build_cuts(
                 });
             };
         for o in &prob.obstacles {
+            if box_distance(o, &s.p) >= prob.radius_m + act {
+                continue;
+            }
             // Supporting half-space of the obstacle offset by the radius, at the projection.
             let prox = o.proximity(&s.p);
             if prox.signed_distance - prob.radius_m < act {
