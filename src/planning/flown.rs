@@ -15,8 +15,9 @@ use crate::trajectory::FlatOutput;
 pub enum FlownPlan {
     /// Formulation 1: chain of integrators (piecewise-quartic positions).
     Integrator(Plan),
-    /// Formulation 2: full rigid-body dynamics (piecewise-constant thrust and moment).
-    Quadrotor(QuadPlan),
+    /// Formulation 2: full rigid-body dynamics (piecewise-constant thrust and moment),
+    /// boxed (it carries its model and every RK4 state).
+    Quadrotor(Box<QuadPlan>),
 }
 
 impl FlownPlan {

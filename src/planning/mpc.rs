@@ -614,14 +614,14 @@ impl MpcPlanner {
         }
         let inflated = world.obstacles.iter().map(|o| o.inflated(r)).collect();
         let first = match &quad_model {
-            Some(m) => FlownPlan::Quadrotor(QuadPlan::hold(
+            Some(m) => FlownPlan::Quadrotor(Box::new(QuadPlan::hold(
                 m,
                 0.0,
                 cfg.dt_s(),
                 cfg.model_substeps,
                 0,
                 start,
-            )),
+            ))),
             None => FlownPlan::Integrator(Plan::hold(0.0, start)),
         };
         let n_obs = world.obstacles.len();
@@ -788,7 +788,7 @@ impl MpcPlanner {
                 match res {
                     // An unimproved guess is the current plan re-rolled: keep the original.
                     Ok(r) if r.improved || r.converged => Some((
-                        FlownPlan::Quadrotor(r.plan),
+                        FlownPlan::Quadrotor(Box::new(r.plan)),
                         r.sqp_iterations,
                         r.qp_iterations,
                     )),
