@@ -5,10 +5,11 @@
 //! scheduled replan, cloned, and the replan itself is timed.
 //!
 //! Before criterion runs, every replan of whole planner-only flights (perfect tracking) over
-//! forest seeds 0–9 and the city is timed for both models: wall time, and on-CPU time of
-//! the thread (Linux `/proc/thread-self/schedstat`; on a shared machine wall time also
-//! counts the time other processes held the core). It prints median and p90 of both and the
-//! SQP/SCP and interior-point iterations per replan. `FDMPC_SKIP_FLIGHTS=1` skips it.
+//! forest seeds 0–9 and the city is timed for both models: wall time (median, p90), and the
+//! mean on-CPU time of the thread (Linux `/proc/thread-self/schedstat`, which may advance in
+//! scheduler ticks, hence only its mean is meaningful per replan; on a shared machine wall
+//! time also counts the time other processes held the core), with the SQP/SCP iterations
+//! (QPs) and interior-point iterations per replan. `FDMPC_SKIP_FLIGHTS=1` skips it.
 //!
 //! `cargo bench --bench fdmpc`
 
@@ -129,13 +130,12 @@ fn flight_stats(model: &str) {
                 .map(|&q| q as f64),
         );
     }
+    let cpu_mean = cpu.iter().sum::<f64>() / cpu.len().max(1) as f64;
     println!(
-        "{model:>10}: {} replans; wall median {:.2} ms p90 {:.2} ms; on-CPU median {:.2} ms p90 {:.2} ms; QPs per replan median {} max {}; IPM iterations per replan median {}",
+        "{model:>10}: {} replans; wall median {:.2} ms p90 {:.2} ms; on-CPU mean {cpu_mean:.2} ms; QPs per replan median {} max {}; IPM iterations per replan median {}",
         wall.len(),
         percentile(&mut wall, 0.5),
         percentile(&mut wall, 0.9),
-        percentile(&mut cpu, 0.5),
-        percentile(&mut cpu, 0.9),
         percentile(&mut qps, 0.5),
         percentile(&mut qps, 1.0),
         percentile(&mut ipm, 0.5),
