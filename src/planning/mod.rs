@@ -30,6 +30,6 @@ pub use config::{PlannerConfig, PlannerKind, PlannerModel};
 pub use flown::FlownPlan;
 pub use guidance::GuidanceGrid;
 pub use mpc::{
-    LocalProblem, MpcPlanner, PlannerError, PlannerOnlyFlight, Progress, ScpResult, SolveFailure,
-    benchmark_problem_a, fly_planner_only, plan_cost, solve_scp,
+    FailureCounts, LocalProblem, MpcPlanner, PlannerError, PlannerOnlyFlight, Progress, ScpResult,
+    SolveFailure, benchmark_problem_a, fly_planner_only, plan_cost, solve_scp,
 };

@@ -29,7 +29,9 @@ use super::config::{PlannerConfig, PlannerModel};
 use super::flown::FlownPlan;
 use super::guidance::{GuidanceGrid, point_along};
 use super::qp::{BOUND_ROWS, BallPoint, Cut, QpProblem, QpSettings, bernstein_inner, bound_index};
-use super::quadrotor::{QuadModel, QuadPlan, SqpConfig, SqpProblem, solve_sqp, warm_start};
+use super::quadrotor::{
+    QuadModel, QuadPlan, SqpConfig, SqpFailure, SqpProblem, solve_sqp, warm_start,
+};
 use crate::dynamics::{State, VehicleParams};
 use crate::trajectory::{FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
 use crate::world::{Obstacle, World};
@@ -48,7 +50,9 @@ pub enum PlannerError {
 /// Why one replan produced no plan.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SolveFailure {
-    /// The QP solver failed or found the problem infeasible.
+    /// The QP is (primal) infeasible: no plan satisfies the linearised constraints.
+    Infeasible(String),
+    /// The QP solver stopped without a solution (iterations, numerical trouble).
     Solver(String),
     /// SCP ran out of iterations without a plan that passes the continuous check.
     Unsafe,
@@ -238,6 +242,7 @@ pub fn solve_scp(
                 Ok(sol) => sol,
                 // A later iteration that fails leaves the last safe iterate standing.
                 Err(_) if best_safe.is_some() => break 'scp,
+                Err(e) if e.is_infeasible() => return Err(SolveFailure::Infeasible(e.to_string())),
                 Err(e) => return Err(SolveFailure::Solver(e.to_string())),
             };
             qps += 1;
@@ -532,6 +537,21 @@ pub struct MpcPlanner {
     /// Knots of every plan start (the executed knots), for checks.
     executed_knots: Vec<Vector3<f64>>,
     qps: Vec<usize>,
+    counters: FailureCounts,
+}
+
+/// Replans that kept the previous plan, by kind (their sum, less `late_discarded`, is
+/// [`PlannerStats::failed_solves`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FailureCounts {
+    /// QP infeasible.
+    pub infeasible: usize,
+    /// QP solver gave up (iteration limit, numerical error, insufficient progress).
+    pub solver_errors: usize,
+    /// SCP ran out of iterations without a plan that passes the continuous check.
+    pub unsafe_plans: usize,
+    /// Solved but over the wall-clock budget, discarded (`enforce_wall_budget` only).
+    pub late_discarded: usize,
 }
 
 impl MpcPlanner {
@@ -647,6 +667,7 @@ impl MpcPlanner {
             last_sense_p: start,
             executed_knots: vec![start],
             qps: Vec::new(),
+            counters: FailureCounts::default(),
         })
     }
 
@@ -669,6 +690,11 @@ impl MpcPlanner {
     /// Start positions of every accepted plan (the knots the vehicle is sent through).
     pub fn executed_knots(&self) -> &[Vector3<f64>] {
         &self.executed_knots
+    }
+
+    /// Replans that kept the previous plan, by kind.
+    pub fn failure_counts(&self) -> FailureCounts {
+        self.counters
     }
 
     /// QPs solved per replan.
@@ -744,7 +770,7 @@ impl MpcPlanner {
             .collect();
         let clock = Instant::now();
         // (plan, QPs, interior-point iterations) or a failure.
-        let result: Option<(FlownPlan, usize, usize)> = match &self.quad_model {
+        let result: Result<(FlownPlan, usize, usize), SolveFailure> = match &self.quad_model {
             None => {
                 let prob = LocalProblem {
                     start: x0,
@@ -764,7 +790,6 @@ impl MpcPlanner {
                     }
                 };
                 solve_scp(&self.cfg, &prob, guess)
-                    .ok()
                     .map(|r| (FlownPlan::Integrator(r.plan), r.qps, r.iterations))
             }
             Some(model) => {
@@ -787,27 +812,37 @@ impl MpcPlanner {
                 let res = solve_sqp(&sqp, &prob, &guess);
                 match res {
                     // An unimproved guess is the current plan re-rolled: keep the original.
-                    Ok(r) if r.improved || r.converged => Some((
+                    Ok(r) if r.improved || r.converged => Ok((
                         FlownPlan::Quadrotor(Box::new(r.plan)),
                         r.sqp_iterations,
                         r.qp_iterations,
                     )),
-                    _ => None,
+                    Ok(_) | Err(SqpFailure::Unsafe(_)) => Err(SolveFailure::Unsafe),
+                    Err(SqpFailure::Infeasible(e)) => Err(SolveFailure::Infeasible(e)),
+                    Err(SqpFailure::Solver(e)) => Err(SolveFailure::Solver(e)),
                 }
             }
         };
         let wall_s = clock.elapsed().as_secs_f64();
         self.stats.replans += 1;
         self.stats.solve_ms.push(wall_s * 1e3);
-        let late = wall_s > self.cfg.solve_budget_s;
+        // With a zero budget (idealised instantaneous solves) the only deadline left is the
+        // next replan.
+        let deadline_s = if self.cfg.solve_budget_s > 0.0 {
+            self.cfg.solve_budget_s
+        } else {
+            self.cfg.replan_period_s
+        };
+        let late = wall_s > deadline_s;
         if late {
             self.stats.late_solves += 1;
         }
         match result {
-            Some((plan, qps, iterations)) => {
+            Ok((plan, qps, iterations)) => {
                 self.stats.qp_iterations.push(iterations);
                 self.qps.push(qps);
                 if late && self.cfg.enforce_wall_budget {
+                    self.counters.late_discarded += 1;
                     return;
                 }
                 self.executed_knots.push(plan.start_position());
@@ -818,7 +853,12 @@ impl MpcPlanner {
                 }
                 self.plans.push_back(plan);
             }
-            None => {
+            Err(f) => {
+                match f {
+                    SolveFailure::Infeasible(_) => self.counters.infeasible += 1,
+                    SolveFailure::Solver(_) => self.counters.solver_errors += 1,
+                    SolveFailure::Unsafe => self.counters.unsafe_plans += 1,
+                }
                 self.stats.failed_solves += 1;
                 self.stats.qp_iterations.push(0);
                 self.qps.push(0);

@@ -203,7 +203,9 @@ pub struct SqpProblem<'a> {
 /// Why an SQP solve produced no plan.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SqpFailure {
-    /// Clarabel failed or reported infeasibility.
+    /// Clarabel found a QP (primal) infeasible.
+    Infeasible(String),
+    /// Clarabel stopped without a solution (iterations, numerical trouble).
     Solver(String),
     /// No iterate passed the dense check.
     Unsafe(String),
@@ -212,6 +214,7 @@ pub enum SqpFailure {
 impl std::fmt::Display for SqpFailure {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
+            SqpFailure::Infeasible(s) => write!(f, "QP infeasible: {s}"),
             SqpFailure::Solver(s) => write!(f, "QP solver: {s}"),
             SqpFailure::Unsafe(s) => write!(f, "no safe iterate: {s}"),
         }
@@ -864,6 +867,9 @@ fn solve_qp(
     let sol = &solver.solution;
     match sol.status {
         SolverStatus::Solved | SolverStatus::AlmostSolved => {}
+        s @ (SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible) => {
+            return Err(SqpFailure::Infeasible(format!("{s:?}")));
+        }
         s => return Err(SqpFailure::Solver(format!("{s:?}"))),
     }
     let du = (0..n_steps)
