@@ -811,13 +811,15 @@ impl MpcPlanner {
                     .map_or_else(Vec::new, |p| warm_start(&sqp, &prob, p));
                 let res = solve_sqp(&sqp, &prob, &guess);
                 match res {
-                    // An unimproved guess is the current plan re-rolled: keep the original.
-                    Ok(r) if r.improved || r.converged => Ok((
+                    // Possibly the warm start itself, when no step improved on it: it is the
+                    // current plan re-rolled from the new start and passed the dense check
+                    // against every obstacle known now, so it is flown like any other plan.
+                    Ok(r) => Ok((
                         FlownPlan::Quadrotor(Box::new(r.plan)),
                         r.sqp_iterations,
                         r.qp_iterations,
                     )),
-                    Ok(_) | Err(SqpFailure::Unsafe(_)) => Err(SolveFailure::Unsafe),
+                    Err(SqpFailure::Unsafe(_)) => Err(SolveFailure::Unsafe),
                     Err(SqpFailure::Infeasible(e)) => Err(SolveFailure::Infeasible(e)),
                     Err(SqpFailure::Solver(e)) => Err(SolveFailure::Solver(e)),
                 }
