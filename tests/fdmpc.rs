@@ -253,6 +253,9 @@ fn fly_checked(seed: u64) -> (f64, f64, f64, bool) {
 #[test]
 fn executed_flight_tracks_the_plan_and_plans_respect_the_input_limits() {
     let (max_err, rms, max_df, reached) = fly_checked(3);
+    eprintln!(
+        "forest seed 3: max tracking error {max_err:.4} m, RMS {rms:.5} m, |T_cmd − T_plan| ≤ {max_df:.3} N"
+    );
     assert!(reached);
     // Stated tolerance: within 2 cm of the plan everywhere, 5 mm RMS, with seed 000's PD
     // gains; the controller's thrust reproduces the planned thrust within 1 N.
