@@ -9,7 +9,9 @@ use squat::dynamics::{Input, Integrator, Plant, STANDARD_GRAVITY, State, Vehicle
 use squat::planning::quadrotor::model::{
     NU, NX, Tangent, boxminus, boxplus, pack_input, unpack_input,
 };
-use squat::planning::quadrotor::{QuadModel, SqpConfig, SqpProblem, solve_sqp};
+use squat::planning::quadrotor::{
+    QuadModel, QuadPlan, SqpConfig, SqpProblem, solve_sqp, warm_start,
+};
 use squat::planning::{MpcPlanner, PlannerModel, Progress};
 use squat::scenario::Scenario;
 use squat::sim::Simulation;
@@ -161,6 +163,38 @@ fn one_solve_goes_around_an_obstacle_straight_ahead() {
         .fold(f64::INFINITY, f64::min);
     assert!(clearance >= -1e-6, "clearance {clearance}");
     assert!(plan.knots.last().unwrap().p.y > 3.0);
+}
+
+#[test]
+fn warm_start_reproduces_the_previous_plan_on_an_offset_grid() {
+    let model = QuadModel::new(seed000_vehicle());
+    let cfg = SqpConfig {
+        max_iterations: 12,
+        ..SqpConfig::default()
+    };
+    let first = solve_sqp(&cfg, &open_problem(&model, vec![]), &[])
+        .unwrap()
+        .plan;
+    // Replan 0.5 s later: 2.5 steps of 0.2 s, so the new knots fall mid-step of the old.
+    let t0 = 0.5;
+    let mut prob = open_problem(&model, vec![]);
+    prob.start = first.state_at(t0).0;
+    prob.t0_s = t0;
+    let guess = warm_start(&cfg, &prob, &first);
+    let rolled = QuadPlan::rollout(&model, t0, cfg.dt_s, cfg.substeps, prob.start, guess);
+    let dev = (0..=50)
+        .map(|i| {
+            let t = t0 + (first.end_s() - t0) * i as f64 / 50.0;
+            (rolled.state_at(t).0.p - first.state_at(t).0.p).norm()
+        })
+        .fold(0.0f64, f64::max);
+    // The mean inputs alone drift by decimetres over the horizon; the tracked ones stay close.
+    assert!(
+        dev < 0.05,
+        "warm start deviates {dev} m from the previous plan"
+    );
+    let end = rolled.knots.last().unwrap();
+    assert!(end.v.norm() < 0.1, "{}", end.v);
 }
 
 #[test]
