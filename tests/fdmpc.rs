@@ -136,6 +136,21 @@ fn one_solve_from_rest_heads_for_the_goal_within_limits() {
 }
 
 #[test]
+fn a_given_terminal_yaw_is_reached() {
+    let model = QuadModel::new(seed000_vehicle());
+    let cfg = SqpConfig {
+        max_iterations: 15,
+        terminal_yaw_rad: Some(0.5),
+        ..SqpConfig::default()
+    };
+    let res = solve_sqp(&cfg, &open_problem(&model, vec![]), &[]).unwrap_or_else(|e| panic!("{e}"));
+    let end = res.plan.knots.last().unwrap();
+    let yaw = squat::planning::quadrotor::yaw_of(&end.q);
+    assert!((yaw - 0.5).abs() < cfg.terminal_tilt_tol, "yaw {yaw}");
+    assert!(end.v.norm() < cfg.terminal_velocity_tol);
+}
+
+#[test]
 fn one_solve_goes_around_an_obstacle_straight_ahead() {
     let model = QuadModel::new(seed000_vehicle());
     // A vertical cylinder across the straight line, slightly off-centre (seed 000 notes a

@@ -140,6 +140,10 @@ pub struct PlannerConfig {
     /// a point of the SQP's iterate get a linearised constraint there, m (its iterates move
     /// further per iteration than formulation 1's, so it looks further).
     pub sqp_activation_distance_m: f64,
+    /// `model = "quadrotor"`: yaw every plan ends at, rad; left out, the terminal yaw is free
+    /// (only level attitude, v = 0 and ω = 0 are imposed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub terminal_yaw_rad: Option<f64>,
 }
 
 impl Default for PlannerConfig {
@@ -184,6 +188,7 @@ impl Default for PlannerConfig {
             sqp_max_iterations: 2,
             sqp_solver_tolerance: 1e-5,
             sqp_activation_distance_m: 1.5,
+            terminal_yaw_rad: None,
             sqp_first_iterations: 12,
         }
     }
@@ -249,6 +254,11 @@ impl PlannerConfig {
         nonneg("thrust_weight", self.thrust_weight);
         nonneg("moment_weight", self.moment_weight);
         nonneg("sqp_activation_distance_m", self.sqp_activation_distance_m);
+        if let Some(y) = self.terminal_yaw_rad
+            && !y.is_finite()
+        {
+            errs.push(format!("planner.terminal_yaw_rad must be finite (got {y})"));
+        }
         for (key, v) in [
             ("model_substeps", self.model_substeps),
             ("sqp_max_iterations", self.sqp_max_iterations),

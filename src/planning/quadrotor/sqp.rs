@@ -6,7 +6,7 @@
 //! min  Σ_{k<N} (K_f f_k² + K_M ‖M_k‖²) + K_p Σ_{k=1..N} ‖p_k − g‖² + W ‖p_N − g‖²
 //! s.t. x_{k+1} = F(x_k, u_k)        (RK4, `substeps` steps per dt)
 //!      u_min ≤ u_k ≤ u_max          (thrust and moment limits of the vehicle)
-//!      v_N = 0, z_b(q_N) = e₃ (level, yaw free), ω_N = 0
+//!      v_N = 0, z_b(q_N) = e₃ (level; yaw free, or ψ_N given), ω_N = 0
 //!      sd(p, obstacle) ≥ r, flight bounds, sensing ball, |v_i| ≤ v_max  (soft, ℓ1 penalty)
 //! ```
 //! with `W = terminal_weight / max(1 m, ‖p_0 − g‖)` when normalised (seed 000:
@@ -48,7 +48,7 @@ use clarabel::solver::{
 use nalgebra::{SMatrix, Vector3};
 
 use super::model::{InputVector, NU, NX, QuadModel, pack_input, unpack_input};
-use super::plan::QuadPlan;
+use super::plan::{QuadPlan, yaw_of};
 use crate::dynamics::{Input, State};
 use crate::planning::config::PlannerConfig;
 use crate::world::Obstacle;
@@ -106,6 +106,9 @@ pub struct SqpConfig {
     pub terminal_tilt_tol: f64,
     /// Terminal body-rate tolerance, rad/s.
     pub terminal_rate_tol: f64,
+    /// Terminal yaw (rad, shortest-arc-plus-yaw convention); `None` leaves it free. Its
+    /// tolerance is `terminal_tilt_tol`.
+    pub terminal_yaw_rad: Option<f64>,
     /// Clarabel's gap and feasibility tolerance.
     pub solver_tolerance: f64,
     /// Clarabel's iteration limit.
@@ -142,6 +145,7 @@ impl SqpConfig {
             solver_tolerance: cfg.sqp_solver_tolerance,
             solver_max_iterations: cfg.solver_max_iterations,
             iterative_refinement: cfg.solver_iterative_refinement,
+            terminal_yaw_rad: cfg.terminal_yaw_rad,
             ..Self::default()
         }
     }
@@ -172,6 +176,7 @@ impl Default for SqpConfig {
             terminal_velocity_tol: 0.05,
             terminal_tilt_tol: 0.02,
             terminal_rate_tol: 0.05,
+            terminal_yaw_rad: None,
             solver_tolerance: 1e-7,
             solver_max_iterations: 100,
             iterative_refinement: false,
@@ -296,11 +301,11 @@ pub fn plan_cost(cfg: &SqpConfig, prob: &SqpProblem<'_>, plan: &QuadPlan) -> f64
     j + w_term * (plan.knots.last().expect("knots").p - prob.goal).norm_squared()
 }
 
-/// Terminal residuals `(v_N, z_b,xy, ω_N)` as 8 numbers.
-fn terminal_residual(plan: &QuadPlan) -> [f64; 8] {
+/// Terminal residuals `(v_N, z_b,xy, ω_N)`, and the yaw error when the yaw is given.
+fn terminal_residual(cfg: &SqpConfig, plan: &QuadPlan) -> Vec<f64> {
     let x = plan.knots.last().expect("knots");
     let z = x.q * Vector3::z();
-    [
+    let mut r = vec![
         x.v.x,
         x.v.y,
         x.v.z,
@@ -309,7 +314,17 @@ fn terminal_residual(plan: &QuadPlan) -> [f64; 8] {
         x.omega_body.x,
         x.omega_body.y,
         x.omega_body.z,
-    ]
+    ];
+    if let Some(yaw) = cfg.terminal_yaw_rad {
+        r.push(wrap_angle(yaw_of(&x.q) - yaw));
+    }
+    r
+}
+
+/// An angle wrapped into [−π, π).
+fn wrap_angle(a: f64) -> f64 {
+    use std::f64::consts::PI;
+    (a + PI).rem_euclid(2.0 * PI) - PI
 }
 
 /// State at a point of the plan.
@@ -403,7 +418,7 @@ fn merit(cfg: &SqpConfig, prob: &SqpProblem<'_>, plan: &QuadPlan, pts: &[Point])
     Merit {
         cost: plan_cost(cfg, prob, plan),
         soft,
-        terminal: terminal_residual(plan).iter().map(|r| r.abs()).sum(),
+        terminal: terminal_residual(cfg, plan).iter().map(|r| r.abs()).sum(),
     }
 }
 
@@ -448,17 +463,19 @@ fn check(cfg: &SqpConfig, prob: &SqpProblem<'_>, plan: &QuadPlan) -> (Vec<Point>
             }
         }
     }
-    let r = terminal_residual(plan);
+    let r = terminal_residual(cfg, plan);
     let v = Vector3::new(r[0], r[1], r[2]).norm();
     let tilt = (r[3] * r[3] + r[4] * r[4]).sqrt();
     let w = Vector3::new(r[5], r[6], r[7]).norm();
+    let yaw = r.get(8).map_or(0.0, |e| e.abs());
     if reason.is_none()
         && (v > cfg.terminal_velocity_tol
             || tilt > cfg.terminal_tilt_tol
-            || w > cfg.terminal_rate_tol)
+            || w > cfg.terminal_rate_tol
+            || yaw > cfg.terminal_tilt_tol)
     {
         reason = Some(format!(
-            "not at rest at the end (|v| {v:.3} m/s, tilt {tilt:.3}, |ω| {w:.3} rad/s)"
+            "not at rest at the end (|v| {v:.3} m/s, tilt {tilt:.3}, |ω| {w:.3} rad/s, yaw error {yaw:.3} rad)"
         ));
     }
     (bad_points, reason)
@@ -654,6 +671,9 @@ struct QpStep {
     obj: f64,
     /// Largest |multiplier| of the terminal rows.
     terminal_dual: f64,
+    /// ℓ1 terminal residual the QP's step leaves (attitude corrections beyond the trust
+    /// region).
+    terminal_left: f64,
     iterations: u32,
 }
 
@@ -747,16 +767,33 @@ fn solve_qp(
     let rot = xn.q.to_rotation_matrix();
     let rm = rot.matrix();
     let z = xn.q * Vector3::z();
+    // Attitude corrections asked of one QP stay inside the attitude trust region (else the
+    // QP is infeasible); what is left of the residual is carried by the merit function.
+    let reach = 0.9 * cfg.attitude_trust_rad;
+    let mut left = 0.0;
+    let mut target = |residual: f64| {
+        let c = residual.clamp(-reach, reach);
+        left += residual.abs() - c.abs();
+        -c
+    };
     for a in 0..2 {
         // z_b ≈ z̄ + R̄ (δθ × e₃) = z̄ + R̄ (δθ_y, −δθ_x, 0).
         eq.entry(t0 + 3 + a, xc + 6, -rm[(a, 1)]);
         eq.entry(t0 + 3 + a, xc + 7, rm[(a, 0)]);
-        eq.b.push(-z[a]);
+        eq.b.push(target(z[a]));
     }
     for a in 0..3 {
         eq.entry(t0 + 5 + a, xc + 9 + a, 1.0);
         eq.b.push(-xn.omega_body[a]);
     }
+    if let Some(yaw) = cfg.terminal_yaw_rad {
+        // Near level, the yaw moves with the world-z component of the rotation R̄ δθ.
+        for c in 0..3 {
+            eq.entry(t0 + 8, xc + 6 + c, rm[(2, c)]);
+        }
+        eq.b.push(target(wrap_angle(yaw_of(&xn.q) - yaw)));
+    }
+    let n_term = eq.b.len() - t0;
     let n_eq = eq.b.len();
 
     // Inequalities: input box, soft rows, slack signs.
@@ -878,12 +915,15 @@ fn solve_qp(
     let dx = (1..=n_steps)
         .map(|k| super::model::Tangent::from_fn(|a, _| sol.x[xcol(k) + a]))
         .collect();
-    let terminal_dual = sol.z[t0..t0 + 8].iter().fold(0.0f64, |m, z| m.max(z.abs()));
+    let terminal_dual = sol.z[t0..t0 + n_term]
+        .iter()
+        .fold(0.0f64, |m, z| m.max(z.abs()));
     Ok(QpStep {
         du,
         dx,
         obj: sol.obj_val,
         terminal_dual,
+        terminal_left: left,
         iterations: sol.iterations,
     })
 }
@@ -1050,7 +1090,7 @@ pub fn solve_sqp(
         mu_t = mu_t.max(1.5 * step.terminal_dual);
         let m0 = merit(cfg, prob, &plan, &pts);
         let (phi0, j0, soft0, term0) = (m0.value(mu_c, mu_t), m0.cost, m0.soft, m0.terminal);
-        let pred = mu_c * soft0 + mu_t * term0 - step.obj;
+        let pred = mu_c * soft0 + mu_t * (term0 - step.terminal_left) - step.obj;
         if pred <= cfg.tolerance * (1.0 + j0.abs()) {
             converged = true;
             break;
