@@ -12,7 +12,9 @@
 
 pub mod control;
 pub mod dynamics;
+pub mod export;
 pub mod planning;
+pub mod render;
 pub mod scenario;
 pub mod sim;
 pub mod trajectory;

@@ -1,0 +1,678 @@
+//! Headless rendering tests: frames show the scene, are deterministic, match golden images,
+//! and the exporter rejects bad input without leaving files behind.
+//!
+//! These tests need a wgpu adapter (CI installs `mesa-vulkan-drivers`); without one they
+//! fail loudly rather than pass silently.
+
+use std::path::{Path, PathBuf};
+
+use image::RgbaImage;
+use nalgebra::{UnitQuaternion, Vector3};
+use squat::render::{
+    Camera, DronePose, Marker, OffscreenRenderer, Polyline, Scene, SceneObstacle, SensingSphere,
+    palette,
+};
+use squat::world::{Axis, Obstacle, Shape};
+
+fn renderer() -> OffscreenRenderer {
+    match OffscreenRenderer::new() {
+        Ok(r) => r,
+        Err(e) => {
+            panic!("headless rendering needs a wgpu adapter (install mesa-vulkan-drivers): {e}")
+        }
+    }
+}
+
+/// A hand-built scene: one box, one infinite cylinder, one ellipsoid, a tilted drone.
+fn synthetic_scene() -> Scene {
+    let mut s = Scene::new(Vector3::zeros(), Vector3::new(10.0, 10.0, 5.0));
+    s.obstacles.push(SceneObstacle {
+        obstacle: Obstacle {
+            center: Vector3::new(5.0, 5.0, 2.5),
+            shape: Shape::Box {
+                half_extents: Vector3::new(0.5, 3.0, 2.5),
+            },
+        },
+        known: true,
+    });
+    s.obstacles.push(SceneObstacle {
+        obstacle: Obstacle {
+            center: Vector3::new(2.0, 7.5, 0.0),
+            shape: Shape::Cylinder {
+                axis: Axis::Z,
+                radius: 0.5,
+                half_length: None,
+            },
+        },
+        known: true,
+    });
+    s.obstacles.push(SceneObstacle {
+        obstacle: Obstacle {
+            center: Vector3::new(8.0, 7.0, 2.0),
+            shape: Shape::Ellipsoid {
+                semi_axes: Vector3::new(0.8, 1.2, 0.6),
+            },
+        },
+        known: false,
+    });
+    s.drone = Some(DronePose {
+        p: Vector3::new(2.5, 2.0, 2.0),
+        q: UnitQuaternion::from_euler_angles(0.3, -0.2, 0.5),
+        arm_length_m: 0.2,
+        thrust_n: 5.0,
+        mass_kg: 0.5,
+        gravity_mps2: 9.81,
+    });
+    s.polylines.push(Polyline {
+        points: (0..50)
+            .map(|i| {
+                let t = i as f64 / 49.0;
+                Vector3::new(1.0 + 8.0 * t, 1.0 + 0.5 * (t * 6.0).sin(), 1.0 + 3.0 * t)
+            })
+            .collect(),
+        color: palette::REFERENCE,
+        vertex_colors: None,
+        width_px: 3.0,
+    });
+    s.markers.push(Marker {
+        position: Vector3::new(1.0, 1.0, 1.0),
+        color: palette::START,
+        radius_m: 0.15,
+    });
+    s.markers.push(Marker {
+        position: Vector3::new(9.0, 1.0, 4.0),
+        color: palette::GOAL,
+        radius_m: 0.15,
+    });
+    s
+}
+
+fn variance(img: &RgbaImage) -> f64 {
+    let n = (img.width() * img.height()) as f64;
+    let lum: Vec<f64> = img
+        .pixels()
+        .map(|p| (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0)
+        .collect();
+    let mean = lum.iter().sum::<f64>() / n;
+    lum.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / n
+}
+
+/// Whether any pixel within `radius` px of `at` is close to `rgb` (per channel within `tol`).
+fn color_near(img: &RgbaImage, at: [f64; 2], radius: i64, rgb: [u8; 3], tol: i32) -> bool {
+    let (cx, cy) = (at[0] as i64, at[1] as i64);
+    for y in (cy - radius).max(0)..(cy + radius).min(img.height() as i64) {
+        for x in (cx - radius).max(0)..(cx + radius).min(img.width() as i64) {
+            let p = img.get_pixel(x as u32, y as u32);
+            if (0..3).all(|c| (p[c] as i32 - rgb[c] as i32).abs() <= tol) {
+                return true;
+            }
+        }
+    }
+    false
+}
+
+fn srgb8(c: [f32; 4]) -> [u8; 3] {
+    [
+        (c[0] * 255.0) as u8,
+        (c[1] * 255.0) as u8,
+        (c[2] * 255.0) as u8,
+    ]
+}
+
+fn out_dir() -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join("render-tests");
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+#[test]
+fn synthetic_frame_shows_the_scene() {
+    let mut r = renderer();
+    let scene = synthetic_scene();
+    let cam = Camera::framing(&scene.bounds_min, &scene.bounds_max);
+    let size = [320, 180];
+    let img = r.render(&scene, &cam, size).unwrap();
+    img.save(out_dir().join("synthetic.png")).unwrap();
+    assert_eq!(img.dimensions(), (320, 180));
+    assert!(
+        variance(&img) > 100.0,
+        "frame looks blank: variance {}",
+        variance(&img)
+    );
+    // Lit obstacle colour: some pixel is a shade of the obstacle orange (r > g > b).
+    let orange = img
+        .pixels()
+        .filter(|p| p[0] as i32 > p[1] as i32 + 30 && p[1] as i32 > p[2] as i32 + 20)
+        .count();
+    assert!(orange > 200, "obstacle colour missing ({orange} px)");
+    // Dark drone body or blue rotors near the projected drone position.
+    let d = scene.drone.unwrap();
+    let at = cam.project(&d.p, size).unwrap();
+    let dark = color_near(&img, at, 8, [40, 45, 55], 30);
+    let rotor = color_near(&img, at, 10, srgb8([0.20, 0.60, 0.95, 1.0]), 45);
+    assert!(dark || rotor, "no drone pixels near {at:?}");
+    // The goal marker is visible near its projection.
+    let goal = cam.project(&Vector3::new(9.0, 1.0, 4.0), size).unwrap();
+    assert!(
+        color_near(&img, goal, 4, srgb8(palette::GOAL), 70),
+        "goal marker missing near {goal:?}"
+    );
+}
+
+#[test]
+fn synthetic_frame_is_deterministic_and_size_independent_of_history() {
+    let mut r = renderer();
+    let scene = synthetic_scene();
+    let cam = Camera::framing(&scene.bounds_min, &scene.bounds_max);
+    let a = r.render(&scene, &cam, [200, 120]).unwrap();
+    // Render another size in between: attachments are recreated, output must not change.
+    let _ = r.render(&scene, &cam, [64, 64]).unwrap();
+    let b = r.render(&scene, &cam, [200, 120]).unwrap();
+    assert!(
+        a.as_raw() == b.as_raw(),
+        "two renders of the same scene differ"
+    );
+    // Odd width exercises the 256-byte row padding.
+    let c = r.render(&scene, &cam, [101, 37]).unwrap();
+    assert_eq!(c.dimensions(), (101, 37));
+    assert!(variance(&c) > 10.0);
+}
+
+#[test]
+fn planner_features_render() {
+    // Sensing sphere, plan knots, see-through obstacles and the collision halo.
+    let mut r = renderer();
+    let mut scene = synthetic_scene();
+    let cam = Camera::framing(&scene.bounds_min, &scene.bounds_max);
+    let plain = r.render(&scene, &cam, [320, 180]).unwrap();
+    scene.see_through = true;
+    scene.collided = true;
+    scene.sensing = Some(SensingSphere {
+        center: scene.drone.unwrap().p,
+        radius_m: 2.0,
+    });
+    scene.plan_knots = (0..6)
+        .map(|i| Vector3::new(2.5 + i as f64 * 0.5, 2.0, 2.0))
+        .collect();
+    let full = r.render(&scene, &cam, [320, 180]).unwrap();
+    full.save(out_dir().join("planner_features.png")).unwrap();
+    let at = cam.project(&scene.drone.unwrap().p, [320, 180]).unwrap();
+    // The collision ring is pure red near the drone.
+    assert!(
+        color_near(&full, at, 20, [255, 0, 0], 40),
+        "no collision mark near {at:?}"
+    );
+    assert!(!color_near(&plain, at, 20, [255, 0, 0], 40));
+    // See-through lets the floor grid show through the box: its pixels get lighter/greyer.
+    let box_px = cam
+        .project(&Vector3::new(5.0, 5.0, 1.0), [320, 180])
+        .unwrap();
+    let (a, b) = (
+        plain.get_pixel(box_px[0] as u32, box_px[1] as u32),
+        full.get_pixel(box_px[0] as u32, box_px[1] as u32),
+    );
+    assert!(a != b, "see-through changed nothing at {box_px:?}");
+}
+
+#[test]
+fn zero_size_is_an_error() {
+    let mut r = renderer();
+    let scene = synthetic_scene();
+    let cam = Camera::default();
+    assert!(r.render(&scene, &cam, [0, 10]).is_err());
+    assert!(r.render(&scene, &cam, [10, 0]).is_err());
+}
+
+// ---------------------------------------------------------------------------------------
+// Flights: scene from a simulation, golden images, exporter behaviour.
+
+use squat::export::{self, CameraMode, RenderArgs};
+use squat::render::{SceneBuilder, SceneOptions};
+use squat::scenario::Scenario;
+use squat::sim::Simulation;
+
+/// Mean absolute difference per channel (0–255) above which a golden comparison fails.
+/// Frames here are bit-identical run to run; the margin absorbs other Mesa/LLVM versions.
+const GOLDEN_TOLERANCE: f64 = 1.0;
+/// A small object that moved (the drone, a marker) barely changes the mean, so the
+/// comparison also fails when more than this fraction of pixels differ strongly (by more
+/// than [`STRONG_DIFF`] in some channel); anti-aliasing differences stay below that.
+const GOLDEN_STRONG_FRACTION: f64 = 0.001;
+/// Channel difference counted as strong.
+const STRONG_DIFF: i32 = 64;
+
+fn scenario_path(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("scenarios")
+        .join(format!("{name}.toml"))
+}
+
+fn golden_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests")
+        .join("golden")
+}
+
+/// Fraction of pixels with a channel differing by more than [`STRONG_DIFF`].
+fn strong_diff_fraction(a: &RgbaImage, b: &RgbaImage) -> f64 {
+    let n = a
+        .pixels()
+        .zip(b.pixels())
+        .filter(|(p, q)| (0..3).any(|c| (p[c] as i32 - q[c] as i32).abs() > STRONG_DIFF))
+        .count();
+    n as f64 / (a.width() * a.height()) as f64
+}
+
+fn mean_abs_diff(a: &RgbaImage, b: &RgbaImage) -> f64 {
+    assert_eq!(a.dimensions(), b.dimensions());
+    let sum: u64 = a
+        .as_raw()
+        .iter()
+        .zip(b.as_raw())
+        .map(|(x, y)| (*x as i32 - *y as i32).unsigned_abs() as u64)
+        .sum();
+    sum as f64 / a.as_raw().len() as f64
+}
+
+/// Compare with `tests/golden/NAME.png`; `UPDATE_GOLDEN=1` rewrites it. On failure,
+/// `NAME.new.png` and `NAME.diff.png` (differences amplified 4×) are written beside it.
+fn check_golden(name: &str, img: &RgbaImage) {
+    let dir = golden_dir();
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join(format!("{name}.png"));
+    if std::env::var_os("UPDATE_GOLDEN").is_some_and(|v| v == "1") {
+        img.save(&path).unwrap();
+        return;
+    }
+    let golden = match image::open(&path) {
+        Ok(g) => g.to_rgba8(),
+        Err(e) => panic!(
+            "missing golden image {} ({e}); create it with UPDATE_GOLDEN=1",
+            path.display()
+        ),
+    };
+    let new_path = dir.join(format!("{name}.new.png"));
+    let diff_path = dir.join(format!("{name}.diff.png"));
+    let (mad, strong) = if golden.dimensions() == img.dimensions() {
+        (
+            mean_abs_diff(&golden, img),
+            strong_diff_fraction(&golden, img),
+        )
+    } else {
+        (f64::INFINITY, 1.0)
+    };
+    if mad > GOLDEN_TOLERANCE || strong > GOLDEN_STRONG_FRACTION {
+        img.save(&new_path).unwrap();
+        if golden.dimensions() == img.dimensions() {
+            let diff = RgbaImage::from_fn(img.width(), img.height(), |x, y| {
+                let (p, q) = (img.get_pixel(x, y), golden.get_pixel(x, y));
+                let d = |c: usize| ((p[c] as i32 - q[c] as i32).unsigned_abs() * 4).min(255) as u8;
+                image::Rgba([d(0), d(1), d(2), 255])
+            });
+            diff.save(&diff_path).unwrap();
+        }
+        panic!(
+            "{name}: mean absolute difference {mad:.3} (limit {GOLDEN_TOLERANCE}), {:.3} % of pixels \
+             differ strongly (limit {:.3} %) against {}; see {} and {}",
+            strong * 100.0,
+            GOLDEN_STRONG_FRACTION * 100.0,
+            path.display(),
+            new_path.display(),
+            diff_path.display()
+        );
+    }
+    let _ = std::fs::remove_file(new_path);
+    let _ = std::fs::remove_file(diff_path);
+}
+
+fn still(scenario: &str, at: f64, size: [u32; 2], camera: CameraMode, overlay: bool) -> RgbaImage {
+    let mut args = RenderArgs::new(scenario_path(scenario), "unused.png");
+    args.at = Some(at);
+    args.size = size;
+    args.camera = camera;
+    args.overlay = overlay;
+    match export::render_still(&args) {
+        Ok(img) => img,
+        Err(e) => panic!("rendering {scenario} at {at} s failed: {e:#}"),
+    }
+}
+
+#[test]
+fn golden_warehouse() {
+    check_golden(
+        "warehouse_t12",
+        &still("warehouse", 12.0, [320, 180], CameraMode::Fixed, false),
+    );
+    check_golden(
+        "warehouse_end",
+        &still("warehouse", 30.0, [320, 180], CameraMode::Fixed, false),
+    );
+    check_golden(
+        "warehouse_follow_t20",
+        &still("warehouse", 20.0, [320, 180], CameraMode::Follow, false),
+    );
+}
+
+#[test]
+fn golden_aggressive() {
+    check_golden(
+        "aggressive_orbit_t6",
+        &still("aggressive", 6.0, [320, 180], CameraMode::Orbit, false),
+    );
+}
+
+#[test]
+fn golden_overlay() {
+    check_golden(
+        "warehouse_overlay_t12",
+        &still("warehouse", 12.0, [480, 270], CameraMode::Fixed, true),
+    );
+}
+
+#[test]
+fn flight_frame_shows_obstacle_and_drone() {
+    let scenario = Scenario::load(&scenario_path("warehouse"), &[]).unwrap();
+    let mut sim = Simulation::new(&scenario).unwrap();
+    sim.run_until(8.0);
+    let scene = SceneBuilder::new().build(&sim, &SceneOptions::default());
+    let cam = Camera::framing(&scene.bounds_min, &scene.bounds_max);
+    let size = [320, 180];
+    let img = renderer().render(&scene, &cam, size).unwrap();
+    assert!(variance(&img) > 100.0, "frame looks blank");
+    let orange = img
+        .pixels()
+        .filter(|p| p[0] as i32 > p[1] as i32 + 30 && p[1] as i32 > p[2] as i32 + 20)
+        .count();
+    assert!(orange > 1000, "shelf colour missing ({orange} px)");
+    let at = cam.project(&sim.state().p, size).unwrap();
+    let dark = color_near(&img, at, 6, [40, 45, 55], 30);
+    let rotor = color_near(&img, at, 8, srgb8([0.20, 0.60, 0.95, 1.0]), 45);
+    assert!(dark || rotor, "no drone pixels near its projection {at:?}");
+    // Far from the drone (top-left corner: background) there are none.
+    assert!(!color_near(&img, [5.0, 5.0], 4, [40, 45, 55], 30));
+}
+
+#[test]
+fn stills_are_deterministic() {
+    let a = still("aggressive", 3.3, [160, 90], CameraMode::Follow, true);
+    let b = still("aggressive", 3.3, [160, 90], CameraMode::Follow, true);
+    assert!(
+        a.as_raw() == b.as_raw(),
+        "two renders of the same flight differ"
+    );
+}
+
+/// A fresh, empty directory for one test's outputs.
+fn scratch(name: &str) -> PathBuf {
+    let d = out_dir().join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn entries(dir: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+fn anim_args(dir: &Path, file: &str) -> RenderArgs {
+    let mut args = RenderArgs::new(scenario_path("warehouse"), dir.join(file));
+    args.size = [96, 64];
+    args.fps = 10.0;
+    args.duration = Some(1.0);
+    args
+}
+
+#[test]
+fn animations_are_written_atomically_and_deterministically() {
+    let dir = scratch("anim");
+    let mut args = anim_args(&dir, "a.gif");
+    export::run(&args).unwrap();
+    let first = std::fs::read(dir.join("a.gif")).unwrap();
+    assert_eq!(&first[..6], b"GIF89a");
+    let mut opts = gif::DecodeOptions::new();
+    opts.set_color_output(gif::ColorOutput::RGBA);
+    let mut dec = opts
+        .read_info(std::fs::File::open(dir.join("a.gif")).unwrap())
+        .unwrap();
+    assert_eq!((dec.width(), dec.height()), (96, 64));
+    let mut n = 0;
+    while dec.read_next_frame().unwrap().is_some() {
+        n += 1;
+    }
+    assert_eq!(n, 11, "frames at t = 0, 0.1, …, 1.0");
+    args.out = dir.join("b.gif");
+    export::run(&args).unwrap();
+    assert!(
+        first == std::fs::read(dir.join("b.gif")).unwrap(),
+        "GIF export is not deterministic"
+    );
+
+    args.out = dir.join("frames/");
+    export::run(&args).unwrap();
+    let frames = entries(&dir.join("frames"));
+    assert_eq!(frames.len(), 11, "{frames:?}"); // t = 0, 0.1, …, 1.0
+    assert_eq!(frames[0], "frame_00000.png");
+    // Only the outputs, no temporaries.
+    assert_eq!(entries(&dir), ["a.gif", "b.gif", "frames"]);
+}
+
+#[test]
+fn mp4_export_or_clear_ffmpeg_error() {
+    let dir = scratch("mp4");
+    // Odd size: the encoder pads to even dimensions for yuv420p.
+    let mut args = anim_args(&dir, "a.mp4");
+    args.size = [95, 63];
+    match export::find_on_path("ffmpeg") {
+        Some(_) => {
+            export::run(&args).unwrap();
+            let bytes = std::fs::read(dir.join("a.mp4")).unwrap();
+            assert!(bytes.len() > 1000 && &bytes[4..8] == b"ftyp", "not an MP4");
+        }
+        None => {
+            let e = export::run(&args).unwrap_err().to_string();
+            assert!(e.contains("ffmpeg"), "{e}");
+            assert!(entries(&dir).is_empty());
+        }
+    }
+}
+
+#[test]
+fn bad_input_is_an_error_and_leaves_no_file() {
+    let dir = scratch("bad");
+    let cases: Vec<(RenderArgs, &str)> = vec![
+        (
+            {
+                let mut a = anim_args(&dir, "zero.png");
+                a.duration = None;
+                a.size = [0, 180];
+                a
+            },
+            "at least 1 pixel",
+        ),
+        (anim_args(&dir, "clip.webm"), "unknown output extension"),
+        (
+            {
+                let mut a = anim_args(&dir, "late.png");
+                a.duration = None;
+                a.at = Some(1000.0);
+                a
+            },
+            "past the end",
+        ),
+        (
+            {
+                let mut a = anim_args(&dir, "x.png");
+                a.duration = None;
+                a.out = dir.join("no-such-dir").join("x.png");
+                a
+            },
+            "cannot write",
+        ),
+        (
+            {
+                let mut a = anim_args(&dir, "x.png");
+                a.duration = None;
+                a.scenario = dir.join("missing.toml");
+                a
+            },
+            "missing.toml",
+        ),
+    ];
+    for (args, expect) in cases {
+        let e = match export::run(&args) {
+            Ok(()) => panic!("{:?} should fail", args.out),
+            Err(e) => format!("{e:#}"),
+        };
+        assert!(
+            e.contains(expect),
+            "error for {:?} should mention `{expect}`: {e}",
+            args.out
+        );
+        assert!(entries(&dir).is_empty(), "left behind: {:?}", entries(&dir));
+    }
+}
+
+#[test]
+fn ctrl_c_aborts_and_deletes_the_temporary_file() {
+    let dir = scratch("ctrlc");
+    let out = dir.join("long.gif");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_squat"))
+        .args([
+            "render",
+            scenario_path("warehouse").to_str().unwrap(),
+            "--out",
+        ])
+        .arg(&out)
+        .args(["--size", "640x360", "--quiet"])
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    // Wait until the temporary output exists (rendering has started), then interrupt.
+    let t0 = std::time::Instant::now();
+    while entries(&dir).is_empty() && t0.elapsed().as_secs() < 20 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(!entries(&dir).is_empty(), "the export never started");
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let status = std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let exit = child.wait().unwrap();
+    assert!(!exit.success(), "an interrupted export must fail");
+    assert!(entries(&dir).is_empty(), "left behind: {:?}", entries(&dir));
+}
+
+#[test]
+fn missing_adapter_is_a_clear_error_not_a_panic() {
+    let dir = scratch("noadapter");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_squat"))
+        .args([
+            "render",
+            scenario_path("warehouse").to_str().unwrap(),
+            "--out",
+        ])
+        .arg(dir.join("x.png"))
+        .args(["--size", "64x64"])
+        // Vulkan only, with no driver to load.
+        .env("WGPU_BACKEND", "vulkan")
+        .env("VK_ICD_FILENAMES", "/nonexistent/icd.json")
+        .env("VK_DRIVER_FILES", "/nonexistent/icd.json")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains("no graphics adapter"), "{stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    assert!(entries(&dir).is_empty(), "left behind: {:?}", entries(&dir));
+}
+
+/// Render with [`squat::render::SceneRenderer`] directly into a caller-owned texture of
+/// `format`, as a window host does, and read it back.
+fn render_with_scene_renderer(
+    scene: &Scene,
+    cam: &Camera,
+    size: [u32; 2],
+    format: wgpu::TextureFormat,
+) -> RgbaImage {
+    let instance = wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle());
+    let adapter =
+        pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions::default()))
+            .expect("a wgpu adapter (install mesa-vulkan-drivers)");
+    let (device, queue) =
+        pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor::default())).unwrap();
+    let mut sr = squat::render::SceneRenderer::new(&device, format, 4);
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: None,
+        size: wgpu::Extent3d {
+            width: size[0],
+            height: size[1],
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        view_formats: &[],
+    });
+    let view = texture.create_view(&Default::default());
+    let row = (size[0] * 4).div_ceil(256) * 256;
+    let buffer = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: (row * size[1]) as u64,
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut encoder = device.create_command_encoder(&Default::default());
+    sr.render(&device, &queue, &mut encoder, &view, size, scene, cam);
+    encoder.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &buffer,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(row),
+                rows_per_image: None,
+            },
+        },
+        texture.size(),
+    );
+    queue.submit([encoder.finish()]);
+    buffer.map_async(wgpu::MapMode::Read, .., |r| r.unwrap());
+    device.poll(wgpu::PollType::wait_indefinitely()).unwrap();
+    let data = buffer.get_mapped_range(..).unwrap();
+    let mut px = Vec::new();
+    for y in 0..size[1] as usize {
+        px.extend_from_slice(&data[y * row as usize..y * row as usize + size[0] as usize * 4]);
+    }
+    RgbaImage::from_raw(size[0], size[1], px).unwrap()
+}
+
+#[test]
+fn srgb_and_plain_targets_look_the_same() {
+    // A window surface is often `Bgra8Unorm` / `Rgba8Unorm` (not sRGB): the shaders encode
+    // to sRGB themselves there, so the GUI shows what the exporter writes.
+    let scene = synthetic_scene();
+    let cam = Camera::framing(&scene.bounds_min, &scene.bounds_max);
+    let size = [200, 120];
+    let srgb = render_with_scene_renderer(&scene, &cam, size, wgpu::TextureFormat::Rgba8UnormSrgb);
+    let plain = render_with_scene_renderer(&scene, &cam, size, wgpu::TextureFormat::Rgba8Unorm);
+    let offscreen = renderer().render(&scene, &cam, size).unwrap();
+    assert!(
+        srgb.as_raw() == offscreen.as_raw(),
+        "SceneRenderer into an sRGB texture differs from OffscreenRenderer"
+    );
+    // Blending and anti-aliasing happen in different spaces, so allow small differences.
+    let mad = mean_abs_diff(&srgb, &plain);
+    assert!(
+        mad < 1.5,
+        "plain target differs from the sRGB one by {mad:.2} on average"
+    );
+}
