@@ -1,12 +1,15 @@
 //! [`MpcPlanner`]: the receding-horizon planner flown as a [`ReferenceSource`].
 //!
 //! Each replan (every `replan_period_s` of sim time) senses, then solves a short sequence
-//! of convex QPs (sequential convex programming): at every knot, and at the sub-knot times
-//! where an earlier iterate's continuous polynomial cut into an obstacle, the inflated
-//! obstacle is replaced by its tangent half-space at the projection of the previous
-//! iterate. The first iterate is the current plan shifted to the new start. Every
-//! half-space is a supporting plane of a convex obstacle, so a plan that satisfies them is
-//! collision-free there; the continuous check between knots decides acceptance.
+//! of convex QPs (sequential convex programming). At every knot, and at the sub-knot times
+//! where the warm start grazes an obstacle or an earlier iterate's continuous polynomial
+//! cut into one, the obstacle grown by the collision radius is replaced by the tangent
+//! plane of the *true* surface at the projection of the previous iterate, moved out by the
+//! radius. For a convex obstacle that half-space lies outside the exact Minkowski sum, so
+//! the inflation is exact (no grown-shape approximation). The first iterate is the current
+//! plan shifted to the new start (the very first plan: the guidance path). Limits that
+//! the warm start does not approach enter the QP only when a solution breaks them; v and a
+//! between knots are bounded by the inner Bernstein coefficients of their polynomials.
 //!
 //! With `model = "quadrotor"` the same planner (sensing, timing, guidance, fallback) solves
 //! each replan with the full-dynamics SQP of [`super::quadrotor`] instead, warm-started from
@@ -14,10 +17,11 @@
 //! flown as a [`FlownPlan`].
 //!
 //! Invariants: every accepted plan ends at rest, stays in the flight bounds and the
-//! sensing ball shrunk by the collision radius, and clears every known inflated obstacle
-//! at its knots and at every checked sub-knot time. A failed, infeasible or (optionally)
-//! late solve keeps the previous plan. Nothing depends on wall-clock time unless
-//! `enforce_wall_budget` is set.
+//! sensing ball shrunk by the collision radius, keeps the collision radius (plus
+//! `constraint_margin_m` in the QP) from every known obstacle at its knots and at every
+//! checked sub-knot time, and respects the v/a/j/s limits everywhere (v and a at their
+//! exact extrema). A failed, infeasible or (optionally) late solve keeps the previous
+//! plan. Nothing depends on wall-clock time unless `enforce_wall_budget` is set.
 
 use std::collections::VecDeque;
 use std::time::Instant;
@@ -357,9 +361,15 @@ fn linearise_at(
     linearised: &mut Vec<(usize, usize)>,
 ) {
     let p = reference.sample(t0 + k as f64 * dt + tau).p;
+    // Knots take every obstacle near them; a sub-knot point only the ones it grazes.
+    let act = if (tau - dt).abs() <= 1e-12 {
+        cfg.activation_distance_m
+    } else {
+        cfg.subknot_activation_m.max(cfg.constraint_margin_m)
+    };
     for (oi, o) in prob.obstacles.iter().enumerate() {
         let prox = o.proximity(&p);
-        if prox.signed_distance - prob.radius_m < cfg.activation_distance_m {
+        if prox.signed_distance - prob.radius_m < act {
             linearised.push((cuts.len(), oi));
             cuts.push(Cut {
                 step: k,
@@ -374,7 +384,7 @@ fn linearise_at(
     for ax in 0..3 {
         let mut e = Vector3::zeros();
         e[ax] = 1.0;
-        if p[ax] - lo[ax] < cfg.activation_distance_m {
+        if p[ax] - lo[ax] < act {
             cuts.push(Cut {
                 step: k,
                 tau_s: tau,
@@ -383,7 +393,7 @@ fn linearise_at(
                 rhs: lo[ax],
             });
         }
-        if hi[ax] - p[ax] < cfg.activation_distance_m {
+        if hi[ax] - p[ax] < act {
             cuts.push(Cut {
                 step: k,
                 tau_s: tau,
