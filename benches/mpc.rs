@@ -26,7 +26,7 @@ fn fresh() -> MpcPlanner {
 /// The planner flown through the replans before `replans` (at t = 0, 0.1, …).
 fn warm(replans: usize) -> (MpcPlanner, f64, State) {
     let mut pl = fresh();
-    let mut state = State::at_rest(pl.plan_at(0.0).knots[0].p);
+    let mut state = State::at_rest(pl.plan_at(0.0).start_position());
     for i in 0..replans {
         let r = pl.reference(i as f64 * 0.1, &state);
         state.p = r.p;

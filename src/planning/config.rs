@@ -19,6 +19,11 @@ pub enum PlannerModel {
     /// Seed 000's formulation 1: a chain of integrators per axis, input snap.
     #[default]
     Integrator,
+    /// Seed 000's formulation 2: the quaternion rigid body with inputs thrust and body
+    /// moment, solved by SQP ([`crate::planning::quadrotor`]). Its input limits are the
+    /// vehicle's thrust and moment limits; `max_acceleration_mps2`, `max_jerk_mps3`,
+    /// `max_snap_mps4` and `snap_weight` do not apply to it.
+    Quadrotor,
 }
 
 /// Configuration of the receding-horizon planner (`[planner]`).
@@ -118,6 +123,28 @@ pub struct PlannerConfig {
     pub stall_replans: usize,
     /// Progress (decrease of the best distance to the goal) that counts, m.
     pub stall_progress_m: f64,
+    /// `model = "quadrotor"`: weight K_f of Σ f_B², 1/N² (seed 000: 0.01).
+    pub thrust_weight: f64,
+    /// `model = "quadrotor"`: weight K_M of Σ ‖M_B‖², 1/(N·m)² (seed 000: 20).
+    pub moment_weight: f64,
+    /// `model = "quadrotor"`: RK4 steps per horizon step of the prediction model.
+    pub model_substeps: usize,
+    /// `model = "quadrotor"`: SQP iterations (QPs) per replan, warm-started from the
+    /// shifted plan.
+    pub sqp_max_iterations: usize,
+    /// `model = "quadrotor"`: SQP iterations of the first plan (cold start from hover).
+    pub sqp_first_iterations: usize,
+    /// `model = "quadrotor"`: clarabel's gap and feasibility tolerance for the SQP's QPs
+    /// (each QP only gives a step direction, so it needs less accuracy than formulation 1's).
+    pub sqp_solver_tolerance: f64,
+    /// `model = "quadrotor"`: obstacles, bounds and the sensing sphere closer than this to
+    /// a point of the SQP's iterate get a linearised constraint there, m (its iterates move
+    /// further per iteration than formulation 1's, so it looks further).
+    pub sqp_activation_distance_m: f64,
+    /// `model = "quadrotor"`: yaw every plan ends at, rad; left out, the terminal yaw is free
+    /// (only level attitude, v = 0 and ω = 0 are imposed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub terminal_yaw_rad: Option<f64>,
 }
 
 impl Default for PlannerConfig {
@@ -156,6 +183,14 @@ impl Default for PlannerConfig {
             guidance_cell_m: 0.5,
             stall_replans: 6,
             stall_progress_m: 0.5,
+            thrust_weight: 0.01,
+            moment_weight: 20.0,
+            model_substeps: 1,
+            sqp_max_iterations: 2,
+            sqp_solver_tolerance: 1e-5,
+            sqp_activation_distance_m: 1.5,
+            terminal_yaw_rad: None,
+            sqp_first_iterations: 12,
         }
     }
 }
@@ -184,6 +219,7 @@ impl PlannerConfig {
         positive("goal_tolerance_m", self.goal_tolerance_m);
         positive("scp_tolerance_m", self.scp_tolerance_m);
         positive("solver_tolerance", self.solver_tolerance);
+        positive("sqp_solver_tolerance", self.sqp_solver_tolerance);
         positive("guidance_cell_m", self.guidance_cell_m);
         let mut finite = |key: &str, v: f64, allow_inf: bool| {
             if v.is_nan() || (!allow_inf && v.is_infinite()) {
@@ -216,6 +252,23 @@ impl PlannerConfig {
         nonneg("stall_progress_m", self.stall_progress_m);
         nonneg("bound_activation", self.bound_activation);
         nonneg("subknot_activation_m", self.subknot_activation_m);
+        nonneg("thrust_weight", self.thrust_weight);
+        nonneg("moment_weight", self.moment_weight);
+        nonneg("sqp_activation_distance_m", self.sqp_activation_distance_m);
+        if let Some(y) = self.terminal_yaw_rad
+            && !y.is_finite()
+        {
+            errs.push(format!("planner.terminal_yaw_rad must be finite (got {y})"));
+        }
+        for (key, v) in [
+            ("model_substeps", self.model_substeps),
+            ("sqp_max_iterations", self.sqp_max_iterations),
+            ("sqp_first_iterations", self.sqp_first_iterations),
+        ] {
+            if v < 1 {
+                errs.push(format!("planner.{key} must be ≥ 1"));
+            }
+        }
         if self.steps < 1 {
             errs.push("planner.steps must be ≥ 1".to_string());
         }
@@ -283,5 +336,23 @@ mod tests {
         assert_eq!(c.horizon_s, 3.0);
         assert!(toml::from_str::<PlannerConfig>("stepz = 3").is_err());
         assert!(toml::from_str::<PlannerConfig>("model = \"full\"").is_err());
+    }
+
+    #[test]
+    fn quadrotor_model_parses_with_seed_000_weights() {
+        let c: PlannerConfig = toml::from_str("model = \"quadrotor\"").unwrap();
+        assert_eq!(c.model, PlannerModel::Quadrotor);
+        assert_eq!((c.thrust_weight, c.moment_weight), (0.01, 20.0));
+        c.validate().unwrap();
+        let bad = PlannerConfig {
+            model_substeps: 0,
+            ..c
+        };
+        assert!(
+            bad.validate()
+                .unwrap_err()
+                .iter()
+                .any(|m| m == "planner.model_substeps must be ≥ 1")
+        );
     }
 }

@@ -11,6 +11,11 @@
 //! the warm start does not approach enter the QP only when a solution breaks them; v and a
 //! between knots are bounded by the inner Bernstein coefficients of their polynomials.
 //!
+//! With `model = "quadrotor"` the same planner (sensing, timing, guidance, fallback) solves
+//! each replan with the full-dynamics SQP of [`super::quadrotor`] instead, warm-started from
+//! the current plan's inputs shifted to the new start; plans of either model are queued and
+//! flown as a [`FlownPlan`].
+//!
 //! Invariants: every accepted plan ends at rest, stays in the flight bounds and the
 //! sensing ball shrunk by the collision radius, keeps the collision radius (plus
 //! `constraint_margin_m` in the QP) from every known obstacle at its knots and at every
@@ -24,10 +29,14 @@ use std::time::Instant;
 use nalgebra::Vector3;
 
 use super::chain::{ChainState, Plan};
-use super::config::PlannerConfig;
+use super::config::{PlannerConfig, PlannerModel};
+use super::flown::FlownPlan;
 use super::guidance::{GuidanceGrid, point_along};
 use super::qp::{BOUND_ROWS, BallPoint, Cut, QpProblem, QpSettings, bernstein_inner, bound_index};
-use crate::dynamics::State;
+use super::quadrotor::{
+    QuadModel, QuadPlan, SqpConfig, SqpFailure, SqpProblem, solve_sqp, warm_start,
+};
+use crate::dynamics::{State, VehicleParams};
 use crate::trajectory::{FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
 use crate::world::{Obstacle, World};
 
@@ -521,7 +530,9 @@ pub struct MpcPlanner {
     bounds: (Vector3<f64>, Vector3<f64>),
     goal: Vector3<f64>,
     /// Plans by take-over time; the front is flying now.
-    plans: VecDeque<Plan>,
+    plans: VecDeque<FlownPlan>,
+    /// The prediction model of `model = "quadrotor"`.
+    quad_model: Option<QuadModel>,
     replan_index: u64,
     stats: PlannerStats,
     progress: Progress,
@@ -558,12 +569,45 @@ impl MpcPlanner {
     /// collision radius `collision_radius_m`. Fails with a clear message on bad
     /// configuration values, a start or goal inside an (inflated) obstacle or a goal outside
     /// the bounds.
+    ///
+    /// `model = "quadrotor"` needs the vehicle's dynamics: use [`MpcPlanner::with_vehicle`].
     pub fn new(
         cfg: PlannerConfig,
         world: &World,
         start: Vector3<f64>,
         goal: Vector3<f64>,
         collision_radius_m: f64,
+    ) -> Result<Self, PlannerError> {
+        if cfg.model == PlannerModel::Quadrotor {
+            return Err(PlannerError::Mission(
+                "planner.model = \"quadrotor\" needs the vehicle (build the planner with MpcPlanner::with_vehicle)"
+                    .to_string(),
+            ));
+        }
+        Self::build(cfg, world, start, goal, collision_radius_m, None)
+    }
+
+    /// Build a planner for `vehicle` (its collision radius and, for `model = "quadrotor"`,
+    /// its mass, inertia, gravity and actuator limits as the prediction model). Same
+    /// checks as [`MpcPlanner::new`].
+    pub fn with_vehicle(
+        cfg: PlannerConfig,
+        world: &World,
+        start: Vector3<f64>,
+        goal: Vector3<f64>,
+        vehicle: &VehicleParams,
+    ) -> Result<Self, PlannerError> {
+        let model = (cfg.model == PlannerModel::Quadrotor).then(|| QuadModel::new(vehicle.clone()));
+        Self::build(cfg, world, start, goal, vehicle.collision_radius_m, model)
+    }
+
+    fn build(
+        cfg: PlannerConfig,
+        world: &World,
+        start: Vector3<f64>,
+        goal: Vector3<f64>,
+        collision_radius_m: f64,
+        quad_model: Option<QuadModel>,
     ) -> Result<Self, PlannerError> {
         cfg.validate().map_err(PlannerError::Config)?;
         if !collision_radius_m.is_finite() || collision_radius_m < 0.0 {
@@ -599,6 +643,17 @@ impl MpcPlanner {
             }
         }
         let inflated = world.obstacles.iter().map(|o| o.inflated(r)).collect();
+        let first = match &quad_model {
+            Some(m) => FlownPlan::Quadrotor(Box::new(QuadPlan::hold(
+                m,
+                0.0,
+                cfg.dt_s(),
+                cfg.model_substeps,
+                0,
+                start,
+            ))),
+            None => FlownPlan::Integrator(Plan::hold(0.0, start)),
+        };
         let n_obs = world.obstacles.len();
         Ok(Self {
             cfg,
@@ -608,7 +663,8 @@ impl MpcPlanner {
             known: vec![false; n_obs],
             bounds: (lo, hi),
             goal,
-            plans: VecDeque::from([Plan::hold(0.0, start)]),
+            plans: VecDeque::from([first]),
+            quad_model,
             replan_index: 0,
             stats: PlannerStats::default(),
             progress: Progress::Flying,
@@ -662,16 +718,16 @@ impl MpcPlanner {
     }
 
     /// The plan flying at sim time `t_s` (the latest one that has taken over).
-    pub fn plan_at(&self, t_s: f64) -> &Plan {
+    pub fn plan_at(&self, t_s: f64) -> &FlownPlan {
         self.plans
             .iter()
             .rev()
-            .find(|p| p.t0_s <= t_s + 1e-12)
+            .find(|p| p.t0_s() <= t_s + 1e-12)
             .unwrap_or_else(|| self.plans.front().expect("at least one plan"))
     }
 
     /// Every plan still queued (the flying one first).
-    pub fn plans(&self) -> impl Iterator<Item = &Plan> {
+    pub fn plans(&self) -> impl Iterator<Item = &FlownPlan> {
         self.plans.iter()
     }
 
@@ -690,7 +746,7 @@ impl MpcPlanner {
         self.sense(&state.p);
         let t_start = t_s + self.cfg.solve_budget_s;
         let current = self.plan_at(t_start).clone();
-        let (x0, _) = current.state_at(t_start);
+        let x0 = current.chain_state_at(t_start);
         let d_goal = (x0.p - self.goal).norm();
         if d_goal <= self.cfg.goal_tolerance_m {
             self.progress = Progress::Reached;
@@ -708,7 +764,9 @@ impl MpcPlanner {
         } else {
             None
         };
-        let cold_guess = if current.steps() == 0 && self.cfg.guided_cold_start {
+        // Guided cold start whenever no plan has been accepted yet (integrator model only).
+        let no_plan_yet = current.as_integrator().is_some_and(|p| p.steps() == 0);
+        let cold_guess = if no_plan_yet && self.cfg.guided_cold_start && self.quad_model.is_none() {
             self.cold_guess(&x0, t_start, &goal)
         } else {
             None
@@ -721,17 +779,63 @@ impl MpcPlanner {
             .filter(|(_, k)| **k)
             .map(|(o, _)| o)
             .collect();
-        let prob = LocalProblem {
-            start: x0,
-            t0_s: t_start,
-            goal,
-            obstacles,
-            radius_m: self.collision_radius_m,
-            bounds: self.bounds,
-            ball,
-        };
         let clock = Instant::now();
-        let result = solve_scp(&self.cfg, &prob, cold_guess.as_ref().unwrap_or(&current));
+        // (plan, QPs, interior-point iterations) or a failure.
+        let result: Result<(FlownPlan, usize, usize), SolveFailure> = match &self.quad_model {
+            None => {
+                let prob = LocalProblem {
+                    start: x0,
+                    t0_s: t_start,
+                    goal,
+                    obstacles,
+                    radius_m: self.collision_radius_m,
+                    bounds: self.bounds,
+                    ball,
+                };
+                let held;
+                let guess = match (cold_guess.as_ref(), current.as_integrator()) {
+                    (Some(g), _) | (None, Some(g)) => g,
+                    (None, None) => {
+                        held = Plan::hold(t_start, x0.p);
+                        &held
+                    }
+                };
+                solve_scp(&self.cfg, &prob, guess)
+                    .map(|r| (FlownPlan::Integrator(r.plan), r.qps, r.iterations))
+            }
+            Some(model) => {
+                let start = current.rigid_state_at(t_start, model.vehicle.gravity_mps2);
+                let sqp = SqpConfig::from_planner(&self.cfg, self.replan_index == 0);
+                let prob = SqpProblem {
+                    model,
+                    start,
+                    t0_s: t_start,
+                    goal,
+                    obstacles,
+                    radius_m: self.collision_radius_m,
+                    bounds: self.bounds,
+                    ball,
+                };
+                // Warm start: the current plan, shifted to the new start.
+                let guess = current
+                    .as_quadrotor()
+                    .map_or_else(Vec::new, |p| warm_start(&sqp, &prob, p));
+                let res = solve_sqp(&sqp, &prob, &guess);
+                match res {
+                    // Possibly the warm start itself, when no step improved on it: it is the
+                    // current plan re-rolled from the new start and passed the dense check
+                    // against every obstacle known now, so it is flown like any other plan.
+                    Ok(r) => Ok((
+                        FlownPlan::Quadrotor(Box::new(r.plan)),
+                        r.sqp_iterations,
+                        r.qp_iterations,
+                    )),
+                    Err(SqpFailure::Unsafe(_)) => Err(SolveFailure::Unsafe),
+                    Err(SqpFailure::Infeasible(e)) => Err(SolveFailure::Infeasible(e)),
+                    Err(SqpFailure::Solver(e)) => Err(SolveFailure::Solver(e)),
+                }
+            }
+        };
         let wall_s = clock.elapsed().as_secs_f64();
         self.stats.replans += 1;
         self.stats.solve_ms.push(wall_s * 1e3);
@@ -747,19 +851,20 @@ impl MpcPlanner {
             self.stats.late_solves += 1;
         }
         match result {
-            Ok(res) => {
-                self.stats.qp_iterations.push(res.iterations);
-                self.qps.push(res.qps);
+            Ok((plan, qps, iterations)) => {
+                self.stats.qp_iterations.push(iterations);
+                self.qps.push(qps);
                 if late && self.cfg.enforce_wall_budget {
                     self.counters.late_discarded += 1;
                     return;
                 }
-                self.executed_knots.push(res.plan.knots[0].p);
+                self.executed_knots.push(plan.start_position());
                 // Plans taking over after this one are superseded.
-                while self.plans.len() > 1 && self.plans.back().is_some_and(|p| p.t0_s >= t_start) {
+                while self.plans.len() > 1 && self.plans.back().is_some_and(|p| p.t0_s() >= t_start)
+                {
                     self.plans.pop_back();
                 }
-                self.plans.push_back(res.plan);
+                self.plans.push_back(plan);
             }
             Err(f) => {
                 match f {
@@ -856,7 +961,7 @@ impl MpcPlanner {
 
     /// Drop plans that have been superseded by time `t_s`.
     fn advance(&mut self, t_s: f64) {
-        while self.plans.len() > 1 && self.plans[1].t0_s <= t_s + 1e-12 {
+        while self.plans.len() > 1 && self.plans[1].t0_s() <= t_s + 1e-12 {
             self.plans.pop_front();
         }
     }
@@ -885,7 +990,7 @@ impl ReferenceSource for MpcPlanner {
     fn preview(&self) -> Option<PlanPreview> {
         let plan = self.plans.back().expect("at least one plan");
         Some(PlanPreview {
-            knots: plan.knots.iter().map(|k| k.p).collect(),
+            knots: plan.knot_positions(),
             curve: plan.curve(8),
             sensing_radius_m: self.cfg.sensing_radius_m,
             known_obstacles: self.known.clone(),
@@ -928,7 +1033,7 @@ pub struct PlannerOnlyFlight {
 /// finishes (goal reached or stopped; then until its last plan is at rest) or `max_s`.
 pub fn fly_planner_only(planner: &mut MpcPlanner, dt_s: f64, max_s: f64) -> PlannerOnlyFlight {
     let mut samples = Vec::new();
-    let mut state = State::at_rest(planner.plan_at(0.0).knots[0].p);
+    let mut state = State::at_rest(planner.plan_at(0.0).start_position());
     let mut finished_s = None;
     let mut i = 0u64;
     loop {
