@@ -1,4 +1,5 @@
-//! Warehouse flight: 30 s at a 1 kHz controller with RK4 (issue target: ≥ 5000× real time).
+//! Warehouse flight: 30 s at a 1 kHz controller with RK4 (issue target: ≥ 5000× real time),
+//! with the full telemetry recorded and with the summary's running aggregates only.
 
 use std::path::Path;
 
@@ -14,6 +15,14 @@ fn warehouse(c: &mut Criterion) {
     group.bench_function("warehouse_30s_1kHz_rk4", |b| {
         b.iter(|| {
             let mut sim = Simulation::new(&scenario).expect("sim");
+            sim.run_to_end();
+            std::hint::black_box(sim.state().p)
+        })
+    });
+    group.bench_function("warehouse_30s_1kHz_rk4_summary_only", |b| {
+        b.iter(|| {
+            let mut sim = Simulation::new(&scenario).expect("sim");
+            sim.set_recording(false);
             sim.run_to_end();
             std::hint::black_box(sim.state().p)
         })

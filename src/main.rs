@@ -79,6 +79,7 @@ struct RunArgs {
 fn run(args: &RunArgs) -> Result<(), String> {
     let scenario = args.scenario.load()?;
     let mut sim = Simulation::new(&scenario).map_err(|e| e.to_string())?;
+    sim.set_recording(args.csv.is_some());
     let t0 = Instant::now();
     sim.run_to_end();
     let wall = t0.elapsed().as_secs_f64();

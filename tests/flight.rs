@@ -269,3 +269,27 @@ fn actuator_limits_are_respected_and_recorded() {
     assert!(sum.max_moment_nm <= 0.0004 + 1e-15);
     assert!(sum.saturated_fraction > 0.0);
 }
+
+#[test]
+fn recording_off_gives_the_same_flight_and_summary() {
+    let s = load("warehouse", &["sim.duration=6", "sim.model_error=0.05"]);
+    let full = fly(&s);
+    let mut lean = Simulation::new(&s).unwrap();
+    lean.set_recording(false);
+    lean.run_to_end();
+    assert!(lean.telemetry().is_empty());
+    assert_eq!(
+        full.state().p.map(f64::to_bits),
+        lean.state().p.map(f64::to_bits)
+    );
+    let (a, b) = (full.summary(0.0), lean.summary(0.0));
+    assert_eq!(
+        a.rms_position_error_m.to_bits(),
+        b.rms_position_error_m.to_bits()
+    );
+    assert_eq!(a.steps, b.steps);
+    assert_eq!(
+        lean.last_sample().map(|x| x.t_s),
+        full.telemetry().last().map(|x| x.t_s)
+    );
+}

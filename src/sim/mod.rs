@@ -56,6 +56,9 @@ pub struct Simulation {
     substeps: usize,
     duration_s: f64,
     telemetry: Vec<Sample>,
+    /// Keep every sample (`true`, the default) or only the last one.
+    recording: bool,
+    last: Option<Sample>,
     stop: StopReason,
     agg: summary::Aggregates,
 }
@@ -109,6 +112,8 @@ impl Simulation {
             substeps: sim.substeps(),
             duration_s,
             telemetry: Vec::with_capacity((duration_s / period_s) as usize + 2),
+            recording: true,
+            last: None,
             stop: StopReason::Running,
             agg: summary::Aggregates::default(),
         };
@@ -153,13 +158,25 @@ impl Simulation {
     }
 
     /// Every recorded controller step.
+    ///
+    /// Empty when recording is off ([`Simulation::set_recording`]).
     pub fn telemetry(&self) -> &[Sample] {
         &self.telemetry
     }
 
-    /// The last recorded step.
+    /// Keep every controller step in [`Simulation::telemetry`] (the default), or, when
+    /// `false`, only the last one: the summary is kept by running aggregates either way, so
+    /// `squat run` without `--csv` does not hold a whole flight in memory.
+    pub fn set_recording(&mut self, on: bool) {
+        self.recording = on;
+        if !on {
+            self.telemetry = Vec::new();
+        }
+    }
+
+    /// The last step taken (recorded or not).
     pub fn last_sample(&self) -> Option<&Sample> {
-        self.telemetry.last()
+        self.last.as_ref()
     }
 
     /// The controller, for live gain changes.
@@ -202,8 +219,8 @@ impl Simulation {
     /// The reference at the current time, without advancing anything (fixed trajectories);
     /// for planners, the last reference used.
     pub fn current_reference(&self) -> FlatOutput {
-        self.telemetry
-            .last()
+        self.last
+            .as_ref()
             .map_or_else(|| FlatOutput::hover(self.state.p), |s| s.reference)
     }
 
@@ -276,7 +293,10 @@ impl Simulation {
             &Vector3::from(self.scenario.mission.goal),
             self.scenario.mission.goal_tolerance,
         );
-        self.telemetry.push(sample);
+        self.last = Some(sample);
+        if self.recording {
+            self.telemetry.push(sample);
+        }
         self.step_index += 1;
         if !next.is_finite() {
             // Keep the last finite state: nothing non-finite spreads into telemetry.
