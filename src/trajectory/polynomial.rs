@@ -71,12 +71,10 @@ impl PolySegment {
                 continue;
             }
             b[..n].copy_from_slice(c);
+            // Fixed bounds (zero-padded to degree 7) let the compiler unroll the passes.
             let mut scale = 1.0;
             for (k, o) in out.iter_mut().enumerate() {
-                if k >= n {
-                    break;
-                }
-                for i in (k..n - 1).rev() {
+                for i in (k..7).rev() {
                     b[i] += tau * b[i + 1];
                 }
                 o[axis] = b[k] * FACT[k] * scale;
