@@ -18,3 +18,4 @@ pub mod world;
 pub mod scenario;
 pub mod sim;
 pub mod util;
+pub mod gui;

@@ -24,6 +24,8 @@ enum Command {
     Run(RunArgs),
     /// List the named gain presets.
     Presets,
+    /// Open the interactive window (the default with no subcommand).
+    Gui(GuiArgs),
 }
 
 /// Options shared by every command that loads a scenario.
@@ -41,16 +43,24 @@ pub struct ScenarioArgs {
     preset: Option<String>,
 }
 
+/// The `--set` lines of a named preset (none without a name).
+fn preset_sets(name: Option<&str>) -> Result<Vec<String>, String> {
+    let Some(name) = name else {
+        return Ok(Vec::new());
+    };
+    let p = preset(name).ok_or_else(|| {
+        let names: Vec<_> = PRESETS.iter().map(|p| p.name).collect();
+        format!(
+            "--preset {name}: no such preset (known: {})",
+            names.join(", ")
+        )
+    })?;
+    Ok(p.sets.iter().map(|s| s.to_string()).collect())
+}
+
 impl ScenarioArgs {
     fn load(&self) -> Result<Scenario, String> {
-        let mut sets = Vec::new();
-        if let Some(name) = &self.preset {
-            let p = preset(name).ok_or_else(|| {
-                let names: Vec<_> = PRESETS.iter().map(|p| p.name).collect();
-                format!("--preset {name}: no such preset (known: {})", names.join(", "))
-            })?;
-            sets.extend(p.sets.iter().map(|s| s.to_string()));
-        }
+        let mut sets = preset_sets(self.preset.as_deref())?;
         sets.extend(self.sets.iter().cloned());
         Scenario::load(&self.scenario, &sets).map_err(|e| e.to_string())
     }
@@ -71,6 +81,101 @@ struct RunArgs {
     quiet: bool,
 }
 
+#[derive(Args, Default)]
+struct GuiArgs {
+    /// Scenario file (TOML), or the name of a built-in scenario; default: the built-in
+    /// `warehouse`.
+    #[arg(value_name = "SCENARIO")]
+    scenario: Option<PathBuf>,
+    /// Override a scenario key by its dotted path, e.g. `--set controller.kp=100`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    sets: Vec<String>,
+    /// Apply a named gain preset (see `squat presets`).
+    #[arg(long, value_name = "NAME")]
+    preset: Option<String>,
+    /// Save what the window shows as PNG after `--after-frames` frames, then exit.
+    #[arg(long, value_name = "FILE")]
+    screenshot: Option<PathBuf>,
+    /// Frames to fly before the screenshot.
+    #[arg(long, value_name = "N", default_value_t = 60)]
+    after_frames: u64,
+    /// Window size in logical pixels, WIDTHxHEIGHT.
+    #[arg(long, value_name = "WxH", default_value = "1280x720", value_parser = parse_size)]
+    size: [u32; 2],
+    /// Fly this many sim seconds before the window opens.
+    #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
+    start_at: f64,
+    /// MSAA samples of the 3-D view: 1 or 4.
+    #[arg(long, default_value_t = 1, value_parser = parse_msaa)]
+    msaa: u32,
+    /// Fixed resolution of the 3-D view relative to the window, 0.25–1 (default: adapt to
+    /// the frame time).
+    #[arg(long, value_name = "SCALE")]
+    render_scale: Option<f32>,
+}
+
+fn parse_msaa(s: &str) -> Result<u32, String> {
+    match s.trim() {
+        "1" => Ok(1),
+        "4" => Ok(4),
+        _ => Err(format!("`{s}`: MSAA must be 1 or 4")),
+    }
+}
+
+fn parse_size(s: &str) -> Result<[u32; 2], String> {
+    let (w, h) = s
+        .split_once(['x', 'X'])
+        .ok_or_else(|| format!("`{s}`: expected WIDTHxHEIGHT, e.g. 1280x720"))?;
+    let w: u32 = w
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{w}` is not a width in pixels"))?;
+    let h: u32 = h
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{h}` is not a height in pixels"))?;
+    if !(320..=8192).contains(&w) || !(240..=8192).contains(&h) {
+        return Err(format!(
+            "{w}x{h}: width must be 320–8192 and height 240–8192"
+        ));
+    }
+    Ok([w, h])
+}
+
+fn gui(args: &GuiArgs) -> Result<(), String> {
+    let scenario = ScenarioArgs {
+        scenario: args
+            .scenario
+            .clone()
+            .unwrap_or_else(|| PathBuf::from("warehouse")),
+        sets: args.sets.clone(),
+        preset: args.preset.clone(),
+    };
+    let loaded = match &args.scenario {
+        Some(_) => scenario.load()?,
+        None => {
+            let mut sets = preset_sets(args.preset.as_deref())?;
+            sets.extend(args.sets.iter().cloned());
+            Scenario::builtin("warehouse", &sets).map_err(|e| e.to_string())?
+        }
+    };
+    if let Some(r) = args.render_scale
+        && !(r.is_finite() && (0.25..=1.0).contains(&r))
+    {
+        return Err(format!("--render-scale {r}: must lie in 0.25–1"));
+    }
+    let opts = squat::gui::GuiOptions {
+        size: args.size,
+        screenshot: args.screenshot.clone(),
+        after_frames: args.after_frames,
+        start_at_s: args.start_at,
+        msaa: args.msaa,
+        render_scale: args.render_scale,
+        ..Default::default()
+    };
+    squat::gui::run(loaded, opts)
+}
+
 fn run(args: &RunArgs) -> Result<(), String> {
     let scenario = args.scenario.load()?;
     let mut sim = Simulation::new(&scenario).map_err(|e| e.to_string())?;
@@ -82,7 +187,8 @@ fn run(args: &RunArgs) -> Result<(), String> {
         print!("{}", summary.human());
     }
     if let Some(path) = &args.csv {
-        write_csv(path, sim.telemetry()).map_err(|e| format!("{}: cannot write CSV: {e}", path.display()))?;
+        write_csv(path, sim.telemetry())
+            .map_err(|e| format!("{}: cannot write CSV: {e}", path.display()))?;
     }
     if let Some(path) = &args.summary_json {
         let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
@@ -99,11 +205,25 @@ fn main() -> ExitCode {
         Some(Command::Presets) => {
             for p in PRESETS {
                 println!("{:<18} {}", p.name, p.description);
-                println!("{:<18} {}", "", p.sets.iter().map(|s| format!("--set {s}")).collect::<Vec<_>>().join(" "));
+                println!(
+                    "{:<18} {}",
+                    "",
+                    p.sets
+                        .iter()
+                        .map(|s| format!("--set {s}"))
+                        .collect::<Vec<_>>()
+                        .join(" ")
+                );
             }
             Ok(())
         }
-        None => Err("the GUI is not built yet: use `squat run SCENARIO`".to_string()),
+        Some(Command::Gui(args)) => gui(&args),
+        None => gui(&GuiArgs {
+            size: [1280, 720],
+            after_frames: 60,
+            msaa: 1,
+            ..Default::default()
+        }),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

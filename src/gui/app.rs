@@ -1,0 +1,258 @@
+//! The eframe glue: window, wgpu setup (Vulkan), the per-frame loop (advance the flight,
+//! lay out the panel, paint the 3-D view) and screenshot mode.
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+use super::panel;
+use super::scene::SceneCache;
+use super::state::AppState;
+use super::viewport::{ViewCallback, ViewResources};
+use crate::scenario::Scenario;
+
+/// Frame time the automatic 3-D render scale aims under, ms.
+const TARGET_FRAME_MS: f64 = 25.0;
+
+/// Frames after the screenshot request before giving up on its reply.
+const SCREENSHOT_PATIENCE_FRAMES: u64 = 120;
+
+/// How to open the window.
+#[derive(Clone, Debug)]
+pub struct GuiOptions {
+    /// Inner window size, logical points.
+    pub size: [u32; 2],
+    /// Folder whose `*.toml` files the scenario picker lists.
+    pub scenario_dir: PathBuf,
+    /// Screenshot mode: save the window as PNG here after `after_frames` frames, then exit.
+    pub screenshot: Option<PathBuf>,
+    /// Frames to fly before the screenshot.
+    pub after_frames: u64,
+    /// Fly this many sim seconds before the window opens.
+    pub start_at_s: f64,
+    /// MSAA samples of the 3-D view (1 or 4).
+    pub msaa: u32,
+    /// Fixed 3-D render scale in (0.25, 1]; `None`: adapt to the frame time.
+    pub render_scale: Option<f32>,
+}
+
+impl Default for GuiOptions {
+    fn default() -> Self {
+        Self {
+            size: [1280, 720],
+            scenario_dir: PathBuf::from("scenarios"),
+            screenshot: None,
+            after_frames: 60,
+            start_at_s: 0.0,
+            msaa: 1,
+            render_scale: None,
+        }
+    }
+}
+
+/// Screenshot-mode bookkeeping.
+struct Shot {
+    path: PathBuf,
+    after_frames: u64,
+    requested_at: Option<u64>,
+    image: Arc<Mutex<Option<Arc<egui::ColorImage>>>>,
+    result: Arc<Mutex<Option<Result<(), String>>>>,
+}
+
+struct GuiApp {
+    state: AppState,
+    cache: SceneCache,
+    shot: Option<Shot>,
+    started: Instant,
+    first_frame_ms: Option<f64>,
+}
+
+impl GuiApp {
+    fn screenshot_step(&mut self, ctx: &egui::Context) {
+        let frames = self.state.frames.frames;
+        let Some(shot) = &mut self.shot else {
+            return;
+        };
+        if shot.requested_at.is_none() && frames >= shot.after_frames {
+            shot.requested_at = Some(frames);
+            let slot = shot.image.clone();
+            let repaint = ctx.clone();
+            ctx.request_screenshot(move |img| {
+                *slot.lock().unwrap_or_else(|e| e.into_inner()) = Some(img);
+                repaint.request_repaint();
+            });
+            return;
+        }
+        let image = shot.image.lock().unwrap_or_else(|e| e.into_inner()).take();
+        let outcome = match image {
+            Some(img) => Some(save_png(&shot.path, &img)),
+            None if shot
+                .requested_at
+                .is_some_and(|r| frames > r + SCREENSHOT_PATIENCE_FRAMES) =>
+            {
+                Some(Err("the screenshot never arrived".to_string()))
+            }
+            None => None,
+        };
+        if let Some(outcome) = outcome {
+            if outcome.is_ok() {
+                let f = &self.state.frames;
+                let mean = f.mean_ms(5).unwrap_or(f64::NAN);
+                let screen = ctx.content_rect().size() * ctx.pixels_per_point();
+                eprintln!(
+                    "saved {} ({}×{} px); first frame after {:.0} ms; {} frames, mean frame {:.1} ms = {:.1} FPS (frames 6..); 3-D render scale {:.2}; sim t = {:.2} s",
+                    shot.path.display(),
+                    screen.x.round(),
+                    screen.y.round(),
+                    self.first_frame_ms.unwrap_or(f64::NAN),
+                    f.frames,
+                    mean,
+                    1e3 / mean,
+                    self.state.render_scale,
+                    self.state.sim.time()
+                );
+            }
+            *shot.result.lock().unwrap_or_else(|e| e.into_inner()) = Some(outcome);
+            ctx.send_viewport_cmd(egui::ViewportCommand::Close);
+        }
+    }
+
+    fn paint_view(cache: &mut SceneCache, ui: &mut egui::Ui, rect: egui::Rect, state: &AppState) {
+        let ppp = ui.ctx().pixels_per_point();
+        let scale = state.render_scale.clamp(0.25, 1.0);
+        let w = (rect.width() * ppp * scale).round().max(1.0) as u32;
+        let h = (rect.height() * ppp * scale).round().max(1.0) as u32;
+        let cb = ViewCallback {
+            scene: Arc::new(cache.build(state)),
+            camera: state.camera,
+            size_px: [w, h],
+        };
+        ui.painter()
+            .add(egui_wgpu::Callback::new_paint_callback(rect, cb));
+    }
+}
+
+impl eframe::App for GuiApp {
+    fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
+        let now = Instant::now();
+        if self.first_frame_ms.is_none() {
+            self.first_frame_ms = Some((now - self.started).as_secs_f64() * 1e3);
+        }
+        let real_dt = self.state.frames.tick(now);
+        // Screenshot mode flies a fixed 1/60 s per frame, so its pictures are reproducible.
+        let dt = if self.shot.is_some() {
+            1.0 / 60.0
+        } else {
+            real_dt
+        };
+        self.state.advance(dt);
+        self.state.adapt_render_scale(TARGET_FRAME_MS);
+        let cache = &mut self.cache;
+        panel::show(ui, &mut self.state, &mut |ui, rect, state| {
+            Self::paint_view(cache, ui, rect, state)
+        });
+        self.screenshot_step(ui.ctx());
+        if self.state.playing || self.shot.is_some() {
+            ui.ctx().request_repaint();
+        }
+    }
+}
+
+/// Write an egui screenshot as PNG, atomically.
+fn save_png(path: &std::path::Path, img: &egui::ColorImage) -> Result<(), String> {
+    let [w, h] = img.size;
+    let mut bytes = Vec::with_capacity(w * h * 4);
+    for c in &img.pixels {
+        bytes.extend_from_slice(&c.to_srgba_unmultiplied());
+    }
+    let rgba = image::RgbaImage::from_raw(w as u32, h as u32, bytes)
+        .ok_or("screenshot has an inconsistent size")?;
+    let mut png = std::io::Cursor::new(Vec::new());
+    image::DynamicImage::ImageRgba8(rgba)
+        .write_to(&mut png, image::ImageFormat::Png)
+        .map_err(|e| format!("cannot encode the screenshot: {e}"))?;
+    crate::util::write_atomic(path, |wr| wr.write_all(png.get_ref()))
+        .map_err(|e| format!("{}: cannot write screenshot: {e}", path.display()))
+}
+
+/// Open the window on `scenario` and run until it is closed (or, in screenshot mode, until
+/// the screenshot is saved).
+pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
+    let started = Instant::now();
+    let mut state = AppState::new(scenario, &opts.scenario_dir)?;
+    if opts.start_at_s > 0.0 && opts.start_at_s.is_finite() {
+        state.sim.run_until(opts.start_at_s);
+    }
+    if let Some(s) = opts.render_scale {
+        state.auto_render_scale = false;
+        state.render_scale = if s.is_finite() {
+            s.clamp(0.25, 1.0)
+        } else {
+            1.0
+        };
+    }
+    let result = Arc::new(Mutex::new(None));
+    let shot = opts.screenshot.clone().map(|path| Shot {
+        path,
+        after_frames: opts.after_frames.max(1),
+        requested_at: None,
+        image: Arc::new(Mutex::new(None)),
+        result: result.clone(),
+    });
+    let screenshot_mode = shot.is_some();
+    let mut setup = egui_wgpu::WgpuSetupCreateNew::without_display_handle();
+    // Vulkan only: the GL backend gave a black window on the reference machine.
+    setup.instance_descriptor.backends = wgpu::Backends::VULKAN;
+    let wgpu_options = egui_wgpu::WgpuConfiguration {
+        wgpu_setup: egui_wgpu::WgpuSetup::CreateNew(setup),
+        surface: egui_wgpu::SurfaceConfig {
+            present_mode: if screenshot_mode {
+                wgpu::PresentMode::AutoNoVsync
+            } else {
+                wgpu::PresentMode::AutoVsync
+            },
+            desired_maximum_frame_latency: Some(2),
+        },
+        ..Default::default()
+    };
+    let [w, h] = [opts.size[0].max(320), opts.size[1].max(240)];
+    let native = eframe::NativeOptions {
+        viewport: egui::ViewportBuilder::default()
+            .with_title("SQuAT")
+            .with_inner_size([w as f32, h as f32])
+            .with_min_inner_size([320.0, 240.0])
+            .with_resizable(!screenshot_mode),
+        renderer: eframe::Renderer::Wgpu,
+        wgpu_options,
+        ..Default::default()
+    };
+    let msaa = opts.msaa;
+    eframe::run_native(
+        "SQuAT",
+        native,
+        Box::new(move |cc| {
+            let rs = cc
+                .wgpu_render_state
+                .as_ref()
+                .ok_or("eframe started without a wgpu render state")?;
+            let resources = ViewResources::new(&rs.device, rs.target_format, msaa);
+            rs.renderer.write().callback_resources.insert(resources);
+            cc.egui_ctx.set_visuals(egui::Visuals::light());
+            // Windows and areas appear at once (a fade-in would show in screenshots).
+            cc.egui_ctx.all_styles_mut(|s| s.animation_time = 0.0);
+            Ok(Box::new(GuiApp {
+                state,
+                cache: SceneCache::default(),
+                shot,
+                started,
+                first_frame_ms: None,
+            }))
+        }),
+    )
+    .map_err(|e| format!("cannot open the window: {e}"))?;
+    match result.lock().unwrap_or_else(|e| e.into_inner()).take() {
+        Some(r) => r,
+        None if screenshot_mode => Err("the window closed before the screenshot was taken".into()),
+        None => Ok(()),
+    }
+}

@@ -1,0 +1,684 @@
+//! The GUI's egui code as ordinary functions over [`AppState`]: the control panel, the
+//! plots, the HUD, camera input and keyboard shortcuts. The 3-D view itself is painted by a
+//! caller-supplied function, so all of this runs on a plain `egui::Context` in tests.
+
+use std::ops::RangeInclusive;
+
+use egui::{Color32, RichText};
+use egui_plot::{Line, Plot, PlotPoints};
+
+use super::state::{AppState, Status, TIME_SCALE_RANGE, TrailColor};
+use crate::control::ControllerKind;
+use crate::render::overlay::{Hud, TelemetryRow, hud, telemetry_plots};
+use crate::scenario::PRESETS;
+use crate::sim::{Sample, Simulation};
+
+/// At most this many telemetry rows are handed to the plots per frame.
+const MAX_PLOT_ROWS: usize = 1000;
+
+/// One decimated telemetry row for the plots.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PlotRow {
+    t_s: f64,
+    position_error_m: f64,
+    attitude_error_rad: f64,
+    moment_nm: [f64; 3],
+    thrust_n: f64,
+}
+
+impl From<&Sample> for PlotRow {
+    fn from(s: &Sample) -> Self {
+        let m = s.input.moment_body_nm;
+        Self {
+            t_s: s.t_s,
+            position_error_m: s.position_error_m,
+            attitude_error_rad: s.attitude_error_rad,
+            moment_nm: [m.x, m.y, m.z],
+            thrust_n: s.input.thrust_n,
+        }
+    }
+}
+
+impl TelemetryRow for PlotRow {
+    fn t_s(&self) -> f64 {
+        self.t_s
+    }
+    fn position_error_m(&self) -> f64 {
+        self.position_error_m
+    }
+    fn attitude_error_rad(&self) -> f64 {
+        self.attitude_error_rad
+    }
+    fn moment_nm(&self) -> [f64; 3] {
+        self.moment_nm
+    }
+    fn thrust_n(&self) -> f64 {
+        self.thrust_n
+    }
+}
+
+/// The telemetry rows with `end − window < t ≤ end`, decimated evenly to at most
+/// `max_rows` (the newest row always kept). Plots follow sim time, whatever the frame rate.
+pub fn plot_rows(samples: &[Sample], end_s: f64, window_s: f64, max_rows: usize) -> Vec<PlotRow> {
+    let lo = samples.partition_point(|s| s.t_s < end_s - window_s);
+    let hi = samples.partition_point(|s| s.t_s <= end_s);
+    let slice = &samples[lo..hi.max(lo)];
+    let step = slice.len().div_ceil(max_rows.max(1)).max(1);
+    let mut rows: Vec<PlotRow> = slice.iter().step_by(step).map(PlotRow::from).collect();
+    if let Some(last) = slice.last()
+        && (slice.len() - 1) % step != 0
+    {
+        rows.push(PlotRow::from(last));
+    }
+    rows
+}
+
+/// The HUD figures of a flight.
+pub fn hud_of(sim: &Simulation) -> Hud {
+    let st = sim.state();
+    let clearance_m = sim.last_sample().map_or_else(
+        || sim.world().nearest(&st.p).0 - sim.vehicle().collision_radius_m,
+        |s| s.clearance_m,
+    );
+    let solver_status = match sim.planner_stats() {
+        None => "fixed trajectory".to_string(),
+        Some(p) => {
+            let last = p
+                .solve_ms
+                .last()
+                .map_or(String::new(), |ms| format!(", last {ms:.1} ms"));
+            let stop = p
+                .stop_reason
+                .map_or(String::new(), |r| format!(", stopped: {r}"));
+            format!(
+                "MPC {} solves, {} failed{last}{stop}",
+                p.replans, p.failed_solves
+            )
+        }
+    };
+    Hud {
+        t_s: sim.time(),
+        speed_mps: st.v.norm(),
+        clearance_m,
+        solver_status,
+        collided: sim.collided(),
+    }
+}
+
+/// Format a number for an entry field.
+fn fmt_num(x: f64) -> String {
+    let a = x.abs();
+    if a >= 100.0 {
+        format!("{x:.0}")
+    } else if a >= 1.0 {
+        format!("{x:.2}")
+    } else {
+        format!("{x:.3}")
+    }
+}
+
+/// Parse a typed value: finite numbers only, clamped into `range`. Returns the value and
+/// whether it was clamped, or why it was refused.
+pub fn parse_number(text: &str, range: &RangeInclusive<f64>) -> Result<(f64, bool), String> {
+    let t = text.trim();
+    let x: f64 = t.parse().map_err(|_| format!("`{t}` is not a number"))?;
+    if !x.is_finite() {
+        return Err(format!("`{t}` is not a finite number"));
+    }
+    let c = x.clamp(*range.start(), *range.end());
+    Ok((c, c != x))
+}
+
+/// What a numeric row edits.
+struct NumSpec<'a> {
+    key: &'a str,
+    label: &'a str,
+    hint: &'a str,
+    range: RangeInclusive<f64>,
+    log: bool,
+}
+
+/// A labelled slider with a typed entry beside it. The slider clamps; the entry accepts
+/// finite numbers only (clamped into range, refusals reported in `status`). Returns whether
+/// the value changed.
+fn number_row(
+    ui: &mut egui::Ui,
+    texts: &mut std::collections::BTreeMap<String, String>,
+    rects: &mut std::collections::BTreeMap<String, egui::Rect>,
+    status: &mut Option<Status>,
+    spec: &NumSpec<'_>,
+    value: &mut f64,
+) -> bool {
+    let before = *value;
+    if !value.is_finite() {
+        *value = *spec.range.start();
+    }
+    ui.horizontal(|ui| {
+        ui.add_sized([64.0, 18.0], egui::Label::new(spec.label).truncate())
+            .on_hover_text(spec.hint);
+        let id = egui::Id::unique(("squat-num", spec.key));
+        let text_w = 58.0;
+        ui.spacing_mut().slider_width = (ui.available_width() - text_w - 8.0).max(40.0);
+        let slider = ui.add(
+            egui::Slider::new(value, spec.range.clone())
+                .logarithmic(spec.log)
+                .show_value(false)
+                .clamping(egui::SliderClamping::Always),
+        );
+        rects.insert(format!("{}.slider", spec.key), slider.rect);
+        let focused_before = ui.memory(|m| m.has_focus(id));
+        let text = texts.entry(spec.key.to_string()).or_default();
+        if !focused_before {
+            *text = fmt_num(*value);
+        }
+        let edit = ui.add(
+            egui::TextEdit::singleline(text)
+                .id(id)
+                .desired_width(text_w),
+        );
+        rects.insert(format!("{}.text", spec.key), edit.rect);
+        if edit.lost_focus() {
+            match parse_number(text, &spec.range) {
+                Ok((x, clamped)) => {
+                    *value = x;
+                    if clamped {
+                        *status = Some(Status {
+                            text: format!("{}: clamped to {}", spec.label, fmt_num(x)),
+                            is_error: false,
+                        });
+                    }
+                }
+                Err(e) => {
+                    *status = Some(Status {
+                        text: format!("{}: {e}; kept {}", spec.label, fmt_num(*value)),
+                        is_error: true,
+                    });
+                }
+            }
+            *text = fmt_num(*value);
+        }
+    });
+    *value != before
+}
+
+/// The control panel: scenario, flight, controller, disturbances, presets, saving, view.
+pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
+    ui.heading("SQuAT");
+    ui.label(RichText::new(&state.edited.name).strong());
+
+    section(ui, "Scenario");
+    let current = state
+        .selected
+        .and_then(|i| state.catalog.get(i))
+        .map_or_else(|| state.loaded.origin.clone(), |s| s.label());
+    let mut pick = None;
+    egui::ComboBox::from_id_salt("squat-scenario")
+        .selected_text(current)
+        .width(ui.available_width() - 8.0)
+        .show_ui(ui, |ui| {
+            for (i, s) in state.catalog.iter().enumerate() {
+                if ui
+                    .selectable_label(state.selected == Some(i), s.label())
+                    .clicked()
+                {
+                    pick = Some(i);
+                }
+            }
+        });
+    if let Some(i) = pick {
+        state.select(i);
+    }
+    ui.horizontal(|ui| {
+        let r = ui.add(
+            egui::TextEdit::singleline(&mut state.open_path)
+                .hint_text("path/to/scenario.toml")
+                .desired_width(ui.available_width() - 50.0),
+        );
+        let enter = r.lost_focus() && ui.input(|i| i.key_pressed(egui::Key::Enter));
+        if ui.button("Open").clicked() || enter {
+            state.open_typed_path();
+        }
+    });
+
+    section(ui, "Flight");
+    ui.horizontal(|ui| {
+        let play = ui
+            .button(if state.playing {
+                "⏸ Pause"
+            } else {
+                "▶ Play"
+            })
+            .on_hover_text("Space");
+        state.widget_rects.insert("play".into(), play.rect);
+        if play.clicked() {
+            state.toggle_play();
+        }
+        if ui
+            .button("Step")
+            .on_hover_text(". (one controller period)")
+            .clicked()
+        {
+            state.single_step();
+        }
+        let reset = ui
+            .button("⟲ Reset")
+            .on_hover_text("R: restart the flight with the current values");
+        state.widget_rects.insert("reset".into(), reset.rect);
+        if reset.clicked() {
+            state.reset_flight();
+        }
+    });
+    let mut scale = state.time_scale;
+    let spec = NumSpec {
+        key: "time_scale",
+        label: "speed ×",
+        hint: "sim seconds per real second",
+        range: TIME_SCALE_RANGE.0..=TIME_SCALE_RANGE.1,
+        log: true,
+    };
+    if number_row(
+        ui,
+        &mut state.field_text,
+        &mut state.widget_rects,
+        &mut state.status,
+        &spec,
+        &mut scale,
+    ) {
+        state.set_time_scale(scale);
+    }
+    let status = state.flight_status();
+    let color = if state.sim.is_finished() && status != "completed" {
+        Color32::from_rgb(200, 30, 30)
+    } else {
+        ui.visuals().text_color()
+    };
+    ui.label(
+        RichText::new(format!(
+            "t = {:.2} / {:.1} s — {status}",
+            state.sim.time(),
+            state.sim.duration_hint()
+        ))
+        .color(color),
+    );
+
+    section(ui, "Controller");
+    ui.horizontal(|ui| {
+        ui.radio_value(&mut state.edited.controller.kind, ControllerKind::Pd, "PD");
+        ui.radio_value(
+            &mut state.edited.controller.kind,
+            ControllerKind::Sliding,
+            "sliding mode",
+        );
+    });
+    ui.checkbox(
+        &mut state.edited.controller.feedforward,
+        "flatness feed-forward",
+    );
+    let pd = state.is_pd();
+    let gains: [(&str, &str, &str, f64, bool); 7] = [
+        ("kp", "Kp", "position proportional gain, 1/s²", 2000.0, true),
+        ("kd", "Kd", "position derivative gain, 1/s", 200.0, true),
+        ("ki", "Ki", "position integral gain, 1/s³", 200.0, true),
+        (
+            "lambda",
+            "λ",
+            "sliding surface slope, 1/s (sliding mode)",
+            500.0,
+            !pd,
+        ),
+        (
+            "k",
+            "K",
+            "sliding reaching gain, 1/s (sliding mode)",
+            500.0,
+            !pd,
+        ),
+        (
+            "kp_att",
+            "Kp_att",
+            "attitude proportional gain, 1/s² (PD)",
+            20000.0,
+            pd,
+        ),
+        (
+            "kd_att",
+            "Kd_att",
+            "attitude derivative gain, 1/s (PD)",
+            1000.0,
+            pd,
+        ),
+    ];
+    for (key, label, hint, max, used) in gains {
+        let c = &mut state.edited.controller;
+        let value = match key {
+            "kp" => &mut c.kp,
+            "kd" => &mut c.kd,
+            "ki" => &mut c.ki,
+            "lambda" => &mut c.lambda,
+            "k" => &mut c.k,
+            "kp_att" => &mut c.kp_att,
+            _ => &mut c.kd_att,
+        };
+        let spec = NumSpec {
+            key,
+            label,
+            hint,
+            range: 0.0..=max,
+            log: true,
+        };
+        ui.add_enabled_ui(used, |ui| {
+            number_row(
+                ui,
+                &mut state.field_text,
+                &mut state.widget_rects,
+                &mut state.status,
+                &spec,
+                value,
+            );
+        });
+    }
+
+    section(ui, "Disturbances");
+    let mut pct = state.edited.sim.model_error * 100.0;
+    let spec = NumSpec {
+        key: "model_error",
+        label: "model err %",
+        hint: "true mass and inertia = (1 + e) × what the controller assumes",
+        range: -50.0..=100.0,
+        log: false,
+    };
+    if number_row(
+        ui,
+        &mut state.field_text,
+        &mut state.widget_rects,
+        &mut state.status,
+        &spec,
+        &mut pct,
+    ) {
+        state.edited.sim.model_error = pct / 100.0;
+    }
+    for (i, axis) in ["x", "y", "z"].into_iter().enumerate() {
+        let key = format!("wind_{axis}");
+        let label = format!("wind {axis} [N]");
+        let spec = NumSpec {
+            key: &key,
+            label: &label,
+            hint: "constant wind force, world frame, N (the vehicle weighs about 2.5 N)",
+            range: -3.0..=3.0,
+            log: false,
+        };
+        let w = &mut state.edited.sim.wind[i];
+        number_row(
+            ui,
+            &mut state.field_text,
+            &mut state.widget_rects,
+            &mut state.status,
+            &spec,
+            w,
+        );
+    }
+
+    section(ui, "Planner");
+    match state.sim.plan_preview() {
+        Some(p) => {
+            let r = if p.sensing_radius_m.is_finite() {
+                format!("{:.1} m", p.sensing_radius_m)
+            } else {
+                "∞".into()
+            };
+            ui.label(format!(
+                "sensing radius {r}; weights are set in the scenario's [planner]"
+            ));
+        }
+        None => {
+            ui.label(
+                RichText::new("no planner in this scenario (fixed reference trajectory)").weak(),
+            );
+        }
+    }
+
+    section(ui, "Presets");
+    ui.horizontal_wrapped(|ui| {
+        for p in PRESETS {
+            let b = ui.button(p.name).on_hover_text(format!(
+                "{}\n{}",
+                p.description,
+                p.sets.join("  ")
+            ));
+            state
+                .widget_rects
+                .insert(format!("preset.{}", p.name), b.rect);
+            if b.clicked() {
+                state.apply_preset(p.name);
+            }
+        }
+    });
+    let rv = ui.button("Reset to scenario values");
+    state.widget_rects.insert("reset_values".into(), rv.rect);
+    if rv.clicked() {
+        state.reset_values();
+    }
+
+    section(ui, "Save as scenario");
+    ui.horizontal(|ui| {
+        let r = ui.add(
+            egui::TextEdit::singleline(&mut state.save_path)
+                .desired_width(ui.available_width() - 50.0),
+        );
+        state.widget_rects.insert("save_path".into(), r.rect);
+        let s = ui.button("Save");
+        state.widget_rects.insert("save".into(), s.rect);
+        if s.clicked() {
+            state.save_as();
+        }
+    });
+
+    section(ui, "View");
+    ui.horizontal(|ui| {
+        ui.checkbox(&mut state.follow, "follow drone");
+        if ui.button("Reset view").clicked() {
+            state.reset_view();
+        }
+    });
+    ui.horizontal(|ui| {
+        ui.label("trail:");
+        ui.radio_value(&mut state.trail, TrailColor::Speed, "speed");
+        ui.radio_value(&mut state.trail, TrailColor::Error, "error");
+    });
+    ui.checkbox(&mut state.see_through, "see-through obstacles");
+    ui.horizontal(|ui| {
+        ui.checkbox(&mut state.auto_render_scale, "auto");
+        ui.add_enabled(
+            !state.auto_render_scale,
+            egui::Slider::new(&mut state.render_scale, 0.5..=1.0).text("3-D resolution"),
+        );
+    });
+
+    if let Some(s) = &state.status {
+        ui.separator();
+        let c = if s.is_error {
+            Color32::from_rgb(200, 30, 30)
+        } else {
+            ui.visuals().weak_text_color()
+        };
+        ui.label(RichText::new(&s.text).color(c));
+    }
+}
+
+fn section(ui: &mut egui::Ui, title: &str) {
+    ui.add_space(4.0);
+    ui.separator();
+    ui.label(RichText::new(title).strong());
+}
+
+/// The plots: the seeds' four over a rolling window, plus MPC solve times with a planner.
+pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
+    ui.horizontal(|ui| {
+        ui.label("window");
+        ui.add(
+            egui::Slider::new(&mut state.plot_window_s, 1.0..=60.0)
+                .suffix(" s")
+                .logarithmic(true),
+        );
+        let mut paused = state.plots_frozen_at.is_some();
+        if ui.checkbox(&mut paused, "pause").changed() {
+            state.plots_frozen_at = paused.then(|| state.sim.time());
+        }
+    });
+    let rows = plot_rows(
+        state.sim.telemetry(),
+        state.plot_end(),
+        state.plot_window_s,
+        MAX_PLOT_ROWS,
+    );
+    let stats = state.sim.planner_stats();
+    let n_plots = if stats.is_some() { 5.0 } else { 4.0 };
+    let h = ((ui.available_height() - n_plots * 22.0) / n_plots).max(40.0);
+    ui.spacing_mut().item_spacing.y = 2.0;
+    telemetry_plots(ui, &rows, h, "squat-gui");
+    if let Some(stats) = stats {
+        ui.label(RichText::new("MPC solve time [ms]").small().strong());
+        let from = stats.solve_ms.len().saturating_sub(300);
+        let pts: Vec<[f64; 2]> = stats.solve_ms[from..]
+            .iter()
+            .enumerate()
+            .map(|(i, ms)| [(from + i) as f64, *ms])
+            .collect();
+        Plot::new("squat-gui-solve")
+            .height(h)
+            .allow_drag(false)
+            .allow_zoom(false)
+            .allow_scroll(false)
+            .include_y(0.0)
+            .show(ui, |p| {
+                p.line(
+                    Line::new("solve", PlotPoints::new(pts)).color(Color32::from_rgb(20, 150, 150)),
+                );
+            });
+    }
+}
+
+/// Keyboard shortcuts (ignored while a text field has the keyboard): Space play/pause,
+/// R reset, `.` single step.
+pub fn shortcuts(ctx: &egui::Context, state: &mut AppState) {
+    if ctx.egui_wants_keyboard_input() {
+        return;
+    }
+    let (space, r, dot) = ctx.input(|i| {
+        (
+            i.key_pressed(egui::Key::Space),
+            i.key_pressed(egui::Key::R),
+            i.key_pressed(egui::Key::Period),
+        )
+    });
+    if space {
+        state.toggle_play();
+    }
+    if r {
+        state.reset_flight();
+    }
+    if dot {
+        state.single_step();
+    }
+}
+
+/// Orbit (left drag), pan (right or middle drag) and zoom (wheel) on the 3-D view.
+fn camera_input(ui: &egui::Ui, response: &egui::Response, state: &mut AppState) {
+    let h = response.rect.height().max(1.0) as f64;
+    let d = response.drag_delta();
+    if response.dragged_by(egui::PointerButton::Primary) {
+        state.camera.orbit(-d.x as f64 * 0.008, d.y as f64 * 0.008);
+    } else if response.dragged_by(egui::PointerButton::Secondary)
+        || response.dragged_by(egui::PointerButton::Middle)
+    {
+        state.camera.pan(-d.x as f64 / h, d.y as f64 / h);
+        state.follow = false;
+    }
+    if response.hovered() {
+        let scroll = ui.input(|i| i.smooth_scroll_delta.y) as f64;
+        if scroll != 0.0 {
+            state.camera.zoom((-scroll * 0.002).exp());
+        }
+    }
+    if state.follow {
+        let p = state.sim.state().p;
+        state.camera.follow(p);
+    }
+}
+
+/// The HUD over the 3-D view's top-left corner.
+fn hud_overlay(ui: &egui::Ui, rect: egui::Rect, state: &AppState) {
+    let frame = egui::Frame::new()
+        .fill(Color32::from_rgba_unmultiplied(255, 255, 255, 210))
+        .corner_radius(4.0)
+        .inner_margin(6.0);
+    egui::Area::new(egui::Id::unique("squat-gui-hud"))
+        .fixed_pos(rect.min + egui::vec2(8.0, 8.0))
+        .fade_in(false)
+        .interactable(false)
+        .show(ui.ctx(), |ui| {
+            frame.show(ui, |ui| {
+                hud(ui, &hud_of(&state.sim));
+                let mono = |s: String| RichText::new(s).monospace();
+                ui.label(mono(format!(
+                    "frame {:6.1} ms {:5.0} FPS",
+                    state.frames.frame_ms,
+                    state.frames.fps()
+                )));
+                if state.render_scale < 1.0 {
+                    ui.label(
+                        mono(format!(
+                            "3-D at {:.0} % resolution",
+                            state.render_scale * 100.0
+                        ))
+                        .weak(),
+                    );
+                }
+                let status = state.flight_status();
+                if state.sim.is_finished() && status != "completed" {
+                    ui.label(
+                        RichText::new(status)
+                            .strong()
+                            .color(Color32::from_rgb(220, 20, 20)),
+                    );
+                }
+            });
+        });
+}
+
+/// Widths of the side panels for a window `width` points wide.
+fn panel_widths(width: f32) -> (f32, f32) {
+    (
+        (width * 0.23).clamp(170.0, 300.0),
+        (width * 0.27).clamp(150.0, 380.0),
+    )
+}
+
+/// The whole window: controls on the left, plots on the right, the 3-D view in the middle
+/// (painted by `paint_view` into the rect it is given) with the HUD over it.
+pub fn show(
+    ui: &mut egui::Ui,
+    state: &mut AppState,
+    paint_view: &mut dyn FnMut(&mut egui::Ui, egui::Rect, &AppState),
+) {
+    shortcuts(ui.ctx(), state);
+    let (left_w, right_w) = panel_widths(ui.available_width());
+    egui::Panel::left("squat-controls")
+        .exact_size(left_w)
+        .resizable(false)
+        .show(ui, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| controls(ui, state));
+        });
+    egui::Panel::right("squat-plots")
+        .exact_size(right_w)
+        .resizable(false)
+        .show(ui, |ui| plots(ui, state));
+    egui::CentralPanel::no_frame().show(ui, |ui| {
+        let rect = ui.available_rect_before_wrap();
+        let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
+        state.widget_rects.insert("view".into(), rect);
+        camera_input(ui, &response, state);
+        paint_view(ui, rect, state);
+        hud_overlay(ui, rect, state);
+    });
+}

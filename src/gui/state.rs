@@ -1,0 +1,497 @@
+//! The GUI's plain application state: the one [`Simulation`], the values being edited,
+//! the camera and the view options. No window and no wgpu: every action the panel offers
+//! is a method here, so it can be driven and tested headlessly.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use crate::control::ControllerKind;
+use crate::render::Camera;
+use crate::scenario::{BUILTIN, PRESETS, Scenario};
+use crate::sim::{Simulation, StopReason};
+
+/// Real time folded into one frame at most, s: a stall (window drag, slow frame) never
+/// turns into a burst of catch-up steps.
+const MAX_FRAME_DT_S: f64 = 0.1;
+
+/// Wall-clock budget for stepping the simulation in one frame.
+const STEP_BUDGET: Duration = Duration::from_millis(12);
+
+/// Allowed time-scale range (× real time).
+pub const TIME_SCALE_RANGE: (f64, f64) = (0.1, 10.0);
+
+/// Where a scenario of the picker comes from.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum ScenarioSource {
+    /// Built into the binary, by name ([`BUILTIN`]).
+    Builtin(String),
+    /// A TOML file.
+    File(PathBuf),
+}
+
+impl ScenarioSource {
+    /// What the picker shows.
+    pub fn label(&self) -> String {
+        match self {
+            ScenarioSource::Builtin(n) => format!("{n} (built-in)"),
+            ScenarioSource::File(p) => p.display().to_string(),
+        }
+    }
+
+    /// Load it (no overrides).
+    pub fn load(&self) -> Result<Scenario, String> {
+        match self {
+            ScenarioSource::Builtin(n) => Scenario::builtin(n, &[]),
+            ScenarioSource::File(p) => Scenario::load(p, &[]),
+        }
+        .map_err(|e| e.to_string())
+    }
+}
+
+/// The scenarios the picker offers: every built-in, then every `*.toml` in `dir` (sorted)
+/// when that folder exists.
+pub fn scenario_catalog(dir: &Path) -> Vec<ScenarioSource> {
+    let mut list: Vec<ScenarioSource> = BUILTIN
+        .iter()
+        .map(|(n, _)| ScenarioSource::Builtin(n.to_string()))
+        .collect();
+    if let Ok(entries) = std::fs::read_dir(dir) {
+        let mut files: Vec<PathBuf> = entries
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.is_file() && p.extension().is_some_and(|x| x == "toml"))
+            .collect();
+        files.sort();
+        list.extend(files.into_iter().map(ScenarioSource::File));
+    }
+    list
+}
+
+/// How the flown trail is coloured.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum TrailColor {
+    /// By speed.
+    #[default]
+    Speed,
+    /// By position error.
+    Error,
+}
+
+/// A status line shown under the panel.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Status {
+    /// The text.
+    pub text: String,
+    /// Whether it reports a failure.
+    pub is_error: bool,
+}
+
+/// Frame timing, for the HUD and the benchmark printout.
+#[derive(Clone, Debug, Default)]
+pub struct FrameStats {
+    last: Option<Instant>,
+    /// Smoothed frame time, ms.
+    pub frame_ms: f64,
+    /// Every frame interval so far, ms (the first frame has none).
+    pub intervals_ms: Vec<f64>,
+    /// Frames drawn.
+    pub frames: u64,
+}
+
+impl FrameStats {
+    /// Record the start of a frame; returns the real time since the previous frame, s
+    /// (0 for the first).
+    pub fn tick(&mut self, now: Instant) -> f64 {
+        self.frames += 1;
+        let dt = self.last.map_or(0.0, |l| (now - l).as_secs_f64());
+        self.last = Some(now);
+        if self.frames > 1 {
+            let ms = dt * 1e3;
+            self.intervals_ms.push(ms);
+            self.frame_ms = if self.frame_ms == 0.0 {
+                ms
+            } else {
+                self.frame_ms * 0.9 + ms * 0.1
+            };
+        }
+        dt
+    }
+
+    /// Frames per second from the smoothed frame time.
+    pub fn fps(&self) -> f64 {
+        if self.frame_ms > 0.0 {
+            1e3 / self.frame_ms
+        } else {
+            0.0
+        }
+    }
+
+    /// Mean frame interval over the frames after the first `skip`, ms.
+    pub fn mean_ms(&self, skip: usize) -> Option<f64> {
+        let v = self.intervals_ms.get(skip..).filter(|v| !v.is_empty())?;
+        Some(v.iter().sum::<f64>() / v.len() as f64)
+    }
+}
+
+/// The whole application state.
+pub struct AppState {
+    /// Scenarios the picker offers.
+    pub catalog: Vec<ScenarioSource>,
+    /// Index of the catalog entry in use, if the scenario came from it.
+    pub selected: Option<usize>,
+    /// The path typed into "open file".
+    pub open_path: String,
+    /// The path typed into "save as".
+    pub save_path: String,
+    /// The scenario as loaded (what "reset to scenario values" restores).
+    pub loaded: Scenario,
+    /// The scenario with the panel's live edits (gains, disturbances); the flight restarts
+    /// from it on reset, and "save as" writes it.
+    pub edited: Scenario,
+    /// The flight.
+    pub sim: Simulation,
+    /// Whether sim time advances.
+    pub playing: bool,
+    /// Sim seconds per real second, within [`TIME_SCALE_RANGE`].
+    pub time_scale: f64,
+    accumulator_s: f64,
+    /// The 3-D view's camera.
+    pub camera: Camera,
+    /// Keep the camera's target on the drone.
+    pub follow: bool,
+    /// Trail colouring.
+    pub trail: TrailColor,
+    /// Draw obstacles translucent.
+    pub see_through: bool,
+    /// Resolution of the 3-D view relative to the window's pixels, in (0.25, 1].
+    pub render_scale: f32,
+    /// Lower the render scale by itself when frames are slow.
+    pub auto_render_scale: bool,
+    /// Rolling plot window, s.
+    pub plot_window_s: f64,
+    /// Frozen plot end time while the plots are paused.
+    pub plots_frozen_at: Option<f64>,
+    /// Last status message.
+    pub status: Option<Status>,
+    /// Frame timing.
+    pub frames: FrameStats,
+    /// Text of the numeric entry fields while being edited, by field key.
+    pub field_text: BTreeMap<String, String>,
+    /// Where the last frame placed named widgets (for automation and tests), in points.
+    pub widget_rects: BTreeMap<String, egui::Rect>,
+    applied: Applied,
+}
+
+/// What was last pushed into the simulation, to push only changes.
+#[derive(Clone, Debug, PartialEq)]
+struct Applied {
+    controller: crate::scenario::ControllerConfig,
+    model_error: f64,
+    wind: [f64; 3],
+}
+
+impl Applied {
+    fn of(s: &Scenario) -> Self {
+        Self {
+            controller: s.controller.clone(),
+            model_error: s.sim.model_error,
+            wind: s.sim.wind,
+        }
+    }
+}
+
+impl AppState {
+    /// State flying `scenario`, with the picker listing the built-ins and `scenario_dir`.
+    pub fn new(scenario: Scenario, scenario_dir: &Path) -> Result<Self, String> {
+        let sim = Simulation::new(&scenario).map_err(|e| e.to_string())?;
+        let catalog = scenario_catalog(scenario_dir);
+        let selected = catalog.iter().position(|c| match c {
+            ScenarioSource::Builtin(n) => *n == scenario.origin,
+            ScenarioSource::File(p) => p.display().to_string() == scenario.origin,
+        });
+        let camera = Self::home_camera(&scenario);
+        Ok(Self {
+            catalog,
+            selected,
+            open_path: String::new(),
+            save_path: "my_scenario.toml".into(),
+            applied: Applied::of(&scenario),
+            loaded: scenario.clone(),
+            edited: scenario,
+            sim,
+            playing: true,
+            time_scale: 1.0,
+            accumulator_s: 0.0,
+            camera,
+            follow: false,
+            trail: TrailColor::Speed,
+            see_through: false,
+            render_scale: 1.0,
+            auto_render_scale: true,
+            plot_window_s: 10.0,
+            plots_frozen_at: None,
+            status: None,
+            frames: FrameStats::default(),
+            field_text: BTreeMap::new(),
+            widget_rects: BTreeMap::new(),
+        })
+    }
+
+    fn home_camera(s: &Scenario) -> Camera {
+        let w = s.world();
+        Camera::framing(&w.bounds_min, &w.bounds_max)
+    }
+
+    /// Report a message in the status line.
+    pub fn say(&mut self, text: impl Into<String>, is_error: bool) {
+        self.status = Some(Status {
+            text: text.into(),
+            is_error,
+        });
+    }
+
+    /// Advance the flight by `real_dt_s` seconds of real time × the time scale, in whole
+    /// controller periods; the remainder carries over. At most [`MAX_FRAME_DT_S`] of real
+    /// time and [`STEP_BUDGET`] of wall time are spent per call; what does not fit is dropped
+    /// (the flight runs slower than asked rather than spiralling). Returns the steps taken.
+    pub fn advance(&mut self, real_dt_s: f64) -> usize {
+        self.apply_live();
+        if !self.playing || self.sim.is_finished() {
+            self.accumulator_s = 0.0;
+            return 0;
+        }
+        let dt = if real_dt_s.is_finite() {
+            real_dt_s.clamp(0.0, MAX_FRAME_DT_S)
+        } else {
+            0.0
+        };
+        self.accumulator_s += dt * self.time_scale;
+        let period = self.sim.period();
+        let start = Instant::now();
+        let mut steps = 0;
+        while self.accumulator_s >= period && !self.sim.is_finished() {
+            self.sim.step();
+            self.accumulator_s -= period;
+            steps += 1;
+            if steps % 32 == 0 && start.elapsed() > STEP_BUDGET {
+                self.accumulator_s = 0.0;
+                break;
+            }
+        }
+        if self.sim.is_finished() {
+            self.accumulator_s = 0.0;
+        }
+        steps
+    }
+
+    /// Play or pause.
+    pub fn toggle_play(&mut self) {
+        self.playing = !self.playing;
+    }
+
+    /// Pause and advance exactly one controller period.
+    pub fn single_step(&mut self) {
+        self.playing = false;
+        self.apply_live();
+        self.sim.step();
+    }
+
+    /// Restart the flight from the edited scenario (gains and disturbances kept).
+    pub fn reset_flight(&mut self) {
+        match Simulation::new(&self.edited) {
+            Ok(sim) => {
+                self.sim = sim;
+                self.applied = Applied::of(&self.edited);
+                self.accumulator_s = 0.0;
+                self.plots_frozen_at = None;
+            }
+            Err(e) => self.say(format!("cannot restart: {e}"), true),
+        }
+    }
+
+    /// Put the edited values back to the scenario's and restart.
+    pub fn reset_values(&mut self) {
+        self.edited = self.loaded.clone();
+        self.field_text.clear();
+        self.reset_flight();
+        self.say("values reset to the scenario's", false);
+    }
+
+    /// Fly another scenario (camera re-framed, flight restarted).
+    pub fn set_scenario(&mut self, scenario: Scenario) {
+        match Simulation::new(&scenario) {
+            Ok(sim) => {
+                self.camera = Self::home_camera(&scenario);
+                self.sim = sim;
+                self.applied = Applied::of(&scenario);
+                self.loaded = scenario.clone();
+                self.edited = scenario;
+                self.accumulator_s = 0.0;
+                self.plots_frozen_at = None;
+                self.field_text.clear();
+                self.say(format!("loaded {}", self.loaded.origin), false);
+            }
+            Err(e) => self.say(e.to_string(), true),
+        }
+    }
+
+    /// Load the catalog entry `index`.
+    pub fn select(&mut self, index: usize) {
+        let Some(src) = self.catalog.get(index).cloned() else {
+            return;
+        };
+        match src.load() {
+            Ok(s) => {
+                self.set_scenario(s);
+                self.selected = Some(index);
+            }
+            Err(e) => self.say(e, true),
+        }
+    }
+
+    /// Load the file (or built-in name) typed into "open file".
+    pub fn open_typed_path(&mut self) {
+        let path = self.open_path.trim().to_string();
+        if path.is_empty() {
+            self.say("type a scenario path first", true);
+            return;
+        }
+        match Scenario::load(Path::new(&path), &[]) {
+            Ok(s) => {
+                self.set_scenario(s);
+                self.selected = self.catalog.iter().position(|c| match c {
+                    ScenarioSource::File(p) => p == Path::new(&path),
+                    ScenarioSource::Builtin(n) => *n == path,
+                });
+            }
+            Err(e) => self.say(e.to_string(), true),
+        }
+    }
+
+    /// Apply a named preset to the edited values (live, without restarting).
+    pub fn apply_preset(&mut self, name: &str) {
+        let Some(p) = PRESETS.iter().find(|p| p.name == name) else {
+            self.say(format!("no preset named {name}"), true);
+            return;
+        };
+        let sets: Vec<String> = p.sets.iter().map(|s| s.to_string()).collect();
+        let result = self
+            .edited
+            .to_toml()
+            .map_err(|e| e.to_string())
+            .and_then(|text| {
+                Scenario::from_toml(&text, &self.edited.origin, &sets).map_err(|e| e.to_string())
+            });
+        match result {
+            Ok(s) => {
+                self.edited.controller = s.controller;
+                self.field_text.clear();
+                self.apply_live();
+                self.say(format!("preset {name} applied"), false);
+            }
+            Err(e) => self.say(format!("preset {name}: {e}"), true),
+        }
+    }
+
+    /// Push changed gains, controller law, model error and wind into the flight.
+    pub fn apply_live(&mut self) {
+        let now = Applied::of(&self.edited);
+        if now == self.applied {
+            return;
+        }
+        let c = &self.edited.controller;
+        let ctl = self.sim.controller_mut();
+        ctl.kind = c.kind;
+        ctl.gains = c.gains();
+        ctl.feedforward = c.feedforward;
+        ctl.integral_limit = c.integral_limit;
+        if now.model_error != self.applied.model_error {
+            self.sim.set_model_error(now.model_error);
+        }
+        if now.wind != self.applied.wind {
+            self.sim.set_wind(self.edited.sim.wind_model());
+        }
+        self.applied = now;
+    }
+
+    /// Check the edited scenario and write it as TOML to the "save as" path, atomically.
+    /// The file is read back through [`Scenario::load`] before reporting success.
+    pub fn save_as(&mut self) {
+        let path = PathBuf::from(self.save_path.trim());
+        if path.as_os_str().is_empty() {
+            self.say("type a file name to save to", true);
+            return;
+        }
+        if let Err((key, msg)) = self.edited.validate() {
+            self.say(format!("not saved: {key} {msg}"), true);
+            return;
+        }
+        let text = match self.edited.to_toml() {
+            Ok(t) => t,
+            Err(e) => return self.say(format!("not saved: {e}"), true),
+        };
+        let header = format!(
+            "# Saved from the SQuAT GUI (based on {}).\n",
+            self.loaded.origin
+        );
+        let written = crate::util::write_atomic(&path, |w| {
+            w.write_all(header.as_bytes())?;
+            w.write_all(text.as_bytes())
+        });
+        match written
+            .map_err(|e| e.to_string())
+            .and_then(|()| Scenario::load(&path, &[]).map_err(|e| e.to_string()))
+        {
+            Ok(_) => self.say(format!("saved {}", path.display()), false),
+            Err(e) => self.say(format!("{}: {e}", path.display()), true),
+        }
+    }
+
+    /// Set the time scale, clamped to [`TIME_SCALE_RANGE`]; non-finite values are refused.
+    pub fn set_time_scale(&mut self, x: f64) {
+        if x.is_finite() {
+            self.time_scale = x.clamp(TIME_SCALE_RANGE.0, TIME_SCALE_RANGE.1);
+        }
+    }
+
+    /// Frame the whole world again and stop following.
+    pub fn reset_view(&mut self) {
+        self.camera = Self::home_camera(&self.edited);
+        self.follow = false;
+    }
+
+    /// One line describing where the flight stands.
+    pub fn flight_status(&self) -> String {
+        match self.sim.stop_reason() {
+            StopReason::Running if self.playing => "flying".into(),
+            StopReason::Running => "paused".into(),
+            StopReason::Completed => "completed".into(),
+            StopReason::Diverged => "DIVERGED: press R to reset".into(),
+            StopReason::NonFinite => "state became non-finite: press R to reset".into(),
+        }
+    }
+
+    /// The end of the plotted window, s: sim time, or the frozen time while paused.
+    pub fn plot_end(&self) -> f64 {
+        self.plots_frozen_at.unwrap_or_else(|| self.sim.time())
+    }
+
+    /// Whether the controller law is PD.
+    pub fn is_pd(&self) -> bool {
+        self.edited.controller.kind == ControllerKind::Pd
+    }
+
+    /// Let the frame time steer the 3-D render scale (when automatic): down by steps when
+    /// frames are slower than `target_ms`, back up when well under it.
+    pub fn adapt_render_scale(&mut self, target_ms: f64) {
+        if !self.auto_render_scale || self.frames.frames < 10 || self.frames.frames % 15 != 0 {
+            return;
+        }
+        let ms = self.frames.frame_ms;
+        if ms > target_ms * 1.1 {
+            self.render_scale = (self.render_scale - 0.1).max(0.5);
+        } else if ms < target_ms * 0.6 {
+            self.render_scale = (self.render_scale + 0.1).min(1.0);
+        }
+    }
+}
