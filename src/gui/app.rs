@@ -133,6 +133,10 @@ impl GuiApp {
 }
 
 impl eframe::App for GuiApp {
+    fn clear_color(&self, visuals: &egui::Visuals) -> [f32; 4] {
+        visuals.panel_fill.to_normalized_gamma_f32()
+    }
+
     fn ui(&mut self, ui: &mut egui::Ui, _frame: &mut eframe::Frame) {
         let now = Instant::now();
         if self.first_frame_ms.is_none() {
@@ -224,6 +228,7 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
             .with_resizable(!screenshot_mode),
         renderer: eframe::Renderer::Wgpu,
         wgpu_options,
+        dithering: std::env::var_os("SQUAT_DITHER").is_some(),
         ..Default::default()
     };
     let msaa = opts.msaa;
@@ -235,11 +240,22 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
                 .wgpu_render_state
                 .as_ref()
                 .ok_or("eframe started without a wgpu render state")?;
+            if screenshot_mode {
+                let info = rs.adapter.get_info();
+                eprintln!(
+                    "adapter: {} ({:?}, {}); surface format {:?}",
+                    info.name, info.backend, info.driver_info, rs.target_format
+                );
+            }
             let resources = ViewResources::new(&rs.device, rs.target_format, msaa);
             rs.renderer.write().callback_resources.insert(resources);
             cc.egui_ctx.set_visuals(egui::Visuals::light());
             // Windows and areas appear at once (a fade-in would show in screenshots).
             cc.egui_ctx.all_styles_mut(|s| s.animation_time = 0.0);
+            if std::env::var_os("SQUAT_NOFEATHER").is_some() {
+                cc.egui_ctx
+                    .tessellation_options_mut(|o| o.feathering = false);
+            }
             Ok(Box::new(GuiApp {
                 state,
                 cache: SceneCache::default(),

@@ -14,7 +14,7 @@ use crate::scenario::PRESETS;
 use crate::sim::{Sample, Simulation};
 
 /// At most this many telemetry rows are handed to the plots per frame.
-const MAX_PLOT_ROWS: usize = 1000;
+const MAX_PLOT_ROWS: usize = 300;
 
 /// One decimated telemetry row for the plots.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -535,7 +535,9 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
     let n_plots = if stats.is_some() { 5.0 } else { 4.0 };
     let h = ((ui.available_height() - n_plots * 22.0) / n_plots).max(40.0);
     ui.spacing_mut().item_spacing.y = 2.0;
-    telemetry_plots(ui, &rows, h, "squat-gui");
+    if std::env::var_os("SQUAT_NOPLOTS").is_none() {
+        telemetry_plots(ui, &rows, h, "squat-gui");
+    }
     if let Some(stats) = stats {
         ui.label(RichText::new("MPC solve time [ms]").small().strong());
         let from = stats.solve_ms.len().saturating_sub(300);
@@ -667,7 +669,9 @@ pub fn show(
         .exact_size(left_w)
         .resizable(false)
         .show(ui, |ui| {
-            egui::ScrollArea::vertical().show(ui, |ui| controls(ui, state));
+            if std::env::var_os("SQUAT_NOPANEL").is_none() {
+                egui::ScrollArea::vertical().show(ui, |ui| controls(ui, state));
+            }
         });
     egui::Panel::right("squat-plots")
         .exact_size(right_w)
@@ -677,6 +681,10 @@ pub fn show(
         let rect = ui.available_rect_before_wrap();
         let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
         state.widget_rects.insert("view".into(), rect);
+        state.view_aspect = (rect.width() / rect.height().max(1.0)) as f64;
+        if state.reframe {
+            state.reset_view();
+        }
         camera_input(ui, &response, state);
         paint_view(ui, rect, state);
         hud_overlay(ui, rect, state);

@@ -133,6 +133,22 @@ impl FrameStats {
     }
 }
 
+/// A camera looking at the centre of `s`'s world from above a corner, far enough that the
+/// whole box fits a view of aspect `aspect` (width / height) both ways.
+pub fn home_camera(s: &Scenario, aspect: f64) -> Camera {
+    let w = s.world();
+    let mut c = Camera::framing(&w.bounds_min, &w.bounds_max);
+    let aspect = if aspect.is_finite() && aspect > 0.05 {
+        aspect
+    } else {
+        1.0
+    };
+    let radius = ((w.bounds_max - w.bounds_min) * 0.5).norm().max(0.5);
+    let half_fov_x = (aspect * (c.fov_y * 0.5).tan()).atan();
+    c.distance = c.distance.max(radius / half_fov_x.sin() * 0.82);
+    c
+}
+
 /// The whole application state.
 pub struct AppState {
     /// Scenarios the picker offers.
@@ -159,6 +175,11 @@ pub struct AppState {
     pub camera: Camera,
     /// Keep the camera's target on the drone.
     pub follow: bool,
+    /// Width / height of the 3-D view, updated by the panel every frame.
+    pub view_aspect: f64,
+    /// Set when the camera should frame the whole world again at the next frame (after
+    /// the layout has given the view its aspect).
+    pub reframe: bool,
     /// Trail colouring.
     pub trail: TrailColor,
     /// Draw obstacles translucent.
@@ -209,7 +230,7 @@ impl AppState {
             ScenarioSource::Builtin(n) => *n == scenario.origin,
             ScenarioSource::File(p) => p.display().to_string() == scenario.origin,
         });
-        let camera = Self::home_camera(&scenario);
+        let camera = home_camera(&scenario, 16.0 / 9.0);
         Ok(Self {
             catalog,
             selected,
@@ -224,6 +245,8 @@ impl AppState {
             accumulator_s: 0.0,
             camera,
             follow: false,
+            view_aspect: 16.0 / 9.0,
+            reframe: true,
             trail: TrailColor::Speed,
             see_through: false,
             render_scale: 1.0,
@@ -235,11 +258,6 @@ impl AppState {
             field_text: BTreeMap::new(),
             widget_rects: BTreeMap::new(),
         })
-    }
-
-    fn home_camera(s: &Scenario) -> Camera {
-        let w = s.world();
-        Camera::framing(&w.bounds_min, &w.bounds_max)
     }
 
     /// Report a message in the status line.
@@ -321,7 +339,7 @@ impl AppState {
     pub fn set_scenario(&mut self, scenario: Scenario) {
         match Simulation::new(&scenario) {
             Ok(sim) => {
-                self.camera = Self::home_camera(&scenario);
+                self.reframe = true;
                 self.sim = sim;
                 self.applied = Applied::of(&scenario);
                 self.loaded = scenario.clone();
@@ -456,8 +474,9 @@ impl AppState {
 
     /// Frame the whole world again and stop following.
     pub fn reset_view(&mut self) {
-        self.camera = Self::home_camera(&self.edited);
+        self.camera = home_camera(&self.edited, self.view_aspect);
         self.follow = false;
+        self.reframe = false;
     }
 
     /// One line describing where the flight stands.
