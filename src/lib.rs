@@ -18,4 +18,5 @@ pub mod world;
 pub mod scenario;
 pub mod sim;
 pub mod util;
+pub mod export;
 pub mod gui;

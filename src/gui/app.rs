@@ -6,9 +6,9 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use super::panel;
-use super::scene::SceneCache;
 use super::state::AppState;
 use super::viewport::{ViewCallback, ViewResources};
+use crate::render::{SceneBuilder, SceneOptions};
 use crate::scenario::Scenario;
 
 /// Frame time the automatic 3-D render scale aims under, ms.
@@ -61,7 +61,8 @@ struct Shot {
 
 struct GuiApp {
     state: AppState,
-    cache: SceneCache,
+    scenes: SceneBuilder,
+    scenes_generation: u64,
     shot: Option<Shot>,
     started: Instant,
     first_frame_ms: Option<f64>,
@@ -117,13 +118,18 @@ impl GuiApp {
         }
     }
 
-    fn paint_view(cache: &mut SceneCache, ui: &mut egui::Ui, rect: egui::Rect, state: &AppState) {
+    fn paint_view(
+        scenes: &mut SceneBuilder,
+        ui: &mut egui::Ui,
+        rect: egui::Rect,
+        state: &AppState,
+    ) {
         let ppp = ui.ctx().pixels_per_point();
         let scale = state.render_scale.clamp(0.25, 1.0);
         let w = (rect.width() * ppp * scale).round().max(1.0) as u32;
         let h = (rect.height() * ppp * scale).round().max(1.0) as u32;
         let cb = ViewCallback {
-            scene: Arc::new(cache.build(state)),
+            scene: Arc::new(scenes.build(&state.sim, &scene_options(state))),
             camera: state.camera,
             size_px: [w, h],
         };
@@ -151,14 +157,27 @@ impl eframe::App for GuiApp {
         };
         self.state.advance(dt);
         self.state.adapt_render_scale(TARGET_FRAME_MS);
-        let cache = &mut self.cache;
+        if self.scenes_generation != self.state.flight_generation {
+            self.scenes.reset();
+            self.scenes_generation = self.state.flight_generation;
+        }
+        let scenes = &mut self.scenes;
         panel::show(ui, &mut self.state, &mut |ui, rect, state| {
-            Self::paint_view(cache, ui, rect, state)
+            Self::paint_view(scenes, ui, rect, state)
         });
         self.screenshot_step(ui.ctx());
         if self.state.playing || self.shot.is_some() {
             ui.ctx().request_repaint();
         }
+    }
+}
+
+/// The scene options the view settings of `state` ask for.
+fn scene_options(state: &AppState) -> SceneOptions {
+    SceneOptions {
+        see_through: state.see_through,
+        trail: state.trail,
+        ..SceneOptions::default()
     }
 }
 
@@ -258,7 +277,8 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
             }
             Ok(Box::new(GuiApp {
                 state,
-                cache: SceneCache::default(),
+                scenes: SceneBuilder::new(),
+                scenes_generation: 0,
                 shot,
                 started,
                 first_frame_ms: None,

@@ -4,8 +4,8 @@
 //! - [`state`]: the plain application state and every action the panel offers;
 //! - [`panel`]: the egui code (controls, plots, HUD, camera input, shortcuts) as ordinary
 //!   functions over that state, testable on a plain `egui::Context`;
-//! - [`scene`]: the frame's [`crate::render::Scene`] from the flight and the view options;
-//! - [`viewport`]: the egui_wgpu paint callback that draws the scene offscreen with
+//! - [`viewport`]: the egui_wgpu paint callback that draws the frame's scene (built by
+//!   [`crate::render::SceneBuilder`]) offscreen with
 //!   [`crate::render::SceneRenderer`] and blits it into the window;
 //! - [`app`]: the eframe glue, [`run`] and screenshot mode.
 //!
@@ -14,7 +14,6 @@
 
 pub mod app;
 pub mod panel;
-pub mod scene;
 pub mod state;
 pub mod viewport;
 

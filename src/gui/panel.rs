@@ -7,11 +7,13 @@ use std::ops::RangeInclusive;
 use egui::{Color32, RichText};
 use egui_plot::{Line, Plot, PlotPoints};
 
-use super::state::{AppState, Status, TIME_SCALE_RANGE, TrailColor};
+use super::state::{AppState, Status, TIME_SCALE_RANGE};
 use crate::control::ControllerKind;
-use crate::render::overlay::{Hud, TelemetryRow, hud, telemetry_plots};
+use crate::render::TrailColoring;
+use crate::render::hud_from_sim;
+use crate::render::overlay::{TelemetryRow, hud, telemetry_plots};
 use crate::scenario::PRESETS;
-use crate::sim::{Sample, Simulation};
+use crate::sim::Sample;
 
 /// At most this many telemetry rows are handed to the plots per frame.
 const MAX_PLOT_ROWS: usize = 300;
@@ -71,38 +73,6 @@ pub fn plot_rows(samples: &[Sample], end_s: f64, window_s: f64, max_rows: usize)
         rows.push(PlotRow::from(last));
     }
     rows
-}
-
-/// The HUD figures of a flight.
-pub fn hud_of(sim: &Simulation) -> Hud {
-    let st = sim.state();
-    let clearance_m = sim.last_sample().map_or_else(
-        || sim.world().nearest(&st.p).0 - sim.vehicle().collision_radius_m,
-        |s| s.clearance_m,
-    );
-    let solver_status = match sim.planner_stats() {
-        None => "fixed trajectory".to_string(),
-        Some(p) => {
-            let last = p
-                .solve_ms
-                .last()
-                .map_or(String::new(), |ms| format!(", last {ms:.1} ms"));
-            let stop = p
-                .stop_reason
-                .map_or(String::new(), |r| format!(", stopped: {r}"));
-            format!(
-                "MPC {} solves, {} failed{last}{stop}",
-                p.replans, p.failed_solves
-            )
-        }
-    };
-    Hud {
-        t_s: sim.time(),
-        speed_mps: st.v.norm(),
-        clearance_m,
-        solver_status,
-        collided: sim.collided(),
-    }
 }
 
 /// Format a number for an entry field.
@@ -243,11 +213,7 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
     section(ui, "Flight");
     ui.horizontal(|ui| {
         let play = ui
-            .button(if state.playing {
-                "⏸ Pause"
-            } else {
-                "▶ Play"
-            })
+            .button(if state.playing { "Pause" } else { "Play" })
             .on_hover_text("Space");
         state.widget_rects.insert("play".into(), play.rect);
         if play.clicked() {
@@ -261,7 +227,7 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
             state.single_step();
         }
         let reset = ui
-            .button("⟲ Reset")
+            .button("Reset")
             .on_hover_text("R: restart the flight with the current values");
         state.widget_rects.insert("reset".into(), reset.rect);
         if reset.clicked() {
@@ -482,8 +448,8 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
     });
     ui.horizontal(|ui| {
         ui.label("trail:");
-        ui.radio_value(&mut state.trail, TrailColor::Speed, "speed");
-        ui.radio_value(&mut state.trail, TrailColor::Error, "error");
+        ui.radio_value(&mut state.trail, TrailColoring::Speed, "speed");
+        ui.radio_value(&mut state.trail, TrailColoring::Error, "error");
     });
     ui.checkbox(&mut state.see_through, "see-through obstacles");
     ui.horizontal(|ui| {
@@ -620,7 +586,7 @@ fn hud_overlay(ui: &egui::Ui, rect: egui::Rect, state: &AppState) {
         .interactable(false)
         .show(ui.ctx(), |ui| {
             frame.show(ui, |ui| {
-                hud(ui, &hud_of(&state.sim));
+                hud(ui, &hud_from_sim(&state.sim));
                 let mono = |s: String| RichText::new(s).monospace();
                 ui.label(mono(format!(
                     "frame {:6.1} ms {:5.0} FPS",

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use crate::control::ControllerKind;
-use crate::render::Camera;
+use crate::render::{Camera, TrailColoring};
 use crate::scenario::{BUILTIN, PRESETS, Scenario};
 use crate::sim::{Simulation, StopReason};
 
@@ -65,16 +65,6 @@ pub fn scenario_catalog(dir: &Path) -> Vec<ScenarioSource> {
         list.extend(files.into_iter().map(ScenarioSource::File));
     }
     list
-}
-
-/// How the flown trail is coloured.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub enum TrailColor {
-    /// By speed.
-    #[default]
-    Speed,
-    /// By position error.
-    Error,
 }
 
 /// A status line shown under the panel.
@@ -145,7 +135,7 @@ pub fn home_camera(s: &Scenario, aspect: f64) -> Camera {
     };
     let radius = ((w.bounds_max - w.bounds_min) * 0.5).norm().max(0.5);
     let half_fov_x = (aspect * (c.fov_y * 0.5).tan()).atan();
-    c.distance = c.distance.max(radius / half_fov_x.sin() * 0.82);
+    c.distance = c.distance.max(radius / half_fov_x.sin() * 0.95);
     c
 }
 
@@ -181,7 +171,7 @@ pub struct AppState {
     /// the layout has given the view its aspect).
     pub reframe: bool,
     /// Trail colouring.
-    pub trail: TrailColor,
+    pub trail: TrailColoring,
     /// Draw obstacles translucent.
     pub see_through: bool,
     /// Resolution of the 3-D view relative to the window's pixels, in (0.25, 1].
@@ -192,6 +182,8 @@ pub struct AppState {
     pub plot_window_s: f64,
     /// Frozen plot end time while the plots are paused.
     pub plots_frozen_at: Option<f64>,
+    /// Counts flight restarts and scenario changes (the host drops its caches on a change).
+    pub flight_generation: u64,
     /// Last status message.
     pub status: Option<Status>,
     /// Frame timing.
@@ -247,12 +239,13 @@ impl AppState {
             follow: false,
             view_aspect: 16.0 / 9.0,
             reframe: true,
-            trail: TrailColor::Speed,
+            trail: TrailColoring::Speed,
             see_through: false,
             render_scale: 1.0,
             auto_render_scale: true,
             plot_window_s: 10.0,
             plots_frozen_at: None,
+            flight_generation: 0,
             status: None,
             frames: FrameStats::default(),
             field_text: BTreeMap::new(),
@@ -319,6 +312,7 @@ impl AppState {
         match Simulation::new(&self.edited) {
             Ok(sim) => {
                 self.sim = sim;
+                self.flight_generation += 1;
                 self.applied = Applied::of(&self.edited);
                 self.accumulator_s = 0.0;
                 self.plots_frozen_at = None;
@@ -341,6 +335,7 @@ impl AppState {
             Ok(sim) => {
                 self.reframe = true;
                 self.sim = sim;
+                self.flight_generation += 1;
                 self.applied = Applied::of(&scenario);
                 self.loaded = scenario.clone();
                 self.edited = scenario;

@@ -40,18 +40,33 @@ pub struct Hud {
 }
 
 /// At most this many points per plotted line; longer series are decimated evenly.
-const MAX_PLOT_POINTS: usize = 800;
+const MAX_PLOT_POINTS: usize = 500;
 
 fn series<S: TelemetryRow>(rows: &[S], f: impl Fn(&S) -> f64) -> PlotPoints<'static> {
     let step = rows.len().div_ceil(MAX_PLOT_POINTS).max(1);
     let mut pts: Vec<[f64; 2]> = rows.iter().step_by(step).map(|r| [r.t_s(), f(r)]).collect();
     // Always include the latest sample so the plot reaches the current time.
     if let Some(last) = rows.last()
-        && (rows.len() - 1) % step != 0
+        && !(rows.len() - 1).is_multiple_of(step)
     {
         pts.push([last.t_s(), f(last)]);
     }
     PlotPoints::new(pts)
+}
+
+/// A short axis label: `0`, `12`, `0.25`, `3e-6`.
+fn compact(v: f64) -> String {
+    let a = v.abs();
+    if a < 1e-12 {
+        "0".to_string()
+    } else if !(1e-2..1e4).contains(&a) {
+        format!("{v:.0e}")
+    } else if a >= 10.0 {
+        format!("{v:.0}")
+    } else {
+        let s = format!("{v:.2}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
 }
 
 /// Draw the four telemetry plots stacked vertically, each `plot_height` points high, over
@@ -72,7 +87,8 @@ pub fn telemetry_plots<S: TelemetryRow>(
             .allow_double_click_reset(false)
             .show_x(false)
             .show_y(false)
-            .y_axis_min_width(2.0)
+            .y_axis_min_width(28.0)
+            .y_axis_formatter(|mark, _range| compact(mark.value))
             .include_y(0.0)
     };
     ui.label(egui::RichText::new("position error [m]").small().strong());
@@ -170,6 +186,8 @@ pub fn overlay_layout<S: TelemetryRow>(ui: &mut egui::Ui, h: &Hud, rows: &[S]) {
 pub struct OverlayRenderer {
     ctx: egui::Context,
     renderer: egui_wgpu::Renderer,
+    /// Screen size of the previous paint; a new size re-runs the layout pass.
+    last_size: Option<[u32; 2]>,
 }
 
 impl OverlayRenderer {
@@ -183,12 +201,17 @@ impl OverlayRenderer {
             target_format,
             egui_wgpu::RendererOptions::PREDICTABLE,
         );
-        Self { ctx, renderer }
+        Self {
+            ctx,
+            renderer,
+            last_size: None,
+        }
     }
 
     /// Run `ui_fn` and paint its output over `target` (loaded, not cleared). `t_s` is the
-    /// time given to egui (use sim time, never wall time). Runs the egui pass twice so
-    /// layouts that size themselves from the previous pass settle.
+    /// time given to egui (use sim time, never wall time). The first paint at a size runs
+    /// the egui pass twice so layouts that size themselves from the previous pass settle;
+    /// later paints run it once (the previous frame's layout is already settled).
     #[allow(clippy::too_many_arguments)]
     pub fn paint(
         &mut self,
@@ -207,7 +230,9 @@ impl OverlayRenderer {
         );
         let mut output = None;
         let mut to_free = Vec::new();
-        for _ in 0..2 {
+        let passes = if self.last_size == Some(size_px) { 1 } else { 2 };
+        self.last_size = Some(size_px);
+        for _ in 0..passes {
             let mut raw = egui::RawInput {
                 screen_rect: Some(screen),
                 time: Some(t_s),
@@ -228,7 +253,7 @@ impl OverlayRenderer {
             to_free.extend(out.textures_delta.free.iter().copied());
             output = Some(out);
         }
-        let out = output.expect("two passes ran");
+        let out = output.expect("at least one pass ran");
         let jobs = self.ctx.tessellate(out.shapes, out.pixels_per_point);
         let screen_desc = egui_wgpu::ScreenDescriptor {
             size_in_pixels: size_px,
@@ -298,5 +323,14 @@ mod tests {
         assert!(pts.len() <= MAX_PLOT_POINTS + 1, "{}", pts.len());
         let last = pts.last().unwrap();
         assert!((last.x - 20.0).abs() < 1e-9 && (last.y - 40.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn axis_labels_are_compact() {
+        assert_eq!(compact(0.0), "0");
+        assert_eq!(compact(0.25), "0.25");
+        assert_eq!(compact(2.0), "2");
+        assert_eq!(compact(150.0), "150");
+        assert_eq!(compact(-0.000002), "-2e-6");
     }
 }
