@@ -247,7 +247,8 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
             .with_resizable(!screenshot_mode),
         renderer: eframe::Renderer::Wgpu,
         wgpu_options,
-        dithering: std::env::var_os("SQUAT_DITHER").is_some(),
+        // Dithering costs a noise evaluation per pixel, which a software rasteriser feels.
+        dithering: false,
         ..Default::default()
     };
     let msaa = opts.msaa;
@@ -271,10 +272,6 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
             cc.egui_ctx.set_visuals(egui::Visuals::light());
             // Windows and areas appear at once (a fade-in would show in screenshots).
             cc.egui_ctx.all_styles_mut(|s| s.animation_time = 0.0);
-            if std::env::var_os("SQUAT_NOFEATHER").is_some() {
-                cc.egui_ctx
-                    .tessellation_options_mut(|o| o.feathering = false);
-            }
             Ok(Box::new(GuiApp {
                 state,
                 scenes: SceneBuilder::new(),

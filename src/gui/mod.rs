@@ -4,6 +4,7 @@
 //! - [`state`]: the plain application state and every action the panel offers;
 //! - [`panel`]: the egui code (controls, plots, HUD, camera input, shortcuts) as ordinary
 //!   functions over that state, testable on a plain `egui::Context`;
+//! - [`plots`]: the seeds' four plots and the MPC solve times over a rolling window;
 //! - [`viewport`]: the egui_wgpu paint callback that draws the frame's scene (built by
 //!   [`crate::render::SceneBuilder`]) offscreen with
 //!   [`crate::render::SceneRenderer`] and blits it into the window;
@@ -14,6 +15,7 @@
 
 pub mod app;
 pub mod panel;
+pub mod plots;
 pub mod state;
 pub mod viewport;
 

@@ -5,75 +5,17 @@
 use std::ops::RangeInclusive;
 
 use egui::{Color32, RichText};
-use egui_plot::{Line, Plot, PlotPoints};
 
+use super::plots::{plot_rows, seed_plots, solve_time_plot};
 use super::state::{AppState, Status, TIME_SCALE_RANGE};
 use crate::control::ControllerKind;
 use crate::render::TrailColoring;
 use crate::render::hud_from_sim;
-use crate::render::overlay::{TelemetryRow, hud, telemetry_plots};
+use crate::render::overlay::hud;
 use crate::scenario::PRESETS;
-use crate::sim::Sample;
 
-/// At most this many telemetry rows are handed to the plots per frame.
+/// At most this many telemetry rows are drawn per plot line (a plot is ~300 px wide).
 const MAX_PLOT_ROWS: usize = 300;
-
-/// One decimated telemetry row for the plots.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PlotRow {
-    t_s: f64,
-    position_error_m: f64,
-    attitude_error_rad: f64,
-    moment_nm: [f64; 3],
-    thrust_n: f64,
-}
-
-impl From<&Sample> for PlotRow {
-    fn from(s: &Sample) -> Self {
-        let m = s.input.moment_body_nm;
-        Self {
-            t_s: s.t_s,
-            position_error_m: s.position_error_m,
-            attitude_error_rad: s.attitude_error_rad,
-            moment_nm: [m.x, m.y, m.z],
-            thrust_n: s.input.thrust_n,
-        }
-    }
-}
-
-impl TelemetryRow for PlotRow {
-    fn t_s(&self) -> f64 {
-        self.t_s
-    }
-    fn position_error_m(&self) -> f64 {
-        self.position_error_m
-    }
-    fn attitude_error_rad(&self) -> f64 {
-        self.attitude_error_rad
-    }
-    fn moment_nm(&self) -> [f64; 3] {
-        self.moment_nm
-    }
-    fn thrust_n(&self) -> f64 {
-        self.thrust_n
-    }
-}
-
-/// The telemetry rows with `end − window < t ≤ end`, decimated evenly to at most
-/// `max_rows` (the newest row always kept). Plots follow sim time, whatever the frame rate.
-pub fn plot_rows(samples: &[Sample], end_s: f64, window_s: f64, max_rows: usize) -> Vec<PlotRow> {
-    let lo = samples.partition_point(|s| s.t_s < end_s - window_s);
-    let hi = samples.partition_point(|s| s.t_s <= end_s);
-    let slice = &samples[lo..hi.max(lo)];
-    let step = slice.len().div_ceil(max_rows.max(1)).max(1);
-    let mut rows: Vec<PlotRow> = slice.iter().step_by(step).map(PlotRow::from).collect();
-    if let Some(last) = slice.last()
-        && (slice.len() - 1) % step != 0
-    {
-        rows.push(PlotRow::from(last));
-    }
-    rows
-}
 
 /// Format a number for an entry field.
 fn fmt_num(x: f64) -> String {
@@ -124,7 +66,7 @@ fn number_row(
         *value = *spec.range.start();
     }
     ui.horizontal(|ui| {
-        ui.add_sized([64.0, 18.0], egui::Label::new(spec.label).truncate())
+        ui.add_sized([72.0, 18.0], egui::Label::new(spec.label).truncate())
             .on_hover_text(spec.hint);
         let id = egui::Id::unique(("squat-num", spec.key));
         let text_w = 58.0;
@@ -344,6 +286,28 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
         });
     }
 
+    section(ui, "Presets");
+    ui.horizontal_wrapped(|ui| {
+        for p in PRESETS {
+            let b = ui.button(p.name).on_hover_text(format!(
+                "{}\n{}",
+                p.description,
+                p.sets.join("  ")
+            ));
+            state
+                .widget_rects
+                .insert(format!("preset.{}", p.name), b.rect);
+            if b.clicked() {
+                state.apply_preset(p.name);
+            }
+        }
+    });
+    let rv = ui.button("Reset to scenario values");
+    state.widget_rects.insert("reset_values".into(), rv.rect);
+    if rv.clicked() {
+        state.reset_values();
+    }
+
     section(ui, "Disturbances");
     let mut pct = state.edited.sim.model_error * 100.0;
     let spec = NumSpec {
@@ -401,28 +365,6 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
                 RichText::new("no planner in this scenario (fixed reference trajectory)").weak(),
             );
         }
-    }
-
-    section(ui, "Presets");
-    ui.horizontal_wrapped(|ui| {
-        for p in PRESETS {
-            let b = ui.button(p.name).on_hover_text(format!(
-                "{}\n{}",
-                p.description,
-                p.sets.join("  ")
-            ));
-            state
-                .widget_rects
-                .insert(format!("preset.{}", p.name), b.rect);
-            if b.clicked() {
-                state.apply_preset(p.name);
-            }
-        }
-    });
-    let rv = ui.button("Reset to scenario values");
-    state.widget_rects.insert("reset_values".into(), rv.rect);
-    if rv.clicked() {
-        state.reset_values();
     }
 
     section(ui, "Save as scenario");
@@ -491,38 +433,21 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
             state.plots_frozen_at = paused.then(|| state.sim.time());
         }
     });
+    let end = state.plot_end();
     let rows = plot_rows(
         state.sim.telemetry(),
-        state.plot_end(),
+        end,
         state.plot_window_s,
         MAX_PLOT_ROWS,
     );
     let stats = state.sim.planner_stats();
     let n_plots = if stats.is_some() { 5.0 } else { 4.0 };
-    let h = ((ui.available_height() - n_plots * 22.0) / n_plots).max(40.0);
+    let h = ((ui.available_height() - n_plots * 20.0) / n_plots).max(40.0);
     ui.spacing_mut().item_spacing.y = 2.0;
-    if std::env::var_os("SQUAT_NOPLOTS").is_none() {
-        telemetry_plots(ui, &rows, h, "squat-gui");
-    }
+    let x0 = (end - state.plot_window_s).max(0.0);
+    seed_plots(ui, &rows, [x0, x0 + state.plot_window_s], h);
     if let Some(stats) = stats {
-        ui.label(RichText::new("MPC solve time [ms]").small().strong());
-        let from = stats.solve_ms.len().saturating_sub(300);
-        let pts: Vec<[f64; 2]> = stats.solve_ms[from..]
-            .iter()
-            .enumerate()
-            .map(|(i, ms)| [(from + i) as f64, *ms])
-            .collect();
-        Plot::new("squat-gui-solve")
-            .height(h)
-            .allow_drag(false)
-            .allow_zoom(false)
-            .allow_scroll(false)
-            .include_y(0.0)
-            .show(ui, |p| {
-                p.line(
-                    Line::new("solve", PlotPoints::new(pts)).color(Color32::from_rgb(20, 150, 150)),
-                );
-            });
+        solve_time_plot(ui, &stats.solve_ms, h);
     }
 }
 
@@ -631,17 +556,20 @@ pub fn show(
 ) {
     shortcuts(ui.ctx(), state);
     let (left_w, right_w) = panel_widths(ui.available_width());
+    // The panels paint no background of their own: the window's clear colour is the panel
+    // colour (see `app`). Big filled rectangles are what a software rasteriser pays for.
+    let frame = egui::Frame::side_top_panel(ui.style()).fill(Color32::TRANSPARENT);
     egui::Panel::left("squat-controls")
         .exact_size(left_w)
         .resizable(false)
+        .frame(frame)
         .show(ui, |ui| {
-            if std::env::var_os("SQUAT_NOPANEL").is_none() {
-                egui::ScrollArea::vertical().show(ui, |ui| controls(ui, state));
-            }
+            egui::ScrollArea::vertical().show(ui, |ui| controls(ui, state));
         });
     egui::Panel::right("squat-plots")
         .exact_size(right_w)
         .resizable(false)
+        .frame(frame)
         .show(ui, |ui| plots(ui, state));
     egui::CentralPanel::no_frame().show(ui, |ui| {
         let rect = ui.available_rect_before_wrap();

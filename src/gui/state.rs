@@ -284,7 +284,8 @@ impl AppState {
             self.sim.step();
             self.accumulator_s -= period;
             steps += 1;
-            if steps % 32 == 0 && start.elapsed() > STEP_BUDGET {
+            // Checked every step: one step may be a slow planner solve.
+            if start.elapsed() > STEP_BUDGET {
                 self.accumulator_s = 0.0;
                 break;
             }

@@ -1,0 +1,441 @@
+//! The GUI: its panel driven headlessly on a plain `egui::Context` (sliders, typed values,
+//! presets, saving, keys, divergence and reset), and the real window under `xvfb-run` in
+//! screenshot mode.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use egui::{Event, Key, Modifiers, PointerButton, Pos2, RawInput, Rect, pos2, vec2};
+use squat::gui::AppState;
+use squat::gui::panel;
+use squat::scenario::Scenario;
+use squat::sim::StopReason;
+
+/// Runs frames of the GUI's panel on a plain egui context, with no window and no GPU.
+struct Harness {
+    ctx: egui::Context,
+    state: AppState,
+    t: f64,
+}
+
+impl Harness {
+    fn new() -> Self {
+        let scenario = Scenario::builtin("warehouse", &[]).unwrap();
+        let state = AppState::new(scenario, Path::new("scenarios")).unwrap();
+        let ctx = egui::Context::default();
+        ctx.all_styles_mut(|s| s.animation_time = 0.0);
+        let mut h = Self { ctx, state, t: 0.0 };
+        // Two frames so every widget has a place (and a recorded rect).
+        h.frame(vec![]);
+        h.frame(vec![]);
+        h
+    }
+
+    fn frame(&mut self, events: Vec<Event>) {
+        self.t += 1.0 / 60.0;
+        let raw = RawInput {
+            screen_rect: Some(Rect::from_min_size(Pos2::ZERO, vec2(1280.0, 1400.0))),
+            time: Some(self.t),
+            events,
+            ..Default::default()
+        };
+        let state = &mut self.state;
+        let _ = self.ctx.run_ui(raw, |ui| {
+            panel::show(ui, state, &mut |_ui, _rect, _state| {});
+        });
+        // As the app does after every frame: push the edits into the flight.
+        self.state.apply_live();
+    }
+
+    fn rect(&self, name: &str) -> Rect {
+        *self.state.widget_rects.get(name).unwrap_or_else(|| {
+            panic!(
+                "no widget named {name}: {:?}",
+                self.state.widget_rects.keys()
+            )
+        })
+    }
+
+    fn click(&mut self, name: &str) {
+        let p = self.rect(name).center();
+        self.frame(vec![Event::PointerMoved(p)]);
+        self.frame(vec![button(p, true)]);
+        self.frame(vec![button(p, false)]);
+    }
+
+    fn drag(&mut self, from: Pos2, to: Pos2) {
+        self.frame(vec![Event::PointerMoved(from)]);
+        self.frame(vec![button(from, true)]);
+        for i in 1..=5 {
+            let p = from + (to - from) * (i as f32 / 5.0);
+            self.frame(vec![Event::PointerMoved(p)]);
+        }
+        self.frame(vec![button(to, false)]);
+    }
+
+    /// Type `text` into the numeric entry `key` (replacing its content) and press Enter.
+    fn type_into(&mut self, key: &str, text: &str) {
+        self.click(&format!("{key}.text"));
+        self.state
+            .field_text
+            .insert(key.to_string(), text.to_string());
+        self.frame(vec![press(Key::Enter)]);
+        self.frame(vec![]);
+    }
+
+    fn kp_used(&self) -> f64 {
+        self.state.sim.controller().gains.kp
+    }
+}
+
+fn button(pos: Pos2, pressed: bool) -> Event {
+    Event::PointerButton {
+        pos,
+        button: PointerButton::Primary,
+        pressed,
+        modifiers: Modifiers::default(),
+    }
+}
+
+fn press(key: Key) -> Event {
+    Event::Key {
+        key,
+        physical_key: None,
+        pressed: true,
+        repeat: false,
+        modifiers: Modifiers::default(),
+    }
+}
+
+#[test]
+fn dragging_the_kp_slider_changes_the_gain_the_flight_uses() {
+    let mut h = Harness::new();
+    assert_eq!(h.kp_used(), 100.0);
+    let r = h.rect("kp.slider");
+    h.drag(r.center(), pos2(r.left() + 2.0, r.center().y));
+    let kp = h.state.edited.controller.kp;
+    assert!(kp < 5.0, "dragged to the left end, Kp = {kp}");
+    assert_eq!(
+        h.kp_used(),
+        kp,
+        "the controller in the flight uses the slider's value"
+    );
+    // Steps after the change are computed with it: the flight goes on and stays finite.
+    h.state.advance(0.05);
+    assert!(h.state.sim.state().is_finite());
+    // Dragging far past the right end clamps to the slider's maximum.
+    let r = h.rect("kp.slider");
+    h.drag(r.center(), pos2(r.right() + 500.0, r.center().y));
+    assert_eq!(h.state.edited.controller.kp, 2000.0);
+    assert_eq!(h.kp_used(), 2000.0);
+}
+
+#[test]
+fn typed_values_are_applied_clamped_or_refused() {
+    let mut h = Harness::new();
+    h.type_into("kp", "250");
+    assert_eq!(h.kp_used(), 250.0);
+    assert!(h.state.status.is_none(), "{:?}", h.state.status);
+
+    for bad in ["nan", "NaN", "inf", "-inf", "abc", ""] {
+        h.type_into("kp", bad);
+        assert_eq!(h.kp_used(), 250.0, "`{bad}` must be refused");
+        assert_eq!(h.state.edited.controller.kp, 250.0);
+        let s = h.state.status.clone().expect("a refusal is reported");
+        assert!(s.is_error && s.text.contains("Kp"), "{s:?}");
+        assert_eq!(
+            h.state.field_text["kp"], "250",
+            "the field shows the kept value again"
+        );
+    }
+
+    h.type_into("kd", "-5");
+    assert_eq!(
+        h.state.sim.controller().gains.kd,
+        0.0,
+        "negative gains clamp to 0"
+    );
+    h.type_into("lambda", "1e12");
+    assert_eq!(
+        h.state.sim.controller().gains.lambda,
+        500.0,
+        "huge values clamp to the maximum"
+    );
+    assert!(
+        h.state
+            .status
+            .as_ref()
+            .is_some_and(|s| s.text.contains("clamped"))
+    );
+
+    // Disturbances go live too.
+    h.type_into("model_error", "20");
+    assert!((h.state.edited.sim.model_error - 0.2).abs() < 1e-12);
+    h.type_into("model_error", "nan");
+    assert!((h.state.edited.sim.model_error - 0.2).abs() < 1e-12);
+    h.type_into("wind_x", "1.5");
+    assert_eq!(h.state.edited.sim.wind, [1.5, 0.0, 0.0]);
+    h.type_into("time_scale", "0");
+    assert_eq!(h.state.time_scale, 0.1);
+    h.type_into("time_scale", "1000");
+    assert_eq!(h.state.time_scale, 10.0);
+}
+
+#[test]
+fn presets_apply_with_one_click_and_reset_restores_the_scenario() {
+    let mut h = Harness::new();
+    h.click("preset.gentle");
+    let g = h.state.sim.controller().gains;
+    assert_eq!((g.kp, g.kd, g.lambda, g.k), (16.0, 8.0, 20.0, 20.0));
+    assert!(
+        h.state
+            .status
+            .as_ref()
+            .is_some_and(|s| !s.is_error && s.text.contains("gentle"))
+    );
+    h.click("reset_values");
+    let g = h.state.sim.controller().gains;
+    assert_eq!((g.kp, g.kd, g.lambda, g.k), (100.0, 20.0, 80.0, 80.0));
+}
+
+#[test]
+fn keys_play_pause_step_and_reset() {
+    let mut h = Harness::new();
+    assert!(h.state.playing);
+    h.frame(vec![press(Key::Space)]);
+    assert!(!h.state.playing);
+    let t0 = h.state.sim.time();
+    h.frame(vec![press(Key::Period)]);
+    assert!(
+        (h.state.sim.time() - t0 - h.state.sim.period()).abs() < 1e-12,
+        "one controller period"
+    );
+    h.frame(vec![press(Key::Space)]);
+    assert!(h.state.playing);
+    h.state.advance(0.05);
+    assert!(h.state.sim.time() > 0.04);
+    h.frame(vec![press(Key::R)]);
+    assert_eq!(h.state.sim.time(), 0.0);
+}
+
+#[test]
+fn a_diverging_flight_stops_itself_and_reset_recovers() {
+    let mut h = Harness::new();
+    // Seed 001's (100, 10, 20, 20) diverges on the coupled vehicle.
+    h.click("preset.seed001-sliding");
+    for _ in 0..2000 {
+        h.state.advance(0.1);
+        if h.state.sim.is_finished() {
+            break;
+        }
+    }
+    assert_eq!(h.state.sim.stop_reason(), StopReason::Diverged);
+    assert!(h.state.flight_status().contains("DIVERGED"));
+    assert!(h.state.sim.telemetry().iter().all(|s| s.state.is_finite()));
+    h.frame(vec![]); // the panel draws a diverged flight without trouble
+    h.click("preset.stable");
+    h.click("reset");
+    assert_eq!(h.state.sim.stop_reason(), StopReason::Running);
+    assert_eq!(h.state.sim.time(), 0.0);
+    h.state.advance(0.1);
+    assert!(h.state.sim.time() > 0.09);
+}
+
+#[test]
+fn the_sim_advances_by_sim_time_with_bounded_work_per_frame() {
+    let mut h = Harness::new();
+    let period = h.state.sim.period();
+    // 1/60 s at 1× is 16 or 17 controller periods of 1 ms, whatever the frame rate.
+    let mut steps = 0;
+    for _ in 0..60 {
+        steps += h.state.advance(1.0 / 60.0);
+    }
+    assert!(
+        (steps as f64 * period - 1.0).abs() <= period + 1e-9,
+        "{steps} steps for 1 s"
+    );
+    // A 10 s stall counts as at most 0.1 s (× the time scale): no spiral of catch-up.
+    h.state.set_time_scale(10.0);
+    let n = h.state.advance(10.0);
+    assert!(n as f64 * period <= 1.0 + 1e-9, "{n} steps after a stall");
+    // Garbage time deltas do nothing.
+    assert_eq!(h.state.advance(f64::NAN), 0);
+    assert_eq!(h.state.advance(-1.0), 0);
+}
+
+#[test]
+fn save_as_writes_a_scenario_that_loads_with_the_current_values() {
+    let mut h = Harness::new();
+    h.type_into("kp", "64");
+    h.type_into("wind_y", "-0.5");
+    let dir = std::env::temp_dir().join(format!("squat-gui-save-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("tuned.toml");
+    h.state.save_path = path.display().to_string();
+    h.click("save");
+    assert!(
+        h.state.status.as_ref().is_some_and(|s| !s.is_error),
+        "{:?}",
+        h.state.status
+    );
+    let back = Scenario::load(&path, &[]).unwrap();
+    assert_eq!(back.controller.kp, 64.0);
+    assert_eq!(back.sim.wind, [0.0, -0.5, 0.0]);
+    assert_eq!(back.obstacles, h.state.loaded.obstacles);
+    // And `squat run` accepts it.
+    let out = Command::new(env!("CARGO_BIN_EXE_squat"))
+        .args(["run", "--quiet", "--set", "sim.duration=0.5"])
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Saving into a folder that does not exist fails with a message, not a panic.
+    h.state.save_path = dir.join("no/such/dir/x.toml").display().to_string();
+    h.click("save");
+    assert!(h.state.status.as_ref().is_some_and(|s| s.is_error));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn opening_a_bad_path_reports_and_keeps_flying() {
+    let mut h = Harness::new();
+    h.state.open_path = "no/such/file.toml".into();
+    h.state.open_typed_path();
+    assert!(h.state.status.as_ref().is_some_and(|s| s.is_error));
+    assert_eq!(h.state.edited.name, "Warehouse");
+    h.state.open_path = "aggressive".into();
+    h.state.open_typed_path();
+    assert_ne!(h.state.edited.name, "Warehouse");
+    assert!(h.state.catalog.len() >= 2);
+}
+
+// ---- The real window under Xvfb. ----
+
+fn have(cmd: &str) -> bool {
+    Command::new("sh")
+        .arg("-c")
+        .arg(format!("command -v {cmd}"))
+        .output()
+        .is_ok_and(|o| o.status.success())
+}
+
+fn png(path: &Path) -> image::RgbaImage {
+    image::open(path)
+        .unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+        .to_rgba8()
+}
+
+/// Mean and variance of the luminance in a region.
+fn stats(img: &image::RgbaImage, x0: u32, y0: u32, x1: u32, y1: u32) -> (f64, f64) {
+    let mut v = Vec::new();
+    for y in y0..y1 {
+        for x in x0..x1 {
+            let p = img.get_pixel(x, y);
+            v.push(0.299 * p[0] as f64 + 0.587 * p[1] as f64 + 0.114 * p[2] as f64);
+        }
+    }
+    let mean = v.iter().sum::<f64>() / v.len() as f64;
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / v.len() as f64;
+    (mean, var)
+}
+
+#[test]
+fn screenshot_mode_shows_the_scene_and_the_panel() {
+    if !have("xvfb-run") {
+        if std::env::var_os("CI").is_some() {
+            panic!(
+                "xvfb-run is required in CI (apt-get install xvfb xauth mesa-vulkan-drivers libvulkan1)"
+            );
+        }
+        eprintln!(
+            "SKIPPED screenshot_mode_shows_the_scene_and_the_panel: xvfb-run is not installed"
+        );
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("squat-gui-shot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let out_png: PathBuf = dir.join("shot.png");
+    let out = Command::new("xvfb-run")
+        .args(["-a", "-s", "-screen 0 1280x800x24"])
+        .arg(env!("CARGO_BIN_EXE_squat"))
+        .args([
+            "gui",
+            "warehouse",
+            "--after-frames",
+            "10",
+            "--size",
+            "960x540",
+            "--start-at",
+            "12",
+            "--screenshot",
+        ])
+        .arg(&out_png)
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "exit {:?}\n{stderr}", out.status);
+    assert!(stderr.contains("mean frame"), "{stderr}");
+    let img = png(&out_png);
+    assert_eq!(img.dimensions(), (960, 540));
+    // Layout at 960 points: controls 0–221, plots 701–960, the 3-D view between.
+    let (view_mean, view_var) = stats(&img, 260, 80, 660, 500);
+    let (panel_mean, panel_var) = stats(&img, 4, 4, 200, 530);
+    assert!(
+        view_var > 200.0,
+        "the 3-D view is flat (variance {view_var:.1})"
+    );
+    assert!(
+        panel_var > 50.0,
+        "the panel shows nothing (variance {panel_var:.1})"
+    );
+    assert!(
+        (view_mean - panel_mean).abs() > 3.0 || (view_var - panel_var).abs() > 100.0,
+        "view and panel look alike"
+    );
+    // The obstacle's orange-brown shows in the view.
+    let brown = (260..660)
+        .flat_map(|x| (80..500).map(move |y| (x, y)))
+        .filter(|&(x, y)| {
+            let p = img.get_pixel(x, y);
+            p[0] as i32 - p[2] as i32 > 40 && p[0] > 80
+        });
+    assert!(brown.count() > 2000, "no obstacle in the view");
+    // No temp file left beside the PNG.
+    let left: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(left.is_empty());
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn gui_arguments_are_checked_before_opening_a_window() {
+    let bin = env!("CARGO_BIN_EXE_squat");
+    for args in [
+        vec!["gui", "--size", "10x10"],
+        vec!["gui", "--size", "wide"],
+        vec!["gui", "--msaa", "3"],
+        vec!["gui", "--render-scale", "0"],
+        vec!["gui", "no-such-scenario.toml"],
+        vec!["gui", "--preset", "nope"],
+        vec!["gui", "--set", "controller.kp=-1"],
+    ] {
+        let out = Command::new(bin)
+            .args(&args)
+            .env_remove("DISPLAY")
+            .env_remove("WAYLAND_DISPLAY")
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{args:?} should fail");
+        assert!(
+            !String::from_utf8_lossy(&out.stderr).trim().is_empty(),
+            "{args:?} gives no message"
+        );
+    }
+}
