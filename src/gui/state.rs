@@ -123,11 +123,14 @@ impl FrameStats {
     }
 }
 
-/// A camera looking at the centre of `s`'s world from above a corner, far enough that the
+/// A camera looking down at the centre of `s`'s world from the −y side, far enough that the
 /// whole box fits a view of aspect `aspect` (width / height) both ways.
 pub fn home_camera(s: &Scenario, aspect: f64) -> Camera {
     let w = s.world();
     let mut c = Camera::framing(&w.bounds_min, &w.bounds_max);
+    // From the −y side, a little to −x, fairly high: tall obstacles hide less of the path.
+    c.yaw = -1.9;
+    c.pitch = 1.0;
     let aspect = if aspect.is_finite() && aspect > 0.05 {
         aspect
     } else {
