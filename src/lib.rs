@@ -12,11 +12,11 @@
 
 pub mod control;
 pub mod dynamics;
-pub mod render;
-pub mod trajectory;
-pub mod world;
-pub mod scenario;
-pub mod sim;
-pub mod util;
 pub mod export;
 pub mod gui;
+pub mod render;
+pub mod scenario;
+pub mod sim;
+pub mod trajectory;
+pub mod util;
+pub mod world;
