@@ -502,7 +502,7 @@ impl AppState {
     /// Let the frame time steer the 3-D render scale (when automatic): down by steps when
     /// frames are slower than `target_ms`, back up when well under it.
     pub fn adapt_render_scale(&mut self, target_ms: f64) {
-        if !self.auto_render_scale || self.frames.frames < 10 || self.frames.frames % 15 != 0 {
+        if !self.auto_render_scale || self.frames.frames < 10 || !self.frames.frames.is_multiple_of(15) {
             return;
         }
         let ms = self.frames.frame_ms;
