@@ -89,7 +89,8 @@ fn number_row(
                 .desired_width(text_w),
         );
         rects.insert(format!("{}.text", spec.key), edit.rect);
-        if edit.lost_focus() {
+        // Leaving the field without editing it keeps the exact value (the text is rounded).
+        if edit.lost_focus() && *text != fmt_num(*value) {
             match parse_number(text, &spec.range) {
                 Ok((x, clamped)) => {
                     *value = x;
