@@ -439,3 +439,48 @@ fn gui_arguments_are_checked_before_opening_a_window() {
         );
     }
 }
+
+#[test]
+fn extreme_values_fly_or_stop_but_never_crash() {
+    let mut h = Harness::new();
+    for text in ["0", "1e9"] {
+        for key in [
+            "kp",
+            "kd",
+            "ki",
+            "lambda",
+            "k",
+            "kp_att",
+            "kd_att",
+            "model_error",
+            "wind_x",
+            "wind_y",
+            "wind_z",
+        ] {
+            h.type_into(key, text);
+        }
+        for pd in [false, true] {
+            h.state.edited.controller.kind = if pd {
+                squat::control::ControllerKind::Pd
+            } else {
+                squat::control::ControllerKind::Sliding
+            };
+            h.state.reset_flight();
+            for _ in 0..40 {
+                h.state.advance(0.1);
+                h.frame(vec![]);
+            }
+            let sim = &h.state.sim;
+            assert!(
+                sim.state().is_finite(),
+                "{text} pd={pd}: the state must stay finite"
+            );
+            assert!(
+                sim.is_finished() || sim.time() > 3.9,
+                "{text} pd={pd}: neither flying nor stopped ({:?} at {} s)",
+                sim.stop_reason(),
+                sim.time()
+            );
+        }
+    }
+}

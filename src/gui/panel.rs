@@ -399,7 +399,7 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
         ui.checkbox(&mut state.auto_render_scale, "auto");
         ui.add_enabled(
             !state.auto_render_scale,
-            egui::Slider::new(&mut state.render_scale, 0.5..=1.0).text("3-D resolution"),
+            egui::Slider::new(&mut state.render_scale, 0.25..=1.0).text("3-D resolution"),
         );
     });
 

@@ -18,6 +18,10 @@ const MAX_FRAME_DT_S: f64 = 0.1;
 /// Wall-clock budget for stepping the simulation in one frame.
 const STEP_BUDGET: Duration = Duration::from_millis(12);
 
+/// The automatic 3-D render scale goes no lower: the 3-D view is a small part of a frame's
+/// cost on a software rasteriser, and below this it looks blocky.
+const MIN_AUTO_RENDER_SCALE: f32 = 0.7;
+
 /// Allowed time-scale range (× real time).
 pub const TIME_SCALE_RANGE: (f64, f64) = (0.1, 10.0);
 
@@ -502,12 +506,15 @@ impl AppState {
     /// Let the frame time steer the 3-D render scale (when automatic): down by steps when
     /// frames are slower than `target_ms`, back up when well under it.
     pub fn adapt_render_scale(&mut self, target_ms: f64) {
-        if !self.auto_render_scale || self.frames.frames < 10 || !self.frames.frames.is_multiple_of(15) {
+        if !self.auto_render_scale
+            || self.frames.frames < 10
+            || !self.frames.frames.is_multiple_of(15)
+        {
             return;
         }
         let ms = self.frames.frame_ms;
         if ms > target_ms * 1.1 {
-            self.render_scale = (self.render_scale - 0.1).max(0.5);
+            self.render_scale = (self.render_scale - 0.1).max(MIN_AUTO_RENDER_SCALE);
         } else if ms < target_ms * 0.6 {
             self.render_scale = (self.render_scale + 0.1).min(1.0);
         }
