@@ -1,4 +1,5 @@
-// Screen-space-width ribbons: one instance per segment, six vertices per instance.
+// Screen-space-width ribbons: six vertices per segment (the segment's data repeated in each),
+// corner = vertex_index % 6.
 // Each segment is expanded in pixels perpendicular to its projected direction and
 // extended by half its width at both ends so that consecutive segments join without gaps.
 
@@ -6,11 +7,26 @@ struct Globals {
     view_proj: mat4x4<f32>,
     eye: vec4<f32>,
     light_dir: vec4<f32>,
-    // x, y: viewport size in pixels; z: near plane distance; w: unused.
+    // x, y: viewport size in pixels; z: near plane distance; w: 1 to encode the output
+    // to sRGB in the shader (the target is not an sRGB format), 0 otherwise.
     viewport: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> globals: Globals;
+
+// Linear to sRGB transfer function, for targets that are not sRGB formats.
+fn encode_srgb(c: vec3<f32>) -> vec3<f32> {
+    let lo = c * 12.92;
+    let hi = 1.055 * pow(max(c, vec3<f32>(0.0)), vec3<f32>(1.0 / 2.4)) - 0.055;
+    return select(hi, lo, c <= vec3<f32>(0.0031308));
+}
+
+fn output(c: vec4<f32>) -> vec4<f32> {
+    if globals.viewport.w > 0.5 {
+        return vec4<f32>(encode_srgb(c.rgb), c.a);
+    }
+    return c;
+}
 
 struct SegmentIn {
     @builtin(vertex_index) vertex: u32,
@@ -59,8 +75,9 @@ fn vs_main(s: SegmentIn) -> VertexOut {
     // Corner table: (end, side) for two triangles.
     var ends = array<f32, 6>(0.0, 0.0, 1.0, 1.0, 0.0, 1.0);
     var sides = array<f32, 6>(-1.0, 1.0, -1.0, -1.0, 1.0, 1.0);
-    let end = ends[s.vertex];
-    let side = sides[s.vertex];
+    let corner = s.vertex % 6u;
+    let end = ends[corner];
+    let side = sides[corner];
     let half_w = s.p0.w * 0.5;
     var clip = a;
     var color = s.c0;
@@ -79,5 +96,5 @@ fn vs_main(s: SegmentIn) -> VertexOut {
 
 @fragment
 fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
-    return in.color;
+    return output(in.color);
 }

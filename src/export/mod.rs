@@ -36,7 +36,7 @@ pub enum CameraMode {
     /// The default framing of the whole world, fixed.
     #[default]
     Fixed,
-    /// Closer, keeping the vehicle at the centre.
+    /// Closer, the vehicle at the centre, seen from behind its recent motion.
     Follow,
     /// The default framing, circling slowly around the world's centre.
     Orbit,
@@ -90,16 +90,21 @@ pub struct RenderArgs {
     /// Multisample anti-aliasing: 1 (off) or 4.
     #[arg(long, default_value_t = 4, value_parser = parse_msaa)]
     pub msaa: u32,
-    /// Override a scenario key by its dotted path, e.g. `--set controller.kp=100` (repeatable).
+    /// Override a scenario key by its dotted path, e.g. `--set controller.kp=100` (repeatable;
+    /// applied in order, after any preset).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Apply a named gain preset (see `squat presets`).
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<String>,
     /// Print nothing but errors (no progress bar, no timing report).
     #[arg(long, short)]
     pub quiet: bool,
 }
 
 impl RenderArgs {
-    /// Arguments with the defaults of the command line for `scenario` and `out`.
+    /// Arguments with the command line's defaults for `scenario` and `out`, except that
+    /// `quiet` is on (no progress bar or report when called as a library).
     pub fn new(scenario: impl Into<PathBuf>, out: impl Into<PathBuf>) -> Self {
         Self {
             scenario: scenario.into(),
@@ -114,6 +119,7 @@ impl RenderArgs {
             duration: None,
             msaa: 4,
             set: Vec::new(),
+            preset: None,
             quiet: true,
         }
     }
@@ -228,7 +234,19 @@ struct Session {
 
 impl Session {
     fn new(args: &RenderArgs) -> Result<Self> {
-        let scenario = Scenario::load(&args.scenario, &args.set)?;
+        let mut sets = Vec::new();
+        if let Some(name) = &args.preset {
+            let p = crate::scenario::preset(name).with_context(|| {
+                let names: Vec<_> = crate::scenario::PRESETS.iter().map(|p| p.name).collect();
+                format!(
+                    "--preset {name}: no such preset (known: {})",
+                    names.join(", ")
+                )
+            })?;
+            sets.extend(p.sets.iter().map(|s| s.to_string()));
+        }
+        sets.extend(args.set.iter().cloned());
+        let scenario = Scenario::load(&args.scenario, &sets)?;
         let sim = Simulation::new(&scenario)?;
         let world = sim.world();
         let base_camera = Camera::framing(&world.bounds_min, &world.bounds_max);
@@ -268,6 +286,13 @@ impl Session {
                 c.pitch = 0.45;
                 c.yaw = chase_yaw(self.sim.telemetry(), &p, c.yaw);
             }
+        }
+        if self.overlay {
+            // The plots cover the right third: centre the world in the rest, a bit smaller.
+            let aspect = self.size[0] as f64 / self.size[1].max(1) as f64;
+            let width_over_distance = 2.0 * (c.fov_y * 0.5).tan() * aspect;
+            c.zoom(1.15);
+            c.pan(0.17 * width_over_distance, 0.0);
         }
         c
     }
@@ -436,9 +461,15 @@ pub fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimSta
         frames,
         ..Default::default()
     };
+    stats.frames = 0;
     for i in 0..frames {
         output::check_interrupted()?;
         let t = i as f64 / args.fps;
+        // Without --duration, stop after the first frame past the end of a flight that
+        // ended early (a planner reaching its goal, a divergence); with it, hold the end.
+        if args.duration.is_none() && session.sim.is_finished() && t > session.sim.time() {
+            break;
+        }
         let t0 = Instant::now();
         session.sim.run_until(t);
         let t1 = Instant::now();
@@ -449,6 +480,7 @@ pub fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimSta
         encoder.push(img)?;
         stats.sim += t1 - t0;
         stats.render += t2 - t1;
+        stats.frames += 1;
         bar.inc(1);
     }
     output::check_interrupted()?;

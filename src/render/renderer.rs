@@ -148,6 +148,8 @@ pub struct SceneRenderer {
     /// Segments drawn after the translucent meshes (the collision ring), so no halo or
     /// sensing sphere tints them.
     late_segments: Vec<Segment>,
+    /// `segments`, each repeated once per ribbon corner, as uploaded.
+    segment_vertices: Vec<Segment>,
     instance_bytes: Vec<Instance>,
     /// Clear colour (sRGB).
     pub background: Rgba,
@@ -222,9 +224,12 @@ impl SceneRenderer {
             }),
         ];
         let segment_attrs = wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4, 2 => Float32x4, 3 => Float32x4];
+        // Each segment is stored six times (one per ribbon corner) and drawn without
+        // instancing: lavapipe pays a fixed cost per instance, which made thousands of
+        // one-segment instances the most expensive part of a frame.
         let segment_buffers = [Some(wgpu::VertexBufferLayout {
             array_stride: std::mem::size_of::<Segment>() as u64,
-            step_mode: wgpu::VertexStepMode::Instance,
+            step_mode: wgpu::VertexStepMode::Vertex,
             attributes: &segment_attrs,
         })];
         let multisample = wgpu::MultisampleState {
@@ -373,6 +378,7 @@ impl SceneRenderer {
             translucent: Vec::new(),
             segments: Vec::new(),
             late_segments: Vec::new(),
+            segment_vertices: Vec::new(),
             instance_bytes: Vec::new(),
             background: [0.93, 0.94, 0.96, 1.0],
         }
@@ -418,7 +424,7 @@ impl SceneRenderer {
                 size_px[0] as f32,
                 size_px[1] as f32,
                 camera.near() as f32,
-                0.0,
+                if self.srgb_target { 0.0 } else { 1.0 },
             ],
         };
         queue.write_buffer(&self.globals_buffer, 0, bytemuck::bytes_of(&globals));
@@ -440,14 +446,24 @@ impl SceneRenderer {
             .write(device, queue, bytemuck::cast_slice(&self.instance_bytes));
         let early_segments = self.segments.len() as u32;
         self.segments.extend_from_slice(&self.late_segments);
+        let total = self.segments.len() as u32;
+        self.segment_vertices.clear();
+        for seg in &self.segments {
+            self.segment_vertices.extend_from_slice(&[*seg; 6]);
+        }
         self.segment_buffer
-            .write(device, queue, bytemuck::cast_slice(&self.segments));
+            .write(device, queue, bytemuck::cast_slice(&self.segment_vertices));
 
         let (view, resolve) = match &self.attachments.as_ref().expect("attachments").msaa_view {
             Some(msaa) => (msaa, Some(target)),
             None => (target, None),
         };
-        let bg = self.color(self.background);
+        // The clear colour is written as is: linear for an sRGB target, sRGB otherwise.
+        let bg = if self.srgb_target {
+            self.color(self.background)
+        } else {
+            self.background
+        };
         let depth_view = &self.attachments.as_ref().expect("attachments").depth_view;
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
             label: Some("squat scene"),
@@ -501,7 +517,7 @@ impl SceneRenderer {
         if early_segments > 0 {
             pass.set_pipeline(&self.line_pipeline);
             pass.set_vertex_buffer(0, self.segment_buffer.buffer.slice(..));
-            pass.draw(0..6, 0..early_segments);
+            pass.draw(0..6 * early_segments, 0..1);
         }
 
         // Translucent meshes, back to front; consecutive instances of one mesh share a draw.
@@ -528,11 +544,10 @@ impl SceneRenderer {
         }
 
         // Late ribbons, over the translucent layer.
-        let total = self.segments.len() as u32;
         if total > early_segments {
             pass.set_pipeline(&self.line_pipeline);
             pass.set_vertex_buffer(0, self.segment_buffer.buffer.slice(..));
-            pass.draw(0..6, early_segments..total);
+            pass.draw(6 * early_segments..6 * total, 0..1);
         }
     }
 
@@ -578,18 +593,15 @@ impl SceneRenderer {
         });
     }
 
-    /// Convert an sRGB scene colour to what the target expects.
+    /// Convert an sRGB scene colour to linear for shading. Shaders encode back to sRGB
+    /// themselves when the target is not an sRGB format, so both kinds look the same.
     fn color(&self, c: Rgba) -> [f32; 4] {
-        if self.srgb_target {
-            [
-                srgb_to_linear(c[0]),
-                srgb_to_linear(c[1]),
-                srgb_to_linear(c[2]),
-                c[3],
-            ]
-        } else {
-            c
-        }
+        [
+            srgb_to_linear(c[0]),
+            srgb_to_linear(c[1]),
+            srgb_to_linear(c[2]),
+            c[3],
+        ]
     }
 
     fn push_opaque(&mut self, kind: MeshKind, model: &Matrix4<f64>, color: Rgba, unlit: bool) {
@@ -831,7 +843,7 @@ impl SceneRenderer {
             let dist = (d.p - camera.eye()).norm().max(1e-6);
             h / (2.0 * dist * (camera.fov_y * 0.5).tan())
         };
-        let min_arm_px = (0.012 * size_px[1] as f64).clamp(3.0, 12.0);
+        let min_arm_px = (0.02 * size_px[1] as f64).clamp(4.0, 14.0);
         let arm = d.arm_length_m.max(1e-3).max(min_arm_px / px_per_m);
         let rot: Matrix3<f64> = *d.q.to_rotation_matrix().matrix();
         let body_model =
