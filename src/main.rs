@@ -145,16 +145,14 @@ fn parse_size(s: &str) -> Result<[u32; 2], String> {
 }
 
 fn gui(args: &GuiArgs) -> Result<(), String> {
-    let scenario = ScenarioArgs {
-        scenario: args
-            .scenario
-            .clone()
-            .unwrap_or_else(|| PathBuf::from("warehouse")),
-        sets: args.sets.clone(),
-        preset: args.preset.clone(),
-    };
     let loaded = match &args.scenario {
-        Some(_) => scenario.load()?,
+        Some(path) => ScenarioArgs {
+            scenario: path.clone(),
+            sets: args.sets.clone(),
+            preset: args.preset.clone(),
+        }
+        .load()?,
+        // The built-in, even when a file named `warehouse` lies in the current folder.
         None => {
             let mut sets = preset_sets(args.preset.as_deref())?;
             sets.extend(args.sets.iter().cloned());
