@@ -21,7 +21,9 @@ struct Harness {
 impl Harness {
     fn new() -> Self {
         let scenario = Scenario::builtin("warehouse", &[]).unwrap();
-        let state = AppState::new(scenario, Path::new("scenarios")).unwrap();
+        let mut state = AppState::new(scenario, Path::new("scenarios")).unwrap();
+        // Step counts below must not depend on how busy the test machine is.
+        state.step_budget = std::time::Duration::from_secs(10);
         let ctx = egui::Context::default();
         ctx.all_styles_mut(|s| s.animation_time = 0.0);
         let mut h = Self { ctx, state, t: 0.0 };
@@ -261,6 +263,13 @@ fn the_sim_advances_by_sim_time_with_bounded_work_per_frame() {
     // Garbage time deltas do nothing.
     assert_eq!(h.state.advance(f64::NAN), 0);
     assert_eq!(h.state.advance(-1.0), 0);
+    // Out of wall-clock budget, a frame takes one step and drops the rest of its due time
+    // (a slow step, e.g. a planner solve, never makes later frames catch up).
+    h.state.step_budget = std::time::Duration::ZERO;
+    let t0 = h.state.sim.time();
+    assert_eq!(h.state.advance(0.05), 1);
+    assert_eq!(h.state.advance(0.0), 0, "nothing carried over");
+    assert!((h.state.sim.time() - t0 - period).abs() < 1e-12);
 }
 
 #[test]

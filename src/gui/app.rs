@@ -98,10 +98,10 @@ impl GuiApp {
         if let Some(outcome) = outcome {
             if outcome.is_ok() {
                 let f = &self.state.frames;
-                let mean = f.mean_ms(5).unwrap_or(f64::NAN);
+                let mean = f.mean_ms().unwrap_or(f64::NAN);
                 let screen = ctx.content_rect().size() * ctx.pixels_per_point();
                 eprintln!(
-                    "saved {} ({}×{} px); first frame after {:.0} ms; {} frames, mean frame {:.1} ms = {:.1} FPS (frames 6..); 3-D render scale {:.2}; sim t = {:.2} s",
+                    "saved {} ({}×{} px); first frame after {:.0} ms; {} frames, mean frame {:.1} ms = {:.1} FPS (after 5 warm-up frames); 3-D render scale {:.2}; sim t = {:.2} s",
                     shot.path.display(),
                     screen.x.round(),
                     screen.y.round(),

@@ -15,8 +15,8 @@ use crate::sim::{Simulation, StopReason};
 /// turns into a burst of catch-up steps.
 const MAX_FRAME_DT_S: f64 = 0.1;
 
-/// Wall-clock budget for stepping the simulation in one frame.
-const STEP_BUDGET: Duration = Duration::from_millis(12);
+/// Default wall-clock budget for stepping the simulation in one frame.
+pub const STEP_BUDGET: Duration = Duration::from_millis(12);
 
 /// The automatic 3-D render scale goes no lower: the 3-D view is a small part of a frame's
 /// cost on a software rasteriser, and below this it looks blocky.
@@ -80,16 +80,20 @@ pub struct Status {
     pub is_error: bool,
 }
 
-/// Frame timing, for the HUD and the benchmark printout.
+/// Frame intervals left out of [`FrameStats::mean_ms`]: start-up (shader compilation,
+/// first uploads) makes the first frames slow.
+pub const WARMUP_FRAMES: u64 = 5;
+
+/// Frame timing, for the HUD and the benchmark printout (constant memory however long it runs).
 #[derive(Clone, Debug, Default)]
 pub struct FrameStats {
     last: Option<Instant>,
     /// Smoothed frame time, ms.
     pub frame_ms: f64,
-    /// Every frame interval so far, ms (the first frame has none).
-    pub intervals_ms: Vec<f64>,
     /// Frames drawn.
     pub frames: u64,
+    sum_ms: f64,
+    counted: u64,
 }
 
 impl FrameStats {
@@ -101,7 +105,11 @@ impl FrameStats {
         self.last = Some(now);
         if self.frames > 1 {
             let ms = dt * 1e3;
-            self.intervals_ms.push(ms);
+            // Interval k ends frame k + 1; the first WARMUP_FRAMES intervals are skipped.
+            if self.frames > WARMUP_FRAMES + 1 {
+                self.sum_ms += ms;
+                self.counted += 1;
+            }
             self.frame_ms = if self.frame_ms == 0.0 {
                 ms
             } else {
@@ -120,10 +128,9 @@ impl FrameStats {
         }
     }
 
-    /// Mean frame interval over the frames after the first `skip`, ms.
-    pub fn mean_ms(&self, skip: usize) -> Option<f64> {
-        let v = self.intervals_ms.get(skip..).filter(|v| !v.is_empty())?;
-        Some(v.iter().sum::<f64>() / v.len() as f64)
+    /// Mean frame interval after the first [`WARMUP_FRAMES`] intervals, ms.
+    pub fn mean_ms(&self) -> Option<f64> {
+        (self.counted > 0).then(|| self.sum_ms / self.counted as f64)
     }
 }
 
@@ -167,6 +174,8 @@ pub struct AppState {
     pub playing: bool,
     /// Sim seconds per real second, within [`TIME_SCALE_RANGE`].
     pub time_scale: f64,
+    /// Wall-clock time [`Self::advance`] may spend stepping per call ([`STEP_BUDGET`]).
+    pub step_budget: Duration,
     accumulator_s: f64,
     /// The 3-D view's camera.
     pub camera: Camera,
@@ -241,6 +250,7 @@ impl AppState {
             sim,
             playing: true,
             time_scale: 1.0,
+            step_budget: STEP_BUDGET,
             accumulator_s: 0.0,
             camera,
             follow: false,
@@ -270,7 +280,7 @@ impl AppState {
 
     /// Advance the flight by `real_dt_s` seconds of real time × the time scale, in whole
     /// controller periods; the remainder carries over. At most [`MAX_FRAME_DT_S`] of real
-    /// time and [`STEP_BUDGET`] of wall time are spent per call; what does not fit is dropped
+    /// time and [`Self::step_budget`] of wall time are spent per call; what does not fit is dropped
     /// (the flight runs slower than asked rather than spiralling). Returns the steps taken.
     pub fn advance(&mut self, real_dt_s: f64) -> usize {
         self.apply_live();
@@ -292,7 +302,7 @@ impl AppState {
             self.accumulator_s -= period;
             steps += 1;
             // Checked every step: one step may be a slow planner solve.
-            if start.elapsed() > STEP_BUDGET {
+            if start.elapsed() > self.step_budget {
                 self.accumulator_s = 0.0;
                 break;
             }
@@ -518,5 +528,31 @@ impl AppState {
         } else if ms < target_ms * 0.6 {
             self.render_scale = (self.render_scale + 0.1).min(1.0);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn frame_stats_skip_warmup_and_average() {
+        let mut f = FrameStats::default();
+        let t0 = Instant::now();
+        assert_eq!(f.tick(t0), 0.0);
+        // Five slow warm-up intervals, then ten of 20 ms.
+        let mut t = t0;
+        for _ in 0..WARMUP_FRAMES {
+            t += Duration::from_millis(500);
+            f.tick(t);
+        }
+        assert_eq!(f.mean_ms(), None);
+        for _ in 0..10 {
+            t += Duration::from_millis(20);
+            f.tick(t);
+        }
+        assert!((f.mean_ms().unwrap() - 20.0).abs() < 1e-9);
+        assert_eq!(f.frames, 16);
+        assert!(f.fps() > 1.0);
     }
 }
