@@ -172,6 +172,26 @@ impl eframe::App for GuiApp {
     }
 }
 
+/// Style for a software rasteriser: square corners and no anti-aliasing fringe on shapes
+/// (text keeps its anti-aliasing), which cuts the triangles egui draws by about half.
+pub fn lean_style(ctx: &egui::Context) {
+    ctx.tessellation_options_mut(|o| o.feathering = false);
+    ctx.all_styles_mut(|s| {
+        let w = &mut s.visuals.widgets;
+        for v in [
+            &mut w.noninteractive,
+            &mut w.inactive,
+            &mut w.hovered,
+            &mut w.active,
+            &mut w.open,
+        ] {
+            v.corner_radius = egui::CornerRadius::ZERO;
+        }
+        s.visuals.window_corner_radius = egui::CornerRadius::ZERO;
+        s.visuals.menu_corner_radius = egui::CornerRadius::ZERO;
+    });
+}
+
 /// The scene options the view settings of `state` ask for.
 fn scene_options(state: &AppState) -> SceneOptions {
     SceneOptions {
@@ -272,6 +292,10 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
             cc.egui_ctx.set_visuals(egui::Visuals::light());
             // Windows and areas appear at once (a fade-in would show in screenshots).
             cc.egui_ctx.all_styles_mut(|s| s.animation_time = 0.0);
+            // On a software rasteriser (lavapipe, llvmpipe) every triangle costs: halve them.
+            if rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu {
+                lean_style(&cc.egui_ctx);
+            }
             Ok(Box::new(GuiApp {
                 state,
                 scenes: SceneBuilder::new(),

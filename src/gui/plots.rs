@@ -93,6 +93,12 @@ fn plot(name: &str, height: f32, x: [f64; 2]) -> Plot<'static> {
         .include_y(0.0)
 }
 
+/// A plot line 1.5 px wide: without anti-aliasing fringes (see `app::lean_style`) a
+/// thinner line would break up into dots.
+fn line<'a>(name: &str, points: PlotPoints<'a>) -> Line<'a> {
+    Line::new(name, points).width(1.5)
+}
+
 fn points(rows: &[PlotRow], f: impl Fn(&PlotRow) -> f64) -> PlotPoints<'static> {
     PlotPoints::new(rows.iter().map(|r| [r.t_s, f(r)]).collect())
 }
@@ -106,14 +112,14 @@ pub fn seed_plots(ui: &mut egui::Ui, rows: &[PlotRow], x: [f64; 2], height: f32)
     caption(ui, "position error [m]");
     plot("pos", height, x).show(ui, |p| {
         p.line(
-            Line::new("‖e_p‖", points(rows, |r| r.position_error_m))
+            line("‖e_p‖", points(rows, |r| r.position_error_m))
                 .color(Color32::from_rgb(40, 110, 230)),
         );
     });
     caption(ui, "attitude error [rad]");
     plot("att", height, x).show(ui, |p| {
         p.line(
-            Line::new("e_R", points(rows, |r| r.attitude_error_rad))
+            line("e_R", points(rows, |r| r.attitude_error_rad))
                 .color(Color32::from_rgb(160, 60, 200)),
         );
     });
@@ -127,12 +133,12 @@ pub fn seed_plots(ui: &mut egui::Ui, rows: &[PlotRow], x: [f64; 2], height: f32)
                 Color32::from_rgb(40, 90, 230),
             ];
             for (i, name) in ["Mx", "My", "Mz"].into_iter().enumerate() {
-                p.line(Line::new(name, points(rows, |r| r.moment_nm[i])).color(colors[i]));
+                p.line(line(name, points(rows, |r| r.moment_nm[i])).color(colors[i]));
             }
         });
     caption(ui, "thrust [N]");
     plot("thrust", height, x).show(ui, |p| {
-        p.line(Line::new("T", points(rows, |r| r.thrust_n)).color(Color32::from_rgb(240, 130, 20)));
+        p.line(line("T", points(rows, |r| r.thrust_n)).color(Color32::from_rgb(240, 130, 20)));
     });
 }
 
@@ -146,7 +152,7 @@ pub fn solve_time_plot(ui: &mut egui::Ui, solve_ms: &[f64], height: f32) {
         .map(|(i, ms)| [(from + i) as f64, *ms])
         .collect();
     plot("solve", height, [from as f64, (from + 300) as f64]).show(ui, |p| {
-        p.line(Line::new("solve", PlotPoints::new(pts)).color(Color32::from_rgb(20, 150, 150)));
+        p.line(line("solve", PlotPoints::new(pts)).color(Color32::from_rgb(20, 150, 150)));
     });
 }
 
