@@ -218,6 +218,21 @@ fn keys_play_pause_step_and_reset() {
     assert!(h.state.sim.time() > 0.04);
     h.frame(vec![press(Key::R)]);
     assert_eq!(h.state.sim.time(), 0.0);
+    // After clicking the Pause button, Space toggles once (not once for the shortcut and
+    // once more for a focused button).
+    h.click("play");
+    assert!(!h.state.playing);
+    h.frame(vec![press(Key::Space)]);
+    h.frame(vec![]);
+    assert!(h.state.playing);
+    // While a text field has the keyboard, the shortcuts are the field's.
+    h.click("kp.text");
+    h.state.advance(0.05);
+    let t = h.state.sim.time();
+    assert!(t > 0.0);
+    h.frame(vec![press(Key::R), press(Key::Space)]);
+    assert!(h.state.playing);
+    assert_eq!(h.state.sim.time(), t);
 }
 
 #[test]
