@@ -508,3 +508,47 @@ fn extreme_values_fly_or_stop_but_never_crash() {
         }
     }
 }
+
+#[test]
+fn planner_weights_and_sensing_apply_at_the_next_restart() {
+    let mut h = Harness::new();
+    h.state.open_path = "scenarios/forest.toml".into();
+    h.state.open_typed_path();
+    assert!(
+        h.state.status.as_ref().is_some_and(|s| !s.is_error),
+        "{:?}",
+        h.state.status
+    );
+    h.frame(vec![]);
+    h.frame(vec![]);
+    let before = h
+        .state
+        .sim
+        .scenario()
+        .planner
+        .clone()
+        .expect("forest has a planner");
+    h.type_into("snap_weight", "3");
+    h.type_into("sensing_radius", "nan");
+    assert!(h.state.status.as_ref().is_some_and(|s| s.is_error));
+    h.type_into("sensing_radius", "8");
+    assert!(h.state.loaded_planner_differs());
+    assert_eq!(
+        h.state.sim.scenario().planner.as_ref(),
+        Some(&before),
+        "the flying planner is untouched"
+    );
+    h.frame(vec![press(Key::R)]);
+    let now = h.state.sim.scenario().planner.clone().unwrap();
+    assert_eq!((now.snap_weight, now.sensing_radius_m), (3.0, 8.0));
+    assert!(!h.state.loaded_planner_differs());
+    // The new planner flies.
+    for _ in 0..10 {
+        h.state.advance(0.1);
+    }
+    assert!(h.state.sim.time() > 0.9);
+    assert_eq!(
+        h.state.sim.plan_preview().map(|p| p.sensing_radius_m),
+        Some(8.0)
+    );
+}

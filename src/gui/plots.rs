@@ -93,10 +93,10 @@ fn plot(name: &str, height: f32, x: [f64; 2]) -> Plot<'static> {
         .include_y(0.0)
 }
 
-/// A plot line 1.5 px wide: without anti-aliasing fringes (see `app::lean_style`) a
+/// A plot line 2 px wide: without anti-aliasing fringes (see `app::lean_style`) a
 /// thinner line would break up into dots.
 fn line<'a>(name: &str, points: PlotPoints<'a>) -> Line<'a> {
-    Line::new(name, points).width(1.5)
+    Line::new(name, points).width(2.0)
 }
 
 fn points(rows: &[PlotRow], f: impl Fn(&PlotRow) -> f64) -> PlotPoints<'static> {
@@ -151,7 +151,8 @@ pub fn solve_time_plot(ui: &mut egui::Ui, solve_ms: &[f64], height: f32) {
         .enumerate()
         .map(|(i, ms)| [(from + i) as f64, *ms])
         .collect();
-    plot("solve", height, [from as f64, (from + 300) as f64]).show(ui, |p| {
+    let to = solve_ms.len().max(from + 20);
+    plot("solve", height, [from as f64, to as f64]).show(ui, |p| {
         p.line(line("solve", PlotPoints::new(pts)).color(Color32::from_rgb(20, 150, 150)));
     });
 }

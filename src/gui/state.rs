@@ -478,6 +478,12 @@ impl AppState {
         }
     }
 
+    /// Whether the edited planner settings differ from those the flying planner was built
+    /// with (they take effect at the next restart).
+    pub fn loaded_planner_differs(&self) -> bool {
+        self.edited.planner != self.sim.scenario().planner
+    }
+
     /// Set the time scale, clamped to [`TIME_SCALE_RANGE`]; non-finite values are refused.
     pub fn set_time_scale(&mut self, x: f64) {
         if x.is_finite() {
