@@ -6,7 +6,7 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use super::panel;
-use super::state::AppState;
+use super::state::{AppState, WARMUP_FRAMES};
 use super::viewport::{ViewCallback, ViewResources};
 use crate::render::{SceneBuilder, SceneOptions};
 use crate::scenario::Scenario;
@@ -98,17 +98,26 @@ impl GuiApp {
         if let Some(outcome) = outcome {
             if outcome.is_ok() {
                 let f = &self.state.frames;
-                let mean = f.mean_ms().unwrap_or(f64::NAN);
+                let timing = match f.mean_ms() {
+                    Some(mean) => format!(
+                        "mean frame {mean:.1} ms = {:.1} FPS (after {WARMUP_FRAMES} warm-up frames)",
+                        1e3 / mean
+                    ),
+                    None => {
+                        format!(
+                            "too few frames for a mean frame time (at least {} needed)",
+                            WARMUP_FRAMES + 2
+                        )
+                    }
+                };
                 let screen = ctx.content_rect().size() * ctx.pixels_per_point();
                 eprintln!(
-                    "saved {} ({}×{} px); first frame after {:.0} ms; {} frames, mean frame {:.1} ms = {:.1} FPS (after 5 warm-up frames); 3-D render scale {:.2}; sim t = {:.2} s",
+                    "saved {} ({}×{} px); first frame after {:.0} ms; {} frames, {timing}; 3-D render scale {:.2}; sim t = {:.2} s",
                     shot.path.display(),
                     screen.x.round(),
                     screen.y.round(),
                     self.first_frame_ms.unwrap_or(f64::NAN),
                     f.frames,
-                    mean,
-                    1e3 / mean,
                     self.state.render_scale,
                     self.state.sim.time()
                 );
