@@ -13,6 +13,7 @@
 pub mod control;
 pub mod dynamics;
 pub mod export;
+pub mod gui;
 pub mod planning;
 pub mod render;
 pub mod scenario;
