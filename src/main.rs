@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
-use squat::scenario::{PRESETS, Scenario, preset};
+use squat::scenario::{PRESETS, Scenario, overrides_with_preset};
 use squat::sim::{Simulation, write_csv};
 
 /// Smooth QUadrotor Agile Trajectory planning.
@@ -45,25 +45,9 @@ pub struct ScenarioArgs {
     preset: Option<String>,
 }
 
-/// The `--set` lines of a named preset (none without a name).
-fn preset_sets(name: Option<&str>) -> Result<Vec<String>, String> {
-    let Some(name) = name else {
-        return Ok(Vec::new());
-    };
-    let p = preset(name).ok_or_else(|| {
-        let names: Vec<_> = PRESETS.iter().map(|p| p.name).collect();
-        format!(
-            "--preset {name}: no such preset (known: {})",
-            names.join(", ")
-        )
-    })?;
-    Ok(p.sets.iter().map(|s| s.to_string()).collect())
-}
-
 impl ScenarioArgs {
     fn load(&self) -> Result<Scenario, String> {
-        let mut sets = preset_sets(self.preset.as_deref())?;
-        sets.extend(self.sets.iter().cloned());
+        let sets = overrides_with_preset(self.preset.as_deref(), &self.sets)?;
         Scenario::load(&self.scenario, &sets).map_err(|e| e.to_string())
     }
 }
@@ -154,8 +138,7 @@ fn gui(args: &GuiArgs) -> Result<(), String> {
         .load()?,
         // The built-in, even when a file named `warehouse` lies in the current folder.
         None => {
-            let mut sets = preset_sets(args.preset.as_deref())?;
-            sets.extend(args.sets.iter().cloned());
+            let sets = overrides_with_preset(args.preset.as_deref(), &args.sets)?;
             Scenario::builtin("warehouse", &sets).map_err(|e| e.to_string())?
         }
     };

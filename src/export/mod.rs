@@ -234,18 +234,8 @@ struct Session {
 
 impl Session {
     fn new(args: &RenderArgs) -> Result<Self> {
-        let mut sets = Vec::new();
-        if let Some(name) = &args.preset {
-            let p = crate::scenario::preset(name).with_context(|| {
-                let names: Vec<_> = crate::scenario::PRESETS.iter().map(|p| p.name).collect();
-                format!(
-                    "--preset {name}: no such preset (known: {})",
-                    names.join(", ")
-                )
-            })?;
-            sets.extend(p.sets.iter().map(|s| s.to_string()));
-        }
-        sets.extend(args.set.iter().cloned());
+        let sets = crate::scenario::overrides_with_preset(args.preset.as_deref(), &args.set)
+            .map_err(anyhow::Error::msg)?;
         let scenario = Scenario::load(&args.scenario, &sets)?;
         let sim = Simulation::new(&scenario)?;
         let world = sim.world();

@@ -12,7 +12,7 @@ mod presets;
 
 pub use error::ScenarioError;
 pub use overrides::apply_override;
-pub use presets::{PRESETS, Preset, preset};
+pub use presets::{PRESETS, Preset, overrides_with_preset, preset};
 
 use std::path::Path;
 

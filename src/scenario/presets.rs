@@ -89,3 +89,21 @@ pub const PRESETS: &[Preset] = &[
 pub fn preset(name: &str) -> Option<&'static Preset> {
     PRESETS.iter().find(|p| p.name == name)
 }
+
+/// What `--preset NAME --set …` means: the preset's overrides (if a name is given) followed
+/// by `sets`, in order. An unknown name is an error that lists the known ones.
+pub fn overrides_with_preset(name: Option<&str>, sets: &[String]) -> Result<Vec<String>, String> {
+    let mut all = Vec::new();
+    if let Some(name) = name {
+        let p = preset(name).ok_or_else(|| {
+            let names: Vec<_> = PRESETS.iter().map(|p| p.name).collect();
+            format!(
+                "--preset {name}: no such preset (known: {})",
+                names.join(", ")
+            )
+        })?;
+        all.extend(p.sets.iter().map(|s| s.to_string()));
+    }
+    all.extend(sets.iter().cloned());
+    Ok(all)
+}
