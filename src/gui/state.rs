@@ -279,7 +279,7 @@ impl AppState {
     }
 
     /// Advance the flight by `real_dt_s` seconds of real time × the time scale, in whole
-    /// controller periods; the remainder carries over. At most [`MAX_FRAME_DT_S`] of real
+    /// controller periods; the remainder carries over. At most `MAX_FRAME_DT_S` of real
     /// time and [`Self::step_budget`] of wall time are spent per call; what does not fit is dropped
     /// (the flight runs slower than asked rather than spiralling). Returns the steps taken.
     pub fn advance(&mut self, real_dt_s: f64) -> usize {

@@ -11,7 +11,7 @@
 //! The reference handed to the controller is exact for this motion: `a = g + R e₃ f/m`,
 //! jerk `R (ω × e₃) f/m` and snap `R (ω × (ω × e₃) + ω̇ × e₃) f/m` (f is constant inside a
 //! step), and yaw, yaw rate and yaw acceleration in the shortest-arc-plus-yaw convention of
-//! [`desired_attitude`](crate::control::desired_attitude). With those, the controller's
+//! [`crate::control::desired_attitude`]. With those, the controller's
 //! differential-flatness feed-forward returns the plan's own body rate ω and ω̇ (tested),
 //! so no extra attitude feed-forward path is needed.
 
