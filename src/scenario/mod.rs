@@ -683,10 +683,16 @@ impl Scenario {
         // Geometry: start and goal must be in bounds and clear of obstacles.
         let world = self.world();
         let r = v.collision_radius;
-        for (key, p) in [("mission.start", m.start), ("mission.goal", m.goal)] {
-            let p = Vector3::from(p);
+        for (key, raw) in [("mission.start", m.start), ("mission.goal", m.goal)] {
+            let p = Vector3::from(raw);
             if !world.in_bounds(&p) {
-                return Err((key.into(), format!("{p:?} lies outside the world bounds")));
+                return Err((
+                    key.into(),
+                    format!(
+                        "{raw:?} lies outside the world bounds {:?}–{:?}",
+                        self.world.bounds_min, self.world.bounds_max
+                    ),
+                ));
             }
             let (d, idx) = world.nearest(&p);
             if d < r {
