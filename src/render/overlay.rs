@@ -55,7 +55,7 @@ fn series<S: TelemetryRow>(rows: &[S], f: impl Fn(&S) -> f64) -> PlotPoints<'sta
 }
 
 /// A short axis label: `0`, `12`, `0.25`, `3e-6`.
-fn compact(v: f64) -> String {
+pub fn compact(v: f64) -> String {
     let a = v.abs();
     if a < 1e-12 {
         "0".to_string()
@@ -69,17 +69,42 @@ fn compact(v: f64) -> String {
     }
 }
 
-/// Draw the four telemetry plots stacked vertically, each `plot_height` points high, over
-/// the full width of `ui`. `id_salt` keeps plot ids unique when drawn more than once.
-pub fn telemetry_plots<S: TelemetryRow>(
-    ui: &mut egui::Ui,
-    rows: &[S],
-    plot_height: f32,
-    id_salt: &str,
-) {
-    let plot = |name: &str| {
-        Plot::new(format!("{id_salt}-{name}"))
-            .height(plot_height)
+/// How [`telemetry_plots`] draws: the exporter's overlay uses [`PlotStyle::overlay`]; the
+/// GUI uses a leaner style (no plot background, a sparse grid, wider lines, the x axis
+/// pinned to its rolling window), because on a software rasteriser every filled pixel counts.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlotStyle {
+    /// Keeps plot ids unique when the plots are drawn more than once.
+    pub id_salt: String,
+    /// Height of each plot, points.
+    pub height: f32,
+    /// Sim-time range the x axis always covers, s (`None`: fit the data).
+    pub x_range: Option<[f64; 2]>,
+    /// Fill the plot background and draw the default grid.
+    pub background: bool,
+    /// Line width, points (`None`: egui_plot's default).
+    pub line_width: Option<f32>,
+    /// Opacity of the moment legend's background.
+    pub legend_alpha: f32,
+}
+
+impl PlotStyle {
+    /// The exporter overlay's style.
+    pub fn overlay(id_salt: &str, height: f32) -> Self {
+        Self {
+            id_salt: id_salt.to_string(),
+            height,
+            x_range: None,
+            background: true,
+            line_width: None,
+            legend_alpha: 0.6,
+        }
+    }
+
+    /// A non-interactive plot named `name` in this style.
+    pub fn plot(&self, name: &str) -> Plot<'static> {
+        let mut plot = Plot::new(format!("{}-{name}", self.id_salt))
+            .height(self.height)
             .allow_drag(false)
             .allow_zoom(false)
             .allow_scroll(false)
@@ -89,25 +114,51 @@ pub fn telemetry_plots<S: TelemetryRow>(
             .show_y(false)
             .y_axis_min_width(28.0)
             .y_axis_formatter(|mark, _range| compact(mark.value))
-            .include_y(0.0)
+            .include_y(0.0);
+        if !self.background {
+            plot = plot.show_background(false).grid_spacing(24.0..=160.0);
+        }
+        if let Some([a, b]) = self.x_range {
+            plot = plot.include_x(a).include_x(b);
+        }
+        plot
+    }
+
+    /// A line in this style.
+    pub fn line<'a>(&self, name: &str, points: PlotPoints<'a>) -> Line<'a> {
+        let line = Line::new(name, points);
+        match self.line_width {
+            Some(w) => line.width(w),
+            None => line,
+        }
+    }
+}
+
+/// Draw the four telemetry plots stacked vertically over the full width of `ui`.
+pub fn telemetry_plots<S: TelemetryRow>(ui: &mut egui::Ui, rows: &[S], style: &PlotStyle) {
+    let caption = |ui: &mut egui::Ui, text: &str| {
+        ui.label(egui::RichText::new(text).small().strong());
     };
-    ui.label(egui::RichText::new("position error [m]").small().strong());
-    plot("pos").show(ui, |p| {
+    caption(ui, "position error [m]");
+    style.plot("pos").show(ui, |p| {
         p.line(
-            Line::new("‖e_p‖", series(rows, |r| r.position_error_m()))
+            style
+                .line("‖e_p‖", series(rows, |r| r.position_error_m()))
                 .color(egui::Color32::from_rgb(40, 110, 230)),
         );
     });
-    ui.label(egui::RichText::new("attitude error [rad]").small().strong());
-    plot("att").show(ui, |p| {
+    caption(ui, "attitude error [rad]");
+    style.plot("att").show(ui, |p| {
         p.line(
-            Line::new("e_R", series(rows, |r| r.attitude_error_rad()))
+            style
+                .line("e_R", series(rows, |r| r.attitude_error_rad()))
                 .color(egui::Color32::from_rgb(160, 60, 200)),
         );
     });
-    ui.label(egui::RichText::new("moment [N·m]").small().strong());
-    plot("moment")
-        .legend(Legend::default().background_alpha(0.6))
+    caption(ui, "moment [N·m]");
+    style
+        .plot("moment")
+        .legend(Legend::default().background_alpha(style.legend_alpha))
         .show(ui, |p| {
             let colors = [
                 egui::Color32::from_rgb(220, 50, 50),
@@ -115,13 +166,18 @@ pub fn telemetry_plots<S: TelemetryRow>(
                 egui::Color32::from_rgb(40, 90, 230),
             ];
             for (i, name) in ["Mx", "My", "Mz"].into_iter().enumerate() {
-                p.line(Line::new(name, series(rows, |r| r.moment_nm()[i])).color(colors[i]));
+                p.line(
+                    style
+                        .line(name, series(rows, |r| r.moment_nm()[i]))
+                        .color(colors[i]),
+                );
             }
         });
-    ui.label(egui::RichText::new("thrust [N]").small().strong());
-    plot("thrust").show(ui, |p| {
+    caption(ui, "thrust [N]");
+    style.plot("thrust").show(ui, |p| {
         p.line(
-            Line::new("T", series(rows, |r| r.thrust_n()))
+            style
+                .line("T", series(rows, |r| r.thrust_n()))
                 .color(egui::Color32::from_rgb(240, 130, 20)),
         );
     });
@@ -176,7 +232,7 @@ pub fn overlay_layout<S: TelemetryRow>(ui: &mut egui::Ui, h: &Hud, rows: &[S]) {
             frame.show(ui, |ui| {
                 ui.set_width(width - 12.0);
                 ui.spacing_mut().item_spacing.y = 2.0;
-                telemetry_plots(ui, rows, plot_h, "squat-overlay");
+                telemetry_plots(ui, rows, &PlotStyle::overlay("squat-overlay", plot_h));
             });
         });
 }
@@ -336,5 +392,20 @@ mod tests {
         assert_eq!(compact(2.0), "2");
         assert_eq!(compact(150.0), "150");
         assert_eq!(compact(-0.000002), "-2e-6");
+    }
+}
+
+#[cfg(test)]
+mod compact_tests {
+    use super::compact;
+
+    #[test]
+    fn axis_labels_are_short() {
+        assert_eq!(compact(0.0), "0");
+        assert_eq!(compact(2.5), "2.5");
+        assert_eq!(compact(2.0), "2");
+        assert_eq!(compact(120.0), "120");
+        assert_eq!(compact(0.0001), "1e-4");
+        assert_eq!(compact(-3e-6), "-3e-6");
     }
 }
