@@ -83,6 +83,7 @@ impl State {
     }
 
     /// Whether every component is finite.
+    #[inline]
     pub fn is_finite(&self) -> bool {
         self.p.iter().all(|x| x.is_finite())
             && self.v.iter().all(|x| x.is_finite())
@@ -91,6 +92,7 @@ impl State {
     }
 
     /// Body +z axis (thrust direction) in the world frame.
+    #[inline]
     pub fn body_z(&self) -> Vector3<f64> {
         self.q * Vector3::z()
     }
@@ -109,6 +111,7 @@ impl Input {
     /// Clamp to the vehicle's actuator limits. Returns the applied input and whether any
     /// component was clipped. A non-finite command is replaced by the hover-safe fallback of
     /// minimum thrust and zero moment (and counts as saturated).
+    #[inline]
     pub fn saturate(&self, vehicle: &VehicleParams) -> (Input, bool) {
         if !self.thrust_n.is_finite() || !self.moment_body_nm.iter().all(|m| m.is_finite()) {
             return (
@@ -175,6 +178,41 @@ pub fn derivative(
     input: &Input,
     f_ext_world_n: &Vector3<f64>,
 ) -> StateDot {
+    let j_omega = vehicle.inertia * omega;
+    let omega_dot = inertia_inv * (input.moment_body_nm - omega.cross(&j_omega));
+    translational_and_kinematic(vehicle, v, q, omega, input, f_ext_world_n, omega_dot)
+}
+
+/// [`derivative`] for a diagonal inertia `diag(j)` with inverse `diag(j_inv)`: the same
+/// arithmetic without the products with the zero off-diagonal entries.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn derivative_diagonal(
+    vehicle: &VehicleParams,
+    j: &Vector3<f64>,
+    j_inv: &Vector3<f64>,
+    v: &Vector3<f64>,
+    q: &Quaternion<f64>,
+    omega: &Vector3<f64>,
+    input: &Input,
+    f_ext_world_n: &Vector3<f64>,
+) -> StateDot {
+    let j_omega = j.component_mul(omega);
+    let omega_dot = j_inv.component_mul(&(input.moment_body_nm - omega.cross(&j_omega)));
+    translational_and_kinematic(vehicle, v, q, omega, input, f_ext_world_n, omega_dot)
+}
+
+/// The parts of the state derivative that do not involve the inertia.
+#[inline(always)]
+fn translational_and_kinematic(
+    vehicle: &VehicleParams,
+    v: &Vector3<f64>,
+    q: &Quaternion<f64>,
+    omega: &Vector3<f64>,
+    input: &Input,
+    f_ext_world_n: &Vector3<f64>,
+    omega_dot: Vector3<f64>,
+) -> StateDot {
     // Thrust acts along body +z: the third column of R(q/‖q‖), written out so the
     // (slightly non-unit) RK stage quaternion is normalised with one division.
     let (w, x, y, z) = (q.w, q.i, q.j, q.k);
@@ -187,8 +225,6 @@ pub fn derivative(
     let thrust_world = body_z * input.thrust_n;
     let v_dot = vehicle.gravity() + (thrust_world + f_ext_world_n) / vehicle.mass_kg;
     let q_dot = q * Quaternion::from_parts(0.0, *omega) * 0.5;
-    let j_omega = vehicle.inertia * omega;
-    let omega_dot = inertia_inv * (input.moment_body_nm - omega.cross(&j_omega));
     StateDot {
         p_dot: *v,
         v_dot,
@@ -203,6 +239,9 @@ pub struct Plant {
     /// True (possibly perturbed) parameters.
     pub vehicle: VehicleParams,
     inertia_inv: Matrix3<f64>,
+    /// Diagonals of the inertia and of its inverse when the inertia is diagonal (the usual
+    /// case): the products with them then skip the zero entries, with identical results.
+    diagonal: Option<(Vector3<f64>, Vector3<f64>)>,
     /// Integration scheme.
     pub integrator: Integrator,
 }
@@ -215,9 +254,14 @@ impl Plant {
             .inertia
             .try_inverse()
             .unwrap_or_else(Matrix3::identity);
+        let off_diagonal_zero =
+            |m: &Matrix3<f64>| (0..3).all(|r| (0..3).all(|c| r == c || m[(r, c)] == 0.0));
+        let diagonal = (off_diagonal_zero(&vehicle.inertia) && off_diagonal_zero(&inertia_inv))
+            .then(|| (vehicle.inertia.diagonal(), inertia_inv.diagonal()));
         Self {
             vehicle,
             inertia_inv,
+            diagonal,
             integrator,
         }
     }
@@ -231,8 +275,11 @@ impl Plant {
         f_ext_world_n: &Vector3<f64>,
         dt_s: f64,
     ) -> State {
-        let f = |v: &Vector3<f64>, q: &Quaternion<f64>, w: &Vector3<f64>| {
-            derivative(
+        let f = |v: &Vector3<f64>, q: &Quaternion<f64>, w: &Vector3<f64>| match &self.diagonal {
+            Some((j, j_inv)) => {
+                derivative_diagonal(&self.vehicle, j, j_inv, v, q, w, input, f_ext_world_n)
+            }
+            None => derivative(
                 &self.vehicle,
                 &self.inertia_inv,
                 v,
@@ -240,7 +287,7 @@ impl Plant {
                 w,
                 input,
                 f_ext_world_n,
-            )
+            ),
         };
         let q0 = *state.q.quaternion();
         let (p, v, q, w) = match self.integrator {
