@@ -37,9 +37,12 @@ pub fn body_rates(r: &FlatOutput, g_mps2: f64) -> BodyRates {
         };
     }
     let q = desired_attitude(&f, r.yaw);
-    let x_b = q * Vector3::x();
-    let y_b = q * Vector3::y();
-    let z_b = q * Vector3::z();
+    // The desired body axes in the world frame: the columns of R(q), built once.
+    let rot = q.to_rotation_matrix();
+    let m = rot.matrix();
+    let x_b: Vector3<f64> = m.column(0).into_owned();
+    let y_b: Vector3<f64> = m.column(1).into_owned();
+    let z_b: Vector3<f64> = m.column(2).into_owned();
     let c_dot = z_b.dot(&r.j);
     let h_w = (r.j - z_b * c_dot) / c; // = ω × z_b (world)
     let wx = -h_w.dot(&y_b);

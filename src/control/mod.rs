@@ -166,14 +166,11 @@ impl Controller {
 /// Desired attitude whose body z axis is along `u`, composed with yaw `yaw_rad`:
 /// q_d = (shortest arc e3 → û) ⊗ Rz(ψ). A vanishing or non-finite `u` gives level attitude.
 pub fn desired_attitude(u: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
-    let yaw = if yaw_rad == 0.0 {
-        UnitQuaternion::identity()
-    } else {
-        UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad)
-    };
+    let yaw =
+        (yaw_rad != 0.0).then(|| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad));
     let n = u.norm();
     if !(n.is_finite() && n > 1e-9) {
-        return yaw;
+        return yaw.unwrap_or_else(UnitQuaternion::identity);
     }
     let uh = u / n;
     // q = (1 + e3·û, e3 × û) normalised; antiparallel case: rotate π about x.
@@ -184,7 +181,8 @@ pub fn desired_attitude(u: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
         let axis = Vector3::z().cross(&uh);
         UnitQuaternion::new_normalize(nalgebra::Quaternion::from_parts(w, axis))
     };
-    tilt * yaw
+    // Composing with the identity (yaw 0) would change nothing: skip it.
+    yaw.map_or(tilt, |yaw| tilt * yaw)
 }
 
 #[cfg(test)]

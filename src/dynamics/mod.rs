@@ -186,7 +186,7 @@ pub fn derivative(
 /// [`derivative`] for a diagonal inertia `diag(j)` with inverse `diag(j_inv)`: the same
 /// arithmetic without the products with the zero off-diagonal entries.
 #[allow(clippy::too_many_arguments)]
-#[inline]
+#[inline(always)]
 fn derivative_diagonal(
     vehicle: &VehicleParams,
     j: &Vector3<f64>,
@@ -275,20 +275,30 @@ impl Plant {
         f_ext_world_n: &Vector3<f64>,
         dt_s: f64,
     ) -> State {
-        let f = |v: &Vector3<f64>, q: &Quaternion<f64>, w: &Vector3<f64>| match &self.diagonal {
-            Some((j, j_inv)) => {
+        match &self.diagonal {
+            Some((j, j_inv)) => self.integrate(state, dt_s, |v, q, w| {
                 derivative_diagonal(&self.vehicle, j, j_inv, v, q, w, input, f_ext_world_n)
-            }
-            None => derivative(
-                &self.vehicle,
-                &self.inertia_inv,
-                v,
-                q,
-                w,
-                input,
-                f_ext_world_n,
-            ),
-        };
+            }),
+            None => self.integrate(state, dt_s, |v, q, w| {
+                derivative(
+                    &self.vehicle,
+                    &self.inertia_inv,
+                    v,
+                    q,
+                    w,
+                    input,
+                    f_ext_world_n,
+                )
+            }),
+        }
+    }
+
+    /// One step of the configured scheme with the state derivative `f(v, q, ω)`.
+    #[inline(always)]
+    fn integrate<F>(&self, state: &State, dt_s: f64, f: F) -> State
+    where
+        F: Fn(&Vector3<f64>, &Quaternion<f64>, &Vector3<f64>) -> StateDot,
+    {
         let q0 = *state.q.quaternion();
         let (p, v, q, w) = match self.integrator {
             Integrator::Euler => {

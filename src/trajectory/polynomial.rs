@@ -61,25 +61,33 @@ impl PolySegment {
         let tau = t_local_s / self.duration_s;
         let inv_t = 1.0 / self.duration_s;
         let mut out = [Vector3::zeros(); 5];
-        for (axis, c) in self.coeffs.iter().enumerate() {
-            let n = c.len();
-            let mut b = [0.0f64; 8];
-            if n > b.len() {
+        if self.coeffs.iter().any(|c| c.len() > 8) {
+            for (axis, c) in self.coeffs.iter().enumerate() {
                 for (k, o) in out.iter_mut().enumerate() {
                     o[axis] = poly_derivative(c, k, tau) * inv_t.powi(k as i32);
                 }
-                continue;
             }
-            b[..n].copy_from_slice(c);
-            // Fixed bounds (zero-padded to degree 7) let the compiler unroll the passes.
-            let mut scale = 1.0;
-            for (k, o) in out.iter_mut().enumerate() {
-                for i in (k..7).rev() {
-                    b[i] += tau * b[i + 1];
+            return out;
+        }
+        // b[i][axis], zero-padded to degree 7: fixed bounds let the compiler unroll the
+        // passes, and the three axes go through each pass side by side.
+        let mut b = [[0.0f64; 3]; 8];
+        for (axis, c) in self.coeffs.iter().enumerate() {
+            for (i, &ci) in c.iter().enumerate() {
+                b[i][axis] = ci;
+            }
+        }
+        let mut scale = 1.0;
+        for (k, o) in out.iter_mut().enumerate() {
+            for i in (k..7).rev() {
+                let next = b[i + 1];
+                for (bi, n) in b[i].iter_mut().zip(next) {
+                    *bi += tau * n;
                 }
-                o[axis] = b[k] * FACT[k] * scale;
-                scale *= inv_t;
             }
+            let (f, bk) = (FACT[k], b[k]);
+            *o = Vector3::new(bk[0] * f * scale, bk[1] * f * scale, bk[2] * f * scale);
+            scale *= inv_t;
         }
         out
     }
