@@ -147,7 +147,8 @@ impl Controller {
                 let s = omega_e + q_ev * (g.lambda * sgn);
                 // q̇_ev = ½ (q_e0 I + [q_ev]×) ω_e
                 let q_ev_dot = (omega_e * qe.w + q_ev.cross(&omega_e)) * 0.5;
-                gyro + j * omega_r_dot - j * q_ev_dot * (g.lambda * sgn) - j * s * g.k
+                // J(ω̇_r − λ sgn q̇_ev − K s) + ω × Jω, with one product by J.
+                gyro + j * (omega_r_dot - q_ev_dot * (g.lambda * sgn) - s * g.k)
             }
         };
         ControlOutput {
@@ -157,9 +158,25 @@ impl Controller {
             },
             q_desired: q_d,
             position_error: e_p,
-            attitude_error_rad: q_e.angle(),
+            attitude_error_rad: error_angle(qe.w, q_ev.norm()),
             omega_ref: omega_d,
         }
+    }
+}
+
+/// Rotation angle `2·atan2(‖q_v‖, |w|)` of a unit quaternion with scalar part `w` and
+/// vector-part norm `qv_norm` (what `UnitQuaternion::angle` computes). Small angles, the
+/// usual case of a tracking error, take a series instead of `atan2`: for
+/// r = ‖q_v‖/|w| < 1e-3, atan r = r − r³/3 + r⁵/5 with a relative error below r⁶/7 < 2e-19.
+#[inline]
+fn error_angle(w: f64, qv_norm: f64) -> f64 {
+    let w = w.abs();
+    if qv_norm < 1e-3 * w {
+        let r = qv_norm / w;
+        let r2 = r * r;
+        2.0 * r * (1.0 - r2 * (1.0 / 3.0 - r2 * 0.2))
+    } else {
+        qv_norm.atan2(w) * 2.0
     }
 }
 
