@@ -85,10 +85,11 @@ impl State {
     /// Whether every component is finite.
     #[inline]
     pub fn is_finite(&self) -> bool {
-        self.p.iter().all(|x| x.is_finite())
-            && self.v.iter().all(|x| x.is_finite())
-            && self.q.coords.iter().all(|x| x.is_finite())
-            && self.omega_body.iter().all(|x| x.is_finite())
+        // 0·x is NaN exactly when x is ±∞ or NaN, and a sum of zeros and NaNs is NaN
+        // exactly when one term is: one branch-free pass instead of thirteen tests.
+        let zeros = self.p * 0.0 + self.v * 0.0 + self.omega_body * 0.0;
+        let q = &self.q.coords;
+        zeros.x + zeros.y + zeros.z + (q.x * 0.0 + q.y * 0.0 + q.z * 0.0 + q.w * 0.0) == 0.0
     }
 
     /// Body +z axis (thrust direction) in the world frame.

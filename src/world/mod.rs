@@ -100,7 +100,27 @@ impl Obstacle {
     /// Point query: signed distance, closest surface point and outward normal.
     pub fn proximity(&self, p: &Vector3<f64>) -> Proximity {
         let local = p - self.center;
-        let (closest_local, inside) = match &self.shape {
+        let (closest_local, inside) = self.closest_local(&local);
+        let delta = local - closest_local;
+        let dist = delta.norm();
+        let normal = if dist > 1e-12 {
+            if inside { -delta / dist } else { delta / dist }
+        } else {
+            self.surface_normal_local(&closest_local)
+        };
+        Proximity {
+            signed_distance: if inside { -dist } else { dist },
+            closest: closest_local + self.center,
+            normal,
+        }
+    }
+
+    /// The surface point closest to `local` (a point in the obstacle's local frame, i.e.
+    /// relative to its centre), also local, and whether `local` lies inside.
+    #[inline]
+    fn closest_local(&self, local: &Vector3<f64>) -> (Vector3<f64>, bool) {
+        let local = *local;
+        match &self.shape {
             Shape::Box { half_extents } => {
                 let proj = Cuboid::new(to_p(half_extents)).project_local_point(to_p(&local), false);
                 (from_p(proj.point), proj.is_inside)
@@ -149,24 +169,16 @@ impl Obstacle {
                     e.contains_local_point(&local),
                 )
             }
-        };
-        let delta = local - closest_local;
-        let dist = delta.norm();
-        let normal = if dist > 1e-12 {
-            if inside { -delta / dist } else { delta / dist }
-        } else {
-            self.surface_normal_local(&closest_local)
-        };
-        Proximity {
-            signed_distance: if inside { -dist } else { dist },
-            closest: closest_local + self.center,
-            normal,
         }
     }
 
-    /// Signed distance from `p` to the surface, m (negative inside).
+    /// Signed distance from `p` to the surface, m (negative inside): the `signed_distance`
+    /// of [`Obstacle::proximity`], without the closest point and normal.
     pub fn signed_distance(&self, p: &Vector3<f64>) -> f64 {
-        self.proximity(p).signed_distance
+        let local = p - self.center;
+        let (closest_local, inside) = self.closest_local(&local);
+        let dist = (local - closest_local).norm();
+        if inside { -dist } else { dist }
     }
 
     /// Outward normal at a surface point given in the local frame.
