@@ -33,6 +33,42 @@ pub(crate) fn poly_derivative(coeffs: &[f64], k: usize, tau: f64) -> f64 {
         .fold(0.0, |acc, (i, &c)| acc * tau + c * falling_factorial(i, k))
 }
 
+/// [`PolySegment::derivatives_to_snap`] for coefficient lists of at most `N` entries:
+/// repeated synthetic division at `tau` on the three axes at once, then the k-th Taylor
+/// coefficient scaled by `k!·inv_tᵏ`.
+#[inline]
+fn taylor_passes<const N: usize>(
+    coeffs: &[Vec<f64>; 3],
+    tau: f64,
+    inv_t: f64,
+) -> [Vector3<f64>; 5] {
+    const FACT: [f64; 5] = [1.0, 1.0, 2.0, 6.0, 24.0];
+    // b[i][axis], zero-padded to N entries.
+    let mut b = [[0.0f64; 3]; N];
+    for (axis, c) in coeffs.iter().enumerate() {
+        for (bi, &ci) in b.iter_mut().zip(c) {
+            bi[axis] = ci;
+        }
+    }
+    let mut out = [Vector3::zeros(); 5];
+    let mut scale = 1.0;
+    for (k, o) in out.iter_mut().enumerate() {
+        if k >= N {
+            break;
+        }
+        for i in (k..N - 1).rev() {
+            let next = b[i + 1];
+            for (bi, n) in b[i].iter_mut().zip(next) {
+                *bi += tau * n;
+            }
+        }
+        let (f, bk) = (FACT[k], b[k]);
+        *o = Vector3::new(bk[0] * f * scale, bk[1] * f * scale, bk[2] * f * scale);
+        scale *= inv_t;
+    }
+    out
+}
+
 /// One polynomial piece of a [`PiecewisePolynomial`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct PolySegment {
@@ -57,7 +93,6 @@ impl PolySegment {
     /// repeated synthetic division gives the Taylor coefficients bₖ = p⁽ᵏ⁾(τ)/k!, so the
     /// k-th time derivative is k!·bₖ / Tᵏ.
     pub fn derivatives_to_snap(&self, t_local_s: f64) -> [Vector3<f64>; 5] {
-        const FACT: [f64; 5] = [1.0, 1.0, 2.0, 6.0, 24.0];
         let tau = t_local_s / self.duration_s;
         let inv_t = 1.0 / self.duration_s;
         let mut out = [Vector3::zeros(); 5];
@@ -69,27 +104,21 @@ impl PolySegment {
             }
             return out;
         }
-        // b[i][axis], zero-padded to degree 7: fixed bounds let the compiler unroll the
-        // passes, and the three axes go through each pass side by side.
-        let mut b = [[0.0f64; 3]; 8];
-        for (axis, c) in self.coeffs.iter().enumerate() {
-            for (i, &ci) in c.iter().enumerate() {
-                b[i][axis] = ci;
-            }
+        // The longest axis sets the passes' length; a shorter axis is zero-padded (the
+        // padding adds exact zeros). A fixed length lets the compiler unroll each pass, and
+        // the three axes go through each pass side by side.
+        let n = self.coeffs.iter().map(Vec::len).max().unwrap_or(0);
+        match n {
+            0 => out,
+            1 => taylor_passes::<1>(&self.coeffs, tau, inv_t),
+            2 => taylor_passes::<2>(&self.coeffs, tau, inv_t),
+            3 => taylor_passes::<3>(&self.coeffs, tau, inv_t),
+            4 => taylor_passes::<4>(&self.coeffs, tau, inv_t),
+            5 => taylor_passes::<5>(&self.coeffs, tau, inv_t),
+            6 => taylor_passes::<6>(&self.coeffs, tau, inv_t),
+            7 => taylor_passes::<7>(&self.coeffs, tau, inv_t),
+            _ => taylor_passes::<8>(&self.coeffs, tau, inv_t),
         }
-        let mut scale = 1.0;
-        for (k, o) in out.iter_mut().enumerate() {
-            for i in (k..7).rev() {
-                let next = b[i + 1];
-                for (bi, n) in b[i].iter_mut().zip(next) {
-                    *bi += tau * n;
-                }
-            }
-            let (f, bk) = (FACT[k], b[k]);
-            *o = Vector3::new(bk[0] * f * scale, bk[1] * f * scale, bk[2] * f * scale);
-            scale *= inv_t;
-        }
-        out
     }
 
     /// `∫₀ᵀ ‖dᵏp/dtᵏ‖² dt` for `k = order`, exactly (closed form of the polynomial
