@@ -277,7 +277,8 @@ impl Simulation {
             self.nominal.collision_radius_m,
             t,
         );
-        let sample = Sample {
+        // Built in place as the latest sample; the telemetry gets the one copy.
+        let sample = self.last.insert(Sample {
             t_s: t,
             state: self.state,
             reference,
@@ -287,15 +288,14 @@ impl Simulation {
             position_error_m,
             attitude_error_rad: out.attitude_error_rad,
             clearance_m,
-        };
+        });
         self.agg.observe(
-            &sample,
+            sample,
             &Vector3::from(self.scenario.mission.goal),
             self.scenario.mission.goal_tolerance,
         );
-        self.last = Some(sample);
         if self.recording {
-            self.telemetry.push(sample);
+            self.telemetry.push(*sample);
         }
         self.step_index += 1;
         if !next.is_finite() {
