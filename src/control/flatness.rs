@@ -25,29 +25,6 @@ pub struct BodyRates {
     pub alpha: Vector3<f64>,
 }
 
-/// The body axes, in the world frame, of [`desired_attitude`]`(û, ψ)` for a unit `û`: the
-/// columns of R(q_d), written out. The shortest arc e3 → û is
-/// R = û_z I + [v]× + v vᵀ/(1 + û_z) with v = e3 × û, so
-/// R e1 = (û_z + û_y²/(1+û_z), −û_x û_y/(1+û_z), −û_x), R e2 = (−û_x û_y/(1+û_z),
-/// û_z + û_x²/(1+û_z), −û_y), R e3 = û; the yaw turns the first two about û. The
-/// antiparallel case (û ≈ −e3) goes through the quaternion.
-#[inline]
-fn desired_axes(uh: &Vector3<f64>, yaw_rad: f64) -> [Vector3<f64>; 3] {
-    let w = 1.0 + uh.z;
-    if w < 1e-12 {
-        let q = desired_attitude(uh, yaw_rad);
-        return [q * Vector3::x(), q * Vector3::y(), q * Vector3::z()];
-    }
-    let xy = -uh.x * uh.y / w;
-    let r1 = Vector3::new(uh.z + uh.y * uh.y / w, xy, -uh.x);
-    let r2 = Vector3::new(xy, uh.z + uh.x * uh.x / w, -uh.y);
-    if yaw_rad == 0.0 {
-        return [r1, r2, *uh];
-    }
-    let (s, c) = yaw_rad.sin_cos();
-    [r1 * c + r2 * s, r2 * c - r1 * s, *uh]
-}
-
 /// Feed-forward of a reference sample under gravity `g_mps2`. Degenerate (free-fall)
 /// references give zero rates rather than NaN.
 pub fn body_rates(r: &FlatOutput, g_mps2: f64) -> BodyRates {
@@ -59,7 +36,10 @@ pub fn body_rates(r: &FlatOutput, g_mps2: f64) -> BodyRates {
             alpha: Vector3::zeros(),
         };
     }
-    let [x_b, y_b, z_b] = desired_axes(&(f / c), r.yaw);
+    let q = desired_attitude(&f, r.yaw);
+    let x_b = q * Vector3::x();
+    let y_b = q * Vector3::y();
+    let z_b = q * Vector3::z();
     let c_dot = z_b.dot(&r.j);
     let h_w = (r.j - z_b * c_dot) / c; // = ω × z_b (world)
     let wx = -h_w.dot(&y_b);
