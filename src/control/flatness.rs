@@ -37,9 +37,7 @@ pub fn body_rates(r: &FlatOutput, g_mps2: f64) -> BodyRates {
         };
     }
     let q = desired_attitude(&f, r.yaw);
-    let x_b = q * Vector3::x();
-    let y_b = q * Vector3::y();
-    let z_b = q * Vector3::z();
+    let [x_b, y_b, z_b] = crate::dynamics::rotated_axes(&q);
     let c_dot = z_b.dot(&r.j);
     let h_w = (r.j - z_b * c_dot) / c; // = ω × z_b (world)
     let wx = -h_w.dot(&y_b);

@@ -95,8 +95,52 @@ impl State {
     /// Body +z axis (thrust direction) in the world frame.
     #[inline]
     pub fn body_z(&self) -> Vector3<f64> {
-        self.q * Vector3::z()
+        rotated_z(&self.q)
     }
+}
+
+/// `q * e1`, `q * e2`, `q * e3`: nalgebra's rotation `v + w·t + u × t` with `t = 2 u × v`
+/// (u the vector part), written out for the unit axes so the products with their zero
+/// components drop out. Same arithmetic, same results (up to the sign of a zero).
+#[inline]
+pub(crate) fn rotated_axes(q: &UnitQuaternion<f64>) -> [Vector3<f64>; 3] {
+    [rotated_x(q), rotated_y(q), rotated_z(q)]
+}
+
+/// `q * e1`, as [`rotated_axes`].
+#[inline]
+fn rotated_x(q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    let (w, u) = (q.w, &q.coords);
+    let (ty, tz) = (u.z * 2.0, -u.y * 2.0);
+    Vector3::new(
+        (u.y * tz - u.z * ty) + 1.0,
+        ty * w - u.x * tz,
+        tz * w + u.x * ty,
+    )
+}
+
+/// `q * e2`, as [`rotated_axes`].
+#[inline]
+fn rotated_y(q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    let (w, u) = (q.w, &q.coords);
+    let (tx, tz) = (-u.z * 2.0, u.x * 2.0);
+    Vector3::new(
+        tx * w + u.y * tz,
+        (u.z * tx - u.x * tz) + 1.0,
+        tz * w - u.y * tx,
+    )
+}
+
+/// `q * e3`, as [`rotated_axes`].
+#[inline]
+fn rotated_z(q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    let (w, u) = (q.w, &q.coords);
+    let (tx, ty) = (u.y * 2.0, -u.x * 2.0);
+    Vector3::new(
+        tx * w - u.z * ty,
+        ty * w + u.z * tx,
+        (u.x * ty - u.y * tx) + 1.0,
+    )
 }
 
 /// Actuator command: collective thrust along body +z and the body moment.
@@ -363,6 +407,22 @@ mod tests {
             moment_max_nm: Vector3::repeat(0.1),
             arm_length_m: 0.1,
             gravity_mps2: STANDARD_GRAVITY,
+        }
+    }
+
+    #[test]
+    fn rotated_axes_match_nalgebra() {
+        let mut k = 0.61f64;
+        for _ in 0..1000 {
+            let mut next = || {
+                k = (k * 7.31 + 0.113).fract();
+                k * 2.0 - 1.0
+            };
+            let q = UnitQuaternion::new_normalize(Quaternion::new(next(), next(), next(), next()));
+            let [x, y, z] = rotated_axes(&q);
+            assert_eq!(x, q * Vector3::x());
+            assert_eq!(y, q * Vector3::y());
+            assert_eq!(z, q * Vector3::z());
         }
     }
 
