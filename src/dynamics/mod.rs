@@ -247,6 +247,20 @@ fn derivative_diagonal(
     translational_and_kinematic(vehicle, v, q, omega, input, f_ext_world_n, omega_dot)
 }
 
+/// q̇ = ½ q ⊗ (0, ω): nalgebra's quaternion product written out for a zero scalar part, so
+/// its four products with that zero drop out. Same results (up to the sign of a zero).
+#[inline(always)]
+fn half_q_times_omega(q: &Quaternion<f64>, omega: &Vector3<f64>) -> Quaternion<f64> {
+    let (w, i, j, k) = (q.w, q.i, q.j, q.k);
+    let (x, y, z) = (omega.x, omega.y, omega.z);
+    Quaternion::new(
+        (-(i * x) - j * y - k * z) * 0.5,
+        (w * x + j * z - k * y) * 0.5,
+        (w * y - i * z + k * x) * 0.5,
+        (w * z + i * y - j * x) * 0.5,
+    )
+}
+
 /// The parts of the state derivative that do not involve the inertia.
 #[inline(always)]
 fn translational_and_kinematic(
@@ -269,7 +283,7 @@ fn translational_and_kinematic(
     ) / n2;
     let thrust_world = body_z * input.thrust_n;
     let v_dot = vehicle.gravity() + (thrust_world + f_ext_world_n) / vehicle.mass_kg;
-    let q_dot = q * Quaternion::from_parts(0.0, *omega) * 0.5;
+    let q_dot = half_q_times_omega(q, omega);
     StateDot {
         p_dot: *v,
         v_dot,
@@ -423,6 +437,23 @@ mod tests {
             assert_eq!(x, q * Vector3::x());
             assert_eq!(y, q * Vector3::y());
             assert_eq!(z, q * Vector3::z());
+        }
+    }
+
+    #[test]
+    fn written_out_quaternion_rate_matches_nalgebra() {
+        let mut k = 0.29f64;
+        for _ in 0..1000 {
+            let mut next = || {
+                k = (k * 7.31 + 0.113).fract();
+                k * 6.0 - 3.0
+            };
+            let q = Quaternion::new(next(), next(), next(), next());
+            let w = Vector3::new(next(), next(), next());
+            assert_eq!(
+                half_q_times_omega(&q, &w),
+                q * Quaternion::from_parts(0.0, w) * 0.5
+            );
         }
     }
 
