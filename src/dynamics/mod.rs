@@ -83,17 +83,64 @@ impl State {
     }
 
     /// Whether every component is finite.
+    #[inline]
     pub fn is_finite(&self) -> bool {
-        self.p.iter().all(|x| x.is_finite())
-            && self.v.iter().all(|x| x.is_finite())
-            && self.q.coords.iter().all(|x| x.is_finite())
-            && self.omega_body.iter().all(|x| x.is_finite())
+        // 0·x is NaN exactly when x is ±∞ or NaN, and a sum of zeros and NaNs is NaN
+        // exactly when one term is: one branch-free pass instead of thirteen tests.
+        let zeros = self.p * 0.0 + self.v * 0.0 + self.omega_body * 0.0;
+        let q = &self.q.coords;
+        zeros.x + zeros.y + zeros.z + (q.x * 0.0 + q.y * 0.0 + q.z * 0.0 + q.w * 0.0) == 0.0
     }
 
     /// Body +z axis (thrust direction) in the world frame.
+    #[inline]
     pub fn body_z(&self) -> Vector3<f64> {
-        self.q * Vector3::z()
+        rotated_z(&self.q)
     }
+}
+
+/// `q * e1`, `q * e2`, `q * e3`: nalgebra's rotation `v + w·t + u × t` with `t = 2 u × v`
+/// (u the vector part), written out for the unit axes so the products with their zero
+/// components drop out. Same arithmetic, same results (up to the sign of a zero).
+#[inline]
+pub(crate) fn rotated_axes(q: &UnitQuaternion<f64>) -> [Vector3<f64>; 3] {
+    [rotated_x(q), rotated_y(q), rotated_z(q)]
+}
+
+/// `q * e1`, as [`rotated_axes`].
+#[inline]
+fn rotated_x(q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    let (w, u) = (q.w, &q.coords);
+    let (ty, tz) = (u.z * 2.0, -u.y * 2.0);
+    Vector3::new(
+        (u.y * tz - u.z * ty) + 1.0,
+        ty * w - u.x * tz,
+        tz * w + u.x * ty,
+    )
+}
+
+/// `q * e2`, as [`rotated_axes`].
+#[inline]
+fn rotated_y(q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    let (w, u) = (q.w, &q.coords);
+    let (tx, tz) = (-u.z * 2.0, u.x * 2.0);
+    Vector3::new(
+        tx * w + u.y * tz,
+        (u.z * tx - u.x * tz) + 1.0,
+        tz * w - u.y * tx,
+    )
+}
+
+/// `q * e3`, as [`rotated_axes`].
+#[inline]
+fn rotated_z(q: &UnitQuaternion<f64>) -> Vector3<f64> {
+    let (w, u) = (q.w, &q.coords);
+    let (tx, ty) = (u.y * 2.0, -u.x * 2.0);
+    Vector3::new(
+        tx * w - u.z * ty,
+        ty * w + u.z * tx,
+        (u.x * ty - u.y * tx) + 1.0,
+    )
 }
 
 /// Actuator command: collective thrust along body +z and the body moment.
@@ -109,6 +156,7 @@ impl Input {
     /// Clamp to the vehicle's actuator limits. Returns the applied input and whether any
     /// component was clipped. A non-finite command is replaced by the hover-safe fallback of
     /// minimum thrust and zero moment (and counts as saturated).
+    #[inline]
     pub fn saturate(&self, vehicle: &VehicleParams) -> (Input, bool) {
         if !self.thrust_n.is_finite() || !self.moment_body_nm.iter().all(|m| m.is_finite()) {
             return (
@@ -175,6 +223,55 @@ pub fn derivative(
     input: &Input,
     f_ext_world_n: &Vector3<f64>,
 ) -> StateDot {
+    let j_omega = vehicle.inertia * omega;
+    let omega_dot = inertia_inv * (input.moment_body_nm - omega.cross(&j_omega));
+    translational_and_kinematic(vehicle, v, q, omega, input, f_ext_world_n, omega_dot)
+}
+
+/// [`derivative`] for a diagonal inertia `diag(j)` with inverse `diag(j_inv)`: the same
+/// arithmetic without the products with the zero off-diagonal entries.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn derivative_diagonal(
+    vehicle: &VehicleParams,
+    j: &Vector3<f64>,
+    j_inv: &Vector3<f64>,
+    v: &Vector3<f64>,
+    q: &Quaternion<f64>,
+    omega: &Vector3<f64>,
+    input: &Input,
+    f_ext_world_n: &Vector3<f64>,
+) -> StateDot {
+    let j_omega = j.component_mul(omega);
+    let omega_dot = j_inv.component_mul(&(input.moment_body_nm - omega.cross(&j_omega)));
+    translational_and_kinematic(vehicle, v, q, omega, input, f_ext_world_n, omega_dot)
+}
+
+/// q̇ = ½ q ⊗ (0, ω): nalgebra's quaternion product written out for a zero scalar part, so
+/// its four products with that zero drop out. Same results (up to the sign of a zero).
+#[inline(always)]
+fn half_q_times_omega(q: &Quaternion<f64>, omega: &Vector3<f64>) -> Quaternion<f64> {
+    let (w, i, j, k) = (q.w, q.i, q.j, q.k);
+    let (x, y, z) = (omega.x, omega.y, omega.z);
+    Quaternion::new(
+        (-(i * x) - j * y - k * z) * 0.5,
+        (w * x + j * z - k * y) * 0.5,
+        (w * y - i * z + k * x) * 0.5,
+        (w * z + i * y - j * x) * 0.5,
+    )
+}
+
+/// The parts of the state derivative that do not involve the inertia.
+#[inline(always)]
+fn translational_and_kinematic(
+    vehicle: &VehicleParams,
+    v: &Vector3<f64>,
+    q: &Quaternion<f64>,
+    omega: &Vector3<f64>,
+    input: &Input,
+    f_ext_world_n: &Vector3<f64>,
+    omega_dot: Vector3<f64>,
+) -> StateDot {
     // Thrust acts along body +z: the third column of R(q/‖q‖), written out so the
     // (slightly non-unit) RK stage quaternion is normalised with one division.
     let (w, x, y, z) = (q.w, q.i, q.j, q.k);
@@ -186,9 +283,7 @@ pub fn derivative(
     ) / n2;
     let thrust_world = body_z * input.thrust_n;
     let v_dot = vehicle.gravity() + (thrust_world + f_ext_world_n) / vehicle.mass_kg;
-    let q_dot = q * Quaternion::from_parts(0.0, *omega) * 0.5;
-    let j_omega = vehicle.inertia * omega;
-    let omega_dot = inertia_inv * (input.moment_body_nm - omega.cross(&j_omega));
+    let q_dot = half_q_times_omega(q, omega);
     StateDot {
         p_dot: *v,
         v_dot,
@@ -203,6 +298,9 @@ pub struct Plant {
     /// True (possibly perturbed) parameters.
     pub vehicle: VehicleParams,
     inertia_inv: Matrix3<f64>,
+    /// Diagonals of the inertia and of its inverse when the inertia is diagonal (the usual
+    /// case): the products with them then skip the zero entries, with identical results.
+    diagonal: Option<(Vector3<f64>, Vector3<f64>)>,
     /// Integration scheme.
     pub integrator: Integrator,
 }
@@ -215,9 +313,14 @@ impl Plant {
             .inertia
             .try_inverse()
             .unwrap_or_else(Matrix3::identity);
+        let off_diagonal_zero =
+            |m: &Matrix3<f64>| (0..3).all(|r| (0..3).all(|c| r == c || m[(r, c)] == 0.0));
+        let diagonal = (off_diagonal_zero(&vehicle.inertia) && off_diagonal_zero(&inertia_inv))
+            .then(|| (vehicle.inertia.diagonal(), inertia_inv.diagonal()));
         Self {
             vehicle,
             inertia_inv,
+            diagonal,
             integrator,
         }
     }
@@ -231,17 +334,30 @@ impl Plant {
         f_ext_world_n: &Vector3<f64>,
         dt_s: f64,
     ) -> State {
-        let f = |v: &Vector3<f64>, q: &Quaternion<f64>, w: &Vector3<f64>| {
-            derivative(
-                &self.vehicle,
-                &self.inertia_inv,
-                v,
-                q,
-                w,
-                input,
-                f_ext_world_n,
-            )
-        };
+        match &self.diagonal {
+            Some((j, j_inv)) => self.integrate(state, dt_s, |v, q, w| {
+                derivative_diagonal(&self.vehicle, j, j_inv, v, q, w, input, f_ext_world_n)
+            }),
+            None => self.integrate(state, dt_s, |v, q, w| {
+                derivative(
+                    &self.vehicle,
+                    &self.inertia_inv,
+                    v,
+                    q,
+                    w,
+                    input,
+                    f_ext_world_n,
+                )
+            }),
+        }
+    }
+
+    /// One step of the configured scheme with the state derivative `f(v, q, ω)`.
+    #[inline(always)]
+    fn integrate<F>(&self, state: &State, dt_s: f64, f: F) -> State
+    where
+        F: Fn(&Vector3<f64>, &Quaternion<f64>, &Vector3<f64>) -> StateDot,
+    {
         let q0 = *state.q.quaternion();
         let (p, v, q, w) = match self.integrator {
             Integrator::Euler => {
@@ -305,6 +421,39 @@ mod tests {
             moment_max_nm: Vector3::repeat(0.1),
             arm_length_m: 0.1,
             gravity_mps2: STANDARD_GRAVITY,
+        }
+    }
+
+    #[test]
+    fn rotated_axes_match_nalgebra() {
+        let mut k = 0.61f64;
+        for _ in 0..1000 {
+            let mut next = || {
+                k = (k * 7.31 + 0.113).fract();
+                k * 2.0 - 1.0
+            };
+            let q = UnitQuaternion::new_normalize(Quaternion::new(next(), next(), next(), next()));
+            let [x, y, z] = rotated_axes(&q);
+            assert_eq!(x, q * Vector3::x());
+            assert_eq!(y, q * Vector3::y());
+            assert_eq!(z, q * Vector3::z());
+        }
+    }
+
+    #[test]
+    fn written_out_quaternion_rate_matches_nalgebra() {
+        let mut k = 0.29f64;
+        for _ in 0..1000 {
+            let mut next = || {
+                k = (k * 7.31 + 0.113).fract();
+                k * 6.0 - 3.0
+            };
+            let q = Quaternion::new(next(), next(), next(), next());
+            let w = Vector3::new(next(), next(), next());
+            assert_eq!(
+                half_q_times_omega(&q, &w),
+                q * Quaternion::from_parts(0.0, w) * 0.5
+            );
         }
     }
 
