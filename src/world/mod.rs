@@ -16,7 +16,7 @@ pub use forest::{RandomForestConfig, SplitMix64};
 use nalgebra::Vector3;
 use parry3d_f64::math::Vector as PVec;
 use parry3d_f64::query::PointQuery;
-use parry3d_f64::shape::Cylinder;
+use parry3d_f64::shape::{Cuboid, Cylinder};
 use serde::{Deserialize, Serialize};
 
 /// Convert a nalgebra vector to parry's glam vector.
@@ -121,7 +121,10 @@ impl Obstacle {
     fn closest_local(&self, local: &Vector3<f64>) -> (Vector3<f64>, bool) {
         let local = *local;
         match &self.shape {
-            Shape::Box { half_extents } => box_project_local(half_extents, &local),
+            Shape::Box { half_extents } => {
+                let proj = Cuboid::new(to_p(half_extents)).project_local_point(to_p(&local), false);
+                (from_p(proj.point), proj.is_inside)
+            }
             Shape::Cylinder {
                 axis,
                 radius,
@@ -278,30 +281,6 @@ pub struct World {
     pub obstacles: Vec<Obstacle>,
 }
 
-/// Projection of `local` onto the surface of the box `[−h, h]` and whether `local` is
-/// inside: parry's `Cuboid::project_local_point(_, false)`, the same arithmetic without the
-/// conversions. Outside, the point is shifted into the box; inside, it moves along the axis
-/// of the nearest face (ties: x before y before z; a zero coordinate goes to the − face).
-#[inline]
-fn box_project_local(h: &Vector3<f64>, local: &Vector3<f64>) -> (Vector3<f64>, bool) {
-    let shift = Vector3::from_fn(|i, _| (-h[i] - local[i]).max(0.0) - (local[i] - h[i]).max(0.0));
-    if shift != Vector3::zeros() {
-        return (local + shift, false);
-    }
-    let sgn = local.map(|x| 1.0f64.copysign(x));
-    let diff = Vector3::from_fn(|i, _| h[i] - sgn[i] * local[i]);
-    let mut closest = *local;
-    let axis = if diff.x <= diff.y && diff.x <= diff.z {
-        0
-    } else if diff.y <= diff.x && diff.y <= diff.z {
-        1
-    } else {
-        2
-    };
-    closest[axis] += diff[axis] * sgn[axis];
-    (closest, true)
-}
-
 impl World {
     /// Smallest signed distance from `p` to any obstacle surface and the index of that
     /// obstacle; `(∞, None)` for an empty world.
@@ -325,28 +304,6 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn box_projection_matches_parry() {
-        use parry3d_f64::shape::Cuboid;
-        let h = Vector3::new(0.5, 4.0, 2.5);
-        let cuboid = Cuboid::new(to_p(&h));
-        let mut k = 0.37f64;
-        for _ in 0..2000 {
-            // A deterministic scatter over the box and around it, plus points on its faces.
-            let mut p = Vector3::from_fn(|i, _| {
-                k = (k * 7.31 + 0.113).fract();
-                (k - 0.5) * 3.0 * h[i]
-            });
-            if k < 0.1 {
-                p.y = h.y;
-            }
-            let proj = cuboid.project_local_point(to_p(&p), false);
-            let (c, inside) = box_project_local(&h, &p);
-            assert_eq!(inside, proj.is_inside, "{p}");
-            assert_eq!(c, from_p(proj.point), "{p}");
-        }
-    }
 
     #[test]
     fn box_distance_outside_inside() {
