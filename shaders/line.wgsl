@@ -3,30 +3,7 @@
 // Each segment is expanded in pixels perpendicular to its projected direction and
 // extended by half its width at both ends so that consecutive segments join without gaps.
 
-struct Globals {
-    view_proj: mat4x4<f32>,
-    eye: vec4<f32>,
-    light_dir: vec4<f32>,
-    // x, y: viewport size in pixels; z: near plane distance; w: 1 to encode the output
-    // to sRGB in the shader (the target is not an sRGB format), 0 otherwise.
-    viewport: vec4<f32>,
-};
-
-@group(0) @binding(0) var<uniform> globals: Globals;
-
-// Linear to sRGB transfer function, for targets that are not sRGB formats.
-fn encode_srgb(c: vec3<f32>) -> vec3<f32> {
-    let lo = c * 12.92;
-    let hi = 1.055 * pow(max(c, vec3<f32>(0.0)), vec3<f32>(1.0 / 2.4)) - 0.055;
-    return select(hi, lo, c <= vec3<f32>(0.0031308));
-}
-
-fn output(c: vec4<f32>) -> vec4<f32> {
-    if globals.viewport.w > 0.5 {
-        return vec4<f32>(encode_srgb(c.rgb), c.a);
-    }
-    return c;
-}
+// `Globals`, `globals` and `output` come from common.wgsl.
 
 struct SegmentIn {
     @builtin(vertex_index) vertex: u32,

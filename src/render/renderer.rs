@@ -199,11 +199,23 @@ impl SceneRenderer {
         });
         let mesh_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("squat mesh.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/mesh.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(
+                concat!(
+                    include_str!("../../shaders/common.wgsl"),
+                    include_str!("../../shaders/mesh.wgsl")
+                )
+                .into(),
+            ),
         });
         let line_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some("squat line.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(include_str!("../../shaders/line.wgsl").into()),
+            source: wgpu::ShaderSource::Wgsl(
+                concat!(
+                    include_str!("../../shaders/common.wgsl"),
+                    include_str!("../../shaders/line.wgsl")
+                )
+                .into(),
+            ),
         });
 
         let vertex_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
