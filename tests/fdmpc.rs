@@ -3,9 +3,9 @@
 
 use std::path::Path;
 
-use nalgebra::{Matrix3, UnitQuaternion, Vector3};
+use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
-use squat::dynamics::{Input, Integrator, Plant, STANDARD_GRAVITY, State, VehicleParams};
+use squat::dynamics::{Input, Integrator, Plant, State, VehicleParams};
 use squat::planning::quadrotor::model::{
     NU, NX, Tangent, boxminus, boxplus, pack_input, unpack_input,
 };
@@ -21,18 +21,7 @@ use squat::world::{Axis, Obstacle, Shape};
 /// Seed 000's vehicle: 2 kg, J = diag(0.0125, 0.0125, 0.025), thrust [0.2, 1.3] m g,
 /// torque (m g / 4)·2·0.2·0.195 N·m per axis, collision radius 0.5 m.
 fn seed000_vehicle() -> VehicleParams {
-    let m = 2.0;
-    let g = STANDARD_GRAVITY;
-    VehicleParams {
-        mass_kg: m,
-        inertia: Matrix3::from_diagonal(&Vector3::new(0.0125, 0.0125, 0.025)),
-        collision_radius_m: 0.5,
-        thrust_min_n: 0.2 * m * g,
-        thrust_max_n: 1.3 * m * g,
-        moment_max_nm: Vector3::repeat(m * g / 4.0 * 2.0 * 0.2 * 0.195),
-        arm_length_m: 0.2,
-        gravity_mps2: g,
-    }
+    VehicleParams::seed000()
 }
 
 fn within_limits(v: &VehicleParams, u: &Input) -> bool {

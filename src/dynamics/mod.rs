@@ -46,6 +46,24 @@ impl VehicleParams {
         Vector3::new(0.0, 0.0, -self.gravity_mps2)
     }
 
+    /// Seed 000's vehicle: 2 kg, J = diag(0.0125, 0.0125, 0.025) kg·m², thrust in
+    /// [0.2 m g, 1.3 m g] N, moment limit (m g / 4)·2·0.2·0.195 N·m per axis, collision
+    /// radius 0.5 m, standard gravity (scenarios/forest.toml writes the same numbers out).
+    pub fn seed000() -> Self {
+        let m = 2.0;
+        let g = STANDARD_GRAVITY;
+        Self {
+            mass_kg: m,
+            inertia: Matrix3::from_diagonal(&Vector3::new(0.0125, 0.0125, 0.025)),
+            collision_radius_m: 0.5,
+            thrust_min_n: 0.2 * m * g,
+            thrust_max_n: 1.3 * m * g,
+            moment_max_nm: Vector3::repeat(m * g / 4.0 * 2.0 * 0.2 * 0.195),
+            arm_length_m: 0.2,
+            gravity_mps2: g,
+        }
+    }
+
     /// The same vehicle with mass and inertia scaled by `(1 + error)`: the "true" plant of
     /// a model-error run, while the controller keeps the nominal values.
     pub fn with_model_error(&self, error: f64) -> Self {

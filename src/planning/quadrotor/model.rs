@@ -336,22 +336,10 @@ impl QuadModel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dynamics::{Integrator, Plant, STANDARD_GRAVITY};
+    use crate::dynamics::{Integrator, Plant};
 
     pub(crate) fn seed000_vehicle() -> VehicleParams {
-        let m = 2.0;
-        let g = STANDARD_GRAVITY;
-        let tau = m * g / 4.0 * 2.0 * 0.2 * 0.195;
-        VehicleParams {
-            mass_kg: m,
-            inertia: Matrix3::from_diagonal(&Vector3::new(0.0125, 0.0125, 0.025)),
-            collision_radius_m: 0.5,
-            thrust_min_n: 0.2 * m * g,
-            thrust_max_n: 1.3 * m * g,
-            moment_max_nm: Vector3::repeat(tau),
-            arm_length_m: 0.2,
-            gravity_mps2: g,
-        }
+        VehicleParams::seed000()
     }
 
     fn generic_state() -> State {

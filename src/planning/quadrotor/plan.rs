@@ -216,21 +216,9 @@ mod tests {
     use super::*;
     use crate::control::flatness::body_rates;
     use crate::dynamics::VehicleParams;
-    use nalgebra::Matrix3;
 
     fn vehicle() -> VehicleParams {
-        let m = 2.0;
-        let g = crate::dynamics::STANDARD_GRAVITY;
-        VehicleParams {
-            mass_kg: m,
-            inertia: Matrix3::from_diagonal(&Vector3::new(0.0125, 0.0125, 0.025)),
-            collision_radius_m: 0.5,
-            thrust_min_n: 0.2 * m * g,
-            thrust_max_n: 1.3 * m * g,
-            moment_max_nm: Vector3::repeat(m * g / 4.0 * 2.0 * 0.2 * 0.195),
-            arm_length_m: 0.2,
-            gravity_mps2: g,
-        }
+        VehicleParams::seed000()
     }
 
     fn wiggly_plan() -> QuadPlan {
