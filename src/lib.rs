@@ -14,6 +14,7 @@ pub mod control;
 pub mod dynamics;
 pub mod export;
 pub mod gui;
+pub mod limits;
 pub mod planning;
 pub mod render;
 pub mod scenario;

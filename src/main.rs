@@ -8,11 +8,12 @@ use std::time::Instant;
 
 use clap::{Args, Parser, Subcommand};
 use squat::scenario::{PRESETS, Scenario, overrides_with_preset};
-use squat::sim::{Simulation, write_csv};
+use squat::sim::{Simulation, write_csv_rows};
+use squat::util::{EXIT_STATUS_HELP, Failure, Staging, install_interrupt_handler, write_file};
 
 /// Smooth QUadrotor Agile Trajectory planning.
 #[derive(Parser)]
-#[command(name = "squat", version, about, long_about = None)]
+#[command(name = "squat", version, about, long_about = None, after_help = EXIT_STATUS_HELP)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
@@ -21,12 +22,15 @@ struct Cli {
 #[derive(Subcommand)]
 enum Command {
     /// Fly a scenario headlessly and print a summary.
+    #[command(after_help = EXIT_STATUS_HELP)]
     Run(RunArgs),
     /// List the named gain presets.
     Presets,
     /// Open the interactive window (the default with no subcommand).
+    #[command(after_help = EXIT_STATUS_HELP)]
     Gui(GuiArgs),
     /// Render a still PNG, a GIF / MP4 animation or PNG frames of a flight, headlessly.
+    #[command(after_help = EXIT_STATUS_HELP)]
     Render(squat::export::RenderArgs),
 }
 
@@ -79,7 +83,7 @@ struct GuiArgs {
     /// Apply a named gain preset (see `squat presets`).
     #[arg(long, value_name = "NAME")]
     preset: Option<String>,
-    /// Save what the window shows as PNG after `--after-frames` frames, then exit.
+    /// Save what the window shows as PNG (FILE.png) after `--after-frames` frames, then exit.
     #[arg(long, value_name = "FILE")]
     screenshot: Option<PathBuf>,
     /// Frames to fly before the screenshot.
@@ -128,24 +132,65 @@ fn parse_size(s: &str) -> Result<[u32; 2], String> {
     Ok([w, h])
 }
 
-fn gui(args: &GuiArgs) -> Result<(), String> {
+/// Check the flags of `squat gui` that the window itself does not: `--start-at`,
+/// `--screenshot`, `--after-frames`, `--render-scale`.
+fn check_gui_flags(args: &GuiArgs) -> Result<(), Failure> {
+    if !(args.start_at.is_finite() && args.start_at >= 0.0) {
+        return Err(Failure::bad_input(format!(
+            "--start-at {}: must be a finite number of seconds ≥ 0",
+            args.start_at
+        )));
+    }
+    if let Some(path) = &args.screenshot {
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase());
+        if ext.as_deref() != Some("png") {
+            return Err(Failure::bad_input(format!(
+                "--screenshot {}: screenshots are written as PNG; name the file FILE.png",
+                path.display()
+            )));
+        }
+        squat::limits::FRAMES
+            .check(
+                "--after-frames",
+                args.after_frames,
+                args.after_frames as f64,
+            )
+            .map_err(Failure::bad_input)?;
+    }
+    if let Some(r) = args.render_scale
+        && !(r.is_finite() && (0.25..=1.0).contains(&r))
+    {
+        return Err(Failure::bad_input(format!(
+            "--render-scale {r}: must lie in 0.25–1"
+        )));
+    }
+    Ok(())
+}
+
+fn gui(args: &GuiArgs) -> Result<(), Failure> {
+    check_gui_flags(args)?;
     let loaded = match &args.scenario {
         Some(path) => ScenarioArgs {
             scenario: path.clone(),
             sets: args.sets.clone(),
             preset: args.preset.clone(),
         }
-        .load()?,
+        .load()
+        .map_err(Failure::bad_input)?,
         // The built-in, even when a file named `warehouse` lies in the current folder.
         None => {
-            let sets = overrides_with_preset(args.preset.as_deref(), &args.sets)?;
-            Scenario::builtin("warehouse", &sets).map_err(|e| e.to_string())?
+            let sets = overrides_with_preset(args.preset.as_deref(), &args.sets)
+                .map_err(Failure::bad_input)?;
+            Scenario::builtin("warehouse", &sets).map_err(Failure::bad_input)?
         }
     };
-    if let Some(r) = args.render_scale
-        && !(r.is_finite() && (0.25..=1.0).contains(&r))
-    {
-        return Err(format!("--render-scale {r}: must lie in 0.25–1"));
+    // The GUI keeps the whole telemetry of a flight for its plots.
+    loaded.check_recordable().map_err(Failure::bad_input)?;
+    if let Some(path) = &args.screenshot {
+        // Fail before the window opens when the screenshot cannot be written.
+        Staging::new().file(path).map_err(Failure::failed)?;
     }
     let opts = squat::gui::GuiOptions {
         size: args.size,
@@ -156,37 +201,66 @@ fn gui(args: &GuiArgs) -> Result<(), String> {
         render_scale: args.render_scale,
         ..Default::default()
     };
-    squat::gui::run(loaded, opts)
+    squat::gui::run(loaded, opts).map_err(Failure::failed)
 }
 
-fn run(args: &RunArgs) -> Result<(), String> {
-    let scenario = args.scenario.load()?;
-    let mut sim = Simulation::new(&scenario).map_err(|e| e.to_string())?;
-    sim.set_recording(args.csv.is_some());
+fn run(args: &RunArgs) -> Result<(), Failure> {
+    let scenario = args.scenario.load().map_err(Failure::bad_input)?;
+    if args.csv.is_some() {
+        scenario.check_recordable().map_err(Failure::bad_input)?;
+    }
+    let mut sim = Simulation::new(&scenario).map_err(Failure::bad_input)?;
+    install_interrupt_handler();
+    // Every output is reserved before the flight (an unwritable one fails now) and moved
+    // into place only once all are written: none is replaced unless the command succeeds.
+    let mut staging = Staging::new();
+    let mut reserve = |p: &Option<PathBuf>| {
+        p.as_ref()
+            .map(|p| staging.file(p))
+            .transpose()
+            .map_err(Failure::failed)
+    };
+    let csv = reserve(&args.csv)?;
+    let json = reserve(&args.summary_json)?;
+    sim.set_recording(csv.is_some());
     let t0 = Instant::now();
-    sim.run_to_end();
+    if !sim.run_until_unless(f64::INFINITY, squat::util::interrupted) {
+        return Err(Failure::interrupted());
+    }
     let wall = t0.elapsed().as_secs_f64();
     let summary = sim.summary(wall);
     if !args.quiet {
+        if scenario.is_builtin() {
+            println!(
+                "source                 built-in scenario `{}`",
+                scenario.origin
+            );
+        } else {
+            println!("source                 {}", scenario.origin);
+        }
         print!("{}", summary.human());
     }
-    if let Some(path) = &args.csv {
-        write_csv(path, sim.telemetry())
-            .map_err(|e| format!("{}: cannot write CSV: {e}", path.display()))?;
+    if let (Some(tmp), Some(path)) = (&csv, &args.csv) {
+        write_file(tmp, |w| write_csv_rows(w, sim.telemetry()))
+            .map_err(|e| Failure::failed(format!("{}: cannot write CSV: {e}", path.display())))?;
     }
-    if let Some(path) = &args.summary_json {
-        let json = serde_json::to_string_pretty(&summary).map_err(|e| e.to_string())?;
-        squat::util::write_atomic(path, |w| w.write_all(json.as_bytes()))
-            .map_err(|e| format!("{}: cannot write summary: {e}", path.display()))?;
+    if let (Some(tmp), Some(path)) = (&json, &args.summary_json) {
+        let text = serde_json::to_string_pretty(&summary).map_err(Failure::failed)?;
+        write_file(tmp, |w| w.write_all(text.as_bytes())).map_err(|e| {
+            Failure::failed(format!("{}: cannot write summary: {e}", path.display()))
+        })?;
     }
-    Ok(())
+    staging.commit().map_err(Failure::failed)
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Run(args)) => run(&args),
-        Some(Command::Render(args)) => squat::export::run(&args).map_err(|e| format!("{e:#}")),
+        Some(Command::Render(args)) => squat::export::run(&args).map_err(|e| Failure {
+            kind: Failure::kind_of(&e, squat::util::FailureKind::Failed),
+            message: format!("{e:#}"),
+        }),
         Some(Command::Presets) => {
             for p in PRESETS {
                 println!("{:<18} {}", p.name, p.description);
@@ -213,8 +287,14 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
+            // An interrupt decides the status, whatever failed after it.
+            let kind = if squat::util::interrupted() {
+                squat::util::FailureKind::Interrupted
+            } else {
+                e.kind
+            };
             eprintln!("error: {e}");
-            ExitCode::from(2)
+            ExitCode::from(kind.exit_code())
         }
     }
 }

@@ -1,10 +1,12 @@
 //! `squat render`: the headless host. Flies a scenario and writes a still PNG, an
 //! animated GIF, an MP4 (through ffmpeg) or a directory of numbered PNG frames.
 //!
-//! Invariants: output is atomic (written to a temporary path next to the target and
-//! renamed when complete; on any error or Ctrl-C nothing is left behind), and the same
-//! scenario and flags give the same frames bit for bit (frame times come from the sim
-//! clock, never from wall time).
+//! Invariants: output is atomic (staged by [`crate::util::Staging`]: written to a temporary
+//! path next to the target and renamed when complete; on any error, Ctrl-C, SIGTERM or
+//! SIGHUP nothing is left behind and an existing file is kept), and the same scenario and
+//! flags give the same frames bit for bit (frame times come from the sim clock, never from
+//! wall time). Errors carry their kind ([`crate::util::Failure`]): bad input (exit 2),
+//! failure after work started (exit 1), interrupted (exit 130).
 
 mod encode;
 mod output;
@@ -16,7 +18,7 @@ use anyhow::{Context, Result, bail};
 use image::RgbaImage;
 
 pub use encode::{AnimFormat, find_on_path};
-pub use output::{PendingOutput, install_ctrlc_handler, interrupted};
+pub use output::check_mp4;
 
 use crate::render::overlay::overlay_layout;
 use crate::render::{
@@ -24,6 +26,7 @@ use crate::render::{
 };
 use crate::scenario::Scenario;
 use crate::sim::Simulation;
+use crate::util::{Failure, Staging, check_interrupted, install_interrupt_handler};
 
 /// Yaw rate of the `orbit` camera, rad per second of sim time.
 const ORBIT_RATE_RAD_S: f64 = 0.2;
@@ -63,7 +66,8 @@ pub struct RenderArgs {
     /// Output: FILE.png (still), FILE.gif or FILE.mp4 (animation), or DIR/ (numbered PNG frames).
     #[arg(long, short, value_name = "FILE")]
     pub out: PathBuf,
-    /// Sim time of a still image, s (default: the end of the flight).
+    /// Sim time of a still image, s (default: the end of the flight as flown: a planner's
+    /// flight ends at its goal, a diverged one where it stopped).
     #[arg(long, value_name = "SECONDS")]
     pub at: Option<f64>,
     /// Image size in pixels.
@@ -205,10 +209,11 @@ fn validate(args: &RenderArgs) -> Result<OutputKind> {
             if !(args.fps.is_finite() && args.fps > 0.0 && args.fps <= MAX_FPS) {
                 bail!("--fps {}: must be in (0, {MAX_FPS}]", args.fps);
             }
-            if let Some(d) = args.duration
-                && !(d.is_finite() && d > 0.0)
-            {
-                bail!("--duration {d}: must be a positive number of seconds");
+            if let Some(d) = args.duration {
+                if !(d.is_finite() && d > 0.0) {
+                    bail!("--duration {d}: must be a positive number of seconds");
+                }
+                crate::limits::FRAMES.check("--duration", d, frame_count(d, args.fps))?;
             }
         }
     }
@@ -218,6 +223,11 @@ fn validate(args: &RenderArgs) -> Result<OutputKind> {
         bail!("--at {t}: must be a non-negative number of seconds");
     }
     Ok(kind)
+}
+
+/// Frames of an animation of `duration_s` at `fps` (both ends included).
+fn frame_count(duration_s: f64, fps: f64) -> f64 {
+    (duration_s * fps + 1e-9).floor() + 1.0
 }
 
 /// The frame-by-frame state of one render: simulation, scene builder, camera, renderer.
@@ -232,12 +242,26 @@ struct Session {
     renderer: OffscreenRenderer,
 }
 
+/// Load the scenario of `args` and build its flight; every error is bad input. Refuses a
+/// flight whose telemetry (kept whole for the trail and plots) would pass
+/// [`crate::limits::RECORDED_STEPS`], and an animation over [`crate::limits::FRAMES`].
+fn load_flight(args: &RenderArgs, kind: OutputKind) -> Result<Simulation> {
+    let bad = |e: &dyn std::fmt::Display| Failure::bad_input(e);
+    let sets = crate::scenario::overrides_with_preset(args.preset.as_deref(), &args.set)
+        .map_err(|e| bad(&e))?;
+    let scenario = Scenario::load(&args.scenario, &sets).map_err(|e| bad(&e))?;
+    scenario.check_recordable().map_err(|e| bad(&e))?;
+    if let (OutputKind::Animation(_), None) = (kind, args.duration) {
+        let d = scenario.flight_duration();
+        crate::limits::FRAMES
+            .check(&d.key, &d.value, frame_count(d.seconds, args.fps))
+            .map_err(|e| bad(&format!("{}: {e} (or give --duration)", scenario.origin)))?;
+    }
+    Simulation::new(&scenario).map_err(|e| bad(&e).into())
+}
+
 impl Session {
-    fn new(args: &RenderArgs) -> Result<Self> {
-        let sets = crate::scenario::overrides_with_preset(args.preset.as_deref(), &args.set)
-            .map_err(anyhow::Error::msg)?;
-        let scenario = Scenario::load(&args.scenario, &sets)?;
-        let sim = Simulation::new(&scenario)?;
+    fn new(args: &RenderArgs, sim: Simulation) -> Result<Self> {
         let world = sim.world();
         let base_camera = Camera::framing(&world.bounds_min, &world.bounds_max);
         let renderer = OffscreenRenderer::with_msaa(args.msaa)?;
@@ -308,21 +332,37 @@ impl Session {
         Ok(img)
     }
 
-    /// Advance to `t_s`, failing if the flight ends before it.
-    fn seek(&mut self, t_s: f64) -> Result<()> {
+    /// Advance to `t_s` (`None`: the end of the flight as flown), failing if the flight
+    /// ends before it. Honours an interrupt between chunks of a tenth of a sim second.
+    fn seek(&mut self, t_s: Option<f64>) -> Result<()> {
         let end = self.sim.duration_hint();
-        if t_s > end + 1e-9 {
-            bail!("--at {t_s} s is past the end of the flight ({end:.3} s)");
+        let target = t_s.unwrap_or(end);
+        if target > end + 1e-9 {
+            return Err(Failure::bad_input(format!(
+                "--at {target} s is past the end of the flight ({end:.3} s)"
+            ))
+            .into());
         }
-        self.sim.run_until(t_s);
+        run_interruptible(&mut self.sim, target)?;
+        let Some(t_s) = t_s else { return Ok(()) };
         if self.sim.is_finished() && self.sim.time() + self.sim.period() < t_s - 1e-9 {
-            bail!(
+            return Err(Failure::bad_input(format!(
                 "--at {t_s} s is past the end of the flight: it stopped at {:.3} s ({:?})",
                 self.sim.time(),
                 self.sim.stop_reason()
-            );
+            ))
+            .into());
         }
         Ok(())
+    }
+}
+
+/// Fly `sim` until `t_s` or its end, checking for an interrupt every tenth of a sim second.
+fn run_interruptible(sim: &mut Simulation, t_s: f64) -> Result<(), Failure> {
+    if sim.run_until_unless(t_s, crate::util::interrupted) {
+        Ok(())
+    } else {
+        Err(Failure::interrupted())
     }
 }
 
@@ -355,15 +395,19 @@ fn chase_yaw(
 /// Window of the follow camera's motion estimate, s.
 const CHASE_WINDOW_S: f64 = 1.5;
 
-/// Render a still image in memory (what `squat render … --out FILE.png` writes).
+/// Render a still image in memory (what `squat render … --out FILE.png` writes): at
+/// `--at`, or at the end of the flight as flown.
 pub fn render_still(args: &RenderArgs) -> Result<RgbaImage> {
     let [w, h] = args.size;
     if w == 0 || h == 0 {
-        bail!("--size {w}x{h}: width and height must be at least 1 pixel");
+        return Err(Failure::bad_input(format!(
+            "--size {w}x{h}: width and height must be at least 1 pixel"
+        ))
+        .into());
     }
-    let mut s = Session::new(args)?;
-    let t = args.at.unwrap_or_else(|| s.sim.duration_hint());
-    s.seek(t)?;
+    let sim = load_flight(args, OutputKind::Still)?;
+    let mut s = Session::new(args, sim)?;
+    s.seek(args.at)?;
     s.frame()
 }
 
@@ -402,17 +446,21 @@ impl AnimStats {
 
 /// Run `squat render`: validate, fly, render and write the output atomically.
 pub fn run(args: &RenderArgs) -> Result<()> {
-    let kind = validate(args)?;
-    install_ctrlc_handler();
+    let kind = validate(args).map_err(|e| Failure::bad_input(format!("{e:#}")))?;
+    install_interrupt_handler();
     match kind {
         OutputKind::Still => {
-            // Reserve the output first: an unwritable path fails before any rendering.
-            let pending = PendingOutput::file(&args.out)?;
             let t0 = Instant::now();
-            let img = render_still(args)?;
-            output::check_interrupted()?;
-            encode::save_png(&img, pending.path())?;
-            pending.commit()?;
+            let sim = load_flight(args, kind)?;
+            // Reserve the output before rendering: an unwritable path fails at once.
+            let mut staging = Staging::new();
+            let tmp = staging.file(&args.out).map_err(Failure::failed)?;
+            let mut s = Session::new(args, sim)?;
+            s.seek(args.at)?;
+            let img = s.frame()?;
+            check_interrupted()?;
+            encode::save_png(&img, &tmp)?;
+            staging.commit().map_err(Failure::failed)?;
             if !args.quiet {
                 eprintln!(
                     "wrote {} ({}×{}) in {:.2} s",
@@ -437,15 +485,18 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 /// Render an animation into `args.out`; returns the timings.
 pub fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimStats> {
     let wall0 = Instant::now();
-    let pending = match format {
-        AnimFormat::PngDir => PendingOutput::dir(&args.out)?,
-        _ => PendingOutput::file(&args.out)?,
-    };
-    let mut session = Session::new(args)?;
+    let sim = load_flight(args, OutputKind::Animation(format))?;
+    let mut staging = Staging::new();
+    let tmp = match format {
+        AnimFormat::PngDir => staging.dir(&args.out),
+        _ => staging.file(&args.out),
+    }
+    .map_err(Failure::failed)?;
+    let mut session = Session::new(args, sim)?;
     let end = session.sim.duration_hint();
     let duration = args.duration.unwrap_or(end);
-    let frames = (duration * args.fps + 1e-9).floor() as usize + 1;
-    let mut encoder = encode::Encoder::spawn(format, pending.path(), args.size, args.fps)?;
+    let frames = frame_count(duration, args.fps) as usize;
+    let mut encoder = encode::Encoder::spawn(format, &tmp, args.size, args.fps)?;
     let bar = progress_bar(frames as u64, args.quiet);
     let mut stats = AnimStats {
         frames,
@@ -453,7 +504,7 @@ pub fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimSta
     };
     stats.frames = 0;
     for i in 0..frames {
-        output::check_interrupted()?;
+        check_interrupted()?;
         let t = i as f64 / args.fps;
         // Without --duration, stop after the first frame past the end of a flight that
         // ended early (a planner reaching its goal, a divergence); with it, hold the end.
@@ -461,7 +512,7 @@ pub fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimSta
             break;
         }
         let t0 = Instant::now();
-        session.sim.run_until(t);
+        run_interruptible(&mut session.sim, t)?;
         let t1 = Instant::now();
         let img = session
             .frame()
@@ -473,10 +524,13 @@ pub fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimSta
         stats.frames += 1;
         bar.inc(1);
     }
-    output::check_interrupted()?;
+    check_interrupted()?;
     stats.encode = encoder.finish()?;
     bar.finish_and_clear();
-    pending.commit()?;
+    if format == AnimFormat::Mp4 {
+        check_mp4(&tmp)?;
+    }
+    staging.commit().map_err(Failure::failed)?;
     stats.wall = wall0.elapsed();
     Ok(stats)
 }

@@ -1,158 +1,115 @@
-//! Atomic output: everything is written to a temporary path next to the destination and
-//! renamed into place only when complete. Dropping an uncommitted [`PendingOutput`] (on
-//! any error, or after Ctrl-C) deletes the temporary file or directory.
+//! Checks on finished outputs before they are moved into place. (Staging the outputs
+//! themselves — temporaries, renames, cleanup on errors and signals — is
+//! [`crate::util::Staging`].)
 
-use std::path::{Path, PathBuf};
-use std::sync::Once;
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::io::Read;
+use std::path::Path;
 
 use anyhow::{Context, Result, bail};
 
-static INTERRUPTED: AtomicBool = AtomicBool::new(false);
-static HANDLER: Once = Once::new();
-
-/// Install the Ctrl-C handler (once per process). After Ctrl-C, [`interrupted`] is true
-/// and the frame loop stops at the next frame; its pending output is then deleted.
-pub fn install_ctrlc_handler() {
-    HANDLER.call_once(|| {
-        // A second handler (set by a host) is not an error worth failing an export for.
-        let _ = ctrlc::set_handler(|| INTERRUPTED.store(true, Ordering::SeqCst));
-    });
-}
-
-/// Whether Ctrl-C was pressed since the handler was installed.
-pub fn interrupted() -> bool {
-    INTERRUPTED.load(Ordering::SeqCst)
-}
-
-/// Fail with "interrupted" if Ctrl-C was pressed.
-pub fn check_interrupted() -> Result<()> {
-    if interrupted() {
-        bail!("interrupted (Ctrl-C); no output written");
+/// Check that `path` is a whole MP4 file, as ffmpeg writes it: a sequence of top-level
+/// boxes that starts with `ftyp`, holds a `moov` (the index) and a non-empty `mdat` (the
+/// frames), and whose sizes add up to the file's length. An encoder that exits 0 but wrote
+/// nothing, or a truncated file, fails here, so the old output is kept.
+pub fn check_mp4(path: &Path) -> Result<()> {
+    let mut file =
+        std::fs::File::open(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let len = file.metadata()?.len();
+    if len == 0 {
+        bail!("the encoder wrote an empty file (exit status 0): no MP4 written");
+    }
+    let mut pos = 0u64;
+    let (mut moov, mut mdat, mut first) = (false, false, true);
+    while pos < len {
+        let mut head = [0u8; 8];
+        file.read_exact(&mut head)
+            .with_context(|| format!("the MP4 is truncated: a box header at byte {pos}"))?;
+        let mut size = u64::from(u32::from_be_bytes([head[0], head[1], head[2], head[3]]));
+        let kind = [head[4], head[5], head[6], head[7]];
+        let mut header = 8;
+        if size == 1 {
+            let mut large = [0u8; 8];
+            file.read_exact(&mut large)
+                .with_context(|| format!("the MP4 is truncated at byte {pos}"))?;
+            size = u64::from_be_bytes(large);
+            header = 16;
+        } else if size == 0 {
+            size = len - pos;
+        }
+        if size < header || pos + size > len {
+            bail!(
+                "the MP4 is truncated or damaged: box `{}` at byte {pos} claims {size} bytes of a {len}-byte file",
+                String::from_utf8_lossy(&kind)
+            );
+        }
+        if first && &kind != b"ftyp" {
+            bail!(
+                "not an MP4 file: it starts with `{}`",
+                String::from_utf8_lossy(&kind)
+            );
+        }
+        first = false;
+        moov |= &kind == b"moov";
+        mdat |= &kind == b"mdat" && size > header;
+        pos += size;
+        std::io::copy(&mut (&mut file).take(size - header), &mut std::io::sink())?;
+    }
+    if !moov || !mdat {
+        bail!(
+            "the MP4 is incomplete: {} (the encoder exited 0)",
+            if moov {
+                "no frames (mdat)"
+            } else {
+                "no index (moov)"
+            }
+        );
     }
     Ok(())
-}
-
-/// A file or directory being written at a temporary path.
-#[derive(Debug)]
-pub struct PendingOutput {
-    tmp: PathBuf,
-    dest: PathBuf,
-    is_dir: bool,
-    committed: bool,
-}
-
-impl PendingOutput {
-    /// Reserve a temporary file next to `dest`, creating it empty (this checks that the
-    /// directory exists and is writable before any rendering happens).
-    pub fn file(dest: &Path) -> Result<Self> {
-        let tmp = tmp_path(dest)?;
-        std::fs::File::create(&tmp)
-            .with_context(|| format!("cannot write to {}", parent_of(dest).display()))?;
-        Ok(Self {
-            tmp,
-            dest: dest.to_path_buf(),
-            is_dir: false,
-            committed: false,
-        })
-    }
-
-    /// Reserve a temporary directory next to `dest` for numbered frames. `dest` must not
-    /// exist or be an empty directory.
-    pub fn dir(dest: &Path) -> Result<Self> {
-        if dest.exists() {
-            if !dest.is_dir() {
-                bail!("{} exists and is not a directory", dest.display());
-            }
-            if std::fs::read_dir(dest)
-                .with_context(|| format!("cannot read {}", dest.display()))?
-                .next()
-                .is_some()
-            {
-                bail!(
-                    "output directory {} exists and is not empty",
-                    dest.display()
-                );
-            }
-        }
-        let tmp = tmp_path(dest)?;
-        std::fs::create_dir(&tmp)
-            .with_context(|| format!("cannot write to {}", parent_of(dest).display()))?;
-        Ok(Self {
-            tmp,
-            dest: dest.to_path_buf(),
-            is_dir: true,
-            committed: false,
-        })
-    }
-
-    /// The temporary path to write to.
-    pub fn path(&self) -> &Path {
-        &self.tmp
-    }
-
-    /// Move the finished output into place.
-    pub fn commit(mut self) -> Result<()> {
-        if self.is_dir && self.dest.is_dir() {
-            // Checked empty when reserved; `remove_dir` refuses if something appeared since.
-            std::fs::remove_dir(&self.dest)
-                .with_context(|| format!("cannot replace {}", self.dest.display()))?;
-        }
-        std::fs::rename(&self.tmp, &self.dest)
-            .with_context(|| format!("cannot move the output into {}", self.dest.display()))?;
-        self.committed = true;
-        Ok(())
-    }
-}
-
-impl Drop for PendingOutput {
-    fn drop(&mut self) {
-        if !self.committed {
-            let _ = if self.is_dir {
-                std::fs::remove_dir_all(&self.tmp)
-            } else {
-                std::fs::remove_file(&self.tmp)
-            };
-        }
-    }
-}
-
-fn parent_of(dest: &Path) -> PathBuf {
-    match dest.parent() {
-        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
-        _ => PathBuf::from("."),
-    }
-}
-
-/// `DIR/.NAME.tmp-PID` next to `dest`.
-fn tmp_path(dest: &Path) -> Result<PathBuf> {
-    let name = dest
-        .file_name()
-        .with_context(|| format!("{} has no file name", dest.display()))?
-        .to_string_lossy()
-        .into_owned();
-    Ok(parent_of(dest).join(format!(".{name}.tmp-{}", std::process::id())))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn mp4_box(kind: &[u8; 4], payload: usize) -> Vec<u8> {
+        let mut b = ((8 + payload) as u32).to_be_bytes().to_vec();
+        b.extend_from_slice(kind);
+        b.resize(8 + payload, 7);
+        b
+    }
+
     #[test]
-    fn uncommitted_output_is_removed_and_committed_one_moves() {
-        let dir = std::env::temp_dir().join(format!("squat-output-test-{}", std::process::id()));
+    fn whole_mp4_passes_and_empty_truncated_or_partial_ones_fail() {
+        let dir = std::env::temp_dir().join(format!("squat-mp4-check-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let dest = dir.join("a.bin");
-        {
-            let p = PendingOutput::file(&dest).unwrap();
-            std::fs::write(p.path(), b"half").unwrap();
+        let p = dir.join("a.mp4");
+        let whole = [
+            mp4_box(b"ftyp", 24),
+            mp4_box(b"moov", 100),
+            mp4_box(b"mdat", 500),
+        ]
+        .concat();
+        std::fs::write(&p, &whole).unwrap();
+        check_mp4(&p).unwrap();
+        for (bytes, says) in [
+            (Vec::new(), "empty"),
+            (whole[..whole.len() - 10].to_vec(), "truncated"),
+            (whole[..whole.len() - 500].to_vec(), "truncated"),
+            (whole[..whole.len() - 508].to_vec(), "mdat"),
+            (
+                [mp4_box(b"ftyp", 24), mp4_box(b"mdat", 50)].concat(),
+                "moov",
+            ),
+            (
+                [mp4_box(b"ftyp", 24), mp4_box(b"moov", 50)].concat(),
+                "mdat",
+            ),
+            (mp4_box(b"moov", 24), "starts with"),
+        ] {
+            std::fs::write(&p, &bytes).unwrap();
+            let e = format!("{:#}", check_mp4(&p).unwrap_err());
+            assert!(e.contains(says), "{says}: {e}");
         }
-        assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
-        let p = PendingOutput::file(&dest).unwrap();
-        std::fs::write(p.path(), b"whole").unwrap();
-        p.commit().unwrap();
-        assert_eq!(std::fs::read(&dest).unwrap(), b"whole");
-        assert!(PendingOutput::file(&dir.join("missing").join("x.png")).is_err());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -82,6 +82,111 @@ fn key_at(text: &str, offset: usize) -> Option<String> {
     walk(root.get_ref(), "", offset)
 }
 
+/// Values of the right shape for every key that holds a fixed-size array or a table, to
+/// swap in while looking for the culprit of an error without a span.
+const DONOR: &str = r#"
+[world]
+bounds_min = [0.0, 0.0, 0.0]
+bounds_max = [10.0, 10.0, 10.0]
+[world.random_forest]
+map_min = [0.0, 0.0, 0.0]
+map_max = [10.0, 10.0, 10.0]
+semi_axis_range = [0.5, 3.0]
+radius_range = [0.5, 3.0]
+[mission]
+start = [1.0, 1.0, 1.0]
+goal = [2.0, 2.0, 2.0]
+waypoints = []
+[vehicle]
+inertia = [1.0, 1.0, 1.0]
+moment_max = [1.0, 1.0, 1.0]
+[trajectory]
+center = [1.0, 1.0, 1.0]
+durations = [1.0]
+[sim]
+wind = [0.0, 0.0, 0.0]
+gust = [0.0, 0.0, 0.0]
+[[obstacles]]
+shape = "box"
+center = [1.0, 1.0, 1.0]
+half_extents = [1.0, 1.0, 1.0]
+semi_axes = [1.0, 1.0, 1.0]
+"#;
+
+/// The dotted key of the value that causes deserialisation error `message` (which has no
+/// span): the first leaf (file order) that, replaced by a value of the right shape (or
+/// removed, when there is none), makes the tree stop failing with that message.
+fn culprit_key(table: &toml::Table, message: &str) -> Option<String> {
+    fn leaves(v: &toml::Value, prefix: &str, out: &mut Vec<String>) {
+        match v {
+            toml::Value::Table(t) => {
+                for (k, v) in t {
+                    let p = if prefix.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{prefix}.{k}")
+                    };
+                    leaves(v, &p, out);
+                }
+            }
+            toml::Value::Array(a) if a.iter().any(|x| x.is_table()) => {
+                for (i, v) in a.iter().enumerate() {
+                    leaves(v, &format!("{prefix}.{i}"), out);
+                }
+            }
+            _ => out.push(prefix.to_string()),
+        }
+    }
+    /// The value at `parts`, mutably.
+    fn at<'a>(v: &'a mut toml::Value, parts: &[&str]) -> Option<&'a mut toml::Value> {
+        let Some((first, rest)) = parts.split_first() else {
+            return Some(v);
+        };
+        let child = match v {
+            toml::Value::Table(t) => t.get_mut(*first)?,
+            toml::Value::Array(a) => a.get_mut(first.parse::<usize>().ok()?)?,
+            _ => return None,
+        };
+        at(child, rest)
+    }
+    let donor = toml::Value::Table(toml::from_str(DONOR).ok()?);
+    let root = toml::Value::Table(table.clone());
+    let mut keys = Vec::new();
+    leaves(&root, "", &mut keys);
+    // Bounded: a scenario has tens of keys, and this runs only on the error path.
+    keys.into_iter().take(2000).find(|key| {
+        let parts: Vec<&str> = key.split('.').collect();
+        // List items take the donor's first item.
+        let donor_parts: Vec<&str> = parts
+            .iter()
+            .map(|p| if p.parse::<usize>().is_ok() { "0" } else { p })
+            .collect();
+        let mut d = donor.clone();
+        let replacement = at(&mut d, &donor_parts).cloned();
+        let mut t = root.clone();
+        match (replacement, parts.split_last()) {
+            (Some(r), _) => {
+                if let Some(slot) = at(&mut t, &parts) {
+                    *slot = r;
+                }
+            }
+            (None, Some((last, parent))) => {
+                if let Some(toml::Value::Table(p)) = at(&mut t, parent) {
+                    p.remove(*last);
+                }
+            }
+            (None, None) => return false,
+        }
+        match t.try_into::<super::Scenario>() {
+            Ok(_) => true,
+            Err(e) => {
+                let m = e.message().trim();
+                m != message && !m.starts_with("missing field")
+            }
+        }
+    })
+}
+
 /// Span of the value at a dotted key (array items by index).
 fn span_of(text: &str, key: &str) -> Option<std::ops::Range<usize>> {
     let root = DeTable::parse(text).ok()?;
@@ -151,7 +256,22 @@ impl ScenarioError {
         {
             return Self::from_toml(origin, text, &e2);
         }
-        Self::plain(origin, e.message().trim().to_string())
+        // No span (e.g. "invalid length 4, expected fewer elements in array"): find the key
+        // whose removal makes this error go away, and point at it.
+        let message = e.message().trim().to_string();
+        if let Ok(table) = toml::from_str::<toml::Table>(text)
+            && let Some(key) = culprit_key(&table, &message)
+        {
+            let pos = span_of(text, &key).map(|s| line_col(text, s.start));
+            return Self {
+                origin: origin.into(),
+                line: pos.map(|p| p.0),
+                column: pos.map(|p| p.1),
+                key: Some(key),
+                message,
+            };
+        }
+        Self::plain(origin, message)
     }
 
     /// An error caused by a `--set` override.
@@ -168,10 +288,12 @@ impl ScenarioError {
         key: &str,
         message: String,
     ) -> Self {
-        let from_set = overrides
-            .iter()
-            .rev()
-            .find(|o| o.split('=').next().map(str::trim) == Some(key));
+        // The last override that set the key or a table or list holding it.
+        let from_set = overrides.iter().rev().find(|o| {
+            o.split('=').next().map(str::trim).is_some_and(|k| {
+                key == k || (key.starts_with(k) && key[k.len()..].starts_with('.'))
+            })
+        });
         if let Some(o) = from_set {
             let mut e = Self::plain(&format!("--set {o}"), message);
             e.key = Some(key.into());

@@ -9,10 +9,12 @@
 mod error;
 mod overrides;
 mod presets;
+mod work;
 
 pub use error::ScenarioError;
 pub use overrides::apply_override;
 pub use presets::{PRESETS, Preset, overrides_with_preset, preset};
+pub use work::{FlightDuration, OPEN_FLIGHT_DURATION_S};
 
 use std::path::Path;
 
@@ -24,6 +26,10 @@ use crate::dynamics::{Integrator, STANDARD_GRAVITY, VehicleParams, Wind};
 use crate::planning::PlannerConfig;
 use crate::trajectory::{self, Trajectory};
 use crate::world::{Axis, Obstacle, RandomForestConfig, Shape, World};
+
+/// Largest scenario file read, bytes (scenarios are a few kB; this keeps a stray large file
+/// from being read whole).
+pub const MAX_FILE_BYTES: u64 = 4 << 20;
 
 /// Scenarios shipped inside the binary, by name.
 pub const BUILTIN: &[(&str, &str)] = &[
@@ -379,18 +385,56 @@ impl SimConfig {
 }
 
 impl Scenario {
-    /// Load a scenario file (or a built-in by name when no such file exists), apply
+    /// Load a scenario file (or a built-in by name when no such path exists), apply
     /// `KEY=VALUE` overrides, deserialise and validate.
+    ///
+    /// A path that exists but cannot be read (a directory, no permission, not UTF-8) is an
+    /// error even when a built-in has that name ([`Scenario::is_builtin`] tells which was
+    /// used).
     pub fn load(path: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError> {
         let origin = path.display().to_string();
-        let text = match std::fs::read_to_string(path) {
-            Ok(t) => t,
-            Err(e) => match BUILTIN.iter().find(|(n, _)| *n == origin) {
-                Some((_, t)) => t.to_string(),
-                None => return Err(ScenarioError::io(&origin, &e)),
-            },
-        };
+        let builtin = BUILTIN.iter().find(|(n, _)| *n == origin);
+        match std::fs::symlink_metadata(path) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return match builtin {
+                    Some((name, text)) => Self::from_toml(text, name, overrides),
+                    None => Err(ScenarioError::io(&origin, &e)),
+                };
+            }
+            Ok(meta) if meta.is_dir() => {
+                return Err(ScenarioError::plain(
+                    &origin,
+                    format!(
+                        "is a directory, not a scenario file{}",
+                        if builtin.is_some() {
+                            " (the built-in of that name is flown only when no such path exists)"
+                        } else {
+                            ""
+                        }
+                    ),
+                ));
+            }
+            _ => {}
+        }
+        let meta = std::fs::metadata(path).map_err(|e| ScenarioError::io(&origin, &e))?;
+        if meta.len() > MAX_FILE_BYTES {
+            return Err(ScenarioError::plain(
+                &origin,
+                format!(
+                    "is {} bytes; a scenario file is at most {MAX_FILE_BYTES} bytes",
+                    meta.len()
+                ),
+            ));
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::io(&origin, &e))?;
         Self::from_toml(&text, &origin, overrides)
+    }
+
+    /// Whether this scenario is a built-in one (its origin names a built-in and no such
+    /// path exists, which is when [`Scenario::load`] flies the built-in).
+    pub fn is_builtin(&self) -> bool {
+        BUILTIN.iter().any(|(n, _)| *n == self.origin)
+            && std::fs::symlink_metadata(&self.origin).is_err()
     }
 
     /// A built-in scenario by name, with overrides.
@@ -418,9 +462,10 @@ impl Scenario {
             for o in overrides {
                 apply_override(&mut table, o).map_err(|m| ScenarioError::set(o, m))?;
             }
-            scenario = table.try_into().map_err(|e: toml::de::Error| {
-                ScenarioError::set(&overrides.join(" "), e.message().trim().to_string())
-            })?;
+            scenario = match table.try_into() {
+                Ok(s) => s,
+                Err(e) => return Err(Self::blame_override(text, overrides, &e)),
+            };
         }
         scenario.origin = origin.to_string();
         if let Err((key, message)) = scenario.validate() {
@@ -429,6 +474,24 @@ impl Scenario {
             ));
         }
         Ok(scenario)
+    }
+
+    /// The error of the first override after which the tree no longer deserialises, naming
+    /// that override and its key (the tree carries no spans, so serde's message alone would
+    /// not say where, e.g. "invalid length 4, expected fewer elements in array").
+    fn blame_override(text: &str, overrides: &[String], all: &toml::de::Error) -> ScenarioError {
+        let mut table: toml::Table = toml::from_str(text).unwrap_or_default();
+        for o in overrides {
+            if apply_override(&mut table, o).is_err() {
+                break;
+            }
+            if let Err(e) = table.clone().try_into::<Scenario>() {
+                let mut err = ScenarioError::set(o, e.message().trim().to_string());
+                err.key = o.split('=').next().map(|k| k.trim().to_string());
+                return err;
+            }
+        }
+        ScenarioError::set(&overrides.join(" "), all.message().trim().to_string())
     }
 
     /// Serialise back to TOML that [`Scenario::load`] accepts.
@@ -608,6 +671,26 @@ impl Scenario {
         if let Some(s) = t.speed {
             positive("trajectory.speed", s)?;
         }
+        // Lemniscate keys are checked whatever the kind: a value that does not apply is
+        // still refused when it is not a number.
+        for (key, val) in [
+            ("amplitude", t.amplitude),
+            ("period", t.period),
+            ("laps", t.laps),
+            ("ramp", t.ramp),
+        ] {
+            if let Some(v) = val
+                && !v.is_finite()
+            {
+                return Err((
+                    format!("trajectory.{key}"),
+                    format!("must be finite, got {v}"),
+                ));
+            }
+        }
+        if let Some(c) = &t.center {
+            finite3("trajectory.center", c)?;
+        }
         if t.kind == TrajectoryKind::Lemniscate {
             finite3(
                 "trajectory.center",
@@ -630,6 +713,19 @@ impl Scenario {
                 )?;
             }
             nonneg("trajectory.ramp", t.ramp.unwrap_or(0.0))?;
+            // The figure spans ±A along x and ±A/2 along y around its centre: it must fit
+            // in the world, like every point of a mission.
+            let (c, a) = (t.center.unwrap_or(m.start), t.amplitude.unwrap_or(1.0));
+            let (lo, hi) = (&self.world.bounds_min, &self.world.bounds_max);
+            let half = [a, a / 2.0, 0.0];
+            if (0..3).any(|i| c[i] - half[i] < lo[i] || c[i] + half[i] > hi[i]) {
+                return Err((
+                    "trajectory.amplitude".into(),
+                    format!(
+                        "{a} m around {c:?} leaves the world bounds {lo:?}–{hi:?} (the figure spans ±amplitude along x, ±amplitude/2 along y)"
+                    ),
+                ));
+            }
         }
         let c = &self.controller;
         for (key, val) in [
@@ -680,10 +776,22 @@ impl Scenario {
         finite3("sim.gust", &s.gust)?;
         positive("sim.gust_frequency", s.gust_frequency)?;
         positive("sim.divergence_limit", s.divergence_limit)?;
-        // Geometry: start and goal must be in bounds and clear of obstacles.
+        // Work and memory: before anything is built (the forest, the trajectory).
+        self.check_limits()
+            .map_err(crate::limits::LimitError::into_key_message)?;
+        // Geometry: start, waypoints and goal must be in bounds and clear of obstacles.
         let world = self.world();
         let r = v.collision_radius;
-        for (key, raw) in [("mission.start", m.start), ("mission.goal", m.goal)] {
+        let points = std::iter::once(("mission.start".to_string(), m.start))
+            .chain(
+                m.waypoints
+                    .iter()
+                    .enumerate()
+                    .map(|(i, w)| (format!("mission.waypoints.{i}"), *w)),
+            )
+            .chain(std::iter::once(("mission.goal".to_string(), m.goal)));
+        for (key, raw) in points {
+            let key = key.as_str();
             let p = Vector3::from(raw);
             if !world.in_bounds(&p) {
                 return Err((

@@ -3,8 +3,22 @@
 //! KEY is a dotted path (`controller.kp`, `obstacles.0.radius`); VALUE is TOML (`100`,
 //! `[1.0, 2.0, 3.0]`, `"pd"`, `true`), or else taken as a string (`--set controller.kind=pd`).
 
+/// Longest accepted `KEY=VALUE`, bytes.
+pub const MAX_SET_BYTES: usize = 64 * 1024;
+
 /// Apply one override to the tree. Errors name the part of the path that is wrong.
 pub fn apply_override(root: &mut toml::Table, set: &str) -> Result<(), String> {
+    if let Some(c) = set.chars().find(|c| c.is_control() && *c != '\t') {
+        return Err(format!(
+            "contains the control character {c:?}: a KEY=VALUE is one line"
+        ));
+    }
+    if set.len() > MAX_SET_BYTES {
+        return Err(format!(
+            "is {} bytes long; a KEY=VALUE is at most {MAX_SET_BYTES} bytes",
+            set.len()
+        ));
+    }
     let (key, raw) = set
         .split_once('=')
         .ok_or_else(|| "expected KEY=VALUE, e.g. controller.kp=100".to_string())?;

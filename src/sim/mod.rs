@@ -13,7 +13,7 @@ mod summary;
 mod telemetry;
 
 pub use summary::Summary;
-pub use telemetry::{Sample, write_csv};
+pub use telemetry::{Sample, write_csv, write_csv_rows};
 
 use nalgebra::Vector3;
 
@@ -94,9 +94,11 @@ impl Simulation {
         let sim = &scenario.sim;
         let plant = Plant::new(nominal.with_model_error(sim.model_error), sim.integrator);
         let period_s = 1.0 / sim.controller_rate_hz;
-        let duration_s = sim
-            .duration
-            .unwrap_or_else(|| source.duration().map_or(60.0, |d| d + sim.settle));
+        let duration_s = sim.duration.unwrap_or_else(|| {
+            source
+                .duration()
+                .map_or(crate::scenario::OPEN_FLIGHT_DURATION_S, |d| d + sim.settle)
+        });
         let start = State::at_rest(Vector3::from(scenario.mission.start));
         let mut s = Self {
             scenario: scenario.clone(),
@@ -111,7 +113,9 @@ impl Simulation {
             period_s,
             substeps: sim.substeps(),
             duration_s,
-            telemetry: Vec::with_capacity((duration_s / period_s) as usize + 2),
+            // At most 2¹⁶ samples reserved (untouched pages until written); a longer flight
+            // grows it as it goes, so no duration asks for its whole size at once.
+            telemetry: Vec::with_capacity(((duration_s / period_s) as usize + 2).min(1 << 16)),
             recording: true,
             last: None,
             stop: StopReason::Running,
@@ -298,12 +302,15 @@ impl Simulation {
             self.telemetry.push(*sample);
         }
         self.step_index += 1;
-        if !next.is_finite() {
+        let moved_m = (next.p - self.state.p).norm();
+        // A state too large to measure (its norms overflow, e.g. under a 1e300 N wind)
+        // counts as non-finite too.
+        if !next.is_finite() || !moved_m.is_finite() || !next.v.norm_squared().is_finite() {
             // Keep the last finite state: nothing non-finite spreads into telemetry.
             self.stop = StopReason::NonFinite;
             return;
         }
-        self.agg.path_length_m += (next.p - self.state.p).norm();
+        self.agg.path_length_m += moved_m;
         self.state = next;
         let err_now = (self.state.p - reference.p).norm();
         // NaN counts as diverged.
@@ -338,6 +345,18 @@ impl Simulation {
         while !self.is_finished() && self.time() < t_s - 1e-9 {
             self.step();
         }
+    }
+
+    /// Step until `t_s` or the end of the flight, asking `stop` every tenth of a sim second
+    /// whether to give up (an interrupt); returns `false` when it gave up.
+    pub fn run_until_unless(&mut self, t_s: f64, stop: impl Fn() -> bool) -> bool {
+        while !self.is_finished() && self.time() < t_s - 1e-9 {
+            if stop() {
+                return false;
+            }
+            self.run_until(t_s.min(self.time() + 0.1));
+        }
+        !stop()
     }
 
     /// Fly to the end.

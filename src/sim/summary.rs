@@ -149,9 +149,10 @@ pub(super) fn build(sim: &Simulation, wall_time_s: f64) -> Summary {
     let a = &sim.agg;
     let goal = Vector3::from(sim.scenario.mission.goal);
     let final_goal = (sim.state.p - goal).norm();
+    // The last step taken, recorded or not (a summary-only flight keeps no telemetry).
     let final_err = sim
-        .telemetry
-        .last()
+        .last
+        .as_ref()
         .map_or(0.0, |s| (sim.state.p - s.reference.p).norm());
     let planner = sim.source.stats().map(|st| {
         let iters: Vec<f64> = st.qp_iterations.iter().map(|&i| i as f64).collect();

@@ -33,7 +33,12 @@ pub const CSV_HEADER: &str = "t_s,px,py,pz,vx,vy,vz,qw,qx,qy,qz,wx,wy,wz,ref_px,
 
 /// Write every sample as CSV, atomically (temp file, then rename).
 pub fn write_csv(path: &Path, samples: &[Sample]) -> std::io::Result<()> {
-    crate::util::write_atomic(path, |w| {
+    crate::util::write_atomic(path, |w| write_csv_rows(w, samples))
+}
+
+/// Write the header and one row per sample to `w`.
+pub fn write_csv_rows(w: &mut dyn std::io::Write, samples: &[Sample]) -> std::io::Result<()> {
+    {
         writeln!(w, "{CSV_HEADER}")?;
         for s in samples {
             let st = &s.state;
@@ -82,5 +87,5 @@ pub fn write_csv(path: &Path, samples: &[Sample]) -> std::io::Result<()> {
             )?;
         }
         Ok(())
-    })
+    }
 }
