@@ -6,10 +6,12 @@
 //! - [`planning`]: receding-horizon MPC over the world;
 //! - [`scenario`]: TOML scenarios, validation and `--set` overrides;
 //! - [`sim`]: the closed-loop simulation and its telemetry;
+//! - [`analysis`]: the linearised closed loop, its poles and a stability verdict;
 //! - [`render`], [`export`], [`gui`]: the scene renderer and its two hosts.
 //!
 //! Nothing below `render` imports wgpu, winit or egui.
 
+pub mod analysis;
 pub mod control;
 pub mod dynamics;
 pub mod export;

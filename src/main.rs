@@ -28,6 +28,9 @@ enum Command {
     Gui(GuiArgs),
     /// Render a still PNG, a GIF / MP4 animation or PNG frames of a flight, headlessly.
     Render(squat::export::RenderArgs),
+    /// Linearise the closed loop and say whether (and why) a gain set is stable.
+    #[command(alias = "analyze")]
+    Analyse(squat::analysis::cli::AnalyseArgs),
 }
 
 /// Options shared by every command that loads a scenario.
@@ -203,6 +206,7 @@ fn main() -> ExitCode {
             Ok(())
         }
         Some(Command::Gui(args)) => gui(&args),
+        Some(Command::Analyse(args)) => return squat::analysis::cli::main(&args),
         None => gui(&GuiArgs {
             size: [1280, 720],
             after_frames: 60,

@@ -97,6 +97,18 @@ impl Controller {
         self.integral = Vector3::zeros();
     }
 
+    /// The integrated position error ∫e_p dt, m·s.
+    pub fn integral(&self) -> Vector3<f64> {
+        self.integral
+    }
+
+    /// Set the integrated position error, m·s (clamped to ±`integral_limit` per component,
+    /// as the controller keeps it). The loop analysis perturbs it like any other state.
+    pub fn set_integral(&mut self, integral: Vector3<f64>) {
+        let lim = self.integral_limit.abs();
+        self.integral = integral.map(|x| x.clamp(-lim, lim));
+    }
+
     /// Compute the command for one controller period of `dt_s` seconds.
     pub fn update(
         &mut self,

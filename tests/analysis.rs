@@ -1,0 +1,209 @@
+//! The loop analysis against whole simulated flights, and `squat analyse`.
+
+use std::process::Command;
+
+use squat::analysis::{Verdict, analyse_scenario};
+use squat::scenario::{PRESETS, Scenario, overrides_with_preset};
+use squat::sim::{Simulation, StopReason};
+
+/// Fly the whole warehouse mission: did it fail (diverge, crash, leave the bounds, miss
+/// the goal)?
+fn flight_fails(s: &Scenario) -> (bool, String) {
+    let mut sim = Simulation::new(s).unwrap();
+    sim.set_recording(false);
+    sim.run_to_end();
+    let sum = sim.summary(0.0);
+    let failed = sim.stop_reason() != StopReason::Completed || !sum.reached_goal;
+    (
+        failed,
+        format!(
+            "{:?} at {:.2} s, max error {:.3e} m",
+            sim.stop_reason(),
+            sim.time(),
+            sum.max_position_error_m
+        ),
+    )
+}
+
+#[test]
+fn verdict_matches_the_flight_for_every_preset_on_the_warehouse() {
+    for p in PRESETS {
+        let sets = overrides_with_preset(Some(p.name), &[]).unwrap();
+        let s = Scenario::builtin("warehouse", &sets).unwrap();
+        let r = analyse_scenario(&s, None).unwrap();
+        let (failed, how) = flight_fails(&s);
+        assert_eq!(
+            r.verdict == Verdict::Unstable,
+            failed,
+            "{}: verdict {:?} ({}) but the flight {how}",
+            p.name,
+            r.verdict,
+            r.reason
+        );
+    }
+}
+
+#[test]
+fn verdict_matches_the_flight_on_a_grid_of_gain_sets() {
+    let mut cases: Vec<Vec<String>> = Vec::new();
+    for kp in [25.0_f64, 100.0] {
+        for zeta in [0.5, 1.0] {
+            let kd = 2.0 * zeta * kp.sqrt();
+            for lambda in [10.0, 20.0, 40.0, 80.0, 160.0] {
+                for k in [10.0, 40.0, 160.0] {
+                    cases.push(vec![
+                        "controller.kind=sliding".into(),
+                        format!("controller.kp={kp}"),
+                        format!("controller.kd={kd}"),
+                        format!("controller.lambda={lambda}"),
+                        format!("controller.k={k}"),
+                    ]);
+                }
+            }
+        }
+    }
+    for (kp_att, kd_att) in [(50.0, 5.0), (250.0, 50.0), (2500.0, 100.0), (400.0, 10.0)] {
+        for (kp, kd) in [(25.0, 10.0), (100.0, 20.0)] {
+            cases.push(vec![
+                "controller.kind=pd".into(),
+                format!("controller.kp={kp}"),
+                format!("controller.kd={kd}"),
+                format!("controller.kp_att={kp_att}"),
+                format!("controller.kd_att={kd_att}"),
+            ]);
+        }
+    }
+    assert!(cases.len() >= 50);
+    let mut unstable = 0;
+    let mut undecided = Vec::new();
+    let mut mismatches = Vec::new();
+    for sets in &cases {
+        let mut sets = sets.clone();
+        sets.push("sim.duration=60".into());
+        let s = Scenario::builtin("warehouse", &sets).unwrap();
+        let r = analyse_scenario(&s, None).unwrap();
+        let worst = r.poles.iter().map(|p| p.re).fold(f64::MIN, f64::max);
+        let (grows, how) = error_grows(&s);
+        unstable += usize::from(r.verdict == Verdict::Unstable);
+        eprintln!(
+            "{:?}: {:?} (max Re {worst:.3}), flight {how}",
+            &sets[1..5],
+            r.verdict
+        );
+        if worst.abs() < UNDECIDED_RATE {
+            undecided.push(format!("{sets:?}"));
+        } else if (r.verdict == Verdict::Unstable) != grows {
+            mismatches.push(format!("{sets:?}: {:?} ({}) vs {how}", r.verdict, r.reason));
+        }
+    }
+    assert!(mismatches.is_empty(), "{}", mismatches.join("\n"));
+    assert!(undecided.len() <= 2, "{undecided:?}");
+    // The grid has both outcomes.
+    assert!(unstable >= 10 && unstable <= cases.len() - 10, "{unstable}");
+}
+
+/// A sustained error above this in the hover after the mission is a limit cycle, m.
+const LIMIT_CYCLE_M: f64 = 0.01;
+
+/// Poles this close to the imaginary axis (rad/s) neither grow nor decay measurably in a
+/// 60 s flight; the grid comparison leaves them out (and requires them to be rare).
+const UNDECIDED_RATE: f64 = 0.02;
+
+/// Fly the warehouse mission (30 s) and 30 s of hover at the goal: does the error grow?
+/// Unstable loops end the flight (diverged, crashed, left the bounds), or their largest
+/// error over 50–60 s exceeds that over 40–50 s (nothing excites them after 30 s, so a
+/// stable loop's error only decays), or they settle into an oscillation that the actuator
+/// limits hold at more than [`LIMIT_CYCLE_M`] (stable sets here stay below 1e-4 m).
+fn error_grows(s: &Scenario) -> (bool, String) {
+    let mut sim = Simulation::new(s).unwrap();
+    sim.set_recording(false);
+    sim.run_until(40.0);
+    let max_in = |sim: &mut Simulation, until: f64| {
+        let mut m: f64 = 0.0;
+        while !sim.is_finished() && sim.time() < until - 1e-9 {
+            sim.step();
+            m = m.max(sim.last_sample().map_or(0.0, |x| x.position_error_m));
+        }
+        m
+    };
+    let e1 = max_in(&mut sim, 50.0);
+    let e2 = max_in(&mut sim, 60.0);
+    let stop = sim.stop_reason();
+    let ended_badly = !matches!(stop, StopReason::Completed | StopReason::Running);
+    (
+        ended_badly || (e2 > e1 && e2 > 1e-9) || e2 > LIMIT_CYCLE_M,
+        format!(
+            "{stop:?} at {:.2} s, max error 40–50 s {e1:.2e} m, 50–60 s {e2:.2e} m",
+            sim.time()
+        ),
+    )
+}
+
+fn squat() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_squat"))
+}
+
+#[test]
+fn analyse_prints_the_verdict_and_writes_json_atomically() {
+    let dir = std::env::temp_dir().join(format!("squat-analyse-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let json = dir.join("loops.json");
+    let out = squat()
+        .args([
+            "analyse",
+            "warehouse",
+            "--preset",
+            "seed001-sliding",
+            "--json",
+        ])
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("UNSTABLE"), "{text}");
+    assert!(text.contains("only 1.0× faster"), "{text}");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["verdict"], "unstable");
+    assert_eq!(v["poles"].as_array().unwrap().len(), 12);
+    assert!(v["bandwidth_ratio"].as_f64().unwrap() > 0.9);
+    let leftovers = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .count();
+    assert_eq!(leftovers, 0);
+
+    let out = squat().args(["analyse", "warehouse"]).output().unwrap();
+    assert!(out.status.success());
+    assert!(String::from_utf8_lossy(&out.stdout).contains("STABLE"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn analyse_exit_codes() {
+    // Bad input: 2.
+    for args in [
+        vec!["analyse", "warehouse", "--preset", "nope"],
+        vec!["analyse", "no/such/file.toml"],
+        vec!["analyse", "warehouse", "--set", "controller.kp=-1"],
+        vec!["analyse", "forest", "--at", "3"],
+        vec!["analyse", "warehouse", "--at", "nan"],
+    ] {
+        let out = squat().args(&args).output().unwrap();
+        assert_eq!(out.status.code(), Some(2), "{args:?}");
+        assert!(!out.stderr.is_empty());
+    }
+    // A report that cannot be written, after the analysis ran: 1.
+    let out = squat()
+        .args(["analyse", "warehouse", "--json", "/no/such/dir/x.json"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("x.json"));
+}
