@@ -114,7 +114,7 @@ fn warehouse_with_model_error_and_integral() {
 }
 
 #[test]
-fn seed_sliding_preset_diverges_with_finite_numbers() {
+fn seed_sliding_preset_crashes_into_the_solid_floor_with_finite_numbers() {
     let s = Scenario::load(
         Path::new("scenarios/warehouse.toml"),
         &with_preset("seed001-sliding", &[]),
@@ -122,8 +122,23 @@ fn seed_sliding_preset_diverges_with_finite_numbers() {
     .unwrap();
     let sim = fly(&s);
     let sum = sim.summary(0.0);
-    assert!(sum.diverged, "{}", sum.human());
-    assert_eq!(sim.stop_reason(), StopReason::Diverged);
+    assert_eq!(sim.stop_reason(), StopReason::Crashed, "{}", sum.human());
+    assert!(sum.collided && !sum.reached_goal, "{}", sum.human());
+    assert!(
+        sum.first_collision_s
+            .is_some_and(|t| (t - sim.time()).abs() < 1e-9)
+    );
+    // It ends at the floor, not through it: below floor + radius by at most one step.
+    let floor = s.world.bounds_min[2] + s.vehicle.collision_radius;
+    let z = sim.state().p.z;
+    assert!(
+        z < floor && z > floor - 0.05,
+        "z = {z} m, floor at {floor} m"
+    );
+    assert_eq!(
+        serde_json::to_value(&sum).unwrap()["stop_reason"],
+        "crashed"
+    );
     assert!(sim.state().is_finite());
     assert!(
         sim.telemetry()
@@ -137,7 +152,31 @@ fn seed_sliding_preset_diverges_with_finite_numbers() {
     )
     .unwrap())
     .summary(0.0);
-    assert!(ok.reached_goal && !ok.diverged);
+    assert!(ok.reached_goal && !ok.diverged && !ok.collided);
+}
+
+#[test]
+fn leaving_the_bounds_ends_the_flight_as_a_collision() {
+    // (25, 5, 10, 10): the attitude loop is no faster than the position loop; the vehicle
+    // swings out sideways before it reaches the floor.
+    let s = load(
+        "warehouse",
+        &[
+            "controller.kp=25",
+            "controller.kd=5",
+            "controller.lambda=10",
+            "controller.k=10",
+        ],
+    );
+    let sim = fly(&s);
+    let sum = sim.summary(0.0);
+    assert_eq!(sim.stop_reason(), StopReason::LeftBounds, "{}", sum.human());
+    assert!(sum.collided);
+    assert!(!sim.world().in_bounds(&sim.state().p));
+    assert_eq!(
+        serde_json::to_value(&sum).unwrap()["stop_reason"],
+        "left_bounds"
+    );
 }
 
 #[test]

@@ -246,8 +246,9 @@ fn a_diverging_flight_stops_itself_and_reset_recovers() {
             break;
         }
     }
-    assert_eq!(h.state.sim.stop_reason(), StopReason::Diverged);
-    assert!(h.state.flight_status().contains("DIVERGED"));
+    // It falls: the solid floor ends the flight.
+    assert_eq!(h.state.sim.stop_reason(), StopReason::Crashed);
+    assert!(h.state.flight_status().contains("CRASHED"));
     assert!(h.state.sim.telemetry().iter().all(|s| s.state.is_finite()));
     h.frame(vec![]); // the panel draws a diverged flight without trouble
     h.click("preset.stable");

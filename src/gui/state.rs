@@ -506,6 +506,8 @@ impl AppState {
             StopReason::Completed => "completed".into(),
             StopReason::Diverged => "DIVERGED: press R to reset".into(),
             StopReason::NonFinite => "state became non-finite: press R to reset".into(),
+            StopReason::Crashed => "CRASHED into the floor: press R to reset".into(),
+            StopReason::LeftBounds => "LEFT THE WORLD BOUNDS: press R to reset".into(),
         }
     }
 

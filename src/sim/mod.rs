@@ -6,8 +6,11 @@
 //! `substeps` plant steps. Time is `step_index × period`, so runs are bit-for-bit
 //! repeatable. Collisions are checked after every controller step against the true world.
 //! The flight stops at its duration, on divergence (position error beyond
-//! `sim.divergence_limit`) or if the state stops being finite; a collision is recorded (and
-//! marked) but the flight goes on, since the sim models no contact.
+//! `sim.divergence_limit`) or if the state stops being finite; a collision with an obstacle
+//! is recorded (and marked) but the flight goes on, since the sim models no contact. The
+//! floor is solid: a centre below `world.bounds_min.z + collision_radius` ends the flight
+//! as [`StopReason::Crashed`], a centre outside the bounds as [`StopReason::LeftBounds`];
+//! both count as a collision.
 
 mod summary;
 mod telemetry;
@@ -36,6 +39,10 @@ pub enum StopReason {
     Diverged,
     /// The state stopped being finite (stopped before it spread).
     NonFinite,
+    /// Hit the floor: the collision sphere went below `world.bounds_min.z`.
+    Crashed,
+    /// The centre left the world bounds (other than through the floor).
+    LeftBounds,
 }
 
 /// Error building a simulation.
@@ -306,8 +313,16 @@ impl Simulation {
         self.agg.path_length_m += (next.p - self.state.p).norm();
         self.state = next;
         let err_now = (self.state.p - reference.p).norm();
+        let floor_z = self.world.bounds_min.z + self.nominal.collision_radius_m;
+        if self.state.p.z < floor_z || !self.world.in_bounds(&self.state.p) {
+            self.stop = if self.state.p.z < floor_z {
+                StopReason::Crashed
+            } else {
+                StopReason::LeftBounds
+            };
+            self.agg.first_collision_s.get_or_insert(self.time());
         // NaN counts as diverged.
-        if err_now.is_nan() || err_now > self.scenario.sim.divergence_limit {
+        } else if err_now.is_nan() || err_now > self.scenario.sim.divergence_limit {
             self.stop = StopReason::Diverged;
         } else if self.time() >= self.duration_s - 1e-9 {
             self.stop = StopReason::Completed;
