@@ -6,7 +6,8 @@
 //! - [`planning`]: receding-horizon MPC over the world;
 //! - [`scenario`]: TOML scenarios, validation and `--set` overrides;
 //! - [`sim`]: the closed-loop simulation and its telemetry;
-//! - [`render`], [`export`], [`gui`]: the scene renderer and its two hosts.
+//! - [`render`], [`export`], [`gui`]: the scene renderer and its two hosts;
+//! - [`study`]: sweeps, Monte Carlo, tuning and figures over many flights.
 //!
 //! Nothing below `render` imports wgpu, winit or egui.
 
@@ -18,6 +19,7 @@ pub mod planning;
 pub mod render;
 pub mod scenario;
 pub mod sim;
+pub mod study;
 pub mod trajectory;
 pub mod util;
 pub mod world;

@@ -28,6 +28,8 @@ enum Command {
     Gui(GuiArgs),
     /// Render a still PNG, a GIF / MP4 animation or PNG frames of a flight, headlessly.
     Render(squat::export::RenderArgs),
+    /// Fly a grid of scenario values × Monte Carlo samples in parallel; CSV, JSON, plot.
+    Sweep(squat::study::cli::SweepArgs),
 }
 
 /// Options shared by every command that loads a scenario.
@@ -186,6 +188,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Run(args)) => run(&args),
+        Some(Command::Sweep(args)) => {
+            return squat::study::cli::exit_code(squat::study::cli::sweep(&args));
+        }
         Some(Command::Render(args)) => squat::export::run(&args).map_err(|e| format!("{e:#}")),
         Some(Command::Presets) => {
             for p in PRESETS {

@@ -382,6 +382,14 @@ impl Scenario {
     /// Load a scenario file (or a built-in by name when no such file exists), apply
     /// `KEY=VALUE` overrides, deserialise and validate.
     pub fn load(path: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+        let (origin, text) = Self::read_source(path)?;
+        Self::from_toml(&text, &origin, overrides)
+    }
+
+    /// The origin (as errors name it) and the TOML text [`Scenario::load`] reads for `path`:
+    /// the file, or the built-in of that name when no such file exists. Hosts that build
+    /// many variants of one scenario (sweeps) read it once and call [`Scenario::from_toml`].
+    pub fn read_source(path: &Path) -> Result<(String, String), ScenarioError> {
         let origin = path.display().to_string();
         let text = match std::fs::read_to_string(path) {
             Ok(t) => t,
@@ -390,7 +398,7 @@ impl Scenario {
                 None => return Err(ScenarioError::io(&origin, &e)),
             },
         };
-        Self::from_toml(&text, &origin, overrides)
+        Ok((origin, text))
     }
 
     /// A built-in scenario by name, with overrides.

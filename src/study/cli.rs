@@ -1,0 +1,405 @@
+//! The command lines of `squat sweep`, `squat tune` and `squat plot`: flags, checks before
+//! any work, and exit statuses (2 bad input, 1 failure after work started, 130 interrupted).
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use super::limits::MAX_SHARDS;
+use super::spec::{Grid, Vary};
+use super::sweep::{
+    FlightRecord, Plan, PointStats, StudyScenario, best_point, point_stats, run_flights,
+    summary_columns, write_csv,
+};
+
+/// How a study command ended.
+#[derive(Debug)]
+pub enum CliError {
+    /// Bad flags or input, found before any work: exit status 2.
+    Input(String),
+    /// A failure after work started (an output that cannot be written): exit status 1.
+    Failed(String),
+    /// Ctrl-C: what was finished has been written; exit status 130.
+    Interrupted(String),
+}
+
+/// Print the error (if any) and give the exit status.
+pub fn exit_code(result: Result<(), CliError>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(CliError::Input(e)) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+        Err(CliError::Failed(e)) => {
+            eprintln!("error: {e}");
+            ExitCode::from(1)
+        }
+        Err(CliError::Interrupted(e)) => {
+            eprintln!("interrupted: {e}");
+            ExitCode::from(130)
+        }
+    }
+}
+
+/// The scenario options every study shares with `squat run`.
+#[derive(Args, Clone, Debug)]
+pub struct StudyScenarioArgs {
+    /// Scenario file (TOML), or the name of a built-in scenario (`warehouse`, `forest`, …).
+    #[arg(value_name = "SCENARIO")]
+    pub scenario: PathBuf,
+    /// Override a scenario key by its dotted path, e.g. `--set controller.kp=100`.
+    /// May be repeated; applied in order, after any preset.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Apply a named gain preset (see `squat presets`).
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<String>,
+}
+
+impl StudyScenarioArgs {
+    /// Load as `squat run` does.
+    pub fn load(&self) -> Result<StudyScenario, CliError> {
+        StudyScenario::load(&self.scenario, self.preset.as_deref(), &self.sets)
+            .map_err(CliError::Input)
+    }
+}
+
+/// The Monte Carlo options shared by `squat sweep` and `squat tune`.
+#[derive(Args, Clone, Debug)]
+pub struct MonteCarloArgs {
+    /// Draw a scenario key from a distribution for every sample: `KEY=uniform(a,b)`,
+    /// `KEY=normal(mean,sd)`, `KEY=choice(x,y,…)`; vectors for vector keys, e.g.
+    /// `'sim.wind=normal([0,0,0],[0.3,0.3,0.1])'`. May be repeated.
+    #[arg(long = "vary", value_name = "KEY=DIST")]
+    pub varies: Vec<String>,
+    /// Monte Carlo samples per grid point (per evaluation for `tune`).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub samples: usize,
+    /// Seed of the Monte Carlo draws: sample s of every grid point draws the same values,
+    /// from (seed, s) alone.
+    #[arg(long, value_name = "S", default_value_t = 0)]
+    pub seed: u64,
+}
+
+impl MonteCarloArgs {
+    /// The parsed `--vary` flags.
+    pub fn varies(&self) -> Result<Vec<Vary>, CliError> {
+        self.varies
+            .iter()
+            .map(|a| Vary::parse(a).map_err(|e| CliError::Input(format!("--vary {a}: {e}"))))
+            .collect()
+    }
+}
+
+/// `squat sweep`.
+#[derive(Args, Clone, Debug)]
+pub struct SweepArgs {
+    #[command(flatten)]
+    pub scenario: StudyScenarioArgs,
+    /// A scenario key and its values: `KEY=a..b:n` (n points, linear), `KEY=log(a..b):n`,
+    /// or a list `KEY=[1,2,5]` / `KEY=[integrator,quadrotor]`. May be repeated (one or two
+    /// for a plot; more: CSV only).
+    #[arg(long = "grid", value_name = "KEY=SPEC")]
+    pub grids: Vec<String>,
+    #[command(flatten)]
+    pub monte_carlo: MonteCarloArgs,
+    /// The summary field the JSON and the plot report (any numeric column of the CSV).
+    #[arg(long, value_name = "FIELD", default_value = "rms_position_error_m")]
+    pub metric: String,
+    /// CSV, one row per flight: indices, grid values, sampled values, every summary field.
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Per grid point: the metric's mean, median, p10, p90, worst, and the success rate.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Fly only the K-th of N deterministic slices of the flights (1-based); the shards'
+    /// rows, in order under one header, are the whole study's rows.
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    pub shard: Option<(usize, usize)>,
+    /// Also write the timing fields (wall time, real-time factor, solve times): they differ
+    /// from run to run, so the CSV is then not reproducible bit for bit.
+    #[arg(long)]
+    pub timings: bool,
+    /// No progress bar, no report; errors only.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// Parse `K/N` with 1 ≤ K ≤ N ≤ [`MAX_SHARDS`].
+pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
+    let (k, n) = s
+        .split_once('/')
+        .ok_or_else(|| format!("`{s}`: expected K/N, e.g. 3/8"))?;
+    let k: usize = k
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{k}` is not a shard number"))?;
+    let n: usize = n
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{n}` is not a number of shards"))?;
+    if n == 0 || n > MAX_SHARDS || k == 0 || k > n {
+        return Err(format!(
+            "{k}/{n}: need 1 ≤ K ≤ N ≤ {MAX_SHARDS} (shards are numbered from 1)"
+        ));
+    }
+    Ok((k, n))
+}
+
+/// Refuse an output whose folder does not exist, before any work.
+pub fn check_output(flag: &str, path: &Path) -> Result<(), CliError> {
+    let parent = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !parent.is_dir() {
+        return Err(CliError::Input(format!(
+            "{flag} {}: the folder {} does not exist",
+            path.display(),
+            parent.display()
+        )));
+    }
+    if path.is_dir() {
+        return Err(CliError::Input(format!(
+            "{flag} {}: is a folder",
+            path.display()
+        )));
+    }
+    Ok(())
+}
+
+/// A progress bar on stderr with rate and ETA (hidden when `quiet` or not a terminal).
+pub fn progress(len: usize, quiet: bool, what: &str) -> ProgressBar {
+    if quiet {
+        return ProgressBar::hidden();
+    }
+    let pb = ProgressBar::new(len as u64);
+    let style = ProgressStyle::with_template(&format!(
+        "{{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} {what} ({{per_sec}}, ETA {{eta}})"
+    ))
+    .unwrap_or_else(|_| ProgressStyle::default_bar())
+    .progress_chars("=> ");
+    pb.set_style(style);
+    pb
+}
+
+/// A parsed, checked sweep, ready to fly.
+pub struct PreparedSweep {
+    /// The scenario.
+    pub study: StudyScenario,
+    /// Grids and samples.
+    pub plan: Plan,
+    /// Summary columns of the CSV.
+    pub columns: Vec<String>,
+}
+
+/// Parse and check everything a sweep needs, flying nothing.
+pub fn prepare_sweep(
+    scenario: &StudyScenarioArgs,
+    grids: &[String],
+    mc: &MonteCarloArgs,
+    metric: &str,
+    timings: bool,
+) -> Result<PreparedSweep, CliError> {
+    let grids = grids
+        .iter()
+        .map(|a| Grid::parse(a).map_err(|e| CliError::Input(format!("--grid {a}: {e}"))))
+        .collect::<Result<Vec<_>, _>>()?;
+    let varies = mc.varies()?;
+    let study = scenario.load()?;
+    let plan = Plan {
+        grids,
+        varies,
+        samples: mc.samples,
+        seed: mc.seed,
+    };
+    plan.check(&study).map_err(CliError::Input)?;
+    let columns = summary_columns(&study, timings).map_err(CliError::Input)?;
+    check_metric(&study, &columns, metric)?;
+    Ok(PreparedSweep {
+        study,
+        plan,
+        columns,
+    })
+}
+
+/// The metric must be a numeric summary column.
+fn check_metric(study: &StudyScenario, columns: &[String], metric: &str) -> Result<(), CliError> {
+    let numeric = super::sweep::numeric_summary_fields(study);
+    if !columns.iter().any(|c| c == metric) || !numeric.iter().any(|c| c == metric) {
+        return Err(CliError::Input(format!(
+            "--metric {metric}: not a numeric summary field (one of: {})",
+            numeric
+                .iter()
+                .filter(|c| columns.contains(c))
+                .cloned()
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    Ok(())
+}
+
+/// What a sweep wrote and found.
+pub struct SweepReport {
+    /// Flights flown (finished).
+    pub flown: usize,
+    /// Flights asked for (this shard's).
+    pub asked: usize,
+    /// Per grid point.
+    pub stats: Vec<PointStats>,
+}
+
+/// `squat sweep`.
+pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
+    check_output("--out", &args.out)?;
+    if let Some(p) = &args.json {
+        check_output("--json", p)?;
+    }
+    let prepared = prepare_sweep(
+        &args.scenario,
+        &args.grids,
+        &args.monte_carlo,
+        &args.metric,
+        args.timings,
+    )?;
+    let plan = &prepared.plan;
+    let range = match args.shard {
+        Some((k, n)) => plan.shard(k, n),
+        None => 0..plan.flights(),
+    };
+    let asked = range.len();
+    if !args.quiet {
+        let shape: Vec<String> = plan
+            .grids
+            .iter()
+            .map(|g| g.values.len().to_string())
+            .collect();
+        eprintln!(
+            "sweep: {asked} flights{} ({} grid points × {} sample(s)) on {} threads",
+            args.shard.map_or(String::new(), |(k, n)| format!(
+                " of {}, shard {k}/{n}",
+                plan.flights()
+            )),
+            if shape.is_empty() {
+                "1".to_string()
+            } else {
+                shape.join(" × ")
+            },
+            plan.samples,
+            rayon::current_num_threads()
+        );
+    }
+    crate::export::install_ctrlc_handler();
+    let pb = progress(asked, args.quiet, "flights");
+    let t0 = Instant::now();
+    let records = run_flights(
+        &prepared.study,
+        plan,
+        range,
+        &crate::export::interrupted,
+        &|_| pb.inc(1),
+    );
+    let wall = t0.elapsed().as_secs_f64();
+    pb.finish_and_clear();
+    let interrupted = crate::export::interrupted();
+    let report = write_sweep_outputs(args, &prepared, &records, asked)?;
+    if interrupted {
+        return Err(CliError::Interrupted(format!(
+            "wrote the {} of {} flights that had finished to {}",
+            report.flown,
+            report.asked,
+            args.out.display()
+        )));
+    }
+    if !args.quiet {
+        print_report(&prepared, &report, &args.metric, wall);
+    }
+    Ok(())
+}
+
+/// Write the CSV and the JSON of a (possibly partial) sweep, atomically.
+fn write_sweep_outputs(
+    args: &SweepArgs,
+    prepared: &PreparedSweep,
+    records: &[FlightRecord],
+    asked: usize,
+) -> Result<SweepReport, CliError> {
+    let plan = &prepared.plan;
+    crate::util::write_atomic(&args.out, |w| {
+        write_csv(w, plan, &prepared.columns, records)
+    })
+    .map_err(|e| CliError::Failed(format!("{}: cannot write CSV: {e}", args.out.display())))?;
+    let stats = point_stats(plan, records, &args.metric);
+    if let Some(path) = &args.json {
+        let best = best_point(&stats, &args.metric).map(|p| p.grid_point);
+        let doc = serde_json::json!({
+            "scenario": prepared.study.base.name,
+            "metric": args.metric,
+            "higher_is_better": super::sweep::higher_is_better(&args.metric),
+            "grids": plan.grids.iter().map(|g| g.key.clone()).collect::<Vec<_>>(),
+            "varies": plan.varies.iter().map(|v| v.key.clone()).collect::<Vec<_>>(),
+            "samples": plan.samples,
+            "seed": plan.seed,
+            "flights": records.len(),
+            "flights_asked": asked,
+            "best_grid_point": best,
+            "points": stats,
+        });
+        let text =
+            serde_json::to_string_pretty(&doc).map_err(|e| CliError::Failed(e.to_string()))?;
+        crate::util::write_atomic(path, |w| w.write_all(text.as_bytes()))
+            .map_err(|e| CliError::Failed(format!("{}: cannot write JSON: {e}", path.display())))?;
+    }
+    Ok(SweepReport {
+        flown: records.len(),
+        asked,
+        stats,
+    })
+}
+
+fn print_report(prepared: &PreparedSweep, report: &SweepReport, metric: &str, wall: f64) {
+    println!(
+        "flew {} flights in {wall:.3} s ({:.0} flights/s)",
+        report.flown,
+        report.flown as f64 / wall.max(1e-9)
+    );
+    let successes: f64 = report
+        .stats
+        .iter()
+        .map(|p| p.success_rate * p.flights as f64)
+        .sum();
+    println!(
+        "success: {:.0} of {} flights ({} grid points)",
+        successes,
+        report.flown,
+        report.stats.len()
+    );
+    if let Some(best) = best_point(&report.stats, metric) {
+        let values: Vec<String> = prepared
+            .plan
+            .grids
+            .iter()
+            .zip(prepared.plan.point_values(best.grid_point))
+            .map(|(g, v)| format!("{}={}", g.key, v.text))
+            .collect();
+        if let Some(m) = &best.metric {
+            println!(
+                "best grid point {}: {} — mean {metric} {:.4e}, p90 {:.4e}, success {:.0} %",
+                best.grid_point,
+                if values.is_empty() {
+                    "(no grid)".to_string()
+                } else {
+                    values.join(" ")
+                },
+                m.mean,
+                m.p90,
+                100.0 * best.success_rate
+            );
+        }
+    }
+}

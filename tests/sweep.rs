@@ -1,0 +1,443 @@
+//! `squat sweep`: bad flags exit 2 naming the flag; shards concatenate to the whole; the
+//! Monte Carlo is bit-identical; cells are the flights `squat run` flies; Ctrl-C leaves a
+//! valid partial CSV.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn squat() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_squat"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("squat-sweep-{}-{name}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn ok(out: Output) -> Output {
+    assert!(
+        out.status.success(),
+        "status {:?}\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// Parse a CSV of plain cells (the study CSV quotes only cells with commas): header and rows.
+fn parse_csv(text: &str) -> (Vec<String>, Vec<Vec<String>>) {
+    fn split(line: &str) -> Vec<String> {
+        let mut cells = Vec::new();
+        let mut cur = String::new();
+        let mut quoted = false;
+        let mut chars = line.chars().peekable();
+        while let Some(c) = chars.next() {
+            match c {
+                '"' if quoted && chars.peek() == Some(&'"') => {
+                    cur.push('"');
+                    chars.next();
+                }
+                '"' => quoted = !quoted,
+                ',' if !quoted => cells.push(std::mem::take(&mut cur)),
+                _ => cur.push(c),
+            }
+        }
+        cells.push(cur);
+        cells
+    }
+    let mut lines = text.lines();
+    let header = split(lines.next().expect("a header"));
+    let rows: Vec<Vec<String>> = lines.map(split).collect();
+    for (i, r) in rows.iter().enumerate() {
+        assert_eq!(r.len(), header.len(), "row {i} has {} cells", r.len());
+    }
+    (header, rows)
+}
+
+fn col(header: &[String], name: &str) -> usize {
+    header
+        .iter()
+        .position(|h| h == name)
+        .unwrap_or_else(|| panic!("no column {name} in {header:?}"))
+}
+
+#[test]
+fn bad_grids_and_distributions_exit_2_naming_the_flag() {
+    let dir = tmp("bad");
+    let out = dir.join("s.csv");
+    for (extra, flag) in [
+        (vec!["--grid", "controller.kp=5..1:3"], "--grid"),
+        (vec!["--grid", "controller.kp=1..5:0"], "--grid"),
+        (vec!["--grid", "controller.kp=log(-1..5):3"], "--grid"),
+        (vec!["--grid", "controller.kp=[1,2"], "--grid"),
+        (vec!["--grid", "controller.nope=1..2:2"], "--grid"),
+        (vec!["--grid", "controller.kp=-5..1:3"], "--grid"),
+        (vec!["--grid", "controller.kp=1..2:2000000"], "--grid"),
+        (
+            vec![
+                "--grid",
+                "controller.kp=1..2:2",
+                "--grid",
+                "controller.kp=[3]",
+            ],
+            "twice",
+        ),
+        (
+            vec![
+                "--grid",
+                "controller.kp=1..2:1000",
+                "--grid",
+                "controller.kd=1..2:1000",
+            ],
+            "flights",
+        ),
+        (
+            vec!["--vary", "sim.model_error=uniform(0.1,-0.1)"],
+            "--vary",
+        ),
+        (vec!["--vary", "sim.model_error=normal(0,-1)"], "--vary"),
+        (vec!["--vary", "sim.wind=normal([0,0,0],[1,1])"], "--vary"),
+        (vec!["--vary", "sim.model_error=gauss(0,1)"], "--vary"),
+        (vec!["--vary", "sim.nope=uniform(0,1)"], "--vary"),
+        (vec!["--samples", "0"], "--samples"),
+        (vec!["--samples", "many"], "--samples"),
+        (vec!["--shard", "3/2"], "--shard"),
+        (vec!["--shard", "0/2"], "--shard"),
+        (vec!["--metric", "stop_reason"], "--metric"),
+        (vec!["--metric", "nope"], "--metric"),
+        (vec!["--preset", "nope"], "--preset"),
+    ] {
+        let o = squat()
+            .args(["sweep", "warehouse", "--out"])
+            .arg(&out)
+            .args(&extra)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(flag), "{extra:?}: {err}");
+        assert!(!out.exists(), "{extra:?} wrote the CSV");
+    }
+    // An output folder that does not exist is refused before any flight.
+    let o = squat()
+        .args(["sweep", "warehouse", "--out", "/no/such/dir/s.csv"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--out"));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+fn study_command(out: &Path, extra: &[&str]) -> Command {
+    let mut c = squat();
+    c.args([
+        "sweep",
+        "warehouse",
+        "--set",
+        "sim.duration=2",
+        "--grid",
+        "controller.lambda=[20,80,140]",
+        "--grid",
+        "controller.k=log(20..180):2",
+        "--samples",
+        "3",
+        "--vary",
+        "sim.model_error=uniform(-0.1,0.1)",
+        "--vary",
+        "sim.wind=normal([0,0,0],[0.05,0.05,0.02])",
+        "--quiet",
+        "--out",
+    ])
+    .arg(out)
+    .args(extra);
+    if !extra.contains(&"--seed") {
+        c.args(["--seed", "11"]);
+    }
+    c
+}
+
+fn small_study(out: &Path, extra: &[&str]) -> Output {
+    study_command(out, extra).output().unwrap()
+}
+
+#[test]
+fn shards_concatenate_to_the_whole_and_runs_repeat_bit_for_bit() {
+    let dir = tmp("shards");
+    let whole = dir.join("whole.csv");
+    ok(small_study(&whole, &[]));
+    let text = read(&whole);
+    let (header, rows) = parse_csv(&text);
+    assert_eq!(rows.len(), 18, "3 × 2 points × 3 samples");
+    for c in [
+        "flight",
+        "grid_point",
+        "sample",
+        "controller.lambda",
+        "controller.k",
+        "sim.model_error",
+        "sim.wind.0",
+        "sim.wind.2",
+        "rms_position_error_m",
+        "reached_goal",
+        "diverged",
+        "error",
+    ] {
+        col(&header, c);
+    }
+    assert!(!header.iter().any(|h| h == "wall_time_s"));
+    // Sample s draws the same values at every grid point (common random numbers).
+    let (me, sm) = (col(&header, "sim.model_error"), col(&header, "sample"));
+    for r in &rows {
+        let first = rows.iter().find(|q| q[sm] == r[sm]).unwrap();
+        assert_eq!(r[me], first[me]);
+    }
+    let draws: std::collections::BTreeSet<&str> = rows.iter().map(|r| r[me].as_str()).collect();
+    assert_eq!(draws.len(), 3, "three distinct samples");
+
+    // Again, and on one thread: the same bytes.
+    let again = dir.join("again.csv");
+    ok(small_study(&again, &[]));
+    assert_eq!(read(&again), text);
+    let one_thread = dir.join("one.csv");
+    ok(study_command(&one_thread, &[])
+        .env("RAYON_NUM_THREADS", "1")
+        .output()
+        .unwrap());
+    assert_eq!(read(&one_thread), text);
+    // Another seed: other draws.
+    let other = dir.join("other.csv");
+    ok(small_study(&other, &["--seed", "12"]));
+    assert_ne!(read(&other), text);
+
+    // Five uneven shards: their rows in order, under one header, are the whole.
+    let mut joined = String::new();
+    for k in 1..=5 {
+        let part = dir.join(format!("part{k}.csv"));
+        ok(small_study(&part, &["--shard", &format!("{k}/5")]));
+        let t = read(&part);
+        let mut lines = t.lines();
+        let h = lines.next().unwrap();
+        if k == 1 {
+            joined.push_str(h);
+            joined.push('\n');
+        } else {
+            assert_eq!(h, text.lines().next().unwrap());
+        }
+        for l in lines {
+            joined.push_str(l);
+            joined.push('\n');
+        }
+    }
+    assert_eq!(joined, text);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn cells_are_the_flights_squat_run_flies() {
+    let dir = tmp("cells");
+    let csv = dir.join("s.csv");
+    let json = dir.join("s.json");
+    ok(squat()
+        .args([
+            "sweep",
+            "warehouse",
+            "--preset",
+            "seed001-sliding",
+            "--set",
+            "sim.model_error=0.05",
+            "--grid",
+            "controller.lambda=20..140:3",
+            "--grid",
+            "controller.k=[20,100]",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&csv)
+        .arg("--json")
+        .arg(&json)
+        .output()
+        .unwrap());
+    let (header, rows) = parse_csv(&read(&csv));
+    assert_eq!(rows.len(), 6);
+    let (lc, kc) = (
+        col(&header, "controller.lambda"),
+        col(&header, "controller.k"),
+    );
+    let fields = [
+        "rms_position_error_m",
+        "max_position_error_m",
+        "diverged",
+        "steps",
+        "min_clearance_m",
+    ];
+    let mut diverged = 0;
+    for r in &rows {
+        let summary = dir.join("run.json");
+        ok(squat()
+            .args([
+                "run",
+                "warehouse",
+                "--preset",
+                "seed001-sliding",
+                "--set",
+                "sim.model_error=0.05",
+                "--set",
+                &format!("controller.lambda={}", r[lc]),
+                "--set",
+                &format!("controller.k={}", r[kc]),
+                "--quiet",
+                "--summary-json",
+            ])
+            .arg(&summary)
+            .output()
+            .unwrap());
+        let v: serde_json::Value = serde_json::from_str(&read(&summary)).unwrap();
+        for f in fields {
+            assert_eq!(
+                r[col(&header, f)],
+                v[f].to_string(),
+                "{f} at λ={} K={}",
+                r[lc],
+                r[kc]
+            );
+        }
+        diverged += usize::from(v["diverged"].as_bool().unwrap());
+    }
+    // Seed 001's λ = K = 20 diverges; a fast attitude loop does not: the sweep sees both.
+    assert!(
+        diverged >= 1 && diverged < rows.len(),
+        "{diverged} diverged"
+    );
+    let j: serde_json::Value = serde_json::from_str(&read(&json)).unwrap();
+    let points = j["points"].as_array().unwrap();
+    assert_eq!(points.len(), 6);
+    let first = &points[0];
+    assert_eq!(first["values"]["controller.lambda"], 20.0);
+    assert_eq!(first["values"]["controller.k"], 20.0);
+    assert_eq!(first["success_rate"], 0.0);
+    let best = j["best_grid_point"].as_u64().unwrap() as usize;
+    assert_eq!(points[best]["success_rate"], 1.0);
+    for p in points {
+        let m = &p["metric"];
+        let (lo, med, hi) = (
+            m["p10"].as_f64().unwrap(),
+            m["median"].as_f64().unwrap(),
+            m["p90"].as_f64().unwrap(),
+        );
+        assert!(lo <= med && med <= hi);
+        if p["success_rate"] == 1.0 {
+            assert!(
+                m["mean"].as_f64().unwrap() >= points[best]["metric"]["mean"].as_f64().unwrap()
+            );
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn string_and_integer_grids_on_the_planner_scenario() {
+    let dir = tmp("forest");
+    let csv = dir.join("f.csv");
+    ok(squat()
+        .args([
+            "sweep",
+            "forest",
+            "--set",
+            "sim.duration=0.3",
+            "--grid",
+            "planner.model=[integrator,quadrotor]",
+            "--grid",
+            "world.random_forest.seed=0..2:3",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&csv)
+        .output()
+        .unwrap());
+    let (header, rows) = parse_csv(&read(&csv));
+    assert_eq!(rows.len(), 6);
+    let (m, s) = (
+        col(&header, "planner.model"),
+        col(&header, "world.random_forest.seed"),
+    );
+    assert_eq!(rows[0][m], "integrator");
+    assert_eq!(rows[5][m], "quadrotor");
+    let seeds: Vec<&str> = rows.iter().map(|r| r[s].as_str()).collect();
+    assert_eq!(seeds, ["0", "1", "2", "0", "1", "2"]);
+    let e = col(&header, "error");
+    assert!(rows.iter().all(|r| r[e].is_empty()), "{rows:?}");
+    col(&header, "replans");
+    // Seeds are whole numbers: 0..2:4 would fly seed 0.666…
+    let o = squat()
+        .args([
+            "sweep",
+            "forest",
+            "--grid",
+            "world.random_forest.seed=0..2:4",
+            "--out",
+        ])
+        .arg(dir.join("bad.csv"))
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("--grid") && err.contains("whole"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn ctrl_c_writes_the_finished_flights_as_a_valid_csv() {
+    let dir = tmp("ctrlc");
+    let csv = dir.join("s.csv");
+    let child = squat()
+        .args([
+            "sweep",
+            "warehouse",
+            "--grid",
+            "controller.lambda=40..200:50",
+            "--grid",
+            "controller.k=40..200:50",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&csv)
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(130), "{err}");
+    let (header, rows) = parse_csv(&read(&csv));
+    assert!(rows.len() < 2500, "Ctrl-C stopped the sweep early");
+    assert!(
+        err.contains(&format!("{} of 2500 flights", rows.len())),
+        "{err}"
+    );
+    // The rows are whole flights, in order.
+    let f = col(&header, "flight");
+    let idx: Vec<usize> = rows.iter().map(|r| r[f].parse().unwrap()).collect();
+    assert!(idx.windows(2).all(|w| w[0] < w[1]));
+    let steps = col(&header, "steps");
+    assert!(
+        rows.iter()
+            .all(|r| r[steps] == "30000" || r[col(&header, "diverged")] == "true")
+    );
+    let leftovers: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+        .collect();
+    assert!(leftovers.is_empty());
+    std::fs::remove_dir_all(&dir).ok();
+}
