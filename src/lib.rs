@@ -7,7 +7,8 @@
 //! - [`scenario`]: TOML scenarios, validation and `--set` overrides;
 //! - [`sim`]: the closed-loop simulation and its telemetry;
 //! - [`analysis`]: the linearised closed loop, its poles and a stability verdict;
-//! - [`render`], [`export`], [`gui`]: the scene renderer and its two hosts.
+//! - [`render`], [`export`], [`gui`]: the scene renderer and its two hosts;
+//! - [`study`]: sweeps, Monte Carlo, tuning and figures over many flights.
 //!
 //! Nothing below `render` imports wgpu, winit or egui.
 
@@ -21,6 +22,7 @@ pub mod planning;
 pub mod render;
 pub mod scenario;
 pub mod sim;
+pub mod study;
 pub mod trajectory;
 pub mod util;
 pub mod world;

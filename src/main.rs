@@ -35,6 +35,8 @@ enum Command {
     /// Linearise the closed loop and say whether (and why) a gain set is stable.
     #[command(alias = "analyze")]
     Analyse(squat::analysis::cli::AnalyseArgs),
+    /// Fly a grid of scenario values × Monte Carlo samples in parallel; CSV, JSON, plot.
+    Sweep(squat::study::cli::SweepArgs),
 }
 
 /// Options shared by every command that loads a scenario.
@@ -260,6 +262,9 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
         Some(Command::Run(args)) => run(&args),
+        Some(Command::Sweep(args)) => {
+            return squat::study::cli::exit_code(squat::study::cli::sweep(&args));
+        }
         Some(Command::Render(args)) => squat::export::run(&args).map_err(|e| Failure {
             kind: Failure::kind_of(&e, squat::util::FailureKind::Failed),
             message: format!("{e:#}"),

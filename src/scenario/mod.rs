@@ -392,12 +392,20 @@ impl Scenario {
     /// error even when a built-in has that name ([`Scenario::is_builtin`] tells which was
     /// used).
     pub fn load(path: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+        let (origin, text) = Self::read_source(path)?;
+        Self::from_toml(&text, &origin, overrides)
+    }
+
+    /// The origin (as errors name it) and the TOML text [`Scenario::load`] reads for `path`:
+    /// the file, or the built-in of that name when no such file exists. Hosts that build
+    /// many variants of one scenario (sweeps) read it once and call [`Scenario::from_toml`].
+    pub fn read_source(path: &Path) -> Result<(String, String), ScenarioError> {
         let origin = path.display().to_string();
         let builtin = BUILTIN.iter().find(|(n, _)| *n == origin);
         match std::fs::symlink_metadata(path) {
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
                 return match builtin {
-                    Some((name, text)) => Self::from_toml(text, name, overrides),
+                    Some((name, text)) => Ok((name.to_string(), text.to_string())),
                     None => Err(ScenarioError::io(&origin, &e)),
                 };
             }
@@ -427,7 +435,7 @@ impl Scenario {
             ));
         }
         let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::io(&origin, &e))?;
-        Self::from_toml(&text, &origin, overrides)
+        Ok((origin, text))
     }
 
     /// Whether this scenario is a built-in one (its origin names a built-in and no such
