@@ -10,6 +10,7 @@
 //! - [`guidance`]: A* over the known obstacles for dead ends;
 //! - [`config`]: [`PlannerConfig`], the `[planner]` table;
 //! - [`flown`]: [`FlownPlan`], a plan of either model as the planner queues and flies it;
+//! - [`tube`]: [`Tube`], the bound on the tracking error under the declared disturbances;
 //! - [`quadrotor`]: formulation 2 (`planner.model = "quadrotor"`): the rigid-body model,
 //!   its plans and the SQP that solves them.
 //!
@@ -24,6 +25,7 @@ pub mod guidance;
 pub mod mpc;
 pub mod qp;
 pub mod quadrotor;
+pub mod tube;
 
 pub use chain::{ChainState, Discretisation, Plan};
 pub use config::{PlannerConfig, PlannerKind, PlannerModel};
@@ -33,3 +35,4 @@ pub use mpc::{
     FailureCounts, LocalProblem, MpcPlanner, PlannerError, PlannerOnlyFlight, Progress, ScpResult,
     SolveFailure, benchmark_problem_a, fly_planner_only, plan_cost, solve_scp,
 };
+pub use tube::{Disturbance, PlanAcceleration, TrackingLoop, Tube, TubeError};

@@ -36,6 +36,7 @@ use super::qp::{BOUND_ROWS, BallPoint, Cut, QpProblem, QpSettings, bernstein_inn
 use super::quadrotor::{
     QuadModel, QuadPlan, SqpConfig, SqpFailure, SqpProblem, solve_sqp, warm_start,
 };
+use super::tube::Tube;
 use crate::dynamics::{State, VehicleParams};
 use crate::trajectory::{FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
 use crate::world::{Obstacle, World};
@@ -524,6 +525,12 @@ pub struct MpcPlanner {
     cfg: PlannerConfig,
     world: World,
     collision_radius_m: f64,
+    /// The tracking tube the plans keep clear of everything (0: perfect tracking assumed).
+    tube: Option<Tube>,
+    /// Replans that started from the measured state because the vehicle had left the tube.
+    tube_exits: usize,
+    /// Replans that kept less than the whole tube because their start was closer.
+    tube_shrunk: usize,
     /// Obstacles grown by the collision radius, for the guidance grid only.
     inflated: Vec<Obstacle>,
     known: Vec<bool>,
@@ -659,6 +666,9 @@ impl MpcPlanner {
             cfg,
             world: world.clone(),
             collision_radius_m: r,
+            tube: None,
+            tube_exits: 0,
+            tube_shrunk: 0,
             inflated,
             known: vec![false; n_obs],
             bounds: (lo, hi),
@@ -684,6 +694,75 @@ impl MpcPlanner {
     /// The configuration.
     pub fn config(&self) -> &PlannerConfig {
         &self.cfg
+    }
+
+    /// Fly with the tracking tube `tube`: every obstacle, the flight bounds and the sensing
+    /// sphere are kept `tube.radius_m` further away than the collision radius, and a replan
+    /// starts from the measured state whenever the vehicle is found outside the tube; the
+    /// plans' acceleration (formulation 1) or thrust (formulation 2) limits shrink to what
+    /// the tube leaves ([`Tube::max_acceleration_mps2`], [`Tube::plan_thrust_n`]). Set it
+    /// before the flight starts.
+    pub fn set_tube(&mut self, tube: Tube) -> Result<(), PlannerError> {
+        let keep = self.collision_radius_m + tube.radius_m;
+        let lo = self.world.bounds_min.add_scalar(keep);
+        let hi = self.world.bounds_max.add_scalar(-keep);
+        let start = self.executed_knots[0];
+        if (0..3).any(|i| lo[i] > hi[i] || start[i] < lo[i] || start[i] > hi[i]) {
+            return Err(PlannerError::Mission(format!(
+                "the tracking tube ({:.3} m) leaves no room for the start inside the flight bounds",
+                tube.radius_m
+            )));
+        }
+        self.bounds = (lo, hi);
+        // Actuator limits: plans leave the thrust the disturbance rejection needs.
+        if let Some(a) = tube.max_acceleration_mps2 {
+            self.cfg.max_acceleration_mps2 = self.cfg.max_acceleration_mps2.min(a).max(1e-3);
+        }
+        if let Some(model) = &self.quad_model {
+            let mut v = model.vehicle.clone();
+            let hover = v.mass_kg * v.gravity_mps2;
+            v.thrust_max_n = tube.plan_thrust_n.1.max(hover * 1.01);
+            v.thrust_min_n = tube.plan_thrust_n.0.min(hover * 0.99);
+            self.quad_model = Some(QuadModel::new(v));
+        }
+        self.inflated = self
+            .world
+            .obstacles
+            .iter()
+            .map(|o| o.inflated(keep))
+            .collect();
+        self.grid = None;
+        self.grid_marked.iter_mut().for_each(|m| *m = false);
+        self.tube = Some(tube);
+        self.stats.tube_radius_m = tube.radius_m;
+        Ok(())
+    }
+
+    /// The tracking tube in use, if one was set.
+    pub fn tube(&self) -> Option<&Tube> {
+        self.tube.as_ref()
+    }
+
+    /// Tube radius, m (0 without a tube).
+    pub fn tube_radius_m(&self) -> f64 {
+        self.tube.map_or(0.0, |t| t.radius_m)
+    }
+
+    /// Replans so far that started from the measured state (the vehicle had left the tube).
+    pub fn tube_exits(&self) -> usize {
+        self.tube_exits
+    }
+
+    /// Replans that kept less than the whole tube from an obstacle because their start was
+    /// already closer to it than the collision radius plus the tube.
+    pub fn tube_shrunk_replans(&self) -> usize {
+        self.tube_shrunk
+    }
+
+    /// Distance every plan keeps from the true obstacle surfaces: the collision radius plus
+    /// the tube, m.
+    fn keep_out_m(&self) -> f64 {
+        self.collision_radius_m + self.tube_radius_m()
     }
 
     /// How the flight stands.
@@ -746,7 +825,20 @@ impl MpcPlanner {
         self.sense(&state.p);
         let t_start = t_s + self.cfg.solve_budget_s;
         let current = self.plan_at(t_start).clone();
-        let x0 = current.chain_state_at(t_start);
+        let mut x0 = current.chain_state_at(t_start);
+        // Outside the tube the vehicle no longer follows the plan within the bound the
+        // constraints assume: plan from where it is (its measured offset from the reference,
+        // carried to the plan's start).
+        let offset = self.tube.and_then(|tube| {
+            let r = self.plan_at(t_s).sample(t_s);
+            let dp = state.p - r.p;
+            (dp.norm() > tube.radius_m).then_some((dp, state.v - r.v))
+        });
+        if let Some((dp, dv)) = offset {
+            x0.p += dp;
+            x0.v += dv;
+            self.tube_exits += 1;
+        }
         let d_goal = (x0.p - self.goal).norm();
         if d_goal <= self.cfg.goal_tolerance_m {
             self.progress = Progress::Reached;
@@ -760,7 +852,7 @@ impl MpcPlanner {
         let goal = self.guidance_goal.unwrap_or(self.goal);
         let r = self.cfg.sensing_radius_m;
         let ball = if r.is_finite() {
-            Some((state.p, r - self.collision_radius_m))
+            Some((state.p, r - self.keep_out_m()))
         } else {
             None
         };
@@ -779,6 +871,23 @@ impl MpcPlanner {
             .filter(|(_, k)| **k)
             .map(|(o, _)| o)
             .collect();
+        // A plan that starts inside the tube's margin of an obstacle (a start placed within
+        // the collision radius plus the tube of one) could not keep it at its first knots:
+        // that replan keeps only the clearance its start has (the error is still small so
+        // close to where the vehicle started at rest).
+        let keep_out = {
+            let r = self.collision_radius_m;
+            let c0 = obstacles
+                .iter()
+                .map(|o| o.signed_distance(&x0.p) - r)
+                .fold(f64::INFINITY, f64::min);
+            let tube = self.tube_radius_m();
+            let usable = tube.min((c0 - 2.0 * self.cfg.constraint_margin_m).max(0.0));
+            if usable < tube {
+                self.tube_shrunk += 1;
+            }
+            r + usable
+        };
         let clock = Instant::now();
         // (plan, QPs, interior-point iterations) or a failure.
         let result: Result<(FlownPlan, usize, usize), SolveFailure> = match &self.quad_model {
@@ -788,7 +897,7 @@ impl MpcPlanner {
                     t0_s: t_start,
                     goal,
                     obstacles,
-                    radius_m: self.collision_radius_m,
+                    radius_m: keep_out,
                     bounds: self.bounds,
                     ball,
                 };
@@ -804,7 +913,11 @@ impl MpcPlanner {
                     .map(|r| (FlownPlan::Integrator(r.plan), r.qps, r.iterations))
             }
             Some(model) => {
-                let start = current.rigid_state_at(t_start, model.vehicle.gravity_mps2);
+                let mut start = current.rigid_state_at(t_start, model.vehicle.gravity_mps2);
+                if let Some((dp, dv)) = offset {
+                    start.p += dp;
+                    start.v += dv;
+                }
                 let sqp = SqpConfig::from_planner(&self.cfg, self.replan_index == 0);
                 let prob = SqpProblem {
                     model,
@@ -812,7 +925,7 @@ impl MpcPlanner {
                     t0_s: t_start,
                     goal,
                     obstacles,
-                    radius_m: self.collision_radius_m,
+                    radius_m: keep_out,
                     bounds: self.bounds,
                     ball,
                 };
@@ -939,7 +1052,7 @@ impl MpcPlanner {
         match self.marked_grid().search(p, &goal) {
             Some(path) => {
                 let look = if self.cfg.sensing_radius_m.is_finite() {
-                    (self.cfg.sensing_radius_m - self.collision_radius_m) * 0.8
+                    (self.cfg.sensing_radius_m - self.keep_out_m()) * 0.8
                 } else {
                     self.cfg.max_velocity_mps * self.cfg.horizon_s
                 };
@@ -996,6 +1109,7 @@ impl ReferenceSource for MpcPlanner {
             known_obstacles: self.known.clone(),
             guidance_goal: self.guidance_goal,
             guidance_path: self.guidance_path.clone(),
+            tube_radius_m: self.tube_radius_m(),
         })
     }
 

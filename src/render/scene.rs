@@ -132,6 +132,8 @@ pub mod palette {
     pub const PLAN: Rgba = [0.65, 0.25, 0.85, 1.0];
     /// Global guidance path.
     pub const GUIDANCE: Rgba = [0.45, 0.45, 0.45, 0.8];
+    /// Rings of the tracking tube around the plan.
+    pub const TUBE: Rgba = [0.85, 0.45, 0.95, 0.8];
     /// Sensing sphere.
     pub const SENSING: Rgba = [0.35, 0.70, 1.0, 0.12];
     /// Collision halo.

@@ -159,6 +159,9 @@ impl SceneBuilder {
                     });
                 }
                 scene.plan_knots = p.knots.clone();
+                scene
+                    .polylines
+                    .extend(tube_rings(&p.curve, p.tube_radius_m));
                 if let Some(g) = p.guidance_goal {
                     scene.markers.push(Marker {
                         position: g,
@@ -259,4 +262,43 @@ pub fn hud_from_sim(sim: &Simulation) -> Hud {
         solver_status,
         collided: sim.collided(),
     }
+}
+
+/// The tracking tube around the plan: a ring of the tube's radius across the curve at
+/// about every 8th curve point (none without a tube).
+fn tube_rings(curve: &[Vector3<f64>], radius_m: f64) -> Vec<Polyline> {
+    if !(radius_m > 0.0 && radius_m.is_finite()) || curve.len() < 2 {
+        return Vec::new();
+    }
+    let step = (curve.len() / 16).max(1);
+    let mut rings = Vec::new();
+    for i in (0..curve.len()).step_by(step) {
+        let a = curve[i.saturating_sub(1)];
+        let b = curve[(i + 1).min(curve.len() - 1)];
+        let t = b - a;
+        let Some(t) = t.try_normalize(1e-9) else {
+            continue;
+        };
+        // Two unit vectors across the tangent.
+        let helper = if t.z.abs() < 0.9 {
+            Vector3::z()
+        } else {
+            Vector3::x()
+        };
+        let u = t.cross(&helper).normalize();
+        let w = t.cross(&u);
+        let points = (0..=24)
+            .map(|k| {
+                let th = std::f64::consts::TAU * k as f64 / 24.0;
+                curve[i] + (u * th.cos() + w * th.sin()) * radius_m
+            })
+            .collect();
+        rings.push(Polyline {
+            points,
+            color: palette::TUBE,
+            vertex_colors: None,
+            width_px: 1.5,
+        });
+    }
+    rings
 }

@@ -12,14 +12,16 @@
 mod summary;
 mod telemetry;
 
-pub use summary::Summary;
+pub use summary::{ARRIVAL_RADIUS_M, PlannerSummary, Summary, quantile as summary_quantile};
 pub use telemetry::{Sample, write_csv};
 
 use nalgebra::Vector3;
 
 use crate::control::Controller;
 use crate::dynamics::{Plant, State, VehicleParams, Wind};
-use crate::planning::MpcPlanner;
+use crate::planning::{
+    Disturbance, MpcPlanner, PlanAcceleration, PlannerModel, TrackingLoop, Tube, TubeError,
+};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::trajectory::{FixedTrajectory, FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
 use crate::world::World;
@@ -40,6 +42,31 @@ pub enum StopReason {
 
 /// Error building a simulation.
 pub type SimError = ScenarioError;
+
+/// The tracking tube of a planner scenario: the bound on the tracking error its controller
+/// keeps under the disturbances it declares (`sim.model_error`, `sim.wind`, `sim.gust`);
+/// `None` when it declares none.
+pub fn tube_for(scenario: &Scenario, nominal: &VehicleParams) -> Result<Option<Tube>, TubeError> {
+    let s = &scenario.sim;
+    let dist = Disturbance {
+        model_error: s.model_error,
+        wind_n: Vector3::from(s.wind),
+        gust_amplitude_n: Vector3::from(s.gust),
+    };
+    if dist.is_zero() {
+        return Ok(None);
+    }
+    let accel = match &scenario.planner {
+        Some(p) if p.model == PlannerModel::Quadrotor => PlanAcceleration::Thrust,
+        Some(p) => PlanAcceleration::PerAxis(p.max_acceleration_mps2),
+        None => PlanAcceleration::PerAxis(0.0),
+    };
+    let lp = TrackingLoop {
+        kind: scenario.controller.kind,
+        gains: scenario.controller.gains(),
+    };
+    Tube::compute(&lp, nominal, &dist, accel).map(Some)
+}
 
 /// A running flight.
 pub struct Simulation {
@@ -69,16 +96,22 @@ impl Simulation {
         let world = scenario.world();
         let nominal = scenario.vehicle_params();
         let source: Box<dyn ReferenceSource> = match &scenario.planner {
-            Some(cfg) => Box::new(
-                MpcPlanner::with_vehicle(
+            Some(cfg) => {
+                let err =
+                    |e: String| ScenarioError::plain(&scenario.origin, format!("planner: {e}"));
+                let mut planner = MpcPlanner::with_vehicle(
                     cfg.clone(),
                     &world,
                     Vector3::from(scenario.mission.start),
                     Vector3::from(scenario.mission.goal),
                     &nominal,
                 )
-                .map_err(|e| ScenarioError::plain(&scenario.origin, format!("planner: {e}")))?,
-            ),
+                .map_err(|e| err(e.to_string()))?;
+                if let Some(tube) = tube_for(scenario, &nominal).map_err(|e| err(e.to_string()))? {
+                    planner.set_tube(tube).map_err(|e| err(e.to_string()))?;
+                }
+                Box::new(planner)
+            }
             None => Box::new(FixedTrajectory(scenario.trajectory()?)),
         };
         Ok(Self::with_source(scenario, world, nominal, source))

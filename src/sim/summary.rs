@@ -22,7 +22,13 @@ pub(super) struct Aggregates {
     pub time_to_goal_s: Option<f64>,
     pub path_length_m: f64,
     pub max_speed: f64,
+    /// First time within [`ARRIVAL_RADIUS_M`] of the goal and the path length up to then.
+    pub arrival: Option<(f64, f64)>,
 }
+
+/// Arrival, for `arrival_time_s` and `average_speed_mps`: first within this distance of the
+/// goal (seed 000's figures use the same definition), m.
+pub const ARRIVAL_RADIUS_M: f64 = 0.5;
 
 impl Aggregates {
     /// Check the clearance of `state` and record the minimum; returns it.
@@ -52,8 +58,12 @@ impl Aggregates {
         self.max_moment = self.max_moment.max(s.input.moment_body_nm.amax());
         self.saturated_steps += u64::from(s.saturated);
         self.max_speed = self.max_speed.max(s.state.v.norm());
-        if self.time_to_goal_s.is_none() && (s.state.p - goal).norm() < tol {
+        let d_goal = (s.state.p - goal).norm();
+        if self.time_to_goal_s.is_none() && d_goal < tol {
             self.time_to_goal_s = Some(s.t_s);
+        }
+        if self.arrival.is_none() && d_goal < ARRIVAL_RADIUS_M {
+            self.arrival = Some((s.t_s, self.path_length_m));
         }
     }
 }
@@ -105,6 +115,10 @@ pub struct Summary {
     pub path_length_m: f64,
     /// Largest speed, m/s.
     pub max_speed_mps: f64,
+    /// First time within 0.5 m of the goal, s.
+    pub arrival_time_s: Option<f64>,
+    /// Path length up to the arrival ÷ the arrival time, m/s.
+    pub average_speed_mps: Option<f64>,
     /// Planner figures, when a planner flew.
     #[serde(skip_serializing_if = "Option::is_none", flatten)]
     pub planner: Option<PlannerSummary>,
@@ -129,6 +143,8 @@ pub struct PlannerSummary {
     pub qp_iterations_median: f64,
     /// Why the planner stopped, if it gave up.
     pub planner_stop_reason: Option<String>,
+    /// Radius of the tracking tube the plans kept clear (0: no disturbance declared), m.
+    pub tube_radius_m: f64,
 }
 
 /// Value at quantile `q` of an unsorted slice (nearest rank); 0 for an empty slice.
@@ -164,6 +180,7 @@ pub(super) fn build(sim: &Simulation, wall_time_s: f64) -> Summary {
             solve_ms_max: st.solve_ms.iter().copied().fold(0.0, f64::max),
             qp_iterations_median: quantile(&iters, 0.5),
             planner_stop_reason: st.stop_reason,
+            tube_radius_m: st.tube_radius_m,
         }
     });
     let sim_time = sim.time();
@@ -202,6 +219,8 @@ pub(super) fn build(sim: &Simulation, wall_time_s: f64) -> Summary {
         time_to_goal_s: a.time_to_goal_s,
         path_length_m: a.path_length_m,
         max_speed_mps: a.max_speed,
+        arrival_time_s: a.arrival.map(|(t, _)| t),
+        average_speed_mps: a.arrival.and_then(|(t, l)| (t > 0.0).then(|| l / t)),
         planner,
     }
 }
@@ -258,6 +277,12 @@ impl Summary {
         if let Some(t) = self.time_to_goal_s {
             let _ = writeln!(s, "time to goal           {t:.3} s");
         }
+        if let (Some(t), Some(v)) = (self.arrival_time_s, self.average_speed_mps) {
+            let _ = writeln!(
+                s,
+                "arrival (0.5 m)        {t:.3} s, average speed {v:.3} m/s"
+            );
+        }
         if let Some(p) = &self.planner {
             let _ = writeln!(
                 s,
@@ -274,6 +299,9 @@ impl Summary {
                 "QP iterations          median {}",
                 p.qp_iterations_median
             );
+            if p.tube_radius_m > 0.0 {
+                let _ = writeln!(s, "tracking tube          {:.4} m", p.tube_radius_m);
+            }
             if let Some(r) = &p.planner_stop_reason {
                 let _ = writeln!(s, "planner stopped        {r}");
             }

@@ -22,6 +22,8 @@ pub struct PlanPreview {
     pub guidance_goal: Option<Vector3<f64>>,
     /// Global guidance path, if any, m.
     pub guidance_path: Vec<Vector3<f64>>,
+    /// Radius of the tracking tube around the plan (0: none), m.
+    pub tube_radius_m: f64,
 }
 
 /// Counters and timings of a replanning source, for the run summary.
@@ -39,6 +41,8 @@ pub struct PlannerStats {
     pub qp_iterations: Vec<usize>,
     /// Set when the planner gave up or stopped safely, with the reason.
     pub stop_reason: Option<String>,
+    /// Radius of the tracking tube the plans keep clear (0: none), m.
+    pub tube_radius_m: f64,
 }
 
 /// A source of the tracking reference.
