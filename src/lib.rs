@@ -13,6 +13,7 @@
 pub mod control;
 pub mod dynamics;
 pub mod export;
+pub mod flight;
 pub mod gui;
 pub mod planning;
 pub mod render;

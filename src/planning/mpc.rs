@@ -1003,6 +1003,10 @@ impl ReferenceSource for MpcPlanner {
         Some(self.stats.clone())
     }
 
+    fn revision(&self) -> u64 {
+        self.replan_index
+    }
+
     fn stopped(&self) -> bool {
         matches!(self.progress, Progress::Stopped(_))
     }

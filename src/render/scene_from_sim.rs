@@ -10,6 +10,7 @@ use super::overlay::{Hud, TelemetryRow};
 use super::scene::{
     DronePose, Marker, Polyline, Rgba, Scene, SceneObstacle, SensingSphere, palette,
 };
+use crate::flight::Frame;
 use crate::sim::{Sample, Simulation};
 
 /// At most this many vertices in the trail; older parts are decimated evenly.
@@ -92,8 +93,14 @@ impl SceneBuilder {
 
     /// The scene of the simulation's current instant.
     pub fn build(&mut self, sim: &Simulation, opts: &SceneOptions) -> Scene {
-        let world = sim.world();
-        let preview = sim.plan_preview();
+        self.build_frame(&Frame::of_sim(sim), opts)
+    }
+
+    /// The scene of one instant of a flight (running, or recorded: see
+    /// [`crate::flight::History::frame_at`]).
+    pub fn build_frame(&mut self, frame: &Frame<'_>, opts: &SceneOptions) -> Scene {
+        let world = frame.world;
+        let preview = frame.preview.as_deref();
         let mut scene = Scene::new(world.bounds_min, world.bounds_max);
         scene.see_through = opts.see_through;
         scene.obstacles = world
@@ -103,15 +110,14 @@ impl SceneBuilder {
             .map(|(i, o)| SceneObstacle {
                 obstacle: o.clone(),
                 known: preview
-                    .as_ref()
                     .and_then(|p| p.known_obstacles.get(i).copied())
                     .unwrap_or(true),
             })
             .collect();
 
-        let state = sim.state();
-        let vehicle = sim.vehicle();
-        let thrust = sim
+        let state = &frame.state;
+        let vehicle = frame.vehicle;
+        let thrust = frame
             .last_sample()
             .map_or(vehicle.mass_kg * vehicle.gravity_mps2, |s| s.input.thrust_n);
         scene.drone = Some(DronePose {
@@ -122,16 +128,16 @@ impl SceneBuilder {
             mass_kg: vehicle.mass_kg,
             gravity_mps2: vehicle.gravity_mps2,
         });
-        scene.collided = sim.collided();
+        scene.collided = frame.collided;
 
         let extent = (world.bounds_max - world.bounds_min).max().max(1.0);
         if opts.show_reference {
             let reference = if preview.is_none() {
                 self.reference_cache
-                    .get_or_insert_with(|| sim.reference_path())
+                    .get_or_insert_with(|| reference_path(frame))
                     .clone()
             } else {
-                sim.reference_path()
+                reference_path(frame)
             };
             scene.polylines.push(Polyline {
                 points: reference,
@@ -140,7 +146,7 @@ impl SceneBuilder {
                 width_px: 2.0,
             });
         }
-        if let Some(p) = &preview {
+        if let Some(p) = preview {
             if opts.show_plan {
                 if !p.guidance_path.is_empty() {
                     scene.polylines.push(Polyline {
@@ -174,9 +180,9 @@ impl SceneBuilder {
                 });
             }
         }
-        scene.polylines.push(trail(sim.telemetry(), opts.trail));
+        scene.polylines.push(trail(frame.telemetry, opts.trail));
 
-        let mission = &sim.scenario().mission;
+        let mission = &frame.scenario.mission;
         let r = 0.012 * extent;
         let v3 = |a: &[f64; 3]| Vector3::new(a[0], a[1], a[2]);
         scene.markers.push(Marker {
@@ -239,24 +245,43 @@ pub fn trail(samples: &[Sample], coloring: TrailColoring) -> Polyline {
     }
 }
 
+/// The reference path of a frame, sampled for drawing: the whole trajectory for fixed
+/// references (as [`Simulation::reference_path`]), the references flown so far for planners.
+pub fn reference_path(frame: &Frame<'_>) -> Vec<Vector3<f64>> {
+    if frame.fixed_reference
+        && let Ok(traj) = frame.scenario.trajectory()
+    {
+        let d = traj.duration();
+        let n = ((d / 0.05).ceil() as usize).clamp(2, 4000);
+        return (0..=n)
+            .map(|i| traj.sample(d * i as f64 / n as f64).p)
+            .collect();
+    }
+    frame
+        .telemetry
+        .iter()
+        .step_by(20)
+        .map(|s| s.reference.p)
+        .collect()
+}
+
 /// The heads-up display of the simulation's current instant.
 pub fn hud_from_sim(sim: &Simulation) -> Hud {
-    let last = sim.last_sample();
-    let solver_status = match (sim.plan_preview(), sim.planner_stats()) {
-        (Some(_), Some(stats)) => match &stats.stop_reason {
-            Some(r) => format!("planner stopped: {r}"),
-            None => format!(
-                "replans {} (failed {}, late {})",
-                stats.replans, stats.failed_solves, stats.late_solves
-            ),
-        },
+    hud_from_frame(&Frame::of_sim(sim))
+}
+
+/// The heads-up display of one instant of a flight.
+pub fn hud_from_frame(frame: &Frame<'_>) -> Hud {
+    let last = frame.last_sample();
+    let solver_status = match (&frame.preview, &frame.planner) {
+        (Some(_), Some(status)) => status.line(),
         _ => "fixed trajectory".to_string(),
     };
     Hud {
-        t_s: sim.time(),
-        speed_mps: sim.state().v.norm(),
+        t_s: frame.t_s,
+        speed_mps: frame.state.v.norm(),
         clearance_m: last.map_or(f64::INFINITY, |s| s.clearance_m),
         solver_status,
-        collided: sim.collided(),
+        collided: frame.collided,
     }
 }

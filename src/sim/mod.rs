@@ -61,6 +61,7 @@ pub struct Simulation {
     last: Option<Sample>,
     stop: StopReason,
     agg: summary::Aggregates,
+    model_error: f64,
 }
 
 impl Simulation {
@@ -116,6 +117,7 @@ impl Simulation {
             last: None,
             stop: StopReason::Running,
             agg: summary::Aggregates::default(),
+            model_error: sim.model_error,
         };
         s.agg
             .observe_clearance(&s.world, &s.state, s.nominal.collision_radius_m, 0.0);
@@ -125,6 +127,31 @@ impl Simulation {
     /// Sim time, s.
     pub fn time(&self) -> f64 {
         self.step_index as f64 * self.period_s
+    }
+
+    /// Controller steps taken.
+    pub fn steps(&self) -> u64 {
+        self.step_index
+    }
+
+    /// Whether the reference is a fixed trajectory (not a planner).
+    pub fn has_fixed_reference(&self) -> bool {
+        self.source.duration().is_some()
+    }
+
+    /// Time of the first collision so far, s.
+    pub fn first_collision_s(&self) -> Option<f64> {
+        self.agg.first_collision_s
+    }
+
+    /// Changes whenever the planner's plan preview may have changed (0 without a planner).
+    pub fn plan_revision(&self) -> u64 {
+        self.source.revision()
+    }
+
+    /// The plant's current model error.
+    pub fn model_error(&self) -> f64 {
+        self.model_error
     }
 
     /// Controller period, s.
@@ -193,6 +220,7 @@ impl Simulation {
     pub fn set_model_error(&mut self, e: f64) {
         if e.is_finite() && e > -0.9 {
             self.plant = Plant::new(self.nominal.with_model_error(e), self.plant.integrator);
+            self.model_error = e;
         }
     }
 

@@ -6,7 +6,7 @@ use crate::dynamics::{Input, State};
 use crate::trajectory::FlatOutput;
 
 /// One controller step.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Sample {
     /// Sim time at the start of the step, s.
     pub t_s: f64,

@@ -56,6 +56,11 @@ pub trait ReferenceSource: Send {
     fn stats(&self) -> Option<PlannerStats> {
         None
     }
+    /// A counter that changes whenever [`ReferenceSource::preview`] may have changed
+    /// (a planner's replan count); constant for fixed trajectories.
+    fn revision(&self) -> u64 {
+        0
+    }
     /// Whether a planner has given up (it holds its last plan, which ends at rest).
     fn stopped(&self) -> bool {
         false

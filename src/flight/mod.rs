@@ -1,0 +1,298 @@
+//! A flight as a recorded timeline: a scenario plus timed events, flown deterministically
+//! and recorded so any instant can be shown again.
+//!
+//! - [`Flight`]: the scenario and its ordered [`Event`]s (gain or controller changes,
+//!   presets, model error, wind, feed-forward, captions, camera moves, pauses, slow motion);
+//! - [`FlightRun`]: flies a [`Flight`] step by step, applying each event at the start of
+//!   its controller step, and records a [`History`];
+//! - [`History::frame_at`]: scrubbing — the [`Frame`] a fresh flight stopped at that time
+//!   would show;
+//! - [`Flight::fly_from`]: "fly from here" — the same flight up to a step, new values
+//!   from there on.
+//!
+//! Nothing here imports wgpu, winit or egui.
+
+mod event;
+mod history;
+
+pub use event::{Action, CameraMode, Event, LIVE_KEYS, apply_live, is_live_key, step_of};
+pub use history::{Frame, History, PlanPreviewShared, PlanRecord, PlannerStatus};
+
+use crate::scenario::{Scenario, ScenarioError};
+use crate::sim::{Sample, Simulation, Summary};
+
+/// A scenario plus its timed events: everything needed to fly a flight again bit for bit.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Flight {
+    /// The scenario as loaded (before any event).
+    pub scenario: Scenario,
+    /// Events, ordered by step (stable: events of one step apply in list order).
+    pub events: Vec<Event>,
+}
+
+impl Flight {
+    /// A flight without events.
+    pub fn new(scenario: Scenario) -> Self {
+        Self {
+            scenario,
+            events: Vec::new(),
+        }
+    }
+
+    /// Controller period of the scenario, s.
+    pub fn period_s(&self) -> f64 {
+        1.0 / self.scenario.sim.controller_rate_hz
+    }
+
+    /// Add events and sort them by step (stably).
+    pub fn with_events(mut self, events: impl IntoIterator<Item = Event>) -> Self {
+        self.events.extend(events);
+        self.events.sort_by_key(|e| e.step);
+        self
+    }
+
+    /// Check every event against the scenario: each flight-changing event applied in turn
+    /// must leave a valid scenario. The error names the event's index and time.
+    pub fn validate(&self) -> Result<(), String> {
+        let mut live = self.scenario.clone();
+        for (i, e) in self.events.iter().enumerate() {
+            let sets = e.action.overrides()?;
+            apply_live(&mut live, &sets).map_err(|m| {
+                format!(
+                    "event {i} at t = {} s: {m}",
+                    e.step as f64 * self.period_s()
+                )
+            })?;
+        }
+        Ok(())
+    }
+
+    /// "Fly from here": this flight's events before `step`, then `changes` at `step`.
+    /// Flying the result re-simulates up to `step` exactly as recorded.
+    pub fn fly_from(&self, step: u64, changes: impl IntoIterator<Item = Action>) -> Flight {
+        let mut events: Vec<Event> = self
+            .events
+            .iter()
+            .filter(|e| e.step < step)
+            .cloned()
+            .collect();
+        events.extend(changes.into_iter().map(|action| Event { step, action }));
+        Flight {
+            scenario: self.scenario.clone(),
+            events,
+        }
+    }
+
+    /// The scenario with every flight-changing event up to and including `step` applied
+    /// (what the panel shows at that time).
+    pub fn scenario_at(&self, step: u64) -> Scenario {
+        let mut live = self.scenario.clone();
+        for e in self.events.iter().filter(|e| e.step <= step) {
+            if let Ok(sets) = e.action.overrides() {
+                let _ = apply_live(&mut live, &sets);
+            }
+        }
+        live
+    }
+}
+
+/// A flight being flown: the simulation, its pending events and the recorded history.
+pub struct FlightRun {
+    sim: Simulation,
+    flight: Flight,
+    /// The scenario with the events so far applied.
+    live: Scenario,
+    next_event: usize,
+    history: History,
+    last_revision: u64,
+}
+
+impl FlightRun {
+    /// Build the simulation of a flight and validate its events.
+    pub fn new(flight: Flight) -> Result<Self, ScenarioError> {
+        flight
+            .validate()
+            .map_err(|m| ScenarioError::plain(&flight.scenario.origin, m))?;
+        let mut sim = Simulation::new(&flight.scenario)?;
+        sim.set_recording(false);
+        let period_s = sim.period();
+        let cap = ((sim.duration_hint() / period_s).ceil() as usize).saturating_add(2);
+        let mut history = History {
+            scenario: flight.scenario.clone(),
+            world: sim.world().clone(),
+            vehicle: sim.vehicle().clone(),
+            period_s,
+            duration_hint_s: sim.duration_hint(),
+            fixed_reference: sim.has_fixed_reference(),
+            samples: Vec::with_capacity(cap.min(10_000_000)),
+            plans: Vec::new(),
+            events: flight.events.clone(),
+            final_state: *sim.state(),
+            first_collision_s: sim.first_collision_s(),
+            stop: sim.stop_reason(),
+        };
+        if let (Some(p), status) = (sim.plan_preview(), PlannerStatus::of(&sim)) {
+            history.plans.push(PlanRecord {
+                from_step: 0,
+                preview: PlanPreviewShared::new(p, None),
+                status: status.unwrap_or_default(),
+            });
+        }
+        let last_revision = sim.plan_revision();
+        Ok(Self {
+            live: flight.scenario.clone(),
+            sim,
+            flight,
+            next_event: 0,
+            history,
+            last_revision,
+        })
+    }
+
+    /// The flight (scenario and every event, including live ones added so far).
+    pub fn flight(&self) -> &Flight {
+        &self.flight
+    }
+
+    /// The simulation (recording is off: the telemetry lives in [`FlightRun::history`]).
+    pub fn sim(&self) -> &Simulation {
+        &self.sim
+    }
+
+    /// The recorded history so far.
+    pub fn history(&self) -> &History {
+        &self.history
+    }
+
+    /// Take the history out, ending the run.
+    pub fn into_history(mut self) -> History {
+        self.history.samples.shrink_to_fit();
+        self.history
+    }
+
+    /// The scenario with every event so far applied (the values flying now).
+    pub fn live_scenario(&self) -> &Scenario {
+        &self.live
+    }
+
+    /// Controller steps flown.
+    pub fn step_index(&self) -> u64 {
+        self.sim.steps()
+    }
+
+    /// Sim time, s.
+    pub fn time(&self) -> f64 {
+        self.sim.time()
+    }
+
+    /// Whether the flight has ended.
+    pub fn is_finished(&self) -> bool {
+        self.sim.is_finished()
+    }
+
+    /// Add an event at the current step (a live change from the GUI): it applies before
+    /// the next step and is recorded in the flight. A change that would make the scenario
+    /// invalid is refused with a message and not recorded.
+    pub fn push_now(&mut self, action: Action) -> Result<(), String> {
+        let sets = action.overrides()?;
+        let mut trial = self.live.clone();
+        apply_live(&mut trial, &sets)?;
+        let e = Event {
+            step: self.sim.steps(),
+            action,
+        };
+        // Keep the list sorted: it goes after every event of steps up to now.
+        let at = self.flight.events.partition_point(|x| x.step <= e.step);
+        self.flight.events.insert(at, e.clone());
+        self.history.events.insert(at, e);
+        Ok(())
+    }
+
+    fn apply_due_events(&mut self) {
+        let step = self.sim.steps();
+        while let Some(e) = self.flight.events.get(self.next_event) {
+            if e.step > step {
+                break;
+            }
+            let sets = e.action.overrides().unwrap_or_default();
+            self.next_event += 1;
+            if sets.is_empty() {
+                continue;
+            }
+            // Validated when the event was added; a failure here leaves the values as they were.
+            if apply_live(&mut self.live, &sets).is_ok() {
+                apply_scenario_values(&mut self.sim, &self.live);
+            }
+        }
+    }
+
+    /// Apply due events and fly one controller step; records it. Does nothing once ended.
+    pub fn step(&mut self) -> Option<&Sample> {
+        if self.sim.is_finished() {
+            return None;
+        }
+        self.apply_due_events();
+        self.sim.step();
+        let sample = *self.sim.last_sample()?;
+        self.history.samples.push(sample);
+        self.history.final_state = *self.sim.state();
+        self.history.first_collision_s = self.sim.first_collision_s();
+        self.history.stop = self.sim.stop_reason();
+        let rev = self.sim.plan_revision();
+        if rev != self.last_revision {
+            self.last_revision = rev;
+            if let Some(p) = self.sim.plan_preview() {
+                let prev = self.history.plans.last().map(|r| &r.preview);
+                let preview = PlanPreviewShared::new(p, prev);
+                self.history.plans.push(PlanRecord {
+                    from_step: self.sim.steps(),
+                    preview,
+                    status: PlannerStatus::of(&self.sim).unwrap_or_default(),
+                });
+            }
+        }
+        self.history.samples.last()
+    }
+
+    /// Fly until `t_s` (as [`Simulation::run_until`]) or the end of the flight.
+    pub fn run_until(&mut self, t_s: f64) {
+        while !self.sim.is_finished() && self.sim.time() < t_s - 1e-9 {
+            self.step();
+        }
+    }
+
+    /// Fly to the end.
+    pub fn run_to_end(&mut self) {
+        while !self.sim.is_finished() {
+            self.step();
+        }
+    }
+
+    /// Figures of the flight so far.
+    pub fn summary(&self, wall_time_s: f64) -> Summary {
+        self.sim.summary(wall_time_s)
+    }
+}
+
+/// Push a scenario's live values (controller, model error, wind) into a running simulation.
+/// Only what differs is touched: the controller keeps its integral state.
+pub fn apply_scenario_values(sim: &mut Simulation, s: &Scenario) {
+    let c = sim.controller_mut();
+    c.kind = s.controller.kind;
+    c.gains = s.controller.gains();
+    c.feedforward = s.controller.feedforward;
+    c.integral_limit = s.controller.integral_limit;
+    if sim.model_error() != s.sim.model_error {
+        sim.set_model_error(s.sim.model_error);
+    }
+    sim.set_wind(s.sim.wind_model());
+}
+
+/// Fly a flight to the end and return its history and summary (wall time measured).
+pub fn fly(flight: Flight) -> Result<(History, Summary), ScenarioError> {
+    let t0 = std::time::Instant::now();
+    let mut run = FlightRun::new(flight)?;
+    run.run_to_end();
+    let summary = run.summary(t0.elapsed().as_secs_f64());
+    Ok((run.into_history(), summary))
+}
