@@ -65,6 +65,13 @@ struct RunArgs {
     /// Print nothing but errors.
     #[arg(long, short)]
     quiet: bool,
+    /// Also fly flight B: this scenario with these overrides after its own (repeatable);
+    /// both summaries are printed side by side and written to --summary-json.
+    #[arg(long = "compare-set", value_name = "KEY=VALUE")]
+    compare_set: Vec<String>,
+    /// Also fly flight B from another scenario file (with only the --compare-set lines).
+    #[arg(long, value_name = "OTHER")]
+    compare: Option<PathBuf>,
 }
 
 #[derive(Args, Default)]
@@ -161,6 +168,25 @@ fn gui(args: &GuiArgs) -> Result<(), String> {
 
 fn run(args: &RunArgs) -> Result<(), String> {
     let scenario = args.scenario.load()?;
+    let compare = squat::flight::compare::CompareSpec {
+        sets: args.compare_set.clone(),
+        other: args.compare.clone(),
+    };
+    if compare.is_active() {
+        let sets = overrides_with_preset(args.scenario.preset.as_deref(), &args.scenario.sets)?;
+        let b = compare
+            .load_b(&args.scenario.scenario, &sets)
+            .map_err(|e| e.to_string())?;
+        let label_a = args.scenario.scenario.display().to_string();
+        return squat::flight::compare::run_cli(
+            &scenario,
+            &b,
+            [&label_a, &compare.label()],
+            args.csv.as_deref(),
+            args.summary_json.as_deref(),
+            args.quiet,
+        );
+    }
     let mut sim = Simulation::new(&scenario).map_err(|e| e.to_string())?;
     sim.set_recording(args.csv.is_some());
     let t0 = Instant::now();

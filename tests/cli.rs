@@ -118,3 +118,105 @@ fn builtin_scenario_by_name() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// Summary JSON without the fields that measure the machine (wall time and its ratios).
+fn strip_timing(mut v: serde_json::Value) -> serde_json::Value {
+    if let Some(o) = v.as_object_mut() {
+        o.retain(|k, _| {
+            !k.starts_with("wall") && k != "real_time_factor" && !k.starts_with("solve_ms")
+        });
+    }
+    v
+}
+
+fn run_json(dir: &std::path::Path, name: &str, args: &[&str]) -> serde_json::Value {
+    let json = dir.join(name);
+    let out = squat()
+        .arg("run")
+        .args(args)
+        .arg("--summary-json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
+}
+
+#[test]
+fn compare_set_flies_two_flights_equal_to_two_separate_runs() {
+    let dir = std::env::temp_dir().join(format!("squat-cli-ab-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for (a_args, b_extra) in [
+        (
+            vec!["aggressive", "--set", "sim.duration=6"],
+            vec!["--set", "controller.feedforward=false"],
+        ),
+        (
+            vec!["forest", "--set", "sim.duration=8"],
+            vec!["--set", "planner.snap_weight=1.0"],
+        ),
+    ] {
+        let compare: Vec<&str> = b_extra
+            .chunks(2)
+            .flat_map(|c| ["--compare-set", c[1]])
+            .collect();
+        let both = run_json(
+            &dir,
+            "ab.json",
+            &[&a_args[..], &compare[..], &["--quiet"]].concat(),
+        );
+        let a = run_json(&dir, "a.json", &[&a_args[..], &["--quiet"]].concat());
+        let b = run_json(
+            &dir,
+            "b.json",
+            &[&a_args[..], &b_extra[..], &["--quiet"]].concat(),
+        );
+        assert_eq!(strip_timing(both["a"].clone()), strip_timing(a.clone()));
+        assert_eq!(strip_timing(both["b"].clone()), strip_timing(b.clone()));
+        assert_ne!(a["rms_position_error_m"], b["rms_position_error_m"]);
+        assert_eq!(both["b_label"], b_extra[1]);
+    }
+    // The printed table puts both side by side and marks the better value.
+    let out = squat()
+        .args([
+            "run",
+            "aggressive",
+            "--set",
+            "sim.duration=6",
+            "--compare-set",
+            "controller.feedforward=false",
+        ])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("A: aggressive"), "{text}");
+    assert!(text.contains("B: controller.feedforward=false"), "{text}");
+    let rms = text
+        .lines()
+        .find(|l| l.starts_with("RMS position error") && l.contains('*'))
+        .unwrap_or_else(|| panic!("{text}"));
+    // Feed-forward on (A) tracks the figure-eight better: the mark is on A's value.
+    let first = rms.split_whitespace().nth(3).unwrap();
+    assert!(first.ends_with('*'), "{rms}");
+    // A bad compare line is bad input: exit 2, nothing written.
+    let json = dir.join("bad.json");
+    let out = squat()
+        .args([
+            "run",
+            "warehouse",
+            "--compare-set",
+            "controller.kp=-3",
+            "--summary-json",
+        ])
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("controller.kp"));
+    assert!(!json.exists());
+    let _ = std::fs::remove_dir_all(&dir);
+}

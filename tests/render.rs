@@ -676,3 +676,60 @@ fn srgb_and_plain_targets_look_the_same() {
         "plain target differs from the sRGB one by {mad:.2} on average"
     );
 }
+
+/// `--compare-set`: flight B is drawn as a translucent ghost with a faded trail.
+fn compare_still(size: [u32; 2], overlay: bool, compare: bool) -> RgbaImage {
+    let mut args = RenderArgs::new(scenario_path("warehouse"), "unused.png");
+    args.at = Some(8.0);
+    args.size = size;
+    args.overlay = overlay;
+    if compare {
+        args.compare_set = vec!["trajectory.durations=[11.0, 11.0]".to_string()];
+    }
+    export::render_still(&args).unwrap()
+}
+
+#[test]
+fn golden_compare_ghost() {
+    check_golden(
+        "warehouse_compare_t8",
+        &compare_still([480, 270], true, true),
+    );
+}
+
+#[test]
+fn compare_still_draws_the_ghost_where_flight_b_is() {
+    let size = [640, 360];
+    let with = compare_still(size, false, true);
+    let without = compare_still(size, false, false);
+    let b = Scenario::load(
+        &scenario_path("warehouse"),
+        &["trajectory.durations=[11.0, 11.0]".to_string()],
+    )
+    .unwrap();
+    let mut sim = Simulation::new(&b).unwrap();
+    sim.run_until(8.0);
+    let world = sim.world();
+    let cam = Camera::framing(&world.bounds_min, &world.bounds_max);
+    let at = cam.project(&sim.state().p, size).unwrap();
+    // Ghost purple blended over the light background: red and blue above green.
+    let purple = |img: &RgbaImage| {
+        let (cx, cy) = (at[0] as i64, at[1] as i64);
+        let mut n = 0;
+        for y in (cy - 10).max(0)..(cy + 10).min(size[1] as i64) {
+            for x in (cx - 10).max(0)..(cx + 10).min(size[0] as i64) {
+                let p = img.get_pixel(x as u32, y as u32);
+                if p[2] as i32 > p[1] as i32 + 40 && p[0] as i32 > p[1] as i32 + 15 {
+                    n += 1;
+                }
+            }
+        }
+        n
+    };
+    assert!(
+        purple(&with) >= 6,
+        "no ghost near {at:?}: {}",
+        purple(&with)
+    );
+    assert_eq!(purple(&without), 0, "purple without a comparison");
+}

@@ -18,9 +18,10 @@ use image::RgbaImage;
 pub use encode::{AnimFormat, find_on_path};
 pub use output::{PendingOutput, install_ctrlc_handler, interrupted};
 
-use crate::render::overlay::overlay_layout;
+use crate::flight::Frame;
+use crate::render::overlay::{PlotExtras, overlay_layout_with};
 use crate::render::{
-    Camera, OffscreenRenderer, SceneBuilder, SceneOptions, TrailColoring, hud_from_sim,
+    Camera, OffscreenRenderer, SceneBuilder, SceneOptions, TrailColoring, add_ghost, hud_from_sim,
 };
 use crate::scenario::Scenario;
 use crate::sim::Simulation;
@@ -100,6 +101,13 @@ pub struct RenderArgs {
     /// Print nothing but errors (no progress bar, no timing report).
     #[arg(long, short)]
     pub quiet: bool,
+    /// Also fly flight B, this scenario with these overrides after its own (repeatable),
+    /// and draw it as a translucent ghost with a faded trail and muted plot lines.
+    #[arg(long = "compare-set", value_name = "KEY=VALUE")]
+    pub compare_set: Vec<String>,
+    /// Fly another scenario file as the ghost flight B (with only the --compare-set lines).
+    #[arg(long, value_name = "OTHER")]
+    pub compare: Option<PathBuf>,
 }
 
 impl RenderArgs {
@@ -121,6 +129,8 @@ impl RenderArgs {
             set: Vec::new(),
             preset: None,
             quiet: true,
+            compare_set: Vec::new(),
+            compare: None,
         }
     }
 }
@@ -223,6 +233,9 @@ fn validate(args: &RenderArgs) -> Result<OutputKind> {
 /// The frame-by-frame state of one render: simulation, scene builder, camera, renderer.
 struct Session {
     sim: Simulation,
+    /// Flight B of a comparison, flown in step with `sim` and drawn as a ghost.
+    ghost: Option<Simulation>,
+    labels: [String; 2],
     builder: SceneBuilder,
     opts: SceneOptions,
     base_camera: Camera,
@@ -238,6 +251,20 @@ impl Session {
             .map_err(anyhow::Error::msg)?;
         let scenario = Scenario::load(&args.scenario, &sets)?;
         let sim = Simulation::new(&scenario)?;
+        let spec = crate::flight::compare::CompareSpec {
+            sets: args.compare_set.clone(),
+            other: args.compare.clone(),
+        };
+        let ghost = if spec.is_active() {
+            Some(Simulation::new(&spec.load_b(&args.scenario, &sets)?)?)
+        } else {
+            None
+        };
+        let name = args.scenario.file_name().map_or_else(
+            || args.scenario.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        let labels = [name, spec.label()];
         let world = sim.world();
         let base_camera = Camera::framing(&world.bounds_min, &world.bounds_max);
         let renderer = OffscreenRenderer::with_msaa(args.msaa)?;
@@ -252,6 +279,8 @@ impl Session {
         };
         Ok(Self {
             sim,
+            ghost,
+            labels,
             builder: SceneBuilder::new(),
             opts,
             base_camera,
@@ -289,17 +318,28 @@ impl Session {
 
     /// Render the current instant.
     fn frame(&mut self) -> Result<RgbaImage> {
-        let scene = self.builder.build(&self.sim, &self.opts);
+        let mut scene = self.builder.build(&self.sim, &self.opts);
+        if let Some(g) = &self.ghost {
+            add_ghost(&mut scene, &Frame::of_sim(g));
+        }
         let camera = self.camera();
         let img = if self.overlay {
             let hud = hud_from_sim(&self.sim);
             let rows = self.sim.telemetry();
+            let extras = PlotExtras {
+                ghost: self.ghost.as_ref().map(|g| g.telemetry()),
+                labels: self
+                    .ghost
+                    .as_ref()
+                    .map(|_| [self.labels[0].as_str(), self.labels[1].as_str()]),
+                cursor_s: None,
+            };
             self.renderer.render_with_overlay(
                 &scene,
                 &camera,
                 self.size,
                 Some((self.sim.time(), |ui: &mut egui::Ui| {
-                    overlay_layout(ui, &hud, rows)
+                    overlay_layout_with(ui, &hud, rows, &extras)
                 })),
             )?
         } else {
@@ -315,6 +355,9 @@ impl Session {
             bail!("--at {t_s} s is past the end of the flight ({end:.3} s)");
         }
         self.sim.run_until(t_s);
+        if let Some(g) = &mut self.ghost {
+            g.run_until(t_s);
+        }
         if self.sim.is_finished() && self.sim.time() + self.sim.period() < t_s - 1e-9 {
             bail!(
                 "--at {t_s} s is past the end of the flight: it stopped at {:.3} s ({:?})",
@@ -457,11 +500,22 @@ pub fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimSta
         let t = i as f64 / args.fps;
         // Without --duration, stop after the first frame past the end of a flight that
         // ended early (a planner reaching its goal, a divergence); with it, hold the end.
-        if args.duration.is_none() && session.sim.is_finished() && t > session.sim.time() {
+        let ghost_done = session
+            .ghost
+            .as_ref()
+            .is_none_or(|g| g.is_finished() && t > g.time());
+        if args.duration.is_none()
+            && session.sim.is_finished()
+            && t > session.sim.time()
+            && ghost_done
+        {
             break;
         }
         let t0 = Instant::now();
         session.sim.run_until(t);
+        if let Some(g) = &mut session.ghost {
+            g.run_until(t);
+        }
         let t1 = Instant::now();
         let img = session
             .frame()

@@ -12,6 +12,7 @@
 //!
 //! Nothing here imports wgpu, winit or egui.
 
+pub mod compare;
 mod event;
 mod history;
 

@@ -22,5 +22,6 @@ pub use offscreen::{OFFSCREEN_FORMAT, OffscreenRenderer, RenderError};
 pub use renderer::SceneRenderer;
 pub use scene::{DronePose, Marker, Polyline, Rgba, Scene, SceneObstacle, SensingSphere, palette};
 pub use scene_from_sim::{
-    SceneBuilder, SceneOptions, TrailColoring, hud_from_frame, hud_from_sim, reference_path, trail,
+    SceneBuilder, SceneOptions, TrailColoring, add_ghost, hud_from_frame, hud_from_sim,
+    reference_path, trail,
 };

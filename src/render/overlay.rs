@@ -134,27 +134,76 @@ impl PlotStyle {
     }
 }
 
+/// What the plots draw besides the flight's own lines.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct PlotExtras<'a> {
+    /// The other flight of an A/B comparison, drawn as muted lines under the flight's own.
+    pub ghost: Option<&'a [crate::sim::Sample]>,
+    /// Names of the two flights (solid, ghost), shown by the overlay's HUD.
+    pub labels: Option<[&'a str; 2]>,
+    /// A vertical cursor at this sim time in every plot (the scrubbed instant), s.
+    pub cursor_s: Option<f64>,
+}
+
+/// A colour faded towards grey for the ghost's lines.
+fn muted(c: egui::Color32) -> egui::Color32 {
+    let m = |x: u8| ((x as u16 + 2 * 170) / 3) as u8;
+    egui::Color32::from_rgba_unmultiplied(m(c.r()), m(c.g()), m(c.b()), 200)
+}
+
 /// Draw the four telemetry plots stacked vertically over the full width of `ui`.
 pub fn telemetry_plots<S: TelemetryRow>(ui: &mut egui::Ui, rows: &[S], style: &PlotStyle) {
+    telemetry_plots_with(ui, rows, style, &PlotExtras::default());
+}
+
+/// [`telemetry_plots`] with a comparison's muted lines and a time cursor.
+pub fn telemetry_plots_with<S: TelemetryRow>(
+    ui: &mut egui::Ui,
+    rows: &[S],
+    style: &PlotStyle,
+    extras: &PlotExtras<'_>,
+) {
     let caption = |ui: &mut egui::Ui, text: &str| {
         ui.label(egui::RichText::new(text).small().strong());
     };
+    let cursor = |p: &mut egui_plot::PlotUi<'_>| {
+        if let Some(t) = extras.cursor_s {
+            p.vline(
+                egui_plot::VLine::new("now", t)
+                    .color(egui::Color32::from_rgb(90, 90, 90))
+                    .width(1.0),
+            );
+        }
+    };
+    let one = |ui: &mut egui::Ui,
+               id: &str,
+               name: &str,
+               color: egui::Color32,
+               f: &dyn Fn(&dyn TelemetryRow) -> f64| {
+        style.plot(id).show(ui, |p| {
+            if let Some(g) = extras.ghost {
+                p.line(style.line("", series(g, |r| f(r))).color(muted(color)));
+            }
+            p.line(style.line(name, series(rows, |r| f(r))).color(color));
+            cursor(p);
+        });
+    };
     caption(ui, "position error [m]");
-    style.plot("pos").show(ui, |p| {
-        p.line(
-            style
-                .line("‖e_p‖", series(rows, |r| r.position_error_m()))
-                .color(egui::Color32::from_rgb(40, 110, 230)),
-        );
-    });
+    one(
+        ui,
+        "pos",
+        "‖e_p‖",
+        egui::Color32::from_rgb(40, 110, 230),
+        &|r| r.position_error_m(),
+    );
     caption(ui, "attitude error [rad]");
-    style.plot("att").show(ui, |p| {
-        p.line(
-            style
-                .line("e_R", series(rows, |r| r.attitude_error_rad()))
-                .color(egui::Color32::from_rgb(160, 60, 200)),
-        );
-    });
+    one(
+        ui,
+        "att",
+        "e_R",
+        egui::Color32::from_rgb(160, 60, 200),
+        &|r| r.attitude_error_rad(),
+    );
     caption(ui, "moment [N·m]");
     style
         .plot("moment")
@@ -165,6 +214,15 @@ pub fn telemetry_plots<S: TelemetryRow>(ui: &mut egui::Ui, rows: &[S], style: &P
                 egui::Color32::from_rgb(40, 170, 60),
                 egui::Color32::from_rgb(40, 90, 230),
             ];
+            if let Some(g) = extras.ghost {
+                for (i, color) in colors.iter().enumerate() {
+                    p.line(
+                        style
+                            .line("", series(g, |r| r.moment_nm()[i]))
+                            .color(muted(*color)),
+                    );
+                }
+            }
             for (i, name) in ["Mx", "My", "Mz"].into_iter().enumerate() {
                 p.line(
                     style
@@ -172,15 +230,16 @@ pub fn telemetry_plots<S: TelemetryRow>(ui: &mut egui::Ui, rows: &[S], style: &P
                         .color(colors[i]),
                 );
             }
+            cursor(p);
         });
     caption(ui, "thrust [N]");
-    style.plot("thrust").show(ui, |p| {
-        p.line(
-            style
-                .line("T", series(rows, |r| r.thrust_n()))
-                .color(egui::Color32::from_rgb(240, 130, 20)),
-        );
-    });
+    one(
+        ui,
+        "thrust",
+        "T",
+        egui::Color32::from_rgb(240, 130, 20),
+        &|r| r.thrust_n(),
+    );
 }
 
 /// Draw the heads-up display lines.
@@ -209,6 +268,16 @@ pub fn hud(ui: &mut egui::Ui, h: &Hud) {
 /// The layout the exporter uses: the HUD in the top-left corner and the four plots in a
 /// column on the right, both on translucent panels.
 pub fn overlay_layout<S: TelemetryRow>(ui: &mut egui::Ui, h: &Hud, rows: &[S]) {
+    overlay_layout_with(ui, h, rows, &PlotExtras::default());
+}
+
+/// [`overlay_layout`] with a comparison (its names under the HUD, muted plot lines).
+pub fn overlay_layout_with<S: TelemetryRow>(
+    ui: &mut egui::Ui,
+    h: &Hud,
+    rows: &[S],
+    extras: &PlotExtras<'_>,
+) {
     let screen = ui.max_rect();
     let frame = egui::Frame::new()
         .fill(egui::Color32::from_rgba_unmultiplied(255, 255, 255, 200))
@@ -219,7 +288,17 @@ pub fn overlay_layout<S: TelemetryRow>(ui: &mut egui::Ui, h: &Hud, rows: &[S]) {
         .fade_in(false)
         .interactable(false)
         .show(ui.ctx(), |ui| {
-            frame.show(ui, |ui| hud(ui, h));
+            frame.show(ui, |ui| {
+                hud(ui, h);
+                if let Some([a, b]) = extras.labels {
+                    ui.label(egui::RichText::new(format!("solid: A {a}")).small());
+                    ui.label(
+                        egui::RichText::new(format!("ghost: B {b}"))
+                            .small()
+                            .color(egui::Color32::from_rgb(120, 80, 190)),
+                    );
+                }
+            });
         });
     let width = (screen.width() * 0.34).max(120.0);
     // Four plots plus their captions and the frame margins.
@@ -232,7 +311,12 @@ pub fn overlay_layout<S: TelemetryRow>(ui: &mut egui::Ui, h: &Hud, rows: &[S]) {
             frame.show(ui, |ui| {
                 ui.set_width(width - 12.0);
                 ui.spacing_mut().item_spacing.y = 2.0;
-                telemetry_plots(ui, rows, &PlotStyle::overlay("squat-overlay", plot_h));
+                telemetry_plots_with(
+                    ui,
+                    rows,
+                    &PlotStyle::overlay("squat-overlay", plot_h),
+                    extras,
+                );
             });
         });
 }

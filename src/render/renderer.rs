@@ -819,9 +819,12 @@ impl SceneRenderer {
             self.push_opaque(MeshKind::Sphere, &model, palette::PLAN, false);
         }
 
-        // Vehicle.
+        // Vehicle, and the comparison's ghost.
         if let Some(d) = &scene.drone {
             self.push_drone(d, camera, size_px, scene.collided, &eye);
+        }
+        if let Some(g) = &scene.ghost {
+            self.push_ghost(g, camera, size_px, &eye);
         }
 
         // Sensing range.
@@ -835,6 +838,57 @@ impl SceneRenderer {
                 &Vector3::repeat(s.radius_m),
             );
             self.push_translucent(MeshKind::Sphere, &model, palette::SENSING, &eye);
+        }
+    }
+
+    /// The ghost vehicle: body, arms and rotors translucent, no axes or arrows.
+    fn push_ghost(
+        &mut self,
+        d: &super::scene::DronePose,
+        camera: &Camera,
+        size_px: [u32; 2],
+        eye: &Vector3<f64>,
+    ) {
+        if !d.p.iter().all(|x| x.is_finite()) {
+            return;
+        }
+        let px_per_m = {
+            let h = size_px[1] as f64;
+            let dist = (d.p - camera.eye()).norm().max(1e-6);
+            h / (2.0 * dist * (camera.fov_y * 0.5).tan())
+        };
+        let min_arm_px = (0.02 * size_px[1] as f64).clamp(4.0, 14.0);
+        let arm = d.arm_length_m.max(1e-3).max(min_arm_px / px_per_m);
+        let rot: Matrix3<f64> = *d.q.to_rotation_matrix().matrix();
+        let model = |c: Vector3<f64>, r: Matrix3<f64>, s: Vector3<f64>| {
+            trs(&(d.p + rot * c), &(rot * r), &s)
+        };
+        let c = palette::GHOST;
+        let body = model(
+            Vector3::zeros(),
+            Matrix3::identity(),
+            Vector3::new(0.6, 0.6, 0.25) * arm,
+        );
+        self.push_translucent(MeshKind::Cube, &body, c, eye);
+        for k in 0..2 {
+            let yaw = std::f64::consts::FRAC_PI_4 + k as f64 * std::f64::consts::FRAC_PI_2;
+            let r = *Rotation3::from_axis_angle(&Vector3::z_axis(), yaw).matrix();
+            let m = model(
+                Vector3::zeros(),
+                r,
+                Vector3::new(2.0 * arm, 0.12 * arm, 0.08 * arm),
+            );
+            self.push_translucent(MeshKind::Cube, &m, c, eye);
+        }
+        for k in 0..4 {
+            let yaw = std::f64::consts::FRAC_PI_4 + k as f64 * std::f64::consts::FRAC_PI_2;
+            let at = Vector3::new(yaw.cos(), yaw.sin(), 0.12) * arm;
+            let m = model(
+                at,
+                Matrix3::identity(),
+                Vector3::new(0.45 * arm, 0.45 * arm, 0.03 * arm),
+            );
+            self.push_translucent(MeshKind::Cylinder, &m, c, eye);
         }
     }
 

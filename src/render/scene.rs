@@ -92,6 +92,8 @@ pub struct Scene {
     pub plan_knots: Vec<Vector3<f64>>,
     /// The vehicle has collided: drawn as a red halo around it.
     pub collided: bool,
+    /// A second flight's vehicle (the A/B comparison), drawn translucent.
+    pub ghost: Option<DronePose>,
 }
 
 impl Scene {
@@ -108,6 +110,7 @@ impl Scene {
             sensing: None,
             plan_knots: Vec::new(),
             collided: false,
+            ghost: None,
         }
     }
 }
@@ -136,6 +139,10 @@ pub mod palette {
     pub const SENSING: Rgba = [0.35, 0.70, 1.0, 0.12];
     /// Collision halo.
     pub const COLLISION: Rgba = [1.0, 0.05, 0.05, 0.45];
+    /// The ghost vehicle of an A/B comparison (alpha applied as given).
+    pub const GHOST: Rgba = [0.60, 0.25, 0.90, 0.5];
+    /// The ghost's faded trail.
+    pub const GHOST_TRAIL: Rgba = [0.60, 0.25, 0.90, 0.5];
 
     /// A blue → green → yellow → red ramp for `x` in `[0, 1]` (clamped), for trails.
     pub fn ramp(x: f64) -> Rgba {

@@ -245,6 +245,28 @@ pub fn trail(samples: &[Sample], coloring: TrailColoring) -> Polyline {
     }
 }
 
+/// Add a second flight (the A/B comparison's other run) to a scene: its vehicle as a
+/// translucent ghost and its trail up to the frame's time, faded and plain.
+pub fn add_ghost(scene: &mut Scene, frame: &Frame<'_>) {
+    let v = frame.vehicle;
+    scene.ghost = Some(DronePose {
+        p: frame.state.p,
+        q: frame.state.q,
+        arm_length_m: v.arm_length_m,
+        thrust_n: frame
+            .last_sample()
+            .map_or(v.mass_kg * v.gravity_mps2, |s| s.input.thrust_n),
+        mass_kg: v.mass_kg,
+        gravity_mps2: v.gravity_mps2,
+    });
+    let mut t = trail(frame.telemetry, TrailColoring::Plain);
+    t.color = palette::GHOST_TRAIL;
+    t.width_px = 2.5;
+    // Under the main trail (drawn first).
+    let at = scene.polylines.len().saturating_sub(1);
+    scene.polylines.insert(at, t);
+}
+
 /// The reference path of a frame, sampled for drawing: the whole trajectory for fixed
 /// references (as [`Simulation::reference_path`]), the references flown so far for planners.
 pub fn reference_path(frame: &Frame<'_>) -> Vec<Vector3<f64>> {
