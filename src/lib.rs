@@ -16,6 +16,7 @@ pub mod analysis;
 pub mod control;
 pub mod dynamics;
 pub mod export;
+pub mod flight;
 pub mod gui;
 pub mod limits;
 pub mod planning;

@@ -20,9 +20,10 @@ use image::RgbaImage;
 pub use encode::{AnimFormat, find_on_path};
 pub use output::check_mp4;
 
-use crate::render::overlay::overlay_layout;
+use crate::flight::Frame;
+use crate::render::overlay::{PlotExtras, overlay_layout_with};
 use crate::render::{
-    Camera, OffscreenRenderer, SceneBuilder, SceneOptions, TrailColoring, hud_from_sim,
+    Camera, OffscreenRenderer, SceneBuilder, SceneOptions, TrailColoring, add_ghost, hud_from_sim,
 };
 use crate::scenario::Scenario;
 use crate::sim::Simulation;
@@ -104,6 +105,13 @@ pub struct RenderArgs {
     /// Print nothing but errors (no progress bar, no timing report).
     #[arg(long, short)]
     pub quiet: bool,
+    /// Also fly flight B, this scenario with these overrides after its own (repeatable),
+    /// and draw it as a translucent ghost with a faded trail and muted plot lines.
+    #[arg(long = "compare-set", value_name = "KEY=VALUE")]
+    pub compare_set: Vec<String>,
+    /// Fly another scenario file as the ghost flight B (with only the --compare-set lines).
+    #[arg(long, value_name = "OTHER")]
+    pub compare: Option<PathBuf>,
 }
 
 impl RenderArgs {
@@ -125,6 +133,8 @@ impl RenderArgs {
             set: Vec::new(),
             preset: None,
             quiet: true,
+            compare_set: Vec::new(),
+            compare: None,
         }
     }
 }
@@ -233,6 +243,9 @@ fn frame_count(duration_s: f64, fps: f64) -> f64 {
 /// The frame-by-frame state of one render: simulation, scene builder, camera, renderer.
 struct Session {
     sim: Simulation,
+    /// Flight B of a comparison, flown in step with `sim` and drawn as a ghost.
+    ghost: Option<Simulation>,
+    labels: [String; 2],
     builder: SceneBuilder,
     opts: SceneOptions,
     base_camera: Camera,
@@ -262,6 +275,25 @@ fn load_flight(args: &RenderArgs, kind: OutputKind) -> Result<Simulation> {
 
 impl Session {
     fn new(args: &RenderArgs, sim: Simulation) -> Result<Self> {
+        let bad = |e: &dyn std::fmt::Display| Failure::bad_input(e);
+        let sets = crate::scenario::overrides_with_preset(args.preset.as_deref(), &args.set)
+            .map_err(|e| bad(&e))?;
+        let spec = crate::flight::compare::CompareSpec {
+            sets: args.compare_set.clone(),
+            other: args.compare.clone(),
+        };
+        let ghost = if spec.is_active() {
+            let b = spec.load_b(&args.scenario, &sets).map_err(|e| bad(&e))?;
+            b.check_recordable().map_err(|e| bad(&e))?;
+            Some(Simulation::new(&b).map_err(|e| bad(&e))?)
+        } else {
+            None
+        };
+        let name = args.scenario.file_name().map_or_else(
+            || args.scenario.display().to_string(),
+            |n| n.to_string_lossy().into_owned(),
+        );
+        let labels = [name, spec.label()];
         let world = sim.world();
         let base_camera = Camera::framing(&world.bounds_min, &world.bounds_max);
         let renderer = OffscreenRenderer::with_msaa(args.msaa)?;
@@ -276,6 +308,8 @@ impl Session {
         };
         Ok(Self {
             sim,
+            ghost,
+            labels,
             builder: SceneBuilder::new(),
             opts,
             base_camera,
@@ -313,17 +347,28 @@ impl Session {
 
     /// Render the current instant.
     fn frame(&mut self) -> Result<RgbaImage> {
-        let scene = self.builder.build(&self.sim, &self.opts);
+        let mut scene = self.builder.build(&self.sim, &self.opts);
+        if let Some(g) = &self.ghost {
+            add_ghost(&mut scene, &Frame::of_sim(g));
+        }
         let camera = self.camera();
         let img = if self.overlay {
             let hud = hud_from_sim(&self.sim);
             let rows = self.sim.telemetry();
+            let extras = PlotExtras {
+                ghost: self.ghost.as_ref().map(|g| g.telemetry()),
+                labels: self
+                    .ghost
+                    .as_ref()
+                    .map(|_| [self.labels[0].as_str(), self.labels[1].as_str()]),
+                cursor_s: None,
+            };
             self.renderer.render_with_overlay(
                 &scene,
                 &camera,
                 self.size,
                 Some((self.sim.time(), |ui: &mut egui::Ui| {
-                    overlay_layout(ui, &hud, rows)
+                    overlay_layout_with(ui, &hud, rows, &extras)
                 })),
             )?
         } else {
@@ -344,6 +389,9 @@ impl Session {
             .into());
         }
         run_interruptible(&mut self.sim, target)?;
+        if let Some(g) = &mut self.ghost {
+            run_interruptible(g, target)?;
+        }
         let Some(t_s) = t_s else { return Ok(()) };
         if self.sim.is_finished() && self.sim.time() + self.sim.period() < t_s - 1e-9 {
             return Err(Failure::bad_input(format!(
@@ -508,11 +556,22 @@ pub fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimSta
         let t = i as f64 / args.fps;
         // Without --duration, stop after the first frame past the end of a flight that
         // ended early (a planner reaching its goal, a divergence); with it, hold the end.
-        if args.duration.is_none() && session.sim.is_finished() && t > session.sim.time() {
+        let ghost_done = session
+            .ghost
+            .as_ref()
+            .is_none_or(|g| g.is_finished() && t > g.time());
+        if args.duration.is_none()
+            && session.sim.is_finished()
+            && t > session.sim.time()
+            && ghost_done
+        {
             break;
         }
         let t0 = Instant::now();
         run_interruptible(&mut session.sim, t)?;
+        if let Some(g) = &mut session.ghost {
+            run_interruptible(g, t)?;
+        }
         let t1 = Instant::now();
         let img = session
             .frame()
