@@ -80,6 +80,8 @@ pub struct PlanPreviewShared {
     pub guidance_goal: Option<nalgebra::Vector3<f64>>,
     /// Guidance path (shared while unchanged).
     pub guidance_path: Arc<Vec<nalgebra::Vector3<f64>>>,
+    /// Radius of the tracking tube around the plan (0: none), m.
+    pub tube_radius_m: f64,
 }
 
 impl PlanPreviewShared {
@@ -100,6 +102,7 @@ impl PlanPreviewShared {
             known_obstacles: known,
             guidance_goal: p.guidance_goal,
             guidance_path: guidance,
+            tube_radius_m: p.tube_radius_m,
         }
     }
 
@@ -112,6 +115,7 @@ impl PlanPreviewShared {
             known_obstacles: (*self.known_obstacles).clone(),
             guidance_goal: self.guidance_goal,
             guidance_path: (*self.guidance_path).clone(),
+            tube_radius_m: self.tube_radius_m,
         }
     }
 

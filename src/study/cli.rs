@@ -294,19 +294,19 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
             rayon::current_num_threads()
         );
     }
-    crate::export::install_ctrlc_handler();
+    crate::util::install_interrupt_handler();
     let pb = progress(asked, args.quiet, "flights");
     let t0 = Instant::now();
     let records = run_flights(
         &prepared.study,
         plan,
         range,
-        &crate::export::interrupted,
+        &crate::util::interrupted,
         &|_| pb.inc(1),
     );
     let wall = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
-    let interrupted = crate::export::interrupted();
+    let interrupted = crate::util::interrupted();
     let report = write_sweep_outputs(args, &prepared, &records, asked)?;
     if interrupted {
         return Err(CliError::Interrupted(format!(
