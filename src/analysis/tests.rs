@@ -76,7 +76,8 @@ fn design_loops_match_the_small_angle_analysis_within_2_percent() {
 
 #[test]
 fn pd_attitude_poles_are_the_roots_of_s2_kd_s_kp_over_2() {
-    let s = Scenario::builtin("forest", &[]).unwrap();
+    // The forest's PD law without its integral term (with it the position loop is cubic).
+    let s = Scenario::builtin("forest", &["controller.ki=0".to_string()]).unwrap();
     let c = &s.controller;
     assert_eq!(c.kind, ControllerKind::Pd);
     let r = analyse_scenario(&s, None).unwrap();
