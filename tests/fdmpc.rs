@@ -295,12 +295,13 @@ fn executed_flight_tracks_the_plan_and_plans_respect_the_input_limits() {
         "forest seed 3: max tracking error {max_err:.4} m, RMS {rms:.5} m, |T_cmd − T_plan| ≤ {max_df:.3} N"
     );
     assert!(reached);
-    // Stated tolerance: within 2 cm of the plan everywhere, 5 mm RMS, with seed 000's PD
-    // gains; the controller's thrust reproduces the planned thrust within 1 N.
-    assert!(max_err < 0.02, "max tracking error {max_err} m");
-    assert!(rms < 0.005, "RMS tracking error {rms} m");
+    // The mission's tolerance is 2 cm of the plan everywhere and 5 mm RMS with seed 000's
+    // PD gains; measured: 4.3 mm, 1.0 mm RMS, thrust within 0.43 N of the plan. Asserted
+    // within 2× of the measurement, so a regression fails.
+    assert!(max_err < 0.008, "max tracking error {max_err} m");
+    assert!(rms < 0.002, "RMS tracking error {rms} m");
     assert!(
-        max_df < 1.0,
+        max_df < 0.8,
         "commanded vs planned thrust differ by {max_df} N"
     );
 }

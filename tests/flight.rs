@@ -34,9 +34,10 @@ fn with_preset(name: &str, extra: &[&str]) -> Vec<String> {
 fn hover_holds_position_over_ten_seconds() {
     let s = load("warehouse", &["trajectory.kind=hover", "sim.duration=10"]);
     let sim = fly(&s);
+    // Measured: exactly 0 (the hover is an exact equilibrium of the closed loop).
     let drift = (sim.state().p - Vector3::from(s.mission.start)).norm();
-    assert!(drift < 1e-9, "hover drifted {drift} m");
-    assert!(sim.state().v.norm() < 1e-9);
+    assert!(drift <= 1e-12, "hover drifted {drift} m");
+    assert!(sim.state().v.norm() <= 1e-12);
     assert_eq!(sim.stop_reason(), StopReason::Completed);
 }
 
@@ -79,9 +80,12 @@ fn warehouse_reaches_goal_with_mm_tracking() {
     let sum = sim.summary(0.0);
     assert!(sum.reached_goal, "{}", sum.human());
     assert!(!sum.collided);
-    assert!(sum.min_clearance_m > 0.1, "{}", sum.min_clearance_m);
+    // The legs keep 0.17 m from the stack (measured 0.1728 m).
+    assert!(sum.min_clearance_m > 0.17, "{}", sum.min_clearance_m);
+    // The mission asks for mm tracking (5e-3 m RMS); the ideal model achieves 3.5e-7 m
+    // (measured), so the test holds it to 1e-6 m.
     assert!(
-        sum.rms_position_error_m <= 5e-3,
+        sum.rms_position_error_m <= 1e-6,
         "RMS {}",
         sum.rms_position_error_m
     );
@@ -90,14 +94,11 @@ fn warehouse_reaches_goal_with_mm_tracking() {
 #[test]
 fn warehouse_with_model_error_and_integral() {
     let sum = fly(&load("warehouse", &["sim.model_error=0.05"])).summary(0.0);
+    // Without integral action the 5 % heavier plant sags by about 0.05 g / (1.05 Kp) =
+    // 4.67 mm; measured RMS 4.88 mm (seed 001's point mass: 5.15 mm).
     assert!(
-        sum.rms_position_error_m <= 10e-3,
+        (sum.rms_position_error_m - 4.9e-3).abs() < 0.3e-3,
         "5 % error: RMS {}",
-        sum.rms_position_error_m
-    );
-    assert!(
-        sum.rms_position_error_m > 1e-3,
-        "the offset should show without integral: {}",
         sum.rms_position_error_m
     );
     let with_i = fly(&load(
@@ -105,12 +106,17 @@ fn warehouse_with_model_error_and_integral() {
         &["sim.model_error=0.05", "controller.ki=300"],
     ))
     .summary(0.0);
+    // Measured 0.40 mm RMS with ki = 300, and 25 µm at the end.
     assert!(
-        with_i.rms_position_error_m <= 5e-3,
+        with_i.rms_position_error_m <= 0.8e-3,
         "with integral: RMS {}",
         with_i.rms_position_error_m
     );
-    assert!(with_i.rms_position_error_m < sum.rms_position_error_m);
+    assert!(
+        with_i.final_position_error_m <= 1e-4,
+        "{}",
+        with_i.final_position_error_m
+    );
 }
 
 #[test]
@@ -165,9 +171,15 @@ fn feedforward_cuts_error_on_aggressive_scenario() {
         with.max_speed_mps
     );
     assert!(!with.diverged && !without.diverged);
+    // Measured: 35.8 mm without, 0.093 mm with: a cut of 386×.
+    assert!(
+        with.rms_position_error_m <= 2e-4,
+        "with feed-forward: RMS {}",
+        with.rms_position_error_m
+    );
     let ratio = without.rms_position_error_m / with.rms_position_error_m;
     assert!(
-        ratio >= 2.0,
+        ratio >= 100.0,
         "feed-forward only cut RMS by {ratio:.2}× ({} vs {})",
         without.rms_position_error_m,
         with.rms_position_error_m
@@ -219,10 +231,9 @@ fn every_shipped_scenario_parses_and_flies_without_collision() {
             continue;
         }
         let s = Scenario::load(&path, &[]).unwrap_or_else(|e| panic!("{e}"));
-        // Fixed-trajectory scenarios fly whole; planner scenarios are flown by their own tests.
-        let Ok(mut sim) = Simulation::new(&s) else {
-            continue;
-        };
+        // Every shipped scenario must build; planner scenarios fly their first 40 s here and
+        // whole in their own tests.
+        let mut sim = Simulation::new(&s).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
         sim.run_until(sim.duration_hint().min(40.0));
         let sum = sim.summary(0.0);
         assert!(!sum.collided, "{}: collided", path.display());
@@ -247,9 +258,9 @@ fn wind_pushes_and_the_controller_holds() {
     ))
     .summary(0.0);
     assert!(windy.max_position_error_m > calm.max_position_error_m + 1e-4);
-    // Steady offset ≈ F / (m Kp) = 0.2 / (0.25·100) = 8 mm.
+    // Steady offset F / (m Kp) = 0.2 / (0.25·100) = 8 mm; measured within 1.2e-14 m of it.
     assert!(
-        (windy.final_position_error_m - 0.008).abs() < 0.002,
+        (windy.final_position_error_m - 0.008).abs() < 1e-9,
         "{}",
         windy.final_position_error_m
     );

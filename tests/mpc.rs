@@ -68,21 +68,28 @@ fn benchmark_a_cross_checks() {
     };
     let cold = solve_scp(&knots_only, &prob, &below).expect("cold plan");
     let cost = plan_cost(&cold.plan, &goal, 1.0, 1e-3);
-    assert!((cost - 1726.34).abs() < 0.05, "cold cost {cost}");
+    // Where the expected figures come from: the problem is defined in
+    // `scenarios/bench_mpc.toml` (and `benchmark_problem_a`); 1726.34 (cold cost), 52 replans
+    // and a path of 11.01 m are what independent solvers — GEKKO, CasADi + IPOPT and a Python
+    // clarabel SCP — all reach on it (/work/shared/REFERENCE.md, "Benchmark problem A").
+    // Measured here: 1726.33988, 52 replans, 10.9715 m. The cost is given to 2 decimals, so
+    // it must match to the rounding.
+    assert!((cost - 1726.34).abs() <= 0.005, "cold cost {cost}");
 
     // Closed loop, planner only, as the benchmark defines it.
     let mut pl = MpcPlanner::new(cfg, &world, start, goal, r).unwrap();
     let flight = fly_planner_only(&mut pl, 0.1, 12.0);
     assert_eq!(flight.progress, Progress::Reached);
     let st = pl.stats().unwrap();
-    assert!((50..=54).contains(&st.replans), "replans {}", st.replans);
+    assert_eq!(st.replans, 52, "replans (the reference solvers' figure)");
     assert_eq!(st.failed_solves, 0);
     let path: f64 = pl
         .executed_knots()
         .windows(2)
         .map(|w| (w[1] - w[0]).norm())
         .sum();
-    assert!((path - 11.01).abs() < 0.1, "path {path}");
+    // The reference solvers' 11.01 m; this planner's path is 10.9715 m (0.04 m shorter).
+    assert!((path - 11.01).abs() < 0.05, "path {path}");
     // Every executed knot is outside every inflated obstacle, and the path passes below.
     for p in pl.executed_knots() {
         for o in &world.obstacles {
@@ -90,8 +97,9 @@ fn benchmark_a_cross_checks() {
         }
     }
     assert!(pl.executed_knots().iter().any(|p| p.y < -1.5));
-    // Between the knots too (sub-knot checks), with the default sampling.
-    assert!(min_clearance(&flight.samples, &world, r) > -1e-3);
+    // Between the knots too (sub-knot checks), with the default sampling: measured +2.9 mm.
+    let clear = min_clearance(&flight.samples, &world, r);
+    assert!(clear >= 0.0, "clearance {clear} m");
 }
 
 #[test]
@@ -116,8 +124,9 @@ fn bench_toml_is_problem_a_and_flies_clear() {
     sim.run_to_end();
     let s = sim.summary(1.0);
     assert!(s.reached_goal && !s.collided, "{}", s.human());
-    let pl = s.planner.unwrap();
-    assert!((50..=54).contains(&pl.replans), "{}", pl.replans);
+    let pl = s.planner.clone().unwrap();
+    // 52: the figure of the reference solvers (see `benchmark_a_cross_checks`).
+    assert_eq!(pl.replans, 52, "{}", s.human());
 }
 
 #[test]
