@@ -13,19 +13,37 @@ fn err(text: &str, sets: &[&str]) -> String {
         .to_string()
 }
 
+/// `test.toml:LINE:COLUMN:` of the first line starting with `line_start`, the column being
+/// where `at` begins on that line (1-based).
+fn position(text: &str, line_start: &str, at: &str) -> String {
+    let (i, l) = text
+        .lines()
+        .enumerate()
+        .find(|(_, l)| l.trim_start().starts_with(line_start))
+        .unwrap_or_else(|| panic!("no line starting with {line_start}"));
+    let col = l.find(at).unwrap_or_else(|| panic!("{at} not in {l}")) + 1;
+    format!("test.toml:{}:{col}:", i + 1)
+}
+
 #[test]
 fn unknown_key_names_line_and_key() {
     let text = BASE.replace("kp = 100.0", "kpp = 100.0");
     let e = err(&text, &[]);
-    let line = text.lines().position(|l| l.starts_with("kpp")).unwrap() + 1;
-    assert!(e.contains(&format!("test.toml:{line}:")), "{e}");
+    // The unknown key itself: line and column 1.
+    assert!(e.starts_with(&position(&text, "kpp", "kpp")), "{e}");
     assert!(e.contains("kpp"), "{e}");
 }
 
 #[test]
 fn wrong_type_is_refused() {
-    let e = err(&BASE.replace("mass = 0.25", "mass = \"heavy\""), &[]);
-    assert!(e.contains("test.toml:") && e.contains("mass"), "{e}");
+    let text = BASE.replace("mass = 0.25", "mass = \"heavy\"");
+    let e = err(&text, &[]);
+    // At the value.
+    assert!(
+        e.starts_with(&position(&text, "mass =", "\"heavy\"")),
+        "{e}"
+    );
+    assert!(e.contains("mass"), "{e}");
 }
 
 #[test]
@@ -36,13 +54,10 @@ fn missing_required_key() {
 
 #[test]
 fn syntax_error_has_line() {
-    let e = err(&BASE.replace("mass = 0.25", "mass = = 0.25"), &[]);
-    let line = BASE
-        .lines()
-        .position(|l| l.starts_with("mass = 0.25"))
-        .unwrap()
-        + 1;
-    assert!(e.contains(&format!("test.toml:{line}:")), "{e}");
+    let text = BASE.replace("mass = 0.25", "mass = = 0.25");
+    let e = err(&text, &[]);
+    // At the second `=`.
+    assert!(e.starts_with(&position(&text, "mass = =", "= 0.25")), "{e}");
 }
 
 #[test]
@@ -81,16 +96,11 @@ fn impossible_values() {
         let text = BASE.replace(from, to);
         assert_ne!(text, BASE, "{from}");
         let e = err(&text, &[]);
-        let line = text
-            .lines()
-            .position(|l| l.trim_start().starts_with(to.split(" =").next().unwrap()))
-            .unwrap()
-            + 1;
+        // Line and column of the value.
+        let (name, value) = to.split_once(" = ").unwrap();
+        let at = position(&text, &format!("{name} ="), value);
         assert!(e.contains(key), "{key}: {e}");
-        assert!(
-            e.contains(&format!("test.toml:{line}:")),
-            "{key} at line {line}: {e}"
-        );
+        assert!(e.starts_with(&at), "{key} at {at}: {e}");
     }
 }
 
@@ -134,4 +144,69 @@ fn round_trip_through_toml() {
     let back = Scenario::from_toml(&text, "saved.toml", &[]).unwrap();
     assert_eq!(back.controller.kp, 42.0);
     assert_eq!(back.obstacles, s.obstacles);
+}
+
+#[test]
+fn array_of_the_wrong_length_names_key_line_and_column() {
+    let text = BASE.replace("[sim]", "[sim]\nwind = [1.0, 2.0, 3.0, 4.0]");
+    let e = err(&text, &[]);
+    assert!(
+        e.starts_with(&position(&text, "wind =", "[1.0")) && e.contains("`sim.wind`"),
+        "{e}"
+    );
+    let e = err(BASE, &["sim.wind=[1, 2, 3, 4]"]);
+    assert!(
+        e.starts_with("--set sim.wind=[1, 2, 3, 4]: `sim.wind`") && e.contains("length 4"),
+        "{e}"
+    );
+}
+
+#[test]
+fn waypoints_are_checked_like_start_and_goal() {
+    let e = err(BASE, &["mission.waypoints=[[50.0, 9.0, 2.5]]"]);
+    assert!(
+        e.contains("`mission.waypoints.0`") && e.contains("outside"),
+        "{e}"
+    );
+    let e = err(BASE, &["mission.waypoints.0=[5.0, 4.0, 2.5]"]);
+    assert!(
+        e.contains("`mission.waypoints.0`") && e.contains("inside obstacle 0"),
+        "{e}"
+    );
+    // In the file: line and column of the waypoint.
+    let text = BASE.replace("[5.0, 9.9, 2.5]", "[5.0, 4.0, 2.5]");
+    assert_ne!(text, BASE);
+    let e = err(&text, &[]);
+    assert!(
+        e.starts_with(&position(&text, "waypoints =", "[5.0, 4.0")),
+        "{e}"
+    );
+}
+
+#[test]
+fn control_characters_in_a_set_are_refused() {
+    for s in [
+        "sim.duration=1\nsim.dt=2",
+        "sim.duration=1\r",
+        "name=a\u{0}b",
+    ] {
+        let e = err(BASE, &[s]);
+        assert!(e.contains("control character"), "{s:?}: {e}");
+    }
+}
+
+#[test]
+fn a_directory_named_like_a_builtin_is_refused_not_replaced_by_it() {
+    let dir = std::env::temp_dir().join(format!("squat-builtin-dir-{}", std::process::id()));
+    std::fs::create_dir_all(dir.join("warehouse")).unwrap();
+    let e = Scenario::load(&dir.join("warehouse"), &[])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("is a directory"), "{e}");
+    // A missing path with a built-in's name flies the built-in, and says so.
+    let s = Scenario::load(Path::new("warehouse"), &[]).unwrap();
+    assert!(s.is_builtin() && s.origin == "warehouse");
+    let f = Scenario::load(Path::new("scenarios/warehouse.toml"), &[]).unwrap();
+    assert!(!f.is_builtin());
+    std::fs::remove_dir_all(&dir).unwrap();
 }

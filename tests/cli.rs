@@ -118,3 +118,134 @@ fn builtin_scenario_by_name() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+fn scratch(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("squat-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn names(dir: &std::path::Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn an_unwritable_second_output_keeps_the_first_and_exits_1() {
+    let dir = scratch("keep");
+    let keep = dir.join("keep.csv");
+    std::fs::write(&keep, "old").unwrap();
+    for bad in ["/proc/x.json", "/nonexistent-dir/x.json"] {
+        let out = squat()
+            .args(["run", "warehouse", "--set", "sim.duration=1", "-q", "--csv"])
+            .arg(&keep)
+            .args(["--summary-json", bad])
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{bad}: {stderr}");
+        assert!(stderr.contains("cannot write"), "{stderr}");
+        assert_eq!(std::fs::read_to_string(&keep).unwrap(), "old");
+        assert_eq!(names(&dir), ["keep.csv"], "a temporary was left");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn bad_flags_exit_2_before_any_work() {
+    for args in [
+        &["run", "warehouse", "--set", "sim.duration=1\nsim.dt=2"][..],
+        &["run", "warehouse", "--set", "sim.duration=1e9"],
+        &["gui", "--start-at", "nan"],
+        &["gui", "--start-at=-5"],
+        &["gui", "--start-at=-inf"],
+        &["gui", "--screenshot", "x.jpg"],
+        &[
+            "gui",
+            "--screenshot",
+            "x.png",
+            "--after-frames",
+            "1000000000",
+        ],
+        &["render", "warehouse", "--out", "x.gif", "--duration", "1e9"],
+        &[
+            "render",
+            "warehouse",
+            "--out",
+            "x.png",
+            "--set",
+            "sim.duration=5000",
+        ],
+    ] {
+        let out = squat().args(args).output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
+    }
+    assert!(!std::path::Path::new("x.gif").exists() && !std::path::Path::new("x.png").exists());
+}
+
+#[test]
+fn help_documents_the_exit_statuses() {
+    for cmd in [&["--help"][..], &["run", "--help"], &["render", "--help"]] {
+        let out = squat().args(cmd).output().unwrap();
+        let text = String::from_utf8_lossy(&out.stdout);
+        for s in [
+            "2 bad input",
+            "1 failure after work started",
+            "130 interrupted",
+        ] {
+            assert!(text.contains(s), "{cmd:?} --help lacks `{s}`");
+        }
+    }
+}
+
+#[test]
+fn the_run_says_when_it_flies_a_builtin() {
+    let out = squat()
+        .args(["run", "warehouse", "--set", "sim.duration=1"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.starts_with("source                 built-in scenario `warehouse`"),
+        "{text}"
+    );
+}
+
+/// SIGTERM and SIGHUP during a long flight: exit 130, the old output kept, no temporary.
+#[test]
+fn sigterm_and_sighup_leave_no_temporary_and_keep_the_old_output() {
+    for signal in ["-TERM", "-HUP", "-INT"] {
+        let dir = scratch(&format!("sig{signal}"));
+        let json = dir.join("s.json");
+        std::fs::write(&json, "old").unwrap();
+        // 20 000 s at 1 kHz: far longer than the test waits.
+        let mut child = squat()
+            .args(["run", "warehouse", "--set", "sim.duration=20000", "-q"])
+            .arg("--summary-json")
+            .arg(&json)
+            .spawn()
+            .unwrap();
+        let t0 = std::time::Instant::now();
+        while names(&dir).len() < 2 && t0.elapsed().as_secs() < 20 {
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        assert_eq!(names(&dir).len(), 2, "the output was never reserved");
+        let ok = Command::new("kill")
+            .args([signal, &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(ok.success());
+        let status = child.wait().unwrap();
+        assert_eq!(status.code(), Some(130), "{signal}");
+        assert_eq!(std::fs::read_to_string(&json).unwrap(), "old");
+        assert_eq!(names(&dir), ["s.json"], "{signal}: a temporary was left");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}

@@ -472,13 +472,86 @@ fn mp4_export_or_clear_ffmpeg_error() {
             export::run(&args).unwrap();
             let bytes = std::fs::read(dir.join("a.mp4")).unwrap();
             assert!(bytes.len() > 1000 && &bytes[4..8] == b"ftyp", "not an MP4");
+            export::check_mp4(&dir.join("a.mp4")).unwrap();
         }
         None => {
+            // CI installs ffmpeg (.ci/packages.txt): there, its absence is a failure.
+            assert!(
+                std::env::var_os("CI").is_none(),
+                "ffmpeg is missing in CI (it is in .ci/packages.txt)"
+            );
             let e = export::run(&args).unwrap_err().to_string();
             assert!(e.contains("ffmpeg"), "{e}");
             assert!(entries(&dir).is_empty());
         }
     }
+}
+
+/// An encoder that exits 0 but writes nothing, or a truncated file: exit 1, the old file
+/// stays, no temporary is left.
+#[test]
+fn an_mp4_encoder_that_writes_nothing_or_too_little_fails_and_keeps_the_old_file() {
+    let dir = scratch("mp4-fake");
+    let bin = dir.join("bin");
+    std::fs::create_dir_all(&bin).unwrap();
+    let out = dir.join("a.mp4");
+    for (script, says) in [
+        ("cat > /dev/null\nexit 0\n", "empty file"),
+        (
+            // A file that starts like an MP4 and stops in the middle of its first box.
+            "cat > /dev/null\nfor a; do last=$a; done\nprintf '\\000\\000\\000\\040ftypisom' > \"$last\"\nexit 0\n",
+            "truncated",
+        ),
+    ] {
+        let ffmpeg = bin.join("ffmpeg");
+        std::fs::write(&ffmpeg, format!("#!/bin/sh\n{script}")).unwrap();
+        use std::os::unix::fs::PermissionsExt;
+        std::fs::set_permissions(&ffmpeg, std::fs::Permissions::from_mode(0o755)).unwrap();
+        std::fs::write(&out, b"old").unwrap();
+        let path = format!(
+            "{}:{}",
+            bin.display(),
+            std::env::var("PATH").unwrap_or_default()
+        );
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_squat"))
+            .args([
+                "render",
+                scenario_path("warehouse").to_str().unwrap(),
+                "--out",
+            ])
+            .arg(&out)
+            .args([
+                "--size",
+                "64x48",
+                "--duration",
+                "0.2",
+                "--fps",
+                "10",
+                "--quiet",
+            ])
+            .env("PATH", path)
+            .output()
+            .unwrap();
+        let stderr = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{stderr}");
+        assert!(stderr.contains(says), "{says}: {stderr}");
+        assert_eq!(std::fs::read(&out).unwrap(), b"old");
+        assert_eq!(entries(&dir), ["a.mp4", "bin"], "a temporary was left");
+    }
+}
+
+/// Without `--at`, a still shows the end of the flight as flown: a planner flight ends at
+/// its goal, long before its 60 s duration hint.
+#[test]
+fn a_still_defaults_to_the_end_of_the_flight_as_flown() {
+    let dir = scratch("still-end");
+    let mut args = RenderArgs::new("forest", dir.join("f.png"));
+    args.size = [160, 90];
+    args.msaa = 1;
+    export::run(&args).unwrap_or_else(|e| panic!("{e:#}"));
+    let img = image::open(dir.join("f.png")).unwrap();
+    assert_eq!((img.width(), img.height()), (160, 90));
+    assert_eq!(entries(&dir), ["f.png"]);
 }
 
 #[test]
@@ -587,7 +660,8 @@ fn missing_adapter_is_a_clear_error_not_a_panic() {
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    // Not bad input: the machine cannot render (exit 1).
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
     assert!(stderr.contains("no graphics adapter"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
     assert!(entries(&dir).is_empty(), "left behind: {:?}", entries(&dir));
