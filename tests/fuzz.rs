@@ -338,8 +338,13 @@ fn fuzz_scenarios_and_sets() {
         "fuzz: {total} cases in {:.1} s; slowest case {:.1} ms: {:?}",
         t0.elapsed().as_secs_f64(),
         dt.as_secs_f64() * 1e3,
-        case.map(|i| i.sets)
+        case.as_ref().map(|i| &i.sets)
     );
+    if let Some(c) = case
+        && budget.is_some()
+    {
+        eprintln!("slowest case's text:\n{}", c.text);
+    }
 }
 
 /// Replays `tests/fuzz_corpus/*.toml`: each file is a scenario whose leading comments give

@@ -750,3 +750,36 @@ fn srgb_and_plain_targets_look_the_same() {
         "plain target differs from the sRGB one by {mad:.2} on average"
     );
 }
+
+/// Ctrl-C during the long seek before a still: exit 130 at once, no file left.
+#[test]
+fn ctrl_c_during_the_seek_of_a_still_is_honoured() {
+    let dir = scratch("ctrlc-seek");
+    let out = dir.join("late.png");
+    // 450 s at 1 kHz with 100 plant steps each: several seconds of seeking.
+    let child = std::process::Command::new(env!("CARGO_BIN_EXE_squat"))
+        .args(["render", "warehouse", "--out"])
+        .arg(&out)
+        .args(["--size", "64x48", "--quiet", "--at", "449"])
+        .args(["--set", "sim.duration=450", "--set", "sim.dt=1e-5"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    while entries(&dir).is_empty() && t0.elapsed().as_secs() < 20 {
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    assert!(!entries(&dir).is_empty(), "the render never started");
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    std::process::Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    let exit = child.wait_with_output().unwrap();
+    assert_eq!(exit.status.code(), Some(130));
+    // Stopped by the seek loop itself (which reports it), not by the signal thread's
+    // fallback (which exits without a word).
+    let stderr = String::from_utf8_lossy(&exit.stderr);
+    assert!(stderr.contains("interrupted"), "{stderr}");
+    assert!(entries(&dir).is_empty(), "left behind: {:?}", entries(&dir));
+}
