@@ -249,3 +249,33 @@ fn sigterm_and_sighup_leave_no_temporary_and_keep_the_old_output() {
         std::fs::remove_dir_all(&dir).ok();
     }
 }
+
+/// A wind of 1e300 N: the flight is reported as diverged (non-finite), every figure of the
+/// summary is a number (no `inf`, which JSON writes as `null`).
+#[test]
+fn a_flight_that_overflows_is_a_diverged_flight_with_finite_figures() {
+    let dir = scratch("overflow");
+    let json = dir.join("s.json");
+    let out = squat()
+        .args(["run", "warehouse", "--set", "sim.wind=[1e300, 0, 0]", "-q"])
+        .arg("--summary-json")
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["diverged"], true);
+    assert_eq!(v["stop_reason"], "non_finite");
+    for (k, x) in v.as_object().unwrap() {
+        // Only the "when" figures may be absent (never reached, never collided).
+        if !matches!(k.as_str(), "time_to_goal_s" | "first_collision_s") {
+            assert!(!x.is_null(), "{k} is null");
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
