@@ -242,6 +242,14 @@ pub const FRAMES: Limit = Limit {
     why: "11 minutes at 30 FPS; 20–50 ms a frame to render: up to about 15 minutes",
 };
 
+/// Pixels of one rendered frame.
+pub const FRAME_PIXELS: Limit = Limit {
+    name: "pixels per frame",
+    max: 8192 * 8192,
+    set_by: "squat render --size W×H (each side at most 8192)",
+    why: "an 8192 × 8192 still held 3.0 GB (4× MSAA colour and depth, read-back) for 17 s; animations queue at most 2 batches of 256 MiB of frames",
+};
+
 /// Monte-Carlo samples of one command.
 pub const MC_SAMPLES: Limit = Limit {
     name: "Monte-Carlo samples",
@@ -276,6 +284,7 @@ pub const ALL: &[Limit] = &[
     SOLVER_ITERATIONS,
     MODEL_SUBSTEPS,
     FRAMES,
+    FRAME_PIXELS,
     MC_SAMPLES,
     SWEEP_FLIGHTS,
 ];

@@ -19,8 +19,18 @@ use anyhow::{Context, Result, anyhow, bail};
 use image::RgbaImage;
 use rayon::prelude::*;
 
-/// Frames quantised / compressed together in one parallel batch.
+/// Frames quantised / compressed together in one parallel batch (fewer for large frames).
 const BATCH: usize = 8;
+/// Bytes of frames a batch may hold; with the queue, at most twice this waits for the
+/// encoder (so an 8192 × 8192 animation holds 2 frames of 256 MiB, not 24).
+const BATCH_BYTES: usize = 256 << 20;
+
+/// Frames per batch for frames of `size`: [`BATCH`], fewer when they would pass
+/// [`BATCH_BYTES`], at least 1.
+fn batch_len(size: [u32; 2]) -> usize {
+    let frame = size[0] as usize * size[1] as usize * 4;
+    (BATCH_BYTES / frame.max(1)).clamp(1, BATCH)
+}
 /// NeuQuant sampling factor of the GIF palette training (1 best … 30 fastest).
 const GIF_SPEED: i32 = 10;
 
@@ -53,7 +63,8 @@ pub fn find_on_path(name: &str) -> Option<PathBuf> {
 impl Encoder {
     /// Start encoding `format` into `path` (a file, or a directory for PNG frames).
     pub fn spawn(format: AnimFormat, path: &Path, size: [u32; 2], fps: f64) -> Result<Self> {
-        let (tx, rx) = sync_channel::<RgbaImage>(2 * BATCH);
+        let batch = batch_len(size);
+        let (tx, rx) = sync_channel::<RgbaImage>(2 * batch);
         let abort = Arc::new(AtomicBool::new(false));
         let path = path.to_path_buf();
         let ab = abort.clone();
@@ -63,7 +74,7 @@ impl Encoder {
                     .with_context(|| format!("cannot create {}", path.display()))?;
                 std::thread::spawn(move || encode_gif(rx, BufWriter::new(file), size, fps, &ab))
             }
-            AnimFormat::PngDir => std::thread::spawn(move || encode_png_dir(rx, &path, &ab)),
+            AnimFormat::PngDir => std::thread::spawn(move || encode_png_dir(rx, &path, batch, &ab)),
             AnimFormat::Mp4 => {
                 let child = spawn_ffmpeg(&path, size, fps)?;
                 std::thread::spawn(move || encode_mp4(rx, child, size, &ab))
@@ -113,10 +124,10 @@ impl Drop for Encoder {
     }
 }
 
-/// Receive up to `BATCH` frames; empty when the channel is closed.
-fn next_batch(rx: &Receiver<RgbaImage>) -> Vec<RgbaImage> {
-    let mut batch = Vec::with_capacity(BATCH);
-    while batch.len() < BATCH {
+/// Receive up to `n` frames; empty when the channel is closed.
+fn next_batch(rx: &Receiver<RgbaImage>, n: usize) -> Vec<RgbaImage> {
+    let mut batch = Vec::with_capacity(n);
+    while batch.len() < n {
         match rx.recv() {
             Ok(f) => batch.push(f),
             Err(_) => break,
@@ -144,7 +155,7 @@ fn encode_gif(
     // GIF delays are in 1/100 s: spread the rounding so the average rate is exact.
     let cs = |i: u64| (i as f64 * 100.0 / fps).round() as u64;
     loop {
-        let batch = next_batch(&rx);
+        let batch = next_batch(&rx, batch_len(size));
         if batch.is_empty() || abort.load(Ordering::SeqCst) {
             break;
         }
@@ -251,11 +262,16 @@ fn quantize_batch(
         .collect()
 }
 
-fn encode_png_dir(rx: Receiver<RgbaImage>, dir: &Path, abort: &AtomicBool) -> Result<Duration> {
+fn encode_png_dir(
+    rx: Receiver<RgbaImage>,
+    dir: &Path,
+    batch_frames: usize,
+    abort: &AtomicBool,
+) -> Result<Duration> {
     let mut busy = Duration::ZERO;
     let mut index = 0usize;
     loop {
-        let batch = next_batch(&rx);
+        let batch = next_batch(&rx, batch_frames);
         if batch.is_empty() || abort.load(Ordering::SeqCst) {
             break;
         }
@@ -367,4 +383,20 @@ fn encode_mp4(
         );
     }
     Ok(busy)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn large_frames_are_batched_fewer_at_a_time() {
+        assert_eq!(batch_len([1280, 720]), BATCH);
+        assert_eq!(batch_len([8192, 8192]), 1);
+        assert_eq!(batch_len([4096, 4096]), 4);
+        for size in [[1, 1], [4096, 4096], [8192, 8192]] {
+            let frame = size[0] as usize * size[1] as usize * 4;
+            assert!(batch_len(size) * frame <= BATCH_BYTES.max(frame));
+        }
+    }
 }

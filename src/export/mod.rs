@@ -195,6 +195,7 @@ fn validate(args: &RenderArgs) -> Result<OutputKind> {
     if w > 8192 || h > 8192 {
         bail!("--size {w}x{h}: at most 8192 pixels per side");
     }
+    crate::limits::FRAME_PIXELS.check("--size", format!("{w}x{h}"), f64::from(w) * f64::from(h))?;
     let kind = output_kind(&args.out)?;
     match kind {
         OutputKind::Still => {
