@@ -148,9 +148,17 @@ pub const RECORDED_STEPS: Limit = Limit {
 /// Obstacles of a world: the listed ones plus the random forest's.
 pub const OBSTACLES: Limit = Limit {
     name: "obstacles",
-    max: 10_000,
+    max: 2_000,
     set_by: "[[obstacles]] entries + world.random_forest.count",
-    why: "every controller step measures the clearance to every obstacle",
+    why: "every step measures the clearance to each, the planner senses each: 2000 small ones on the forest took 4.4 ms a controller step at load 10, 10 000 took 94 s for 60 s of flight",
+};
+
+/// `--set` overrides of one command.
+pub const OVERRIDES: Limit = Limit {
+    name: "--set overrides",
+    max: 1_000,
+    set_by: "the number of --set KEY=VALUE (and a preset's)",
+    why: "each is applied to the whole tree; an error is traced to its override by re-reading the tree after each",
 };
 
 /// Waypoints of a mission.
@@ -273,6 +281,7 @@ pub const ALL: &[Limit] = &[
     PLANT_STEPS,
     RECORDED_STEPS,
     OBSTACLES,
+    OVERRIDES,
     WAYPOINTS,
     MIN_SNAP_SEGMENTS,
     GUIDANCE_CELLS,

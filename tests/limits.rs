@@ -164,7 +164,20 @@ fn amounts_at_the_limit_are_accepted() {
     assert_eq!(s.flight_steps(), limits::CONTROLLER_STEPS.max as f64);
     Scenario::builtin("warehouse", &["sim.dt=1e-6".into()]).unwrap();
     Scenario::builtin("forest", &["planner.steps=200".into()]).unwrap();
-    Scenario::builtin("forest", &["world.random_forest.count=10000".into()]).unwrap();
+    Scenario::builtin("forest", &["world.random_forest.count=2000".into()]).unwrap();
+    let e = Scenario::builtin("forest", &["world.random_forest.count=2001".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("over the limit of 2000"), "{e}");
+    let many: Vec<String> = (0..1001).map(|_| "controller.kp=100".to_string()).collect();
+    let e = Scenario::builtin("warehouse", &many)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("`--set` = 1001 overrides asks for 1001 --set overrides"),
+        "{e}"
+    );
+    Scenario::builtin("warehouse", &many[..1000]).unwrap();
 }
 
 #[test]

@@ -451,6 +451,13 @@ impl Scenario {
         origin: &str,
         overrides: &[String],
     ) -> Result<Scenario, ScenarioError> {
+        crate::limits::OVERRIDES
+            .check(
+                "--set",
+                format!("{} overrides", overrides.len()),
+                overrides.len() as f64,
+            )
+            .map_err(|e| ScenarioError::plain(origin, e.to_string()))?;
         let mut table: toml::Table =
             toml::from_str(text).map_err(|e| ScenarioError::from_toml(origin, text, &e))?;
         // The file alone must be valid, so that an error after the overrides is theirs.
