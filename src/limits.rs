@@ -148,9 +148,17 @@ pub const RECORDED_STEPS: Limit = Limit {
 /// Obstacles of a world: the listed ones plus the random forest's.
 pub const OBSTACLES: Limit = Limit {
     name: "obstacles",
-    max: 10_000,
+    max: 2_000,
     set_by: "[[obstacles]] entries + world.random_forest.count",
-    why: "every controller step measures the clearance to every obstacle",
+    why: "every step measures the clearance to each, the planner senses each: 2000 small ones on the forest took 4.4 ms a controller step at load 10, 10 000 took 94 s for 60 s of flight",
+};
+
+/// `--set` overrides of one command.
+pub const OVERRIDES: Limit = Limit {
+    name: "--set overrides",
+    max: 1_000,
+    set_by: "the number of --set KEY=VALUE (and a preset's)",
+    why: "each is applied to the whole tree; an error is traced to its override by re-reading the tree after each",
 };
 
 /// Waypoints of a mission.
@@ -175,7 +183,7 @@ pub const GUIDANCE_CELLS: Limit = Limit {
     name: "guidance grid cells",
     max: 2_000_000,
     set_by: "world bounds / planner.guidance_cell_m, cells per axis multiplied",
-    why: "about 20 bytes a cell, every A* search may visit all: the trap with 1.9 million cells flew in 1.5 s, 32 MB",
+    why: "about 20 bytes a cell, every A* search may visit all: the trap with 1.7 million cells (0.16 m) flew in 1.5 s, 32 MB",
 };
 
 /// Knots of one MPC plan.
@@ -242,6 +250,14 @@ pub const FRAMES: Limit = Limit {
     why: "11 minutes at 30 FPS; 20–50 ms a frame to render: up to about 15 minutes",
 };
 
+/// Pixels of one rendered frame.
+pub const FRAME_PIXELS: Limit = Limit {
+    name: "pixels per frame",
+    max: 8192 * 8192,
+    set_by: "squat render --size W×H (each side at most 8192)",
+    why: "an 8192 × 8192 still held 3.0 GB (4× MSAA colour and depth, read-back) for 17 s; animations queue at most 2 batches of 256 MiB of frames",
+};
+
 /// Monte-Carlo samples of one command.
 pub const MC_SAMPLES: Limit = Limit {
     name: "Monte-Carlo samples",
@@ -265,6 +281,7 @@ pub const ALL: &[Limit] = &[
     PLANT_STEPS,
     RECORDED_STEPS,
     OBSTACLES,
+    OVERRIDES,
     WAYPOINTS,
     MIN_SNAP_SEGMENTS,
     GUIDANCE_CELLS,
@@ -276,6 +293,7 @@ pub const ALL: &[Limit] = &[
     SOLVER_ITERATIONS,
     MODEL_SUBSTEPS,
     FRAMES,
+    FRAME_PIXELS,
     MC_SAMPLES,
     SWEEP_FLIGHTS,
 ];
