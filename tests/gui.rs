@@ -116,7 +116,7 @@ fn dragging_the_kp_slider_changes_the_gain_the_flight_uses() {
     let r = h.rect("kp.slider");
     h.drag(r.center(), pos2(r.left() + 2.0, r.center().y));
     let kp = h.state.edited.controller.kp;
-    assert!(kp < 5.0, "dragged to the left end, Kp = {kp}");
+    assert_eq!(kp, 0.0, "dragged to the left end (the \"0\" end stop)");
     assert_eq!(
         h.kp_used(),
         kp,
@@ -128,8 +128,8 @@ fn dragging_the_kp_slider_changes_the_gain_the_flight_uses() {
     // Dragging far past the right end clamps to the slider's maximum.
     let r = h.rect("kp.slider");
     h.drag(r.center(), pos2(r.right() + 500.0, r.center().y));
-    assert_eq!(h.state.edited.controller.kp, 2000.0);
-    assert_eq!(h.kp_used(), 2000.0);
+    assert_eq!(h.state.edited.controller.kp, 1000.0);
+    assert_eq!(h.kp_used(), 1000.0);
 }
 
 #[test]
@@ -160,7 +160,7 @@ fn typed_values_are_applied_clamped_or_refused() {
     h.type_into("lambda", "1e12");
     assert_eq!(
         h.state.sim.controller().gains.lambda,
-        500.0,
+        1000.0,
         "huge values clamp to the maximum"
     );
     assert!(
@@ -552,4 +552,143 @@ fn planner_weights_and_sensing_apply_at_the_next_restart() {
         h.state.sim.plan_preview().map(|p| p.sensing_radius_m),
         Some(8.0)
     );
+}
+
+#[test]
+fn gain_sliders_are_logarithmic_with_a_zero_end_stop() {
+    let mut h = Harness::new();
+    let r = h.rect("kp.slider");
+    // Wide enough at 1280 px that 20 px of travel never spans more than a factor of 3.
+    assert!(r.width() >= 140.0, "Kp slider only {} px wide", r.width());
+    let travel = squat::gui::sliders::gain_travel("kp");
+    assert!(travel.max_ratio_per(20.0, r.width() as f64 - r.height() as f64) <= 3.0);
+    let mut last = 0.0;
+    for frac in [0.1_f32, 0.5, 0.9] {
+        let r = h.rect("kp.slider");
+        let x = r.left() + r.width() * frac;
+        h.drag(pos2(x, r.center().y), pos2(x + 0.01, r.center().y));
+        let kp = h.state.edited.controller.kp;
+        assert!(
+            (travel.lo..=travel.hi).contains(&kp) && kp > last,
+            "at {frac}: Kp = {kp}"
+        );
+        last = kp;
+    }
+    // Mid travel is the typical range (tens), not a crowd near 0.
+    h.drag(h.rect("kp.slider").center(), h.rect("kp.slider").center());
+    let mid = h.state.edited.controller.kp;
+    assert!((10.0..=100.0).contains(&mid), "{mid}");
+    // 0 is typed or at the end stop.
+    h.type_into("lambda", "0");
+    assert_eq!(h.state.sim.controller().gains.lambda, 0.0);
+}
+
+#[test]
+fn typed_values_keep_their_precision() {
+    let mut h = Harness::new();
+    h.type_into("kp", "12.3456");
+    assert_eq!(h.kp_used(), 12.3456);
+    assert_eq!(h.state.field_text["kp"], "12.3456");
+    assert_eq!(panel::fmt_num(0.000123), "0.000123");
+    assert_eq!(panel::fmt_num(2500.0), "2500");
+}
+
+#[test]
+fn changing_a_gain_after_the_flight_says_so_and_offers_fly_again() {
+    let mut h = Harness::new();
+    h.state.set_time_scale(10.0);
+    for _ in 0..400 {
+        h.state.advance(0.1);
+        if h.state.sim.is_finished() {
+            break;
+        }
+    }
+    assert!(h.state.sim.is_finished());
+    h.frame(vec![]);
+    assert!(!h.state.widget_rects.contains_key("fly_again"));
+    h.click("preset.gentle");
+    assert!(h.state.changed_after_flight);
+    h.frame(vec![]);
+    assert!(
+        h.state.sim.is_finished(),
+        "a preset does not restart the flight"
+    );
+    h.click("fly_again");
+    assert_eq!(h.state.sim.time(), 0.0);
+    assert_eq!(h.state.sim.controller().gains.kp, 16.0);
+    assert!(!h.state.changed_after_flight);
+    // "Reset to scenario values" keeps the playing state too.
+    h.state.playing = false;
+    h.frame(vec![]); // the layout settles after the note went away
+    h.click("reset_values");
+    assert!(!h.state.playing);
+    assert_eq!(h.state.sim.controller().gains.kp, 100.0);
+}
+
+#[test]
+fn the_status_line_stays_at_the_top_of_the_panel() {
+    let mut h = Harness::new();
+    h.state.open_path = "no/such/scenario.toml".into();
+    h.state.open_typed_path();
+    h.frame(vec![]);
+    let r = h.rect("status");
+    assert!(r.top() < 40.0 && r.bottom() < 200.0, "{r:?}");
+    assert!(h.state.status.as_ref().is_some_and(|s| s.is_error));
+    // Scrolling the controls does not move it.
+    h.frame(vec![Event::PointerMoved(pos2(100.0, 400.0))]);
+    h.frame(vec![Event::MouseWheel {
+        unit: egui::MouseWheelUnit::Point,
+        delta: vec2(0.0, -2000.0),
+        modifiers: Modifiers::default(),
+        phase: egui::TouchPhase::Move,
+        source: egui::MouseWheelSource::Wheel,
+    }]);
+    h.frame(vec![]);
+    assert_eq!(h.rect("status"), r);
+}
+
+#[test]
+fn the_loops_panel_follows_the_sliders_before_the_flight_does() {
+    let mut h = Harness::new();
+    h.frame(vec![]);
+    let verdict = |h: &Harness| {
+        squat::gui::loops_panel::report(&h.ctx, &h.state)
+            .map(|r| r.0.verdict)
+            .unwrap()
+    };
+    assert_eq!(verdict(&h), squat::analysis::Verdict::Stable);
+    assert!(h.state.widget_rects.contains_key("loops.poles"));
+    h.click("preset.seed001-sliding");
+    assert_eq!(verdict(&h), squat::analysis::Verdict::Unstable);
+    // Still flying fine at this instant: the panel says it first.
+    assert!(!h.state.sim.is_finished());
+    let report = squat::gui::loops_panel::report(&h.ctx, &h.state).unwrap();
+    assert!(
+        report.0.reason.contains("1.0× faster"),
+        "{}",
+        report.0.reason
+    );
+    // The step preview of an unstable loop runs away from 1 m.
+    assert!(report.1.x_m.iter().any(|x| (x - 1.0).abs() > 1.0));
+}
+
+#[test]
+fn saved_scenarios_carry_their_name_and_join_the_picker() {
+    let mut h = Harness::new();
+    let dir = std::env::temp_dir().join(format!("squat-gui-named-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("named.toml");
+    h.state.save_path = path.display().to_string();
+    h.state.edited.name = "My tuned warehouse".into();
+    h.click("save");
+    assert!(
+        h.state.status.as_ref().is_some_and(|s| !s.is_error),
+        "{:?}",
+        h.state.status
+    );
+    let s = Scenario::load(&path, &[]).unwrap();
+    assert_eq!(s.name, "My tuned warehouse");
+    let label = path.display().to_string();
+    assert!(h.state.catalog.iter().any(|c| c.label() == label));
+    let _ = std::fs::remove_dir_all(&dir);
 }

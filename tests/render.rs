@@ -369,6 +369,81 @@ fn golden_overlay() {
     );
 }
 
+/// Dark grey pixels: text on the overlay's light panels (the plot lines are coloured, the
+/// grid light).
+fn is_text(p: &image::Rgba<u8>) -> bool {
+    let (r, g, b) = (p[0] as i32, p[1] as i32, p[2] as i32);
+    (r + g + b) / 3 < 130 && (r - g).abs() < 28 && (g - b).abs() < 28
+}
+
+/// Runs of consecutive rows (`rows`) or columns that hold a text pixel inside the box
+/// `x0..x1 × y0..y1`, as (first, last) index pairs; runs closer than `gap` merge.
+fn text_runs(img: &RgbaImage, b: [u32; 4], rows: bool, gap: u32) -> Vec<(u32, u32)> {
+    let [x0, y0, x1, y1] = b;
+    let hit = |i: u32| {
+        if rows {
+            (x0..x1).any(|x| is_text(img.get_pixel(x, i)))
+        } else {
+            (y0..y1).any(|y| is_text(img.get_pixel(i, y)))
+        }
+    };
+    let (a, z) = if rows { (y0, y1) } else { (x0, x1) };
+    let mut runs: Vec<(u32, u32)> = Vec::new();
+    for i in a..z {
+        if hit(i) {
+            match runs.last_mut() {
+                Some(last) if i <= last.1 + gap => last.1 = i,
+                _ => runs.push((i, i)),
+            }
+        }
+    }
+    runs
+}
+
+#[test]
+fn overlay_tick_labels_are_there_at_1280x720_and_960x540() {
+    for size in [[1280, 720], [960, 540]] {
+        let img = still("warehouse", 12.0, size, CameraMode::Fixed, true);
+        check_golden(&format!("warehouse_overlay_{}x{}", size[0], size[1]), &img);
+        // The plots column, as `overlay_layout` places it (points → pixels).
+        let ppp = (size[1] as f32 / 540.0).clamp(0.6, 2.0);
+        let w_pts = size[0] as f32 / ppp;
+        let width = (w_pts * 0.34).max(120.0);
+        let px = |v: f32| (v * ppp).round() as u32;
+        let x0 = px(w_pts - width - 8.0 + 6.0);
+        let x1 = px(w_pts - 8.0 - 6.0);
+        let (y0, y1) = (px(14.0), size[1] - px(10.0));
+        // Left strip (y tick labels and the start of each caption): the 4 captions and at
+        // least two tick labels per plot.
+        let strip = text_runs(&img, [x0, y0, x0 + px(24.0), y1], true, 1);
+        assert!(
+            strip.len() >= 12,
+            "{size:?}: only {} text rows in the y-label strip: {strip:?}",
+            strip.len()
+        );
+        // Under the bottom plot: the x tick labels (at least three), then `t [s]`.
+        let rows = text_runs(&img, [x0 + px(26.0), y0, x1, y1], true, 1);
+        // The lowest full-height text row (digits are ~11 px at 1280×720; the small
+        // `t [s]` below them breaks into thinner runs).
+        let ticks = *rows
+            .iter()
+            .rev()
+            .find(|r| r.1 - r.0 >= px(7.0))
+            .unwrap_or_else(|| panic!("{size:?}: no text rows {rows:?}"));
+        let labels = text_runs(
+            &img,
+            [x0 + px(26.0), ticks.0, x1, ticks.1 + 1],
+            false,
+            px(4.0),
+        );
+        assert!(
+            labels.len() >= 3,
+            "{size:?}: {} x tick labels under the bottom plot ({labels:?}; text rows {rows:?})",
+            labels.len()
+        );
+    }
+}
+
 #[test]
 fn flight_frame_shows_obstacle_and_drone() {
     let scenario = Scenario::load(&scenario_path("warehouse"), &[]).unwrap();

@@ -5,6 +5,8 @@
 //! - [`panel`]: the egui code (controls, plots, HUD, camera input, shortcuts) as ordinary
 //!   functions over that state, testable on a plain `egui::Context`;
 //! - [`plots`]: the seeds' four plots and the MPC solve times over a rolling window;
+//! - [`loops_panel`]: the live loop analysis (poles, verdict, step response);
+//! - [`sliders`]: logarithmic gain sliders with a "0" end stop;
 //! - [`viewport`]: the egui_wgpu paint callback that draws the frame's scene (built by
 //!   [`crate::render::SceneBuilder`]) offscreen with
 //!   [`crate::render::SceneRenderer`] and blits it into the window;
@@ -14,8 +16,10 @@
 //! ([`state::AppState::advance`]).
 
 pub mod app;
+pub mod loops_panel;
 pub mod panel;
 pub mod plots;
+pub mod sliders;
 pub mod state;
 pub mod viewport;
 

@@ -6,7 +6,9 @@ use std::ops::RangeInclusive;
 
 use egui::{Color32, RichText};
 
+use super::loops_panel;
 use super::plots::{plot_rows, seed_plots, solve_time_plot};
+use super::sliders::{self, Travel, gain_travel};
 use super::state::{AppState, Status, TIME_SCALE_RANGE};
 use crate::control::ControllerKind;
 use crate::render::TrailColoring;
@@ -14,18 +16,32 @@ use crate::render::hud_from_sim;
 use crate::render::overlay::hud;
 use crate::scenario::PRESETS;
 
-/// At most this many telemetry rows are drawn per plot line (a plot is ~300 px wide).
-const MAX_PLOT_ROWS: usize = 300;
+/// Rows handed to the plots at most (60 s at 2 kHz); they draw at most
+/// [`crate::render::overlay::MAX_PLOT_POINTS`] points per line of them.
+const MAX_PLOT_ROWS: usize = 120_000;
 
-/// Format a number for an entry field.
-fn fmt_num(x: f64) -> String {
+/// Format a number for an entry field: up to six significant digits, so typed values keep
+/// their precision (12.3456 stays 12.3456), trailing zeros dropped.
+pub fn fmt_num(x: f64) -> String {
+    if !x.is_finite() {
+        return format!("{x}");
+    }
     let a = x.abs();
-    if a >= 100.0 {
-        format!("{x:.0}")
-    } else if a >= 1.0 {
-        format!("{x:.2}")
+    if a == 0.0 {
+        return "0".into();
+    }
+    if !(1e-4..1e7).contains(&a) {
+        return format!("{x:.5e}")
+            .replace("0e", "e")
+            .replace(".0000e", "e")
+            .to_string();
+    }
+    let digits = (5 - a.log10().floor() as i32).clamp(0, 9) as usize;
+    let s = format!("{x:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
     } else {
-        format!("{x:.3}")
+        s
     }
 }
 
@@ -47,7 +63,10 @@ struct NumSpec<'a> {
     label: &'a str,
     hint: &'a str,
     range: RangeInclusive<f64>,
-    log: bool,
+    /// Logarithmic travel ([`sliders::Travel`]); `None`: a linear slider over `range`.
+    travel: Option<Travel>,
+    /// Draw the row in the warning colour (the loop is unstable).
+    warn: bool,
 }
 
 /// A labelled slider with a typed entry beside it. The slider clamps; the entry accepts
@@ -66,17 +85,32 @@ fn number_row(
         *value = *spec.range.start();
     }
     ui.horizontal(|ui| {
-        ui.add_sized([72.0, 18.0], egui::Label::new(spec.label).truncate())
+        let mut label = RichText::new(spec.label);
+        if spec.warn {
+            label = label.color(WARN);
+            let v = ui.visuals_mut();
+            v.selection.bg_fill = WARN;
+            v.widgets.inactive.bg_fill = WARN.gamma_multiply(0.6);
+            v.widgets.inactive.fg_stroke.color = WARN;
+        }
+        ui.add_sized([56.0, 18.0], egui::Label::new(label).truncate())
             .on_hover_text(spec.hint);
         let id = egui::Id::unique(("squat-num", spec.key));
-        let text_w = 58.0;
+        let text_w = 56.0;
         ui.spacing_mut().slider_width = (ui.available_width() - text_w - 8.0).max(40.0);
-        let slider = ui.add(
-            egui::Slider::new(value, spec.range.clone())
-                .logarithmic(spec.log)
-                .show_value(false)
-                .clamping(egui::SliderClamping::Always),
-        );
+        let slider = match &spec.travel {
+            Some(t) => sliders::slider(ui, t, value),
+            None => ui.add(
+                egui::Slider::new(value, spec.range.clone())
+                    .show_value(false)
+                    .clamping(egui::SliderClamping::Always),
+            ),
+        };
+        let slider = if spec.warn {
+            slider.on_hover_text("the linearised loop is unstable with this value (see Loops)")
+        } else {
+            slider.on_hover_text(spec.hint)
+        };
         rects.insert(format!("{}.slider", spec.key), slider.rect);
         let focused_before = ui.memory(|m| m.has_focus(id));
         let text = texts.entry(spec.key.to_string()).or_default();
@@ -183,7 +217,8 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
         label: "speed ×",
         hint: "sim seconds per real second",
         range: TIME_SCALE_RANGE.0..=TIME_SCALE_RANGE.1,
-        log: true,
+        travel: Some(Travel::log(TIME_SCALE_RANGE.0, TIME_SCALE_RANGE.1)),
+        warn: false,
     };
     if number_row(
         ui,
@@ -201,14 +236,32 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
     } else {
         ui.visuals().text_color()
     };
+    // Paused or stepping: the time to the millisecond (one controller period at 1 kHz).
+    let t_text = if state.playing && !state.sim.is_finished() {
+        format!("{:.2}", state.sim.time())
+    } else {
+        format!("{:.3}", state.sim.time())
+    };
     ui.label(
         RichText::new(format!(
-            "t = {:.2} / {:.1} s — {status}",
-            state.sim.time(),
+            "t = {t_text} / {:.1} s — {status}",
             state.sim.duration_hint()
         ))
         .color(color),
     );
+    if state.sim.is_finished() && state.changed_after_flight {
+        ui.horizontal_wrapped(|ui| {
+            ui.label(
+                RichText::new("values changed after the flight ended:")
+                    .color(Color32::from_rgb(190, 110, 0)),
+            );
+            let again = ui.button("Fly again (R)");
+            state.widget_rects.insert("fly_again".into(), again.rect);
+            if again.clicked() {
+                state.reset_flight();
+            }
+        });
+    }
 
     section(ui, "Controller");
     ui.horizontal(|ui| {
@@ -224,40 +277,28 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
         "flatness feed-forward",
     );
     let pd = state.is_pd();
-    let gains: [(&str, &str, &str, f64, bool); 7] = [
-        ("kp", "Kp", "position proportional gain, 1/s²", 2000.0, true),
-        ("kd", "Kd", "position derivative gain, 1/s", 200.0, true),
-        ("ki", "Ki", "position integral gain, 1/s³", 200.0, true),
+    let unstable = loops_panel::report(ui.ctx(), state)
+        .is_some_and(|r| r.0.verdict == crate::analysis::Verdict::Unstable);
+    let gains: [(&str, &str, &str, bool); 7] = [
+        ("kp", "Kp", "position proportional gain, 1/s²", true),
+        ("kd", "Kd", "position derivative gain, 1/s", true),
+        ("ki", "Ki", "position integral gain, 1/s³", true),
         (
             "lambda",
             "λ",
             "sliding surface slope, 1/s (sliding mode)",
-            500.0,
             !pd,
         ),
-        (
-            "k",
-            "K",
-            "sliding reaching gain, 1/s (sliding mode)",
-            500.0,
-            !pd,
-        ),
+        ("k", "K", "sliding reaching gain, 1/s (sliding mode)", !pd),
         (
             "kp_att",
             "Kp_att",
             "attitude proportional gain, 1/s² (PD)",
-            20000.0,
             pd,
         ),
-        (
-            "kd_att",
-            "Kd_att",
-            "attitude derivative gain, 1/s (PD)",
-            1000.0,
-            pd,
-        ),
+        ("kd_att", "Kd_att", "attitude derivative gain, 1/s (PD)", pd),
     ];
-    for (key, label, hint, max, used) in gains {
+    for (key, label, hint, used) in gains {
         let c = &mut state.edited.controller;
         let value = match key {
             "kp" => &mut c.kp,
@@ -268,12 +309,20 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
             "kp_att" => &mut c.kp_att,
             _ => &mut c.kd_att,
         };
+        let travel = gain_travel(key);
+        let hint = format!(
+            "{hint}; slider {}–{} (log), far left = 0; type any value in 0–{}",
+            fmt_num(travel.lo),
+            fmt_num(travel.hi),
+            fmt_num(travel.hi)
+        );
         let spec = NumSpec {
             key,
             label,
-            hint,
-            range: 0.0..=max,
-            log: true,
+            hint: &hint,
+            range: 0.0..=travel.hi,
+            travel: Some(travel),
+            warn: unstable && used && key != "ki",
         };
         ui.add_enabled_ui(used, |ui| {
             number_row(
@@ -316,7 +365,8 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
         label: "model err %",
         hint: "true mass and inertia = (1 + e) × what the controller assumes",
         range: -50.0..=100.0,
-        log: false,
+        travel: None,
+        warn: false,
     };
     if number_row(
         ui,
@@ -336,7 +386,8 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
             label: &label,
             hint: "constant wind force, world frame, N (the vehicle weighs about 2.5 N)",
             range: -3.0..=3.0,
-            log: false,
+            travel: None,
+            warn: false,
         };
         let w = &mut state.edited.sim.wind[i];
         number_row(
@@ -353,6 +404,15 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
     planner_controls(ui, state);
 
     section(ui, "Save as scenario");
+    ui.horizontal(|ui| {
+        ui.label("name");
+        let r = ui.add(
+            egui::TextEdit::singleline(&mut state.edited.name)
+                .hint_text("scenario name")
+                .desired_width(ui.available_width() - 8.0),
+        );
+        state.widget_rects.insert("save_name".into(), r.rect);
+    });
     ui.horizontal(|ui| {
         let r = ui.add(
             egui::TextEdit::singleline(&mut state.save_path)
@@ -379,6 +439,7 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
         ui.radio_value(&mut state.trail, TrailColoring::Error, "error");
     });
     ui.checkbox(&mut state.see_through, "see-through obstacles");
+    ui.checkbox(&mut state.show_loops, "Loops panel (poles, verdict, step)");
     ui.horizontal(|ui| {
         ui.checkbox(&mut state.auto_render_scale, "auto");
         ui.add_enabled(
@@ -386,16 +447,22 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
             egui::Slider::new(&mut state.render_scale, 0.25..=1.0).text("3-D resolution"),
         );
     });
+}
 
-    if let Some(s) = &state.status {
-        ui.separator();
-        let c = if s.is_error {
-            Color32::from_rgb(200, 30, 30)
-        } else {
-            ui.visuals().weak_text_color()
-        };
-        ui.label(RichText::new(&s.text).color(c));
-    }
+/// Warning colour (unstable loop, failed flight).
+const WARN: Color32 = Color32::from_rgb(200, 30, 30);
+
+/// The status line, at the top of the panel above the scrolled controls, so a message (a
+/// file that does not open, a refused value) is always in view.
+pub fn status_line(ui: &mut egui::Ui, state: &mut AppState) {
+    let (text, c) = match &state.status {
+        Some(s) if s.is_error => (s.text.as_str(), WARN),
+        Some(s) => (s.text.as_str(), ui.visuals().weak_text_color()),
+        None => ("ready", ui.visuals().weak_text_color()),
+    };
+    let r = ui.add(egui::Label::new(RichText::new(text).color(c)).wrap());
+    state.widget_rects.insert("status".into(), r.rect);
+    ui.separator();
 }
 
 /// The MPC's weights and sensing radius, when the scenario has a planner. The planner is
@@ -433,7 +500,8 @@ fn planner_controls(ui: &mut egui::Ui, state: &mut AppState) {
             label,
             hint,
             range: lo..=hi,
-            log: true,
+            travel: Some(Travel::gain(hi * 1e-4, hi)),
+            warn: false,
         };
         number_row(
             ui,
@@ -457,7 +525,8 @@ fn planner_controls(ui: &mut egui::Ui, state: &mut AppState) {
             label: "sensing [m]",
             hint: "obstacles within this distance of the vehicle become known",
             range: 0.5..=100.0,
-            log: true,
+            travel: Some(Travel::log(0.5, 100.0)),
+            warn: false,
         };
         number_row(
             ui,
@@ -485,6 +554,14 @@ fn section(ui: &mut egui::Ui, title: &str) {
 
 /// The plots: the seeds' four over a rolling window, plus MPC solve times with a planner.
 pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
+    let log_id = egui::Id::unique("squat-plots-log");
+    let comp_id = egui::Id::unique("squat-plots-components");
+    let (mut log, mut comp) = ui.data(|d| {
+        (
+            d.get_temp::<bool>(log_id).unwrap_or(false),
+            d.get_temp::<bool>(comp_id).unwrap_or(false),
+        )
+    });
     ui.horizontal(|ui| {
         ui.label("window");
         ui.add(
@@ -497,7 +574,28 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
             state.plots_frozen_at = paused.then(|| state.sim.time());
         }
     });
+    ui.horizontal(|ui| {
+        let l = ui
+            .checkbox(&mut log, "log errors")
+            .on_hover_text("position and attitude error on a log10 scale");
+        state.widget_rects.insert("plots.log".into(), l.rect);
+        let c = ui
+            .checkbox(&mut comp, "x/y/z")
+            .on_hover_text("errors per axis: x, y, z; roll, pitch, yaw");
+        state.widget_rects.insert("plots.components".into(), c.rect);
+        ui.label(
+            RichText::new("drag: pan · double-click: reset")
+                .weak()
+                .small(),
+        );
+    });
+    ui.data_mut(|d| {
+        d.insert_temp(log_id, log);
+        d.insert_temp(comp_id, comp);
+    });
     let end = state.plot_end();
+    // Every row of the window (bounded by the window: at most 60 s of steps); the plots
+    // decimate by min/max per bucket.
     let rows = plot_rows(
         state.sim.telemetry(),
         end,
@@ -506,12 +604,22 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
     );
     let stats = state.sim.planner_stats();
     let n_plots = if stats.is_some() { 5.0 } else { 4.0 };
-    let h = ((ui.available_height() - n_plots * 20.0) / n_plots).max(40.0);
+    let h = ((ui.available_height() - n_plots * 20.0 - 18.0) / n_plots).max(40.0);
     ui.spacing_mut().item_spacing.y = 2.0;
     let x0 = (end - state.plot_window_s).max(0.0);
-    seed_plots(ui, &rows, [x0, x0 + state.plot_window_s], h);
+    let x = [x0, x0 + state.plot_window_s];
+    let rects = seed_plots(ui, &rows, x, h, log, comp);
+    for (name, r) in ["pos", "att", "moment", "thrust"].iter().zip(rects) {
+        state.widget_rects.insert(format!("plot.{name}"), r);
+    }
     if let Some(stats) = stats {
-        solve_time_plot(ui, &stats.solve_ms, h);
+        let budget_ms = state
+            .sim
+            .scenario()
+            .planner
+            .as_ref()
+            .map_or(0.0, |p| p.solve_budget_s * 1e3);
+        solve_time_plot(ui, &stats.solve_t_s, &stats.solve_ms, budget_ms, x, h);
     }
 }
 
@@ -628,6 +736,7 @@ pub fn show(
         .resizable(false)
         .frame(frame)
         .show(ui, |ui| {
+            status_line(ui, state);
             egui::ScrollArea::vertical().show(ui, |ui| controls(ui, state));
         });
     egui::Panel::right("squat-plots")
@@ -646,5 +755,6 @@ pub fn show(
         camera_input(ui, &response, state);
         paint_view(ui, rect, state);
         hud_overlay(ui, rect, state);
+        loops_panel::overlay(ui, rect, state);
     });
 }

@@ -28,6 +28,10 @@ pub struct PlotRow {
     pub moment_nm: [f64; 3],
     /// Applied collective thrust, N.
     pub thrust_n: f64,
+    /// p − p_ref per world axis, m.
+    pub position_error_xyz: [f64; 3],
+    /// Attitude error rotation vector (body roll, pitch, yaw), rad.
+    pub attitude_error_xyz: [f64; 3],
 }
 
 impl From<&Sample> for PlotRow {
@@ -39,13 +43,16 @@ impl From<&Sample> for PlotRow {
             attitude_error_rad: s.attitude_error_rad,
             moment_nm: [m.x, m.y, m.z],
             thrust_n: s.input.thrust_n,
+            position_error_xyz: s.position_error_xyz(),
+            attitude_error_xyz: s.attitude_error_xyz(),
         }
     }
 }
 
 /// The telemetry rows with `end − window < t ≤ end`, decimated evenly to at most
 /// `max_rows` (the newest row always kept). The plots follow sim time, whatever the frame
-/// rate, and draw a bounded number of points however long the flight.
+/// rate; the GUI passes a `max_rows` above the window's row count and lets the plots'
+/// min/max decimation bound the points drawn.
 pub fn plot_rows(samples: &[Sample], end_s: f64, window_s: f64, max_rows: usize) -> Vec<PlotRow> {
     let lo = samples.partition_point(|s| s.t_s <= end_s - window_s);
     let hi = samples.partition_point(|s| s.t_s <= end_s).max(lo);
@@ -60,8 +67,9 @@ pub fn plot_rows(samples: &[Sample], end_s: f64, window_s: f64, max_rows: usize)
     rows
 }
 
-/// The GUI's plot style: no background, sparse grid, 2 px lines (without anti-aliasing
-/// fringes, see `app::lean_style`, a thinner line breaks up into dots), x pinned to `x`.
+/// The GUI's plot style: no background, 2 px lines (without anti-aliasing fringes, see
+/// `app::lean_style`, a thinner line breaks up into dots), x pinned to `x`, interactive
+/// (hover readout, drag to pan, drag / pinch to zoom, double-click to reset).
 pub fn gui_style(x: [f64; 2], height: f32) -> PlotStyle {
     PlotStyle {
         id_salt: "squat-gui-plot".into(),
@@ -70,32 +78,72 @@ pub fn gui_style(x: [f64; 2], height: f32) -> PlotStyle {
         background: false,
         line_width: Some(2.0),
         legend_alpha: 0.0,
+        interactive: true,
+        log_errors: false,
+        components: false,
     }
 }
 
-/// The seeds' four plots stacked, each `height` points high, x over `x` (sim seconds).
-pub fn seed_plots(ui: &mut egui::Ui, rows: &[PlotRow], x: [f64; 2], height: f32) {
-    telemetry_plots(ui, rows, &gui_style(x, height));
+/// The seeds' four plots stacked, each `height` points high, x over `x` (sim seconds),
+/// errors on a log scale (`log`) and per component (`components`) when asked.
+pub fn seed_plots(
+    ui: &mut egui::Ui,
+    rows: &[PlotRow],
+    x: [f64; 2],
+    height: f32,
+    log: bool,
+    components: bool,
+) -> [egui::Rect; 4] {
+    let style = PlotStyle {
+        log_errors: log,
+        components,
+        ..gui_style(x, height)
+    };
+    telemetry_plots(ui, rows, &style)
 }
 
-/// MPC solve time of the last 300 solves, ms, against the solve index.
-pub fn solve_time_plot(ui: &mut egui::Ui, solve_ms: &[f64], height: f32) {
-    ui.label(RichText::new("MPC solve time [ms]").small().strong());
-    let from = solve_ms.len().saturating_sub(300);
-    let pts: Vec<[f64; 2]> = solve_ms[from..]
+/// MPC solve time of each solve, ms (log scale), against the sim time it was made at, on
+/// the same x range `x` as the other plots, with the solve budget `budget_ms` as a line.
+pub fn solve_time_plot(
+    ui: &mut egui::Ui,
+    solve_t_s: &[f64],
+    solve_ms: &[f64],
+    budget_ms: f64,
+    x: [f64; 2],
+    height: f32,
+) {
+    ui.label(
+        RichText::new(format!(
+            "MPC solve time [ms, log scale]; budget {budget_ms:.0} ms"
+        ))
+        .small()
+        .strong(),
+    );
+    let from = solve_t_s.partition_point(|t| *t < x[0]);
+    let pts: Vec<[f64; 2]> = solve_t_s[from..]
         .iter()
-        .enumerate()
-        .map(|(i, ms)| [(from + i) as f64, *ms])
+        .zip(&solve_ms[from.min(solve_ms.len())..])
+        .filter(|(t, ms)| t.is_finite() && ms.is_finite() && **t <= x[1])
+        .map(|(t, ms)| [*t, ms.max(1e-3).log10()])
         .collect();
-    let to = solve_ms.len().max(from + 20);
-    let style = gui_style([from as f64, to as f64], height);
-    style.plot("solve").show(ui, |p| {
-        p.line(
-            style
-                .line("solve", PlotPoints::new(pts))
-                .color(Color32::from_rgb(20, 150, 150)),
-        );
-    });
+    let style = gui_style(x, height);
+    let budget = budget_ms.max(1e-3).log10();
+    style
+        .plot_with("solve", true, false)
+        .include_y(budget + 0.2)
+        .include_y(-0.2)
+        .show(ui, |p| {
+            p.hline(
+                egui_plot::HLine::new("budget", budget)
+                    .color(Color32::from_rgb(210, 25, 25))
+                    .style(egui_plot::LineStyle::dashed_loose()),
+            );
+            p.line(
+                style
+                    .line("solve", PlotPoints::new(pts))
+                    .color(Color32::from_rgb(20, 150, 150)),
+            );
+        });
 }
 
 impl TelemetryRow for PlotRow {
@@ -113,5 +161,11 @@ impl TelemetryRow for PlotRow {
     }
     fn thrust_n(&self) -> f64 {
         self.thrust_n
+    }
+    fn position_error_xyz(&self) -> [f64; 3] {
+        self.position_error_xyz
+    }
+    fn attitude_error_xyz(&self) -> [f64; 3] {
+        self.attitude_error_xyz
     }
 }

@@ -208,6 +208,10 @@ pub struct AppState {
     pub field_text: BTreeMap<String, String>,
     /// Where the last frame placed named widgets (for automation and tests), in points.
     pub widget_rects: BTreeMap<String, egui::Rect>,
+    /// Values were changed after the flight had ended (the panel offers "fly again").
+    pub changed_after_flight: bool,
+    /// Show the Loops panel (poles, verdict, step response) over the 3-D view.
+    pub show_loops: bool,
     applied: Applied,
 }
 
@@ -233,7 +237,13 @@ impl AppState {
     /// State flying `scenario`, with the picker listing the built-ins and `scenario_dir`.
     pub fn new(scenario: Scenario, scenario_dir: &Path) -> Result<Self, String> {
         let sim = Simulation::new(&scenario).map_err(|e| e.to_string())?;
-        let catalog = scenario_catalog(scenario_dir);
+        let mut catalog = scenario_catalog(scenario_dir);
+        // Scenarios of the current folder too (what "Save as scenario" writes by default).
+        for src in scenario_catalog(Path::new(".")) {
+            if !catalog.contains(&src) {
+                catalog.push(src);
+            }
+        }
         let selected = catalog.iter().position(|c| match c {
             ScenarioSource::Builtin(n) => *n == scenario.origin,
             ScenarioSource::File(p) => p.display().to_string() == scenario.origin,
@@ -267,6 +277,8 @@ impl AppState {
             frames: FrameStats::default(),
             field_text: BTreeMap::new(),
             widget_rects: BTreeMap::new(),
+            changed_after_flight: false,
+            show_loops: true,
         })
     }
 
@@ -334,16 +346,18 @@ impl AppState {
                 self.applied = Applied::of(&self.edited);
                 self.accumulator_s = 0.0;
                 self.plots_frozen_at = None;
+                self.changed_after_flight = false;
             }
             Err(e) => self.say(format!("cannot restart: {e}"), true),
         }
     }
 
-    /// Put the edited values back to the scenario's and restart.
+    /// Put the edited values back to the scenario's, live like a preset (the playing state
+    /// is kept; planner settings apply at the next restart).
     pub fn reset_values(&mut self) {
         self.edited = self.loaded.clone();
         self.field_text.clear();
-        self.reset_flight();
+        self.apply_live();
         self.say("values reset to the scenario's", false);
     }
 
@@ -430,6 +444,9 @@ impl AppState {
         if now == self.applied {
             return;
         }
+        if self.sim.is_finished() {
+            self.changed_after_flight = true;
+        }
         let c = &self.edited.controller;
         let ctl = self.sim.controller_mut();
         ctl.kind = c.kind;
@@ -473,7 +490,14 @@ impl AppState {
             .map_err(|e| e.to_string())
             .and_then(|()| Scenario::load(&path, &[]).map_err(|e| e.to_string()))
         {
-            Ok(_) => self.say(format!("saved {}", path.display()), false),
+            Ok(_) => {
+                // The picker offers what was saved.
+                let src = ScenarioSource::File(path.clone());
+                if !self.catalog.contains(&src) {
+                    self.catalog.push(src);
+                }
+                self.say(format!("saved {}", path.display()), false)
+            }
             Err(e) => self.say(format!("{}: {e}", path.display()), true),
         }
     }

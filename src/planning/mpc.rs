@@ -839,6 +839,7 @@ impl MpcPlanner {
         let wall_s = clock.elapsed().as_secs_f64();
         self.stats.replans += 1;
         self.stats.solve_ms.push(wall_s * 1e3);
+        self.stats.solve_t_s.push(t_s);
         // With a zero budget (idealised instantaneous solves) the only deadline left is the
         // next replan.
         let deadline_s = if self.cfg.solve_budget_s > 0.0 {

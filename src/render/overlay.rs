@@ -4,10 +4,18 @@
 //! panels and the headless exporter calls them through [`OverlayRenderer`], which runs an
 //! egui pass offscreen and paints it over an already rendered frame with `egui_wgpu`.
 //!
-//! The plots are the seeds' four: position error norm (m), attitude error angle (rad),
-//! applied moment (N·m, three components) and applied thrust (N), over sim time.
+//! The plots are the seeds' four: position error (m), attitude error (rad), applied moment
+//! (N·m, three components) and applied thrust (N), over sim time. They are made to be
+//! read at every window size from 960×540 up: tick labels on both axes always (the grid
+//! marks are chosen for the plot's size, never denser than a label needs), SI prefixes
+//! for small values (mm, µrad, mN·m: the data is scaled and the caption names the unit),
+//! `t [s]` under the bottom plot, at least three x tick labels. Lines are decimated by
+//! keeping the minimum and the maximum of each bucket, so they stay continuous and spikes
+//! survive; non-finite samples are left out instead of breaking the line.
 
-use egui_plot::{Legend, Line, Plot, PlotPoints};
+use std::ops::RangeInclusive;
+
+use egui_plot::{AxisHints, GridInput, GridMark, Legend, Line, Plot, PlotPoints};
 
 /// One telemetry row as the plots need it. Implemented for `crate::sim::Sample`; any
 /// other row type (a test fixture, a recorded log) can implement it too.
@@ -22,6 +30,10 @@ pub trait TelemetryRow {
     fn moment_nm(&self) -> [f64; 3];
     /// Applied (saturated) collective thrust, N.
     fn thrust_n(&self) -> f64;
+    /// Position error p − p_ref per world axis, m.
+    fn position_error_xyz(&self) -> [f64; 3];
+    /// Attitude error as a rotation vector of q_d⁻¹ q (body roll, pitch, yaw), rad.
+    fn attitude_error_xyz(&self) -> [f64; 3];
 }
 
 /// What the heads-up display shows.
@@ -39,19 +51,73 @@ pub struct Hud {
     pub collided: bool,
 }
 
-/// At most this many points per plotted line; longer series are decimated evenly.
-const MAX_PLOT_POINTS: usize = 500;
+/// At most this many points per plotted line (the minimum and maximum of half as many
+/// buckets).
+pub const MAX_PLOT_POINTS: usize = 600;
 
-fn series<S: TelemetryRow>(rows: &[S], f: impl Fn(&S) -> f64) -> PlotPoints<'static> {
-    let step = rows.len().div_ceil(MAX_PLOT_POINTS).max(1);
-    let mut pts: Vec<[f64; 2]> = rows.iter().step_by(step).map(|r| [r.t_s(), f(r)]).collect();
-    // Always include the latest sample so the plot reaches the current time.
-    if let Some(last) = rows.last()
-        && !(rows.len() - 1).is_multiple_of(step)
-    {
-        pts.push([last.t_s(), f(last)]);
+/// How values are mapped onto a plot's y axis.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum YMap {
+    /// Multiplied by this factor (an SI prefix).
+    Linear(f64),
+    /// log10 of the magnitude (floored at 1e-15).
+    Log10,
+}
+
+impl YMap {
+    /// The plotted coordinate of `v`.
+    pub fn apply(self, v: f64) -> f64 {
+        match self {
+            YMap::Linear(k) => v * k,
+            YMap::Log10 => v.abs().max(1e-15).log10(),
+        }
     }
-    PlotPoints::new(pts)
+}
+
+/// The line of `f` over `rows`: at most [`MAX_PLOT_POINTS`] points, the minimum and the
+/// maximum of each bucket of consecutive rows in time order (so a spike inside a bucket
+/// stays, and the line has no holes), non-finite values left out, the newest row kept.
+pub fn series<S: TelemetryRow>(rows: &[S], f: impl Fn(&S) -> f64, map: YMap) -> Vec<[f64; 2]> {
+    let pts = rows
+        .iter()
+        .map(|r| [r.t_s(), map.apply(f(r))])
+        .filter(|p| p[0].is_finite() && p[1].is_finite());
+    let all: Vec<[f64; 2]> = pts.collect();
+    decimate_min_max(&all, MAX_PLOT_POINTS)
+}
+
+/// Min/max decimation of `pts` (in time order) to at most `max_points` (≥ 4).
+pub fn decimate_min_max(pts: &[[f64; 2]], max_points: usize) -> Vec<[f64; 2]> {
+    let max_points = max_points.max(4);
+    if pts.len() <= max_points {
+        return pts.to_vec();
+    }
+    let buckets = max_points / 2 - 1;
+    let per = pts.len().div_ceil(buckets);
+    let mut out = Vec::with_capacity(max_points);
+    for chunk in pts.chunks(per) {
+        let (mut lo, mut hi) = (0, 0);
+        for (i, p) in chunk.iter().enumerate() {
+            if p[1] < chunk[lo][1] {
+                lo = i;
+            }
+            if p[1] > chunk[hi][1] {
+                hi = i;
+            }
+        }
+        let (a, b) = if lo <= hi { (lo, hi) } else { (hi, lo) };
+        out.push(chunk[a]);
+        if b != a {
+            out.push(chunk[b]);
+        }
+    }
+    // The newest point, so the line reaches the current time.
+    if let Some(last) = pts.last()
+        && out.last() != Some(last)
+    {
+        out.push(*last);
+    }
+    out
 }
 
 /// A short axis label: `0`, `12`, `0.25`, `3e-6`.
@@ -69,9 +135,76 @@ pub fn compact(v: f64) -> String {
     }
 }
 
+/// The SI prefix that brings values up to `max_abs` into 1–1000: (factor, prefix). Values
+/// of 1 and more (and 0, NaN) keep the base unit.
+pub fn si_prefix(max_abs: f64) -> (f64, &'static str) {
+    if !(max_abs.is_finite() && max_abs > 0.0) || max_abs >= 1.0 {
+        return (1.0, "");
+    }
+    match ((max_abs.log10() / 3.0).floor() as i32).clamp(-3, 0) {
+        -1 => (1e3, "m"),
+        -2 => (1e6, "µ"),
+        -3 => (1e9, "n"),
+        _ => (1.0, ""),
+    }
+}
+
+/// The largest 1, 2 or 5 × 10ᵏ not above `x` (> 0).
+fn nice_floor(x: f64) -> f64 {
+    let p = 10f64.powf(x.log10().floor());
+    let m = x / p;
+    p * if m >= 5.0 {
+        5.0
+    } else if m >= 2.0 {
+        2.0
+    } else {
+        1.0
+    }
+}
+
+/// Grid marks over `bounds`: a nice step of at most 1/`divisions` of the range, so there
+/// are at least `divisions` marks (at most about 2.5 × as many); all of one size, so
+/// egui_plot labels every one (none fades as a "minor" mark).
+pub fn spaced_marks(bounds: (f64, f64), divisions: f64) -> Vec<GridMark> {
+    let (lo, hi) = bounds;
+    let range = hi - lo;
+    if !(range.is_finite() && range > 0.0) {
+        return Vec::new();
+    }
+    let step = nice_floor(range / divisions);
+    let first = (lo / step).ceil() as i64;
+    (first..first + 64)
+        .map(|k| k as f64 * step)
+        .take_while(|v| *v <= hi + step * 1e-9)
+        .map(|value| GridMark {
+            value,
+            step_size: step,
+        })
+        .collect()
+}
+
+/// Whole decades over `bounds` (a log10 axis), thinned to at most about four marks.
+pub fn decade_marks(bounds: (f64, f64)) -> Vec<GridMark> {
+    let (lo, hi) = bounds;
+    if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+        return Vec::new();
+    }
+    let step = ((hi - lo) / 3.0).ceil().max(1.0);
+    let first = (lo / step).ceil() as i64;
+    (first..first + 64)
+        .map(|k| k as f64 * step)
+        .take_while(|v| *v <= hi)
+        .map(|value| GridMark {
+            value,
+            step_size: step,
+        })
+        .collect()
+}
+
 /// How [`telemetry_plots`] draws: the exporter's overlay uses [`PlotStyle::overlay`]; the
-/// GUI uses a leaner style (no plot background, a sparse grid, wider lines, the x axis
-/// pinned to its rolling window), because on a software rasteriser every filled pixel counts.
+/// GUI uses a leaner, interactive style (no plot background, wider lines, the x axis pinned
+/// to its rolling window, hover readout, zoom and pan), because on a software rasteriser
+/// every filled pixel counts.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlotStyle {
     /// Keeps plot ids unique when the plots are drawn more than once.
@@ -86,6 +219,12 @@ pub struct PlotStyle {
     pub line_width: Option<f32>,
     /// Opacity of the moment legend's background.
     pub legend_alpha: f32,
+    /// Hover readout, drag to pan, scroll / drag to zoom, double-click to reset.
+    pub interactive: bool,
+    /// Error plots on a log10 scale.
+    pub log_errors: bool,
+    /// Error plots per component (x, y, z; roll, pitch, yaw) instead of the norm.
+    pub components: bool,
 }
 
 impl PlotStyle {
@@ -98,25 +237,60 @@ impl PlotStyle {
             background: true,
             line_width: None,
             legend_alpha: 0.6,
+            interactive: false,
+            log_errors: false,
+            components: false,
         }
     }
 
-    /// A non-interactive plot named `name` in this style.
+    /// A plot named `name` in this style, linear y axis, no x title.
     pub fn plot(&self, name: &str) -> Plot<'static> {
+        self.plot_with(name, false, false)
+    }
+
+    /// A plot named `name` in this style: y on a log10 scale when `log_y`. Tick labels on
+    /// both axes whatever the size. (`x_title` is reserved: [`telemetry_plots`] writes
+    /// `t [s]` under its bottom plot, where it cannot cover a tick label.)
+    pub fn plot_with(&self, name: &str, log_y: bool, x_title: bool) -> Plot<'static> {
+        let y_fmt = move |m: GridMark, _r: &RangeInclusive<f64>| {
+            if log_y {
+                format!("1e{}", m.value.round() as i64)
+            } else {
+                compact(m.value)
+            }
+        };
+        let _ = x_title; // the caller writes `t [s]` under the bottom plot
+        let x_axis = AxisHints::new_x()
+            .label_spacing(22.0..=26.0)
+            .formatter(|m: GridMark, _r: &RangeInclusive<f64>| compact(m.value));
+        let y_axis = AxisHints::new_y()
+            .label_spacing(11.0..=13.0)
+            .min_thickness(30.0)
+            .formatter(y_fmt);
         let mut plot = Plot::new(format!("{}-{name}", self.id_salt))
             .height(self.height)
-            .allow_drag(false)
-            .allow_zoom(false)
+            .allow_drag(self.interactive)
+            .allow_zoom(self.interactive)
             .allow_scroll(false)
-            .allow_boxed_zoom(false)
-            .allow_double_click_reset(false)
-            .show_x(false)
-            .show_y(false)
-            .y_axis_min_width(28.0)
-            .y_axis_formatter(|mark, _range| compact(mark.value))
-            .include_y(0.0);
+            .allow_boxed_zoom(self.interactive)
+            .allow_double_click_reset(self.interactive)
+            .show_x(self.interactive)
+            .show_y(self.interactive)
+            .custom_x_axes(vec![x_axis])
+            .custom_y_axes(vec![y_axis])
+            .x_grid_spacer(|i: GridInput| spaced_marks(i.bounds, 3.0))
+            .y_grid_spacer(move |i: GridInput| {
+                if log_y {
+                    decade_marks(i.bounds)
+                } else {
+                    spaced_marks(i.bounds, 2.0)
+                }
+            });
+        if !log_y {
+            plot = plot.include_y(0.0);
+        }
         if !self.background {
-            plot = plot.show_background(false).grid_spacing(24.0..=160.0);
+            plot = plot.show_background(false);
         }
         if let Some([a, b]) = self.x_range {
             plot = plot.include_x(a).include_x(b);
@@ -134,53 +308,154 @@ impl PlotStyle {
     }
 }
 
-/// Draw the four telemetry plots stacked vertically over the full width of `ui`.
-pub fn telemetry_plots<S: TelemetryRow>(ui: &mut egui::Ui, rows: &[S], style: &PlotStyle) {
-    let caption = |ui: &mut egui::Ui, text: &str| {
-        ui.label(egui::RichText::new(text).small().strong());
+/// Colours of x, y, z components.
+const AXIS_COLORS: [egui::Color32; 3] = [
+    egui::Color32::from_rgb(220, 50, 50),
+    egui::Color32::from_rgb(40, 170, 60),
+    egui::Color32::from_rgb(40, 90, 230),
+];
+
+type RowFn<'a, S> = &'a dyn Fn(&S) -> f64;
+
+/// One plot: caption with the unit (SI-prefixed for the shown data, or "log"), then the
+/// lines. Returns the plot's rect.
+#[allow(clippy::too_many_arguments)]
+fn panel<S: TelemetryRow>(
+    ui: &mut egui::Ui,
+    style: &PlotStyle,
+    name: &str,
+    title: &str,
+    unit: &str,
+    lines: &[(&str, egui::Color32, RowFn<'_, S>)],
+    rows: &[S],
+    log: bool,
+    x_title: bool,
+) -> egui::Rect {
+    let max_abs = lines
+        .iter()
+        .flat_map(|(_, _, f)| rows.iter().map(move |r| f(r).abs()))
+        .filter(|v| v.is_finite())
+        .fold(0.0, f64::max);
+    let (map, unit_text) = if log {
+        (YMap::Log10, format!("{unit}, log scale"))
+    } else {
+        let (k, prefix) = si_prefix(max_abs);
+        (YMap::Linear(k), format!("{prefix}{unit}"))
     };
-    caption(ui, "position error [m]");
-    style.plot("pos").show(ui, |p| {
-        p.line(
-            style
-                .line("‖e_p‖", series(rows, |r| r.position_error_m()))
-                .color(egui::Color32::from_rgb(40, 110, 230)),
-        );
+    ui.label(
+        egui::RichText::new(format!("{title} [{unit_text}]"))
+            .small()
+            .strong(),
+    );
+    let mut plot = style.plot_with(name, log, x_title);
+    if lines.len() > 1 {
+        plot = plot.legend(Legend::default().background_alpha(style.legend_alpha));
+    }
+    plot.show(ui, |p| {
+        for (label, color, f) in lines {
+            p.line(
+                style
+                    .line(label, PlotPoints::new(series(rows, f, map)))
+                    .color(*color),
+            );
+        }
+    })
+    .response
+    .rect
+}
+
+/// Draw the four telemetry plots stacked vertically over the full width of `ui`; returns
+/// the rect of each plot.
+pub fn telemetry_plots<S: TelemetryRow>(
+    ui: &mut egui::Ui,
+    rows: &[S],
+    style: &PlotStyle,
+) -> [egui::Rect; 4] {
+    let pos_norm = |r: &S| r.position_error_m();
+    let px = |r: &S| r.position_error_xyz()[0];
+    let py = |r: &S| r.position_error_xyz()[1];
+    let pz = |r: &S| r.position_error_xyz()[2];
+    let att_norm = |r: &S| r.attitude_error_rad();
+    let ax = |r: &S| r.attitude_error_xyz()[0];
+    let ay = |r: &S| r.attitude_error_xyz()[1];
+    let az = |r: &S| r.attitude_error_xyz()[2];
+    let pos: Vec<(&str, egui::Color32, RowFn<'_, S>)> = if style.components {
+        vec![
+            ("e_x", AXIS_COLORS[0], &px),
+            ("e_y", AXIS_COLORS[1], &py),
+            ("e_z", AXIS_COLORS[2], &pz),
+        ]
+    } else {
+        vec![("‖e_p‖", egui::Color32::from_rgb(40, 110, 230), &pos_norm)]
+    };
+    let att: Vec<(&str, egui::Color32, RowFn<'_, S>)> = if style.components {
+        vec![
+            ("roll", AXIS_COLORS[0], &ax),
+            ("pitch", AXIS_COLORS[1], &ay),
+            ("yaw", AXIS_COLORS[2], &az),
+        ]
+    } else {
+        vec![("e_R", egui::Color32::from_rgb(160, 60, 200), &att_norm)]
+    };
+    let mx = |r: &S| r.moment_nm()[0];
+    let my = |r: &S| r.moment_nm()[1];
+    let mz = |r: &S| r.moment_nm()[2];
+    let thrust = |r: &S| r.thrust_n();
+    let log = style.log_errors;
+    let rects = [
+        panel(
+            ui,
+            style,
+            "pos",
+            "position error",
+            "m",
+            &pos,
+            rows,
+            log,
+            false,
+        ),
+        panel(
+            ui,
+            style,
+            "att",
+            "attitude error",
+            "rad",
+            &att,
+            rows,
+            log,
+            false,
+        ),
+        panel(
+            ui,
+            style,
+            "moment",
+            "moment",
+            "N·m",
+            &[
+                ("Mx", AXIS_COLORS[0], &mx),
+                ("My", AXIS_COLORS[1], &my),
+                ("Mz", AXIS_COLORS[2], &mz),
+            ],
+            rows,
+            false,
+            false,
+        ),
+        panel(
+            ui,
+            style,
+            "thrust",
+            "thrust",
+            "N",
+            &[("T", egui::Color32::from_rgb(240, 130, 20), &thrust)],
+            rows,
+            false,
+            true,
+        ),
+    ];
+    ui.with_layout(egui::Layout::right_to_left(egui::Align::Min), |ui| {
+        ui.label(egui::RichText::new("t [s]").small());
     });
-    caption(ui, "attitude error [rad]");
-    style.plot("att").show(ui, |p| {
-        p.line(
-            style
-                .line("e_R", series(rows, |r| r.attitude_error_rad()))
-                .color(egui::Color32::from_rgb(160, 60, 200)),
-        );
-    });
-    caption(ui, "moment [N·m]");
-    style
-        .plot("moment")
-        .legend(Legend::default().background_alpha(style.legend_alpha))
-        .show(ui, |p| {
-            let colors = [
-                egui::Color32::from_rgb(220, 50, 50),
-                egui::Color32::from_rgb(40, 170, 60),
-                egui::Color32::from_rgb(40, 90, 230),
-            ];
-            for (i, name) in ["Mx", "My", "Mz"].into_iter().enumerate() {
-                p.line(
-                    style
-                        .line(name, series(rows, |r| r.moment_nm()[i]))
-                        .color(colors[i]),
-                );
-            }
-        });
-    caption(ui, "thrust [N]");
-    style.plot("thrust").show(ui, |p| {
-        p.line(
-            style
-                .line("T", series(rows, |r| r.thrust_n()))
-                .color(egui::Color32::from_rgb(240, 130, 20)),
-        );
-    });
+    rects
 }
 
 /// Draw the heads-up display lines.
@@ -222,8 +497,8 @@ pub fn overlay_layout<S: TelemetryRow>(ui: &mut egui::Ui, h: &Hud, rows: &[S]) {
             frame.show(ui, |ui| hud(ui, h));
         });
     let width = (screen.width() * 0.34).max(120.0);
-    // Four plots plus their captions and the frame margins.
-    let plot_h = ((screen.height() - 16.0 - 12.0 - 4.0 * 18.0) / 4.0).max(20.0);
+    // Four plots plus their captions, the x title and the frame margins.
+    let plot_h = ((screen.height() - 16.0 - 12.0 - 4.0 * 18.0 - 16.0) / 4.0).max(20.0);
     egui::Area::new(egui::Id::unique("squat-plots"))
         .fixed_pos(egui::pos2(screen.max.x - width - 8.0, screen.min.y + 8.0))
         .fade_in(false)
@@ -365,7 +640,14 @@ mod tests {
             self.0 * 2.0
         }
         fn attitude_error_rad(&self) -> f64 {
-            0.0
+            // A one-sample spike at t = 7.77 s, NaN at t = 3 s.
+            if (self.0 - 7.77).abs() < 1e-9 {
+                5.0
+            } else if (self.0 - 3.0).abs() < 1e-9 {
+                f64::NAN
+            } else {
+                0.0
+            }
         }
         fn moment_nm(&self) -> [f64; 3] {
             [0.0; 3]
@@ -373,16 +655,38 @@ mod tests {
         fn thrust_n(&self) -> f64 {
             1.0
         }
+        fn position_error_xyz(&self) -> [f64; 3] {
+            [self.0, 0.0, 0.0]
+        }
+        fn attitude_error_xyz(&self) -> [f64; 3] {
+            [0.0; 3]
+        }
     }
 
     #[test]
-    fn series_is_decimated_and_keeps_last_point() {
-        let rows: Vec<Row> = (0..2001).map(|i| Row(i as f64 * 0.01)).collect();
-        let pts = series(&rows, |r| r.position_error_m());
-        let pts = pts.points();
+    fn series_is_decimated_keeps_spikes_and_the_last_point_and_skips_nan() {
+        let rows: Vec<Row> = (0..20001).map(|i| Row(i as f64 * 0.001)).collect();
+        let pts = series(&rows, |r| r.position_error_m(), YMap::Linear(1.0));
         assert!(pts.len() <= MAX_PLOT_POINTS + 1, "{}", pts.len());
         let last = pts.last().unwrap();
-        assert!((last.x - 20.0).abs() < 1e-9 && (last.y - 40.0).abs() < 1e-9);
+        assert!((last[0] - 20.0).abs() < 1e-9 && (last[1] - 40.0).abs() < 1e-9);
+        let att = series(&rows, |r| r.attitude_error_rad(), YMap::Linear(1.0));
+        assert!(
+            att.iter().any(|p| p[1] == 5.0),
+            "the spike survives decimation"
+        );
+        assert!(att.iter().all(|p| p[1].is_finite()));
+        // Time stays in order: the line never doubles back.
+        assert!(att.windows(2).all(|w| w[1][0] >= w[0][0]));
+        // Buckets are contiguous: no gap in time wider than two buckets.
+        let gap = att
+            .windows(2)
+            .map(|w| w[1][0] - w[0][0])
+            .fold(0.0, f64::max);
+        assert!(
+            gap < 2.0 * 20.0 / (MAX_PLOT_POINTS as f64 / 2.0 - 1.0),
+            "{gap}"
+        );
     }
 
     #[test]
@@ -392,20 +696,38 @@ mod tests {
         assert_eq!(compact(2.0), "2");
         assert_eq!(compact(150.0), "150");
         assert_eq!(compact(-0.000002), "-2e-6");
+        assert_eq!(compact(0.0001), "1e-4");
     }
-}
-
-#[cfg(test)]
-mod compact_tests {
-    use super::compact;
 
     #[test]
-    fn axis_labels_are_short() {
-        assert_eq!(compact(0.0), "0");
-        assert_eq!(compact(2.5), "2.5");
-        assert_eq!(compact(2.0), "2");
-        assert_eq!(compact(120.0), "120");
-        assert_eq!(compact(0.0001), "1e-4");
-        assert_eq!(compact(-3e-6), "-3e-6");
+    fn si_prefixes_bring_small_values_into_one_to_a_thousand() {
+        assert_eq!(si_prefix(2.45), (1.0, ""));
+        assert_eq!(si_prefix(0.005), (1e3, "m"));
+        assert_eq!(si_prefix(2e-4), (1e6, "µ"));
+        assert_eq!(si_prefix(3e-7), (1e9, "n"));
+        assert_eq!(si_prefix(0.0), (1.0, ""));
+        assert_eq!(si_prefix(f64::NAN), (1.0, ""));
+        for v in [0.9, 0.005, 3.3e-5, 7e-8] {
+            let (k, _) = si_prefix(v);
+            assert!((1.0..1000.0).contains(&(v * k)), "{v}");
+        }
+    }
+
+    #[test]
+    fn marks_give_at_least_three_labels_and_never_too_many() {
+        for (lo, hi) in [
+            (0.0, 10.0),
+            (2.5, 12.5),
+            (0.0, 1.0),
+            (-0.3, 2.7),
+            (0.0, 0.037),
+        ] {
+            let m = spaced_marks((lo, hi), 3.0);
+            assert!(m.len() >= 3 && m.len() <= 9, "{lo}..{hi}: {}", m.len());
+            assert!(m.iter().all(|g| (lo..=hi + 1e-9).contains(&g.value)));
+        }
+        assert!(decade_marks((-9.0, 1.0)).len() <= 5);
+        assert!(decade_marks((-9.0, 1.0)).len() >= 2);
+        assert!(spaced_marks((1.0, 1.0), 3.0).is_empty());
     }
 }

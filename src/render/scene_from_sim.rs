@@ -71,6 +71,14 @@ impl TelemetryRow for Sample {
     fn thrust_n(&self) -> f64 {
         self.input.thrust_n
     }
+    fn position_error_xyz(&self) -> [f64; 3] {
+        let e = self.state.p - self.reference.p;
+        [e.x, e.y, e.z]
+    }
+    fn attitude_error_xyz(&self) -> [f64; 3] {
+        let e = (self.q_desired.inverse() * self.state.q).scaled_axis();
+        [e.x, e.y, e.z]
+    }
 }
 
 /// Builds scenes from a simulation, caching the fixed reference path between frames.

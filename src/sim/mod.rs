@@ -294,6 +294,7 @@ impl Simulation {
             saturated,
             position_error_m,
             attitude_error_rad: out.attitude_error_rad,
+            q_desired: out.q_desired,
             clearance_m,
         });
         self.agg.observe(

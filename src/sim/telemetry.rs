@@ -2,6 +2,8 @@
 
 use std::path::Path;
 
+use nalgebra::UnitQuaternion;
+
 use crate::dynamics::{Input, State};
 use crate::trajectory::FlatOutput;
 
@@ -24,6 +26,8 @@ pub struct Sample {
     pub position_error_m: f64,
     /// Angle between q and the desired attitude, rad.
     pub attitude_error_rad: f64,
+    /// The controller's desired attitude q_d (body → world).
+    pub q_desired: UnitQuaternion<f64>,
     /// Distance from the vehicle's collision sphere to the nearest obstacle, m (< 0: collision).
     pub clearance_m: f64,
 }

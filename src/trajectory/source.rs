@@ -35,6 +35,8 @@ pub struct PlannerStats {
     pub late_solves: usize,
     /// Wall time of every solve, ms.
     pub solve_ms: Vec<f64>,
+    /// Sim time at which each solve of `solve_ms` was made, s.
+    pub solve_t_s: Vec<f64>,
     /// Interior-point iterations of every solve (summed over SCP/SQP iterations).
     pub qp_iterations: Vec<usize>,
     /// Set when the planner gave up or stopped safely, with the reason.
