@@ -219,6 +219,7 @@ fn compare_set_flies_two_flights_equal_to_two_separate_runs() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("controller.kp"));
     assert!(!json.exists());
     let _ = std::fs::remove_dir_all(&dir);
+}
 
 fn scratch(name: &str) -> std::path::PathBuf {
     let d = std::env::temp_dir().join(format!("squat-cli-{name}-{}", std::process::id()));
