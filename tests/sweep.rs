@@ -441,3 +441,97 @@ fn ctrl_c_writes_the_finished_flights_as_a_valid_csv() {
     assert!(leftovers.is_empty());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn plots_for_one_and_two_grids_and_refusals() {
+    let dir = tmp("plot");
+    let csv = dir.join("s.csv");
+    let png = dir.join("map.png");
+    ok(squat()
+        .args([
+            "sweep",
+            "warehouse",
+            "--set",
+            "sim.duration=1",
+            "--grid",
+            "controller.lambda=[20,80]",
+            "--grid",
+            "controller.k=[20,80,140]",
+            "--log-scale",
+            "--plot-size",
+            "4x3in",
+            "--dpi",
+            "150",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&csv)
+        .arg("--plot")
+        .arg(&png)
+        .output()
+        .unwrap());
+    let img = image::open(&png).unwrap();
+    assert_eq!((img.width(), img.height()), (600, 450));
+    let svg = dir.join("band.svg");
+    ok(squat()
+        .args([
+            "sweep",
+            "warehouse",
+            "--set",
+            "sim.duration=1",
+            "--grid",
+            "controller.kp=log(10..400):4",
+            "--quiet",
+            "--out",
+        ])
+        .arg(&csv)
+        .arg("--plot")
+        .arg(&svg)
+        .output()
+        .unwrap());
+    let text = read(&svg);
+    assert!(text.starts_with("<svg") && text.contains("controller.kp [1/s²]"));
+    for (extra, needle) in [
+        (
+            vec!["--plot", "x.jpg", "--grid", "controller.k=[1,2]"],
+            "--plot",
+        ),
+        (
+            vec![
+                "--plot",
+                "x.png",
+                "--grid",
+                "controller.k=[1,2]",
+                "--grid",
+                "controller.kp=[1,2]",
+                "--grid",
+                "controller.kd=[1,2]",
+            ],
+            "--plot",
+        ),
+        (vec!["--plot", "x.png"], "--plot"),
+        (
+            vec![
+                "--plot",
+                "x.png",
+                "--grid",
+                "controller.k=[1,2]",
+                "--plot-size",
+                "9x",
+            ],
+            "--plot-size",
+        ),
+    ] {
+        let o = squat()
+            .current_dir(&dir)
+            .args(["sweep", "warehouse", "--out", "o.csv"])
+            .args(&extra)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(needle), "{extra:?}: {err}");
+        assert!(!dir.join("o.csv").exists());
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

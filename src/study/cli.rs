@@ -8,6 +8,7 @@ use std::time::Instant;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
+use super::figure::{FigureSize, Format, plot_sweep};
 use super::limits::MAX_SHARDS;
 use super::spec::{Grid, Vary};
 use super::sweep::{
@@ -116,6 +117,20 @@ pub struct SweepArgs {
     /// Per grid point: the metric's mean, median, p10, p90, worst, and the success rate.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
+    /// Figure of the metric (`.png` or `.svg`): a heatmap for two grids (cells where no
+    /// flight succeeded crossed out, the best cell framed, the scenario's own values marked),
+    /// a median line with its p10–p90 band for one grid.
+    #[arg(long, value_name = "FILE")]
+    pub plot: Option<PathBuf>,
+    /// Logarithmic colour scale (heatmap) or y axis (line).
+    #[arg(long)]
+    pub log_scale: bool,
+    /// Figure size: pixels `WxH`, or `7x5in` / `18x12cm` with `--dpi`.
+    #[arg(long, value_name = "SIZE", default_value = "900x700")]
+    pub plot_size: String,
+    /// Dots per inch for `--plot-size` in inches or centimetres (PNG).
+    #[arg(long, value_name = "DPI", default_value_t = 100.0)]
+    pub dpi: f64,
     /// Fly only the K-th of N deterministic slices of the flights (1-based); the shards'
     /// rows, in order under one header, are the whole study's rows.
     #[arg(long, value_name = "K/N", value_parser = parse_shard)]
@@ -260,6 +275,24 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
     if let Some(p) = &args.json {
         check_output("--json", p)?;
     }
+    let figure_size = match &args.plot {
+        Some(p) => {
+            check_output("--plot", p)?;
+            let format = Format::of("--plot", p).map_err(CliError::Input)?;
+            let n = args.grids.len();
+            if !(1..=2).contains(&n) {
+                return Err(CliError::Input(format!(
+                    "--plot {}: a figure needs one or two --grid, got {n} (use the CSV)",
+                    p.display()
+                )));
+            }
+            Some(
+                FigureSize::parse("--plot-size", &args.plot_size, args.dpi, format)
+                    .map_err(CliError::Input)?,
+            )
+        }
+        None => None,
+    };
     let prepared = prepare_sweep(
         &args.scenario,
         &args.grids,
@@ -308,6 +341,18 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
     pb.finish_and_clear();
     let interrupted = crate::export::interrupted();
     let report = write_sweep_outputs(args, &prepared, &records, asked)?;
+    if let (Some(path), Some(size)) = (&args.plot, &figure_size) {
+        plot_sweep(
+            path,
+            size,
+            plan,
+            &report.stats,
+            &args.metric,
+            args.log_scale,
+            Some(&prepared.study),
+        )
+        .map_err(CliError::Failed)?;
+    }
     if interrupted {
         return Err(CliError::Interrupted(format!(
             "wrote the {} of {} flights that had finished to {}",

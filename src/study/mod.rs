@@ -6,6 +6,8 @@
 //! study is exactly the flight `squat run SCENARIO --set KEY=VALUE …` flies.
 
 pub mod cli;
+pub mod figure;
+pub mod raster;
 pub mod spec;
 pub mod sweep;
 

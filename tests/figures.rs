@@ -1,0 +1,213 @@
+//! Study figures: a small heatmap against its golden image, its cells coloured by their
+//! values, failures and the best cell marked; SVG output; the line-and-band figure.
+
+use std::path::{Path, PathBuf};
+
+use image::RgbImage;
+use squat::study::figure::{
+    Band, FigureSize, GridAxis, HeatCell, Heatmap, render_rgb, render_svg, viridis,
+};
+use squat::study::spec::Grid;
+
+/// Mean absolute difference per channel (0–255) above which a golden comparison fails.
+/// The figure is bit-identical run to run (integer rasterisation, an embedded font).
+const GOLDEN_TOLERANCE: f64 = 0.5;
+/// Fraction of pixels allowed to differ by more than 64 in a channel.
+const GOLDEN_STRONG_FRACTION: f64 = 0.001;
+
+fn golden_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests")
+        .join("golden")
+}
+
+/// Compare with `tests/golden/NAME.png`; `UPDATE_GOLDEN=1` rewrites it; on failure the new
+/// image is written beside it as `NAME.new.png`.
+pub fn check_golden(name: &str, img: &RgbImage) {
+    let path = golden_dir().join(format!("{name}.png"));
+    if std::env::var_os("UPDATE_GOLDEN").is_some_and(|v| v == "1") {
+        img.save(&path).unwrap();
+        return;
+    }
+    let golden = image::open(&path)
+        .unwrap_or_else(|e| panic!("missing golden {} ({e}); UPDATE_GOLDEN=1", path.display()))
+        .to_rgb8();
+    let new_path = golden_dir().join(format!("{name}.new.png"));
+    let (mad, strong) = if golden.dimensions() == img.dimensions() {
+        let diffs: Vec<i32> = golden
+            .as_raw()
+            .iter()
+            .zip(img.as_raw())
+            .map(|(a, b)| (*a as i32 - *b as i32).abs())
+            .collect();
+        let mad = diffs.iter().map(|d| *d as f64).sum::<f64>() / diffs.len() as f64;
+        let strong = diffs
+            .chunks(3)
+            .filter(|p| p.iter().any(|d| *d > 64))
+            .count() as f64
+            / (img.width() * img.height()) as f64;
+        (mad, strong)
+    } else {
+        (f64::INFINITY, 1.0)
+    };
+    if mad > GOLDEN_TOLERANCE || strong > GOLDEN_STRONG_FRACTION {
+        img.save(&new_path).unwrap();
+        panic!(
+            "{name}: mean abs difference {mad:.3} (limit {GOLDEN_TOLERANCE}), {:.3} % strong \
+             (limit {:.2} %); see {}",
+            100.0 * strong,
+            100.0 * GOLDEN_STRONG_FRACTION,
+            new_path.display()
+        );
+    }
+    let _ = std::fs::remove_file(new_path);
+}
+
+fn cell(value: Option<f64>, success_rate: f64, diverged: bool, collided: bool) -> HeatCell {
+    HeatCell {
+        value,
+        success_rate,
+        diverged,
+        collided,
+        flights: 4,
+    }
+}
+
+/// λ ∈ {20, 60, 100, 140} × K ∈ {20, 80, 140}: the first column diverged or collided, one
+/// cell partly failed, the rest graded.
+fn small_heatmap() -> Heatmap {
+    let x = GridAxis::of(&Grid::parse("controller.lambda=20..140:4").unwrap());
+    let y = GridAxis::of(&Grid::parse("controller.k=20..140:3").unwrap());
+    let mut cells = Vec::new();
+    for ix in 0..4 {
+        for iy in 0..3 {
+            cells.push(match (ix, iy) {
+                (0, 0) => cell(Some(3.0), 0.0, true, false),
+                (0, 1) => cell(Some(1.0), 0.0, false, true),
+                (0, 2) => cell(Some(0.02), 0.5, true, false),
+                _ => cell(
+                    Some(1e-3 * (1.0 + (3 - ix) as f64 + 2.0 * iy as f64)),
+                    1.0,
+                    false,
+                    false,
+                ),
+            });
+        }
+    }
+    Heatmap {
+        title: "Warehouse: mean rms_position_error_m".into(),
+        x,
+        y,
+        cells,
+        value_label: "rms_position_error_m [m]".into(),
+        log_color: true,
+        higher_better: false,
+        best: Some((3, 0)),
+        current: Some((1.5, 1.0)),
+    }
+}
+
+/// The plot area's pixel centre of cell (ix, iy): found from the figure itself by locating
+/// the cell's colour, so the test does not depend on margins.
+fn find_color(img: &RgbImage, rgb: [u8; 3]) -> Option<(u32, u32)> {
+    let mut sum = (0u64, 0u64, 0u64);
+    for (x, y, p) in img.enumerate_pixels() {
+        if p.0 == rgb {
+            sum = (sum.0 + x as u64, sum.1 + y as u64, sum.2 + 1);
+        }
+    }
+    (sum.2 > 50).then(|| ((sum.0 / sum.2) as u32, (sum.1 / sum.2) as u32))
+}
+
+#[test]
+fn small_heatmap_matches_its_golden_image() {
+    let map = small_heatmap();
+    let img = render_rgb(&map, &FigureSize::pixels(640, 480)).unwrap();
+    check_golden("heatmap_small", &img);
+}
+
+#[test]
+fn heatmap_cells_are_coloured_by_value_and_failures_are_marked() {
+    let map = small_heatmap();
+    let range = map.value_range().unwrap();
+    // The range comes from the cells where every flight succeeded.
+    assert_eq!(range, (1e-3, 7e-3));
+    // Lower is better: the best value is yellow, the worst dark.
+    assert_eq!(map.color_of(range.0, range), viridis(1.0));
+    assert_eq!(map.color_of(range.1, range), viridis(0.0));
+    let img = render_rgb(&map, &FigureSize::pixels(640, 480)).unwrap();
+    // Cell (3, 0) holds the smallest value and cell (0, 2)'s partly failed flights hold a
+    // larger one; colours appear where their cells are: x grows with λ, y (down) with K.
+    let best = find_color(&img, map.color_of(1e-3, range)).expect("best colour drawn");
+    let worst = find_color(&img, map.color_of(7e-3, range)).expect("worst colour drawn");
+    assert!(best.0 > worst.0, "λ grows to the right: {best:?} {worst:?}");
+    assert!(best.1 > worst.1, "K grows upwards: {best:?} {worst:?}");
+    // Diverged and collided cells are grey and red, crossed out.
+    let grey = find_color(&img, [150, 150, 150]).expect("diverged cell");
+    let red = find_color(&img, [190, 90, 80]).expect("collided cell");
+    assert!(grey.0 < best.0 && red.0 < best.0);
+    assert!(grey.1 > red.1, "K = 20 below K = 80");
+    // Viridis goes from dark to light.
+    let lum = |c: [u8; 3]| c[0] as u32 + c[1] as u32 + c[2] as u32;
+    assert!(lum(viridis(1.0)) > lum(viridis(0.5)) && lum(viridis(0.5)) > lum(viridis(0.0)));
+}
+
+#[test]
+fn svg_has_labels_and_cells() {
+    let map = small_heatmap();
+    let svg = render_svg(&map, &FigureSize::pixels(640, 480)).unwrap();
+    assert!(svg.starts_with("<svg"));
+    for text in [
+        "controller.lambda [1/s]",
+        "controller.k [1/s]",
+        "rms_position_error_m [m]",
+        "collided",
+    ] {
+        assert!(svg.contains(text), "svg lacks {text}");
+    }
+    assert!(svg.matches("<rect").count() > 12);
+}
+
+#[test]
+fn band_figure_draws_median_band_and_failures() {
+    let x = GridAxis::of(&Grid::parse("controller.kp=log(5..400):5").unwrap());
+    let band = Band {
+        title: "band".into(),
+        x,
+        points: vec![
+            None,
+            Some((0.05, 0.08, 0.1)),
+            Some((0.01, 0.012, 0.02)),
+            Some((2e-3, 3e-3, 4e-3)),
+            Some((5e-4, 6e-4, 8e-4)),
+        ],
+        success: vec![Some(0.0), Some(0.5), Some(1.0), Some(1.0), Some(1.0)],
+        value_label: "rms_position_error_m [m]".into(),
+        log_y: true,
+        best: Some(4),
+    };
+    let img = render_rgb(&band, &FigureSize::pixels(640, 480)).unwrap();
+    // The median line (pure blue) descends from left to right.
+    let blue: Vec<(u32, u32)> = img
+        .enumerate_pixels()
+        .filter(|(_, _, p)| p.0 == [31, 119, 180])
+        .map(|(x, y, _)| (x, y))
+        .collect();
+    assert!(blue.len() > 200, "line drawn");
+    let left = blue
+        .iter()
+        .filter(|p| p.0 < 320)
+        .map(|p| p.1)
+        .min()
+        .unwrap();
+    let right = blue
+        .iter()
+        .filter(|p| p.0 > 420)
+        .map(|p| p.1)
+        .max()
+        .unwrap();
+    assert!(right > left);
+    // Red marks for the failed and the partly failed points.
+    let red = img.pixels().filter(|p| p.0 == [200, 30, 30]).count();
+    assert!(red > 20);
+}
