@@ -90,8 +90,123 @@ fn benchmark_a_cross_checks() {
         }
     }
     assert!(pl.executed_knots().iter().any(|p| p.y < -1.5));
-    // Between the knots too (sub-knot checks), with the default sampling.
-    assert!(min_clearance(&flight.samples, &world, r) > -1e-3);
+    // Between the knots too (sub-knot checks), with the default sampling: fly it again
+    // sampled every 7 ms, so nearly every sample falls between the 0.1 s knots.
+    let (cfg, ..) = benchmark_problem_a();
+    let dt = cfg.dt_s();
+    let mut pl = MpcPlanner::new(cfg, &world, start, goal, r).unwrap();
+    let dense = fly_planner_only(&mut pl, 0.007, 12.0);
+    let between = dense
+        .samples
+        .iter()
+        .filter(|(t, _)| {
+            let f = t / dt;
+            (f - f.round()).abs() > 0.05
+        })
+        .count();
+    assert!(between > dense.samples.len() * 3 / 4, "{between}");
+    assert!(min_clearance(&dense.samples, &world, r) > -1e-3);
+}
+
+/// Fly `pl` with perfect tracking every 10 ms from `t0_s` to `t1_s`; returns the samples.
+fn fly_from(
+    pl: &mut MpcPlanner,
+    t0_s: f64,
+    t1_s: f64,
+    state: &mut squat::dynamics::State,
+) -> Vec<(f64, squat::trajectory::FlatOutput)> {
+    let mut out = Vec::new();
+    let (i0, i1) = ((t0_s / 0.01).round() as u64, (t1_s / 0.01).round() as u64);
+    for i in i0..i1 {
+        let t = i as f64 * 0.01;
+        let r = pl.reference(t, state);
+        state.p = r.p;
+        state.v = r.v;
+        out.push((t, r));
+    }
+    out
+}
+
+#[test]
+fn emergency_stop_when_an_obstacle_appears_across_the_plan() {
+    use squat::world::{Obstacle, Shape};
+    let world = World {
+        bounds_min: Vector3::new(-5.0, -5.0, 0.0),
+        bounds_max: Vector3::new(40.0, 5.0, 5.0),
+        obstacles: vec![],
+    };
+    let start = Vector3::new(0.0, 0.0, 2.0);
+    let goal = Vector3::new(35.0, 0.0, 2.0);
+    let mut pl = MpcPlanner::new(PlannerConfig::default(), &world, start, goal, 0.5).unwrap();
+    let mut state = squat::dynamics::State::at_rest(start);
+    fly_from(&mut pl, 0.0, 4.0, &mut state);
+    assert!(state.v.x > 1.0, "cruising: {:?}", state.v);
+    // A ball appears 3 m ahead, across the plan in hand, and every solve from now on fails
+    // (iteration limit 1).
+    let obstacle = Obstacle {
+        center: state.p + Vector3::new(3.0, 0.0, 0.0),
+        shape: Shape::Ellipsoid {
+            semi_axes: Vector3::repeat(0.6),
+        },
+    };
+    let in_hand: f64 = (0..300)
+        .map(|i| 4.0 + i as f64 * 0.01)
+        .map(|t| obstacle.signed_distance(&pl.plan_at(t).sample(t).p) - 0.5)
+        .fold(f64::INFINITY, f64::min);
+    assert!(in_hand < 0.0, "the plan in hand runs into it ({in_hand})");
+    pl.add_obstacle(obstacle.clone());
+    pl.config_mut().solver_max_iterations = 1;
+    let after = fly_from(&mut pl, 4.0, 10.0, &mut state);
+    assert!(pl.failure_counts().emergency_stops >= 1);
+    let clear = after
+        .iter()
+        .map(|(_, r)| obstacle.signed_distance(&r.p) - 0.5)
+        .fold(f64::INFINITY, f64::min);
+    assert!(clear >= 0.0, "clearance {clear}");
+    // It stopped in front of it and stays at rest.
+    let (_, last) = after.last().unwrap();
+    assert!(
+        last.v.norm() < 1e-6 && last.p.x < obstacle.center.x,
+        "{last:?}"
+    );
+}
+
+#[test]
+fn forest_on_forced_solver_failures_stays_clear() {
+    // Every solve fails from t = 5 s on (iteration limit 1): the plans in hand (each ends at
+    // rest inside what was sensed) and the emergency stop bring the vehicle to rest clear.
+    for seed in [0u64, 3, 7] {
+        let sc = load("forest", &[&format!("world.random_forest.seed={seed}")]);
+        let world = sc.world();
+        let mut pl = planner_for(&sc);
+        let mut state = squat::dynamics::State::at_rest(Vector3::from(sc.mission.start));
+        let mut samples = fly_from(&mut pl, 0.0, 5.0, &mut state);
+        let failed_before = pl.stats().unwrap().failed_solves;
+        pl.config_mut().solver_max_iterations = 1;
+        samples.extend(fly_from(&mut pl, 5.0, 12.0, &mut state));
+        let st = pl.stats().unwrap();
+        assert!(
+            st.failed_solves >= failed_before + 10,
+            "seed {seed}: {st:?}"
+        );
+        assert!(min_clearance(&samples, &world, 0.5) >= -1e-3, "seed {seed}");
+        assert!(
+            samples.last().unwrap().1.v.norm() < 1e-6,
+            "seed {seed}: at rest"
+        );
+    }
+    // The iteration limit from the start, in the closed loop: no plan is ever accepted and
+    // the vehicle holds the start.
+    let sc = load(
+        "forest",
+        &["planner.solver_max_iterations=1", "sim.duration=5.0"],
+    );
+    let mut sim = Simulation::new(&sc).unwrap();
+    sim.run_to_end();
+    let s = sim.summary(0.0);
+    assert!(!s.collided && s.min_clearance_m > 0.0);
+    let p = s.planner.unwrap();
+    assert_eq!(p.failed_solves, p.replans);
 }
 
 #[test]
@@ -278,7 +393,12 @@ mod random_worlds {
     use squat::world::RandomForestConfig;
 
     proptest! {
-        #![proptest_config(ProptestConfig { cases: 6, .. ProptestConfig::default() })]
+        #![proptest_config(ProptestConfig {
+            cases: 64,
+            rng_seed: proptest::test_runner::RngSeed::Fixed(0x5eed),
+            failure_persistence: None,
+            .. ProptestConfig::default()
+        })]
         #[test]
         fn executed_path_never_collides(seed in 0u64..10_000, count in 5usize..25) {
             let start = Vector3::new(5.0, 0.0, 5.0);

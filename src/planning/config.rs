@@ -76,6 +76,11 @@ pub struct PlannerConfig {
     pub max_velocity_mps: f64,
     /// Per-axis acceleration limit, m/s².
     pub max_acceleration_mps2: f64,
+    /// Vertical acceleration limit, m/s² (left out: `max_acceleration_mps2`; a larger value
+    /// is capped by it). Climbing takes thrust on top of the weight, so the thrust limits
+    /// allow less vertically than sideways.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub max_vertical_acceleration_mps2: Option<f64>,
     /// Per-axis jerk limit, m/s³.
     pub max_jerk_mps3: f64,
     /// Per-axis snap limit, m/s⁴.
@@ -164,6 +169,7 @@ impl Default for PlannerConfig {
             terminal_normalised: true,
             max_velocity_mps: 3.0,
             max_acceleration_mps2: 2.0,
+            max_vertical_acceleration_mps2: None,
             max_jerk_mps3: 10.0,
             max_snap_mps4: 300.0,
             goal_tolerance_m: 0.2,
@@ -201,6 +207,25 @@ impl PlannerConfig {
         self.horizon_s / self.steps as f64
     }
 
+    /// The vertical acceleration limit in force, m/s².
+    pub fn vertical_acceleration_mps2(&self) -> f64 {
+        self.max_vertical_acceleration_mps2
+            .map_or(self.max_acceleration_mps2, |a| {
+                a.min(self.max_acceleration_mps2)
+            })
+    }
+
+    /// Limit of derivative `order` (1 = v, 2 = a, 3 = j, 4 = s) on axis `ax` (2 = z).
+    pub fn limit(&self, order: usize, ax: usize) -> f64 {
+        match order {
+            1 => self.max_velocity_mps,
+            2 if ax == 2 => self.vertical_acceleration_mps2(),
+            2 => self.max_acceleration_mps2,
+            3 => self.max_jerk_mps3,
+            _ => self.max_snap_mps4,
+        }
+    }
+
     /// Check every value; each error names its key (`planner.steps must be ≥ 1`).
     pub fn validate(&self) -> Result<(), Vec<String>> {
         let mut errs = Vec::new();
@@ -217,6 +242,9 @@ impl PlannerConfig {
         positive("max_jerk_mps3", self.max_jerk_mps3);
         positive("max_snap_mps4", self.max_snap_mps4);
         positive("goal_tolerance_m", self.goal_tolerance_m);
+        if let Some(a) = self.max_vertical_acceleration_mps2 {
+            positive("max_vertical_acceleration_mps2", a);
+        }
         positive("scp_tolerance_m", self.scp_tolerance_m);
         positive("solver_tolerance", self.solver_tolerance);
         positive("sqp_solver_tolerance", self.sqp_solver_tolerance);
@@ -235,6 +263,10 @@ impl PlannerConfig {
             ("max_acceleration_mps2", self.max_acceleration_mps2),
             ("max_jerk_mps3", self.max_jerk_mps3),
             ("max_snap_mps4", self.max_snap_mps4),
+            (
+                "max_vertical_acceleration_mps2",
+                self.max_vertical_acceleration_mps2.unwrap_or(1.0),
+            ),
         ] {
             finite(key, v, false);
         }

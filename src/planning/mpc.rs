@@ -147,6 +147,7 @@ pub fn solve_scp(
         snap_weight: cfg.snap_weight,
         terminal_weight: cfg.terminal_weight / d_goal,
         limits: lim,
+        vertical_acceleration: cfg.vertical_acceleration_mps2(),
         cuts: Vec::new(),
         ball: prob.ball,
         ball_points: (0..n).map(|k| BallPoint { step: k, tau_s: dt }).collect(),
@@ -166,12 +167,13 @@ pub fn solve_scp(
                 } else {
                     x.order(order)[ax]
                 };
-                if val.abs() > cfg.bound_activation * lim[order - 1] {
+                if val.abs() > cfg.bound_activation * cfg.limit(order, ax) {
                     mask[bound_index(k, ax, order)] = true;
                 }
             }
             let b = bernstein_inner(x_k.v[ax], x_k.a[ax], x_k.j[ax], dt);
-            for (i, (bv, l)) in b.iter().zip([lim[0], lim[0], lim[1]]).enumerate() {
+            let a_lim = cfg.limit(2, ax);
+            for (i, (bv, l)) in b.iter().zip([lim[0], lim[0], a_lim]).enumerate() {
                 if k >= 1 && bv.abs() > cfg.bound_activation * l {
                     mask[bound_index(k, ax, 5 + i)] = true;
                 }
@@ -256,7 +258,7 @@ pub fn solve_scp(
             tries += 1;
             // A relaxation that broke a left-out limit is not this linearisation's
             // solution: add the broken limits (after three tries, all) and solve again.
-            let broken = add_broken_limits(&plan, &lim, &mut mask);
+            let broken = add_broken_limits(&plan, cfg, &mut mask);
             if broken == 0 {
                 break plan;
             }
@@ -321,7 +323,7 @@ pub fn solve_scp(
 /// Mark every knot limit the plan breaks (beyond a relative 1e-6) in `mask`; returns how
 /// many were newly marked (a broken limit already in the mask cannot happen beyond the
 /// solver tolerance and is ignored).
-fn add_broken_limits(plan: &Plan, lim: &[f64; 4], mask: &mut [bool]) -> usize {
+fn add_broken_limits(plan: &Plan, cfg: &PlannerConfig, mask: &mut [bool]) -> usize {
     let mut added = 0;
     let n = plan.steps();
     for k in 0..n {
@@ -336,7 +338,7 @@ fn add_broken_limits(plan: &Plan, lim: &[f64; 4], mask: &mut [bool]) -> usize {
                     plan.knots[k + 1].order(order)[ax]
                 };
                 let i = bound_index(k, ax, order);
-                if !mask[i] && val.abs() > lim[order - 1] * (1.0 + 1e-6) {
+                if !mask[i] && val.abs() > cfg.limit(order, ax) * (1.0 + 1e-6) {
                     mask[i] = true;
                     added += 1;
                 }
@@ -477,11 +479,7 @@ fn check_plan(cfg: &PlannerConfig, prob: &LocalProblem<'_>, plan: &Plan) -> Viol
                 if !(tau > 1e-9 && tau < dt - 1e-9) {
                     continue;
                 }
-                let lim = if order == 1 {
-                    cfg.max_velocity_mps
-                } else {
-                    cfg.max_acceleration_mps2
-                };
+                let lim = cfg.limit(order, ax);
                 let val = x0.advance(&s, tau).order(order)[ax];
                 if val.abs() > lim * (1.0 + 1e-6) {
                     let mut nrm = Vector3::zeros();
@@ -569,6 +567,9 @@ pub struct FailureCounts {
     pub unsafe_plans: usize,
     /// Solved but over the wall-clock budget, discarded (`enforce_wall_budget` only).
     pub late_discarded: usize,
+    /// Replans whose plan in hand ran into an obstacle known only now while the new solve
+    /// failed or was late: the emergency stop plan took over at once.
+    pub emergency_stops: usize,
 }
 
 impl MpcPlanner {
@@ -715,24 +716,20 @@ impl MpcPlanner {
         }
         self.bounds = (lo, hi);
         // Actuator limits: plans leave the thrust the disturbance rejection needs.
-        if let Some(a) = tube.max_acceleration_mps2 {
-            self.cfg.max_acceleration_mps2 = self.cfg.max_acceleration_mps2.min(a).max(1e-3);
+        if let Some((a_h, a_z)) = tube.max_acceleration_mps2 {
+            let a_z = a_z.min(self.cfg.vertical_acceleration_mps2()).max(1e-3);
+            self.cfg.max_acceleration_mps2 = self.cfg.max_acceleration_mps2.min(a_h).max(1e-3);
+            self.cfg.max_vertical_acceleration_mps2 = Some(a_z);
         }
         if let Some(model) = &self.quad_model {
             let mut v = model.vehicle.clone();
             let hover = v.mass_kg * v.gravity_mps2;
             v.thrust_max_n = tube.plan_thrust_n.1.max(hover * 1.01);
             v.thrust_min_n = tube.plan_thrust_n.0.min(hover * 0.99);
+            // The true inertia is (1 + ε) × larger, and the feedback needs room.
+            v.moment_max_nm *= tube.plan_moment_scale;
             self.quad_model = Some(QuadModel::new(v));
         }
-        self.inflated = self
-            .world
-            .obstacles
-            .iter()
-            .map(|o| o.inflated(keep))
-            .collect();
-        self.grid = None;
-        self.grid_marked.iter_mut().for_each(|m| *m = false);
         self.tube = Some(tube);
         self.stats.tube_radius_m = tube.radius_m;
         Ok(())
@@ -877,10 +874,17 @@ impl MpcPlanner {
         // close to where the vehicle started at rest).
         let keep_out = {
             let r = self.collision_radius_m;
-            let c0 = obstacles
-                .iter()
-                .map(|o| o.signed_distance(&x0.p) - r)
-                .fold(f64::INFINITY, f64::min);
+            let clearance = |p: &Vector3<f64>| {
+                obstacles
+                    .iter()
+                    .map(|o| o.signed_distance(p) - r)
+                    .fold(f64::INFINITY, f64::min)
+            };
+            let mut c0 = clearance(&x0.p);
+            // Likewise a goal closer than that to an obstacle, on the last approach.
+            if (x0.p - self.goal).norm() < self.cfg.sensing_radius_m {
+                c0 = c0.min(clearance(&self.goal));
+            }
             let tube = self.tube_radius_m();
             let usable = tube.min((c0 - 2.0 * self.cfg.constraint_margin_m).max(0.0));
             if usable < tube {
@@ -969,6 +973,7 @@ impl MpcPlanner {
                 self.qps.push(qps);
                 if late && self.cfg.enforce_wall_budget {
                     self.counters.late_discarded += 1;
+                    self.stop_if_unsafe(t_s);
                     return;
                 }
                 self.executed_knots.push(plan.start_position());
@@ -988,8 +993,116 @@ impl MpcPlanner {
                 self.stats.failed_solves += 1;
                 self.stats.qp_iterations.push(0);
                 self.qps.push(0);
+                self.stop_if_unsafe(t_s);
             }
         }
+    }
+
+    /// The plans in hand from `t_s` on, sampled every 20 ms, against the known obstacles:
+    /// the smallest clearance of the vehicle's sphere plus the tube, m.
+    fn clearance_ahead(&self, t_s: f64, plan: Option<&FlownPlan>) -> f64 {
+        let r = self.keep_out_m();
+        let end = plan.map_or_else(
+            || self.plans.back().map_or(t_s, |p| p.end_s()),
+            |p| p.end_s(),
+        );
+        let n = (((end - t_s) / 0.02).ceil().max(0.0) as usize).min(100_000);
+        let mut worst = f64::INFINITY;
+        for i in 0..=n {
+            let t = (t_s + i as f64 * 0.02).min(end);
+            let p = plan.unwrap_or_else(|| self.plan_at(t)).sample(t).p;
+            for (o, _) in self
+                .world
+                .obstacles
+                .iter()
+                .zip(&self.known)
+                .filter(|(_, k)| **k)
+            {
+                worst = worst.min(o.signed_distance(&p) - r);
+            }
+        }
+        worst
+    }
+
+    /// After a failed or discarded solve: if the plans in hand now run into an obstacle
+    /// sensed since they were made, fly the emergency stop plan from `t_s` on (when it is
+    /// clear of the known obstacles, or at least clearer than the plans in hand).
+    fn stop_if_unsafe(&mut self, t_s: f64) {
+        let ahead = self.clearance_ahead(t_s, None);
+        if ahead >= 0.0 {
+            return;
+        }
+        let Some(stop) = self.emergency_stop_plan(t_s) else {
+            return;
+        };
+        let stop = FlownPlan::Integrator(stop);
+        if self.clearance_ahead(t_s, Some(&stop)) > ahead {
+            while self.plans.len() > 1 && self.plans.back().is_some_and(|p| p.t0_s() >= t_s) {
+                self.plans.pop_back();
+            }
+            self.plans.push_back(stop);
+            self.counters.emergency_stops += 1;
+        }
+    }
+
+    /// The emergency stop from the reference at `t_s`: a chain-of-integrators plan that
+    /// brakes along the current velocity as hard as the v/a/j/s limits allow (its knots are
+    /// pulled to the point a constant maximum deceleration would stop at) and ends at rest.
+    /// No obstacle constraints: it is only flown when the plan in hand is worse. `None` if
+    /// the QP fails.
+    pub fn emergency_stop_plan(&self, t_s: f64) -> Option<Plan> {
+        let x = self.plan_at(t_s).chain_state_at(t_s);
+        let n = self.cfg.steps;
+        let dt = self.cfg.dt_s();
+        let a = self
+            .cfg
+            .max_acceleration_mps2
+            .min(self.cfg.vertical_acceleration_mps2());
+        let speed = x.v.norm();
+        let qp = QpProblem {
+            start: x,
+            goal: x.p + x.v * (speed / (2.0 * a)),
+            dt_s: dt,
+            steps: n,
+            position_weight: 1.0,
+            snap_weight: 1e-6,
+            terminal_weight: 0.0,
+            limits: [
+                self.cfg.max_velocity_mps.max(speed),
+                self.cfg.max_acceleration_mps2,
+                self.cfg.max_jerk_mps3,
+                self.cfg.max_snap_mps4,
+            ],
+            vertical_acceleration: self.cfg.vertical_acceleration_mps2(),
+            cuts: Vec::new(),
+            ball: None,
+            ball_points: Vec::new(),
+            bound_mask: None,
+        };
+        let settings = QpSettings {
+            tolerance: 1e-6,
+            max_iterations: 200,
+            iterative_refinement: true,
+            equilibrate: true,
+        };
+        let sol = qp.solve(&settings).ok()?;
+        Some(Plan::rollout(t_s, dt, x, sol.snaps))
+    }
+
+    /// The configuration, to change between replans (tests, live tuning): it takes effect at
+    /// the next replan. Values are not re-validated.
+    pub fn config_mut(&mut self) -> &mut PlannerConfig {
+        &mut self.cfg
+    }
+
+    /// Add an obstacle to the world the planner senses (one that appears during the
+    /// flight); it becomes known once it intersects the sensing sphere at a replan.
+    pub fn add_obstacle(&mut self, obstacle: Obstacle) {
+        self.inflated
+            .push(obstacle.inflated(self.collision_radius_m));
+        self.world.obstacles.push(obstacle);
+        self.known.push(false);
+        self.grid_marked.push(false);
     }
 
     /// The guidance grid with every known obstacle marked.

@@ -61,6 +61,9 @@ pub struct QpProblem {
     pub terminal_weight: f64,
     /// Per-axis limits of v, a, j, s.
     pub limits: [f64; 4],
+    /// Limit of the vertical (z) acceleration, m/s² (≤ `limits[1]`; the thrust limits bound
+    /// climbing harder than moving sideways).
+    pub vertical_acceleration: f64,
     /// Which two-sided limit rows to include, by [`bound_index`]; `None` includes all.
     /// Leaving out limits that cannot be active keeps the KKT system small; the caller
     /// checks the solution against every limit.
@@ -283,6 +286,15 @@ impl Objective {
 }
 
 impl QpProblem {
+    /// Limit of derivative `order` (1 = v … 4 = s) on axis `ax`.
+    pub fn limit(&self, order: usize, ax: usize) -> f64 {
+        if order == 2 && ax == 2 {
+            self.vertical_acceleration.min(self.limits[1])
+        } else {
+            self.limits[order - 1]
+        }
+    }
+
     /// Assemble and solve with clarabel.
     pub fn solve(&self, settings: &QpSettings) -> Result<QpSolution, QpError> {
         let clock = std::time::Instant::now();
@@ -346,7 +358,7 @@ impl QpProblem {
                     for (order, c, limit) in [
                         (5, [1.0, dt / 3.0, 0.0], self.limits[0]),
                         (6, [1.0, 2.0 * dt / 3.0, dt * dt / 6.0], self.limits[0]),
-                        (7, [0.0, 1.0, dt / 2.0], self.limits[1]),
+                        (7, [0.0, 1.0, dt / 2.0], self.limit(2, ax)),
                     ] {
                         if !wanted(order) {
                             continue;
@@ -371,11 +383,11 @@ impl QpProblem {
                     for o in (1..4).filter(|&o| wanted(o)) {
                         let x = lay.comp(st, k + 1, ax, o);
                         let mut up = x.clone();
-                        up.c0 -= self.limits[o - 1];
+                        up.c0 -= self.limit(o, ax);
                         ineq.push(&up);
                         let mut lo = Lin::default();
                         lo.add(&x, -1.0);
-                        lo.c0 -= self.limits[o - 1];
+                        lo.c0 -= self.limit(o, ax);
                         ineq.push(&lo);
                     }
                 }
@@ -498,6 +510,7 @@ mod tests {
             snap_weight: 1e-3,
             terminal_weight: 0.0,
             limits: [2.0, 3.0, 10.0, 100.0],
+            vertical_acceleration: 3.0,
             bound_mask: None,
             cuts: Vec::new(),
             ball: None,

@@ -97,23 +97,28 @@ pub struct Tube {
     pub l1_gain_s2: [f64; 2],
     /// Peak of the step response of a horizontal / the vertical axis, s².
     pub step_peak_s2: [f64; 2],
-    /// The per-axis acceleration limit the plans must keep (`None`: the plan's thrust
-    /// bounds its acceleration, formulation 2) so that the commands, disturbance rejection
-    /// included, stay inside the thrust limits on the true vehicle, m/s².
-    pub max_acceleration_mps2: Option<f64>,
+    /// The (horizontal, vertical) per-axis acceleration limits the plans must keep
+    /// (`None`: the plan's thrust bounds its acceleration, formulation 2) so that the
+    /// commands, disturbance rejection included, stay inside the thrust limits on the true
+    /// vehicle, m/s².
+    pub max_acceleration_mps2: Option<(f64, f64)>,
     /// The thrust range a plan may use, in the nominal model's newtons: the true vehicle
     /// needs (1 + ε) × as much, and rejecting the disturbance takes up to
     /// `force_margin_n` more (formulation 2 plans within it), N.
     pub plan_thrust_n: (f64, f64),
     /// The disturbance force the feedback must reject on top of the plan, N.
     pub force_margin_n: f64,
+    /// Fraction of the moment limits a plan may use (formulation 2): the true inertia is
+    /// (1 + ε) × nominal and the attitude feedback keeps a quarter.
+    pub plan_moment_scale: f64,
 }
 
 /// How a plan's acceleration is bounded, for the tube's model-error term.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum PlanAcceleration {
-    /// Per-axis limit, m/s² (formulation 1, the chain of integrators).
-    PerAxis(f64),
+    /// Per-axis limits, horizontal and vertical, m/s² (formulation 1, the chain of
+    /// integrators).
+    PerAxis(f64, f64),
     /// Only by the thrust limits (formulation 2, the rigid body).
     Thrust,
 }
@@ -216,8 +221,9 @@ impl Tube {
     ///
     /// Actuator limits: the true vehicle needs (1 + ε) × the nominal thrust of a plan plus
     /// the wind and gust force (and 5 % of its weight for the feedback's transients), so the
-    /// plans are held inside [`Tube::plan_thrust_n`]; with a per-axis limit, the limit is
-    /// lowered until even a plan using it on all three axes at once fits.
+    /// plans are held inside [`Tube::plan_thrust_n`]; per-axis limits are lowered until a
+    /// plan using them on all three axes at once fits (the horizontal limit to at most
+    /// what leaves 40 % of the thrust's headroom for climbing, then the vertical one).
     pub fn compute(
         lp: &TrackingLoop,
         vehicle: &VehicleParams,
@@ -237,25 +243,28 @@ impl Tube {
         };
         let t_hi = (vehicle.thrust_max_n - force_margin_n) * kappa;
         let t_lo = ((vehicle.thrust_min_n + force_margin_n) * kappa).min(t_hi);
-        // Largest a with ‖(a, a, g + a)‖ ≤ t_hi/m: 3a² + 2ga + g² − (t_hi/m)² = 0.
-        let a_thrust = {
-            let c = t_hi / m;
-            let disc = 4.0 * g * g - 12.0 * (g * g - c * c);
-            if c > g && disc > 0.0 {
-                (-2.0 * g + disc.sqrt()) / 6.0
-            } else {
-                0.0
-            }
+        // ‖(a_h, a_h, g + a_z)‖ ≤ t_hi/m.
+        let fit = |a_h: f64, a_z: f64| {
+            let c2 = (t_hi / m).powi(2);
+            let head = (c2 - g * g).max(0.0);
+            let a_h = a_h.min((0.3 * head).sqrt());
+            let a_z = a_z.min((c2 - 2.0 * a_h * a_h).max(0.0).sqrt() - g);
+            (a_h, a_z.max(0.0))
         };
         // d = −κε(a_ref − g_vec) + κ f/m, g_vec = −g e3.
         let wind = dist.wind_n * (kappa / m);
         let gust = dist.gust_amplitude_n.abs() * (kappa / m);
         let (max_acceleration_mps2, constant, varying) = match accel {
-            PlanAcceleration::PerAxis(a) => {
-                let a = if dist.is_zero() { a } else { a.min(a_thrust) };
+            PlanAcceleration::PerAxis(a_h, a_z) => {
+                let (a_h, a_z) = if dist.is_zero() {
+                    (a_h, a_z)
+                } else {
+                    fit(a_h, a_z)
+                };
                 // Constant part: the model error on gravity and the constant wind.
                 let c = Vector3::new(0.0, 0.0, -kappa * eps * g) + wind;
-                (Some(a), c, Vector3::repeat(kappa * eps.abs() * a) + gust)
+                let a = Vector3::new(a_h, a_h, a_z);
+                (Some((a_h, a_z)), c, a * (kappa * eps.abs()) + gust)
             }
             PlanAcceleration::Thrust => {
                 // |(a_ref − g_vec)_i| ≤ ‖a_ref − g_vec‖ = T/m ≤ t_hi/m on every axis.
@@ -290,6 +299,11 @@ impl Tube {
             max_acceleration_mps2,
             plan_thrust_n: (t_lo, t_hi),
             force_margin_n,
+            plan_moment_scale: if dist.is_zero() {
+                1.0
+            } else {
+                0.75 * kappa.min(1.0)
+            },
         })
     }
 }
@@ -343,7 +357,7 @@ mod tests {
                 &lp,
                 &VehicleParams::seed000(),
                 &Disturbance::default(),
-                PlanAcceleration::PerAxis(2.0)
+                PlanAcceleration::PerAxis(2.0, 2.0)
             ),
             Err(TubeError::Unstable(_))
         ));
@@ -357,7 +371,7 @@ mod tests {
             &lp,
             &v,
             &Disturbance::default(),
-            PlanAcceleration::PerAxis(2.0),
+            PlanAcceleration::PerAxis(2.0, 2.0),
         )
         .unwrap();
         assert_eq!(none.radius_m, 0.0);
@@ -365,18 +379,18 @@ mod tests {
             model_error: 0.1,
             ..Default::default()
         };
-        let t = Tube::compute(&lp, &v, &me, PlanAcceleration::PerAxis(0.5)).unwrap();
+        let t = Tube::compute(&lp, &v, &me, PlanAcceleration::PerAxis(0.5, 0.5)).unwrap();
         // Vertical: the gains act scaled by κ = 1/1.1, so ‖h‖₁ = S(∞) = 1/(κ Kp), and the
         // disturbance is κ ε (g + a_max): the bound is ε (g + a_max) / Kp (a_max 0.5 is
         // below what the thrust allows, so it stays).
-        assert_eq!(t.max_acceleration_mps2, Some(0.5));
+        assert_eq!(t.max_acceleration_mps2, Some((0.5, 0.5)));
         let want_z = 0.1 * (9.80665 + 0.5) / 5.0;
         assert!((t.axis_bound_m.z - want_z).abs() < 1e-3, "{t:?}");
         let both = Disturbance {
             wind_n: Vector3::new(1.0, 0.0, 0.0),
             ..me
         };
-        let t2 = Tube::compute(&lp, &v, &both, PlanAcceleration::PerAxis(0.5)).unwrap();
+        let t2 = Tube::compute(&lp, &v, &both, PlanAcceleration::PerAxis(0.5, 0.5)).unwrap();
         assert!(t2.radius_m > t.radius_m);
     }
 
@@ -391,13 +405,16 @@ mod tests {
             model_error: 0.1,
             ..Default::default()
         };
-        let t = Tube::compute(&lp, &v, &d, PlanAcceleration::PerAxis(2.0)).unwrap();
-        let a = t.max_acceleration_mps2.unwrap();
-        // 1.3 m g on a vehicle 10 % heavier leaves less than 2 m/s² on every axis at once:
-        // the true thrust for (a, a, g + a) plus the margin is exactly the limit.
-        assert!(a > 0.3 && a < 2.0, "{a}");
+        let t = Tube::compute(&lp, &v, &d, PlanAcceleration::PerAxis(2.0, 2.0)).unwrap();
+        let (a_h, a_z) = t.max_acceleration_mps2.unwrap();
+        // 1.3 m g on a vehicle 10 % heavier leaves less than 2 m/s² upwards: the true thrust
+        // for (a_h, a_h, g + a_z) plus the margin is exactly the limit.
+        assert!(
+            a_h > 1.0 && a_h <= 2.0 && a_z > 0.1 && a_z < 2.0,
+            "{a_h} {a_z}"
+        );
         let g = v.gravity_mps2;
-        let need = 1.1 * v.mass_kg * Vector3::new(a, a, g + a).norm() + t.force_margin_n * 1.0;
+        let need = 1.1 * v.mass_kg * Vector3::new(a_h, a_h, g + a_z).norm() + t.force_margin_n;
         assert!(
             (need - v.thrust_max_n).abs() < 1e-6 * v.thrust_max_n,
             "{need}"
@@ -411,9 +428,9 @@ mod tests {
             &lp,
             &v,
             &Disturbance::default(),
-            PlanAcceleration::PerAxis(2.0),
+            PlanAcceleration::PerAxis(2.0, 2.0),
         )
         .unwrap();
-        assert_eq!(z.max_acceleration_mps2, Some(2.0));
+        assert_eq!(z.max_acceleration_mps2, Some((2.0, 2.0)));
     }
 }

@@ -58,8 +58,10 @@ pub fn tube_for(scenario: &Scenario, nominal: &VehicleParams) -> Result<Option<T
     }
     let accel = match &scenario.planner {
         Some(p) if p.model == PlannerModel::Quadrotor => PlanAcceleration::Thrust,
-        Some(p) => PlanAcceleration::PerAxis(p.max_acceleration_mps2),
-        None => PlanAcceleration::PerAxis(0.0),
+        Some(p) => {
+            PlanAcceleration::PerAxis(p.max_acceleration_mps2, p.vertical_acceleration_mps2())
+        }
+        None => PlanAcceleration::PerAxis(0.0, 0.0),
     };
     let lp = TrackingLoop {
         kind: scenario.controller.kind,
