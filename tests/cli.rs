@@ -220,3 +220,95 @@ fn compare_set_flies_two_flights_equal_to_two_separate_runs() {
     assert!(!json.exists());
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn bad_storyboards_exit_2_with_file_line_column_and_key_and_write_nothing() {
+    let dir = std::env::temp_dir().join(format!("squat-cli-sb-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let good = std::fs::read_to_string("storyboards/feedforward.toml").unwrap();
+    for (name, text, expect) in [
+        (
+            "unknown_key.toml",
+            good.replacen("duration = 16.0", "duration = 16.0\nspeed = 2", 1),
+            "speed",
+        ),
+        (
+            "bad_value.toml",
+            good.replacen("zoom = 1.6", "zoom = -1.6", 1),
+            "`act.0.event.5.zoom`",
+        ),
+        (
+            "bad_set.toml",
+            good.replacen(
+                "feedforward = false",
+                "set = [\"controller.lambda=-80\"]",
+                1,
+            ),
+            "controller.lambda",
+        ),
+    ] {
+        let path = dir.join(name);
+        std::fs::write(&path, &text).unwrap();
+        let out_file = dir.join(format!("{name}.gif"));
+        let out = squat()
+            .args(["render"])
+            .arg(&path)
+            .arg("--out")
+            .arg(&out_file)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
+        assert!(
+            err.contains(&format!("{}:", path.display())),
+            "{name}: {err}"
+        );
+        // file:line:column
+        let loc = err.split(&format!("{}:", path.display())).nth(1).unwrap();
+        let mut it = loc.split(':');
+        assert!(it.next().unwrap().parse::<usize>().is_ok(), "{name}: {err}");
+        assert!(it.next().unwrap().parse::<usize>().is_ok(), "{name}: {err}");
+        assert!(err.contains(expect), "{name}: {err}");
+        assert!(!out_file.exists(), "{name}: output written");
+        assert!(
+            std::fs::read_dir(&dir)
+                .unwrap()
+                .all(|e| { !e.unwrap().file_name().to_string_lossy().contains(".tmp") })
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn shipped_storyboards_load() {
+    for name in [
+        "storyboards/seed001_gains.toml",
+        "storyboards/feedforward.toml",
+    ] {
+        let sb = squat::flight::storyboard::Storyboard::load(std::path::Path::new(name))
+            .unwrap_or_else(|e| panic!("{e}"));
+        assert!(sb.acts.len() >= 2, "{name}");
+    }
+    let sb = squat::flight::storyboard::Storyboard::load(std::path::Path::new(
+        "storyboards/seed001_gains.toml",
+    ))
+    .unwrap();
+    let kp: Vec<(f64, f64, f64, f64)> = sb
+        .acts
+        .iter()
+        .map(|a| {
+            let c = &a.flight.scenario.controller;
+            (c.kp, c.kd, c.lambda, c.k)
+        })
+        .collect();
+    assert_eq!(
+        kp,
+        vec![
+            (100.0, 0.0, 0.0, 0.0),
+            (100.0, 10.0, 0.0, 0.0),
+            (100.0, 10.0, 5.0, 0.0),
+            (100.0, 10.0, 20.0, 20.0),
+            (100.0, 20.0, 80.0, 80.0)
+        ]
+    );
+}

@@ -733,3 +733,67 @@ fn compare_still_draws_the_ghost_where_flight_b_is() {
     );
     assert_eq!(purple(&without), 0, "purple without a comparison");
 }
+
+/// A storyboard renders its acts in turn with captions, deterministically.
+#[test]
+fn storyboard_renders_captions_and_is_deterministic() {
+    let dir = scratch("storyboard");
+    let sb = dir.join("sb.toml");
+    std::fs::write(
+        &sb,
+        r#"
+scenario = "warehouse"
+[[act]]
+duration = 2.0
+hold = 0.5
+[[act.event]]
+t = 0.0
+caption = "first"
+for = 1.0
+[[act]]
+preset = "gentle"
+duration = 1.0
+hold = 0.0
+compare_set = ["controller.kp=4"]
+[[act.event]]
+t = 0.5
+camera = "follow"
+"#,
+    )
+    .unwrap();
+    let render = |out: &str| {
+        let mut args = RenderArgs::new(&sb, dir.join(out));
+        args.size = [160, 90];
+        args.fps = 4.0;
+        args.msaa = 1;
+        export::run(&args).unwrap();
+        let mut frames: Vec<RgbaImage> = Vec::new();
+        for name in entries(&dir.join(out)) {
+            frames.push(image::open(dir.join(out).join(name)).unwrap().to_rgba8());
+        }
+        frames
+    };
+    let a = render("a/");
+    let b = render("b/");
+    // Act 1: 2 s at 4 FPS = frames for t = 0 … 2 (9) + 0.5 s hold (2); act 2: 5 frames.
+    assert_eq!(a.len(), 9 + 2 + 5);
+    assert!(a.iter().zip(&b).all(|(x, y)| x.as_raw() == y.as_raw()));
+    // The caption's dark band shows in the first second only.
+    let dark = |img: &RgbaImage| {
+        img.pixels()
+            .filter(|p| p[0] < 90 && p[1] < 90 && p[2] < 100)
+            .count()
+    };
+    assert!(dark(&a[0]) > 100, "{}", dark(&a[0]));
+    assert!(
+        dark(&a[6]) < dark(&a[0]) / 4,
+        "{} vs {}",
+        dark(&a[6]),
+        dark(&a[0])
+    );
+    // A still of a storyboard is refused (bad input), nothing written.
+    let mut still = RenderArgs::new(&sb, dir.join("s.png"));
+    still.size = [160, 90];
+    assert!(export::run(&still).is_err());
+    assert!(!dir.join("s.png").exists());
+}

@@ -8,6 +8,7 @@
 
 mod encode;
 mod output;
+mod storyboard;
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -17,6 +18,7 @@ use image::RgbaImage;
 
 pub use encode::{AnimFormat, find_on_path};
 pub use output::{PendingOutput, install_ctrlc_handler, interrupted};
+pub use storyboard::render_storyboard;
 
 use crate::flight::Frame;
 use crate::render::overlay::{PlotExtras, overlay_layout_with};
@@ -292,28 +294,15 @@ impl Session {
     }
 
     fn camera(&self) -> Camera {
-        let mut c = self.base_camera;
-        match self.mode {
-            CameraMode::Fixed => {}
-            CameraMode::Orbit => c.orbit(ORBIT_RATE_RAD_S * self.sim.time(), 0.0),
-            CameraMode::Follow => {
-                let w = self.sim.world();
-                let radius = ((w.bounds_max - w.bounds_min) * 0.5).norm();
-                let p = self.sim.state().p;
-                c.follow(p);
-                c.distance = (radius * 0.45).clamp(1.5, 40.0);
-                c.pitch = 0.45;
-                c.yaw = chase_yaw(self.sim.telemetry(), &p, c.yaw);
-            }
-        }
-        if self.overlay {
-            // The plots cover the right third: centre the world in the rest, a bit smaller.
-            let aspect = self.size[0] as f64 / self.size[1].max(1) as f64;
-            let width_over_distance = 2.0 * (c.fov_y * 0.5).tan() * aspect;
-            c.zoom(1.15);
-            c.pan(0.17 * width_over_distance, 0.0);
-        }
-        c
+        camera_for(
+            &self.base_camera,
+            self.mode,
+            self.sim.world(),
+            &self.sim.state().p,
+            self.sim.telemetry(),
+            self.sim.time(),
+            self.overlay.then_some(self.size),
+        )
     }
 
     /// Render the current instant.
@@ -367,6 +356,40 @@ impl Session {
         }
         Ok(())
     }
+}
+
+/// The camera of one frame: `base` moved by `mode` at sim time `t_s` around a vehicle at
+/// `p` (whose recent `telemetry` gives the follow camera's direction); with `overlay_size`,
+/// the world is centred in the part the plots leave free.
+pub(crate) fn camera_for(
+    base: &Camera,
+    mode: CameraMode,
+    world: &crate::world::World,
+    p: &nalgebra::Vector3<f64>,
+    telemetry: &[crate::sim::Sample],
+    t_s: f64,
+    overlay_size: Option<[u32; 2]>,
+) -> Camera {
+    let mut c = *base;
+    match mode {
+        CameraMode::Fixed => {}
+        CameraMode::Orbit => c.orbit(ORBIT_RATE_RAD_S * t_s, 0.0),
+        CameraMode::Follow => {
+            let radius = ((world.bounds_max - world.bounds_min) * 0.5).norm();
+            c.follow(*p);
+            c.distance = (radius * 0.45).clamp(1.5, 40.0);
+            c.pitch = 0.45;
+            c.yaw = chase_yaw(telemetry, p, c.yaw);
+        }
+    }
+    if let Some(size) = overlay_size {
+        // The plots cover the right third: centre the world in the rest, a bit smaller.
+        let aspect = size[0] as f64 / size[1].max(1) as f64;
+        let width_over_distance = 2.0 * (c.fov_y * 0.5).tan() * aspect;
+        c.zoom(1.15);
+        c.pan(0.17 * width_over_distance, 0.0);
+    }
+    c
 }
 
 /// Yaw that puts the eye behind the vehicle's recent horizontal motion (its displacement
@@ -445,6 +468,9 @@ impl AnimStats {
 
 /// Run `squat render`: validate, fly, render and write the output atomically.
 pub fn run(args: &RenderArgs) -> Result<()> {
+    if crate::flight::storyboard::is_storyboard(&args.scenario) {
+        return storyboard::run(args);
+    }
     let kind = validate(args)?;
     install_ctrlc_handler();
     match kind {
@@ -535,7 +561,7 @@ pub fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimSta
     Ok(stats)
 }
 
-fn progress_bar(len: u64, quiet: bool) -> indicatif::ProgressBar {
+pub(crate) fn progress_bar(len: u64, quiet: bool) -> indicatif::ProgressBar {
     if quiet {
         return indicatif::ProgressBar::hidden();
     }

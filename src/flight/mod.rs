@@ -15,6 +15,7 @@
 pub mod compare;
 mod event;
 mod history;
+pub mod storyboard;
 
 pub use event::{Action, CameraMode, Event, LIVE_KEYS, apply_live, is_live_key, step_of};
 pub use history::{Frame, History, PlanPreviewShared, PlanRecord, PlannerStatus};

@@ -1,0 +1,721 @@
+//! Storyboards: scripted demos as TOML. A storyboard names a scenario and lists acts; each
+//! act is one flight (the scenario with the act's overrides) plus its timed events —
+//! gain changes, presets, model error, wind, feed-forward, captions, camera moves, pauses
+//! and slow motion — and, optionally, a ghost flight B to compare against.
+//!
+//! ```toml
+//! title = "Feed-forward on the figure-eight"
+//! scenario = "aggressive"          # a built-in name, or a path relative to this file
+//! set = ["sim.duration=10"]        # overrides for every act (optional)
+//!
+//! [[act]]
+//! title = "with feed-forward"
+//! set = ["controller.feedforward=true"]
+//! duration = 8.0                   # sim seconds shown (default: the whole flight)
+//! hold = 1.0                       # playback seconds the last picture stays (default 1)
+//! compare_set = ["controller.feedforward=false"]   # ghost flight B (optional)
+//!
+//! [[act.event]]
+//! t = 0.0
+//! caption = "Differential flatness gives the body rates the figure-eight needs"
+//! for = 4.0                        # caption time, sim seconds (default 4)
+//! ```
+//!
+//! Event keys (one action per event, besides `t`): `set = [...]`, `preset`,
+//! `model_error`, `wind = [x, y, z]`, `feedforward`, `caption` (+ `for`), `camera`
+//! (`"orbit"`, `"follow"`, `"fixed"`), `zoom` (+ `over`, s), `pause` (playback seconds),
+//! `slow_motion` (speed, 0.05–10, + `for`, sim seconds). Bad storyboards are refused like
+//! bad scenarios: file, line, column and key.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use super::event::{Action, CameraMode, Event, step_of};
+use super::{Flight, apply_live};
+use crate::scenario::{Scenario, ScenarioError};
+
+/// Most acts in one storyboard.
+pub const MAX_ACTS: usize = 64;
+/// Most events in one act.
+pub const MAX_EVENTS: usize = 1000;
+/// Longest act, sim seconds.
+pub const MAX_ACT_S: f64 = 600.0;
+
+/// A storyboard file as written.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StoryboardFile {
+    /// Shown at the start.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub title: String,
+    /// Scenario: a built-in name or a path relative to the storyboard.
+    pub scenario: String,
+    /// Overrides applied to the scenario for every act.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub set: Vec<String>,
+    /// The acts, played in order.
+    pub act: Vec<ActFile>,
+}
+
+/// One `[[act]]`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ActFile {
+    /// Shown in the corner while the act plays.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub title: String,
+    /// A gain preset applied before the act's own overrides.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<String>,
+    /// Overrides of this act's flight.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub set: Vec<String>,
+    /// Sim seconds shown (default: the whole flight).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration: Option<f64>,
+    /// Playback seconds the last picture stays.
+    #[serde(default = "default_hold")]
+    pub hold: f64,
+    /// Camera at the start of the act.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<CameraMode>,
+    /// Overrides of a ghost flight B flown beside the act's flight.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub compare_set: Vec<String>,
+    /// Timed events.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub event: Vec<EventFile>,
+}
+
+fn default_hold() -> f64 {
+    1.0
+}
+
+/// One `[[act.event]]`: `t` and exactly one action.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EventFile {
+    /// Sim time, s (rounded to the nearest controller step).
+    pub t: f64,
+    /// Live overrides.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub set: Option<Vec<String>>,
+    /// A gain preset.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<String>,
+    /// Model error of the plant.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model_error: Option<f64>,
+    /// Constant wind force, N.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wind: Option<[f64; 3]>,
+    /// Feed-forward on or off.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub feedforward: Option<bool>,
+    /// Caption text.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub caption: Option<String>,
+    /// Caption or slow-motion span, sim seconds.
+    #[serde(default, rename = "for", skip_serializing_if = "Option::is_none")]
+    pub for_s: Option<f64>,
+    /// Camera mode.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub camera: Option<CameraMode>,
+    /// Zoom factor (> 1: closer).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zoom: Option<f64>,
+    /// Zoom easing time, sim seconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub over: Option<f64>,
+    /// Pause, playback seconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pause: Option<f64>,
+    /// Slow-motion (or fast-forward) speed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub slow_motion: Option<f64>,
+}
+
+impl EventFile {
+    /// The file form of an event at sim time `t_s`.
+    pub fn from_action(t_s: f64, action: &Action) -> Self {
+        let mut e = EventFile {
+            t: t_s,
+            ..Default::default()
+        };
+        match action {
+            Action::Set(s) => e.set = Some(s.clone()),
+            Action::Preset(p) => e.preset = Some(p.clone()),
+            Action::Caption { text, duration_s } => {
+                e.caption = Some(text.clone());
+                e.for_s = Some(*duration_s);
+            }
+            Action::Camera(m) => e.camera = Some(*m),
+            Action::Zoom { factor, over_s } => {
+                e.zoom = Some(*factor);
+                e.over = Some(*over_s);
+            }
+            Action::Pause { duration_s } => e.pause = Some(*duration_s),
+            Action::SlowMotion { duration_s, speed } => {
+                e.slow_motion = Some(*speed);
+                e.for_s = Some(*duration_s);
+            }
+        }
+        e
+    }
+
+    /// The action, or (the key at fault, what is wrong).
+    fn action(&self) -> Result<Action, (&'static str, String)> {
+        let mut found: Vec<(&'static str, Action)> = Vec::new();
+        if let Some(s) = &self.set {
+            found.push(("set", Action::Set(s.clone())));
+        }
+        if let Some(p) = &self.preset {
+            found.push(("preset", Action::Preset(p.clone())));
+        }
+        if let Some(e) = self.model_error {
+            found.push((
+                "model_error",
+                Action::Set(vec![format!("sim.model_error={e:?}")]),
+            ));
+        }
+        if let Some(w) = self.wind {
+            found.push((
+                "wind",
+                Action::Set(vec![format!(
+                    "sim.wind=[{:?}, {:?}, {:?}]",
+                    w[0], w[1], w[2]
+                )]),
+            ));
+        }
+        if let Some(f) = self.feedforward {
+            found.push((
+                "feedforward",
+                Action::Set(vec![format!("controller.feedforward={f}")]),
+            ));
+        }
+        if let Some(text) = &self.caption {
+            found.push((
+                "caption",
+                Action::Caption {
+                    text: text.clone(),
+                    duration_s: self.for_s.unwrap_or(4.0),
+                },
+            ));
+        }
+        if let Some(m) = self.camera {
+            found.push(("camera", Action::Camera(m)));
+        }
+        if let Some(z) = self.zoom {
+            if !(z.is_finite() && (0.1..=20.0).contains(&z)) {
+                return Err(("zoom", format!("must lie in 0.1–20, got {z}")));
+            }
+            found.push((
+                "zoom",
+                Action::Zoom {
+                    factor: z,
+                    over_s: self.over.unwrap_or(1.0),
+                },
+            ));
+        }
+        if let Some(p) = self.pause {
+            if !(p.is_finite() && p > 0.0 && p <= 60.0) {
+                return Err(("pause", format!("must lie in (0, 60] seconds, got {p}")));
+            }
+            found.push(("pause", Action::Pause { duration_s: p }));
+        }
+        if let Some(v) = self.slow_motion {
+            if !(v.is_finite() && (0.05..=10.0).contains(&v)) {
+                return Err(("slow_motion", format!("speed must lie in 0.05–10, got {v}")));
+            }
+            found.push((
+                "slow_motion",
+                Action::SlowMotion {
+                    duration_s: self.for_s.unwrap_or(1.0),
+                    speed: v,
+                },
+            ));
+        }
+        if let Some(f) = self.for_s
+            && !(f.is_finite() && f > 0.0 && f <= MAX_ACT_S)
+        {
+            return Err((
+                "for",
+                format!("must lie in (0, {MAX_ACT_S}] seconds, got {f}"),
+            ));
+        }
+        if let Some(o) = self.over
+            && !(o.is_finite() && (0.0..=MAX_ACT_S).contains(&o))
+        {
+            return Err((
+                "over",
+                format!("must lie in [0, {MAX_ACT_S}] seconds, got {o}"),
+            ));
+        }
+        if self.for_s.is_some() && self.caption.is_none() && self.slow_motion.is_none() {
+            return Err(("for", "applies to `caption` and `slow_motion` only".into()));
+        }
+        if self.over.is_some() && self.zoom.is_none() {
+            return Err(("over", "applies to `zoom` only".into()));
+        }
+        match found.len() {
+            1 => Ok(found.pop().expect("one").1),
+            0 => Err((
+                "t",
+                "an event needs one action: set, preset, model_error, wind, feedforward, caption, camera, zoom, pause or slow_motion".into(),
+            )),
+            _ => Err((
+                found[1].0,
+                format!(
+                    "one action per event (this one also has `{}`): split it into two events at the same t",
+                    found[0].0
+                ),
+            )),
+        }
+    }
+}
+
+/// One act ready to play.
+#[derive(Clone, Debug)]
+pub struct Act {
+    /// Shown in the corner.
+    pub title: String,
+    /// The flight: scenario plus events (display events included).
+    pub flight: Flight,
+    /// Sim seconds shown.
+    pub duration_s: f64,
+    /// Playback seconds the last picture stays.
+    pub hold_s: f64,
+    /// Camera at the start.
+    pub camera: CameraMode,
+    /// The ghost flight B, if any.
+    pub compare: Option<Scenario>,
+    /// The ghost's label.
+    pub compare_label: String,
+}
+
+/// A loaded, validated storyboard.
+#[derive(Clone, Debug)]
+pub struct Storyboard {
+    /// Title.
+    pub title: String,
+    /// Where it came from.
+    pub origin: String,
+    /// The acts.
+    pub acts: Vec<Act>,
+}
+
+/// Whether `path` names a storyboard (a TOML file with `[[act]]` tables) rather than a
+/// scenario.
+pub fn is_storyboard(path: &Path) -> bool {
+    std::fs::read_to_string(path)
+        .ok()
+        .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
+        .is_some_and(|t| t.contains_key("act"))
+}
+
+impl Storyboard {
+    /// Read, parse and validate a storyboard file.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::io(&origin, &e))?;
+        Self::from_toml(&text, &origin, path.parent())
+    }
+
+    /// Parse and validate storyboard text; `dir` resolves a relative scenario path.
+    pub fn from_toml(text: &str, origin: &str, dir: Option<&Path>) -> Result<Self, ScenarioError> {
+        let file: StoryboardFile =
+            toml::from_str(text).map_err(|e| ScenarioError::from_toml(origin, text, &e))?;
+        let at =
+            |key: &str, message: String| ScenarioError::invalid(origin, text, &[], key, message);
+        if file.act.is_empty() {
+            return Err(at("act", "needs at least one [[act]]".into()));
+        }
+        if file.act.len() > MAX_ACTS {
+            return Err(at(
+                "act",
+                format!("{} acts: at most {MAX_ACTS}", file.act.len()),
+            ));
+        }
+        let scenario_path: PathBuf = match dir {
+            Some(d) if d.join(&file.scenario).is_file() => d.join(&file.scenario),
+            _ => PathBuf::from(&file.scenario),
+        };
+        let mut acts = Vec::with_capacity(file.act.len());
+        for (i, a) in file.act.iter().enumerate() {
+            let key = |k: &str| format!("act.{i}.{k}");
+            // The storyboard's lines, then the act's preset, then the act's lines.
+            let mut sets = file.set.clone();
+            sets.extend(
+                crate::scenario::overrides_with_preset(a.preset.as_deref(), &[])
+                    .map_err(|m| at(&key("preset"), m))?,
+            );
+            sets.extend(a.set.iter().cloned());
+            let scenario = Scenario::load(&scenario_path, &sets).map_err(|e| {
+                let k = if a.set.is_empty() {
+                    "scenario".to_string()
+                } else {
+                    key("set")
+                };
+                at(&k, format!("{e}"))
+            })?;
+            let compare = if a.compare_set.is_empty() {
+                None
+            } else {
+                let mut b = sets.clone();
+                b.extend(a.compare_set.iter().cloned());
+                Some(
+                    Scenario::load(&scenario_path, &b)
+                        .map_err(|e| at(&key("compare_set"), format!("{e}")))?,
+                )
+            };
+            let period = 1.0 / scenario.sim.controller_rate_hz;
+            if a.event.len() > MAX_EVENTS {
+                return Err(at(
+                    &key("event"),
+                    format!("{} events: at most {MAX_EVENTS} per act", a.event.len()),
+                ));
+            }
+            let duration_s = match a.duration {
+                Some(d) if !(d.is_finite() && d > 0.0 && d <= MAX_ACT_S) => {
+                    return Err(at(
+                        &key("duration"),
+                        format!("must lie in (0, {MAX_ACT_S}] seconds, got {d}"),
+                    ));
+                }
+                Some(d) => d,
+                None => {
+                    let sim = crate::sim::Simulation::new(&scenario)
+                        .map_err(|e| at("scenario", format!("{e}")))?;
+                    sim.duration_hint().min(MAX_ACT_S)
+                }
+            };
+            if !(a.hold.is_finite() && (0.0..=60.0).contains(&a.hold)) {
+                return Err(at(
+                    &key("hold"),
+                    format!("must lie in [0, 60] seconds, got {}", a.hold),
+                ));
+            }
+            let mut live = scenario.clone();
+            let mut events = Vec::with_capacity(a.event.len());
+            for (j, e) in a.event.iter().enumerate() {
+                let ekey = |k: &str| format!("act.{i}.event.{j}.{k}");
+                if !(e.t.is_finite() && e.t >= 0.0 && e.t <= duration_s) {
+                    return Err(at(
+                        &ekey("t"),
+                        format!(
+                            "must lie in [0, {duration_s}] s (the act's duration), got {}",
+                            e.t
+                        ),
+                    ));
+                }
+                let action = e.action().map_err(|(k, m)| at(&ekey(k), m))?;
+                let sets = action.overrides().map_err(|m| at(&ekey("preset"), m))?;
+                apply_live(&mut live, &sets).map_err(|m| {
+                    let k = if e.preset.is_some() {
+                        "preset"
+                    } else if e.set.is_some() {
+                        "set"
+                    } else if e.model_error.is_some() {
+                        "model_error"
+                    } else if e.wind.is_some() {
+                        "wind"
+                    } else {
+                        "feedforward"
+                    };
+                    at(&ekey(k), m)
+                })?;
+                events.push(Event {
+                    step: step_of(e.t, period),
+                    action,
+                });
+            }
+            acts.push(Act {
+                title: a.title.clone(),
+                flight: Flight::new(scenario).with_events(events),
+                duration_s,
+                hold_s: a.hold,
+                camera: a.camera.unwrap_or(CameraMode::Fixed),
+                compare,
+                compare_label: a.compare_set.join(" "),
+            });
+        }
+        Ok(Self {
+            title: file.title,
+            origin: origin.to_string(),
+            acts,
+        })
+    }
+}
+
+/// A storyboard of one act from a recorded flight ("save session"): the scenario's file
+/// (or built-in name) and every event, as TOML.
+pub fn session_toml(
+    scenario_ref: &str,
+    flight: &Flight,
+    title: &str,
+    duration_s: f64,
+) -> Result<String, String> {
+    let period = flight.period_s();
+    let file = StoryboardFile {
+        title: title.to_string(),
+        scenario: scenario_ref.to_string(),
+        set: Vec::new(),
+        act: vec![ActFile {
+            title: title.to_string(),
+            duration: Some(duration_s),
+            hold: default_hold(),
+            event: flight
+                .events
+                .iter()
+                .map(|e| EventFile::from_action(e.step as f64 * period, &e.action))
+                .collect(),
+            ..Default::default()
+        }],
+    };
+    toml::to_string(&file).map_err(|e| e.to_string())
+}
+
+/// Playback of one act: maps playback time to sim time through the act's pauses and slow
+/// motion, and says which captions show and where the camera is.
+#[derive(Clone, Debug)]
+pub struct Director {
+    events: Vec<(f64, Action)>,
+    /// Target sim time, s.
+    t_s: f64,
+    pause_left_s: f64,
+    paused: Vec<bool>,
+    end_s: f64,
+    initial_camera: CameraMode,
+}
+
+impl Director {
+    /// A director for `act`, at sim time 0.
+    pub fn new(act: &Act) -> Self {
+        let period = act.flight.period_s();
+        let events: Vec<(f64, Action)> = act
+            .flight
+            .events
+            .iter()
+            .map(|e| (e.step as f64 * period, e.action.clone()))
+            .collect();
+        Self {
+            paused: vec![false; events.len()],
+            events,
+            t_s: 0.0,
+            pause_left_s: 0.0,
+            end_s: act.duration_s,
+            initial_camera: act.camera,
+        }
+    }
+
+    /// Sim time the playback has reached, s.
+    pub fn time(&self) -> f64 {
+        self.t_s
+    }
+
+    /// Whether the act's sim time is used up.
+    pub fn at_end(&self) -> bool {
+        self.t_s >= self.end_s - 1e-9 && self.pause_left_s <= 0.0
+    }
+
+    /// Playback speed at sim time `t_s` (slow-motion spans; 1 elsewhere).
+    pub fn rate_at(&self, t_s: f64) -> f64 {
+        self.events
+            .iter()
+            .rev()
+            .find_map(|(t0, a)| match a {
+                Action::SlowMotion { duration_s, speed }
+                    if *t0 <= t_s + 1e-12 && t_s < t0 + duration_s =>
+                {
+                    Some(*speed)
+                }
+                _ => None,
+            })
+            .unwrap_or(1.0)
+    }
+
+    /// Advance by `dt_s` of playback time; returns the sim time to show.
+    pub fn advance(&mut self, dt_s: f64) -> f64 {
+        if self.pause_left_s > 0.0 {
+            self.pause_left_s -= dt_s;
+            return self.t_s;
+        }
+        let mut next = (self.t_s + dt_s * self.rate_at(self.t_s)).min(self.end_s);
+        for (k, (t0, a)) in self.events.iter().enumerate() {
+            if let Action::Pause { duration_s } = a
+                && !self.paused[k]
+                && *t0 <= next + 1e-12
+            {
+                self.paused[k] = true;
+                next = t0.max(self.t_s);
+                self.pause_left_s = *duration_s;
+                break;
+            }
+        }
+        self.t_s = next;
+        self.t_s
+    }
+
+    /// Captions showing at sim time `t_s`.
+    pub fn captions_at(&self, t_s: f64) -> Vec<&str> {
+        self.events
+            .iter()
+            .filter_map(|(t0, a)| match a {
+                Action::Caption { text, duration_s }
+                    if *t0 <= t_s + 1e-12 && t_s < t0 + duration_s =>
+                {
+                    Some(text.as_str())
+                }
+                _ => None,
+            })
+            .collect()
+    }
+
+    /// Camera mode and zoom factor at sim time `t_s` (zooms ease in with a smoothstep).
+    pub fn camera_at(&self, t_s: f64) -> (CameraMode, f64) {
+        let mut mode = self.initial_camera;
+        let mut zoom = 1.0;
+        for (t0, a) in &self.events {
+            if *t0 > t_s + 1e-12 {
+                break;
+            }
+            match a {
+                Action::Camera(m) => mode = *m,
+                Action::Zoom { factor, over_s } => {
+                    let x = if *over_s > 0.0 {
+                        ((t_s - t0) / over_s).clamp(0.0, 1.0)
+                    } else {
+                        1.0
+                    };
+                    let s = x * x * (3.0 - 2.0 * x);
+                    zoom *= (factor / zoom).powf(s);
+                }
+                _ => {}
+            }
+        }
+        (mode, zoom)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const GOOD: &str = r#"
+title = "t"
+scenario = "warehouse"
+set = ["sim.duration=6"]
+
+[[act]]
+preset = "gentle"
+duration = 5.0
+
+[[act.event]]
+t = 0.0
+caption = "hello"
+for = 2.0
+
+[[act.event]]
+t = 1.0
+pause = 0.5
+
+[[act.event]]
+t = 2.0
+slow_motion = 0.5
+for = 1.0
+
+[[act.event]]
+t = 2.5
+camera = "follow"
+
+[[act.event]]
+t = 3.0
+zoom = 2.0
+over = 1.0
+
+[[act.event]]
+t = 3.0
+set = ["controller.kp=20"]
+"#;
+
+    fn err(text: &str) -> ScenarioError {
+        Storyboard::from_toml(text, "sb.toml", None).unwrap_err()
+    }
+
+    #[test]
+    fn parses_and_directs() {
+        let sb = Storyboard::from_toml(GOOD, "sb.toml", None).unwrap();
+        let act = &sb.acts[0];
+        assert_eq!(act.flight.scenario.controller.kp, 16.0, "preset applied");
+        assert_eq!(act.flight.events.len(), 6);
+        let mut d = Director::new(act);
+        assert_eq!(d.captions_at(0.5), vec!["hello"]);
+        assert!(d.captions_at(2.5).is_empty());
+        // Playback 1 s → sim 1 s, then a 0.5 s pause holds it.
+        let mut t = 0.0;
+        for _ in 0..10 {
+            t = d.advance(0.1);
+        }
+        assert!((t - 1.0).abs() < 1e-9, "{t}");
+        for _ in 0..5 {
+            assert!((d.advance(0.1) - 1.0).abs() < 1e-9);
+        }
+        // 1 s more at speed 1, then half speed from 2 s.
+        for _ in 0..10 {
+            t = d.advance(0.1);
+        }
+        assert!((t - 2.0).abs() < 0.11, "{t}");
+        assert_eq!(d.rate_at(2.2), 0.5);
+        assert_eq!(d.rate_at(3.2), 1.0);
+        assert_eq!(d.camera_at(1.0), (CameraMode::Fixed, 1.0));
+        assert_eq!(d.camera_at(2.6).0, CameraMode::Follow);
+        assert!((d.camera_at(3.5).1 - 2f64.powf(0.5)).abs() < 1e-12);
+        assert_eq!(d.camera_at(4.5).1, 2.0);
+    }
+
+    #[test]
+    fn bad_storyboards_name_line_column_and_key() {
+        let e = err(&GOOD.replace("for = 2.0", "for = 2.0\ncolour = 3"));
+        assert_eq!(e.line, Some(14), "{e}");
+        assert!(e.to_string().contains("colour"), "{e}");
+        let e = err(&GOOD.replace("pause = 0.5", "pause = -1"));
+        assert_eq!(e.key.as_deref(), Some("act.0.event.1.pause"), "{e}");
+        assert_eq!(e.line, Some(17), "{e}");
+        let e = err(&GOOD.replace("camera = \"follow\"", "camera = \"drone\""));
+        assert!(e.line == Some(26) && e.to_string().contains("drone"), "{e}");
+        let e = err(&GOOD.replace(
+            "set = [\"controller.kp=20\"]",
+            "set = [\"controller.kp=-2\"]",
+        ));
+        assert_eq!(e.key.as_deref(), Some("act.0.event.5.set"), "{e}");
+        assert!(e.to_string().contains("controller.kp"), "{e}");
+        let e = err(&GOOD.replace(
+            "set = [\"controller.kp=20\"]",
+            "set = [\"mission.goal=[1,1,1]\"]",
+        ));
+        assert!(
+            e.to_string().contains("cannot change during a flight"),
+            "{e}"
+        );
+        let e = err(&GOOD.replace("t = 2.5\ncamera", "t = 2.5\npreset = \"gentle\"\ncamera"));
+        assert!(e.to_string().contains("one action per event"), "{e}");
+        let e = err(&GOOD.replace("t = 3.0\nzoom", "t = 30.0\nzoom"));
+        assert_eq!(e.key.as_deref(), Some("act.0.event.4.t"), "{e}");
+        let e = err(&GOOD.replace("preset = \"gentle\"", "preset = \"nope\""));
+        assert_eq!(e.key.as_deref(), Some("act.0.preset"), "{e}");
+        let e = err(&GOOD.replace("scenario = \"warehouse\"", "scenario = \"nowhere.toml\""));
+        assert!(e.to_string().contains("nowhere.toml"), "{e}");
+        let e = err("scenario = \"warehouse\"\nact = []\n");
+        assert_eq!(e.key.as_deref(), Some("act"), "{e}");
+    }
+
+    #[test]
+    fn a_saved_session_loads_back_with_the_same_events() {
+        let sb = Storyboard::from_toml(GOOD, "sb.toml", None).unwrap();
+        let f = &sb.acts[0].flight;
+        let text = session_toml("warehouse", f, "session", 5.0).unwrap();
+        let back = Storyboard::from_toml(&text, "s.toml", None).unwrap();
+        assert_eq!(back.acts[0].flight.events, f.events);
+    }
+}
