@@ -212,6 +212,24 @@ pub struct History {
 }
 
 impl History {
+    /// A copy of everything but the samples and plans.
+    pub fn clone_header(&self) -> History {
+        History {
+            scenario: self.scenario.clone(),
+            world: self.world.clone(),
+            vehicle: self.vehicle.clone(),
+            period_s: self.period_s,
+            duration_hint_s: self.duration_hint_s,
+            fixed_reference: self.fixed_reference,
+            samples: Vec::new(),
+            plans: Vec::new(),
+            events: self.events.clone(),
+            final_state: self.final_state,
+            first_collision_s: self.first_collision_s,
+            stop: self.stop,
+        }
+    }
+
     /// Controller steps recorded.
     pub fn steps(&self) -> u64 {
         self.samples.len() as u64

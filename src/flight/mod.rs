@@ -107,6 +107,8 @@ pub struct FlightRun {
     next_event: usize,
     history: History,
     last_revision: u64,
+    /// The latest plan record, kept for sharing after [`FlightRun::drain_into`].
+    last_plan: Option<PlanPreviewShared>,
 }
 
 impl FlightRun {
@@ -146,6 +148,7 @@ impl FlightRun {
             sim,
             flight,
             next_event: 0,
+            last_plan: history.plans.last().map(|r| r.preview.clone()),
             history,
             last_revision,
         })
@@ -244,8 +247,8 @@ impl FlightRun {
         if rev != self.last_revision {
             self.last_revision = rev;
             if let Some(p) = self.sim.plan_preview() {
-                let prev = self.history.plans.last().map(|r| &r.preview);
-                let preview = PlanPreviewShared::new(p, prev);
+                let preview = PlanPreviewShared::new(p, self.last_plan.as_ref());
+                self.last_plan = Some(preview.clone());
                 self.history.plans.push(PlanRecord {
                     from_step: self.sim.steps(),
                     preview,
@@ -254,6 +257,24 @@ impl FlightRun {
             }
         }
         self.history.samples.last()
+    }
+
+    /// Move the steps and plans recorded since the last call into `into` (a replica of
+    /// this run's history kept elsewhere, e.g. by a UI thread), and bring its events, final
+    /// state and stop reason up to date. This run's own history keeps only its header.
+    pub fn drain_into(&mut self, into: &mut History) {
+        into.samples.append(&mut self.history.samples);
+        into.plans.append(&mut self.history.plans);
+        into.events.clone_from(&self.history.events);
+        into.final_state = self.history.final_state;
+        into.first_collision_s = self.history.first_collision_s;
+        into.stop = self.history.stop;
+    }
+
+    /// An empty history with this run's header (scenario, world, vehicle, period), to
+    /// receive [`FlightRun::drain_into`].
+    pub fn empty_history(&self) -> History {
+        self.history.clone_header()
     }
 
     /// Fly until `t_s` (as [`Simulation::run_until`]) or the end of the flight.

@@ -100,8 +100,10 @@ impl GuiApp {
                 let f = &self.state.frames;
                 let timing = match f.mean_ms() {
                     Some(mean) => format!(
-                        "mean frame {mean:.1} ms = {:.1} FPS (after {WARMUP_FRAMES} warm-up frames)",
-                        1e3 / mean
+                        "mean frame {mean:.1} ms = {:.1} FPS, p99 {:.1} ms, max {:.1} ms (after {WARMUP_FRAMES} warm-up frames)",
+                        1e3 / mean,
+                        f.quantile_ms(0.99).unwrap_or(f64::NAN),
+                        f.max_ms().unwrap_or(f64::NAN)
                     ),
                     None => {
                         format!(

@@ -8,7 +8,8 @@
 //! - [`viewport`]: the egui_wgpu paint callback that draws the frame's scene (built by
 //!   [`crate::render::SceneBuilder`]) offscreen with
 //!   [`crate::render::SceneRenderer`] and blits it into the window;
-//! - [`app`]: the eframe glue, [`run`] and screenshot mode.
+//! - [`app`]: the eframe glue, [`run`] and screenshot mode;
+//! - [`worker`]: a flight on its own thread, fed changes as timed events.
 //!
 //! The simulation advances in-process at its own fixed step, decoupled from the frame rate
 //! ([`state::AppState::advance`]).
@@ -18,6 +19,7 @@ pub mod panel;
 pub mod plots;
 pub mod state;
 pub mod viewport;
+pub mod worker;
 
 pub use app::{GuiOptions, run};
 pub use state::AppState;
