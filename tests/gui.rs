@@ -278,13 +278,66 @@ fn the_sim_advances_by_sim_time_with_bounded_work_per_frame() {
     // Garbage time deltas do nothing.
     assert_eq!(h.state.advance(f64::NAN), 0);
     assert_eq!(h.state.advance(-1.0), 0);
-    // Out of wall-clock budget, a frame takes one step and drops the rest of its due time
-    // (a slow step, e.g. a planner solve, never makes later frames catch up).
+    // Out of wall-clock budget, a frame does not wait for the flight (a slow step, e.g. a
+    // planner solve, runs on the worker thread): it shows what has arrived, and the
+    // flight reaches the time asked of it on its own.
     h.state.step_budget = std::time::Duration::ZERO;
+    h.state.set_time_scale(1.0);
     let t0 = h.state.sim.time();
-    assert_eq!(h.state.advance(0.05), 1);
-    assert_eq!(h.state.advance(0.0), 0, "nothing carried over");
-    assert!((h.state.sim.time() - t0 - period).abs() < 1e-12);
+    let _ = h.state.advance(0.05);
+    assert!(h.state.settle(std::time::Duration::from_secs(30)));
+    assert!((h.state.sim.time() - t0 - 50.0 * period).abs() < 1e-9);
+}
+
+#[test]
+fn a_gui_session_replays_bit_for_bit_from_its_recorded_events() {
+    let mut h = Harness::new();
+    h.state.advance(0.1);
+    h.type_into("kp", "64");
+    h.state.advance(0.1);
+    h.click("preset.gentle");
+    h.state.advance(0.1);
+    h.type_into("wind_y", "-0.5");
+    h.state.advance(0.1);
+    let flight = h.state.sim.flight();
+    assert!(flight.events.len() >= 3, "{:?}", flight.events);
+    let live: Vec<String> = h
+        .state
+        .sim
+        .telemetry()
+        .iter()
+        .map(|s| format!("{s:?}"))
+        .collect();
+    let mut run = squat::flight::FlightRun::new(flight).unwrap();
+    run.run_until(h.state.sim.time());
+    let replayed: Vec<String> = run
+        .history()
+        .samples
+        .iter()
+        .map(|s| format!("{s:?}"))
+        .collect();
+    assert_eq!(live.len(), replayed.len());
+    assert!(live == replayed, "the replay differs from the session");
+}
+
+#[test]
+fn the_sim_thread_ends_on_scenario_change_and_window_close() {
+    let mut h = Harness::new();
+    let first = h.state.sim.alive_flag();
+    assert!(first.load(std::sync::atomic::Ordering::SeqCst));
+    let i = h
+        .state
+        .catalog
+        .iter()
+        .position(|c| c.label().starts_with("forest"))
+        .unwrap();
+    h.state.select(i);
+    assert!(!first.load(std::sync::atomic::Ordering::SeqCst));
+    let second = h.state.sim.alive_flag();
+    h.frame(vec![]);
+    assert!(second.load(std::sync::atomic::Ordering::SeqCst));
+    drop(h);
+    assert!(!second.load(std::sync::atomic::Ordering::SeqCst));
 }
 
 #[test]

@@ -210,6 +210,9 @@ impl FlightRun {
         let at = self.flight.events.partition_point(|x| x.step <= e.step);
         self.flight.events.insert(at, e.clone());
         self.history.events.insert(at, e);
+        // Applied now: nothing happens between now and the next step, so this is the same
+        // as applying it before that step, and the controller shows the new values at once.
+        self.apply_due_events();
         Ok(())
     }
 

@@ -140,7 +140,7 @@ impl GuiApp {
         let w = (rect.width() * ppp * scale).round().max(1.0) as u32;
         let h = (rect.height() * ppp * scale).round().max(1.0) as u32;
         let cb = ViewCallback {
-            scene: Arc::new(scenes.build(&state.sim, &scene_options(state))),
+            scene: Arc::new(scenes.build_frame(&state.sim.frame(), &scene_options(state))),
             camera: state.camera,
             size_px: [w, h],
         };
@@ -167,6 +167,14 @@ impl eframe::App for GuiApp {
             real_dt
         };
         self.state.advance(dt);
+        if let Some(shot) = &self.shot
+            && shot.requested_at.is_none()
+            && self.state.frames.frames >= shot.after_frames
+        {
+            // The screenshot's frame waits for the flight to reach the time asked of it, so
+            // the picture does not depend on how fast the worker was.
+            self.state.settle(std::time::Duration::from_secs(600));
+        }
         self.state.adapt_render_scale(TARGET_FRAME_MS);
         if self.scenes_generation != self.state.flight_generation {
             self.scenes.reset();
@@ -235,7 +243,16 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
     let started = Instant::now();
     let mut state = AppState::new(scenario, &opts.scenario_dir)?;
     if opts.start_at_s > 0.0 && opts.start_at_s.is_finite() {
-        state.sim.run_until(opts.start_at_s);
+        state
+            .sim
+            .send(super::worker::Command::RunUntil(opts.start_at_s));
+        state.settle(std::time::Duration::from_secs(600));
+    }
+    if opts.screenshot.is_some() {
+        // Pipelined: each frame asks for 1/60 s more and draws what has arrived.
+        state.step_budget = std::time::Duration::ZERO;
+    } else {
+        state.paced = true;
     }
     if let Some(s) = opts.render_scale {
         state.auto_render_scale = false;

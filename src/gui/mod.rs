@@ -15,6 +15,7 @@
 //! ([`state::AppState::advance`]).
 
 pub mod app;
+pub mod live;
 pub mod panel;
 pub mod plots;
 pub mod state;

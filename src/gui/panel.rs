@@ -10,7 +10,7 @@ use super::plots::{plot_rows, seed_plots, solve_time_plot};
 use super::state::{AppState, Status, TIME_SCALE_RANGE};
 use crate::control::ControllerKind;
 use crate::render::TrailColoring;
-use crate::render::hud_from_sim;
+use crate::render::hud_from_frame;
 use crate::render::overlay::hud;
 use crate::scenario::PRESETS;
 
@@ -575,7 +575,7 @@ fn hud_overlay(ui: &egui::Ui, rect: egui::Rect, state: &AppState) {
         .interactable(false)
         .show(ui.ctx(), |ui| {
             frame.show(ui, |ui| {
-                hud(ui, &hud_from_sim(&state.sim));
+                hud(ui, &hud_from_frame(&state.sim.frame()));
                 let mono = |s: String| RichText::new(s).monospace();
                 ui.label(mono(format!(
                     "frame {:6.1} ms {:5.0} FPS",

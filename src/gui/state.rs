@@ -6,10 +6,13 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use super::live::LiveFlight;
+use super::worker::Command;
 use crate::control::ControllerKind;
+use crate::flight::Action;
 use crate::render::{Camera, TrailColoring};
 use crate::scenario::{BUILTIN, PRESETS, Scenario};
-use crate::sim::{Simulation, StopReason};
+use crate::sim::StopReason;
 
 /// Real time folded into one frame at most, s: a stall (window drag, slow frame) never
 /// turns into a burst of catch-up steps.
@@ -203,8 +206,16 @@ pub struct AppState {
     /// The scenario with the panel's live edits (gains, disturbances); the flight restarts
     /// from it on reset, and "save as" writes it.
     pub edited: Scenario,
-    /// The flight.
-    pub sim: Simulation,
+    /// The flight, flying on its worker thread.
+    pub sim: LiveFlight,
+    /// Let the worker fly paced by real time (the interactive window); otherwise every
+    /// [`Self::advance`] asks it for a whole number of controller periods (tests and
+    /// screenshot mode, reproducible).
+    pub paced: bool,
+    /// Sim time the unpaced flight has been asked to reach, s.
+    target_s: f64,
+    /// Play state and speed last sent to a paced worker.
+    sent_play: Option<(bool, f64)>,
     /// Whether sim time advances.
     pub playing: bool,
     /// Sim seconds per real second, within [`TIME_SCALE_RANGE`].
@@ -246,6 +257,44 @@ pub struct AppState {
     applied: Applied,
 }
 
+/// The `KEY=VALUE` lines that turn the values of `a` into those of `b`.
+fn live_lines(a: &Applied, b: &Applied) -> Vec<String> {
+    let mut out = Vec::new();
+    let (ca, cb) = (&a.controller, &b.controller);
+    if ca.kind != cb.kind {
+        let k = match cb.kind {
+            ControllerKind::Pd => "pd",
+            ControllerKind::Sliding => "sliding",
+        };
+        out.push(format!("controller.kind=\"{k}\""));
+    }
+    for (name, x, y) in [
+        ("kp", ca.kp, cb.kp),
+        ("kd", ca.kd, cb.kd),
+        ("ki", ca.ki, cb.ki),
+        ("kp_att", ca.kp_att, cb.kp_att),
+        ("kd_att", ca.kd_att, cb.kd_att),
+        ("lambda", ca.lambda, cb.lambda),
+        ("k", ca.k, cb.k),
+        ("integral_limit", ca.integral_limit, cb.integral_limit),
+    ] {
+        if x.to_bits() != y.to_bits() {
+            out.push(format!("controller.{name}={y:?}"));
+        }
+    }
+    if ca.feedforward != cb.feedforward {
+        out.push(format!("controller.feedforward={}", cb.feedforward));
+    }
+    if a.model_error.to_bits() != b.model_error.to_bits() {
+        out.push(format!("sim.model_error={:?}", b.model_error));
+    }
+    if a.wind != b.wind {
+        let w = b.wind;
+        out.push(format!("sim.wind=[{:?}, {:?}, {:?}]", w[0], w[1], w[2]));
+    }
+    out
+}
+
 /// What was last pushed into the simulation, to push only changes.
 #[derive(Clone, Debug, PartialEq)]
 struct Applied {
@@ -267,7 +316,7 @@ impl Applied {
 impl AppState {
     /// State flying `scenario`, with the picker listing the built-ins and `scenario_dir`.
     pub fn new(scenario: Scenario, scenario_dir: &Path) -> Result<Self, String> {
-        let sim = Simulation::new(&scenario).map_err(|e| e.to_string())?;
+        let sim = LiveFlight::new(&scenario).map_err(|e| e.to_string())?;
         let catalog = scenario_catalog(scenario_dir);
         let selected = catalog.iter().position(|c| match c {
             ScenarioSource::Builtin(n) => *n == scenario.origin,
@@ -283,6 +332,9 @@ impl AppState {
             loaded: scenario.clone(),
             edited: scenario,
             sim,
+            paced: false,
+            target_s: 0.0,
+            sent_play: None,
             playing: true,
             time_scale: 1.0,
             step_budget: STEP_BUDGET,
@@ -313,15 +365,27 @@ impl AppState {
         });
     }
 
-    /// Advance the flight by `real_dt_s` seconds of real time × the time scale, in whole
-    /// controller periods; the remainder carries over. At most `MAX_FRAME_DT_S` of real
-    /// time and [`Self::step_budget`] of wall time are spent per call; what does not fit is dropped
-    /// (the flight runs slower than asked rather than spiralling). Returns the steps taken.
+    /// Advance the flight by `real_dt_s` seconds of real time × the time scale.
+    ///
+    /// Paced ([`Self::paced`]): the worker flies by real time on its own; this only moves
+    /// what it recorded into the view. Unpaced: the flight is asked for whole controller
+    /// periods (the remainder carries over; at most `MAX_FRAME_DT_S` of real time per
+    /// call) and waited for at most [`Self::step_budget`] — a slow solve makes the view
+    /// lag, never the frame. Returns the steps that arrived.
     pub fn advance(&mut self, real_dt_s: f64) -> usize {
         self.apply_live();
+        if self.paced {
+            let want = (self.playing && !self.sim.is_finished(), self.time_scale);
+            if self.sent_play != Some(want) {
+                self.sim.send(Command::Speed(want.1));
+                self.sim.send(Command::Play(want.0));
+                self.sent_play = Some(want);
+            }
+            return self.sim.sync();
+        }
         if !self.playing || self.sim.is_finished() {
             self.accumulator_s = 0.0;
-            return 0;
+            return self.sim.sync();
         }
         let dt = if real_dt_s.is_finite() {
             real_dt_s.clamp(0.0, MAX_FRAME_DT_S)
@@ -330,44 +394,64 @@ impl AppState {
         };
         self.accumulator_s += dt * self.time_scale;
         let period = self.sim.period();
-        let start = Instant::now();
-        let mut steps = 0;
-        while self.accumulator_s >= period && !self.sim.is_finished() {
-            self.sim.step();
-            self.accumulator_s -= period;
-            steps += 1;
-            // Checked every step: one step may be a slow planner solve.
-            if start.elapsed() > self.step_budget {
-                self.accumulator_s = 0.0;
-                break;
-            }
+        let n = (self.accumulator_s / period + 1e-9).floor();
+        if n >= 1.0 {
+            self.accumulator_s -= n * period;
+            let base = self.target_s.max(self.sim.time());
+            self.target_s = base + n * period;
+            self.sim.send(Command::RunUntil(self.target_s));
         }
+        let before = self.sim.telemetry().len();
+        self.sim.wait_idle(self.step_budget);
         if self.sim.is_finished() {
             self.accumulator_s = 0.0;
         }
-        steps
+        self.sim.telemetry().len() - before
+    }
+
+    /// Wait (at most `budget`) until the flight has reached every time asked of it.
+    pub fn settle(&mut self, budget: Duration) -> bool {
+        self.sim.wait_idle(budget)
+    }
+
+    /// Start a new flight of `scenario` on a fresh worker (the old one is stopped).
+    fn restart(&mut self, scenario: &Scenario) -> Result<(), String> {
+        let sim = LiveFlight::new(scenario).map_err(|e| e.to_string())?;
+        self.sim = sim;
+        self.target_s = 0.0;
+        self.sent_play = None;
+        self.accumulator_s = 0.0;
+        Ok(())
     }
 
     /// Play or pause.
     pub fn toggle_play(&mut self) {
         self.playing = !self.playing;
+        if !self.playing && !self.paced {
+            // Hold where the flight is: drop what was asked but not flown yet.
+            self.sim.send(Command::Play(false));
+            self.sim.wait_idle(self.step_budget);
+            self.target_s = self.sim.time();
+        }
     }
 
     /// Pause and advance exactly one controller period.
     pub fn single_step(&mut self) {
         self.playing = false;
         self.apply_live();
-        self.sim.step();
+        self.sim.send(Command::Step);
+        self.sim.wait_idle(Duration::from_secs(10));
+        self.target_s = self.sim.time();
+        self.sent_play = Some((false, self.time_scale));
     }
 
     /// Restart the flight from the edited scenario (gains and disturbances kept).
     pub fn reset_flight(&mut self) {
-        match Simulation::new(&self.edited) {
-            Ok(sim) => {
-                self.sim = sim;
+        let edited = self.edited.clone();
+        match self.restart(&edited) {
+            Ok(()) => {
                 self.flight_generation += 1;
                 self.applied = Applied::of(&self.edited);
-                self.accumulator_s = 0.0;
                 self.plots_frozen_at = None;
             }
             Err(e) => self.say(format!("cannot restart: {e}"), true),
@@ -384,20 +468,18 @@ impl AppState {
 
     /// Fly another scenario (camera re-framed, flight restarted).
     pub fn set_scenario(&mut self, scenario: Scenario) {
-        match Simulation::new(&scenario) {
-            Ok(sim) => {
+        match self.restart(&scenario) {
+            Ok(()) => {
                 self.reframe = true;
-                self.sim = sim;
                 self.flight_generation += 1;
                 self.applied = Applied::of(&scenario);
                 self.loaded = scenario.clone();
                 self.edited = scenario;
-                self.accumulator_s = 0.0;
                 self.plots_frozen_at = None;
                 self.field_text.clear();
                 self.say(format!("loaded {}", self.loaded.origin), false);
             }
-            Err(e) => self.say(e.to_string(), true),
+            Err(e) => self.say(e, true),
         }
     }
 
@@ -459,23 +541,24 @@ impl AppState {
         }
     }
 
-    /// Push changed gains, controller law, model error and wind into the flight.
+    /// Send changed gains, controller law, model error and wind to the flight, as one
+    /// event at the current step (recorded in the flight, so the session replays).
     pub fn apply_live(&mut self) {
         let now = Applied::of(&self.edited);
         if now == self.applied {
+            if let Some(e) = self.sim.take_error() {
+                self.say(format!("change refused: {e}"), true);
+            }
             return;
         }
-        let c = &self.edited.controller;
-        let ctl = self.sim.controller_mut();
-        ctl.kind = c.kind;
-        ctl.gains = c.gains();
-        ctl.feedforward = c.feedforward;
-        ctl.integral_limit = c.integral_limit;
-        if now.model_error != self.applied.model_error {
-            self.sim.set_model_error(now.model_error);
-        }
-        if now.wind != self.applied.wind {
-            self.sim.set_wind(self.edited.sim.wind_model());
+        let lines = live_lines(&self.applied, &now);
+        if !lines.is_empty() {
+            self.sim.send(Command::Event(Action::Set(lines)));
+            self.sim.set_controller_view(self.edited.controller());
+            if !self.paced {
+                self.sim
+                    .wait_taken(self.step_budget.max(Duration::from_millis(100)));
+            }
         }
         self.applied = now;
     }

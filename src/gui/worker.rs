@@ -49,6 +49,14 @@ pub struct Shared {
     pub playing: bool,
     /// Last refused change, if any.
     pub error: Option<String>,
+    /// Commands the worker has taken in so far.
+    pub processed: u64,
+    /// Whether the worker holds (nothing to fly until the next command).
+    pub idle: bool,
+    /// The controller flying now (gains after every event so far).
+    pub controller: crate::control::Controller,
+    /// Planner counters and timings, if a planner flies.
+    pub stats: Option<crate::trajectory::PlannerStats>,
 }
 
 /// A flight flying on its own thread.
@@ -69,6 +77,10 @@ impl SimWorker {
             summary: run.summary(0.0),
             playing: false,
             error: None,
+            processed: 0,
+            idle: true,
+            controller: run.sim().controller().clone(),
+            stats: run.sim().planner_stats(),
         }));
         let (tx, rx) = channel();
         let alive = Arc::new(AtomicBool::new(true));
@@ -103,6 +115,11 @@ impl SimWorker {
     /// Read the published state.
     pub fn read(&self) -> RwLockReadGuard<'_, Shared> {
         self.shared.read().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// Write access to the published state (the UI moves the recorded steps out of it).
+    pub fn shared_mut(&self) -> std::sync::RwLockWriteGuard<'_, Shared> {
+        self.shared.write().unwrap_or_else(|e| e.into_inner())
     }
 
     /// A flag that turns false when the thread has ended.
@@ -160,7 +177,9 @@ fn worker_loop(
             rx.try_recv().ok()
         };
         let mut error = None;
+        let mut taken = 0u64;
         for c in first.into_iter().chain(rx.try_iter()) {
+            taken += 1;
             match c {
                 Command::Event(a) => {
                     if let Err(e) = run.push_now(a) {
@@ -230,6 +249,12 @@ fn worker_loop(
         run.drain_into(&mut s.history);
         s.summary = run.summary(0.0);
         s.playing = playing && !run.is_finished();
+        s.processed += taken;
+        s.idle = matches!(mode, Mode::Hold) || run.is_finished();
+        s.controller.clone_from(run.sim().controller());
+        if run.sim().plan_revision() != 0 || s.stats.is_some() {
+            s.stats = run.sim().planner_stats();
+        }
         if error.is_some() {
             s.error = error;
         }
