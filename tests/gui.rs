@@ -605,3 +605,136 @@ fn planner_weights_and_sensing_apply_at_the_next_restart() {
         Some(8.0)
     );
 }
+
+fn settle_to(h: &mut Harness, t: f64) {
+    while h.state.sim.time() < t - 1e-9 {
+        h.state.advance(0.05);
+    }
+    h.state.settle(std::time::Duration::from_secs(30));
+}
+
+#[test]
+fn scrubbing_the_timeline_shows_the_recorded_flight_and_replays_it_backwards() {
+    use squat::render::{SceneBuilder, SceneOptions};
+    let mut h = Harness::new();
+    settle_to(&mut h, 1.0);
+    h.frame(vec![press(Key::Space)]); // pause the live flight
+    let end = h.state.sim.time();
+    // Drag the bar to its middle.
+    let r = h.rect("timeline");
+    h.drag(r.left_center() + vec2(2.0, 0.0), r.center());
+    let shown = h.state.shown_time();
+    assert!(h.state.scrub.is_some());
+    assert!((shown - end / 2.0).abs() < 0.05 * end, "{shown} of {end}");
+    // The view shows the flight as it was: equal to a fresh flight stopped there.
+    let mut fresh = squat::sim::Simulation::new(&h.state.loaded).unwrap();
+    fresh.run_until(shown);
+    let opts = SceneOptions::default();
+    assert_eq!(
+        SceneBuilder::new().build_frame(&h.state.shown_frame(), &opts),
+        SceneBuilder::new().build(&fresh, &opts)
+    );
+    // Arrow keys step one controller period, Home and End jump.
+    let n = h.state.scrub.unwrap();
+    h.frame(vec![press(Key::ArrowLeft)]);
+    assert_eq!(h.state.scrub, Some(n - 1));
+    h.frame(vec![press(Key::ArrowRight)]);
+    h.frame(vec![press(Key::ArrowRight)]);
+    assert_eq!(h.state.scrub, Some(n + 1));
+    h.frame(vec![press(Key::Home)]);
+    assert_eq!(h.state.scrub, Some(0));
+    // Replay backwards from 0.8 s at 1×: 0.1 s of real time shows 0.7 s, no re-simulation.
+    h.state.scrub_to_time(0.8);
+    h.state.start_replay(-1.0);
+    let steps_before = h.state.sim.telemetry().len();
+    h.state.advance(0.1);
+    assert!(
+        (h.state.shown_time() - 0.7).abs() < 2e-3,
+        "{}",
+        h.state.shown_time()
+    );
+    assert_eq!(h.state.sim.telemetry().len(), steps_before);
+    h.frame(vec![press(Key::End)]);
+    assert_eq!(h.state.scrub, None);
+}
+
+#[test]
+fn fly_from_here_equals_a_flight_with_the_change_at_that_time() {
+    use squat::flight::{Action, Event, Flight, FlightRun};
+    let mut h = Harness::new();
+    settle_to(&mut h, 1.0);
+    h.frame(vec![press(Key::Space)]);
+    h.state.scrub_to_time(0.5);
+    h.type_into("kp", "60");
+    h.click("fly_from_here");
+    assert_eq!(
+        h.state.runs.len(),
+        1,
+        "the old flight stays in the run history"
+    );
+    assert!((h.state.sim.time() - 0.5).abs() < 1e-9);
+    h.frame(vec![press(Key::Space)]);
+    settle_to(&mut h, 1.2);
+    let t = h.state.sim.time();
+    let written = Flight::new(h.state.loaded.clone()).with_events([Event {
+        step: 500,
+        action: Action::Set(vec!["controller.kp=60.0".into()]),
+    }]);
+    let mut run = FlightRun::new(written).unwrap();
+    run.run_until(t);
+    let a: Vec<String> = run
+        .history()
+        .samples
+        .iter()
+        .map(|s| format!("{s:?}"))
+        .collect();
+    let b: Vec<String> = h
+        .state
+        .sim
+        .telemetry()
+        .iter()
+        .map(|s| format!("{s:?}"))
+        .collect();
+    assert_eq!(a.len(), b.len());
+    assert!(a == b, "fly-from-here differs from the written flight");
+}
+
+#[test]
+fn reset_after_a_gain_change_pins_the_previous_run_as_a_and_the_table_matches() {
+    let mut h = Harness::new();
+    settle_to(&mut h, 2.0);
+    h.type_into("kd", "12");
+    h.frame(vec![press(Key::R)]);
+    assert_eq!(h.state.runs.len(), 1);
+    assert_eq!(
+        h.state.pinned,
+        Some(0),
+        "R after a gain change pins the previous run"
+    );
+    settle_to(&mut h, 2.0);
+    h.frame(vec![]);
+    assert!(h.state.ghost_run().is_some());
+    // The table's A is the first run's summary, B this run's: equal to the same flights
+    // flown headlessly.
+    let a_run = h.state.pinned_run().unwrap().clone();
+    let mut a = squat::flight::FlightRun::new(squat::flight::Flight {
+        scenario: a_run.history.scenario.clone(),
+        events: a_run.history.events.clone(),
+    })
+    .unwrap();
+    a.run_until(a_run.history.end_s());
+    assert_eq!(
+        a.summary(0.0).rms_position_error_m,
+        a_run.summary.rms_position_error_m
+    );
+    let rows = squat::flight::compare::ab_rows(&a_run.summary, h.state.sim.summary());
+    assert_eq!(rows[0].a, Some(a_run.summary.rms_position_error_m));
+    assert_eq!(rows[0].b, Some(h.state.sim.summary().rms_position_error_m));
+    assert_ne!(rows[0].a, rows[0].b, "Kd 20 and Kd 12 fly differently");
+    // Eight runs at most.
+    for _ in 0..10 {
+        h.state.advance(0.05);
+        h.frame(vec![press(Key::R)]);
+    }
+    assert_eq!(h.state.runs.len(), 8);
+}

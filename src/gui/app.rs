@@ -139,8 +139,12 @@ impl GuiApp {
         let scale = state.render_scale.clamp(0.25, 1.0);
         let w = (rect.width() * ppp * scale).round().max(1.0) as u32;
         let h = (rect.height() * ppp * scale).round().max(1.0) as u32;
+        let mut scene = scenes.build_frame(&state.shown_frame(), &scene_options(state));
+        if let Some(a) = state.ghost_run() {
+            crate::render::add_ghost(&mut scene, &a.history.frame_at(state.shown_time()));
+        }
         let cb = ViewCallback {
-            scene: Arc::new(scenes.build_frame(&state.sim.frame(), &scene_options(state))),
+            scene: Arc::new(scene),
             camera: state.camera,
             size_px: [w, h],
         };

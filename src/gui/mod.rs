@@ -15,10 +15,12 @@
 //! ([`state::AppState::advance`]).
 
 pub mod app;
+pub mod compare;
 pub mod live;
 pub mod panel;
 pub mod plots;
 pub mod state;
+pub mod timeline;
 pub mod viewport;
 pub mod worker;
 

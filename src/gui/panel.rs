@@ -6,7 +6,7 @@ use std::ops::RangeInclusive;
 
 use egui::{Color32, RichText};
 
-use super::plots::{plot_rows, seed_plots, solve_time_plot};
+use super::plots::{plot_rows, seed_plots_with, solve_time_plot};
 use super::state::{AppState, Status, TIME_SCALE_RANGE};
 use crate::control::ControllerKind;
 use crate::render::TrailColoring;
@@ -387,6 +387,9 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
         );
     });
 
+    section(ui, "Compare");
+    super::compare::panel(ui, state);
+
     if let Some(s) = &state.status {
         ui.separator();
         let c = if s.is_error {
@@ -509,7 +512,14 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
     let h = ((ui.available_height() - n_plots * 20.0) / n_plots).max(40.0);
     ui.spacing_mut().item_spacing.y = 2.0;
     let x0 = (end - state.plot_window_s).max(0.0);
-    seed_plots(ui, &rows, [x0, x0 + state.plot_window_s], h);
+    let ghost = state.ghost_run().map(|r| {
+        let s = &r.history.samples;
+        let lo = s.partition_point(|x| x.t_s <= end - state.plot_window_s);
+        let hi = s.partition_point(|x| x.t_s <= end).max(lo);
+        &s[lo..hi]
+    });
+    let cursor = state.scrub.map(|_| state.shown_time());
+    seed_plots_with(ui, &rows, [x0, x0 + state.plot_window_s], h, ghost, cursor);
     if let Some(stats) = stats {
         solve_time_plot(ui, &stats.solve_ms, h);
     }
@@ -575,7 +585,7 @@ fn hud_overlay(ui: &egui::Ui, rect: egui::Rect, state: &AppState) {
         .interactable(false)
         .show(ui.ctx(), |ui| {
             frame.show(ui, |ui| {
-                hud(ui, &hud_from_frame(&state.sim.frame()));
+                hud(ui, &hud_from_frame(&state.shown_frame()));
                 let mono = |s: String| RichText::new(s).monospace();
                 ui.label(mono(format!(
                     "frame {:6.1} ms {:5.0} FPS",
@@ -619,6 +629,7 @@ pub fn show(
     paint_view: &mut dyn FnMut(&mut egui::Ui, egui::Rect, &AppState),
 ) {
     shortcuts(ui.ctx(), state);
+    super::timeline::keys(ui.ctx(), state);
     let (left_w, right_w) = panel_widths(ui.available_width());
     // The panels paint no background of their own: the window's clear colour is the panel
     // colour (see `app`). Big filled rectangles are what a software rasteriser pays for.
@@ -636,7 +647,10 @@ pub fn show(
         .frame(frame)
         .show(ui, |ui| plots(ui, state));
     egui::CentralPanel::no_frame().show(ui, |ui| {
-        let rect = ui.available_rect_before_wrap();
+        let full = ui.available_rect_before_wrap();
+        let bar_h = super::timeline::BAR_HEIGHT.min(full.height() * 0.3);
+        let rect = egui::Rect::from_min_max(full.min, egui::pos2(full.max.x, full.max.y - bar_h));
+        let bar = egui::Rect::from_min_max(egui::pos2(full.min.x, rect.max.y), full.max);
         let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
         state.widget_rects.insert("view".into(), rect);
         state.view_aspect = (rect.width() / rect.height().max(1.0)) as f64;
@@ -646,5 +660,6 @@ pub fn show(
         camera_input(ui, &response, state);
         paint_view(ui, rect, state);
         hud_overlay(ui, rect, state);
+        super::timeline::bar(ui, bar, state);
     });
 }

@@ -78,6 +78,23 @@ pub fn seed_plots(ui: &mut egui::Ui, rows: &[PlotRow], x: [f64; 2], height: f32)
     telemetry_plots(ui, rows, &gui_style(x, height));
 }
 
+/// [`seed_plots`] with the reference run's muted lines and a cursor at the scrubbed time.
+pub fn seed_plots_with(
+    ui: &mut egui::Ui,
+    rows: &[PlotRow],
+    x: [f64; 2],
+    height: f32,
+    ghost: Option<&[Sample]>,
+    cursor_s: Option<f64>,
+) {
+    let extras = crate::render::overlay::PlotExtras {
+        ghost,
+        labels: None,
+        cursor_s,
+    };
+    crate::render::overlay::telemetry_plots_with(ui, rows, &gui_style(x, height), &extras);
+}
+
 /// MPC solve time of the last 300 solves, ms, against the solve index.
 pub fn solve_time_plot(ui: &mut egui::Ui, solve_ms: &[f64], height: f32) {
     ui.label(RichText::new("MPC solve time [ms]").small().strong());

@@ -216,6 +216,18 @@ pub struct AppState {
     target_s: f64,
     /// Play state and speed last sent to a paced worker.
     sent_play: Option<(bool, f64)>,
+    /// The recorded step shown instead of the live flight (scrubbing); `None`: live.
+    pub scrub: Option<u64>,
+    /// Replaying the recording at this speed (× real time, negative: backwards).
+    pub replay: Option<f64>,
+    /// Speed the replay buttons use.
+    pub replay_speed: f64,
+    replay_pos_s: f64,
+    /// Earlier runs (at most [`super::compare::MAX_RUNS`]), oldest first.
+    pub runs: Vec<super::compare::RunRecord>,
+    /// The run pinned as the reference A, by index in [`Self::runs`].
+    pub pinned: Option<usize>,
+    runs_made: usize,
     /// Whether sim time advances.
     pub playing: bool,
     /// Sim seconds per real second, within [`TIME_SCALE_RANGE`].
@@ -335,6 +347,13 @@ impl AppState {
             paced: false,
             target_s: 0.0,
             sent_play: None,
+            scrub: None,
+            replay: None,
+            replay_speed: 1.0,
+            replay_pos_s: 0.0,
+            runs: Vec::new(),
+            pinned: None,
+            runs_made: 0,
             playing: true,
             time_scale: 1.0,
             step_budget: STEP_BUDGET,
@@ -374,6 +393,7 @@ impl AppState {
     /// lag, never the frame. Returns the steps that arrived.
     pub fn advance(&mut self, real_dt_s: f64) -> usize {
         self.apply_live();
+        self.advance_replay(real_dt_s);
         if self.paced {
             let want = (self.playing && !self.sim.is_finished(), self.time_scale);
             if self.sent_play != Some(want) {
@@ -416,12 +436,173 @@ impl AppState {
 
     /// Start a new flight of `scenario` on a fresh worker (the old one is stopped).
     fn restart(&mut self, scenario: &Scenario) -> Result<(), String> {
-        let sim = LiveFlight::new(scenario).map_err(|e| e.to_string())?;
+        self.restart_flight(crate::flight::Flight::new(scenario.clone()))
+    }
+
+    /// Start `flight` (its events included) on a fresh worker; the current run goes into
+    /// the run history.
+    fn restart_flight(&mut self, flight: crate::flight::Flight) -> Result<(), String> {
+        let sim = LiveFlight::from_flight(flight).map_err(|e| e.to_string())?;
+        self.keep_run();
         self.sim = sim;
+        self.scrub = None;
+        self.replay = None;
         self.target_s = 0.0;
         self.sent_play = None;
         self.accumulator_s = 0.0;
         Ok(())
+    }
+
+    /// Put the current run into the run history (if it flew at all).
+    fn keep_run(&mut self) {
+        self.sim.sync();
+        if self.sim.telemetry().is_empty() {
+            return;
+        }
+        self.runs_made += 1;
+        let h = self.sim.history();
+        let changes = h
+            .events
+            .iter()
+            .filter(|e| e.action.changes_flight())
+            .count();
+        let c = &self.sim.scenario().controller;
+        let label = format!(
+            "run {}: {} (Kp {}, Kd {}, λ {}, K {}){} {:.1} s",
+            self.runs_made,
+            self.sim.scenario().name,
+            c.kp,
+            c.kd,
+            c.lambda,
+            c.k,
+            if changes > 0 {
+                format!(", {changes} changes,")
+            } else {
+                ",".into()
+            },
+            self.sim.time()
+        );
+        self.runs.push(super::compare::RunRecord {
+            label,
+            history: h.clone(),
+            summary: self.sim.summary().clone(),
+        });
+        if self.runs.len() > super::compare::MAX_RUNS {
+            self.runs.remove(0);
+            self.pinned = self.pinned.and_then(|p| p.checked_sub(1));
+        }
+    }
+
+    /// The pinned reference run A, if any.
+    pub fn pinned_run(&self) -> Option<&super::compare::RunRecord> {
+        self.pinned.and_then(|i| self.runs.get(i))
+    }
+
+    /// The pinned run, when it flew the same scenario as this flight (so its ghost and
+    /// plot lines are drawn at the same sim time).
+    pub fn ghost_run(&self) -> Option<&super::compare::RunRecord> {
+        self.pinned_run()
+            .filter(|r| r.history.scenario.name == self.sim.scenario().name)
+    }
+
+    /// Sim time shown: the scrubbed instant, or the live one.
+    pub fn shown_time(&self) -> f64 {
+        self.scrub
+            .map_or_else(|| self.sim.time(), |n| n as f64 * self.sim.period())
+    }
+
+    /// What the view shows: the recorded instant being scrubbed, or the live flight.
+    pub fn shown_frame(&self) -> crate::flight::Frame<'_> {
+        match self.scrub {
+            Some(n) => self.sim.history().frame_at_step(n),
+            None => self.sim.frame(),
+        }
+    }
+
+    /// Show the recorded flight at step `n` (clamped to the record).
+    pub fn scrub_to_step(&mut self, n: u64) {
+        self.scrub = Some(n.min(self.sim.history().steps()));
+        self.replay = None;
+    }
+
+    /// Show the recorded flight at sim time `t_s`.
+    pub fn scrub_to_time(&mut self, t_s: f64) {
+        let n = self.sim.history().step_at(t_s);
+        self.scrub_to_step(n);
+    }
+
+    /// Move the scrubbed instant by `steps` controller steps (from the live end when live).
+    pub fn scrub_by(&mut self, steps: i64) {
+        let now = self.scrub.unwrap_or_else(|| self.sim.history().steps());
+        let n = (now as i64 + steps).max(0) as u64;
+        self.scrub_to_step(n);
+    }
+
+    /// Back to the live flight.
+    pub fn go_live(&mut self) {
+        self.scrub = None;
+        self.replay = None;
+    }
+
+    /// Replay the recording from the shown instant at `speed` × real time (negative:
+    /// backwards), without re-simulating.
+    pub fn start_replay(&mut self, speed: f64) {
+        if !speed.is_finite() || speed == 0.0 {
+            return;
+        }
+        let from = self.scrub.unwrap_or(0);
+        self.scrub = Some(from);
+        self.replay_pos_s = from as f64 * self.sim.period();
+        self.replay = Some(speed);
+    }
+
+    fn advance_replay(&mut self, real_dt_s: f64) {
+        let Some(speed) = self.replay else {
+            return;
+        };
+        let dt = if real_dt_s.is_finite() {
+            real_dt_s.clamp(0.0, MAX_FRAME_DT_S)
+        } else {
+            0.0
+        };
+        let end = self.sim.time();
+        self.replay_pos_s = (self.replay_pos_s + speed * dt).clamp(0.0, end);
+        self.scrub = Some(self.sim.history().step_at(self.replay_pos_s));
+        if self.replay_pos_s <= 0.0 || self.replay_pos_s >= end {
+            self.replay = None;
+        }
+    }
+
+    /// "Fly from here": restart from the scrubbed instant with the values now in the
+    /// panel (the flight is re-simulated exactly up to there); the old flight stays in the
+    /// run history.
+    pub fn fly_from_here(&mut self) {
+        let Some(step) = self.scrub else {
+            self.say("scrub to a time first", true);
+            return;
+        };
+        let old = self.sim.flight();
+        let then = Applied::of(&old.scenario_at(step));
+        let lines = live_lines(&then, &Applied::of(&self.edited));
+        let changes = if lines.is_empty() {
+            Vec::new()
+        } else {
+            vec![Action::Set(lines)]
+        };
+        let flight = old.fly_from(step, changes);
+        let t = step as f64 * self.sim.period();
+        match self.restart_flight(flight) {
+            Ok(()) => {
+                self.flight_generation += 1;
+                self.applied = Applied::of(&self.edited);
+                self.sim.send(Command::RunUntil(t));
+                self.target_s = t;
+                self.playing = false;
+                self.sim.wait_idle(self.step_budget);
+                self.say(format!("flying from t = {t:.3} s"), false);
+            }
+            Err(e) => self.say(format!("cannot fly from here: {e}"), true),
+        }
     }
 
     /// Play or pause.
@@ -448,8 +629,12 @@ impl AppState {
     /// Restart the flight from the edited scenario (gains and disturbances kept).
     pub fn reset_flight(&mut self) {
         let edited = self.edited.clone();
+        let gains_changed = self.sim.scenario().controller != edited.controller;
         match self.restart(&edited) {
             Ok(()) => {
+                if gains_changed && !self.runs.is_empty() {
+                    self.pinned = Some(self.runs.len() - 1);
+                }
                 self.flight_generation += 1;
                 self.applied = Applied::of(&self.edited);
                 self.plots_frozen_at = None;
