@@ -10,18 +10,23 @@
 //! - [`viewport`]: the egui_wgpu paint callback that draws the frame's scene (built by
 //!   [`crate::render::SceneBuilder`]) offscreen with
 //!   [`crate::render::SceneRenderer`] and blits it into the window;
-//! - [`app`]: the eframe glue, [`run`] and screenshot mode.
+//! - [`app`]: the eframe glue, [`run`] and screenshot mode;
+//! - [`worker`]: a flight on its own thread, fed changes as timed events.
 //!
 //! The simulation advances in-process at its own fixed step, decoupled from the frame rate
 //! ([`state::AppState::advance`]).
 
 pub mod app;
+pub mod compare;
+pub mod live;
 pub mod loops_panel;
 pub mod panel;
 pub mod plots;
 pub mod sliders;
 pub mod state;
+pub mod timeline;
 pub mod viewport;
+pub mod worker;
 
 pub use app::{GuiOptions, run};
 pub use state::AppState;

@@ -12,7 +12,7 @@ use super::sliders::{self, Travel, gain_travel};
 use super::state::{AppState, Status, TIME_SCALE_RANGE};
 use crate::control::ControllerKind;
 use crate::render::TrailColoring;
-use crate::render::hud_from_sim;
+use crate::render::hud_from_frame;
 use crate::render::overlay::hud;
 use crate::scenario::PRESETS;
 
@@ -447,6 +447,9 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
             egui::Slider::new(&mut state.render_scale, 0.25..=1.0).text("3-D resolution"),
         );
     });
+
+    section(ui, "Compare");
+    super::compare::panel(ui, state);
 }
 
 /// Warning colour (unstable loop, failed flight).
@@ -608,7 +611,18 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
     ui.spacing_mut().item_spacing.y = 2.0;
     let x0 = (end - state.plot_window_s).max(0.0);
     let x = [x0, x0 + state.plot_window_s];
-    let rects = seed_plots(ui, &rows, x, h, log, comp);
+    let ghost = state.ghost_run().map(|r| {
+        let s = &r.history.samples;
+        let lo = s.partition_point(|x| x.t_s <= end - state.plot_window_s);
+        let hi = s.partition_point(|x| x.t_s <= end).max(lo);
+        &s[lo..hi]
+    });
+    let extras = crate::render::overlay::PlotExtras {
+        ghost,
+        labels: None,
+        cursor_s: state.scrub.map(|_| state.shown_time()),
+    };
+    let rects = seed_plots(ui, &rows, x, h, log, comp, &extras);
     for (name, r) in ["pos", "att", "moment", "thrust"].iter().zip(rects) {
         state.widget_rects.insert(format!("plot.{name}"), r);
     }
@@ -683,7 +697,7 @@ fn hud_overlay(ui: &egui::Ui, rect: egui::Rect, state: &AppState) {
         .interactable(false)
         .show(ui.ctx(), |ui| {
             frame.show(ui, |ui| {
-                hud(ui, &hud_from_sim(&state.sim));
+                hud(ui, &hud_from_frame(&state.shown_frame()));
                 let mono = |s: String| RichText::new(s).monospace();
                 ui.label(mono(format!(
                     "frame {:6.1} ms {:5.0} FPS",
@@ -727,6 +741,7 @@ pub fn show(
     paint_view: &mut dyn FnMut(&mut egui::Ui, egui::Rect, &AppState),
 ) {
     shortcuts(ui.ctx(), state);
+    super::timeline::keys(ui.ctx(), state);
     let (left_w, right_w) = panel_widths(ui.available_width());
     // The panels paint no background of their own: the window's clear colour is the panel
     // colour (see `app`). Big filled rectangles are what a software rasteriser pays for.
@@ -745,7 +760,10 @@ pub fn show(
         .frame(frame)
         .show(ui, |ui| plots(ui, state));
     egui::CentralPanel::no_frame().show(ui, |ui| {
-        let rect = ui.available_rect_before_wrap();
+        let full = ui.available_rect_before_wrap();
+        let bar_h = super::timeline::BAR_HEIGHT.min(full.height() * 0.3);
+        let rect = egui::Rect::from_min_max(full.min, egui::pos2(full.max.x, full.max.y - bar_h));
+        let bar = egui::Rect::from_min_max(egui::pos2(full.min.x, rect.max.y), full.max);
         let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
         state.widget_rects.insert("view".into(), rect);
         state.view_aspect = (rect.width() / rect.height().max(1.0)) as f64;
@@ -756,5 +774,6 @@ pub fn show(
         paint_view(ui, rect, state);
         hud_overlay(ui, rect, state);
         loops_panel::overlay(ui, rect, state);
+        super::timeline::bar(ui, bar, state);
     });
 }

@@ -11,7 +11,7 @@
 use egui::{Color32, RichText};
 use egui_plot::PlotPoints;
 
-use crate::render::overlay::{PlotStyle, TelemetryRow, telemetry_plots};
+use crate::render::overlay::{PlotExtras, PlotStyle, TelemetryRow, telemetry_plots_with};
 
 use crate::sim::Sample;
 
@@ -86,6 +86,8 @@ pub fn gui_style(x: [f64; 2], height: f32) -> PlotStyle {
 
 /// The seeds' four plots stacked, each `height` points high, x over `x` (sim seconds),
 /// errors on a log scale (`log`) and per component (`components`) when asked.
+///
+/// `extras` adds the reference run's muted lines and a cursor at the scrubbed time.
 pub fn seed_plots(
     ui: &mut egui::Ui,
     rows: &[PlotRow],
@@ -93,13 +95,14 @@ pub fn seed_plots(
     height: f32,
     log: bool,
     components: bool,
+    extras: &PlotExtras<'_>,
 ) -> [egui::Rect; 4] {
     let style = PlotStyle {
         log_errors: log,
         components,
         ..gui_style(x, height)
     };
-    telemetry_plots(ui, rows, &style)
+    telemetry_plots_with(ui, rows, &style, extras)
 }
 
 /// MPC solve time of each solve, ms (log scale), against the sim time it was made at, on

@@ -6,10 +6,13 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
+use super::live::LiveFlight;
+use super::worker::Command;
 use crate::control::ControllerKind;
+use crate::flight::Action;
 use crate::render::{Camera, TrailColoring};
 use crate::scenario::{BUILTIN, PRESETS, Scenario};
-use crate::sim::{Simulation, StopReason};
+use crate::sim::StopReason;
 
 /// Real time folded into one frame at most, s: a stall (window drag, slow frame) never
 /// turns into a burst of catch-up steps.
@@ -94,7 +97,14 @@ pub struct FrameStats {
     pub frames: u64,
     sum_ms: f64,
     counted: u64,
+    max_ms: f64,
+    /// Counts of the counted frame intervals by 0.1 ms bin (the last bin holds all longer
+    /// ones): percentiles in constant memory.
+    histogram: Vec<u32>,
 }
+
+/// Bins of [`FrameStats`]' histogram: 0.1 ms each, up to 1 s.
+const HISTOGRAM_BINS: usize = 10_000;
 
 impl FrameStats {
     /// Record the start of a frame; returns the real time since the previous frame, s
@@ -109,6 +119,12 @@ impl FrameStats {
             if self.frames > WARMUP_FRAMES + 1 {
                 self.sum_ms += ms;
                 self.counted += 1;
+                self.max_ms = self.max_ms.max(ms);
+                if self.histogram.is_empty() {
+                    self.histogram = vec![0; HISTOGRAM_BINS];
+                }
+                let bin = ((ms * 10.0) as usize).min(HISTOGRAM_BINS - 1);
+                self.histogram[bin] += 1;
             }
             self.frame_ms = if self.frame_ms == 0.0 {
                 ms
@@ -131,6 +147,28 @@ impl FrameStats {
     /// Mean frame interval after the first [`WARMUP_FRAMES`] intervals, ms.
     pub fn mean_ms(&self) -> Option<f64> {
         (self.counted > 0).then(|| self.sum_ms / self.counted as f64)
+    }
+
+    /// Longest frame interval after the warm-up, ms.
+    pub fn max_ms(&self) -> Option<f64> {
+        (self.counted > 0).then_some(self.max_ms)
+    }
+
+    /// Frame interval not exceeded by a fraction `q` of the intervals after the warm-up
+    /// (nearest 0.1 ms bin, upper edge; capped by the longest), ms.
+    pub fn quantile_ms(&self, q: f64) -> Option<f64> {
+        if self.counted == 0 {
+            return None;
+        }
+        let want = ((q.clamp(0.0, 1.0) * self.counted as f64).ceil() as u64).max(1);
+        let mut seen = 0u64;
+        for (i, n) in self.histogram.iter().enumerate() {
+            seen += u64::from(*n);
+            if seen >= want {
+                return Some(((i + 1) as f64 * 0.1).min(self.max_ms));
+            }
+        }
+        Some(self.max_ms)
     }
 }
 
@@ -168,8 +206,28 @@ pub struct AppState {
     /// The scenario with the panel's live edits (gains, disturbances); the flight restarts
     /// from it on reset, and "save as" writes it.
     pub edited: Scenario,
-    /// The flight.
-    pub sim: Simulation,
+    /// The flight, flying on its worker thread.
+    pub sim: LiveFlight,
+    /// Let the worker fly paced by real time (the interactive window); otherwise every
+    /// [`Self::advance`] asks it for a whole number of controller periods (tests and
+    /// screenshot mode, reproducible).
+    pub paced: bool,
+    /// Sim time the unpaced flight has been asked to reach, s.
+    target_s: f64,
+    /// Play state and speed last sent to a paced worker.
+    sent_play: Option<(bool, f64)>,
+    /// The recorded step shown instead of the live flight (scrubbing); `None`: live.
+    pub scrub: Option<u64>,
+    /// Replaying the recording at this speed (× real time, negative: backwards).
+    pub replay: Option<f64>,
+    /// Speed the replay buttons use.
+    pub replay_speed: f64,
+    replay_pos_s: f64,
+    /// Earlier runs (at most [`super::compare::MAX_RUNS`]), oldest first.
+    pub runs: Vec<super::compare::RunRecord>,
+    /// The run pinned as the reference A, by index in [`Self::runs`].
+    pub pinned: Option<usize>,
+    runs_made: usize,
     /// Whether sim time advances.
     pub playing: bool,
     /// Sim seconds per real second, within [`TIME_SCALE_RANGE`].
@@ -215,6 +273,44 @@ pub struct AppState {
     applied: Applied,
 }
 
+/// The `KEY=VALUE` lines that turn the values of `a` into those of `b`.
+fn live_lines(a: &Applied, b: &Applied) -> Vec<String> {
+    let mut out = Vec::new();
+    let (ca, cb) = (&a.controller, &b.controller);
+    if ca.kind != cb.kind {
+        let k = match cb.kind {
+            ControllerKind::Pd => "pd",
+            ControllerKind::Sliding => "sliding",
+        };
+        out.push(format!("controller.kind=\"{k}\""));
+    }
+    for (name, x, y) in [
+        ("kp", ca.kp, cb.kp),
+        ("kd", ca.kd, cb.kd),
+        ("ki", ca.ki, cb.ki),
+        ("kp_att", ca.kp_att, cb.kp_att),
+        ("kd_att", ca.kd_att, cb.kd_att),
+        ("lambda", ca.lambda, cb.lambda),
+        ("k", ca.k, cb.k),
+        ("integral_limit", ca.integral_limit, cb.integral_limit),
+    ] {
+        if x.to_bits() != y.to_bits() {
+            out.push(format!("controller.{name}={y:?}"));
+        }
+    }
+    if ca.feedforward != cb.feedforward {
+        out.push(format!("controller.feedforward={}", cb.feedforward));
+    }
+    if a.model_error.to_bits() != b.model_error.to_bits() {
+        out.push(format!("sim.model_error={:?}", b.model_error));
+    }
+    if a.wind != b.wind {
+        let w = b.wind;
+        out.push(format!("sim.wind=[{:?}, {:?}, {:?}]", w[0], w[1], w[2]));
+    }
+    out
+}
+
 /// What was last pushed into the simulation, to push only changes.
 #[derive(Clone, Debug, PartialEq)]
 struct Applied {
@@ -236,7 +332,7 @@ impl Applied {
 impl AppState {
     /// State flying `scenario`, with the picker listing the built-ins and `scenario_dir`.
     pub fn new(scenario: Scenario, scenario_dir: &Path) -> Result<Self, String> {
-        let sim = Simulation::new(&scenario).map_err(|e| e.to_string())?;
+        let sim = LiveFlight::new(&scenario).map_err(|e| e.to_string())?;
         let mut catalog = scenario_catalog(scenario_dir);
         // Scenarios of the current folder too (what "Save as scenario" writes by default).
         for src in scenario_catalog(Path::new(".")) {
@@ -258,6 +354,16 @@ impl AppState {
             loaded: scenario.clone(),
             edited: scenario,
             sim,
+            paced: false,
+            target_s: 0.0,
+            sent_play: None,
+            scrub: None,
+            replay: None,
+            replay_speed: 1.0,
+            replay_pos_s: 0.0,
+            runs: Vec::new(),
+            pinned: None,
+            runs_made: 0,
             playing: true,
             time_scale: 1.0,
             step_budget: STEP_BUDGET,
@@ -290,15 +396,28 @@ impl AppState {
         });
     }
 
-    /// Advance the flight by `real_dt_s` seconds of real time × the time scale, in whole
-    /// controller periods; the remainder carries over. At most `MAX_FRAME_DT_S` of real
-    /// time and [`Self::step_budget`] of wall time are spent per call; what does not fit is dropped
-    /// (the flight runs slower than asked rather than spiralling). Returns the steps taken.
+    /// Advance the flight by `real_dt_s` seconds of real time × the time scale.
+    ///
+    /// Paced ([`Self::paced`]): the worker flies by real time on its own; this only moves
+    /// what it recorded into the view. Unpaced: the flight is asked for whole controller
+    /// periods (the remainder carries over; at most `MAX_FRAME_DT_S` of real time per
+    /// call) and waited for at most [`Self::step_budget`] — a slow solve makes the view
+    /// lag, never the frame. Returns the steps that arrived.
     pub fn advance(&mut self, real_dt_s: f64) -> usize {
         self.apply_live();
+        self.advance_replay(real_dt_s);
+        if self.paced {
+            let want = (self.playing && !self.sim.is_finished(), self.time_scale);
+            if self.sent_play != Some(want) {
+                self.sim.send(Command::Speed(want.1));
+                self.sim.send(Command::Play(want.0));
+                self.sent_play = Some(want);
+            }
+            return self.sim.sync();
+        }
         if !self.playing || self.sim.is_finished() {
             self.accumulator_s = 0.0;
-            return 0;
+            return self.sim.sync();
         }
         let dt = if real_dt_s.is_finite() {
             real_dt_s.clamp(0.0, MAX_FRAME_DT_S)
@@ -307,44 +426,229 @@ impl AppState {
         };
         self.accumulator_s += dt * self.time_scale;
         let period = self.sim.period();
-        let start = Instant::now();
-        let mut steps = 0;
-        while self.accumulator_s >= period && !self.sim.is_finished() {
-            self.sim.step();
-            self.accumulator_s -= period;
-            steps += 1;
-            // Checked every step: one step may be a slow planner solve.
-            if start.elapsed() > self.step_budget {
-                self.accumulator_s = 0.0;
-                break;
-            }
+        let n = (self.accumulator_s / period + 1e-9).floor();
+        if n >= 1.0 {
+            self.accumulator_s -= n * period;
+            let base = self.target_s.max(self.sim.time());
+            self.target_s = base + n * period;
+            self.sim.send(Command::RunUntil(self.target_s));
         }
+        let before = self.sim.telemetry().len();
+        self.sim.wait_idle(self.step_budget);
         if self.sim.is_finished() {
             self.accumulator_s = 0.0;
         }
-        steps
+        self.sim.telemetry().len() - before
+    }
+
+    /// Wait (at most `budget`) until the flight has reached every time asked of it.
+    pub fn settle(&mut self, budget: Duration) -> bool {
+        self.sim.wait_idle(budget)
+    }
+
+    /// Start a new flight of `scenario` on a fresh worker (the old one is stopped).
+    fn restart(&mut self, scenario: &Scenario) -> Result<(), String> {
+        self.restart_flight(crate::flight::Flight::new(scenario.clone()))
+    }
+
+    /// Start `flight` (its events included) on a fresh worker; the current run goes into
+    /// the run history.
+    fn restart_flight(&mut self, flight: crate::flight::Flight) -> Result<(), String> {
+        let sim = LiveFlight::from_flight(flight).map_err(|e| e.to_string())?;
+        self.keep_run();
+        self.sim = sim;
+        self.scrub = None;
+        self.replay = None;
+        self.target_s = 0.0;
+        self.sent_play = None;
+        self.accumulator_s = 0.0;
+        Ok(())
+    }
+
+    /// Put the current run into the run history (if it flew at all).
+    fn keep_run(&mut self) {
+        self.sim.sync();
+        if self.sim.telemetry().is_empty() {
+            return;
+        }
+        self.runs_made += 1;
+        let h = self.sim.history();
+        let changes = h
+            .events
+            .iter()
+            .filter(|e| e.action.changes_flight())
+            .count();
+        let c = &self.sim.scenario().controller;
+        let label = format!(
+            "run {}: {} (Kp {}, Kd {}, λ {}, K {}){} {:.1} s",
+            self.runs_made,
+            self.sim.scenario().name,
+            c.kp,
+            c.kd,
+            c.lambda,
+            c.k,
+            if changes > 0 {
+                format!(", {changes} changes,")
+            } else {
+                ",".into()
+            },
+            self.sim.time()
+        );
+        self.runs.push(super::compare::RunRecord {
+            label,
+            history: h.clone(),
+            summary: self.sim.summary().clone(),
+        });
+        if self.runs.len() > super::compare::MAX_RUNS {
+            self.runs.remove(0);
+            self.pinned = self.pinned.and_then(|p| p.checked_sub(1));
+        }
+    }
+
+    /// The pinned reference run A, if any.
+    pub fn pinned_run(&self) -> Option<&super::compare::RunRecord> {
+        self.pinned.and_then(|i| self.runs.get(i))
+    }
+
+    /// The pinned run, when it flew the same scenario as this flight (so its ghost and
+    /// plot lines are drawn at the same sim time).
+    pub fn ghost_run(&self) -> Option<&super::compare::RunRecord> {
+        self.pinned_run()
+            .filter(|r| r.history.scenario.name == self.sim.scenario().name)
+    }
+
+    /// Sim time shown: the scrubbed instant, or the live one.
+    pub fn shown_time(&self) -> f64 {
+        self.scrub
+            .map_or_else(|| self.sim.time(), |n| n as f64 * self.sim.period())
+    }
+
+    /// What the view shows: the recorded instant being scrubbed, or the live flight.
+    pub fn shown_frame(&self) -> crate::flight::Frame<'_> {
+        match self.scrub {
+            Some(n) => self.sim.history().frame_at_step(n),
+            None => self.sim.frame(),
+        }
+    }
+
+    /// Show the recorded flight at step `n` (clamped to the record).
+    pub fn scrub_to_step(&mut self, n: u64) {
+        self.scrub = Some(n.min(self.sim.history().steps()));
+        self.replay = None;
+    }
+
+    /// Show the recorded flight at sim time `t_s`.
+    pub fn scrub_to_time(&mut self, t_s: f64) {
+        let n = self.sim.history().step_at(t_s);
+        self.scrub_to_step(n);
+    }
+
+    /// Move the scrubbed instant by `steps` controller steps (from the live end when live).
+    pub fn scrub_by(&mut self, steps: i64) {
+        let now = self.scrub.unwrap_or_else(|| self.sim.history().steps());
+        let n = (now as i64 + steps).max(0) as u64;
+        self.scrub_to_step(n);
+    }
+
+    /// Back to the live flight.
+    pub fn go_live(&mut self) {
+        self.scrub = None;
+        self.replay = None;
+    }
+
+    /// Replay the recording from the shown instant at `speed` × real time (negative:
+    /// backwards), without re-simulating.
+    pub fn start_replay(&mut self, speed: f64) {
+        if !speed.is_finite() || speed == 0.0 {
+            return;
+        }
+        let from = self.scrub.unwrap_or(0);
+        self.scrub = Some(from);
+        self.replay_pos_s = from as f64 * self.sim.period();
+        self.replay = Some(speed);
+    }
+
+    fn advance_replay(&mut self, real_dt_s: f64) {
+        let Some(speed) = self.replay else {
+            return;
+        };
+        let dt = if real_dt_s.is_finite() {
+            real_dt_s.clamp(0.0, MAX_FRAME_DT_S)
+        } else {
+            0.0
+        };
+        let end = self.sim.time();
+        self.replay_pos_s = (self.replay_pos_s + speed * dt).clamp(0.0, end);
+        self.scrub = Some(self.sim.history().step_at(self.replay_pos_s));
+        if self.replay_pos_s <= 0.0 || self.replay_pos_s >= end {
+            self.replay = None;
+        }
+    }
+
+    /// "Fly from here": restart from the scrubbed instant with the values now in the
+    /// panel (the flight is re-simulated exactly up to there); the old flight stays in the
+    /// run history.
+    pub fn fly_from_here(&mut self) {
+        let Some(step) = self.scrub else {
+            self.say("scrub to a time first", true);
+            return;
+        };
+        let old = self.sim.flight();
+        let then = Applied::of(&old.scenario_at(step));
+        let lines = live_lines(&then, &Applied::of(&self.edited));
+        let changes = if lines.is_empty() {
+            Vec::new()
+        } else {
+            vec![Action::Set(lines)]
+        };
+        let flight = old.fly_from(step, changes);
+        let t = step as f64 * self.sim.period();
+        match self.restart_flight(flight) {
+            Ok(()) => {
+                self.flight_generation += 1;
+                self.applied = Applied::of(&self.edited);
+                self.sim.send(Command::RunUntil(t));
+                self.target_s = t;
+                self.playing = false;
+                self.sim.wait_idle(self.step_budget);
+                self.say(format!("flying from t = {t:.3} s"), false);
+            }
+            Err(e) => self.say(format!("cannot fly from here: {e}"), true),
+        }
     }
 
     /// Play or pause.
     pub fn toggle_play(&mut self) {
         self.playing = !self.playing;
+        if !self.playing && !self.paced {
+            // Hold where the flight is: drop what was asked but not flown yet.
+            self.sim.send(Command::Play(false));
+            self.sim.wait_idle(self.step_budget);
+            self.target_s = self.sim.time();
+        }
     }
 
     /// Pause and advance exactly one controller period.
     pub fn single_step(&mut self) {
         self.playing = false;
         self.apply_live();
-        self.sim.step();
+        self.sim.send(Command::Step);
+        self.sim.wait_idle(Duration::from_secs(10));
+        self.target_s = self.sim.time();
+        self.sent_play = Some((false, self.time_scale));
     }
 
     /// Restart the flight from the edited scenario (gains and disturbances kept).
     pub fn reset_flight(&mut self) {
-        match Simulation::new(&self.edited) {
-            Ok(sim) => {
-                self.sim = sim;
+        let edited = self.edited.clone();
+        let gains_changed = self.sim.scenario().controller != edited.controller;
+        match self.restart(&edited) {
+            Ok(()) => {
+                if gains_changed && !self.runs.is_empty() {
+                    self.pinned = Some(self.runs.len() - 1);
+                }
                 self.flight_generation += 1;
                 self.applied = Applied::of(&self.edited);
-                self.accumulator_s = 0.0;
                 self.plots_frozen_at = None;
                 self.changed_after_flight = false;
             }
@@ -363,20 +667,18 @@ impl AppState {
 
     /// Fly another scenario (camera re-framed, flight restarted).
     pub fn set_scenario(&mut self, scenario: Scenario) {
-        match Simulation::new(&scenario) {
-            Ok(sim) => {
+        match self.restart(&scenario) {
+            Ok(()) => {
                 self.reframe = true;
-                self.sim = sim;
                 self.flight_generation += 1;
                 self.applied = Applied::of(&scenario);
                 self.loaded = scenario.clone();
                 self.edited = scenario;
-                self.accumulator_s = 0.0;
                 self.plots_frozen_at = None;
                 self.field_text.clear();
                 self.say(format!("loaded {}", self.loaded.origin), false);
             }
-            Err(e) => self.say(e.to_string(), true),
+            Err(e) => self.say(e, true),
         }
     }
 
@@ -438,26 +740,27 @@ impl AppState {
         }
     }
 
-    /// Push changed gains, controller law, model error and wind into the flight.
+    /// Send changed gains, controller law, model error and wind to the flight, as one
+    /// event at the current step (recorded in the flight, so the session replays).
     pub fn apply_live(&mut self) {
         let now = Applied::of(&self.edited);
         if now == self.applied {
+            if let Some(e) = self.sim.take_error() {
+                self.say(format!("change refused: {e}"), true);
+            }
             return;
         }
         if self.sim.is_finished() {
             self.changed_after_flight = true;
         }
-        let c = &self.edited.controller;
-        let ctl = self.sim.controller_mut();
-        ctl.kind = c.kind;
-        ctl.gains = c.gains();
-        ctl.feedforward = c.feedforward;
-        ctl.integral_limit = c.integral_limit;
-        if now.model_error != self.applied.model_error {
-            self.sim.set_model_error(now.model_error);
-        }
-        if now.wind != self.applied.wind {
-            self.sim.set_wind(self.edited.sim.wind_model());
+        let lines = live_lines(&self.applied, &now);
+        if !lines.is_empty() {
+            self.sim.send(Command::Event(Action::Set(lines)));
+            self.sim.set_controller_view(self.edited.controller());
+            if !self.paced {
+                self.sim
+                    .wait_taken(self.step_budget.max(Duration::from_millis(100)));
+            }
         }
         self.applied = now;
     }
@@ -585,6 +888,14 @@ mod tests {
         }
         assert!((f.mean_ms().unwrap() - 20.0).abs() < 1e-9);
         assert_eq!(f.frames, 16);
+        // One slow frame in 100: the max sees it, p99 of 100 intervals does not.
+        for k in 0..90 {
+            t += Duration::from_millis(if k == 40 { 70 } else { 20 });
+            f.tick(t);
+        }
+        assert!((f.max_ms().unwrap() - 70.0).abs() < 1e-6);
+        assert!((f.quantile_ms(0.99).unwrap() - 20.0).abs() < 0.11);
+        assert!((f.quantile_ms(1.0).unwrap() - 70.0).abs() < 1e-6);
         assert!(f.fps() > 1.0);
     }
 }
