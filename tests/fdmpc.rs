@@ -96,7 +96,8 @@ fn rk4_jacobians_match_central_differences_at_an_aggressive_state() {
             };
             worst = worst.max((fd - an).norm() / (1.0 + fd.norm()));
         }
-        assert!(worst < 1e-7, "h {h}: worst relative column error {worst:e}");
+        // Measured: 9.9e-11 (h = 0.05 s) and 4.6e-10 (h = 0.2 s).
+        assert!(worst < 4e-9, "h {h}: worst relative column error {worst:e}");
     }
 }
 

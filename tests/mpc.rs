@@ -186,7 +186,9 @@ fn trap_is_escaped_with_the_guidance() {
     let mut pl = planner_for(&sc);
     let f = fly_planner_only(&mut pl, 0.02, 90.0);
     assert_eq!(f.progress, Progress::Reached, "{:?}", pl.stats());
-    assert!(min_clearance(&f.samples, &world, 0.5) >= -1e-3);
+    // Measured +0.0100 m: the plan keeps its 0.01 m constraint margin between knots too.
+    let clear = min_clearance(&f.samples, &world, 0.5);
+    assert!(clear >= 0.005, "clearance {clear} m");
     // Without the guidance it stays stuck in the cup.
     let mut stuck = MpcPlanner::new(
         PlannerConfig {
