@@ -307,13 +307,19 @@ impl Staging {
 
     /// Move every staged output into place. Checks for an interrupt first (an interrupted
     /// command commits nothing). The renames run last, one after the other; each is atomic.
-    pub fn commit(mut self) -> std::io::Result<()> {
+    pub fn commit(self) -> std::io::Result<()> {
         if interrupted() {
             return Err(std::io::Error::new(
                 std::io::ErrorKind::Interrupted,
                 "interrupted; no output written",
             ));
         }
+        self.commit_even_if_interrupted()
+    }
+
+    /// [`Staging::commit`] without the interrupt check, for the outputs a command writes on
+    /// purpose after an interrupt (a sweep's finished flights).
+    pub fn commit_even_if_interrupted(mut self) -> std::io::Result<()> {
         while !self.items.is_empty() {
             let s = &self.items[0];
             if s.is_dir && s.dest.is_dir() {

@@ -374,8 +374,12 @@ fn a_flight_that_overflows_is_a_diverged_flight_with_finite_figures() {
     assert_eq!(v["diverged"], true);
     assert_eq!(v["stop_reason"], "non_finite");
     for (k, x) in v.as_object().unwrap() {
-        // Only the "when" figures may be absent (never reached, never collided).
-        if !matches!(k.as_str(), "time_to_goal_s" | "first_collision_s") {
+        // Only the "when" figures may be absent (never reached, never arrived, never
+        // collided), and the average speed up to an arrival that never came.
+        if !matches!(
+            k.as_str(),
+            "time_to_goal_s" | "first_collision_s" | "arrival_time_s" | "average_speed_mps"
+        ) {
             assert!(!x.is_null(), "{k} is null");
         }
     }

@@ -275,7 +275,10 @@ fn check(input: &Input) -> Result<(), TestCaseError> {
         let json = serde_json::to_value(&sum).unwrap();
         for (k, v) in json.as_object().unwrap() {
             prop_assert!(
-                !v.is_null() || k.ends_with("_s") || k == "planner_stop_reason",
+                !v.is_null()
+                    || k.ends_with("_s")
+                    || k == "planner_stop_reason"
+                    || k == "average_speed_mps",
                 "summary {k} is null"
             );
         }

@@ -306,7 +306,8 @@ fn cells_are_the_flights_squat_run_flies() {
                 r[kc]
             );
         }
-        diverged += usize::from(v["diverged"].as_bool().unwrap());
+        // Diverged, or ended against the floor or the walls first (they are solid).
+        diverged += usize::from(v["diverged"].as_bool().unwrap() || v["collided"] == true);
     }
     // Seed 001's λ = K = 20 diverges; a fast attitude loop does not: the sweep sees both.
     assert!(

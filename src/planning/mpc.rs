@@ -663,6 +663,7 @@ impl MpcPlanner {
             None => FlownPlan::Integrator(Plan::hold(0.0, start)),
         };
         let n_obs = world.obstacles.len();
+        let bounds = margined_bounds(lo, hi, cfg.constraint_margin_m, &[start, goal]);
         Ok(Self {
             cfg,
             world: world.clone(),
@@ -672,7 +673,7 @@ impl MpcPlanner {
             tube_shrunk: 0,
             inflated,
             known: vec![false; n_obs],
-            bounds: (lo, hi),
+            bounds,
             goal,
             plans: VecDeque::from([first]),
             quad_model,
@@ -714,7 +715,7 @@ impl MpcPlanner {
                 tube.radius_m
             )));
         }
-        self.bounds = (lo, hi);
+        self.bounds = margined_bounds(lo, hi, self.cfg.constraint_margin_m, &[start, self.goal]);
         // Actuator limits: plans leave the thrust the disturbance rejection needs.
         if let Some((a_h, a_z)) = tube.max_acceleration_mps2 {
             let a_z = a_z.min(self.cfg.vertical_acceleration_mps2()).max(1e-3);
@@ -1350,6 +1351,26 @@ pub fn benchmark_problem_a() -> (PlannerConfig, World, Vector3<f64>, Vector3<f64
         Vector3::new(10.0, 0.0, 1.0),
         0.25,
     )
+}
+
+/// The flight bounds the plans keep: `lo`..`hi` (already shrunk by the collision radius and
+/// any tube) shrunk by the constraint margin too, as the obstacles are, so a plan that rides
+/// a bound never puts the flown vehicle's sphere past it; never so far that one of `keep_in`
+/// (the start, the goal) falls outside.
+fn margined_bounds(
+    lo: Vector3<f64>,
+    hi: Vector3<f64>,
+    margin_m: f64,
+    keep_in: &[Vector3<f64>],
+) -> (Vector3<f64>, Vector3<f64>) {
+    let (mut lo_m, mut hi_m) = (lo.add_scalar(margin_m), hi.add_scalar(-margin_m));
+    for i in 0..3 {
+        for p in keep_in {
+            lo_m[i] = lo_m[i].min(p[i]).max(lo[i]);
+            hi_m[i] = hi_m[i].max(p[i]).min(hi[i]);
+        }
+    }
+    (lo_m, hi_m)
 }
 
 #[cfg(test)]

@@ -375,10 +375,17 @@ fn write_sweep_outputs(
     asked: usize,
 ) -> Result<SweepReport, CliError> {
     let plan = &prepared.plan;
-    crate::util::write_atomic(&args.out, |w| {
-        write_csv(w, plan, &prepared.columns, records)
-    })
-    .map_err(|e| CliError::Failed(format!("{}: cannot write CSV: {e}", args.out.display())))?;
+    // Both outputs are staged and moved into place together, after an interrupt too (the
+    // flights finished so far are the point of a partial sweep).
+    let mut staging = crate::util::Staging::new();
+    let failed = |path: &std::path::Path, what: &str, e: std::io::Error| {
+        CliError::Failed(format!("{}: cannot write {what}: {e}", path.display()))
+    };
+    let csv_tmp = staging
+        .file(&args.out)
+        .map_err(|e| failed(&args.out, "CSV", e))?;
+    crate::util::write_file(&csv_tmp, |w| write_csv(w, plan, &prepared.columns, records))
+        .map_err(|e| failed(&args.out, "CSV", e))?;
     let stats = point_stats(plan, records, &args.metric);
     if let Some(path) = &args.json {
         let best = best_point(&stats, &args.metric).map(|p| p.grid_point);
@@ -397,9 +404,13 @@ fn write_sweep_outputs(
         });
         let text =
             serde_json::to_string_pretty(&doc).map_err(|e| CliError::Failed(e.to_string()))?;
-        crate::util::write_atomic(path, |w| w.write_all(text.as_bytes()))
-            .map_err(|e| CliError::Failed(format!("{}: cannot write JSON: {e}", path.display())))?;
+        let tmp = staging.file(path).map_err(|e| failed(path, "JSON", e))?;
+        crate::util::write_file(&tmp, |w| w.write_all(text.as_bytes()))
+            .map_err(|e| failed(path, "JSON", e))?;
     }
+    staging
+        .commit_even_if_interrupted()
+        .map_err(|e| failed(&args.out, "outputs", e))?;
     Ok(SweepReport {
         flown: records.len(),
         asked,
