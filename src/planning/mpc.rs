@@ -663,7 +663,6 @@ impl MpcPlanner {
             None => FlownPlan::Integrator(Plan::hold(0.0, start)),
         };
         let n_obs = world.obstacles.len();
-        let bounds = margined_bounds(lo, hi, cfg.constraint_margin_m, &[start, goal]);
         Ok(Self {
             cfg,
             world: world.clone(),
@@ -673,7 +672,7 @@ impl MpcPlanner {
             tube_shrunk: 0,
             inflated,
             known: vec![false; n_obs],
-            bounds,
+            bounds: (lo, hi),
             goal,
             plans: VecDeque::from([first]),
             quad_model,
@@ -715,7 +714,7 @@ impl MpcPlanner {
                 tube.radius_m
             )));
         }
-        self.bounds = margined_bounds(lo, hi, self.cfg.constraint_margin_m, &[start, self.goal]);
+        self.bounds = (lo, hi);
         // Actuator limits: plans leave the thrust the disturbance rejection needs.
         if let Some((a_h, a_z)) = tube.max_acceleration_mps2 {
             let a_z = a_z.min(self.cfg.vertical_acceleration_mps2()).max(1e-3);
@@ -895,6 +894,13 @@ impl MpcPlanner {
         };
         let clock = Instant::now();
         // (plan, QPs, interior-point iterations) or a failure.
+        // The bounds keep the constraint margin, as the obstacles do.
+        let bounds = margined_bounds(
+            self.bounds.0,
+            self.bounds.1,
+            self.cfg.constraint_margin_m,
+            &[x0.p, goal],
+        );
         let result: Result<(FlownPlan, usize, usize), SolveFailure> = match &self.quad_model {
             None => {
                 let prob = LocalProblem {
@@ -903,7 +909,7 @@ impl MpcPlanner {
                     goal,
                     obstacles,
                     radius_m: keep_out,
-                    bounds: self.bounds,
+                    bounds,
                     ball,
                 };
                 let held;
@@ -931,7 +937,7 @@ impl MpcPlanner {
                     goal,
                     obstacles,
                     radius_m: keep_out,
-                    bounds: self.bounds,
+                    bounds,
                     ball,
                 };
                 // Warm start: the current plan, shifted to the new start.
