@@ -62,6 +62,7 @@ fn synthetic_scene() -> Scene {
         thrust_n: 5.0,
         mass_kg: 0.5,
         gravity_mps2: 9.81,
+        collision_radius_m: 0.3,
     });
     s.polylines.push(Polyline {
         points: (0..50)
@@ -405,6 +406,24 @@ fn overlay_tick_labels_are_there_at_1280x720_and_960x540() {
     for size in [[1280, 720], [960, 540]] {
         let img = still("warehouse", 12.0, size, CameraMode::Fixed, true);
         check_golden(&format!("warehouse_overlay_{}x{}", size[0], size[1]), &img);
+        // The attitude indicator under the HUD: sky and ground of the artificial horizon
+        // (nearly level at t = 12 s: about half each).
+        let count = |rgb: [i32; 3]| {
+            (0..size[0] / 4)
+                .flat_map(|x| (0..size[1] / 3).map(move |y| (x, y)))
+                .filter(|&(x, y)| {
+                    let p = img.get_pixel(x, y);
+                    (0..3).all(|c| (p[c] as i32 - rgb[c]).abs() < 12)
+                })
+                .count()
+        };
+        let (sky, ground) = (count([90, 160, 230]), count([150, 105, 60]));
+        assert!(
+            sky > 300 && ground > 300,
+            "{size:?}: sky {sky} px, ground {ground} px"
+        );
+        let ratio = sky as f64 / ground as f64;
+        assert!((0.6..1.6).contains(&ratio), "{size:?}: sky/ground {ratio}");
         // The plots column, as `overlay_layout` places it (points → pixels).
         let ppp = (size[1] as f32 / 540.0).clamp(0.6, 2.0);
         let w_pts = size[0] as f32 / ppp;

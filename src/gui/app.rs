@@ -206,6 +206,10 @@ fn scene_options(state: &AppState) -> SceneOptions {
     SceneOptions {
         see_through: state.see_through,
         trail: state.trail,
+        vehicle_scale: state.vehicle_scale,
+        show_collision_sphere: state.show_collision_sphere,
+        // Following the drone, whatever stands in front of it goes see-through.
+        see_through_occluders: state.follow,
         ..SceneOptions::default()
     }
 }

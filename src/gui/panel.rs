@@ -428,7 +428,8 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
 
     section(ui, "View");
     ui.horizontal(|ui| {
-        ui.checkbox(&mut state.follow, "follow drone");
+        ui.checkbox(&mut state.follow, "follow drone")
+            .on_hover_text("follow the drone; obstacles in front of it are drawn see-through");
         if ui.button("Reset view").clicked() {
             state.reset_view();
         }
@@ -440,6 +441,26 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
     });
     ui.checkbox(&mut state.see_through, "see-through obstacles");
     ui.checkbox(&mut state.show_loops, "Loops panel (poles, verdict, step)");
+    ui.horizontal(|ui| {
+        ui.label("vehicle drawn");
+        let current = crate::render::VehicleScale::ALL
+            .iter()
+            .find(|(v, _)| *v == state.vehicle_scale)
+            .map_or("", |(_, l)| l);
+        egui::ComboBox::from_id_salt("squat-vehicle-scale")
+            .selected_text(current)
+            .show_ui(ui, |ui| {
+                for (v, label) in crate::render::VehicleScale::ALL {
+                    ui.selectable_value(&mut state.vehicle_scale, v, label);
+                }
+            })
+            .response
+            .on_hover_text("display scale of the vehicle model only: the physics and the collision sphere keep their true size");
+    });
+    ui.checkbox(
+        &mut state.show_collision_sphere,
+        "collision sphere (true size)",
+    );
     ui.horizontal(|ui| {
         ui.checkbox(&mut state.auto_render_scale, "auto");
         ui.add_enabled(

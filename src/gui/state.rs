@@ -212,6 +212,10 @@ pub struct AppState {
     pub changed_after_flight: bool,
     /// Show the Loops panel (poles, verdict, step response) over the 3-D view.
     pub show_loops: bool,
+    /// Display scale of the vehicle model.
+    pub vehicle_scale: crate::render::VehicleScale,
+    /// Draw the collision sphere.
+    pub show_collision_sphere: bool,
     applied: Applied,
 }
 
@@ -279,6 +283,8 @@ impl AppState {
             widget_rects: BTreeMap::new(),
             changed_after_flight: false,
             show_loops: true,
+            vehicle_scale: crate::render::VehicleScale::Auto,
+            show_collision_sphere: false,
         })
     }
 

@@ -20,5 +20,8 @@ mod scene_from_sim;
 pub use camera::Camera;
 pub use offscreen::{OFFSCREEN_FORMAT, OffscreenRenderer, RenderError};
 pub use renderer::SceneRenderer;
-pub use scene::{DronePose, Marker, Polyline, Rgba, Scene, SceneObstacle, SensingSphere, palette};
+pub use scene::{
+    AUTO_VEHICLE_PX, DronePose, Marker, Polyline, Rgba, Scene, SceneObstacle, SensingSphere,
+    VehicleScale, palette,
+};
 pub use scene_from_sim::{SceneBuilder, SceneOptions, TrailColoring, hud_from_sim, trail};

@@ -49,6 +49,12 @@ pub struct Hud {
     pub solver_status: String,
     /// Whether the vehicle has collided.
     pub collided: bool,
+    /// Roll of the vehicle (about body x, ZYX Euler angles), rad.
+    pub roll_rad: f64,
+    /// Pitch of the vehicle, rad.
+    pub pitch_rad: f64,
+    /// Applied thrust over the maximum thrust, 0–1.
+    pub thrust_fraction: f64,
 }
 
 /// At most this many points per plotted line (the minimum and maximum of half as many
@@ -479,6 +485,111 @@ pub fn hud(ui: &mut egui::Ui, h: &Hud) {
                 .color(egui::Color32::from_rgb(230, 20, 20)),
         );
     }
+    attitude_indicator(ui, h.roll_rad, h.pitch_rad, h.thrust_fraction);
+}
+
+/// Clip the convex polygon `poly` to the half-plane `n·(p − c) ≥ 0`.
+fn clip_half_plane(poly: &[egui::Pos2], c: egui::Pos2, n: egui::Vec2) -> Vec<egui::Pos2> {
+    let d = |p: egui::Pos2| n.dot(p - c);
+    let mut out = Vec::with_capacity(poly.len() + 2);
+    for (i, &a) in poly.iter().enumerate() {
+        let b = poly[(i + 1) % poly.len()];
+        let (da, db) = (d(a), d(b));
+        if da >= 0.0 {
+            out.push(a);
+        }
+        if (da >= 0.0) != (db >= 0.0) {
+            let t = da / (da - db);
+            out.push(a + (b - a) * t);
+        }
+    }
+    out
+}
+
+/// An artificial horizon (sky above, ground below; the horizon turns with roll and moves
+/// with pitch, 45° of pitch = the radius) with a thrust bar (fraction of the maximum
+/// thrust) beside it, 64 points high.
+pub fn attitude_indicator(ui: &mut egui::Ui, roll_rad: f64, pitch_rad: f64, thrust_fraction: f64) {
+    let size = egui::vec2(96.0, 64.0);
+    let (rect, _) = ui.allocate_exact_size(size, egui::Sense::hover());
+    let painter = ui.painter_at(rect);
+    let r = 30.0;
+    let c = rect.left_center() + egui::vec2(r + 2.0, 0.0);
+    let circle: Vec<egui::Pos2> = (0..48)
+        .map(|i| {
+            let a = i as f32 / 48.0 * std::f32::consts::TAU;
+            c + egui::vec2(a.cos(), a.sin()) * r
+        })
+        .collect();
+    let ground = egui::Color32::from_rgb(150, 105, 60);
+    let sky = egui::Color32::from_rgb(90, 160, 230);
+    painter.add(egui::Shape::convex_polygon(
+        circle.clone(),
+        ground,
+        egui::Stroke::NONE,
+    ));
+    let (roll, pitch) = (
+        if roll_rad.is_finite() {
+            roll_rad as f32
+        } else {
+            0.0
+        },
+        if pitch_rad.is_finite() {
+            pitch_rad as f32
+        } else {
+            0.0
+        },
+    );
+    // Screen y points down; "up" of the horizon turns by −roll, nose-up pitch lowers it.
+    let up = egui::vec2(roll.sin(), -roll.cos());
+    let offset = (pitch / std::f32::consts::FRAC_PI_4).clamp(-1.2, 1.2) * r;
+    let on_line = c - up * offset;
+    let sky_poly = clip_half_plane(&circle, on_line, up);
+    if sky_poly.len() >= 3 {
+        painter.add(egui::Shape::convex_polygon(
+            sky_poly,
+            sky,
+            egui::Stroke::NONE,
+        ));
+    }
+    let along = egui::vec2(-up.y, up.x);
+    painter.line_segment(
+        [on_line - along * r, on_line + along * r],
+        egui::Stroke::new(1.5, egui::Color32::WHITE),
+    );
+    // The aircraft symbol stays level with the screen.
+    let black = egui::Stroke::new(2.0, egui::Color32::BLACK);
+    painter.line_segment([c - egui::vec2(14.0, 0.0), c - egui::vec2(4.0, 0.0)], black);
+    painter.line_segment([c + egui::vec2(4.0, 0.0), c + egui::vec2(14.0, 0.0)], black);
+    painter.circle_stroke(c, r, egui::Stroke::new(1.0, egui::Color32::DARK_GRAY));
+    // Thrust bar.
+    let f = if thrust_fraction.is_finite() {
+        thrust_fraction.clamp(0.0, 1.0) as f32
+    } else {
+        0.0
+    };
+    let bar = egui::Rect::from_min_max(
+        egui::pos2(c.x + r + 10.0, rect.top() + 4.0),
+        egui::pos2(c.x + r + 20.0, rect.bottom() - 14.0),
+    );
+    painter.rect_stroke(
+        bar,
+        0.0,
+        egui::Stroke::new(1.0, egui::Color32::DARK_GRAY),
+        egui::StrokeKind::Inside,
+    );
+    let filled = egui::Rect::from_min_max(
+        egui::pos2(bar.left(), bar.bottom() - bar.height() * f),
+        bar.max,
+    );
+    painter.rect_filled(filled, 0.0, egui::Color32::from_rgb(240, 130, 20));
+    painter.text(
+        egui::pos2(bar.center().x, rect.bottom() - 1.0),
+        egui::Align2::CENTER_BOTTOM,
+        format!("T {:.0}%", f * 100.0),
+        egui::FontId::proportional(10.0),
+        egui::Color32::DARK_GRAY,
+    );
 }
 
 /// The layout the exporter uses: the HUD in the top-left corner and the four plots in a

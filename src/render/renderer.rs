@@ -746,8 +746,14 @@ impl SceneRenderer {
             }
         }
 
-        // Obstacles.
+        // Obstacles. Those between the camera and the vehicle go translucent when asked.
+        let target = scene
+            .drone
+            .as_ref()
+            .map(|d| d.p)
+            .filter(|_| scene.see_through_occluders);
         for so in &scene.obstacles {
+            let occludes = target.is_some_and(|t| segment_hits(&so.obstacle, &eye, &t));
             let base = if so.known {
                 palette::OBSTACLE
             } else {
@@ -755,7 +761,7 @@ impl SceneRenderer {
             };
             let alpha = if !so.known {
                 UNKNOWN_ALPHA
-            } else if scene.see_through {
+            } else if scene.see_through || occludes {
                 SEE_THROUGH_ALPHA
             } else {
                 1.0
@@ -821,7 +827,7 @@ impl SceneRenderer {
 
         // Vehicle.
         if let Some(d) = &scene.drone {
-            self.push_drone(d, camera, size_px, scene.collided, &eye);
+            self.push_drone(d, camera, size_px, scene, &eye);
         }
 
         // Sensing range.
@@ -843,11 +849,20 @@ impl SceneRenderer {
         d: &super::scene::DronePose,
         camera: &Camera,
         size_px: [u32; 2],
-        collided: bool,
+        scene: &Scene,
         eye: &Vector3<f64>,
     ) {
+        let collided = scene.collided;
         if !d.p.iter().all(|x| x.is_finite()) {
             return;
+        }
+        if scene.show_collision_sphere && d.collision_radius_m > 0.0 {
+            let model = trs(
+                &d.p,
+                &Matrix3::identity(),
+                &Vector3::repeat(d.collision_radius_m),
+            );
+            self.push_translucent(MeshKind::Sphere, &model, palette::COLLISION_SPHERE, eye);
         }
         // Never draw the model smaller than a few pixels: scale the arm up when far away.
         let px_per_m = {
@@ -856,7 +871,9 @@ impl SceneRenderer {
             h / (2.0 * dist * (camera.fov_y * 0.5).tan())
         };
         let min_arm_px = (0.02 * size_px[1] as f64).clamp(4.0, 14.0);
-        let arm = d.arm_length_m.max(1e-3).max(min_arm_px / px_per_m);
+        let arm = scene
+            .vehicle_scale
+            .drawn_arm(d.arm_length_m, px_per_m, min_arm_px);
         let rot: Matrix3<f64> = *d.q.to_rotation_matrix().matrix();
         let body_model =
             |local_center: Vector3<f64>, local_rot: Matrix3<f64>, scale: Vector3<f64>| {
@@ -1031,6 +1048,16 @@ fn srgb_to_linear(c: f32) -> f32 {
     }
 }
 
+/// Whether the segment from `a` to `b` passes through `o` (sampled every 1/64 of its
+/// length, the last 5 % next to the vehicle left out so the obstacle the vehicle touches
+/// stays opaque).
+fn segment_hits(o: &crate::world::Obstacle, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
+    (0..61).any(|i| {
+        let p = a + (b - a) * (i as f64 / 64.0);
+        o.signed_distance(&p) < 0.0
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1052,5 +1079,20 @@ mod tests {
         ] {
             assert!((axis_rotation(axis) * Vector3::z() - e).norm() < 1e-12);
         }
+    }
+
+    #[test]
+    fn segment_hits_finds_the_occluder_only() {
+        use crate::world::{Obstacle, Shape};
+        let wall = Obstacle {
+            center: Vector3::new(5.0, 0.0, 0.0),
+            shape: Shape::Box {
+                half_extents: Vector3::new(0.5, 2.0, 2.0),
+            },
+        };
+        let eye = Vector3::new(0.0, 0.0, 0.0);
+        assert!(segment_hits(&wall, &eye, &Vector3::new(10.0, 0.0, 0.0)));
+        assert!(!segment_hits(&wall, &eye, &Vector3::new(10.0, 9.0, 0.0)));
+        assert!(!segment_hits(&wall, &eye, &Vector3::new(3.0, 0.0, 0.0)));
     }
 }

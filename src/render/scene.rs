@@ -34,6 +34,51 @@ pub struct DronePose {
     pub mass_kg: f64,
     /// Gravity magnitude, m/s²: the thrust arrow is one arm long per `m g` of thrust.
     pub gravity_mps2: f64,
+    /// Radius of the collision sphere, m (drawn at true size when asked).
+    pub collision_radius_m: f64,
+}
+
+/// How large the vehicle model is drawn: a display scale only, the physics and the
+/// collision sphere keep their true size.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum VehicleScale {
+    /// True size (never below a few pixels).
+    #[default]
+    True,
+    /// Twice the true size.
+    Double,
+    /// Four times the true size.
+    Quadruple,
+    /// At least [`AUTO_VEHICLE_PX`] pixels across on screen, true size when larger.
+    Auto,
+}
+
+/// What [`VehicleScale::Auto`] keeps the vehicle at least as wide as, pixels.
+pub const AUTO_VEHICLE_PX: f64 = 40.0;
+
+impl VehicleScale {
+    /// Every choice, in menu order, with its label.
+    pub const ALL: [(VehicleScale, &'static str); 4] = [
+        (VehicleScale::True, "1× (true size)"),
+        (VehicleScale::Double, "2×"),
+        (VehicleScale::Quadruple, "4×"),
+        (VehicleScale::Auto, "auto (≥ 40 px)"),
+    ];
+
+    /// Arm length to draw, m, for a true arm of `arm_m` shown at `px_per_m` pixels per
+    /// metre; `min_px` is the floor every scale keeps (a few pixels).
+    pub fn drawn_arm(self, arm_m: f64, px_per_m: f64, min_px: f64) -> f64 {
+        let arm = arm_m.max(1e-3);
+        let ppm = px_per_m.max(1e-9);
+        let scaled = match self {
+            VehicleScale::True => arm,
+            VehicleScale::Double => 2.0 * arm,
+            VehicleScale::Quadruple => 4.0 * arm,
+            // Across the rotors the model is about 2.6 arms wide.
+            VehicleScale::Auto => arm.max(AUTO_VEHICLE_PX / 2.6 / ppm),
+        };
+        scaled.max(min_px / ppm)
+    }
 }
 
 /// A polyline drawn as a ribbon of constant screen-space width.
@@ -92,6 +137,12 @@ pub struct Scene {
     pub plan_knots: Vec<Vector3<f64>>,
     /// The vehicle has collided: drawn as a red halo around it.
     pub collided: bool,
+    /// Display scale of the vehicle model.
+    pub vehicle_scale: VehicleScale,
+    /// Draw the vehicle's collision sphere (true size, translucent).
+    pub show_collision_sphere: bool,
+    /// Draw the obstacles that stand between the camera and the vehicle translucent.
+    pub see_through_occluders: bool,
 }
 
 impl Scene {
@@ -108,6 +159,9 @@ impl Scene {
             sensing: None,
             plan_knots: Vec::new(),
             collided: false,
+            vehicle_scale: VehicleScale::True,
+            show_collision_sphere: false,
+            see_through_occluders: false,
         }
     }
 }
@@ -134,6 +188,8 @@ pub mod palette {
     pub const GUIDANCE: Rgba = [0.45, 0.45, 0.45, 0.8];
     /// Sensing sphere.
     pub const SENSING: Rgba = [0.35, 0.70, 1.0, 0.12];
+    /// The vehicle's collision sphere.
+    pub const COLLISION_SPHERE: Rgba = [0.95, 0.35, 0.30, 0.25];
     /// Collision halo.
     pub const COLLISION: Rgba = [1.0, 0.05, 0.05, 0.45];
 
@@ -161,5 +217,25 @@ pub mod palette {
             a[2] + (b[2] - a[2]) * f,
             1.0,
         ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn vehicle_scale_is_a_display_scale_with_an_auto_floor() {
+        // 0.1 m arm seen at 100 px/m: 10 px arm, ~26 px across.
+        let (arm, ppm, floor) = (0.1, 100.0, 4.0);
+        assert_eq!(VehicleScale::True.drawn_arm(arm, ppm, floor), 0.1);
+        assert_eq!(VehicleScale::Double.drawn_arm(arm, ppm, floor), 0.2);
+        assert_eq!(VehicleScale::Quadruple.drawn_arm(arm, ppm, floor), 0.4);
+        let auto = VehicleScale::Auto.drawn_arm(arm, ppm, floor);
+        assert!((auto * 2.6 * ppm - AUTO_VEHICLE_PX).abs() < 1e-9, "{auto}");
+        // Close up, auto is the true size.
+        assert_eq!(VehicleScale::Auto.drawn_arm(arm, 10_000.0, floor), 0.1);
+        // Far away every scale keeps the few-pixel floor.
+        assert!((VehicleScale::True.drawn_arm(arm, 1.0, floor) - 4.0).abs() < 1e-12);
     }
 }

@@ -40,6 +40,12 @@ pub struct SceneOptions {
     pub show_plan: bool,
     /// Trail colouring.
     pub trail: TrailColoring,
+    /// Display scale of the vehicle model.
+    pub vehicle_scale: super::VehicleScale,
+    /// Draw the vehicle's collision sphere.
+    pub show_collision_sphere: bool,
+    /// Draw obstacles between the camera and the vehicle translucent.
+    pub see_through_occluders: bool,
 }
 
 impl Default for SceneOptions {
@@ -50,6 +56,9 @@ impl Default for SceneOptions {
             show_reference: true,
             show_plan: true,
             trail: TrailColoring::Speed,
+            vehicle_scale: super::VehicleScale::True,
+            show_collision_sphere: false,
+            see_through_occluders: false,
         }
     }
 }
@@ -104,6 +113,9 @@ impl SceneBuilder {
         let preview = sim.plan_preview();
         let mut scene = Scene::new(world.bounds_min, world.bounds_max);
         scene.see_through = opts.see_through;
+        scene.vehicle_scale = opts.vehicle_scale;
+        scene.show_collision_sphere = opts.show_collision_sphere;
+        scene.see_through_occluders = opts.see_through_occluders;
         scene.obstacles = world
             .obstacles
             .iter()
@@ -129,6 +141,7 @@ impl SceneBuilder {
             thrust_n: thrust,
             mass_kg: vehicle.mass_kg,
             gravity_mps2: vehicle.gravity_mps2,
+            collision_radius_m: vehicle.collision_radius_m,
         });
         scene.collided = sim.collided();
 
@@ -260,11 +273,16 @@ pub fn hud_from_sim(sim: &Simulation) -> Hud {
         },
         _ => "fixed trajectory".to_string(),
     };
+    let (roll, pitch, _) = sim.state().q.euler_angles();
+    let thrust = last.map_or(0.0, |s| s.input.thrust_n);
     Hud {
         t_s: sim.time(),
         speed_mps: sim.state().v.norm(),
         clearance_m: last.map_or(f64::INFINITY, |s| s.clearance_m),
         solver_status,
         collided: sim.collided(),
+        roll_rad: roll,
+        pitch_rad: pitch,
+        thrust_fraction: thrust / sim.vehicle().thrust_max_n.max(1e-9),
     }
 }
