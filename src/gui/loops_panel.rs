@@ -286,7 +286,8 @@ fn decade_marks(input: egui_plot::GridInput) -> Vec<egui_plot::GridMark> {
         .collect()
 }
 
-/// The panel in the bottom-left corner of the 3-D view `rect` (when shown).
+/// The panel in the bottom-right corner of the 3-D view `rect` (when shown): the default
+/// cameras look at the start from the bottom left, where the drone begins.
 pub fn overlay(ui: &egui::Ui, rect: egui::Rect, state: &mut AppState) {
     if !state.show_loops {
         return;
@@ -296,8 +297,8 @@ pub fn overlay(ui: &egui::Ui, rect: egui::Rect, state: &mut AppState) {
         .corner_radius(4.0)
         .inner_margin(6.0);
     let r = egui::Area::new(egui::Id::unique("squat-gui-loops"))
-        .pivot(egui::Align2::LEFT_BOTTOM)
-        .fixed_pos(rect.left_bottom() + egui::vec2(8.0, -8.0))
+        .pivot(egui::Align2::RIGHT_BOTTOM)
+        .fixed_pos(rect.right_bottom() + egui::vec2(-8.0, -8.0))
         .fade_in(false)
         .show(ui.ctx(), |ui| {
             frame.show(ui, |ui| {

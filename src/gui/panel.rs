@@ -362,8 +362,8 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
     let mut pct = state.edited.sim.model_error * 100.0;
     let spec = NumSpec {
         key: "model_error",
-        label: "model err %",
-        hint: "true mass and inertia = (1 + e) × what the controller assumes",
+        label: "model %",
+        hint: "model error e in %: true mass and inertia = (1 + e) × what the controller assumes",
         range: -50.0..=100.0,
         travel: None,
         warn: false,
@@ -380,11 +380,11 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
     }
     for (i, axis) in ["x", "y", "z"].into_iter().enumerate() {
         let key = format!("wind_{axis}");
-        let label = format!("wind {axis} [N]");
+        let label = format!("wind {axis}");
         let spec = NumSpec {
             key: &key,
             label: &label,
-            hint: "constant wind force, world frame, N (the vehicle weighs about 2.5 N)",
+            hint: "constant wind force along this world axis, N (the vehicle weighs about 2.5 N)",
             range: -3.0..=3.0,
             travel: None,
             warn: false,
