@@ -129,7 +129,8 @@ fn seed_sliding_preset_crashes_into_the_solid_floor_with_finite_numbers() {
             .is_some_and(|t| (t - sim.time()).abs() < 1e-9)
     );
     // It ends at the floor, not through it: below floor + radius by at most one step.
-    let floor = s.world.bounds_min[2] + s.vehicle.collision_radius;
+    let floor =
+        s.world.bounds_min[2] + s.vehicle.collision_radius - squat::sim::FLOOR_CONTACT_TOLERANCE_M;
     let z = sim.state().p.z;
     assert!(
         z < floor && z > floor - 0.05,

@@ -8,9 +8,9 @@
 //! The flight stops at its duration, on divergence (position error beyond
 //! `sim.divergence_limit`) or if the state stops being finite; a collision with an obstacle
 //! is recorded (and marked) but the flight goes on, since the sim models no contact. The
-//! floor is solid: a centre below `world.bounds_min.z + collision_radius` ends the flight
-//! as [`StopReason::Crashed`], a centre outside the bounds as [`StopReason::LeftBounds`];
-//! both count as a collision.
+//! floor is solid: a centre below `world.bounds_min.z + collision_radius` (by more than
+//! [`FLOOR_CONTACT_TOLERANCE_M`]) ends the flight as [`StopReason::Crashed`], a centre
+//! outside the bounds as [`StopReason::LeftBounds`]; both count as a collision.
 
 mod summary;
 mod telemetry;
@@ -26,6 +26,12 @@ use crate::planning::MpcPlanner;
 use crate::scenario::{Scenario, ScenarioError};
 use crate::trajectory::{FixedTrajectory, FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
 use crate::world::World;
+
+/// How far the collision sphere may dip into the floor before the flight counts as
+/// crashed, m: a graze, not a crash. The MPC keeps its plans in the bounds shrunk by the
+/// collision radius exactly, so a plan that rides the floor bound is tracked a millimetre
+/// or so into it.
+pub const FLOOR_CONTACT_TOLERANCE_M: f64 = 0.01;
 
 /// Why a flight ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
@@ -314,7 +320,8 @@ impl Simulation {
         self.agg.path_length_m += (next.p - self.state.p).norm();
         self.state = next;
         let err_now = (self.state.p - reference.p).norm();
-        let floor_z = self.world.bounds_min.z + self.nominal.collision_radius_m;
+        let floor_z =
+            self.world.bounds_min.z + self.nominal.collision_radius_m - FLOOR_CONTACT_TOLERANCE_M;
         if self.state.p.z < floor_z || !self.world.in_bounds(&self.state.p) {
             self.stop = if self.state.p.z < floor_z {
                 StopReason::Crashed
