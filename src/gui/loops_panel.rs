@@ -167,7 +167,10 @@ pub fn contents(ui: &mut egui::Ui, state: &mut AppState) {
         .iter()
         .map(|p| symlog(p.re.abs().max(p.im.abs())))
         .fold(1.0, f64::max);
+    // No plot backgrounds: on a software rasteriser every filled pixel costs, and the
+    // panel's own fill is behind them already.
     let plot = Plot::new("squat-loops-poles")
+        .show_background(false)
         .height(120.0)
         .width(WIDTH - 12.0)
         .allow_drag(false)
@@ -244,6 +247,8 @@ pub fn contents(ui: &mut egui::Ui, state: &mut AppState) {
         .collect();
     let t_end = step.t_s.last().copied().unwrap_or(1.0);
     let resp = Plot::new("squat-loops-step")
+        .show_background(false)
+        .show_grid(false)
         .height(80.0)
         .width(WIDTH - 12.0)
         .allow_drag(false)
