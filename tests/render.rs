@@ -161,6 +161,47 @@ fn synthetic_frame_shows_the_scene() {
 }
 
 #[test]
+fn obstacles_between_the_camera_and_the_drone_go_see_through_when_asked() {
+    let mut r = renderer();
+    let mut scene = synthetic_scene();
+    scene.obstacles.clear();
+    scene.vehicle_scale = squat::render::VehicleScale::Quadruple;
+    let cam = Camera::framing(&scene.bounds_min, &scene.bounds_max);
+    let d = scene.drone.unwrap();
+    // A box half way from the eye to the drone, hiding it.
+    let mid = (cam.eye() + d.p) * 0.5;
+    scene.obstacles.push(SceneObstacle {
+        obstacle: Obstacle {
+            center: mid,
+            shape: Shape::Box {
+                half_extents: Vector3::repeat(0.6),
+            },
+        },
+        known: true,
+    });
+    let size = [320, 180];
+    let at = cam.project(&d.p, size).unwrap();
+    // Bluish pixels (the rotors, even seen through a translucent orange box) near the
+    // drone; the box itself and the thrust arrow are orange.
+    let bluish = |img: &RgbaImage| {
+        let (cx, cy) = (at[0] as i64, at[1] as i64);
+        (cy - 14..cy + 14)
+            .flat_map(|y| (cx - 14..cx + 14).map(move |x| (x, y)))
+            .filter(|&(x, y)| {
+                let p = img.get_pixel(x.clamp(0, 319) as u32, y.clamp(0, 179) as u32);
+                p[2] as i32 > p[0] as i32 + 10
+            })
+            .count()
+    };
+    let hidden = r.render(&scene, &cam, size).unwrap();
+    scene.see_through_occluders = true;
+    let shown = r.render(&scene, &cam, size).unwrap();
+    let (h, s) = (bluish(&hidden), bluish(&shown));
+    assert!(h < 3, "the opaque box hides the rotors: {h} bluish px");
+    assert!(s >= 10, "the rotors show through the box: {s} bluish px");
+}
+
+#[test]
 fn synthetic_frame_is_deterministic_and_size_independent_of_history() {
     let mut r = renderer();
     let scene = synthetic_scene();
