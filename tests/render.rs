@@ -62,6 +62,7 @@ fn synthetic_scene() -> Scene {
         thrust_n: 5.0,
         mass_kg: 0.5,
         gravity_mps2: 9.81,
+        collision_radius_m: 0.3,
     });
     s.polylines.push(Polyline {
         points: (0..50)
@@ -157,6 +158,47 @@ fn synthetic_frame_shows_the_scene() {
         color_near(&img, goal, 4, srgb8(palette::GOAL), 70),
         "goal marker missing near {goal:?}"
     );
+}
+
+#[test]
+fn obstacles_between_the_camera_and_the_drone_go_see_through_when_asked() {
+    let mut r = renderer();
+    let mut scene = synthetic_scene();
+    scene.obstacles.clear();
+    scene.vehicle_scale = squat::render::VehicleScale::Quadruple;
+    let cam = Camera::framing(&scene.bounds_min, &scene.bounds_max);
+    let d = scene.drone.unwrap();
+    // A box half way from the eye to the drone, hiding it.
+    let mid = (cam.eye() + d.p) * 0.5;
+    scene.obstacles.push(SceneObstacle {
+        obstacle: Obstacle {
+            center: mid,
+            shape: Shape::Box {
+                half_extents: Vector3::repeat(0.6),
+            },
+        },
+        known: true,
+    });
+    let size = [320, 180];
+    let at = cam.project(&d.p, size).unwrap();
+    // Bluish pixels (the rotors, even seen through a translucent orange box) near the
+    // drone; the box itself and the thrust arrow are orange.
+    let bluish = |img: &RgbaImage| {
+        let (cx, cy) = (at[0] as i64, at[1] as i64);
+        (cy - 14..cy + 14)
+            .flat_map(|y| (cx - 14..cx + 14).map(move |x| (x, y)))
+            .filter(|&(x, y)| {
+                let p = img.get_pixel(x.clamp(0, 319) as u32, y.clamp(0, 179) as u32);
+                p[2] as i32 > p[0] as i32 + 10
+            })
+            .count()
+    };
+    let hidden = r.render(&scene, &cam, size).unwrap();
+    scene.see_through_occluders = true;
+    let shown = r.render(&scene, &cam, size).unwrap();
+    let (h, s) = (bluish(&hidden), bluish(&shown));
+    assert!(h < 3, "the opaque box hides the rotors: {h} bluish px");
+    assert!(s >= 10, "the rotors show through the box: {s} bluish px");
 }
 
 #[test]
@@ -405,6 +447,24 @@ fn overlay_tick_labels_are_there_at_1280x720_and_960x540() {
     for size in [[1280, 720], [960, 540]] {
         let img = still("warehouse", 12.0, size, CameraMode::Fixed, true);
         check_golden(&format!("warehouse_overlay_{}x{}", size[0], size[1]), &img);
+        // The attitude indicator under the HUD: sky and ground of the artificial horizon
+        // (nearly level at t = 12 s: about half each).
+        let count = |rgb: [i32; 3]| {
+            (0..size[0] / 4)
+                .flat_map(|x| (0..size[1] / 3).map(move |y| (x, y)))
+                .filter(|&(x, y)| {
+                    let p = img.get_pixel(x, y);
+                    (0..3).all(|c| (p[c] as i32 - rgb[c]).abs() < 12)
+                })
+                .count()
+        };
+        let (sky, ground) = (count([90, 160, 230]), count([150, 105, 60]));
+        assert!(
+            sky > 300 && ground > 300,
+            "{size:?}: sky {sky} px, ground {ground} px"
+        );
+        let ratio = sky as f64 / ground as f64;
+        assert!((0.6..1.6).contains(&ratio), "{size:?}: sky/ground {ratio}");
         // The plots column, as `overlay_layout` places it (points → pixels).
         let ppp = (size[1] as f32 / 540.0).clamp(0.6, 2.0);
         let w_pts = size[0] as f32 / ppp;

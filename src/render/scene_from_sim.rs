@@ -41,6 +41,12 @@ pub struct SceneOptions {
     pub show_plan: bool,
     /// Trail colouring.
     pub trail: TrailColoring,
+    /// Display scale of the vehicle model.
+    pub vehicle_scale: super::VehicleScale,
+    /// Draw the vehicle's collision sphere.
+    pub show_collision_sphere: bool,
+    /// Draw obstacles between the camera and the vehicle translucent.
+    pub see_through_occluders: bool,
 }
 
 impl Default for SceneOptions {
@@ -51,6 +57,9 @@ impl Default for SceneOptions {
             show_reference: true,
             show_plan: true,
             trail: TrailColoring::Speed,
+            vehicle_scale: super::VehicleScale::True,
+            show_collision_sphere: false,
+            see_through_occluders: false,
         }
     }
 }
@@ -111,6 +120,9 @@ impl SceneBuilder {
         let preview = frame.preview.as_deref();
         let mut scene = Scene::new(world.bounds_min, world.bounds_max);
         scene.see_through = opts.see_through;
+        scene.vehicle_scale = opts.vehicle_scale;
+        scene.show_collision_sphere = opts.show_collision_sphere;
+        scene.see_through_occluders = opts.see_through_occluders;
         scene.obstacles = world
             .obstacles
             .iter()
@@ -135,6 +147,7 @@ impl SceneBuilder {
             thrust_n: thrust,
             mass_kg: vehicle.mass_kg,
             gravity_mps2: vehicle.gravity_mps2,
+            collision_radius_m: vehicle.collision_radius_m,
         });
         scene.collided = frame.collided;
 
@@ -269,6 +282,7 @@ pub fn add_ghost(scene: &mut Scene, frame: &Frame<'_>) {
             .map_or(v.mass_kg * v.gravity_mps2, |s| s.input.thrust_n),
         mass_kg: v.mass_kg,
         gravity_mps2: v.gravity_mps2,
+        collision_radius_m: v.collision_radius_m,
     });
     let mut t = trail(frame.telemetry, TrailColoring::Plain);
     t.color = palette::GHOST_TRAIL;
@@ -310,12 +324,17 @@ pub fn hud_from_frame(frame: &Frame<'_>) -> Hud {
         (Some(_), Some(status)) => status.line(),
         _ => "fixed trajectory".to_string(),
     };
+    let (roll, pitch, _) = frame.state.q.euler_angles();
+    let thrust = last.map_or(0.0, |s| s.input.thrust_n);
     Hud {
         t_s: frame.t_s,
         speed_mps: frame.state.v.norm(),
         clearance_m: last.map_or(f64::INFINITY, |s| s.clearance_m),
         solver_status,
         collided: frame.collided,
+        roll_rad: roll,
+        pitch_rad: pitch,
+        thrust_fraction: thrust / frame.vehicle.thrust_max_n.max(1e-9),
     }
 }
 
