@@ -30,6 +30,8 @@ enum Command {
     Render(squat::export::RenderArgs),
     /// Fly a grid of scenario values × Monte Carlo samples in parallel; CSV, JSON, plot.
     Sweep(squat::study::cli::SweepArgs),
+    /// Tune scenario values (gains) by derivative-free optimisation; writes tuned.toml.
+    Tune(squat::study::cli::TuneArgs),
 }
 
 /// Options shared by every command that loads a scenario.
@@ -190,6 +192,9 @@ fn main() -> ExitCode {
         Some(Command::Run(args)) => run(&args),
         Some(Command::Sweep(args)) => {
             return squat::study::cli::exit_code(squat::study::cli::sweep(&args));
+        }
+        Some(Command::Tune(args)) => {
+            return squat::study::cli::exit_code(squat::study::cli::tune(&args));
         }
         Some(Command::Render(args)) => squat::export::run(&args).map_err(|e| format!("{e:#}")),
         Some(Command::Presets) => {
