@@ -32,6 +32,8 @@ enum Command {
     Sweep(squat::study::cli::SweepArgs),
     /// Tune scenario values (gains) by derivative-free optimisation; writes tuned.toml.
     Tune(squat::study::cli::TuneArgs),
+    /// Publication figure of `squat run --csv` telemetry: error, attitude, moment, thrust.
+    Plot(squat::study::telemetry_plot::PlotArgs),
 }
 
 /// Options shared by every command that loads a scenario.
@@ -195,6 +197,9 @@ fn main() -> ExitCode {
         }
         Some(Command::Tune(args)) => {
             return squat::study::cli::exit_code(squat::study::cli::tune(&args));
+        }
+        Some(Command::Plot(args)) => {
+            return squat::study::cli::exit_code(squat::study::telemetry_plot::plot(&args));
         }
         Some(Command::Render(args)) => squat::export::run(&args).map_err(|e| format!("{e:#}")),
         Some(Command::Presets) => {

@@ -211,3 +211,111 @@ fn band_figure_draws_median_band_and_failures() {
     let red = img.pixels().filter(|p| p.0 == [200, 30, 30]).count();
     assert!(red > 20);
 }
+
+fn synthetic_run(name: &str, gain: f64) -> squat::study::telemetry_plot::Run {
+    use squat::study::telemetry_plot::Run;
+    let t: Vec<f64> = (0..=2000).map(|i| i as f64 * 5e-3).collect();
+    let f = |g: &dyn Fn(f64) -> f64| t.iter().map(|&x| g(x)).collect::<Vec<f64>>();
+    Run {
+        name: name.into(),
+        error_m: f(&|x| gain * 0.02 * (1.0 - (-x).exp()) * (1.0 + 0.2 * (3.0 * x).sin())),
+        attitude_rad: f(&|x| gain * 1e-3 * (-(x - 5.0).powi(2)).exp()),
+        moment_nm: [
+            f(&|x| gain * 1e-3 * (2.0 * x).sin()),
+            f(&|x| gain * 5e-4 * (2.0 * x).cos()),
+            f(&|x| gain * 2e-4 * (0.5 * x).sin()),
+        ],
+        thrust_n: f(&|x| 2.45 + gain * 0.05 * (0.7 * x).sin()),
+        t_s: t,
+    }
+}
+
+#[test]
+fn telemetry_figure_matches_its_golden_image() {
+    use squat::study::telemetry_plot::{Panel, TelemetryFigure};
+    let fig = TelemetryFigure {
+        runs: vec![synthetic_run("stable", 1.0), synthetic_run("gentle", 2.0)],
+        panels: vec![Panel::Error, Panel::Attitude, Panel::Moment, Panel::Thrust],
+    };
+    let img = render_rgb(&fig, &FigureSize::pixels(800, 560)).unwrap();
+    check_golden("telemetry_two_runs", &img);
+    // Both runs' colours are drawn (Tableau blue and orange).
+    for c in [[31, 119, 180], [255, 127, 14]] {
+        assert!(img.pixels().filter(|p| p.0 == c).count() > 300, "{c:?}");
+    }
+}
+
+#[test]
+fn squat_plot_draws_run_csvs_and_refuses_bad_ones() {
+    let squat = || std::process::Command::new(env!("CARGO_BIN_EXE_squat"));
+    let dir = std::env::temp_dir().join(format!("squat-plot-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (a, b) = (dir.join("a.csv"), dir.join("b.csv"));
+    for (csv, preset) in [(&a, "stable"), (&b, "gentle")] {
+        let o = squat()
+            .args([
+                "run",
+                "warehouse",
+                "--set",
+                "sim.duration=2",
+                "--quiet",
+                "--preset",
+                preset,
+                "--csv",
+            ])
+            .arg(csv)
+            .output()
+            .unwrap();
+        assert!(o.status.success());
+    }
+    let png = dir.join("fig.png");
+    let o = squat()
+        .arg("plot")
+        .arg(&a)
+        .arg(&b)
+        .args(["--size", "7x5in", "--dpi", "100", "--out"])
+        .arg(&png)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let img = image::open(&png).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (700, 500));
+    let svg = dir.join("fig.svg");
+    let o = squat()
+        .arg("plot")
+        .arg(&a)
+        .args(["--panels", "error,thrust", "--out"])
+        .arg(&svg)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let text = std::fs::read_to_string(&svg).unwrap();
+    assert!(text.contains("thrust T [N]") && !text.contains("moment M"));
+    let bad = dir.join("bad.csv");
+    std::fs::write(&bad, "t_s,x\n0,1\n").unwrap();
+    for (args, needle) in [
+        (vec![bad.display().to_string()], "bad.csv:1"),
+        (vec![dir.join("none.csv").display().to_string()], "none.csv"),
+        (
+            vec![a.display().to_string(), "--panels".into(), "speed".into()],
+            "--panels",
+        ),
+        (
+            vec![a.display().to_string(), "--size".into(), "7x".into()],
+            "--size",
+        ),
+    ] {
+        let o = squat()
+            .arg("plot")
+            .args(&args)
+            .arg("--out")
+            .arg(dir.join("x.png"))
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!dir.join("x.png").exists());
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -10,6 +10,7 @@ pub mod figure;
 pub mod raster;
 pub mod spec;
 pub mod sweep;
+pub mod telemetry_plot;
 pub mod tune;
 
 /// Bounds on the work a study may ask for; checked before any flight starts.

@@ -1,0 +1,447 @@
+//! `squat plot`: the seeds' four-panel figure (position error norm, attitude error, applied
+//! moments, applied thrust over time) from `squat run --csv` files, several runs overlaid
+//! with a legend, in SI units, sized for a paper.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use plotters::coord::Shift;
+use plotters::prelude::*;
+
+use super::cli::{CliError, check_output};
+use super::figure::{FONT, Figure, FigureSize, Format, save, tick};
+use super::limits::{MAX_PLOT_FILES, MAX_TELEMETRY_BYTES};
+
+/// One panel of the figure.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum)]
+pub enum Panel {
+    /// ‖p − p_ref‖, m.
+    Error,
+    /// Attitude error angle, rad.
+    Attitude,
+    /// Applied body moments, N·m (three components).
+    Moment,
+    /// Applied collective thrust, N.
+    Thrust,
+}
+
+impl Panel {
+    fn label(self) -> &'static str {
+        match self {
+            Panel::Error => "position error |p − p_ref| [m]",
+            Panel::Attitude => "attitude error [rad]",
+            Panel::Moment => "moment M [N·m]",
+            Panel::Thrust => "thrust T [N]",
+        }
+    }
+}
+
+/// `squat plot`.
+#[derive(Args, Clone, Debug)]
+pub struct PlotArgs {
+    /// Telemetry CSV files written by `squat run --csv` (one run each, overlaid).
+    #[arg(value_name = "TELEMETRY.csv", required = true)]
+    pub files: Vec<PathBuf>,
+    /// The figure, `.png` or `.svg`.
+    #[arg(long, value_name = "FILE")]
+    pub out: PathBuf,
+    /// Panels, comma-separated, in order.
+    #[arg(
+        long,
+        value_enum,
+        value_delimiter = ',',
+        default_value = "error,attitude,moment,thrust"
+    )]
+    pub panels: Vec<Panel>,
+    /// Figure size: `7x5in`, `18x12cm` or pixels `WxH`.
+    #[arg(long, value_name = "SIZE", default_value = "7x5in")]
+    pub size: String,
+    /// Dots per inch (PNG).
+    #[arg(long, value_name = "DPI", default_value_t = 300.0)]
+    pub dpi: f64,
+    /// Legend names of the runs, comma-separated (default: the file names).
+    #[arg(long, value_name = "NAMES", value_delimiter = ',')]
+    pub labels: Vec<String>,
+}
+
+/// The columns of one run the figure needs.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Run {
+    /// Legend name.
+    pub name: String,
+    /// Sim time, s.
+    pub t_s: Vec<f64>,
+    /// ‖p − p_ref‖, m.
+    pub error_m: Vec<f64>,
+    /// Attitude error, rad.
+    pub attitude_rad: Vec<f64>,
+    /// Applied moment components, N·m.
+    pub moment_nm: [Vec<f64>; 3],
+    /// Applied thrust, N.
+    pub thrust_n: Vec<f64>,
+}
+
+/// Read a `squat run --csv` file (refused past [`MAX_TELEMETRY_BYTES`]); errors name the
+/// file, the line and the column.
+pub fn read_run(path: &Path, name: String) -> Result<Run, String> {
+    let shown = path.display();
+    let meta = std::fs::metadata(path).map_err(|e| format!("{shown}: {e}"))?;
+    if meta.len() > MAX_TELEMETRY_BYTES {
+        return Err(format!(
+            "{shown}: {} bytes; at most {MAX_TELEMETRY_BYTES} are read",
+            meta.len()
+        ));
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{shown}: {e}"))?;
+    parse_run(&text, &shown.to_string(), name)
+}
+
+/// Parse telemetry CSV text named `origin`.
+pub fn parse_run(text: &str, origin: &str, name: String) -> Result<Run, String> {
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| format!("{origin}: empty file (expected `squat run --csv` telemetry)"))?
+        .split(',')
+        .map(str::trim)
+        .collect();
+    let col = |c: &str| {
+        header.iter().position(|h| *h == c).ok_or_else(|| {
+            format!("{origin}:1: no column `{c}` (expected `squat run --csv` telemetry)")
+        })
+    };
+    let idx = [
+        col("t_s")?,
+        col("position_error_m")?,
+        col("attitude_error_rad")?,
+        col("mx_nm")?,
+        col("my_nm")?,
+        col("mz_nm")?,
+        col("thrust_n")?,
+    ];
+    let mut run = Run {
+        name,
+        ..Run::default()
+    };
+    for (i, line) in lines.enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        let cells: Vec<&str> = line.split(',').collect();
+        let mut v = [0.0; 7];
+        for (k, &c) in idx.iter().enumerate() {
+            let cell = cells.get(c).map(|s| s.trim()).ok_or_else(|| {
+                format!(
+                    "{origin}:{}: {} cells, column `{}` missing",
+                    i + 2,
+                    cells.len(),
+                    header[c]
+                )
+            })?;
+            v[k] = cell
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| {
+                    format!(
+                        "{origin}:{}: column `{}`: `{cell}` is not a finite number",
+                        i + 2,
+                        header[c]
+                    )
+                })?;
+        }
+        if run.t_s.last().is_some_and(|t| v[0] < *t) {
+            return Err(format!("{origin}:{}: time goes backwards", i + 2));
+        }
+        run.t_s.push(v[0]);
+        run.error_m.push(v[1]);
+        run.attitude_rad.push(v[2]);
+        for a in 0..3 {
+            run.moment_nm[a].push(v[3 + a]);
+        }
+        run.thrust_n.push(v[6]);
+    }
+    if run.t_s.is_empty() {
+        return Err(format!("{origin}: no rows"));
+    }
+    Ok(run)
+}
+
+/// At most this many points per line: each bucket of samples keeps its minimum and maximum
+/// (in time order), so spikes survive decimation.
+const MAX_POINTS: usize = 4000;
+
+fn decimate(t: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
+    if t.len() <= MAX_POINTS {
+        return t.iter().copied().zip(y.iter().copied()).collect();
+    }
+    let bucket = t.len().div_ceil(MAX_POINTS / 2);
+    let mut out = Vec::with_capacity(MAX_POINTS + 2);
+    for start in (0..t.len()).step_by(bucket) {
+        let end = (start + bucket).min(t.len());
+        let (mut lo, mut hi) = (start, start);
+        for i in start..end {
+            if y[i] < y[lo] {
+                lo = i;
+            }
+            if y[i] > y[hi] {
+                hi = i;
+            }
+        }
+        let (a, b) = if lo <= hi { (lo, hi) } else { (hi, lo) };
+        out.push((t[a], y[a]));
+        if b != a {
+            out.push((t[b], y[b]));
+        }
+    }
+    out
+}
+
+/// One line of a panel: run index, moment component (0 otherwise), points.
+type Series = (usize, usize, Vec<(f64, f64)>);
+
+/// The figure: runs × panels.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TelemetryFigure {
+    /// The runs, overlaid.
+    pub runs: Vec<Run>,
+    /// Panels in order.
+    pub panels: Vec<Panel>,
+}
+
+/// Line colours of the runs (Tableau 10).
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(31, 119, 180),
+    RGBColor(255, 127, 14),
+    RGBColor(44, 160, 44),
+    RGBColor(214, 39, 40),
+    RGBColor(148, 103, 189),
+    RGBColor(140, 86, 75),
+    RGBColor(227, 119, 194),
+    RGBColor(127, 127, 127),
+];
+
+impl Figure for TelemetryFigure {
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        size: &FigureSize,
+    ) -> Result<(), String> {
+        let e = |e: DrawingAreaErrorKind<DB::ErrorType>| e.to_string();
+        root.fill(&WHITE).map_err(e)?;
+        let n = self.panels.len();
+        let (rows, cols) = match n {
+            4 => (2, 2),
+            k => (k, 1),
+        };
+        let areas = root.split_evenly((rows, cols));
+        let t_max = self
+            .runs
+            .iter()
+            .filter_map(|r| r.t_s.last().copied())
+            .fold(0.0, f64::max)
+            .max(1e-6);
+        let t_min = self
+            .runs
+            .iter()
+            .filter_map(|r| r.t_s.first().copied())
+            .fold(f64::INFINITY, f64::min)
+            .min(t_max - 1e-6);
+        for (k, (panel, area)) in self.panels.iter().zip(areas.iter()).enumerate() {
+            // Series of this panel: (run index, component, points).
+            let mut series: Vec<Series> = Vec::new();
+            for (ri, r) in self.runs.iter().enumerate() {
+                match panel {
+                    Panel::Error => series.push((ri, 0, decimate(&r.t_s, &r.error_m))),
+                    Panel::Attitude => series.push((ri, 0, decimate(&r.t_s, &r.attitude_rad))),
+                    Panel::Thrust => series.push((ri, 0, decimate(&r.t_s, &r.thrust_n))),
+                    Panel::Moment => {
+                        for a in 0..3 {
+                            series.push((ri, a, decimate(&r.t_s, &r.moment_nm[a])));
+                        }
+                    }
+                }
+            }
+            let (mut lo, mut hi) = series
+                .iter()
+                .flat_map(|(_, _, p)| p.iter().map(|q| q.1))
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+                    (a.min(y), b.max(y))
+                });
+            if !lo.is_finite() {
+                (lo, hi) = (0.0, 1.0);
+            }
+            if matches!(panel, Panel::Error | Panel::Attitude) {
+                lo = lo.min(0.0);
+            }
+            if hi - lo <= f64::EPSILON * hi.abs().max(1.0) {
+                hi = lo + 1.0;
+            }
+            let pad = 0.05 * (hi - lo);
+            let mut chart = ChartBuilder::on(area)
+                .margin(size.px(8.0))
+                .x_label_area_size(size.px(34.0))
+                .y_label_area_size(size.px(56.0))
+                .build_cartesian_2d(t_min..t_max, (lo - pad)..(hi + pad))
+                .map_err(e)?;
+            let fmt = |v: &f64| tick(*v);
+            chart
+                .configure_mesh()
+                .x_labels(7)
+                .y_labels(6)
+                .x_label_formatter(&fmt)
+                .y_label_formatter(&fmt)
+                .x_desc("time t [s]")
+                .y_desc(panel.label())
+                .label_style((FONT, size.font(9.5)))
+                .axis_desc_style((FONT, size.font(10.5)))
+                .light_line_style(RGBColor(240, 240, 240))
+                .bold_line_style(RGBColor(220, 220, 220))
+                .draw()
+                .map_err(e)?;
+            let width = size.px(1.4).max(1) as u32;
+            let single = self.runs.len() == 1;
+            for (ri, comp, pts) in series {
+                // One run: a colour per moment component; several: a colour per run, the
+                // components in three shades of it.
+                let base = PALETTE[ri % PALETTE.len()];
+                let color = if single && *panel == Panel::Moment {
+                    PALETTE[comp]
+                } else {
+                    let f = [0.0, 0.45, 0.7][comp];
+                    let mix = |c: u8| (f64::from(c) + f * (255.0 - f64::from(c))).round() as u8;
+                    RGBColor(mix(base.0), mix(base.1), mix(base.2))
+                };
+                let style = color.stroke_width(width);
+                let name = if *panel == Panel::Moment {
+                    let axis = ["M_x", "M_y", "M_z"][comp];
+                    if single {
+                        axis.to_string()
+                    } else {
+                        format!("{} {axis}", self.runs[ri].name)
+                    }
+                } else {
+                    self.runs[ri].name.clone()
+                };
+                let drawn = chart.draw_series(LineSeries::new(pts, style)).map_err(e)?;
+                // The legend: the runs in the first panel, the components in the moment
+                // panel.
+                if (k == 0 && *panel != Panel::Moment && !single) || *panel == Panel::Moment {
+                    let l = size.px(18.0);
+                    drawn
+                        .label(name)
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + l, y)], style));
+                }
+            }
+            let legend = (k == 0 && !single && *panel != Panel::Moment) || *panel == Panel::Moment;
+            if legend {
+                chart
+                    .configure_series_labels()
+                    .background_style(WHITE.mix(0.85))
+                    .border_style(RGBColor(190, 190, 190))
+                    .label_font((FONT, size.font(9.0)))
+                    .position(SeriesLabelPosition::UpperRight)
+                    .draw()
+                    .map_err(e)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `squat plot`.
+pub fn plot(args: &PlotArgs) -> Result<(), CliError> {
+    let bad = CliError::Input;
+    check_output("--out", &args.out)?;
+    let format = Format::of("--out", &args.out).map_err(bad)?;
+    let size = FigureSize::parse("--size", &args.size, args.dpi, format).map_err(bad)?;
+    if args.files.len() > MAX_PLOT_FILES {
+        return Err(bad(format!(
+            "{} files; at most {MAX_PLOT_FILES} runs are overlaid",
+            args.files.len()
+        )));
+    }
+    if args.panels.is_empty() {
+        return Err(bad("--panels: name at least one panel".into()));
+    }
+    if !args.labels.is_empty() && args.labels.len() != args.files.len() {
+        return Err(bad(format!(
+            "--labels: {} names for {} files",
+            args.labels.len(),
+            args.files.len()
+        )));
+    }
+    let runs = args
+        .files
+        .iter()
+        .enumerate()
+        .map(|(i, f)| {
+            let name = args.labels.get(i).cloned().unwrap_or_else(|| {
+                f.file_stem()
+                    .map_or_else(|| f.display().to_string(), |s| s.to_string_lossy().into())
+            });
+            read_run(f, name)
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(bad)?;
+    let fig = TelemetryFigure {
+        runs,
+        panels: args.panels.clone(),
+    };
+    save(&fig, &args.out, &size).map_err(CliError::Failed)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HEADER: &str = "t_s,px,position_error_m,attitude_error_rad,thrust_n,mx_nm,my_nm,mz_nm";
+
+    #[test]
+    fn reads_the_columns_it_needs_and_names_bad_lines() {
+        let text = format!("{HEADER}\n0,1,0.5,0.1,2.4,0.01,0.02,0.03\n0.001,1,0.4,0.1,2.5,0,0,0\n");
+        let r = parse_run(&text, "a.csv", "a".into()).unwrap();
+        assert_eq!(r.t_s, [0.0, 0.001]);
+        assert_eq!(r.error_m, [0.5, 0.4]);
+        assert_eq!(r.moment_nm[2], [0.03, 0.0]);
+        assert_eq!(r.thrust_n, [2.4, 2.5]);
+        let e =
+            parse_run(&format!("{HEADER}\n0,1,x,0,0,0,0,0\n"), "a.csv", "a".into()).unwrap_err();
+        assert!(
+            e.contains("a.csv:2") && e.contains("position_error_m"),
+            "{e}"
+        );
+        let e = parse_run("t_s,foo\n0,1\n", "a.csv", "a".into()).unwrap_err();
+        assert!(
+            e.contains("a.csv:1") && e.contains("position_error_m"),
+            "{e}"
+        );
+        let e = parse_run(
+            &format!("{HEADER}\n1,1,0,0,0,0,0,0\n0,1,0,0,0,0,0,0\n"),
+            "a.csv",
+            "a".into(),
+        )
+        .unwrap_err();
+        assert!(e.contains("backwards"), "{e}");
+        assert!(parse_run("", "a.csv", "a".into()).is_err());
+        assert!(
+            parse_run(
+                &format!("{HEADER}\n0,1,inf,0,0,0,0,0\n"),
+                "a.csv",
+                "a".into()
+            )
+            .is_err()
+        );
+    }
+
+    #[test]
+    fn decimation_keeps_spikes() {
+        let t: Vec<f64> = (0..100_000).map(|i| i as f64 * 1e-3).collect();
+        let mut y = vec![0.0; t.len()];
+        y[54_321] = 7.0;
+        let d = decimate(&t, &y);
+        assert!(d.len() <= MAX_POINTS + 2);
+        assert!(d.iter().any(|p| p.1 == 7.0));
+        assert!(d.windows(2).all(|w| w[0].0 <= w[1].0));
+    }
+}
