@@ -552,3 +552,32 @@ fn planner_weights_and_sensing_apply_at_the_next_restart() {
         Some(8.0)
     );
 }
+
+#[test]
+fn the_sweep_panel_maps_two_gains_in_the_background_and_a_click_flies_a_cell() {
+    let mut h = Harness::new();
+    h.click("sweep.header");
+    h.frame(vec![]);
+    h.state.edited.sim.duration = Some(2.0);
+    h.click("sweep.start");
+    let (_, total) = h.state.sweep.progress().expect("a sweep started");
+    assert_eq!(total, 144, "12 × 12 around λ and K");
+    // The UI keeps running frames while the flights fill the map in.
+    let t0 = std::time::Instant::now();
+    while h.state.sweep.progress().unwrap().0 < total {
+        h.frame(vec![]);
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        assert!(t0.elapsed().as_secs() < 120, "sweep did not finish");
+    }
+    h.frame(vec![]);
+    // The top-right cell: λ and K five times the scenario's (80 → 400).
+    let map = h.rect("sweep.map");
+    let p = map.right_top() + vec2(-3.0, 3.0);
+    h.frame(vec![Event::PointerMoved(p)]);
+    h.frame(vec![button(p, true)]);
+    h.frame(vec![button(p, false)]);
+    assert_eq!(h.state.edited.controller.lambda, 400.0);
+    assert_eq!(h.state.edited.controller.k, 400.0);
+    assert_eq!(h.state.sim.controller().gains.lambda, 400.0);
+    assert!(h.state.sim.time() < 0.1, "the flight restarted");
+}

@@ -17,6 +17,7 @@ pub mod app;
 pub mod panel;
 pub mod plots;
 pub mod state;
+pub mod sweep_panel;
 pub mod viewport;
 
 pub use app::{GuiOptions, run};

@@ -387,6 +387,13 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
         );
     });
 
+    let sweep = egui::CollapsingHeader::new("Sweep")
+        .id_salt("squat-sweep")
+        .show(ui, |ui| super::sweep_panel::show(ui, state));
+    state
+        .widget_rects
+        .insert("sweep.header".into(), sweep.header_response.rect);
+
     if let Some(s) = &state.status {
         ui.separator();
         let c = if s.is_error {

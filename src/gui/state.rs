@@ -208,6 +208,8 @@ pub struct AppState {
     pub field_text: BTreeMap<String, String>,
     /// Where the last frame placed named widgets (for automation and tests), in points.
     pub widget_rects: BTreeMap<String, egui::Rect>,
+    /// The "Sweep" panel (its background flights).
+    pub sweep: super::sweep_panel::SweepPanel,
     applied: Applied,
 }
 
@@ -244,6 +246,7 @@ impl AppState {
             selected,
             open_path: String::new(),
             save_path: "my_scenario.toml".into(),
+            sweep: Default::default(),
             applied: Applied::of(&scenario),
             loaded: scenario.clone(),
             edited: scenario,

@@ -1,0 +1,290 @@
+//! The "Sweep" panel: a λ × K (or any two gains) map of the current scenario, flown in a
+//! background thread (rayon across flights, on the cores the UI leaves), filling in as the
+//! flights finish. Clicking a cell applies its values and restarts the flight; the current
+//! gains are marked with a red cross.
+
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::{Arc, Mutex};
+
+use egui::{Color32, Sense, Stroke, StrokeKind, pos2, vec2};
+
+use super::state::AppState;
+use crate::study::figure::{GridAxis, HeatCell, Heatmap};
+use crate::study::spec::{Grid, GridValue, Spacing};
+use crate::study::sweep::{FlightRecord, Plan, StudyScenario, point_stats, run_flights};
+
+/// Gains the panel can map: (scenario key, label).
+const KEYS: [(&str, &str); 6] = [
+    ("controller.lambda", "λ"),
+    ("controller.k", "K"),
+    ("controller.kp", "Kp"),
+    ("controller.kd", "Kd"),
+    ("controller.kp_att", "Kp_att"),
+    ("controller.kd_att", "Kd_att"),
+];
+
+/// Points per axis.
+const N: usize = 12;
+
+/// A sweep running (or done) in the background.
+struct Job {
+    plan: Plan,
+    keys: [usize; 2],
+    records: Arc<Mutex<Vec<FlightRecord>>>,
+    done: Arc<AtomicUsize>,
+    cancel: Arc<AtomicBool>,
+}
+
+/// The panel's state.
+pub struct SweepPanel {
+    keys: [usize; 2],
+    job: Option<Job>,
+}
+
+impl Default for SweepPanel {
+    fn default() -> Self {
+        Self {
+            keys: [0, 1],
+            job: None,
+        }
+    }
+}
+
+impl SweepPanel {
+    /// Flights finished and flights asked for, when a sweep was started.
+    pub fn progress(&self) -> Option<(usize, usize)> {
+        self.job
+            .as_ref()
+            .map(|j| (j.done.load(Ordering::SeqCst), j.plan.flights()))
+    }
+}
+
+impl Drop for SweepPanel {
+    fn drop(&mut self) {
+        if let Some(j) = &self.job {
+            j.cancel.store(true, Ordering::SeqCst);
+        }
+    }
+}
+
+fn value_of(s: &crate::scenario::Scenario, key: &str) -> f64 {
+    let c = &s.controller;
+    match key {
+        "controller.lambda" => c.lambda,
+        "controller.k" => c.k,
+        "controller.kp" => c.kp,
+        "controller.kd" => c.kd,
+        "controller.kp_att" => c.kp_att,
+        _ => c.kd_att,
+    }
+}
+
+/// A log grid from a fifth to five times `v` (or 1–100 when `v` is 0).
+fn grid_around(key: &str, v: f64) -> Grid {
+    let (lo, hi) = if v > 0.0 {
+        (v / 5.0, v * 5.0)
+    } else {
+        (1.0, 100.0)
+    };
+    let values = (0..N)
+        .map(|i| {
+            let x = (lo.ln() + (hi.ln() - lo.ln()) * i as f64 / (N - 1) as f64).exp();
+            let x = (x * 1000.0).round() / 1000.0;
+            GridValue {
+                text: crate::study::spec::format_number(x),
+                num: Some(x),
+            }
+        })
+        .collect();
+    Grid {
+        key: key.to_string(),
+        values,
+        spacing: Spacing::Log,
+    }
+}
+
+/// Draw the panel.
+pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
+    let edited = state.edited.clone();
+    let mut error = None;
+    let panel = &mut state.sweep;
+    ui.horizontal(|ui| {
+        for (axis, name) in [(0, "x"), (1, "y")] {
+            egui::ComboBox::from_id_salt(("squat-sweep-key", axis))
+                .selected_text(format!("{name}: {}", KEYS[panel.keys[axis]].1))
+                .show_ui(ui, |ui| {
+                    for (i, (_, label)) in KEYS.iter().enumerate() {
+                        ui.selectable_value(&mut panel.keys[axis], i, *label);
+                    }
+                });
+        }
+    });
+    let running = panel
+        .job
+        .as_ref()
+        .is_some_and(|j| j.done.load(Ordering::SeqCst) < j.plan.flights());
+    let start_rect = ui
+        .horizontal(|ui| {
+            let start = ui.add_enabled(
+                panel.keys[0] != panel.keys[1],
+                egui::Button::new(if running {
+                    "Restart sweep"
+                } else {
+                    "Sweep ×5 around"
+                }),
+            );
+            let start_rect = start.rect;
+            if start.clicked() {
+                if let Some(j) = panel.job.take() {
+                    j.cancel.store(true, Ordering::SeqCst);
+                }
+                let keys = panel.keys;
+                let grids = keys.map(|k| grid_around(KEYS[k].0, value_of(&edited, KEYS[k].0)));
+                match StudyScenario::from_scenario(&edited) {
+                    Ok(study) => {
+                        let plan = Plan {
+                            grids: grids.to_vec(),
+                            varies: Vec::new(),
+                            samples: 1,
+                            seed: 0,
+                        };
+                        let job = Job {
+                            plan: plan.clone(),
+                            keys,
+                            records: Arc::new(Mutex::new(Vec::new())),
+                            done: Arc::new(AtomicUsize::new(0)),
+                            cancel: Arc::new(AtomicBool::new(false)),
+                        };
+                        let (records, done, cancel) =
+                            (job.records.clone(), job.done.clone(), job.cancel.clone());
+                        std::thread::spawn(move || {
+                            let cancelled = || cancel.load(Ordering::SeqCst);
+                            run_flights(&study, &plan, 0..plan.flights(), &cancelled, &|r| {
+                                if let Ok(mut v) = records.lock() {
+                                    v.push(r.clone());
+                                }
+                                done.fetch_add(1, Ordering::SeqCst);
+                            });
+                        });
+                        panel.job = Some(job);
+                    }
+                    Err(e) => error = Some(e),
+                }
+            }
+            if running
+                && ui.button("Stop").clicked()
+                && let Some(j) = &panel.job
+            {
+                j.cancel.store(true, Ordering::SeqCst);
+            }
+            Some(start_rect)
+        })
+        .inner;
+    if let Some(e) = error {
+        state.say(e, true);
+    }
+    if let Some(r) = start_rect {
+        state.widget_rects.insert("sweep.start".into(), r);
+    }
+    let Some(job) = &state.sweep.job else {
+        ui.label("maps RMS error over two gains; click a cell to fly it");
+        return;
+    };
+    let mut records: Vec<FlightRecord> = job.records.lock().map(|v| v.clone()).unwrap_or_default();
+    records.sort_by_key(|r| r.spec.flight);
+    let stats = point_stats(&job.plan, &records, "rms_position_error_m");
+    let (gx, gy) = (&job.plan.grids[0], &job.plan.grids[1]);
+    let map = Heatmap {
+        title: String::new(),
+        x: GridAxis::of(gx),
+        y: GridAxis::of(gy),
+        cells: crate::study::figure::heat_cells(job.plan.points(), &stats),
+        value_label: String::new(),
+        log_color: true,
+        higher_better: false,
+        best: None,
+        current: None,
+    };
+    ui.label(format!(
+        "{} / {} flights; x {} , y {} (log, ×5 around)",
+        job.done.load(Ordering::SeqCst),
+        job.plan.flights(),
+        KEYS[job.keys[0]].1,
+        KEYS[job.keys[1]].1
+    ));
+    let side = ui.available_width().min(260.0);
+    let (resp, painter) = ui.allocate_painter(vec2(side, side), Sense::click());
+    let rect = resp.rect;
+    state.widget_rects.insert("sweep.map".into(), rect);
+    let cell = side / N as f32;
+    let range = map.value_range();
+    for ix in 0..N {
+        for iy in 0..N {
+            let c: &HeatCell = &map.cells[ix * N + iy];
+            if c.flights == 0 {
+                continue;
+            }
+            let color = match (c.success_rate > 0.0, c.value, range) {
+                (true, Some(v), Some(r)) => {
+                    let [r_, g, b] = map.color_of(v, r);
+                    Color32::from_rgb(r_, g, b)
+                }
+                _ if c.collided => Color32::from_rgb(190, 90, 80),
+                _ => Color32::from_gray(150),
+            };
+            let min = pos2(
+                rect.left() + ix as f32 * cell,
+                rect.bottom() - (iy + 1) as f32 * cell,
+            );
+            let r = egui::Rect::from_min_size(min, vec2(cell, cell));
+            painter.rect_filled(r, 0.0, color);
+            if c.success_rate <= 0.0 {
+                let s = Stroke::new(1.0, Color32::BLACK);
+                painter.line_segment([r.left_top(), r.right_bottom()], s);
+                painter.line_segment([r.left_bottom(), r.right_top()], s);
+            }
+        }
+    }
+    painter.rect_stroke(
+        rect,
+        0.0,
+        Stroke::new(1.0, Color32::GRAY),
+        StrokeKind::Inside,
+    );
+    // The current gains.
+    let cur = [0, 1].map(|a| value_of(&edited, KEYS[job.keys[a]].0));
+    if let (Some(px), Some(py)) = (map.x.position(cur[0]), map.y.position(cur[1])) {
+        let p = pos2(
+            rect.left() + (px as f32 + 0.5) * cell,
+            rect.bottom() - (py as f32 + 0.5) * cell,
+        );
+        let s = Stroke::new(2.0, Color32::RED);
+        painter.line_segment([p - vec2(6.0, 6.0), p + vec2(6.0, 6.0)], s);
+        painter.line_segment([p - vec2(6.0, -6.0), p + vec2(6.0, -6.0)], s);
+    }
+    if resp.clicked()
+        && let Some(pos) = resp.interact_pointer_pos()
+    {
+        let ix = (((pos.x - rect.left()) / cell) as usize).min(N - 1);
+        let iy = (((rect.bottom() - pos.y) / cell) as usize).min(N - 1);
+        let sets = [
+            format!("{}={}", gx.key, gx.values[ix].text),
+            format!("{}={}", gy.key, gy.values[iy].text),
+        ];
+        match StudyScenario::from_scenario(&edited)
+            .and_then(|s| s.build(&sets).map_err(|e| e.to_string()))
+        {
+            Ok(s) => {
+                state.edited.controller = s.controller;
+                state.field_text.clear();
+                state.apply_live();
+                state.reset_flight();
+                state.say(format!("sweep cell applied: {}", sets.join(" ")), false);
+            }
+            Err(e) => state.say(e, true),
+        }
+    }
+    if running {
+        ui.ctx().request_repaint();
+    }
+}
