@@ -37,6 +37,10 @@ enum Command {
     Analyse(squat::analysis::cli::AnalyseArgs),
     /// Fly a grid of scenario values × Monte Carlo samples in parallel; CSV, JSON, plot.
     Sweep(squat::study::cli::SweepArgs),
+    /// Tune scenario values (gains) by derivative-free optimisation; writes tuned.toml.
+    Tune(squat::study::cli::TuneArgs),
+    /// Publication figure of `squat run --csv` telemetry: error, attitude, moment, thrust.
+    Plot(squat::study::telemetry_plot::PlotArgs),
 }
 
 /// Options shared by every command that loads a scenario.
@@ -292,6 +296,12 @@ fn main() -> ExitCode {
         Some(Command::Run(args)) => run(&args),
         Some(Command::Sweep(args)) => {
             return squat::study::cli::exit_code(squat::study::cli::sweep(&args));
+        }
+        Some(Command::Tune(args)) => {
+            return squat::study::cli::exit_code(squat::study::cli::tune(&args));
+        }
+        Some(Command::Plot(args)) => {
+            return squat::study::cli::exit_code(squat::study::telemetry_plot::plot(&args));
         }
         Some(Command::Render(args)) => squat::export::run(&args).map_err(|e| Failure {
             kind: Failure::kind_of(&e, squat::util::FailureKind::Failed),

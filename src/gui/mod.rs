@@ -24,6 +24,7 @@ pub mod panel;
 pub mod plots;
 pub mod sliders;
 pub mod state;
+pub mod sweep_panel;
 pub mod timeline;
 pub mod viewport;
 pub mod worker;

@@ -471,6 +471,13 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
 
     section(ui, "Compare");
     super::compare::panel(ui, state);
+
+    let sweep = egui::CollapsingHeader::new("Sweep")
+        .id_salt("squat-sweep")
+        .show(ui, |ui| super::sweep_panel::show(ui, state));
+    state
+        .widget_rects
+        .insert("sweep.header".into(), sweep.header_response.rect);
 }
 
 /// Warning colour (unstable loop, failed flight).

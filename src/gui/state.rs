@@ -274,6 +274,8 @@ pub struct AppState {
     pub vehicle_scale: crate::render::VehicleScale,
     /// Draw the collision sphere.
     pub show_collision_sphere: bool,
+    /// The "Sweep" panel (its background flights).
+    pub sweep: super::sweep_panel::SweepPanel,
     applied: Applied,
 }
 
@@ -354,6 +356,7 @@ impl AppState {
             selected,
             open_path: String::new(),
             save_path: "my_scenario.toml".into(),
+            sweep: Default::default(),
             applied: Applied::of(&scenario),
             loaded: scenario.clone(),
             edited: scenario,
