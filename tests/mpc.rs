@@ -416,3 +416,45 @@ mod random_worlds {
         }
     }
 }
+
+#[test]
+fn declared_disturbances_stay_inside_the_tube() {
+    // 10 % model error, 1 N wind and gusts: the planner keeps the tube's radius more from
+    // everything, the tracking error stays inside it and the sphere never touches.
+    let disturbed = [
+        "sim.model_error=0.1",
+        "sim.wind=[1.0, 0.0, 0.0]",
+        "sim.gust=[0.5, 0.5, 0.2]",
+    ];
+    for model in ["integrator", "quadrotor"] {
+        let m = format!("planner.model={model}");
+        let mut sets = vec!["world.random_forest.seed=5", m.as_str()];
+        sets.extend(disturbed);
+        let sc = load("forest", &sets);
+        let mut sim = Simulation::new(&sc).unwrap();
+        sim.set_recording(false);
+        sim.run_to_end();
+        let s = sim.summary(0.0);
+        let tube = s.planner.as_ref().unwrap().tube_radius_m;
+        assert!(tube > 0.02 && tube < 0.3, "{model}: tube {tube}");
+        assert!(
+            s.max_position_error_m <= tube,
+            "{model}: error {} beyond the tube {tube}",
+            s.max_position_error_m
+        );
+        assert!(s.reached_goal && !s.collided, "{model}: {}", s.human());
+        assert_eq!(s.saturated_fraction, 0.0, "{model}");
+        // Arrival: first within 0.5 m of the goal, average speed over the path up to then.
+        let (t, v) = (s.arrival_time_s.unwrap(), s.average_speed_mps.unwrap());
+        assert!(t > 10.0 && t < s.sim_time_s, "{t}");
+        assert!(v * t <= s.path_length_m && v * t > 39.0, "{v} {t}");
+    }
+    // Nothing declared: no tube.
+    let sc = load(
+        "forest",
+        &["world.random_forest.seed=5", "sim.duration=2.0"],
+    );
+    let mut sim = Simulation::new(&sc).unwrap();
+    sim.run_to_end();
+    assert_eq!(sim.summary(0.0).planner.unwrap().tube_radius_m, 0.0);
+}

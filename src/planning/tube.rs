@@ -108,8 +108,8 @@ pub struct Tube {
     pub plan_thrust_n: (f64, f64),
     /// The disturbance force the feedback must reject on top of the plan, N.
     pub force_margin_n: f64,
-    /// Fraction of the moment limits a plan may use (formulation 2): the true inertia is
-    /// (1 + ε) × nominal and the attitude feedback keeps a quarter.
+    /// Factor on the moment limits a plan may use (formulation 2): the true inertia is
+    /// (1 + ε) × nominal.
     pub plan_moment_scale: f64,
 }
 
@@ -236,11 +236,9 @@ impl Tube {
         let g = vehicle.gravity_mps2;
         let (l1_h, peak_h) = axis_gains(lp, kappa, true)?;
         let (l1_v, peak_v) = axis_gains(lp, kappa, false)?;
-        let force_margin_n = if dist.is_zero() {
-            0.0
-        } else {
-            (dist.wind_n.abs() + dist.gust_amplitude_n.abs()).norm() + 0.05 * m * g
-        };
+        // Wind and gust, and 5 % of the weight for the feedback's transients.
+        let force_margin_n =
+            (dist.wind_n.abs() + dist.gust_amplitude_n.abs()).norm() + 0.05 * m * g;
         let t_hi = (vehicle.thrust_max_n - force_margin_n) * kappa;
         let t_lo = ((vehicle.thrust_min_n + force_margin_n) * kappa).min(t_hi);
         // ‖(a_h, a_h, g + a_z)‖ ≤ t_hi/m.
@@ -299,11 +297,7 @@ impl Tube {
             max_acceleration_mps2,
             plan_thrust_n: (t_lo, t_hi),
             force_margin_n,
-            plan_moment_scale: if dist.is_zero() {
-                1.0
-            } else {
-                0.75 * kappa.min(1.0)
-            },
+            plan_moment_scale: kappa.min(1.0),
         })
     }
 }
