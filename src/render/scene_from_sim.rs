@@ -302,3 +302,41 @@ fn tube_rings(curve: &[Vector3<f64>], radius_m: f64) -> Vec<Polyline> {
     }
     rings
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scenario::Scenario;
+
+    #[test]
+    fn tube_rings_surround_the_plan_only_when_a_disturbance_is_declared() {
+        let rings_of = |sets: &[&str]| {
+            let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+            let sc = Scenario::load(std::path::Path::new("forest"), &sets).unwrap();
+            let mut sim = Simulation::new(&sc).unwrap();
+            sim.run_until(4.0);
+            let scene = SceneBuilder::new().build(&sim, &SceneOptions::default());
+            let preview = sim.plan_preview().unwrap();
+            let rings: Vec<Polyline> = scene
+                .polylines
+                .into_iter()
+                .filter(|l| l.color == palette::TUBE)
+                .collect();
+            (rings, preview)
+        };
+        let (rings, preview) = rings_of(&["sim.model_error=0.1"]);
+        let r = preview.tube_radius_m;
+        assert!(r > 0.0 && !rings.is_empty());
+        for ring in &rings {
+            // Every ring point is the tube's radius from the ring's centre, a curve point.
+            let c = ring.points.iter().sum::<Vector3<f64>>() / ring.points.len() as f64;
+            let on_curve = preview.curve.iter().any(|p| (p - c).norm() < 0.05 * r);
+            assert!(on_curve, "ring centre {c:?} not on the plan");
+            for p in &ring.points {
+                assert!(((p - c).norm() - r).abs() < 0.1 * r, "{}", (p - c).norm());
+            }
+        }
+        let (none, _) = rings_of(&[]);
+        assert!(none.is_empty());
+    }
+}
