@@ -41,11 +41,9 @@ use crate::dynamics::{State, VehicleParams};
 use crate::trajectory::{FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
 use crate::world::{Obstacle, World};
 
-/// Fraction of the vehicle's moment limits a formulation-2 plan may use (the rest is the
-/// attitude feedback's).
+/// Fraction of the vehicle's moment limits a formulation-2 plan may use under a tracking
+/// tube (the rest is the attitude feedback's).
 pub const PLAN_MOMENT_HEADROOM: f64 = 0.75;
-/// Thrust a formulation-2 plan keeps from each thrust limit, as a fraction of the weight.
-pub const PLAN_THRUST_HEADROOM: f64 = 0.05;
 
 /// Why a planner cannot be built.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
@@ -611,16 +609,7 @@ impl MpcPlanner {
         goal: Vector3<f64>,
         vehicle: &VehicleParams,
     ) -> Result<Self, PlannerError> {
-        let model = (cfg.model == PlannerModel::Quadrotor).then(|| {
-            // The tracking loop needs room above the plan's inputs: the plans use at most
-            // 75 % of the moment limits and keep 5 % of the weight from each thrust limit.
-            let mut v = vehicle.clone();
-            let w = v.mass_kg * v.gravity_mps2;
-            v.moment_max_nm *= PLAN_MOMENT_HEADROOM;
-            v.thrust_max_n = (v.thrust_max_n - PLAN_THRUST_HEADROOM * w).max(1.01 * w);
-            v.thrust_min_n = (v.thrust_min_n + PLAN_THRUST_HEADROOM * w).min(0.99 * w);
-            QuadModel::new(v)
-        });
+        let model = (cfg.model == PlannerModel::Quadrotor).then(|| QuadModel::new(vehicle.clone()));
         Self::build(cfg, world, start, goal, vehicle.collision_radius_m, model)
     }
 
@@ -742,7 +731,7 @@ impl MpcPlanner {
             v.thrust_max_n = tube.plan_thrust_n.1.max(hover * 1.01);
             v.thrust_min_n = tube.plan_thrust_n.0.min(hover * 0.99);
             // The true inertia is (1 + ε) × larger, and the feedback needs room.
-            v.moment_max_nm *= tube.plan_moment_scale;
+            v.moment_max_nm *= tube.plan_moment_scale * PLAN_MOMENT_HEADROOM;
             self.quad_model = Some(QuadModel::new(v));
         }
         self.tube = Some(tube);
