@@ -41,6 +41,10 @@ use crate::dynamics::{State, VehicleParams};
 use crate::trajectory::{FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
 use crate::world::{Obstacle, World};
 
+/// Fraction of the vehicle's moment limits a formulation-2 plan may use under a tracking
+/// tube (the rest is the attitude feedback's).
+pub const PLAN_MOMENT_HEADROOM: f64 = 0.75;
+
 /// Why a planner cannot be built.
 #[derive(Clone, Debug, PartialEq, thiserror::Error)]
 pub enum PlannerError {
@@ -727,7 +731,7 @@ impl MpcPlanner {
             v.thrust_max_n = tube.plan_thrust_n.1.max(hover * 1.01);
             v.thrust_min_n = tube.plan_thrust_n.0.min(hover * 0.99);
             // The true inertia is (1 + ε) × larger, and the feedback needs room.
-            v.moment_max_nm *= tube.plan_moment_scale;
+            v.moment_max_nm *= tube.plan_moment_scale * PLAN_MOMENT_HEADROOM;
             self.quad_model = Some(QuadModel::new(v));
         }
         self.tube = Some(tube);
