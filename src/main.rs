@@ -105,6 +105,10 @@ struct GuiArgs {
     /// the frame time).
     #[arg(long, value_name = "SCALE")]
     render_scale: Option<f32>,
+    /// Fly a reference run A with these overrides after the others (repeatable) before the
+    /// window opens, pinned: its ghost flies beside the live flight.
+    #[arg(long = "compare-set", value_name = "KEY=VALUE")]
+    compare_set: Vec<String>,
 }
 
 fn parse_msaa(s: &str) -> Result<u32, String> {
@@ -136,7 +140,17 @@ fn parse_size(s: &str) -> Result<[u32; 2], String> {
 }
 
 fn gui(args: &GuiArgs) -> Result<(), String> {
+    let storyboard = match &args.scenario {
+        Some(p) if squat::flight::storyboard::is_storyboard(p) => {
+            Some(squat::flight::storyboard::Storyboard::load(p).map_err(|e| e.to_string())?)
+        }
+        _ => None,
+    };
     let loaded = match &args.scenario {
+        Some(_) if storyboard.is_some() => storyboard.as_ref().expect("checked").acts[0]
+            .flight
+            .scenario
+            .clone(),
         Some(path) => ScenarioArgs {
             scenario: path.clone(),
             sets: args.sets.clone(),
@@ -154,7 +168,20 @@ fn gui(args: &GuiArgs) -> Result<(), String> {
     {
         return Err(format!("--render-scale {r}: must lie in 0.25–1"));
     }
+    let compare = if args.compare_set.is_empty() {
+        None
+    } else {
+        let mut sets = overrides_with_preset(args.preset.as_deref(), &args.sets)?;
+        sets.extend(args.compare_set.iter().cloned());
+        let b = match &args.scenario {
+            Some(p) => Scenario::load(p, &sets),
+            None => Scenario::builtin("warehouse", &sets),
+        };
+        Some(b.map_err(|e| e.to_string())?)
+    };
     let opts = squat::gui::GuiOptions {
+        compare,
+        storyboard,
         size: args.size,
         screenshot: args.screenshot.clone(),
         after_frames: args.after_frames,

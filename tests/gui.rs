@@ -738,3 +738,65 @@ fn reset_after_a_gain_change_pins_the_previous_run_as_a_and_the_table_matches() 
     }
     assert_eq!(h.state.runs.len(), 8);
 }
+
+#[test]
+fn a_saved_session_is_a_storyboard_that_replays_the_flight() {
+    let mut h = Harness::new();
+    settle_to(&mut h, 0.5);
+    h.type_into("kp", "70");
+    settle_to(&mut h, 1.0);
+    h.click("preset.gentle");
+    settle_to(&mut h, 1.5);
+    let dir = std::env::temp_dir().join(format!("squat-gui-session-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("lecture.toml");
+    h.state.session_path = path.display().to_string();
+    h.click("save_session");
+    assert!(
+        h.state.status.as_ref().is_some_and(|s| !s.is_error),
+        "{:?}",
+        h.state.status
+    );
+    assert!(dir.join("lecture.scenario.toml").is_file());
+    let sb = squat::flight::storyboard::Storyboard::load(&path).unwrap();
+    let act = &sb.acts[0];
+    assert_eq!(act.flight.events, h.state.sim.flight().events);
+    let mut run = squat::flight::FlightRun::new(act.flight.clone()).unwrap();
+    run.run_until(h.state.sim.time());
+    let a: Vec<String> = run
+        .history()
+        .samples
+        .iter()
+        .map(|s| format!("{s:?}"))
+        .collect();
+    let b: Vec<String> = h
+        .state
+        .sim
+        .telemetry()
+        .iter()
+        .map(|s| format!("{s:?}"))
+        .collect();
+    assert!(a == b, "the saved session does not replay the flight");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_storyboard_plays_its_acts_with_captions() {
+    let sb =
+        squat::flight::storyboard::Storyboard::load(Path::new("storyboards/seed001_gains.toml"))
+            .unwrap();
+    let mut h = Harness::new();
+    h.state.play_storyboard(sb).unwrap();
+    assert_eq!(h.state.sim.controller().gains.kd, 0.0, "act 1: seed001-p");
+    assert!(!h.state.story_captions().is_empty());
+    // Act 1 diverges before its 6 s; then act 2 (seed001-pd) flies.
+    for _ in 0..400 {
+        h.state.advance(0.1);
+        if h.state.story.as_ref().is_some_and(|s| s.1 == 1) {
+            break;
+        }
+    }
+    assert_eq!(h.state.story.as_ref().map(|s| s.1), Some(1));
+    assert_eq!(h.state.sim.controller().gains.kd, 10.0);
+    assert_eq!(h.state.runs.len(), 1, "act 1 is kept in the run history");
+}

@@ -34,6 +34,11 @@ pub struct GuiOptions {
     pub msaa: u32,
     /// Fixed 3-D render scale in (0.25, 1]; `None`: adapt to the frame time.
     pub render_scale: Option<f32>,
+    /// A reference flight A (the scenario with `--compare-set` lines), flown before the
+    /// window opens and pinned, so its ghost flies beside the live flight.
+    pub compare: Option<Scenario>,
+    /// A storyboard to play (its first act flies; the next starts when one ends).
+    pub storyboard: Option<crate::flight::storyboard::Storyboard>,
 }
 
 impl Default for GuiOptions {
@@ -46,6 +51,8 @@ impl Default for GuiOptions {
             start_at_s: 0.0,
             msaa: 1,
             render_scale: None,
+            compare: None,
+            storyboard: None,
         }
     }
 }
@@ -246,6 +253,12 @@ fn save_png(path: &std::path::Path, img: &egui::ColorImage) -> Result<(), String
 pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
     let started = Instant::now();
     let mut state = AppState::new(scenario, &opts.scenario_dir)?;
+    if let Some(b) = &opts.compare {
+        state.add_reference_run(b, "--compare-set")?;
+    }
+    if let Some(sb) = opts.storyboard.clone() {
+        state.play_storyboard(sb)?;
+    }
     if opts.start_at_s > 0.0 && opts.start_at_s.is_finite() {
         state
             .sim

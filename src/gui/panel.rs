@@ -365,6 +365,20 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
             state.save_as();
         }
     });
+    ui.horizontal(|ui| {
+        let r = ui.add(
+            egui::TextEdit::singleline(&mut state.session_path)
+                .desired_width(ui.available_width() - 90.0),
+        );
+        state.widget_rects.insert("session_path".into(), r.rect);
+        let s = ui
+            .button("Save session")
+            .on_hover_text("this flight and every change as a storyboard: squat render it later");
+        state.widget_rects.insert("save_session".into(), s.rect);
+        if s.clicked() {
+            state.save_session();
+        }
+    });
 
     section(ui, "View");
     ui.horizontal(|ui| {
@@ -661,5 +675,11 @@ pub fn show(
         paint_view(ui, rect, state);
         hud_overlay(ui, rect, state);
         super::timeline::bar(ui, bar, state);
+        let captions = state.story_captions();
+        if !captions.is_empty() {
+            ui.scope_builder(egui::UiBuilder::new().max_rect(rect), |ui| {
+                crate::render::captions::captions_ui(ui, &captions);
+            });
+        }
     });
 }

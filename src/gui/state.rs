@@ -201,6 +201,8 @@ pub struct AppState {
     pub open_path: String,
     /// The path typed into "save as".
     pub save_path: String,
+    /// The path typed into "save session" (a storyboard).
+    pub session_path: String,
     /// The scenario as loaded (what "reset to scenario values" restores).
     pub loaded: Scenario,
     /// The scenario with the panel's live edits (gains, disturbances); the flight restarts
@@ -228,6 +230,8 @@ pub struct AppState {
     /// The run pinned as the reference A, by index in [`Self::runs`].
     pub pinned: Option<usize>,
     runs_made: usize,
+    /// A storyboard being played, and the act flying.
+    pub story: Option<(crate::flight::storyboard::Storyboard, usize)>,
     /// Whether sim time advances.
     pub playing: bool,
     /// Sim seconds per real second, within [`TIME_SCALE_RANGE`].
@@ -340,6 +344,7 @@ impl AppState {
             selected,
             open_path: String::new(),
             save_path: "my_scenario.toml".into(),
+            session_path: "session.toml".into(),
             applied: Applied::of(&scenario),
             loaded: scenario.clone(),
             edited: scenario,
@@ -354,6 +359,7 @@ impl AppState {
             runs: Vec::new(),
             pinned: None,
             runs_made: 0,
+            story: None,
             playing: true,
             time_scale: 1.0,
             step_budget: STEP_BUDGET,
@@ -394,6 +400,7 @@ impl AppState {
     pub fn advance(&mut self, real_dt_s: f64) -> usize {
         self.apply_live();
         self.advance_replay(real_dt_s);
+        self.story_step();
         if self.paced {
             let want = (self.playing && !self.sim.is_finished(), self.time_scale);
             if self.sent_play != Some(want) {
@@ -491,6 +498,19 @@ impl AppState {
             self.runs.remove(0);
             self.pinned = self.pinned.and_then(|p| p.checked_sub(1));
         }
+    }
+
+    /// Fly `scenario` headlessly to its end and keep it as the pinned reference run A.
+    pub fn add_reference_run(&mut self, scenario: &Scenario, label: &str) -> Result<(), String> {
+        let (history, summary) = crate::flight::fly(crate::flight::Flight::new(scenario.clone()))
+            .map_err(|e| e.to_string())?;
+        self.runs.push(super::compare::RunRecord {
+            label: format!("reference: {label}"),
+            history,
+            summary,
+        });
+        self.pinned = Some(self.runs.len() - 1);
+        Ok(())
     }
 
     /// The pinned reference run A, if any.
@@ -602,6 +622,75 @@ impl AppState {
                 self.say(format!("flying from t = {t:.3} s"), false);
             }
             Err(e) => self.say(format!("cannot fly from here: {e}"), true),
+        }
+    }
+
+    /// Play a storyboard: its first act flies now, each next one when the act ends.
+    pub fn play_storyboard(
+        &mut self,
+        sb: crate::flight::storyboard::Storyboard,
+    ) -> Result<(), String> {
+        self.story = Some((sb, 0));
+        self.start_act(0)
+    }
+
+    fn start_act(&mut self, i: usize) -> Result<(), String> {
+        let Some((sb, _)) = &self.story else {
+            return Ok(());
+        };
+        let Some(act) = sb.acts.get(i).cloned() else {
+            return Ok(());
+        };
+        let label = if act.title.is_empty() {
+            format!("act {}", i + 1)
+        } else {
+            act.title.clone()
+        };
+        self.restart_flight(act.flight.clone())?;
+        self.flight_generation += 1;
+        self.reframe = true;
+        self.loaded = act.flight.scenario.clone();
+        self.edited = act.flight.scenario.clone();
+        self.applied = Applied::of(&self.edited);
+        self.field_text.clear();
+        self.follow = act.camera == crate::flight::CameraMode::Follow;
+        if let Some(b) = &act.compare {
+            self.add_reference_run(b, &act.compare_label)?;
+        }
+        if let Some(story) = &mut self.story {
+            story.1 = i;
+        }
+        self.say(format!("storyboard: {label}"), false);
+        Ok(())
+    }
+
+    /// The storyboard act playing and its captions at the shown time.
+    pub fn story_captions(&self) -> Vec<String> {
+        let Some((sb, i)) = &self.story else {
+            return Vec::new();
+        };
+        let Some(act) = sb.acts.get(*i) else {
+            return Vec::new();
+        };
+        crate::flight::storyboard::Director::new(act)
+            .captions_at(self.shown_time())
+            .into_iter()
+            .map(str::to_string)
+            .collect()
+    }
+
+    /// Start the next act when the current one has flown its duration.
+    fn story_step(&mut self) {
+        let Some((sb, i)) = &self.story else {
+            return;
+        };
+        let (i, n) = (*i, sb.acts.len());
+        let d = sb.acts[i].duration_s;
+        if i + 1 < n
+            && (self.sim.time() >= d - 1e-9 || self.sim.is_finished())
+            && let Err(e) = self.start_act(i + 1)
+        {
+            self.say(e, true);
         }
     }
 
@@ -778,6 +867,53 @@ impl AppState {
         {
             Ok(_) => self.say(format!("saved {}", path.display()), false),
             Err(e) => self.say(format!("{}: {e}", path.display()), true),
+        }
+    }
+
+    /// Save this flight — its scenario and every recorded change — as a storyboard at the
+    /// "save session" path, with the scenario beside it (`NAME.scenario.toml`). Both are
+    /// written atomically and the storyboard is read back before reporting success.
+    pub fn save_session(&mut self) {
+        let path = PathBuf::from(self.session_path.trim());
+        if path.as_os_str().is_empty() {
+            self.say("type a file name for the session", true);
+            return;
+        }
+        self.sim.sync();
+        let stem = path
+            .file_stem()
+            .map_or_else(|| "session".into(), |s| s.to_string_lossy().into_owned());
+        let scenario_name = format!("{stem}.scenario.toml");
+        let scenario_path = path.with_file_name(&scenario_name);
+        let flight = self.sim.flight();
+        let duration = self.sim.time().max(self.sim.period());
+        let result = (|| -> Result<(), String> {
+            let scenario_text = flight.scenario.to_toml().map_err(|e| e.to_string())?;
+            let sb = crate::flight::storyboard::session_toml(
+                &scenario_name,
+                &flight,
+                &format!("Session on {}", flight.scenario.name),
+                duration,
+            )?;
+            crate::util::write_atomic(&scenario_path, |w| {
+                w.write_all(b"# Scenario of a session saved from the SQuAT GUI.\n")?;
+                w.write_all(scenario_text.as_bytes())
+            })
+            .map_err(|e| format!("{}: {e}", scenario_path.display()))?;
+            crate::util::write_atomic(&path, |w| {
+                w.write_all(
+                    b"# Session saved from the SQuAT GUI: squat render or squat gui it.\n",
+                )?;
+                w.write_all(sb.as_bytes())
+            })
+            .map_err(|e| format!("{}: {e}", path.display()))?;
+            crate::flight::storyboard::Storyboard::load(&path)
+                .map(|_| ())
+                .map_err(|e| e.to_string())
+        })();
+        match result {
+            Ok(()) => self.say(format!("session saved: {}", path.display()), false),
+            Err(e) => self.say(format!("session not saved: {e}"), true),
         }
     }
 

@@ -10,6 +10,7 @@
 //! Nothing here knows about windows; nothing below this module knows about wgpu.
 
 mod camera;
+pub mod captions;
 mod mesh;
 mod offscreen;
 pub mod overlay;
