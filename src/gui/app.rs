@@ -177,7 +177,11 @@ impl eframe::App for GuiApp {
         } else {
             real_dt
         };
-        self.state.advance(dt);
+        // Once the screenshot is asked for, the flight holds: the picture and the printed
+        // sim time are those of the frame it was taken in.
+        if self.shot.as_ref().is_none_or(|s| s.requested_at.is_none()) {
+            self.state.advance(dt);
+        }
         if let Some(shot) = &self.shot
             && shot.requested_at.is_none()
             && self.state.frames.frames >= shot.after_frames

@@ -85,12 +85,12 @@ pub fn bar(ui: &mut egui::Ui, rect: Rect, state: &mut AppState) {
                 format!("viewing t = {shown_t:.3} s of {end:.2} s")
             };
             ui.label(RichText::new(label).monospace());
-            let r = ui.button("◀").on_hover_text("replay the recording backwards");
+            let r = ui.button("<<").on_hover_text("replay the recording backwards");
             state.widget_rects.insert("replay_back".into(), r.rect);
             if r.clicked() {
                 state.start_replay(-state.replay_speed);
             }
-            let r = ui.button("▶").on_hover_text("replay the recording");
+            let r = ui.button(">>").on_hover_text("replay the recording");
             state.widget_rects.insert("replay_fwd".into(), r.rect);
             if r.clicked() {
                 state.start_replay(state.replay_speed);
