@@ -1,6 +1,7 @@
 //! The GUI's plain application state: the flight (a [`LiveFlight`] on its worker
-//! thread), the values being edited, the camera and the view options. No window and no wgpu: every action the panel offers
-//! is a method here, so it can be driven and tested headlessly.
+//! thread), the values being edited, the camera and the view options. No window and no
+//! wgpu: every action the panel offers is a method here, so it can be driven and tested
+//! headlessly.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
