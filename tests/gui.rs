@@ -799,4 +799,15 @@ fn a_storyboard_plays_its_acts_with_captions() {
     assert_eq!(h.state.story.as_ref().map(|s| s.1), Some(1));
     assert_eq!(h.state.sim.controller().gains.kd, 10.0);
     assert_eq!(h.state.runs.len(), 1, "act 1 is kept in the run history");
+    // An event inside an act shows in the panel once the flight passes it.
+    let ff = squat::flight::storyboard::Storyboard::load(Path::new("storyboards/feedforward.toml"))
+        .unwrap();
+    h.state.play_storyboard(ff).unwrap();
+    assert!(h.state.edited.controller.feedforward);
+    settle_to(&mut h, 9.2);
+    assert!(
+        !h.state.sim.controller().feedforward,
+        "the act switched it off at 9 s"
+    );
+    assert!(!h.state.edited.controller.feedforward, "the panel shows it");
 }

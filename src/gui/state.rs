@@ -233,6 +233,7 @@ pub struct AppState {
     runs_made: usize,
     /// A storyboard being played, and the act flying.
     pub story: Option<(crate::flight::storyboard::Storyboard, usize)>,
+    story_events_shown: usize,
     /// Whether sim time advances.
     pub playing: bool,
     /// Sim seconds per real second, within [`TIME_SCALE_RANGE`].
@@ -361,6 +362,7 @@ impl AppState {
             pinned: None,
             runs_made: 0,
             story: None,
+            story_events_shown: 0,
             playing: true,
             time_scale: 1.0,
             step_budget: STEP_BUDGET,
@@ -661,6 +663,7 @@ impl AppState {
         if let Some(story) = &mut self.story {
             story.1 = i;
         }
+        self.story_events_shown = 0;
         self.say(format!("storyboard: {label}"), false);
         Ok(())
     }
@@ -680,12 +683,29 @@ impl AppState {
             .collect()
     }
 
-    /// Start the next act when the current one has flown its duration.
+    /// Start the next act when the current one has flown its duration; show the values
+    /// the act's own events have set in the panel.
     fn story_step(&mut self) {
         let Some((sb, i)) = &self.story else {
             return;
         };
         let (i, n) = (*i, sb.acts.len());
+        let act = &sb.acts[i].flight;
+        let now = self.sim.history().steps();
+        let passed = act
+            .events
+            .iter()
+            .filter(|e| e.action.changes_flight() && e.step <= now)
+            .count();
+        if passed != self.story_events_shown {
+            self.story_events_shown = passed;
+            let live = act.scenario_at(now);
+            self.edited.controller = live.controller.clone();
+            self.edited.sim.model_error = live.sim.model_error;
+            self.edited.sim.wind = live.sim.wind;
+            self.applied = Applied::of(&self.edited);
+            self.field_text.clear();
+        }
         let d = sb.acts[i].duration_s;
         if i + 1 < n
             && (self.sim.time() >= d - 1e-9 || self.sim.is_finished())
