@@ -231,8 +231,11 @@ impl CostFunction for Search<'_, '_> {
                 .state
                 .lock()
                 .map_err(|_| ArgminError::msg("poisoned"))?;
+            // No error here: argmin unwraps the costs of the first simplex. A spent budget
+            // or a cancel scores every further point +∞ (never the best), and the run ends
+            // at its iteration limit without flying anything more.
             if st.evaluations >= self.budget || st.cancelled {
-                return Err(ArgminError::msg("budget spent"));
+                return Ok(f64::INFINITY);
             }
         }
         let (x, dist) = self.problem.unit_to_values(u);
@@ -240,7 +243,7 @@ impl CostFunction for Search<'_, '_> {
             if let Ok(mut st) = self.state.lock() {
                 st.cancelled = true;
             }
-            return Err(ArgminError::msg("cancelled"));
+            return Ok(f64::INFINITY);
         };
         let mut st = self
             .state
@@ -292,7 +295,8 @@ pub fn tune(problem: &Problem<'_>, budget: usize) -> Option<TuneResult> {
             let st = search.state.lock().ok()?;
             (st.evaluations, st.best.clone()?, st.cancelled)
         };
-        if cancelled || evals >= search.budget || step < 1e-4 {
+        // A run starts only with the budget for its first simplex (n + 1 points).
+        if cancelled || evals + n + 1 > search.budget || step < 1e-4 {
             break;
         }
         let u0 = problem.values_to_unit(&best.x);
