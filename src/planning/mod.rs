@@ -11,6 +11,8 @@
 //! - [`config`]: [`PlannerConfig`], the `[planner]` table;
 //! - [`flown`]: [`FlownPlan`], a plan of either model as the planner queues and flies it;
 //! - [`tube`]: [`Tube`], the bound on the tracking error under the declared disturbances;
+//! - [`tube`]: [`Tube`], the bound on the tracking error under the declared disturbances,
+//!   which every plan keeps as extra clearance;
 //! - [`quadrotor`]: formulation 2 (`planner.model = "quadrotor"`): the rigid-body model,
 //!   its plans and the SQP that solves them.
 //!

@@ -41,7 +41,7 @@
 //! # Assumptions (README "What the tube assumes")
 //! The disturbance is what the scenario declares (`sim.model_error`, `sim.wind`,
 //! `sim.gust`), the plan's per-axis acceleration stays within `a_max`, the commands stay
-//! inside the actuator limits (checked: [`Tube::thrust_margin_n`]), and the state is
+//! inside the actuator limits (the plans are held inside [`Tube::plan_thrust_n`]), and the state is
 //! measured exactly. A disturbance the scenario does not declare is not covered.
 
 use nalgebra::Vector3;
@@ -79,7 +79,8 @@ pub struct TrackingLoop {
 }
 
 /// Safety factor on the linear bound (zero-order hold of the 100 Hz controller, neglected
-/// second-order terms). Measured on the forest: flown errors reach 40–75 % of the bound.
+/// second-order terms). Measured on forest seeds 0–99: flown errors reach up to 65 % of the
+/// radius.
 pub const SAFETY_FACTOR: f64 = 1.25;
 
 /// The computed tube.
