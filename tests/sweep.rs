@@ -399,9 +399,9 @@ fn ctrl_c_writes_the_finished_flights_as_a_valid_csv() {
             "sweep",
             "warehouse",
             "--grid",
-            "controller.lambda=40..200:50",
+            "controller.lambda=40..200:100",
             "--grid",
-            "controller.k=40..200:50",
+            "controller.k=40..200:100",
             "--quiet",
             "--out",
         ])
@@ -419,9 +419,9 @@ fn ctrl_c_writes_the_finished_flights_as_a_valid_csv() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(130), "{err}");
     let (header, rows) = parse_csv(&read(&csv));
-    assert!(rows.len() < 2500, "Ctrl-C stopped the sweep early");
+    assert!(rows.len() < 10_000, "Ctrl-C stopped the sweep early");
     assert!(
-        err.contains(&format!("{} of 2500 flights", rows.len())),
+        err.contains(&format!("{} of 10000 flights", rows.len())),
         "{err}"
     );
     // The rows are whole flights, in order.
