@@ -980,3 +980,116 @@ fn a_storyboard_plays_its_acts_with_captions() {
     );
     assert!(!h.state.edited.controller.feedforward, "the panel shows it");
 }
+
+#[test]
+fn a_storyboard_paces_the_flight_and_moves_the_camera_until_the_user_takes_it_over() {
+    use squat::flight::CameraMode;
+    let text = r#"
+title = "pacing"
+scenario = "warehouse"
+
+[[act]]
+duration = 4.0
+camera = "orbit"
+
+[[act.event]]
+t = 1.0
+slow_motion = 0.25
+for = 1.0
+
+[[act.event]]
+t = 1.5
+camera = "follow"
+
+[[act.event]]
+t = 2.5
+pause = 0.5
+
+[[act.event]]
+t = 3.0
+zoom = 2.0
+over = 0.0
+"#;
+    let sb = squat::flight::storyboard::Storyboard::from_toml(text, "pacing.toml", None).unwrap();
+    let mut h = Harness::new();
+    h.state.play_storyboard(sb).unwrap();
+    let period = h.state.sim.period();
+    let tol = period + 1e-9;
+    let play = |h: &mut Harness, real_s: f64| {
+        for _ in 0..(real_s / 0.1).round() as usize {
+            h.state.advance(0.1);
+        }
+        h.frame(vec![]);
+    };
+    // Real time at the act's rate 1; the camera orbits at 0.2 rad/s of sim time.
+    play(&mut h, 0.5);
+    assert!(
+        (h.state.sim.time() - 0.5).abs() <= tol,
+        "{}",
+        h.state.sim.time()
+    );
+    assert_eq!(h.state.story_camera_mode(), Some(CameraMode::Orbit));
+    let (t_a, yaw_a) = (h.state.shown_time(), h.state.camera.yaw);
+    play(&mut h, 0.5);
+    let t1 = h.state.sim.time();
+    assert!((t1 - 1.0).abs() <= tol, "{t1}");
+    let dyaw = (h.state.camera.yaw - yaw_a).rem_euclid(std::f64::consts::TAU);
+    assert!(
+        (dyaw - 0.2 * (h.state.shown_time() - t_a)).abs() < 1e-9,
+        "{dyaw}"
+    );
+    // Slow motion: 0.8 s of real time is 0.2 s of sim time.
+    play(&mut h, 0.8);
+    let t2 = h.state.sim.time();
+    assert!((t2 - t1 - 0.2).abs() <= tol, "{t1} -> {t2}");
+    // Paused by the user: neither the director nor the flight moves.
+    h.state.toggle_play();
+    play(&mut h, 0.5);
+    assert_eq!(h.state.sim.time(), t2);
+    h.state.toggle_play();
+    // On to 1.5 s (still slow): the act switches the camera to follow the drone.
+    play(&mut h, 1.2);
+    assert!((h.state.sim.time() - 1.5).abs() <= tol);
+    assert_eq!(h.state.story_camera_mode(), Some(CameraMode::Follow));
+    assert!(h.state.follow);
+    let p = h.state.shown_frame().state.p;
+    assert!((h.state.camera.target - p).norm() < 1e-12);
+    // Scrubbing back shows the camera the act had then.
+    h.state.scrub_to_time(t_a);
+    h.frame(vec![]);
+    assert_eq!(h.state.story_camera_mode(), Some(CameraMode::Orbit));
+    assert!((h.state.camera.yaw - yaw_a).abs() < 1e-9);
+    h.state.go_live();
+    // The rest of the slow span (0.5 s of sim time in 2 s), then 0.5 s at rate 1.
+    play(&mut h, 2.0);
+    assert!((h.state.sim.time() - 2.0).abs() <= tol);
+    for _ in 0..20 {
+        if h.state.sim.time() >= 2.5 - 1e-9 {
+            break;
+        }
+        play(&mut h, 0.1);
+    }
+    let t_pause = h.state.sim.time();
+    assert!((t_pause - 2.5).abs() <= tol, "{t_pause}");
+    // The act's pause holds the flight for 0.5 s of real time.
+    play(&mut h, 0.4);
+    assert_eq!(h.state.sim.time(), t_pause);
+    let d_before = h.state.camera.distance;
+    play(&mut h, 1.0);
+    assert!(h.state.sim.time() > 3.0, "{}", h.state.sim.time());
+    assert!(
+        (h.state.camera.distance / d_before - 0.5).abs() < 1e-9,
+        "the act zoomed in twice: {} -> {}",
+        d_before,
+        h.state.camera.distance
+    );
+    // Dragging the view takes the camera over: the storyboard stops moving it.
+    let v = h.rect("view");
+    h.drag(v.center(), v.center() + vec2(60.0, 0.0));
+    assert!(!h.state.story_camera);
+    assert_eq!(h.state.story_camera_mode(), None);
+    let (yaw, dist) = (h.state.camera.yaw, h.state.camera.distance);
+    play(&mut h, 0.5);
+    assert_eq!(h.state.camera.yaw, yaw);
+    assert_eq!(h.state.camera.distance, dist);
+}

@@ -442,10 +442,16 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
 
     section(ui, "View");
     ui.horizontal(|ui| {
-        ui.checkbox(&mut state.follow, "follow drone")
-            .on_hover_text("follow the drone; obstacles in front of it are drawn see-through");
+        if ui
+            .checkbox(&mut state.follow, "follow drone")
+            .on_hover_text("follow the drone; obstacles in front of it are drawn see-through")
+            .changed()
+        {
+            state.story_camera = false;
+        }
         if ui.button("Reset view").clicked() {
             state.reset_view();
+            state.story_camera = false;
         }
     });
     ui.horizontal(|ui| {
@@ -707,6 +713,19 @@ pub fn shortcuts(ctx: &egui::Context, state: &mut AppState) {
 fn camera_input(ui: &egui::Ui, response: &egui::Response, state: &mut AppState) {
     let h = response.rect.height().max(1.0) as f64;
     let d = response.drag_delta();
+    let scroll = if response.hovered() {
+        ui.input(|i| i.smooth_scroll_delta.y) as f64
+    } else {
+        0.0
+    };
+    if response.dragged() || scroll != 0.0 {
+        // The user takes the camera over from a storyboard.
+        state.story_camera = false;
+    }
+    if let Some(c) = state.directed_camera() {
+        state.camera = c;
+        state.follow = state.story_camera_mode() == Some(crate::flight::CameraMode::Follow);
+    }
     if response.dragged_by(egui::PointerButton::Primary) {
         state.camera.orbit(-d.x as f64 * 0.008, d.y as f64 * 0.008);
     } else if response.dragged_by(egui::PointerButton::Secondary)
@@ -715,14 +734,11 @@ fn camera_input(ui: &egui::Ui, response: &egui::Response, state: &mut AppState) 
         state.camera.pan(-d.x as f64 / h, d.y as f64 / h);
         state.follow = false;
     }
-    if response.hovered() {
-        let scroll = ui.input(|i| i.smooth_scroll_delta.y) as f64;
-        if scroll != 0.0 {
-            state.camera.zoom((-scroll * 0.002).exp());
-        }
+    if scroll != 0.0 {
+        state.camera.zoom((-scroll * 0.002).exp());
     }
-    if state.follow {
-        let p = state.sim.state().p;
+    if state.follow && !state.story_camera {
+        let p = state.shown_frame().state.p;
         state.camera.follow(p);
     }
 }

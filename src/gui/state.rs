@@ -234,6 +234,11 @@ pub struct AppState {
     /// A storyboard being played, and the act flying.
     pub story: Option<(crate::flight::storyboard::Storyboard, usize)>,
     story_events_shown: usize,
+    /// Playback of the act flying (its pauses, slow motion and camera), as in
+    /// `squat render STORYBOARD`; `None` outside a storyboard or once its flight restarts.
+    pub director: Option<crate::flight::storyboard::Director>,
+    /// The storyboard drives the camera (until the user drags or zooms the view).
+    pub story_camera: bool,
     /// Whether sim time advances.
     pub playing: bool,
     /// Sim seconds per real second, within [`TIME_SCALE_RANGE`].
@@ -380,6 +385,8 @@ impl AppState {
             runs_made: 0,
             story: None,
             story_events_shown: 0,
+            director: None,
+            story_camera: false,
             playing: true,
             time_scale: 1.0,
             step_budget: STEP_BUDGET,
@@ -425,6 +432,9 @@ impl AppState {
         self.apply_live();
         self.advance_replay(real_dt_s);
         self.story_step();
+        if self.director.is_some() {
+            return self.advance_directed(real_dt_s);
+        }
         if self.paced {
             let want = (self.playing && !self.sim.is_finished(), self.time_scale);
             if self.sent_play != Some(want) {
@@ -460,6 +470,78 @@ impl AppState {
         self.sim.telemetry().len() - before
     }
 
+    /// [`Self::advance`] while a storyboard act plays: its [`Director`] turns real time ×
+    /// the time scale into sim time (held through pauses, stretched by slow motion) and the
+    /// worker is asked for exactly that time, paced or not.
+    ///
+    /// [`Director`]: crate::flight::storyboard::Director
+    fn advance_directed(&mut self, real_dt_s: f64) -> usize {
+        if self.paced && self.sent_play != Some((false, self.time_scale)) {
+            // The director paces the flight, not the worker's clock.
+            self.sim.send(Command::Play(false));
+            self.sent_play = Some((false, self.time_scale));
+        }
+        if self.playing
+            && !self.sim.is_finished()
+            && let Some(d) = &mut self.director
+        {
+            let dt = if real_dt_s.is_finite() {
+                real_dt_s.clamp(0.0, MAX_FRAME_DT_S)
+            } else {
+                0.0
+            };
+            let t = d.advance(dt * self.time_scale);
+            if t > self.target_s {
+                self.target_s = t;
+                self.sim.send(Command::RunUntil(t));
+            }
+        }
+        if self.paced {
+            return self.sim.sync();
+        }
+        let before = self.sim.telemetry().len();
+        self.sim.wait_idle(self.step_budget);
+        self.sim.telemetry().len() - before
+    }
+
+    /// The storyboard's camera mode at the shown time, while it drives the camera.
+    pub fn story_camera_mode(&self) -> Option<crate::flight::CameraMode> {
+        if !self.story_camera {
+            return None;
+        }
+        Some(self.director.as_ref()?.camera_at(self.shown_time()).0)
+    }
+
+    /// The camera the storyboard asks for at the shown time (orbit, follow or fixed view,
+    /// then its zoom), framed for the view's aspect, as `squat render STORYBOARD` places it;
+    /// `None` when no storyboard drives the camera.
+    pub fn directed_camera(&self) -> Option<Camera> {
+        use crate::export::CameraMode as Mode;
+        use crate::flight::CameraMode as Story;
+        if !self.story_camera {
+            return None;
+        }
+        let (mode, zoom) = self.director.as_ref()?.camera_at(self.shown_time());
+        let fr = self.shown_frame();
+        let mode = match mode {
+            Story::Fixed => Mode::Fixed,
+            Story::Follow => Mode::Follow,
+            Story::Orbit => Mode::Orbit,
+        };
+        let base = home_camera(&self.edited, self.view_aspect);
+        let mut c = crate::export::camera_for(
+            &base,
+            mode,
+            fr.world,
+            &fr.state.p,
+            fr.telemetry,
+            fr.t_s,
+            None,
+        );
+        c.zoom(1.0 / zoom);
+        Some(c)
+    }
+
     /// Wait (at most `budget`) until the flight has reached every time asked of it.
     pub fn settle(&mut self, budget: Duration) -> bool {
         self.sim.wait_idle(budget)
@@ -476,6 +558,8 @@ impl AppState {
         let sim = LiveFlight::from_flight(flight).map_err(|e| e.to_string())?;
         self.keep_run();
         self.sim = sim;
+        self.director = None;
+        self.story_camera = false;
         self.scrub = None;
         self.replay = None;
         self.target_s = 0.0;
@@ -678,6 +762,8 @@ impl AppState {
         self.applied = Applied::of(&self.edited);
         self.field_text.clear();
         self.follow = act.camera == crate::flight::CameraMode::Follow;
+        self.director = Some(crate::flight::storyboard::Director::new(&act));
+        self.story_camera = true;
         if let Some(b) = &act.compare {
             self.add_reference_run(b, &act.compare_label)?;
         }
