@@ -300,8 +300,51 @@ fn a_gui_session_replays_bit_for_bit_from_its_recorded_events() {
     h.state.advance(0.1);
     h.type_into("wind_y", "-0.5");
     h.state.advance(0.1);
+    h.click("preset.seed001-sliding");
+    h.state.advance(0.1);
     let flight = h.state.sim.flight();
-    assert!(flight.events.len() >= 3, "{:?}", flight.events);
+    // Each preset is one event that names it; the panel shows the values that fly.
+    use squat::flight::Action;
+    let presets: Vec<(u64, &Action)> = flight
+        .events
+        .iter()
+        .filter(|e| matches!(e.action, Action::Preset(_)))
+        .map(|e| (e.step, &e.action))
+        .collect();
+    assert_eq!(
+        presets.iter().map(|p| p.1).collect::<Vec<_>>(),
+        [
+            &Action::Preset("gentle".into()),
+            &Action::Preset("seed001-sliding".into())
+        ],
+        "{:?}",
+        flight.events
+    );
+    assert_eq!(flight.events.len(), 4, "{:?}", flight.events);
+    let flying = h.state.sim.controller().gains;
+    assert_eq!(
+        (flying.kp, flying.kd, flying.lambda, flying.k),
+        (100.0, 10.0, 20.0, 20.0)
+    );
+    assert_eq!(h.state.edited.controller.kp, 100.0);
+    assert_eq!(h.state.edited.controller.lambda, 20.0);
+    // The timeline marker of the last preset says which it was.
+    let period = h.state.sim.period();
+    let end = h.state.sim.time();
+    let bar = h.rect("timeline");
+    let x = bar.left() + bar.width() * (presets[1].0 as f64 * period / end) as f32;
+    h.frame(vec![Event::PointerMoved(pos2(x, bar.center().y))]);
+    h.frame(vec![]);
+    assert_eq!(
+        h.state.timeline_hover.as_deref(),
+        Some(
+            format!(
+                "t = {:.3} s: preset seed001-sliding",
+                presets[1].0 as f64 * period
+            )
+            .as_str()
+        )
+    );
     let live: Vec<String> = h
         .state
         .sim

@@ -277,6 +277,8 @@ pub struct AppState {
     pub field_text: BTreeMap<String, String>,
     /// Where the last frame placed named widgets (for automation and tests), in points.
     pub widget_rects: BTreeMap<String, egui::Rect>,
+    /// What the timeline marker under the pointer said in the last frame (its hover text).
+    pub timeline_hover: Option<String>,
     /// Values were changed after the flight had ended (the panel offers "fly again").
     pub changed_after_flight: bool,
     /// Show the Loops panel (poles, verdict, step response) over the 3-D view.
@@ -406,6 +408,7 @@ impl AppState {
             frames: FrameStats::default(),
             field_text: BTreeMap::new(),
             widget_rects: BTreeMap::new(),
+            timeline_hover: None,
             changed_after_flight: false,
             show_loops: true,
             vehicle_scale: crate::render::VehicleScale::Auto,
@@ -936,9 +939,22 @@ impl AppState {
             });
         match result {
             Ok(s) => {
+                // Edits not sent yet go first, so the preset applies on top of what flies.
+                self.apply_live();
+                if self.sim.is_finished() {
+                    self.changed_after_flight = true;
+                }
                 self.edited.controller = s.controller;
                 self.field_text.clear();
-                self.apply_live();
+                // Recorded as the preset (its name on the timeline), not as the lines it sets.
+                self.sim
+                    .send(Command::Event(Action::Preset(name.to_string())));
+                self.sim.set_controller_view(self.edited.controller());
+                if !self.paced {
+                    self.sim
+                        .wait_taken(self.step_budget.max(Duration::from_millis(100)));
+                }
+                self.applied = Applied::of(&self.edited);
                 self.say(format!("preset {name} applied"), false);
             }
             Err(e) => self.say(format!("preset {name}: {e}"), true),

@@ -64,6 +64,7 @@ pub fn bar(ui: &mut egui::Ui, rect: Rect, state: &mut AppState) {
         ],
         Stroke::new(2.5, Color32::from_rgb(20, 40, 120)),
     );
+    state.timeline_hover.clone_from(&hovered);
     if let Some(text) = hovered {
         response.clone().on_hover_text(text);
     }
