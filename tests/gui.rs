@@ -1135,4 +1135,13 @@ over = 0.0
     play(&mut h, 0.5);
     assert_eq!(h.state.camera.yaw, yaw);
     assert_eq!(h.state.camera.distance, dist);
+    // Past the act's 4 s (the last act) the flight flies on at the panel's speed.
+    while h.state.director.as_ref().is_some_and(|d| !d.at_end()) && h.state.sim.time() < 5.0 {
+        play(&mut h, 0.1);
+    }
+    let t_end = h.state.sim.time();
+    assert!((t_end - 4.0).abs() <= tol, "{t_end}");
+    play(&mut h, 1.0);
+    assert!(h.state.director.is_none());
+    assert!((h.state.sim.time() - t_end - 1.0).abs() <= tol);
 }

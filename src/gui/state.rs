@@ -435,6 +435,10 @@ impl AppState {
         self.apply_live();
         self.advance_replay(real_dt_s);
         self.story_step();
+        if self.director.as_ref().is_some_and(|d| d.at_end()) {
+            // Past the act's end (the last act): the flight flies on as any other.
+            self.director = None;
+        }
         if self.director.is_some() {
             return self.advance_directed(real_dt_s);
         }
