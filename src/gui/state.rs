@@ -234,6 +234,11 @@ pub struct AppState {
     /// A storyboard being played, and the act flying.
     pub story: Option<(crate::flight::storyboard::Storyboard, usize)>,
     story_events_shown: usize,
+    /// Playback of the act flying (its pauses, slow motion and camera), as in
+    /// `squat render STORYBOARD`; `None` outside a storyboard or once its flight restarts.
+    pub director: Option<crate::flight::storyboard::Director>,
+    /// The storyboard drives the camera (until the user drags or zooms the view).
+    pub story_camera: bool,
     /// Whether sim time advances.
     pub playing: bool,
     /// Sim seconds per real second, within [`TIME_SCALE_RANGE`].
@@ -272,6 +277,8 @@ pub struct AppState {
     pub field_text: BTreeMap<String, String>,
     /// Where the last frame placed named widgets (for automation and tests), in points.
     pub widget_rects: BTreeMap<String, egui::Rect>,
+    /// What the timeline marker under the pointer said in the last frame (its hover text).
+    pub timeline_hover: Option<String>,
     /// Values were changed after the flight had ended (the panel offers "fly again").
     pub changed_after_flight: bool,
     /// Show the Loops panel (poles, verdict, step response) over the 3-D view.
@@ -380,6 +387,8 @@ impl AppState {
             runs_made: 0,
             story: None,
             story_events_shown: 0,
+            director: None,
+            story_camera: false,
             playing: true,
             time_scale: 1.0,
             step_budget: STEP_BUDGET,
@@ -399,6 +408,7 @@ impl AppState {
             frames: FrameStats::default(),
             field_text: BTreeMap::new(),
             widget_rects: BTreeMap::new(),
+            timeline_hover: None,
             changed_after_flight: false,
             show_loops: true,
             vehicle_scale: crate::render::VehicleScale::Auto,
@@ -425,6 +435,13 @@ impl AppState {
         self.apply_live();
         self.advance_replay(real_dt_s);
         self.story_step();
+        if self.director.as_ref().is_some_and(|d| d.at_end()) {
+            // Past the act's end (the last act): the flight flies on as any other.
+            self.director = None;
+        }
+        if self.director.is_some() {
+            return self.advance_directed(real_dt_s);
+        }
         if self.paced {
             let want = (self.playing && !self.sim.is_finished(), self.time_scale);
             if self.sent_play != Some(want) {
@@ -460,6 +477,78 @@ impl AppState {
         self.sim.telemetry().len() - before
     }
 
+    /// [`Self::advance`] while a storyboard act plays: its [`Director`] turns real time ×
+    /// the time scale into sim time (held through pauses, stretched by slow motion) and the
+    /// worker is asked for exactly that time, paced or not.
+    ///
+    /// [`Director`]: crate::flight::storyboard::Director
+    fn advance_directed(&mut self, real_dt_s: f64) -> usize {
+        if self.paced && self.sent_play != Some((false, self.time_scale)) {
+            // The director paces the flight, not the worker's clock.
+            self.sim.send(Command::Play(false));
+            self.sent_play = Some((false, self.time_scale));
+        }
+        if self.playing
+            && !self.sim.is_finished()
+            && let Some(d) = &mut self.director
+        {
+            let dt = if real_dt_s.is_finite() {
+                real_dt_s.clamp(0.0, MAX_FRAME_DT_S)
+            } else {
+                0.0
+            };
+            let t = d.advance(dt * self.time_scale);
+            if t > self.target_s {
+                self.target_s = t;
+                self.sim.send(Command::RunUntil(t));
+            }
+        }
+        if self.paced {
+            return self.sim.sync();
+        }
+        let before = self.sim.telemetry().len();
+        self.sim.wait_idle(self.step_budget);
+        self.sim.telemetry().len() - before
+    }
+
+    /// The storyboard's camera mode at the shown time, while it drives the camera.
+    pub fn story_camera_mode(&self) -> Option<crate::flight::CameraMode> {
+        if !self.story_camera {
+            return None;
+        }
+        Some(self.director.as_ref()?.camera_at(self.shown_time()).0)
+    }
+
+    /// The camera the storyboard asks for at the shown time (orbit, follow or fixed view,
+    /// then its zoom), framed for the view's aspect, as `squat render STORYBOARD` places it;
+    /// `None` when no storyboard drives the camera.
+    pub fn directed_camera(&self) -> Option<Camera> {
+        use crate::export::CameraMode as Mode;
+        use crate::flight::CameraMode as Story;
+        if !self.story_camera {
+            return None;
+        }
+        let (mode, zoom) = self.director.as_ref()?.camera_at(self.shown_time());
+        let fr = self.shown_frame();
+        let mode = match mode {
+            Story::Fixed => Mode::Fixed,
+            Story::Follow => Mode::Follow,
+            Story::Orbit => Mode::Orbit,
+        };
+        let base = home_camera(&self.edited, self.view_aspect);
+        let mut c = crate::export::camera_for(
+            &base,
+            mode,
+            fr.world,
+            &fr.state.p,
+            fr.telemetry,
+            fr.t_s,
+            None,
+        );
+        c.zoom(1.0 / zoom);
+        Some(c)
+    }
+
     /// Wait (at most `budget`) until the flight has reached every time asked of it.
     pub fn settle(&mut self, budget: Duration) -> bool {
         self.sim.wait_idle(budget)
@@ -476,6 +565,8 @@ impl AppState {
         let sim = LiveFlight::from_flight(flight).map_err(|e| e.to_string())?;
         self.keep_run();
         self.sim = sim;
+        self.director = None;
+        self.story_camera = false;
         self.scrub = None;
         self.replay = None;
         self.target_s = 0.0;
@@ -678,6 +769,8 @@ impl AppState {
         self.applied = Applied::of(&self.edited);
         self.field_text.clear();
         self.follow = act.camera == crate::flight::CameraMode::Follow;
+        self.director = Some(crate::flight::storyboard::Director::new(&act));
+        self.story_camera = true;
         if let Some(b) = &act.compare {
             self.add_reference_run(b, &act.compare_label)?;
         }
@@ -850,9 +943,22 @@ impl AppState {
             });
         match result {
             Ok(s) => {
+                // Edits not sent yet go first, so the preset applies on top of what flies.
+                self.apply_live();
+                if self.sim.is_finished() {
+                    self.changed_after_flight = true;
+                }
                 self.edited.controller = s.controller;
                 self.field_text.clear();
-                self.apply_live();
+                // Recorded as the preset (its name on the timeline), not as the lines it sets.
+                self.sim
+                    .send(Command::Event(Action::Preset(name.to_string())));
+                self.sim.set_controller_view(self.edited.controller());
+                if !self.paced {
+                    self.sim
+                        .wait_taken(self.step_budget.max(Duration::from_millis(100)));
+                }
+                self.applied = Applied::of(&self.edited);
                 self.say(format!("preset {name} applied"), false);
             }
             Err(e) => self.say(format!("preset {name}: {e}"), true),
