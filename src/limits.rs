@@ -261,8 +261,8 @@ pub const FRAME_PIXELS: Limit = Limit {
 /// Monte-Carlo samples of one command.
 pub const MC_SAMPLES: Limit = Limit {
     name: "Monte-Carlo samples",
-    max: 100_000,
-    set_by: "the sample count of a command that draws random flights",
+    max: 10_000,
+    set_by: "`--samples` of squat sweep and squat tune (per grid point / per evaluation)",
     why: "each sample is a whole flight",
 };
 
@@ -270,7 +270,7 @@ pub const MC_SAMPLES: Limit = Limit {
 pub const SWEEP_FLIGHTS: Limit = Limit {
     name: "flights per sweep",
     max: 100_000,
-    set_by: "the product of a sweep's grid sizes (or a tuner's evaluations)",
+    set_by: "squat sweep: grid points × --samples; squat tune: --budget × --samples",
     why: "each is a whole flight",
 };
 

@@ -18,7 +18,7 @@ pub mod limits {
     /// Most flights one sweep (or one shard's whole study) may hold: each keeps its summary
     /// (about 1 kB) until the CSV is written, and a 30 s warehouse flight costs about 6 ms of
     /// one core, so this is at most ~100 MB and ~10 core-minutes.
-    pub const MAX_FLIGHTS: usize = 100_000;
+    pub const MAX_FLIGHTS: usize = crate::limits::SWEEP_FLIGHTS.max as usize;
     /// Most points of one `--grid`.
     pub const MAX_GRID_POINTS: usize = 10_000;
     /// Most items of a list (`[…]`, `choice(…)`, a vector).
@@ -28,7 +28,7 @@ pub mod limits {
     /// Most `--vary` flags.
     pub const MAX_VARY: usize = 32;
     /// Most Monte Carlo samples per grid point (or per tuning evaluation).
-    pub const MAX_SAMPLES: usize = 10_000;
+    pub const MAX_SAMPLES: usize = crate::limits::MC_SAMPLES.max as usize;
     /// Most shards of `--shard K/N`.
     pub const MAX_SHARDS: usize = 100_000;
     /// Most objective evaluations of `squat tune --budget` (each flies `--samples` flights,
