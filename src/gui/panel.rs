@@ -613,7 +613,10 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
             d.get_temp::<bool>(comp_id).unwrap_or(false),
         )
     });
-    ui.horizontal(|ui| {
+    // Narrow windows (960 px) leave the plots panel about 260 px: the rows wrap and the
+    // slider shrinks instead of pushing the panel's content out of view.
+    ui.horizontal_wrapped(|ui| {
+        ui.spacing_mut().slider_width = (ui.available_width() - 170.0).clamp(40.0, 100.0);
         ui.label("window");
         ui.add(
             egui::Slider::new(&mut state.plot_window_s, 1.0..=60.0)
@@ -625,7 +628,7 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
             state.plots_frozen_at = paused.then(|| state.sim.time());
         }
     });
-    ui.horizontal(|ui| {
+    ui.horizontal_wrapped(|ui| {
         let l = ui
             .checkbox(&mut log, "log errors")
             .on_hover_text("position and attitude error on a log10 scale");
