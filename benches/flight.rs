@@ -1,5 +1,6 @@
 //! Warehouse flight: 30 s at a 1 kHz controller with RK4 (issue target: ≥ 5000× real time),
-//! with the full telemetry recorded and with the summary's running aggregates only.
+//! with the full telemetry recorded and summary-only (`Simulation::set_summary_only`, as
+//! `squat run` without `--csv`).
 
 use std::path::Path;
 
@@ -22,7 +23,7 @@ fn warehouse(c: &mut Criterion) {
     group.bench_function("warehouse_30s_1kHz_rk4_summary_only", |b| {
         b.iter(|| {
             let mut sim = Simulation::new(&scenario).expect("sim");
-            sim.set_recording(false);
+            sim.set_summary_only(true);
             sim.run_to_end();
             std::hint::black_box(sim.state().p)
         })

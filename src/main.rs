@@ -288,6 +288,7 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
     let csv = reserve(&args.csv)?;
     let json = reserve(&args.summary_json)?;
     sim.set_recording(csv.is_some());
+    sim.set_summary_only(csv.is_none());
     let t0 = Instant::now();
     if !sim.run_until_unless(f64::INFINITY, squat::util::interrupted) {
         return Err(Failure::interrupted());

@@ -344,3 +344,37 @@ fn recording_off_gives_the_same_flight_and_summary() {
         full.telemetry().last().map(|x| x.t_s)
     );
 }
+
+/// A summary-only flight skips clearance queries that cannot matter: its summary must
+/// still be the recorded flight's bit for bit, with and without a collision, with wind.
+#[test]
+fn summary_only_gives_the_recorded_summary_bit_for_bit() {
+    for sets in [
+        &[][..],
+        &["vehicle.collision_radius=0.4"][..],
+        &[
+            "sim.duration=12",
+            "sim.model_error=0.05",
+            "sim.wind=[0.1, 0, 0]",
+            "sim.gust=[0.05, 0.05, 0]",
+        ][..],
+    ] {
+        let s = load("warehouse", sets);
+        let full = fly(&s);
+        let mut lean = Simulation::new(&s).unwrap();
+        lean.set_summary_only(true);
+        lean.run_to_end();
+        assert!(lean.telemetry().is_empty());
+        let json = |sim: &Simulation| serde_json::to_string(&sim.summary(1.0)).unwrap();
+        assert_eq!(json(&full), json(&lean), "{sets:?}");
+        let (a, b) = (full.summary(1.0), lean.summary(1.0));
+        assert_eq!(a.min_clearance_m.to_bits(), b.min_clearance_m.to_bits());
+        assert_eq!(a.first_collision_s, b.first_collision_s);
+        // The last step skipped its query: its bound lies below the exact clearance.
+        let exact = full.telemetry().last().unwrap().clearance_m;
+        assert!(lean.last_sample().unwrap().clearance_m < exact);
+        if sets.len() == 1 {
+            assert!(b.collided && b.min_clearance_m < 0.0, "{b:?}");
+        }
+    }
+}

@@ -35,6 +35,12 @@ use crate::world::World;
 /// or so into it.
 pub const FLOOR_CONTACT_TOLERANCE_M: f64 = 0.01;
 
+/// Slack of the clearance bound of a summary-only flight, m: a step skips its exact
+/// clearance query only when (last exact clearance − path flown since − this) is above both
+/// the minimum so far and zero. It covers the round-off of the distance queries and of the
+/// summed step lengths (about 1e-12 m at warehouse scales) many times over.
+const CLEARANCE_BOUND_SLACK_M: f64 = 1e-6;
+
 /// Why a flight ended.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -104,6 +110,12 @@ pub struct Simulation {
     stop: StopReason,
     agg: summary::Aggregates,
     model_error: f64,
+    /// Only the summary is wanted ([`Simulation::set_summary_only`]).
+    summary_only: bool,
+    /// The last clearance computed exactly, m, and the path flown since, m: clearance is
+    /// 1-Lipschitz in position, so their difference bounds the clearance from below.
+    clearance_anchor_m: f64,
+    flown_since_anchor_m: f64,
 }
 
 impl Simulation {
@@ -170,6 +182,9 @@ impl Simulation {
             stop: StopReason::Running,
             agg: summary::Aggregates::default(),
             model_error: sim.model_error,
+            summary_only: false,
+            clearance_anchor_m: f64::NEG_INFINITY,
+            flown_since_anchor_m: 0.0,
         };
         s.agg
             .observe_clearance(&s.world, &s.state, s.nominal.collision_radius_m, 0.0);
@@ -246,11 +261,43 @@ impl Simulation {
     /// Keep every controller step in [`Simulation::telemetry`] (the default), or, when
     /// `false`, only the last one: the summary is kept by running aggregates either way, so
     /// `squat run` without `--csv` does not hold a whole flight in memory.
+    ///
+    /// Turning recording on also turns [`Simulation::set_summary_only`] off.
     pub fn set_recording(&mut self, on: bool) {
         self.recording = on;
-        if !on {
+        if on {
+            self.summary_only = false;
+        } else {
             self.telemetry = Vec::new();
         }
+    }
+
+    /// Fly for the summary only (`true`; implies `set_recording(false)`), as `squat run`
+    /// without `--csv` does. The flight and its summary stay bit for bit the same; what
+    /// changes is the per-step clearance of [`Simulation::last_sample`]: a step whose
+    /// clearance cannot lower the minimum nor start a collision (the last exact clearance
+    /// minus the path flown since, a lower bound since clearance is 1-Lipschitz in
+    /// position, is above both) skips the distance query to every obstacle, and its
+    /// sample's `clearance_m` holds that lower bound instead. Anything that reads the
+    /// per-step samples (the GUI, a recorded history) must leave this off (the default).
+    pub fn set_summary_only(&mut self, on: bool) {
+        self.summary_only = on;
+        if on {
+            self.set_recording(false);
+        }
+    }
+
+    /// A summary-only flight's lower bound on the clearance now, when it proves that the
+    /// exact clearance could not lower the minimum so far nor be a collision; `None` when
+    /// the exact clearance is needed.
+    #[inline]
+    fn clearance_bound(&self) -> Option<f64> {
+        if !self.summary_only {
+            return None;
+        }
+        let lower = self.clearance_anchor_m - self.flown_since_anchor_m - CLEARANCE_BOUND_SLACK_M;
+        let min = self.agg.min_clearance?;
+        (lower > min.max(0.0)).then_some(lower)
     }
 
     /// The last step taken (recorded or not).
@@ -351,12 +398,20 @@ impl Simulation {
             next = self.plant.step(&next, &input, &f_ext, dt);
         }
         let position_error_m = out.position_error.norm();
-        let clearance_m = self.agg.observe_clearance(
-            &self.world,
-            &self.state,
-            self.nominal.collision_radius_m,
-            t,
-        );
+        let clearance_m = match self.clearance_bound() {
+            Some(lower) => lower,
+            None => {
+                let c = self.agg.observe_clearance(
+                    &self.world,
+                    &self.state,
+                    self.nominal.collision_radius_m,
+                    t,
+                );
+                self.clearance_anchor_m = c;
+                self.flown_since_anchor_m = 0.0;
+                c
+            }
+        };
         // Built in place as the latest sample; the telemetry gets the one copy.
         let sample = self.last.insert(Sample {
             t_s: t,
@@ -388,6 +443,7 @@ impl Simulation {
             return;
         }
         self.agg.path_length_m += moved_m;
+        self.flown_since_anchor_m += moved_m;
         self.state = next;
         let err_now = (self.state.p - reference.p).norm();
         let floor_z =
