@@ -24,9 +24,16 @@ impl Default for Wind {
 }
 
 impl Wind {
+    /// Whether the force is constant in time (no gust): [`Wind::force`] is then
+    /// `constant_n` at every time.
+    #[inline]
+    pub fn is_steady(&self) -> bool {
+        self.gust_amplitude_n == Vector3::zeros()
+    }
+
     /// Force at time `t_s`. Deterministic: the same time gives the same force.
     pub fn force(&self, t_s: f64) -> Vector3<f64> {
-        if self.gust_amplitude_n == Vector3::zeros() {
+        if self.is_steady() {
             return self.constant_n;
         }
         let w = 2.0 * std::f64::consts::PI * self.gust_frequency_hz;

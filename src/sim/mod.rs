@@ -393,8 +393,10 @@ impl Simulation {
         let (input, saturated) = out.command.saturate(&self.plant.vehicle);
         let dt = self.period_s / self.substeps as f64;
         let mut next = self.state;
+        // A steady wind's force is its constant part: no call per substep.
+        let steady = self.wind.is_steady().then_some(self.wind.constant_n);
         for k in 0..self.substeps {
-            let f_ext = self.wind.force(t + k as f64 * dt);
+            let f_ext = steady.unwrap_or_else(|| self.wind.force(t + k as f64 * dt));
             next = self.plant.step(&next, &input, &f_ext, dt);
         }
         let position_error_m = out.position_error.norm();
