@@ -381,7 +381,8 @@ pub fn fly(
         Ok(s) => s,
         Err(e) => return Some(Err(e.to_string())),
     };
-    sim.set_recording(false);
+    // Only the summary is kept: no telemetry, and no clearance queries that cannot matter.
+    sim.set_summary_only(true);
     let t0 = std::time::Instant::now();
     // Check for cancellation every simulated second.
     while !sim.is_finished() {
