@@ -71,31 +71,11 @@ const VALUES: &[&str] = &[
 
 /// Every dotted leaf key of the built-ins, as `to_toml` writes them (defaults included).
 fn known_keys() -> Vec<String> {
-    fn leaves(v: &toml::Value, prefix: &str, out: &mut Vec<String>) {
-        match v {
-            toml::Value::Table(t) => {
-                for (k, v) in t {
-                    let p = if prefix.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{prefix}.{k}")
-                    };
-                    leaves(v, &p, out);
-                }
-            }
-            toml::Value::Array(a) if a.iter().any(|x| x.is_table()) => {
-                for (i, v) in a.iter().enumerate() {
-                    leaves(v, &format!("{prefix}.{i}"), out);
-                }
-            }
-            _ => out.push(prefix.to_string()),
-        }
-    }
     let mut keys = Vec::new();
     for (name, _) in BUILTIN {
         let s = Scenario::builtin(name, &[]).unwrap_or_else(|e| panic!("{e}"));
         let v: toml::Value = toml::from_str(&s.to_toml().unwrap()).unwrap();
-        leaves(&v, "", &mut keys);
+        squat::scenario::leaf_keys(&v, "", &mut keys);
     }
     keys.extend(
         [

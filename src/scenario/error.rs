@@ -113,30 +113,33 @@ half_extents = [1.0, 1.0, 1.0]
 semi_axes = [1.0, 1.0, 1.0]
 "#;
 
+/// Append to `out` the dotted key (`prefix.key`, list items by index when they are tables,
+/// as `--set` names them) of every leaf of `v`, in file order.
+pub fn leaf_keys(v: &toml::Value, prefix: &str, out: &mut Vec<String>) {
+    match v {
+        toml::Value::Table(t) => {
+            for (k, v) in t {
+                let p = if prefix.is_empty() {
+                    k.clone()
+                } else {
+                    format!("{prefix}.{k}")
+                };
+                leaf_keys(v, &p, out);
+            }
+        }
+        toml::Value::Array(a) if a.iter().any(|x| x.is_table()) => {
+            for (i, v) in a.iter().enumerate() {
+                leaf_keys(v, &format!("{prefix}.{i}"), out);
+            }
+        }
+        _ => out.push(prefix.to_string()),
+    }
+}
+
 /// The dotted key of the value that causes deserialisation error `message` (which has no
 /// span): the first leaf (file order) that, replaced by a value of the right shape (or
 /// removed, when there is none), makes the tree stop failing with that message.
 fn culprit_key(table: &toml::Table, message: &str) -> Option<String> {
-    fn leaves(v: &toml::Value, prefix: &str, out: &mut Vec<String>) {
-        match v {
-            toml::Value::Table(t) => {
-                for (k, v) in t {
-                    let p = if prefix.is_empty() {
-                        k.clone()
-                    } else {
-                        format!("{prefix}.{k}")
-                    };
-                    leaves(v, &p, out);
-                }
-            }
-            toml::Value::Array(a) if a.iter().any(|x| x.is_table()) => {
-                for (i, v) in a.iter().enumerate() {
-                    leaves(v, &format!("{prefix}.{i}"), out);
-                }
-            }
-            _ => out.push(prefix.to_string()),
-        }
-    }
     /// The value at `parts`, mutably.
     fn at<'a>(v: &'a mut toml::Value, parts: &[&str]) -> Option<&'a mut toml::Value> {
         let Some((first, rest)) = parts.split_first() else {
@@ -152,7 +155,7 @@ fn culprit_key(table: &toml::Table, message: &str) -> Option<String> {
     let donor = toml::Value::Table(toml::from_str(DONOR).ok()?);
     let root = toml::Value::Table(table.clone());
     let mut keys = Vec::new();
-    leaves(&root, "", &mut keys);
+    leaf_keys(&root, "", &mut keys);
     // Bounded: a scenario has tens of keys, and this runs only on the error path.
     keys.into_iter().take(2000).find(|key| {
         let parts: Vec<&str> = key.split('.').collect();

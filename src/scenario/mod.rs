@@ -11,7 +11,7 @@ mod overrides;
 mod presets;
 mod work;
 
-pub use error::ScenarioError;
+pub use error::{ScenarioError, leaf_keys};
 pub use overrides::apply_override;
 pub use presets::{PRESETS, Preset, overrides_with_preset, preset};
 pub use work::{FlightDuration, OPEN_FLIGHT_DURATION_S};
