@@ -4,7 +4,7 @@
 
 use nalgebra::Vector3;
 
-use super::chain::{ChainState, Plan};
+use super::integrator::{ChainState, Plan};
 use super::quadrotor::QuadPlan;
 use crate::control::{desired_attitude, flatness};
 use crate::dynamics::State;

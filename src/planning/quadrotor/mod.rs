@@ -5,7 +5,8 @@
 //!   Jacobians, and the `⊞`/`⊟` operators of the error state;
 //! - [`plan`]: [`QuadPlan`], a piecewise-constant input sequence with its rollout, sampled
 //!   as the tracking reference (p, v, a, jerk, snap, yaw and its rates);
-//! - [`sqp`]: [`solve_sqp`], one replan: linearise, QP, line search on an ℓ1 merit.
+//! - [`sqp`]: [`solve_sqp`], one replan: linearise, QP, line search on an ℓ1 merit;
+//! - [`Quadrotor`]: the [`Formulation`] the receding-horizon loop drives.
 //!
 //! Names: `k` indexes horizon steps (knot `k` at `t0 + k·dt`), `j` the RK4 sub-steps of a
 //! step, `tau_s` the time into a step; `δ` quantities are tangent-space increments about the
@@ -19,3 +20,104 @@ pub mod sqp;
 pub use model::QuadModel;
 pub use plan::{QuadPlan, flat_output, yaw_of};
 pub use sqp::{SqpConfig, SqpFailure, SqpProblem, SqpResult, plan_cost, solve_sqp, warm_start};
+
+use nalgebra::Vector3;
+
+use super::config::{PlannerConfig, PlannerModel};
+use super::flown::FlownPlan;
+use super::formulation::{Formulation, Replan, SolveFailure, Solved};
+use super::tube::Tube;
+
+/// Fraction of the vehicle's moment limits a formulation-2 plan may use under a tracking
+/// tube (the rest is the attitude feedback's).
+pub const PLAN_MOMENT_HEADROOM: f64 = 0.75;
+
+/// Formulation 2 as the receding-horizon loop flies it: each replan is an SQP solve from
+/// the rigid-body state of the plan in hand at the new start, warm-started from that
+/// plan's inputs shifted to the new step grid ([`warm_start`]).
+#[derive(Clone, Debug)]
+pub struct Quadrotor {
+    /// The prediction model (the nominal vehicle, its limits shrunk under a tube).
+    pub model: QuadModel,
+}
+
+impl Quadrotor {
+    /// Formulation 2 predicting with `model`.
+    pub fn new(model: QuadModel) -> Self {
+        Self { model }
+    }
+}
+
+impl Formulation for Quadrotor {
+    fn model(&self) -> PlannerModel {
+        PlannerModel::Quadrotor
+    }
+
+    fn hold(&self, cfg: &PlannerConfig, t0_s: f64, p: Vector3<f64>) -> FlownPlan {
+        FlownPlan::Quadrotor(Box::new(QuadPlan::hold(
+            &self.model,
+            t0_s,
+            cfg.dt_s(),
+            cfg.model_substeps,
+            0,
+            p,
+        )))
+    }
+
+    /// Plans leave the thrust the disturbance rejection needs ([`Tube::plan_thrust_n`]);
+    /// the true inertia is `(1 + ε)` × larger and the attitude feedback needs room, so the
+    /// moment limits shrink by [`Tube::plan_moment_scale`] × [`PLAN_MOMENT_HEADROOM`].
+    fn set_tube(&mut self, tube: &Tube) {
+        let mut v = self.model.vehicle.clone();
+        let hover = v.mass_kg * v.gravity_mps2;
+        v.thrust_max_n = tube.plan_thrust_n.1.max(hover * 1.01);
+        v.thrust_min_n = tube.plan_thrust_n.0.min(hover * 0.99);
+        v.moment_max_nm *= tube.plan_moment_scale * PLAN_MOMENT_HEADROOM;
+        self.model = QuadModel::new(v);
+    }
+
+    fn solve(&mut self, cfg: &PlannerConfig, replan: &Replan<'_>) -> Result<Solved, SolveFailure> {
+        let lp = &replan.problem;
+        let model = &self.model;
+        let mut start = replan
+            .current
+            .rigid_state_at(lp.t0_s, model.vehicle.gravity_mps2);
+        if let Some((dp, dv)) = replan.offset {
+            start.p += dp;
+            start.v += dv;
+        }
+        let sqp = SqpConfig::from_planner(cfg, replan.first);
+        let prob = SqpProblem {
+            model,
+            start,
+            t0_s: lp.t0_s,
+            goal: lp.goal,
+            obstacles: lp.obstacles.clone(),
+            radius_m: lp.radius_m,
+            bounds: lp.bounds,
+            ball: lp.ball,
+        };
+        // Warm start: the current plan, shifted to the new start.
+        let guess = replan
+            .current
+            .as_quadrotor()
+            .map_or_else(Vec::new, |p| warm_start(&sqp, &prob, p));
+        match solve_sqp(&sqp, &prob, &guess) {
+            // Possibly the warm start itself, when no step improved on it: it is the
+            // current plan re-rolled from the new start and passed the dense check against
+            // every obstacle known now, so it is flown like any other plan.
+            Ok(r) => Ok(Solved {
+                plan: FlownPlan::Quadrotor(Box::new(r.plan)),
+                qps: r.sqp_iterations,
+                iterations: r.qp_iterations,
+            }),
+            Err(SqpFailure::Unsafe(_)) => Err(SolveFailure::Unsafe),
+            Err(SqpFailure::Infeasible(e)) => Err(SolveFailure::Infeasible(e)),
+            Err(SqpFailure::Solver(e)) => Err(SolveFailure::Solver(e)),
+        }
+    }
+
+    fn box_clone(&self) -> Box<dyn Formulation> {
+        Box::new(self.clone())
+    }
+}

@@ -494,7 +494,7 @@ impl QpProblem {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::planning::chain::Plan;
+    use crate::planning::integrator::chain::Plan;
 
     fn problem() -> QpProblem {
         QpProblem {

@@ -1,0 +1,125 @@
+//! [`Formulation`]: what the receding-horizon loop ([`MpcPlanner`](super::MpcPlanner)) asks
+//! of a prediction model, so that sensing, replan timing, guidance, the tube and the
+//! emergency stop are written once and fly either model without knowing which it has.
+//!
+//! The two implementations are siblings: [`Integrator`](super::integrator::Integrator)
+//! (formulation 1, chain of integrators solved by SCP, [`super::integrator`]) and
+//! [`Quadrotor`](super::quadrotor::Quadrotor) (formulation 2, full rigid-body dynamics
+//! solved by SQP, [`super::quadrotor`]). [`formulation_for`] picks the one a
+//! `[planner]` table names.
+
+use nalgebra::Vector3;
+
+use super::config::{PlannerConfig, PlannerModel};
+use super::flown::FlownPlan;
+use super::integrator::{ChainState, Integrator, Plan};
+use super::quadrotor::{QuadModel, Quadrotor};
+use super::tube::Tube;
+use crate::dynamics::VehicleParams;
+use crate::world::Obstacle;
+
+/// Why one replan produced no plan.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SolveFailure {
+    /// The QP is (primal) infeasible: no plan satisfies the linearised constraints.
+    Infeasible(String),
+    /// The QP solver stopped without a solution (iterations, numerical trouble).
+    Solver(String),
+    /// The solver ran out of iterations without a plan that passes the continuous check.
+    Unsafe,
+}
+
+/// The local problem of one replan: everything the SCP needs (and, with the vehicle
+/// model, the SQP).
+#[derive(Clone, Debug)]
+pub struct LocalProblem<'a> {
+    /// Plan start state (flat outputs p, v, a, j) and its time.
+    pub start: ChainState,
+    /// Sim time of the start, s.
+    pub t0_s: f64,
+    /// (Intermediate) goal.
+    pub goal: Vector3<f64>,
+    /// Known obstacles (true shapes; the optimiser keeps `radius_m` from them).
+    pub obstacles: Vec<&'a Obstacle>,
+    /// Collision radius: the exact inflation. A tangent plane of the true (convex) surface
+    /// moved out by `radius_m` bounds the Minkowski sum exactly, with no approximation of
+    /// the grown shape.
+    pub radius_m: f64,
+    /// Flight bounds shrunk by the collision radius.
+    pub bounds: (Vector3<f64>, Vector3<f64>),
+    /// Sensing ball (centre, radius already shrunk) when sensing is finite.
+    pub ball: Option<(Vector3<f64>, f64)>,
+}
+
+/// One replan as the loop poses it.
+#[derive(Clone, Debug)]
+pub struct Replan<'a> {
+    /// The local problem; its start already carries `offset`.
+    pub problem: LocalProblem<'a>,
+    /// The plan flying at the start time (the warm start's source).
+    pub current: &'a FlownPlan,
+    /// The measured offset `(Δp, Δv)` of the vehicle from the plan when it has left the
+    /// tube (the plan starts from where the vehicle is), else `None`.
+    pub offset: Option<(Vector3<f64>, Vector3<f64>)>,
+    /// Whether this is the flight's first replan.
+    pub first: bool,
+    /// A first iterate along the guidance path, when [`Formulation::wants_cold_guess`]
+    /// and no plan has been accepted yet.
+    pub cold_guess: Option<Plan>,
+}
+
+/// An accepted plan and what it cost.
+#[derive(Clone, Debug)]
+pub struct Solved {
+    /// The plan.
+    pub plan: FlownPlan,
+    /// QPs solved.
+    pub qps: usize,
+    /// Interior-point iterations summed over the QPs.
+    pub iterations: usize,
+}
+
+/// A prediction model and its solver, as the receding-horizon loop drives it.
+pub trait Formulation: Send {
+    /// The `planner.model` value it implements.
+    fn model(&self) -> PlannerModel;
+
+    /// The plan that holds `p` at rest from `t0_s` (flown before the first solve).
+    fn hold(&self, cfg: &PlannerConfig, t0_s: f64, p: Vector3<f64>) -> FlownPlan;
+
+    /// Whether the first plan is solved from a guess along the guidance path (the loop
+    /// builds it, as [`Replan::cold_guess`], when `planner.guided_cold_start` is set).
+    fn wants_cold_guess(&self) -> bool {
+        false
+    }
+
+    /// Adapt the model's own actuator limits to a tracking tube (the loop shrinks the
+    /// geometric constraints and the planner's acceleration limits itself).
+    fn set_tube(&mut self, _tube: &Tube) {}
+
+    /// Solve one replan.
+    fn solve(&mut self, cfg: &PlannerConfig, replan: &Replan<'_>) -> Result<Solved, SolveFailure>;
+
+    /// A boxed copy (planners are cloned by the benchmarks and the GUI).
+    fn box_clone(&self) -> Box<dyn Formulation>;
+}
+
+impl Clone for Box<dyn Formulation> {
+    fn clone(&self) -> Self {
+        self.box_clone()
+    }
+}
+
+/// The formulation `cfg.model` names; formulation 2 predicts with `vehicle`'s dynamics
+/// (`None` for formulation 1, which needs none).
+pub fn formulation_for(
+    cfg: &PlannerConfig,
+    vehicle: Option<&VehicleParams>,
+) -> Option<Box<dyn Formulation>> {
+    match cfg.model {
+        PlannerModel::Integrator => Some(Box::new(Integrator)),
+        PlannerModel::Quadrotor => {
+            vehicle.map(|v| Box::new(Quadrotor::new(QuadModel::new(v.clone()))) as _)
+        }
+    }
+}

@@ -1,0 +1,455 @@
+//! Formulation 1's solver: sequential convex programming (SCP) of one replan.
+//!
+//! At every knot, and at the sub-knot times where the warm start grazes an obstacle or an
+//! earlier iterate's continuous polynomial cut into one, the obstacle grown by the collision
+//! radius is replaced by the tangent plane of the *true* surface at the projection of the
+//! previous iterate, moved out by the radius. For a convex obstacle that half-space lies
+//! outside the exact Minkowski sum, so the inflation is exact (no grown-shape
+//! approximation). Limits that the warm start does not approach enter the QP only when a
+//! solution breaks them; v and a between knots are bounded by the inner Bernstein
+//! coefficients of their polynomials.
+//!
+//! Invariants of an accepted plan: it ends at rest, stays in the flight bounds and the
+//! sensing ball, keeps the collision radius (plus `constraint_margin_m` in the QP) from
+//! every obstacle at its knots and at every checked sub-knot time, and respects the
+//! v/a/j/s limits everywhere (v and a at their exact extrema).
+
+use nalgebra::Vector3;
+
+use super::chain::Plan;
+use super::qp::{BOUND_ROWS, BallPoint, Cut, QpProblem, QpSettings, bernstein_inner, bound_index};
+use crate::planning::config::PlannerConfig;
+use crate::planning::formulation::{LocalProblem, SolveFailure};
+use crate::world::Obstacle;
+
+/// Outcome of one SCP solve.
+#[derive(Clone, Debug)]
+pub struct ScpResult {
+    /// The accepted plan.
+    pub plan: Plan,
+    /// QPs solved.
+    pub qps: usize,
+    /// Interior-point iterations summed over the QPs.
+    pub iterations: usize,
+}
+
+/// What the continuous check found wrong with a plan.
+#[derive(Default, Debug)]
+struct Violations {
+    /// Sub-knot times (step, τ) that cut into an obstacle.
+    obstacle_points: Vec<(usize, f64)>,
+    /// Knots inside an obstacle or out of bounds (handled by re-linearisation).
+    knots: usize,
+    /// Between-knot limit violations: the cut at the peak and, from step 1 on, the
+    /// Bernstein rows (mask indices) that rule the violation out for the whole step.
+    limit_cuts: Vec<(Cut, Vec<usize>)>,
+    /// Sub-knot points outside the sensing ball.
+    ball_points: Vec<BallPoint>,
+}
+
+impl Violations {
+    fn is_empty(&self) -> bool {
+        self.obstacle_points.is_empty()
+            && self.knots == 0
+            && self.limit_cuts.is_empty()
+            && self.ball_points.is_empty()
+    }
+}
+
+/// Sequential convex programming for one replan. `guess` is sampled at the knot and
+/// sub-knot times for the first linearisation.
+pub fn solve_scp(
+    cfg: &PlannerConfig,
+    prob: &LocalProblem<'_>,
+    guess: &Plan,
+) -> Result<ScpResult, SolveFailure> {
+    let n = cfg.steps;
+    let dt = cfg.dt_s();
+    let lim = [
+        cfg.max_velocity_mps,
+        cfg.max_acceleration_mps2,
+        cfg.max_jerk_mps3,
+        cfg.max_snap_mps4,
+    ];
+    let d_goal = if cfg.terminal_normalised {
+        (prob.start.p - prob.goal).norm().max(1.0)
+    } else {
+        1.0
+    };
+    let mut qp = QpProblem {
+        start: prob.start,
+        goal: prob.goal,
+        dt_s: dt,
+        steps: n,
+        position_weight: cfg.position_weight,
+        snap_weight: cfg.snap_weight,
+        terminal_weight: cfg.terminal_weight / d_goal,
+        limits: lim,
+        vertical_acceleration: cfg.vertical_acceleration_mps2(),
+        cuts: Vec::new(),
+        ball: prob.ball,
+        ball_points: (0..n).map(|k| BallPoint { step: k, tau_s: dt }).collect(),
+        bound_mask: None,
+    };
+    // Limits that the guess uses by more than half are constrained from the start; the
+    // others are added when a solution breaks them.
+    let mut mask = vec![false; 3 * BOUND_ROWS * n];
+    for k in 0..n {
+        let (x, _) = guess.state_at(prob.t0_s + (k as f64 + 1.0) * dt);
+        let (_, s_k) = guess.state_at(prob.t0_s + (k as f64 + 0.5) * dt);
+        let (x_k, _) = guess.state_at(prob.t0_s + k as f64 * dt);
+        for ax in 0..3 {
+            for order in 1..=4 {
+                let val = if order == 4 {
+                    s_k[ax]
+                } else {
+                    x.order(order)[ax]
+                };
+                if val.abs() > cfg.bound_activation * cfg.limit(order, ax) {
+                    mask[bound_index(k, ax, order)] = true;
+                }
+            }
+            let b = bernstein_inner(x_k.v[ax], x_k.a[ax], x_k.j[ax], dt);
+            let a_lim = cfg.limit(2, ax);
+            for (i, (bv, l)) in b.iter().zip([lim[0], lim[0], a_lim]).enumerate() {
+                if k >= 1 && bv.abs() > cfg.bound_activation * l {
+                    mask[bound_index(k, ax, 5 + i)] = true;
+                }
+            }
+        }
+    }
+    let settings = QpSettings {
+        tolerance: cfg.solver_tolerance,
+        max_iterations: cfg.solver_max_iterations,
+        iterative_refinement: cfg.solver_iterative_refinement,
+        equilibrate: cfg.solver_equilibrate,
+    };
+    let mut sub_points: Vec<(usize, f64)> = Vec::new();
+    let mut limit_cuts: Vec<Cut> = Vec::new();
+    let mut reference = guess.clone();
+    let mut best_safe: Option<Plan> = None;
+    let mut iterations = 0usize;
+    let mut qps = 0usize;
+    'scp: for it in 0..cfg.scp_max_iterations {
+        qp.cuts.clear();
+        let t0 = prob.t0_s;
+        let mut lin = Vec::new();
+        for k in 0..n {
+            linearise_at(cfg, prob, &reference, t0, k, dt, dt, &mut qp.cuts, &mut lin);
+        }
+        for &(k, tau) in &sub_points {
+            linearise_at(
+                cfg,
+                prob,
+                &reference,
+                t0,
+                k,
+                tau,
+                dt,
+                &mut qp.cuts,
+                &mut lin,
+            );
+        }
+        // Sub-knot times where the reference runs close to an obstacle get their tangent
+        // planes up front (the warm start predicts where the polynomial will graze).
+        if it == 0 && cfg.subknot_samples > 0 {
+            for k in 0..n {
+                for i in 1..=cfg.subknot_samples {
+                    let tau = dt * i as f64 / (cfg.subknot_samples + 1) as f64;
+                    let x = reference.sample(t0 + k as f64 * dt + tau);
+                    let p = x.p;
+                    if prob
+                        .obstacles
+                        .iter()
+                        .any(|o| o.signed_distance(&p) - prob.radius_m < cfg.subknot_activation_m)
+                    {
+                        sub_points.push((k, tau));
+                        linearise_at(
+                            cfg,
+                            prob,
+                            &reference,
+                            t0,
+                            k,
+                            tau,
+                            dt,
+                            &mut qp.cuts,
+                            &mut lin,
+                        );
+                    }
+                }
+            }
+        }
+        qp.cuts.extend_from_slice(&limit_cuts);
+        let mut tries = 0;
+        let plan = loop {
+            qp.bound_mask = Some(mask.clone());
+            let sol = match qp.solve(&settings) {
+                Ok(sol) => sol,
+                // A later iteration that fails leaves the last safe iterate standing.
+                Err(_) if best_safe.is_some() => break 'scp,
+                Err(e) if e.is_infeasible() => return Err(SolveFailure::Infeasible(e.to_string())),
+                Err(e) => return Err(SolveFailure::Solver(e.to_string())),
+            };
+            qps += 1;
+            iterations += sol.iterations as usize;
+            let plan = Plan::rollout(t0, dt, prob.start, sol.snaps);
+            tries += 1;
+            // A relaxation that broke a left-out limit is not this linearisation's
+            // solution: add the broken limits (after three tries, all) and solve again.
+            let broken = add_broken_limits(&plan, cfg, &mut mask);
+            if broken == 0 {
+                break plan;
+            }
+            if tries >= 3 {
+                mask.iter_mut().for_each(|m| *m = true);
+            }
+        };
+        let viol = check_plan(cfg, prob, &plan);
+        // Converged when re-linearising at the new iterate could not relax any nearly
+        // active obstacle constraint by more than the tolerance: the gap between the true
+        // distance and the tangent plane (≥ 0 for convex obstacles) is small wherever the
+        // plane is within 5 cm of active.
+        let moved = lin
+            .iter()
+            .filter_map(|&(ci, oi)| {
+                let c = &qp.cuts[ci];
+                let p = plan.sample(t0 + c.step as f64 * dt + c.tau_s).p;
+                let plane = c.normal.dot(&p) - (c.rhs - cfg.constraint_margin_m);
+                (plane < 0.05)
+                    .then(|| prob.obstacles[oi].signed_distance(&p) - prob.radius_m - plane)
+            })
+            .fold(0.0, f64::max);
+        let safe = viol.is_empty();
+        if safe {
+            best_safe = Some(plan.clone());
+            if moved <= cfg.scp_tolerance_m {
+                break;
+            }
+        } else {
+            for p in viol.obstacle_points {
+                if !sub_points.contains(&p) {
+                    sub_points.push(p);
+                }
+            }
+            for (cut, rows) in viol.limit_cuts {
+                // Prefer the Bernstein rows (one settles the whole step); the cut at the
+                // peak when there are none or they are in already.
+                if !rows.is_empty() && rows.iter().any(|&r| !mask[r]) {
+                    rows.iter().for_each(|&r| mask[r] = true);
+                } else {
+                    limit_cuts.push(cut);
+                }
+            }
+            for b in viol.ball_points {
+                if !qp.ball_points.contains(&b) {
+                    qp.ball_points.push(b);
+                }
+            }
+        }
+        reference = plan;
+    }
+    match best_safe {
+        Some(plan) => Ok(ScpResult {
+            plan,
+            qps,
+            iterations,
+        }),
+        None => Err(SolveFailure::Unsafe),
+    }
+}
+
+/// Mark every knot limit the plan breaks (beyond a relative 1e-6) in `mask`; returns how
+/// many were newly marked (a broken limit already in the mask cannot happen beyond the
+/// solver tolerance and is ignored).
+fn add_broken_limits(plan: &Plan, cfg: &PlannerConfig, mask: &mut [bool]) -> usize {
+    let mut added = 0;
+    let n = plan.steps();
+    for k in 0..n {
+        for ax in 0..3 {
+            for order in 1..=4 {
+                if order < 4 && k + 1 == n {
+                    continue;
+                }
+                let val = if order == 4 {
+                    plan.snaps[k][ax]
+                } else {
+                    plan.knots[k + 1].order(order)[ax]
+                };
+                let i = bound_index(k, ax, order);
+                if !mask[i] && val.abs() > cfg.limit(order, ax) * (1.0 + 1e-6) {
+                    mask[i] = true;
+                    added += 1;
+                }
+            }
+        }
+    }
+    added
+}
+
+/// Tangent half-spaces (obstacles and bounds) at `τ` into step `k`, linearised at the
+/// reference curve. Obstacle cuts are also recorded in `linearised` as (cut index in
+/// `cuts`, obstacle index).
+#[allow(clippy::too_many_arguments)]
+fn linearise_at(
+    cfg: &PlannerConfig,
+    prob: &LocalProblem<'_>,
+    reference: &Plan,
+    t0: f64,
+    k: usize,
+    tau: f64,
+    dt: f64,
+    cuts: &mut Vec<Cut>,
+    linearised: &mut Vec<(usize, usize)>,
+) {
+    let p = reference.sample(t0 + k as f64 * dt + tau).p;
+    // Knots take every obstacle near them; a sub-knot point only the ones it grazes.
+    let act = if (tau - dt).abs() <= 1e-12 {
+        cfg.activation_distance_m
+    } else {
+        cfg.subknot_activation_m.max(cfg.constraint_margin_m)
+    };
+    for (oi, o) in prob.obstacles.iter().enumerate() {
+        let prox = o.proximity(&p);
+        if prox.signed_distance - prob.radius_m < act {
+            linearised.push((cuts.len(), oi));
+            cuts.push(Cut {
+                step: k,
+                tau_s: tau,
+                order: 0,
+                normal: prox.normal,
+                rhs: prox.normal.dot(&prox.closest) + prob.radius_m + cfg.constraint_margin_m,
+            });
+        }
+    }
+    let (lo, hi) = prob.bounds;
+    for ax in 0..3 {
+        let mut e = Vector3::zeros();
+        e[ax] = 1.0;
+        if p[ax] - lo[ax] < act {
+            cuts.push(Cut {
+                step: k,
+                tau_s: tau,
+                order: 0,
+                normal: e,
+                rhs: lo[ax],
+            });
+        }
+        if hi[ax] - p[ax] < act {
+            cuts.push(Cut {
+                step: k,
+                tau_s: tau,
+                order: 0,
+                normal: -e,
+                rhs: -hi[ax],
+            });
+        }
+    }
+}
+
+/// Check the continuous plan: knots and `subknot_samples` interior points per step against
+/// the obstacles, the bounds, the sensing ball and the v/a limits (j is linear and s
+/// constant inside a step, so their knot bounds hold throughout).
+fn check_plan(cfg: &PlannerConfig, prob: &LocalProblem<'_>, plan: &Plan) -> Violations {
+    let mut v = Violations::default();
+    let dt = plan.dt_s;
+    let m = cfg.subknot_samples;
+    let reach = 3f64.sqrt() * cfg.max_velocity_mps * dt * 1.5 + cfg.activation_distance_m;
+    let (lo, hi) = prob.bounds;
+    let tol = 1e-6;
+    for k in 0..plan.steps() {
+        let x0 = plan.knots[k];
+        let s = plan.snaps[k];
+        // Knot k+1.
+        let pk = plan.knots[k + 1].p;
+        let knot_bad = prob
+            .obstacles
+            .iter()
+            .any(|o| o.signed_distance(&pk) - prob.radius_m < -tol)
+            || (0..3).any(|i| pk[i] < lo[i] - tol || pk[i] > hi[i] + tol);
+        if knot_bad {
+            v.knots += 1;
+        }
+        if m == 0 {
+            continue;
+        }
+        let near: Vec<&&Obstacle> = prob
+            .obstacles
+            .iter()
+            .filter(|o| o.signed_distance(&x0.p) - prob.radius_m < reach)
+            .collect();
+        for i in 1..=m {
+            let tau = dt * i as f64 / (m + 1) as f64;
+            let x = x0.advance(&s, tau);
+            if near
+                .iter()
+                .any(|o| o.signed_distance(&x.p) - prob.radius_m < -tol)
+                || (0..3).any(|a| x.p[a] < lo[a] - tol || x.p[a] > hi[a] + tol)
+            {
+                v.obstacle_points.push((k, tau));
+            }
+            if let Some((c, r)) = prob.ball
+                && (x.p - c).norm() > r + tol
+            {
+                v.ball_points.push(BallPoint {
+                    step: k,
+                    tau_s: tau,
+                });
+            }
+        }
+        // v (cubic) and a (quadratic) peak between the knots where their derivative
+        // vanishes: check them exactly there.
+        for ax in 0..3 {
+            let (a0, j0, s0) = (x0.a[ax], x0.j[ax], s[ax]);
+            let mut times: Vec<(usize, f64)> = Vec::new();
+            if s0 != 0.0 {
+                times.push((2, -j0 / s0));
+                // a(τ) = a0 + j0 τ + s0 τ²/2 = 0.
+                let disc = j0 * j0 - 2.0 * s0 * a0;
+                if disc >= 0.0 {
+                    let r = disc.sqrt();
+                    times.push((1, (-j0 + r) / s0));
+                    times.push((1, (-j0 - r) / s0));
+                }
+            } else if j0 != 0.0 {
+                times.push((1, -a0 / j0));
+            }
+            for (order, tau) in times {
+                if !(tau > 1e-9 && tau < dt - 1e-9) {
+                    continue;
+                }
+                let lim = cfg.limit(order, ax);
+                let val = x0.advance(&s, tau).order(order)[ax];
+                if val.abs() > lim * (1.0 + 1e-6) {
+                    let mut nrm = Vector3::zeros();
+                    nrm[ax] = -val.signum();
+                    let rows = match (k, order) {
+                        (0, _) => vec![],
+                        (_, 1) => vec![bound_index(k, ax, 5), bound_index(k, ax, 6)],
+                        _ => vec![bound_index(k, ax, 7)],
+                    };
+                    v.limit_cuts.push((
+                        Cut {
+                            step: k,
+                            tau_s: tau,
+                            order,
+                            normal: nrm,
+                            rhs: -lim,
+                        },
+                        rows,
+                    ));
+                }
+            }
+        }
+    }
+    v
+}
+
+/// The benchmark's cost of a plan: `Σ_{k=1..N} w_p‖p_k − g‖² + w_s Σ_{k=0..N−1} ‖s_k‖²`.
+pub fn plan_cost(plan: &Plan, goal: &Vector3<f64>, position_weight: f64, snap_weight: f64) -> f64 {
+    let pos: f64 = plan.knots[1..]
+        .iter()
+        .map(|k| (k.p - goal).norm_squared())
+        .sum();
+    let snap: f64 = plan.snaps.iter().map(|s| s.norm_squared()).sum();
+    position_weight * pos + snap_weight * snap
+}
