@@ -100,4 +100,8 @@ fn main() {
         q(&iters, 0.5),
         q(&iters, 0.9)
     );
+    let (reused, built) = pl.qp_counts();
+    println!(
+        "QPs solved in place (same sparsity as the one before) {reused}, by a new solver {built}"
+    );
 }

@@ -100,6 +100,10 @@ pub trait Formulation: Send {
     /// Solve one replan.
     fn solve(&mut self, cfg: &PlannerConfig, replan: &Replan<'_>) -> Result<Solved, SolveFailure>;
 
+    /// QPs solved so far by updating the previous clarabel solver in place, and by a new
+    /// solver ([`QpWorkspace::counts`](super::sparse_qp::QpWorkspace::counts)).
+    fn qp_counts(&self) -> (usize, usize);
+
     /// A boxed copy (planners are cloned by the benchmarks and the GUI).
     fn box_clone(&self) -> Box<dyn Formulation>;
 }
@@ -117,9 +121,29 @@ pub fn formulation_for(
     vehicle: Option<&VehicleParams>,
 ) -> Option<Box<dyn Formulation>> {
     match cfg.model {
-        PlannerModel::Integrator => Some(Box::new(Integrator)),
+        PlannerModel::Integrator => Some(Box::<Integrator>::default()),
         PlannerModel::Quadrotor => {
             vehicle.map(|v| Box::new(Quadrotor::new(QuadModel::new(v.clone()))) as _)
         }
     }
+}
+
+/// Distance from `p` to the obstacle's (axis-aligned) bounding box: a cheap lower bound of
+/// its distance to the obstacle, which spares the exact (iterative, for ellipsoids)
+/// projection of obstacles that are far away.
+pub fn box_distance(o: &Obstacle, p: &Vector3<f64>) -> f64 {
+    let (lo, hi) = o.aabb();
+    let mut d2 = 0.0;
+    for a in 0..3 {
+        let e = (lo[a] - p[a]).max(p[a] - hi[a]).max(0.0);
+        d2 += e * e;
+    }
+    d2.sqrt()
+}
+
+/// Whether `o.signed_distance(p) − radius_m < d`, with the exact distance only computed
+/// where the bounding box does not already rule it out (the box test has 1 nm to spare, so
+/// rounding in the exact distance cannot make the two disagree).
+pub fn clearance_below(o: &Obstacle, p: &Vector3<f64>, radius_m: f64, d: f64) -> bool {
+    box_distance(o, p) - radius_m < d + 1e-9 && o.signed_distance(p) - radius_m < d
 }

@@ -13,6 +13,8 @@
 //!   chain of integrators, its piecewise-quartic [`Plan`], its QP and the SCP that solves it;
 //! - [`quadrotor`]: formulation 2 (`planner.model = "quadrotor"`): the rigid-body model,
 //!   its plans and the SQP that solves them;
+//! - [`sparse_qp`]: the sparse-QP layer both formulations solve with (triplets to CSC,
+//!   clarabel's settings and status, in-place updates of an unchanged sparsity);
 //! - [`flown`]: [`FlownPlan`], a plan of either model as the planner queues and flies it;
 //! - [`guidance`]: A* over the known obstacles for dead ends;
 //! - [`config`]: [`PlannerConfig`], the `[planner]` table;
@@ -30,6 +32,7 @@ pub mod guidance;
 pub mod integrator;
 pub mod mpc;
 pub mod quadrotor;
+pub mod sparse_qp;
 pub mod tube;
 
 pub use config::{PlannerConfig, PlannerKind, PlannerModel};

@@ -320,6 +320,12 @@ impl MpcPlanner {
         &self.qps
     }
 
+    /// QPs solved so far by updating the previous clarabel solver in place (the same
+    /// sparsity), and by a new solver.
+    pub fn qp_counts(&self) -> (usize, usize) {
+        self.formulation.qp_counts()
+    }
+
     /// Which obstacles the planner knows.
     pub fn known(&self) -> &[bool] {
         &self.known

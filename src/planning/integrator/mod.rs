@@ -18,17 +18,21 @@ pub mod scp;
 use nalgebra::Vector3;
 
 pub use chain::{ChainState, Discretisation, Plan};
-pub use scp::{ScpResult, plan_cost, solve_scp};
+pub use scp::{ScpResult, plan_cost, solve_scp, solve_scp_in};
 
 use super::config::{PlannerConfig, PlannerModel};
 use super::flown::FlownPlan;
 use super::formulation::{Formulation, Replan, SolveFailure, Solved};
+use super::sparse_qp::QpWorkspace;
 
 /// Formulation 1 as the receding-horizon loop flies it: each replan is an SCP solve
 /// warm-started from the plan in hand (shifted to the new start by sampling it at the new
-/// knot times), or from the guidance path for the first plan.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct Integrator;
+/// knot times), or from the guidance path for the first plan. Its QPs are solved in one
+/// [`QpWorkspace`] kept from replan to replan.
+#[derive(Clone, Debug, Default)]
+pub struct Integrator {
+    workspace: QpWorkspace,
+}
 
 impl Formulation for Integrator {
     fn model(&self) -> PlannerModel {
@@ -53,14 +57,18 @@ impl Formulation for Integrator {
                 &held
             }
         };
-        solve_scp(cfg, prob, guess).map(|r| Solved {
+        solve_scp_in(cfg, prob, guess, &mut self.workspace).map(|r| Solved {
             plan: FlownPlan::Integrator(r.plan),
             qps: r.qps,
             iterations: r.iterations,
         })
     }
 
+    fn qp_counts(&self) -> (usize, usize) {
+        self.workspace.counts()
+    }
+
     fn box_clone(&self) -> Box<dyn Formulation> {
-        Box::new(*self)
+        Box::new(self.clone())
     }
 }

@@ -9,13 +9,11 @@
 //! [`Cut`]: a linear inequality on one derivative of the continuous plan at a time inside
 //! a step (at a knot or between knots).
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
 use nalgebra::Vector3;
 
 use super::chain::{ChainState, Discretisation};
+use crate::planning::sparse_qp::{Cones, QpData, Triplets};
+pub use crate::planning::sparse_qp::{QpError, QpSettings, QpWorkspace};
 
 /// A linear inequality `n · x⁽ᵒ⁾(t_k + τ) ≥ rhs` on derivative `order` of the plan at
 /// `τ` into step `step` (`0 < τ ≤ dt`; `τ = dt` is knot `step + 1`).
@@ -76,59 +74,18 @@ pub struct QpProblem {
     pub ball_points: Vec<BallPoint>,
 }
 
-/// Clarabel's answer.
+/// The QP's answer.
 #[derive(Clone, Debug)]
 pub struct QpSolution {
     /// Snaps s_0..s_{N−1}.
     pub snaps: Vec<Vector3<f64>>,
     /// Interior-point iterations.
     pub iterations: u32,
-    /// Wall time of assembly and solver setup (equilibration, ordering), s.
+    /// Wall time of assembly and solver setup (equilibration, ordering) or in-place
+    /// update, s.
     pub setup_s: f64,
     /// Wall time of the interior-point iterations, s.
     pub solve_s: f64,
-}
-
-/// Why a QP gave no plan.
-#[derive(Clone, Debug, PartialEq)]
-pub enum QpError {
-    /// Clarabel rejected the data.
-    Setup(String),
-    /// Solver status other than solved.
-    Status(String),
-    /// Clarabel certified (primal) infeasibility.
-    Infeasible(String),
-}
-
-impl QpError {
-    /// Whether the QP was found infeasible (rather than unsolved).
-    pub fn is_infeasible(&self) -> bool {
-        matches!(self, QpError::Infeasible(_))
-    }
-}
-
-impl std::fmt::Display for QpError {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        match self {
-            QpError::Setup(s) => write!(f, "QP setup failed: {s}"),
-            QpError::Status(s) => write!(f, "QP not solved: {s}"),
-            QpError::Infeasible(s) => write!(f, "QP infeasible: {s}"),
-        }
-    }
-}
-
-/// Solver settings of a QP.
-#[derive(Clone, Copy, Debug)]
-pub struct QpSettings {
-    /// Gap / feasibility tolerance.
-    pub tolerance: f64,
-    /// Iteration limit.
-    pub max_iterations: u32,
-    /// Iterative refinement of every KKT solve (clarabel's default; costs about 40 % of
-    /// the solve time on these well-scaled QPs).
-    pub iterative_refinement: bool,
-    /// Clarabel's Ruiz equilibration of the data.
-    pub equilibrate: bool,
 }
 
 /// Limit rows per step and axis in [`QpProblem::bound_mask`].
@@ -235,9 +192,7 @@ impl Layout {
 /// Assembles rows of `A x + s = b` for one cone kind.
 #[derive(Default)]
 struct Rows {
-    i: Vec<usize>,
-    j: Vec<usize>,
-    v: Vec<f64>,
+    a: Triplets,
     b: Vec<f64>,
 }
 
@@ -246,9 +201,7 @@ impl Rows {
     fn push(&mut self, lin: &Lin) {
         let r = self.b.len();
         for &(c, v) in &lin.terms {
-            self.i.push(r);
-            self.j.push(c);
-            self.v.push(v);
+            self.a.push(r, c, v);
         }
         self.b.push(-lin.c0);
     }
@@ -259,9 +212,7 @@ impl Rows {
 
 /// Objective `½ xᵀPx + qᵀx` accumulated from weighted squares.
 struct Objective {
-    i: Vec<usize>,
-    j: Vec<usize>,
-    v: Vec<f64>,
+    p: Triplets,
     q: Vec<f64>,
 }
 
@@ -275,9 +226,7 @@ impl Objective {
             for &(b, cb) in &lin.terms {
                 if a <= b {
                     // P_ab = 2w·c_a·c_b (upper triangle; repeated indices add up correctly).
-                    self.i.push(a);
-                    self.j.push(b);
-                    self.v.push(2.0 * w * ca * cb);
+                    self.p.push(a, b, 2.0 * w * ca * cb);
                 }
             }
             self.q[a] += 2.0 * w * lin.c0 * ca;
@@ -295,8 +244,18 @@ impl QpProblem {
         }
     }
 
-    /// Assemble and solve with clarabel.
+    /// Assemble and solve with a new clarabel solver.
     pub fn solve(&self, settings: &QpSettings) -> Result<QpSolution, QpError> {
+        self.solve_in(settings, &mut QpWorkspace::default())
+    }
+
+    /// Assemble and solve in `workspace` (in place when the previous QP solved there had
+    /// the same sparsity).
+    pub fn solve_in(
+        &self,
+        settings: &QpSettings,
+        workspace: &mut QpWorkspace,
+    ) -> Result<QpSolution, QpError> {
         let clock = std::time::Instant::now();
         let n_steps = self.steps;
         assert!(n_steps >= 1, "a QP needs at least one step");
@@ -305,9 +264,7 @@ impl QpProblem {
         let dt = self.dt_s;
         let st = &self.start;
         let mut obj = Objective {
-            i: Vec::new(),
-            j: Vec::new(),
-            v: Vec::new(),
+            p: Triplets::default(),
             q: vec![0.0; n],
         };
         let mut eq = Rows::default();
@@ -427,50 +384,30 @@ impl QpProblem {
             }
         }
         // Stack rows: zero cone, nonnegative cone, SOCs.
-        let m = eq.len() + ineq.len() + soc.len();
-        let mut ai = Vec::with_capacity(eq.i.len() + ineq.i.len() + soc.i.len());
-        let mut aj = Vec::with_capacity(ai.capacity());
-        let mut av = Vec::with_capacity(ai.capacity());
-        let mut b = Vec::with_capacity(m);
+        let mut a = Triplets::with_capacity(eq.a.len() + ineq.a.len() + soc.a.len());
+        let mut b = Vec::with_capacity(eq.len() + ineq.len() + soc.len());
         let mut off = 0;
         for rows in [&eq, &ineq, &soc] {
-            ai.extend(rows.i.iter().map(|r| r + off));
-            aj.extend_from_slice(&rows.j);
-            av.extend_from_slice(&rows.v);
+            a.i.extend(rows.a.i.iter().map(|r| r + off));
+            a.j.extend_from_slice(&rows.a.j);
+            a.v.extend_from_slice(&rows.a.v);
             b.extend_from_slice(&rows.b);
             off += rows.len();
         }
-        let a = CscMatrix::new_from_triplets(m, n, ai, aj, av);
-        let p = CscMatrix::new_from_triplets(n, n, obj.i, obj.j, obj.v);
-        let mut cones = vec![
-            SupportedConeT::ZeroConeT(eq.len()),
-            SupportedConeT::NonnegativeConeT(ineq.len()),
-        ];
-        cones.extend((0..socs).map(|_| SupportedConeT::SecondOrderConeT(4)));
-        let tol = settings.tolerance;
-        let set = DefaultSettingsBuilder::default()
-            .verbose(false)
-            .max_iter(settings.max_iterations)
-            .tol_gap_abs(tol)
-            .tol_gap_rel(tol)
-            .tol_feas(tol)
-            .iterative_refinement_enable(settings.iterative_refinement)
-            .equilibrate_enable(settings.equilibrate)
-            .build()
-            .map_err(|e| QpError::Setup(e.to_string()))?;
-        let mut solver = DefaultSolver::new(&p, &obj.q, &a, &b, &cones, set)
-            .map_err(|e| QpError::Setup(e.to_string()))?;
-        let setup_s = clock.elapsed().as_secs_f64();
-        solver.solve();
-        let solve_s = clock.elapsed().as_secs_f64() - setup_s;
-        let sol = &solver.solution;
-        match sol.status {
-            SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-            SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible => {
-                return Err(QpError::Infeasible(format!("{:?}", sol.status)));
-            }
-            other => return Err(QpError::Status(format!("{other:?}"))),
-        }
+        let data = QpData {
+            n,
+            p: obj.p,
+            q: obj.q,
+            a,
+            b,
+            cones: Cones {
+                zero: eq.len(),
+                nonnegative: ineq.len(),
+                second_order: vec![4; socs],
+            },
+        };
+        let assembly_s = clock.elapsed().as_secs_f64();
+        let sol = workspace.solve(&data, settings)?;
         let x = &sol.x;
         let snaps = (0..n_steps)
             .map(|k| {
@@ -485,8 +422,8 @@ impl QpProblem {
         Ok(QpSolution {
             snaps,
             iterations: sol.iterations,
-            setup_s,
-            solve_s,
+            setup_s: assembly_s + sol.setup_s,
+            solve_s: sol.solve_s,
         })
     }
 }

@@ -17,9 +17,11 @@
 use nalgebra::Vector3;
 
 use super::chain::Plan;
-use super::qp::{BOUND_ROWS, BallPoint, Cut, QpProblem, QpSettings, bernstein_inner, bound_index};
+use super::qp::{
+    BOUND_ROWS, BallPoint, Cut, QpProblem, QpSettings, QpWorkspace, bernstein_inner, bound_index,
+};
 use crate::planning::config::PlannerConfig;
-use crate::planning::formulation::{LocalProblem, SolveFailure};
+use crate::planning::formulation::{LocalProblem, SolveFailure, box_distance, clearance_below};
 use crate::world::Obstacle;
 
 /// Outcome of one SCP solve.
@@ -62,6 +64,18 @@ pub fn solve_scp(
     cfg: &PlannerConfig,
     prob: &LocalProblem<'_>,
     guess: &Plan,
+) -> Result<ScpResult, SolveFailure> {
+    solve_scp_in(cfg, prob, guess, &mut QpWorkspace::default())
+}
+
+/// [`solve_scp`] with its QPs solved in `workspace`: a QP with the sparsity of the one
+/// solved there before it (an earlier SCP iteration, or the previous replan's last QP)
+/// updates that solver in place.
+pub fn solve_scp_in(
+    cfg: &PlannerConfig,
+    prob: &LocalProblem<'_>,
+    guess: &Plan,
+    workspace: &mut QpWorkspace,
 ) -> Result<ScpResult, SolveFailure> {
     let n = cfg.steps;
     let dt = cfg.dt_s();
@@ -161,7 +175,7 @@ pub fn solve_scp(
                     if prob
                         .obstacles
                         .iter()
-                        .any(|o| o.signed_distance(&p) - prob.radius_m < cfg.subknot_activation_m)
+                        .any(|o| clearance_below(o, &p, prob.radius_m, cfg.subknot_activation_m))
                     {
                         sub_points.push((k, tau));
                         linearise_at(
@@ -183,7 +197,7 @@ pub fn solve_scp(
         let mut tries = 0;
         let plan = loop {
             qp.bound_mask = Some(mask.clone());
-            let sol = match qp.solve(&settings) {
+            let sol = match qp.solve_in(&settings, workspace) {
                 Ok(sol) => sol,
                 // A later iteration that fails leaves the last safe iterate standing.
                 Err(_) if best_safe.is_some() => break 'scp,
@@ -309,6 +323,9 @@ fn linearise_at(
         cfg.subknot_activation_m.max(cfg.constraint_margin_m)
     };
     for (oi, o) in prob.obstacles.iter().enumerate() {
+        if box_distance(o, &p) - prob.radius_m >= act + 1e-9 {
+            continue;
+        }
         let prox = o.proximity(&p);
         if prox.signed_distance - prob.radius_m < act {
             linearised.push((cuts.len(), oi));
@@ -364,7 +381,7 @@ fn check_plan(cfg: &PlannerConfig, prob: &LocalProblem<'_>, plan: &Plan) -> Viol
         let knot_bad = prob
             .obstacles
             .iter()
-            .any(|o| o.signed_distance(&pk) - prob.radius_m < -tol)
+            .any(|o| clearance_below(o, &pk, prob.radius_m, -tol))
             || (0..3).any(|i| pk[i] < lo[i] - tol || pk[i] > hi[i] + tol);
         if knot_bad {
             v.knots += 1;
@@ -375,14 +392,14 @@ fn check_plan(cfg: &PlannerConfig, prob: &LocalProblem<'_>, plan: &Plan) -> Viol
         let near: Vec<&&Obstacle> = prob
             .obstacles
             .iter()
-            .filter(|o| o.signed_distance(&x0.p) - prob.radius_m < reach)
+            .filter(|o| clearance_below(o, &x0.p, prob.radius_m, reach))
             .collect();
         for i in 1..=m {
             let tau = dt * i as f64 / (m + 1) as f64;
             let x = x0.advance(&s, tau);
             if near
                 .iter()
-                .any(|o| o.signed_distance(&x.p) - prob.radius_m < -tol)
+                .any(|o| clearance_below(o, &x.p, prob.radius_m, -tol))
                 || (0..3).any(|a| x.p[a] < lo[a] - tol || x.p[a] > hi[a] + tol)
             {
                 v.obstacle_points.push((k, tau));

@@ -19,13 +19,16 @@ pub mod sqp;
 
 pub use model::QuadModel;
 pub use plan::{QuadPlan, flat_output, yaw_of};
-pub use sqp::{SqpConfig, SqpFailure, SqpProblem, SqpResult, plan_cost, solve_sqp, warm_start};
+pub use sqp::{
+    SqpConfig, SqpFailure, SqpProblem, SqpResult, plan_cost, solve_sqp, solve_sqp_in, warm_start,
+};
 
 use nalgebra::Vector3;
 
 use super::config::{PlannerConfig, PlannerModel};
 use super::flown::FlownPlan;
 use super::formulation::{Formulation, Replan, SolveFailure, Solved};
+use super::sparse_qp::QpWorkspace;
 use super::tube::Tube;
 
 /// Fraction of the vehicle's moment limits a formulation-2 plan may use under a tracking
@@ -34,17 +37,22 @@ pub const PLAN_MOMENT_HEADROOM: f64 = 0.75;
 
 /// Formulation 2 as the receding-horizon loop flies it: each replan is an SQP solve from
 /// the rigid-body state of the plan in hand at the new start, warm-started from that
-/// plan's inputs shifted to the new step grid ([`warm_start`]).
+/// plan's inputs shifted to the new step grid ([`warm_start`]). Its QPs are solved in one
+/// [`QpWorkspace`] kept from replan to replan.
 #[derive(Clone, Debug)]
 pub struct Quadrotor {
     /// The prediction model (the nominal vehicle, its limits shrunk under a tube).
     pub model: QuadModel,
+    workspace: QpWorkspace,
 }
 
 impl Quadrotor {
     /// Formulation 2 predicting with `model`.
     pub fn new(model: QuadModel) -> Self {
-        Self { model }
+        Self {
+            model,
+            workspace: QpWorkspace::default(),
+        }
     }
 }
 
@@ -102,7 +110,7 @@ impl Formulation for Quadrotor {
             .current
             .as_quadrotor()
             .map_or_else(Vec::new, |p| warm_start(&sqp, &prob, p));
-        match solve_sqp(&sqp, &prob, &guess) {
+        match solve_sqp_in(&sqp, &prob, &guess, &mut self.workspace) {
             // Possibly the warm start itself, when no step improved on it: it is the
             // current plan re-rolled from the new start and passed the dense check against
             // every obstacle known now, so it is flown like any other plan.
@@ -115,6 +123,10 @@ impl Formulation for Quadrotor {
             Err(SqpFailure::Infeasible(e)) => Err(SolveFailure::Infeasible(e)),
             Err(SqpFailure::Solver(e)) => Err(SolveFailure::Solver(e)),
         }
+    }
+
+    fn qp_counts(&self) -> (usize, usize) {
+        self.workspace.counts()
     }
 
     fn box_clone(&self) -> Box<dyn Formulation> {

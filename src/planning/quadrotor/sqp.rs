@@ -41,16 +41,14 @@
 //! end within the terminal tolerances. Otherwise the solve fails and the caller keeps its
 //! old plan.
 
-use clarabel::algebra::CscMatrix;
-use clarabel::solver::{
-    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
 use nalgebra::{SMatrix, Vector3};
 
 use super::model::{InputVector, NU, NX, QuadModel, pack_input, unpack_input};
 use super::plan::{QuadPlan, yaw_of};
 use crate::dynamics::{Input, State};
 use crate::planning::config::PlannerConfig;
+use crate::planning::formulation::box_distance;
+use crate::planning::sparse_qp::{Cones, QpData, QpError, QpSettings, QpWorkspace, Triplets};
 use crate::world::Obstacle;
 
 /// The sensing ball and the speed limit are imposed this much inside (m, m/s), so that
@@ -147,6 +145,18 @@ impl SqpConfig {
             iterative_refinement: cfg.solver_iterative_refinement,
             terminal_yaw_rad: cfg.terminal_yaw_rad,
             ..Self::default()
+        }
+    }
+}
+
+impl SqpConfig {
+    /// Clarabel's settings for the SQP's QPs (with clarabel's default equilibration).
+    pub fn qp_settings(&self) -> QpSettings {
+        QpSettings {
+            tolerance: self.solver_tolerance,
+            max_iterations: self.solver_max_iterations,
+            iterative_refinement: self.iterative_refinement,
+            equilibrate: true,
         }
     }
 }
@@ -272,19 +282,6 @@ fn weights(cfg: &SqpConfig, prob: &SqpProblem<'_>) -> f64 {
         1.0
     };
     cfg.terminal_weight / d
-}
-
-/// Distance from `p` to the obstacle's bounding box: a cheap lower bound of its distance
-/// to the obstacle, which spares the exact (iterative, for ellipsoids) projection of
-/// obstacles that are far away.
-fn box_distance(o: &Obstacle, p: &Vector3<f64>) -> f64 {
-    let (lo, hi) = o.aabb();
-    let mut d2 = 0.0;
-    for a in 0..3 {
-        let e = (lo[a] - p[a]).max(p[a] - hi[a]).max(0.0);
-        d2 += e * e;
-    }
-    d2.sqrt()
 }
 
 /// Cost J of a plan.
@@ -646,18 +643,14 @@ fn xcol(k: usize) -> usize {
 /// Triplet accumulator for one block of rows.
 #[derive(Default)]
 struct Rows {
-    i: Vec<usize>,
-    j: Vec<usize>,
-    v: Vec<f64>,
+    a: Triplets,
     b: Vec<f64>,
 }
 
 impl Rows {
     fn entry(&mut self, row: usize, col: usize, val: f64) {
         if val != 0.0 {
-            self.i.push(row);
-            self.j.push(col);
-            self.v.push(val);
+            self.a.push(row, col, val);
         }
     }
 }
@@ -689,6 +682,7 @@ fn solve_qp(
     cuts: &[Cut],
     mu_c: f64,
     trust: f64,
+    workspace: &mut QpWorkspace,
 ) -> Result<QpStep, SqpFailure> {
     let n_steps = cfg.steps;
     let n_main = 16 * n_steps;
@@ -738,7 +732,11 @@ fn solve_qp(
     for qi in &mut q[n_main..] {
         *qi = mu_c;
     }
-    let p_mat = CscMatrix::new_from_triplets(n, n, pi.clone(), pi, pv);
+    let p_mat = Triplets {
+        i: pi.clone(),
+        j: pi,
+        v: pv,
+    };
 
     // Equalities: dynamics, then terminal.
     let mut eq = Rows::default();
@@ -874,41 +872,30 @@ fn solve_qp(
         row += 1;
     }
     let n_ineq = ineq.b.len();
-    let m = n_eq + n_ineq;
-    let mut ai = eq.i;
-    let mut aj = eq.j;
-    let mut av = eq.v;
-    ai.extend(ineq.i.iter().map(|r| r + n_eq));
-    aj.extend(ineq.j);
-    av.extend(ineq.v);
+    let mut a_mat = eq.a;
+    a_mat.i.extend(ineq.a.i.iter().map(|r| r + n_eq));
+    a_mat.j.extend(ineq.a.j);
+    a_mat.v.extend(ineq.a.v);
     let mut b = eq.b;
     b.extend(ineq.b);
-    let a_mat = CscMatrix::new_from_triplets(m, n, ai, aj, av);
-    let cones = [
-        SupportedConeT::ZeroConeT(n_eq),
-        SupportedConeT::NonnegativeConeT(n_ineq),
-    ];
-    let tol = cfg.solver_tolerance;
-    let settings = DefaultSettingsBuilder::default()
-        .verbose(false)
-        .max_iter(cfg.solver_max_iterations)
-        .tol_gap_abs(tol)
-        .tol_gap_rel(tol)
-        .tol_feas(tol)
-        .iterative_refinement_enable(cfg.iterative_refinement)
-        .build()
-        .map_err(|e| SqpFailure::Solver(e.to_string()))?;
-    let mut solver = DefaultSolver::new(&p_mat, &q, &a_mat, &b, &cones, settings)
-        .map_err(|e| SqpFailure::Solver(e.to_string()))?;
-    solver.solve();
-    let sol = &solver.solution;
-    match sol.status {
-        SolverStatus::Solved | SolverStatus::AlmostSolved => {}
-        s @ (SolverStatus::PrimalInfeasible | SolverStatus::AlmostPrimalInfeasible) => {
-            return Err(SqpFailure::Infeasible(format!("{s:?}")));
-        }
-        s => return Err(SqpFailure::Solver(format!("{s:?}"))),
-    }
+    let data = QpData {
+        n,
+        p: p_mat,
+        q,
+        a: a_mat,
+        b,
+        cones: Cones {
+            zero: n_eq,
+            nonnegative: n_ineq,
+            second_order: Vec::new(),
+        },
+    };
+    let sol = workspace
+        .solve(&data, &cfg.qp_settings())
+        .map_err(|e| match e {
+            QpError::Infeasible(s) => SqpFailure::Infeasible(s),
+            QpError::Setup(s) | QpError::Status(s) => SqpFailure::Solver(s),
+        })?;
     let du = (0..n_steps)
         .map(|k| InputVector::from_fn(|a, _| sol.x[ucol(k) + a]))
         .collect();
@@ -921,7 +908,7 @@ fn solve_qp(
     Ok(QpStep {
         du,
         dx,
-        obj: sol.obj_val,
+        obj: sol.objective,
         terminal_dual,
         terminal_left: left,
         iterations: sol.iterations,
@@ -1040,6 +1027,17 @@ pub fn solve_sqp(
     prob: &SqpProblem<'_>,
     guess: &[Input],
 ) -> Result<SqpResult, SqpFailure> {
+    solve_sqp_in(cfg, prob, guess, &mut QpWorkspace::default())
+}
+
+/// [`solve_sqp`] with its QPs solved in `workspace` (in place when one has the sparsity
+/// of the QP solved there before it).
+pub fn solve_sqp_in(
+    cfg: &SqpConfig,
+    prob: &SqpProblem<'_>,
+    guess: &[Input],
+    workspace: &mut QpWorkspace,
+) -> Result<SqpResult, SqpFailure> {
     let model = prob.model;
     let hover = model.hover_input();
     let mut u: Vec<Input> = (0..cfg.steps)
@@ -1076,7 +1074,7 @@ pub fn solve_sqp(
         let lin = linearise(cfg, model, &plan);
         let cuts = build_cuts(cfg, prob, &plan, &lin, &pts);
         let gains = lqr_gains(model, &lin);
-        let step = match solve_qp(cfg, prob, &plan, &lin, &cuts, mu_c, trust) {
+        let step = match solve_qp(cfg, prob, &plan, &lin, &cuts, mu_c, trust, workspace) {
             Ok(s) => s,
             Err(e) => {
                 if best.is_some() {
