@@ -232,6 +232,8 @@ pub struct StateDot {
 
 /// Evaluate the equations of motion at `(p, v, q, ω)` where `q` may be slightly off unit
 /// inside an RK stage. `f_ext_world_n` is an external force (wind) in the world frame.
+/// A convenience over [`RigidBody::derivative`] for callers that hold the vehicle and its
+/// inverse inertia rather than a [`RigidBody`].
 pub fn derivative(
     vehicle: &VehicleParams,
     inertia_inv: &Matrix3<f64>,
@@ -241,28 +243,13 @@ pub fn derivative(
     input: &Input,
     f_ext_world_n: &Vector3<f64>,
 ) -> StateDot {
-    let j_omega = vehicle.inertia * omega;
-    let omega_dot = inertia_inv * (input.moment_body_nm - omega.cross(&j_omega));
-    translational_and_kinematic(vehicle, v, q, omega, input, f_ext_world_n, omega_dot)
-}
-
-/// [`derivative`] for a diagonal inertia `diag(j)` with inverse `diag(j_inv)`: the same
-/// arithmetic without the products with the zero off-diagonal entries.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn derivative_diagonal(
-    vehicle: &VehicleParams,
-    j: &Vector3<f64>,
-    j_inv: &Vector3<f64>,
-    v: &Vector3<f64>,
-    q: &Quaternion<f64>,
-    omega: &Vector3<f64>,
-    input: &Input,
-    f_ext_world_n: &Vector3<f64>,
-) -> StateDot {
-    let j_omega = j.component_mul(omega);
-    let omega_dot = j_inv.component_mul(&(input.moment_body_nm - omega.cross(&j_omega)));
-    translational_and_kinematic(vehicle, v, q, omega, input, f_ext_world_n, omega_dot)
+    RigidBody::with_inverse_inertia(vehicle, *inertia_inv).derivative(
+        v,
+        q,
+        omega,
+        input,
+        f_ext_world_n,
+    )
 }
 
 /// q̇ = ½ q ⊗ (0, ω): nalgebra's quaternion product written out for a zero scalar part, so
@@ -279,46 +266,293 @@ fn half_q_times_omega(q: &Quaternion<f64>, omega: &Vector3<f64>) -> Quaternion<f
     )
 }
 
-/// The parts of the state derivative that do not involve the inertia.
-#[inline(always)]
-fn translational_and_kinematic(
-    vehicle: &VehicleParams,
-    v: &Vector3<f64>,
-    q: &Quaternion<f64>,
-    omega: &Vector3<f64>,
-    input: &Input,
-    f_ext_world_n: &Vector3<f64>,
-    omega_dot: Vector3<f64>,
-) -> StateDot {
-    // Thrust acts along body +z: the third column of R(q/‖q‖), written out so the
-    // (slightly non-unit) RK stage quaternion is normalised with one division.
-    let (w, x, y, z) = (q.w, q.i, q.j, q.k);
-    let n2 = w * w + x * x + y * y + z * z;
-    let body_z = Vector3::new(
-        2.0 * (x * z + w * y),
-        2.0 * (y * z - w * x),
-        w * w - x * x - y * y + z * z,
-    ) / n2;
-    let thrust_world = body_z * input.thrust_n;
-    let v_dot = vehicle.gravity() + (thrust_world + f_ext_world_n) / vehicle.mass_kg;
-    let q_dot = half_q_times_omega(q, omega);
-    StateDot {
-        p_dot: *v,
-        v_dot,
-        q_dot,
-        omega_dot,
+/// What stays constant over one integrator step (the input and the external force are held):
+/// the accelerations they cause, computed once instead of at every RK stage.
+#[derive(Clone, Copy, Debug)]
+struct Held {
+    /// g + f_ext / m, world frame, m/s².
+    accel_world_mps2: Vector3<f64>,
+    /// T / m, m/s².
+    thrust_per_mass_mps2: f64,
+    /// J⁻¹ M, body frame, rad/s².
+    alpha_moment_radps2: Vector3<f64>,
+}
+
+/// The equations of motion of one rigid-body quadrotor and its integrators: the one
+/// dynamics function that the simulated plant ([`Plant`]) and the planner's prediction
+/// model (`planning::quadrotor::QuadModel`) both step.
+///
+/// ṗ = v; m v̇ = m g + R(q)·[0, 0, T] + f_ext; q̇ = ½ q ⊗ (0, ω); J ω̇ = M − ω × Jω,
+/// with the thrust rotated by the normalised quaternion (an RK stage's quaternion is
+/// slightly off unit). Every step returns a unit quaternion.
+#[derive(Clone, Debug)]
+pub struct RigidBody {
+    /// 1 / m, 1/kg.
+    inv_mass_per_kg: f64,
+    /// Gravity magnitude, m/s² (acting along −z).
+    gravity_mps2: f64,
+    /// Inertia J, body frame, kg·m².
+    inertia: Matrix3<f64>,
+    /// J⁻¹.
+    inertia_inv: Matrix3<f64>,
+    /// For a diagonal J (the usual case): J⁻¹'s diagonal and the gyroscopic coefficients
+    /// ((J_y − J_z)/J_x, (J_z − J_x)/J_y, (J_x − J_y)/J_z), so that
+    /// −J⁻¹(ω × Jω) = gyro ∘ (ω_y ω_z, ω_z ω_x, ω_x ω_y).
+    diagonal: Option<(Vector3<f64>, Vector3<f64>)>,
+}
+
+impl RigidBody {
+    /// The equations of motion of `vehicle`. The inertia must be invertible (scenario
+    /// validation ensures it is positive definite); a singular one falls back to the
+    /// identity's inverse.
+    pub fn new(vehicle: &VehicleParams) -> Self {
+        let inertia_inv = vehicle
+            .inertia
+            .try_inverse()
+            .unwrap_or_else(Matrix3::identity);
+        Self::with_inverse_inertia(vehicle, inertia_inv)
+    }
+
+    fn with_inverse_inertia(vehicle: &VehicleParams, inertia_inv: Matrix3<f64>) -> Self {
+        let j = vehicle.inertia;
+        let off_diagonal_zero =
+            |m: &Matrix3<f64>| (0..3).all(|r| (0..3).all(|c| r == c || m[(r, c)] == 0.0));
+        let diagonal = (off_diagonal_zero(&j) && off_diagonal_zero(&inertia_inv)).then(|| {
+            let (jx, jy, jz) = (j[(0, 0)], j[(1, 1)], j[(2, 2)]);
+            let j_inv = inertia_inv.diagonal();
+            let gyro = Vector3::new(
+                (jy - jz) * j_inv.x,
+                (jz - jx) * j_inv.y,
+                (jx - jy) * j_inv.z,
+            );
+            (j_inv, gyro)
+        });
+        Self {
+            inv_mass_per_kg: 1.0 / vehicle.mass_kg,
+            gravity_mps2: vehicle.gravity_mps2,
+            inertia: j,
+            inertia_inv,
+            diagonal,
+        }
+    }
+
+    /// Inertia J, body frame, kg·m².
+    pub fn inertia(&self) -> &Matrix3<f64> {
+        &self.inertia
+    }
+
+    /// Inverse inertia J⁻¹, 1/(kg·m²).
+    pub fn inertia_inv(&self) -> &Matrix3<f64> {
+        &self.inertia_inv
+    }
+
+    /// Body angular acceleration `J⁻¹ (M − ω × Jω)`, rad/s².
+    pub fn angular_acceleration(
+        &self,
+        omega: &Vector3<f64>,
+        moment_body_nm: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let alpha_m = self.inertia_inv * moment_body_nm;
+        match &self.diagonal {
+            Some((_, gyro)) => angular_diagonal(gyro, &alpha_m, omega),
+            None => angular_full(&self.inertia, &self.inertia_inv, &alpha_m, omega),
+        }
+    }
+
+    /// The equations of motion at `(v, q, ω)` (the position does not enter), `q` possibly
+    /// off unit; `f_ext_world_n` is an external world-frame force.
+    pub fn derivative(
+        &self,
+        v: &Vector3<f64>,
+        q: &Quaternion<f64>,
+        omega: &Vector3<f64>,
+        input: &Input,
+        f_ext_world_n: &Vector3<f64>,
+    ) -> StateDot {
+        let held = self.hold(input, f_ext_world_n);
+        match &self.diagonal {
+            Some((_, gyro)) => stage(&held, v, q, omega, |a, w| angular_diagonal(gyro, a, w)),
+            None => stage(&held, v, q, omega, |a, w| {
+                angular_full(&self.inertia, &self.inertia_inv, a, w)
+            }),
+        }
+    }
+
+    #[inline(always)]
+    fn hold(&self, input: &Input, f_ext_world_n: &Vector3<f64>) -> Held {
+        let mut accel = f_ext_world_n * self.inv_mass_per_kg;
+        accel.z -= self.gravity_mps2;
+        Held {
+            accel_world_mps2: accel,
+            thrust_per_mass_mps2: input.thrust_n * self.inv_mass_per_kg,
+            alpha_moment_radps2: match &self.diagonal {
+                Some((j_inv, _)) => j_inv.component_mul(&input.moment_body_nm),
+                None => self.inertia_inv * input.moment_body_nm,
+            },
+        }
+    }
+
+    /// Advance `state` by `dt_s` with `input` and the world-frame force `f_ext_world_n`
+    /// held, by `integrator`. Returns the new state with a unit quaternion.
+    pub fn step(
+        &self,
+        integrator: Integrator,
+        state: &State,
+        input: &Input,
+        f_ext_world_n: &Vector3<f64>,
+        dt_s: f64,
+    ) -> State {
+        let held = self.hold(input, f_ext_world_n);
+        match (&self.diagonal, integrator) {
+            (Some((_, gyro)), Integrator::Rk4) => rk4(state, dt_s, |v, q, w| {
+                stage(&held, v, q, w, |a, w| angular_diagonal(gyro, a, w))
+            }),
+            (Some((_, gyro)), Integrator::Euler) => euler(state, dt_s, |v, q, w| {
+                stage(&held, v, q, w, |a, w| angular_diagonal(gyro, a, w))
+            }),
+            (None, integrator) => {
+                let f = |v: &Vector3<f64>, q: &Quaternion<f64>, w: &Vector3<f64>| {
+                    stage(&held, v, q, w, |a, w| {
+                        angular_full(&self.inertia, &self.inertia_inv, a, w)
+                    })
+                };
+                match integrator {
+                    Integrator::Rk4 => rk4(state, dt_s, f),
+                    Integrator::Euler => euler(state, dt_s, f),
+                }
+            }
+        }
+    }
+
+    /// One classical RK4 step of `dt_s` ([`RigidBody::step`] with [`Integrator::Rk4`]).
+    pub fn rk4_step(
+        &self,
+        state: &State,
+        input: &Input,
+        f_ext_world_n: &Vector3<f64>,
+        dt_s: f64,
+    ) -> State {
+        self.step(Integrator::Rk4, state, input, f_ext_world_n, dt_s)
     }
 }
 
-/// The simulated vehicle: true parameters plus the cached inverse inertia.
+/// ω̇ = J⁻¹M − J⁻¹(ω × Jω) for a diagonal J: `gyro ∘ (ω_y ω_z, ω_z ω_x, ω_x ω_y)`.
+#[inline(always)]
+fn angular_diagonal(gyro: &Vector3<f64>, alpha_m: &Vector3<f64>, w: &Vector3<f64>) -> Vector3<f64> {
+    Vector3::new(
+        alpha_m.x + gyro.x * (w.y * w.z),
+        alpha_m.y + gyro.y * (w.z * w.x),
+        alpha_m.z + gyro.z * (w.x * w.y),
+    )
+}
+
+/// ω̇ = J⁻¹M − J⁻¹(ω × Jω) for a general J.
+#[inline(always)]
+fn angular_full(
+    j: &Matrix3<f64>,
+    j_inv: &Matrix3<f64>,
+    alpha_m: &Vector3<f64>,
+    w: &Vector3<f64>,
+) -> Vector3<f64> {
+    alpha_m - j_inv * w.cross(&(j * w))
+}
+
+/// The state derivative at one RK stage, with the held accelerations.
+#[inline(always)]
+fn stage(
+    held: &Held,
+    v: &Vector3<f64>,
+    q: &Quaternion<f64>,
+    omega: &Vector3<f64>,
+    angular: impl Fn(&Vector3<f64>, &Vector3<f64>) -> Vector3<f64>,
+) -> StateDot {
+    // Thrust acts along body +z: the third column of R(q/‖q‖), written out so the
+    // (slightly non-unit) stage quaternion is normalised by one division.
+    let (w, x, y, z) = (q.w, q.i, q.j, q.k);
+    let n2 = w * w + x * x + y * y + z * z;
+    let s = held.thrust_per_mass_mps2 / n2;
+    let a = &held.accel_world_mps2;
+    let v_dot = Vector3::new(
+        a.x + (2.0 * (x * z + w * y)) * s,
+        a.y + (2.0 * (y * z - w * x)) * s,
+        a.z + (w * w - x * x - y * y + z * z) * s,
+    );
+    StateDot {
+        p_dot: *v,
+        v_dot,
+        q_dot: half_q_times_omega(q, omega),
+        omega_dot: angular(&held.alpha_moment_radps2, omega),
+    }
+}
+
+/// One explicit Euler step with the state derivative `f(v, q, ω)`.
+#[inline(always)]
+fn euler<F>(state: &State, h: f64, f: F) -> State
+where
+    F: Fn(&Vector3<f64>, &Quaternion<f64>, &Vector3<f64>) -> StateDot,
+{
+    let q0 = *state.q.quaternion();
+    let k = f(&state.v, &q0, &state.omega_body);
+    finish(
+        state.p + k.p_dot * h,
+        state.v + k.v_dot * h,
+        q0 + k.q_dot * h,
+        state.omega_body + k.omega_dot * h,
+    )
+}
+
+/// One classical RK4 step with the state derivative `f(v, q, ω)`.
+#[inline(always)]
+fn rk4<F>(state: &State, h: f64, f: F) -> State
+where
+    F: Fn(&Vector3<f64>, &Quaternion<f64>, &Vector3<f64>) -> StateDot,
+{
+    let q0 = *state.q.quaternion();
+    let (v0, w0) = (state.v, state.omega_body);
+    let half = h * 0.5;
+    let k1 = f(&v0, &q0, &w0);
+    let k2 = f(
+        &(v0 + k1.v_dot * half),
+        &(q0 + k1.q_dot * half),
+        &(w0 + k1.omega_dot * half),
+    );
+    let k3 = f(
+        &(v0 + k2.v_dot * half),
+        &(q0 + k2.q_dot * half),
+        &(w0 + k2.omega_dot * half),
+    );
+    let k4 = f(
+        &(v0 + k3.v_dot * h),
+        &(q0 + k3.q_dot * h),
+        &(w0 + k3.omega_dot * h),
+    );
+    let s = h / 6.0;
+    finish(
+        state.p + (k1.p_dot + (k2.p_dot + k3.p_dot) * 2.0 + k4.p_dot) * s,
+        v0 + (k1.v_dot + (k2.v_dot + k3.v_dot) * 2.0 + k4.v_dot) * s,
+        q0 + (k1.q_dot + (k2.q_dot + k3.q_dot) * 2.0 + k4.q_dot) * s,
+        w0 + (k1.omega_dot + (k2.omega_dot + k3.omega_dot) * 2.0 + k4.omega_dot) * s,
+    )
+}
+
+/// The stepped state, its quaternion renormalised (one square root, one division).
+#[inline(always)]
+fn finish(p: Vector3<f64>, v: Vector3<f64>, q: Quaternion<f64>, w: Vector3<f64>) -> State {
+    let inv_norm = 1.0 / q.norm_squared().sqrt();
+    State {
+        p,
+        v,
+        q: UnitQuaternion::new_unchecked(q * inv_norm),
+        omega_body: w,
+    }
+}
+
+/// The simulated vehicle: its true parameters and their equations of motion.
 #[derive(Clone, Debug)]
 pub struct Plant {
     /// True (possibly perturbed) parameters.
     pub vehicle: VehicleParams,
-    inertia_inv: Matrix3<f64>,
-    /// Diagonals of the inertia and of its inverse when the inertia is diagonal (the usual
-    /// case): the products with them then skip the zero entries, with identical results.
-    diagonal: Option<(Vector3<f64>, Vector3<f64>)>,
+    body: RigidBody,
     /// Integration scheme.
     pub integrator: Integrator,
 }
@@ -327,24 +561,22 @@ impl Plant {
     /// Build a plant. The inertia must be invertible (scenario validation ensures it is
     /// positive definite); a singular one falls back to the identity's inverse.
     pub fn new(vehicle: VehicleParams, integrator: Integrator) -> Self {
-        let inertia_inv = vehicle
-            .inertia
-            .try_inverse()
-            .unwrap_or_else(Matrix3::identity);
-        let off_diagonal_zero =
-            |m: &Matrix3<f64>| (0..3).all(|r| (0..3).all(|c| r == c || m[(r, c)] == 0.0));
-        let diagonal = (off_diagonal_zero(&vehicle.inertia) && off_diagonal_zero(&inertia_inv))
-            .then(|| (vehicle.inertia.diagonal(), inertia_inv.diagonal()));
+        let body = RigidBody::new(&vehicle);
         Self {
             vehicle,
-            inertia_inv,
-            diagonal,
+            body,
             integrator,
         }
     }
 
+    /// The equations of motion the plant steps.
+    pub fn body(&self) -> &RigidBody {
+        &self.body
+    }
+
     /// Advance `state` by `dt_s` with the (already saturated) `input` held constant and an
     /// external world-frame force. Returns the new state with a unit quaternion.
+    #[inline]
     pub fn step(
         &self,
         state: &State,
@@ -352,76 +584,8 @@ impl Plant {
         f_ext_world_n: &Vector3<f64>,
         dt_s: f64,
     ) -> State {
-        match &self.diagonal {
-            Some((j, j_inv)) => self.integrate(state, dt_s, |v, q, w| {
-                derivative_diagonal(&self.vehicle, j, j_inv, v, q, w, input, f_ext_world_n)
-            }),
-            None => self.integrate(state, dt_s, |v, q, w| {
-                derivative(
-                    &self.vehicle,
-                    &self.inertia_inv,
-                    v,
-                    q,
-                    w,
-                    input,
-                    f_ext_world_n,
-                )
-            }),
-        }
-    }
-
-    /// One step of the configured scheme with the state derivative `f(v, q, ω)`.
-    #[inline(always)]
-    fn integrate<F>(&self, state: &State, dt_s: f64, f: F) -> State
-    where
-        F: Fn(&Vector3<f64>, &Quaternion<f64>, &Vector3<f64>) -> StateDot,
-    {
-        let q0 = *state.q.quaternion();
-        let (p, v, q, w) = match self.integrator {
-            Integrator::Euler => {
-                let k = f(&state.v, &q0, &state.omega_body);
-                (
-                    state.p + k.p_dot * dt_s,
-                    state.v + k.v_dot * dt_s,
-                    q0 + k.q_dot * dt_s,
-                    state.omega_body + k.omega_dot * dt_s,
-                )
-            }
-            Integrator::Rk4 => {
-                let h = dt_s;
-                let k1 = f(&state.v, &q0, &state.omega_body);
-                let k2 = f(
-                    &(state.v + k1.v_dot * (h / 2.0)),
-                    &(q0 + k1.q_dot * (h / 2.0)),
-                    &(state.omega_body + k1.omega_dot * (h / 2.0)),
-                );
-                let k3 = f(
-                    &(state.v + k2.v_dot * (h / 2.0)),
-                    &(q0 + k2.q_dot * (h / 2.0)),
-                    &(state.omega_body + k2.omega_dot * (h / 2.0)),
-                );
-                let k4 = f(
-                    &(state.v + k3.v_dot * h),
-                    &(q0 + k3.q_dot * h),
-                    &(state.omega_body + k3.omega_dot * h),
-                );
-                let s = h / 6.0;
-                (
-                    state.p + (k1.p_dot + k2.p_dot * 2.0 + k3.p_dot * 2.0 + k4.p_dot) * s,
-                    state.v + (k1.v_dot + k2.v_dot * 2.0 + k3.v_dot * 2.0 + k4.v_dot) * s,
-                    q0 + (k1.q_dot + k2.q_dot * 2.0 + k3.q_dot * 2.0 + k4.q_dot) * s,
-                    state.omega_body
-                        + (k1.omega_dot + k2.omega_dot * 2.0 + k3.omega_dot * 2.0 + k4.omega_dot)
-                            * s,
-                )
-            }
-        };
-        State {
-            p,
-            v,
-            q: UnitQuaternion::new_normalize(q),
-            omega_body: w,
-        }
+        self.body
+            .step(self.integrator, state, input, f_ext_world_n, dt_s)
     }
 }
 
@@ -472,6 +636,134 @@ mod tests {
                 half_q_times_omega(&q, &w),
                 q * Quaternion::from_parts(0.0, w) * 0.5
             );
+        }
+    }
+
+    /// The equations of motion as written in the module doc, with nalgebra's rotation matrix
+    /// and matrix inverse: an independent check of the written-out [`RigidBody`].
+    fn textbook_derivative(
+        v: &VehicleParams,
+        x: &[f64; 13],
+        input: &Input,
+        f_ext: &Vector3<f64>,
+    ) -> [f64; 13] {
+        let vel = Vector3::new(x[3], x[4], x[5]);
+        let q = Quaternion::new(x[6], x[7], x[8], x[9]);
+        let w = Vector3::new(x[10], x[11], x[12]);
+        let r = UnitQuaternion::new_normalize(q).to_rotation_matrix();
+        let acc = v.gravity() + (r * Vector3::new(0.0, 0.0, input.thrust_n) + f_ext) / v.mass_kg;
+        let q_dot = q * Quaternion::from_parts(0.0, w) * 0.5;
+        let w_dot =
+            v.inertia.try_inverse().unwrap() * (input.moment_body_nm - w.cross(&(v.inertia * w)));
+        [
+            vel.x, vel.y, vel.z, acc.x, acc.y, acc.z, q_dot.w, q_dot.i, q_dot.j, q_dot.k, w_dot.x,
+            w_dot.y, w_dot.z,
+        ]
+    }
+
+    fn textbook_rk4(
+        v: &VehicleParams,
+        s: &State,
+        input: &Input,
+        f_ext: &Vector3<f64>,
+        h: f64,
+    ) -> State {
+        let q = s.q.quaternion();
+        let x0 = [
+            s.p.x,
+            s.p.y,
+            s.p.z,
+            s.v.x,
+            s.v.y,
+            s.v.z,
+            q.w,
+            q.i,
+            q.j,
+            q.k,
+            s.omega_body.x,
+            s.omega_body.y,
+            s.omega_body.z,
+        ];
+        let add = |a: &[f64; 13], k: &[f64; 13], c: f64| -> [f64; 13] {
+            std::array::from_fn(|i| a[i] + c * k[i])
+        };
+        let k1 = textbook_derivative(v, &x0, input, f_ext);
+        let k2 = textbook_derivative(v, &add(&x0, &k1, h / 2.0), input, f_ext);
+        let k3 = textbook_derivative(v, &add(&x0, &k2, h / 2.0), input, f_ext);
+        let k4 = textbook_derivative(v, &add(&x0, &k3, h), input, f_ext);
+        let x: [f64; 13] =
+            std::array::from_fn(|i| x0[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]));
+        State {
+            p: Vector3::new(x[0], x[1], x[2]),
+            v: Vector3::new(x[3], x[4], x[5]),
+            q: UnitQuaternion::new_normalize(Quaternion::new(x[6], x[7], x[8], x[9])),
+            omega_body: Vector3::new(x[10], x[11], x[12]),
+        }
+    }
+
+    fn tumbling_state() -> State {
+        State {
+            p: Vector3::new(1.0, -2.0, 3.0),
+            v: Vector3::new(0.4, 1.1, -0.3),
+            q: UnitQuaternion::from_euler_angles(0.3, -0.2, 1.1),
+            omega_body: Vector3::new(7.0, -13.0, 4.0),
+        }
+    }
+
+    #[test]
+    fn rk4_step_matches_the_textbook_equations() {
+        let mut full = vehicle();
+        // A non-diagonal inertia (principal axes off the body axes) takes the general path.
+        full.inertia[(0, 1)] = 2e-5;
+        full.inertia[(1, 0)] = 2e-5;
+        full.inertia[(0, 2)] = -1e-5;
+        full.inertia[(2, 0)] = -1e-5;
+        let input = Input {
+            thrust_n: 3.1,
+            moment_body_nm: Vector3::new(2e-3, -1e-3, 5e-4),
+        };
+        let wind = Vector3::new(0.3, -0.2, 0.1);
+        for v in [vehicle(), full] {
+            let body = RigidBody::new(&v);
+            assert_eq!(body.diagonal.is_some(), v.inertia[(0, 1)] == 0.0);
+            let (mut a, mut b) = (tumbling_state(), tumbling_state());
+            for _ in 0..500 {
+                a = body.rk4_step(&a, &input, &wind, 1e-3);
+                b = textbook_rk4(&v, &b, &input, &wind, 1e-3);
+            }
+            let scale = 1.0 + b.omega_body.norm() + b.v.norm() + b.p.norm();
+            let err = (a.p - b.p).norm()
+                + (a.v - b.v).norm()
+                + (a.omega_body - b.omega_body).norm()
+                + a.q.angle_to(&b.q);
+            // Round-off only: about 3e-16 of the scale here.
+            assert!(err < 3e-15 * scale, "{err}");
+            // And it went somewhere: 0.5 s of tumbling under thrust and wind.
+            assert!((a.p - tumbling_state().p).norm() > 0.5);
+        }
+    }
+
+    #[test]
+    fn diagonal_inertia_path_matches_the_general_one() {
+        let v = vehicle();
+        let diag = RigidBody::new(&v);
+        let general = RigidBody {
+            diagonal: None,
+            ..diag.clone()
+        };
+        let input = Input {
+            thrust_n: 2.0,
+            moment_body_nm: Vector3::new(1e-3, 2e-3, -1e-3),
+        };
+        for integrator in [Integrator::Rk4, Integrator::Euler] {
+            let (mut a, mut b) = (tumbling_state(), tumbling_state());
+            for _ in 0..1000 {
+                a = diag.step(integrator, &a, &input, &Vector3::zeros(), 1e-3);
+                b = general.step(integrator, &b, &input, &Vector3::zeros(), 1e-3);
+            }
+            // Round-off only (about 2e-16 and 2e-15 here).
+            assert!((a.omega_body - b.omega_body).norm() < 2e-15 * a.omega_body.norm());
+            assert!(a.q.angle_to(&b.q) < 2e-14);
         }
     }
 

@@ -5,17 +5,19 @@
 //! into the world frame; body-frame ω). Input `u = (f_B, M_B)` packed as a 4-vector
 //! `(thrust N, M_x, M_y, M_z N·m)`. The tangent vector `δx ∈ R¹²` is `(δp, δv, δθ, δω)` with
 //! `x ⊞ δx = (p + δp, v + δv, q ⊗ exp(δθ/2), ω + δω)` (δθ in the body frame), and
-//! `y ⊟ x` its inverse. One RK4 step holds `u` constant and renormalises q, exactly like
-//! [`Plant::step`](crate::dynamics::Plant::step) with the RK4 integrator and no wind.
+//! `y ⊟ x` its inverse. One step is [`RigidBody::rk4_step`] with no wind: the very function
+//! the simulated plant ([`Plant::step`](crate::dynamics::Plant::step)) steps, on the
+//! nominal vehicle.
 //!
 //! The Jacobians are forward-mode derivatives of the RK4 stages: the 13 × 16 sensitivity of
 //! the raw state `(p, v, q₄, ω)` is pushed through the four stages with the analytic
-//! Jacobian of the equations of motion, then mapped to the tangent space at the
-//! renormalised end quaternion. No finite differences are involved.
+//! Jacobian of the equations of motion (the stage values from [`RigidBody::derivative`]),
+//! then mapped to the tangent space at the renormalised end quaternion. No finite
+//! differences are involved.
 
 use nalgebra::{Matrix3, Quaternion, SMatrix, SVector, UnitQuaternion, Vector3};
 
-use crate::dynamics::{Input, State, VehicleParams};
+use crate::dynamics::{Input, RigidBody, State, VehicleParams};
 
 /// Tangent-space state dimension.
 pub const NX: usize = 12;
@@ -95,35 +97,20 @@ fn to_raw(x: &State) -> Raw {
     r
 }
 
-fn from_raw(r: &Raw) -> State {
-    State {
-        p: r.fixed_rows::<3>(0).into_owned(),
-        v: r.fixed_rows::<3>(3).into_owned(),
-        q: UnitQuaternion::new_normalize(Quaternion::new(r[6], r[7], r[8], r[9])),
-        omega_body: r.fixed_rows::<3>(10).into_owned(),
-    }
-}
-
-/// The prediction model: nominal vehicle parameters and the cached inverse inertia.
+/// The prediction model: nominal vehicle parameters and their equations of motion.
 #[derive(Clone, Debug)]
 pub struct QuadModel {
     /// Nominal vehicle (mass, inertia, gravity, actuator limits).
     pub vehicle: VehicleParams,
-    inertia_inv: Matrix3<f64>,
+    body: RigidBody,
 }
 
 impl QuadModel {
     /// Model of `vehicle`; a singular inertia falls back to the identity's inverse (scenario
     /// validation rules it out).
     pub fn new(vehicle: VehicleParams) -> Self {
-        let inertia_inv = vehicle
-            .inertia
-            .try_inverse()
-            .unwrap_or_else(Matrix3::identity);
-        Self {
-            vehicle,
-            inertia_inv,
-        }
+        let body = RigidBody::new(&vehicle);
+        Self { vehicle, body }
     }
 
     /// Lower input limits `(f_min, −M_max)`.
@@ -148,35 +135,27 @@ impl QuadModel {
 
     /// Body angular acceleration `J⁻¹ (M − ω × Jω)`, rad/s².
     pub fn angular_acceleration(&self, omega: &Vector3<f64>, u: &Input) -> Vector3<f64> {
-        let j = &self.vehicle.inertia;
-        self.inertia_inv * (u.moment_body_nm - omega.cross(&(j * omega)))
+        self.body.angular_acceleration(omega, &u.moment_body_nm)
     }
 
-    /// Time derivative of the raw state (q may be off unit inside an RK stage: the thrust is
-    /// rotated by the normalised quaternion, like the plant does).
+    /// Time derivative of the raw state (q may be off unit inside an RK stage): the shared
+    /// [`RigidBody::derivative`], packed.
     fn deriv(&self, x: &Raw, u: &InputVector) -> Raw {
-        let (w, a, b, c) = (x[6], x[7], x[8], x[9]);
-        let n2 = w * w + a * a + b * b + c * c;
-        let zb = Vector3::new(
-            2.0 * (a * c + w * b),
-            2.0 * (b * c - w * a),
-            w * w - a * a - b * b + c * c,
-        ) / n2;
+        let v = Vector3::new(x[3], x[4], x[5]);
+        let q = Quaternion::new(x[6], x[7], x[8], x[9]);
         let om = Vector3::new(x[10], x[11], x[12]);
-        let m = &self.vehicle;
-        let vdot = m.gravity() + zb * (u[0] / m.mass_kg);
-        let qv = Vector3::new(a, b, c);
-        let qdot_w = -0.5 * qv.dot(&om);
-        let qdot_v = (om * w + qv.cross(&om)) * 0.5;
-        let wdot =
-            self.inertia_inv * (Vector3::new(u[1], u[2], u[3]) - om.cross(&(m.inertia * om)));
-        let mut d = Raw::zeros();
-        d.fixed_rows_mut::<3>(0).copy_from(&x.fixed_rows::<3>(3));
-        d.fixed_rows_mut::<3>(3).copy_from(&vdot);
-        d[6] = qdot_w;
-        d.fixed_rows_mut::<3>(7).copy_from(&qdot_v);
-        d.fixed_rows_mut::<3>(10).copy_from(&wdot);
-        d
+        let d = self
+            .body
+            .derivative(&v, &q, &om, &unpack_input(u), &Vector3::zeros());
+        let mut r = Raw::zeros();
+        r.fixed_rows_mut::<3>(0).copy_from(&d.p_dot);
+        r.fixed_rows_mut::<3>(3).copy_from(&d.v_dot);
+        r[6] = d.q_dot.w;
+        r[7] = d.q_dot.i;
+        r[8] = d.q_dot.j;
+        r[9] = d.q_dot.k;
+        r.fixed_rows_mut::<3>(10).copy_from(&d.omega_dot);
+        r
     }
 
     /// Derivative and its analytic Jacobians with respect to the raw state and the input.
@@ -232,26 +211,22 @@ impl QuadModel {
         fx.fixed_view_mut::<3, 3>(7, 10)
             .copy_from(&((Matrix3::identity() * w + skew(&qv)) * 0.5));
         // ω̇ = J⁻¹ (M − ω × Jω): ∂/∂ω = J⁻¹ (−[ω]× J + [Jω]×).
-        let jw = m.inertia * om;
+        let (j, j_inv) = (self.body.inertia(), self.body.inertia_inv());
+        let jw = j * om;
         fx.fixed_view_mut::<3, 3>(10, 10)
-            .copy_from(&(self.inertia_inv * (skew(&jw) - skew(&om) * m.inertia)));
+            .copy_from(&(j_inv * (skew(&jw) - skew(&om) * j)));
         let mut fu = SMatrix::<f64, NR, NU>::zeros();
         fu.fixed_view_mut::<3, 1>(3, 0)
             .copy_from(&(r / (n2 * m.mass_kg)));
-        fu.fixed_view_mut::<3, 3>(10, 1)
-            .copy_from(&self.inertia_inv);
+        fu.fixed_view_mut::<3, 3>(10, 1).copy_from(j_inv);
         (d, fx, fu)
     }
 
-    /// One RK4 step of `h_s` seconds with `u` held, renormalising q.
+    /// One RK4 step of `h_s` seconds with `u` held, renormalising q: the plant's
+    /// [`RigidBody::rk4_step`] without wind.
+    #[inline]
     pub fn step(&self, x: &State, u: &Input, h_s: f64) -> State {
-        let uv = pack_input(u);
-        let x0 = to_raw(x);
-        let k1 = self.deriv(&x0, &uv);
-        let k2 = self.deriv(&(x0 + k1 * (h_s / 2.0)), &uv);
-        let k3 = self.deriv(&(x0 + k2 * (h_s / 2.0)), &uv);
-        let k4 = self.deriv(&(x0 + k3 * h_s), &uv);
-        from_raw(&(x0 + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h_s / 6.0)))
+        self.body.rk4_step(x, u, &Vector3::zeros(), h_s)
     }
 
     /// One RK4 step and its tangent-space Jacobians `A = ∂(x⁺ ⊟ x̄⁺)/∂δx`,
@@ -294,7 +269,9 @@ impl QuadModel {
         let (k4, d4) = stage(&(x0 + k3 * h), &(s0 + d3 * h));
         let xe = x0 + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
         let se = s0 + (d1 + d2 * 2.0 + d3 * 2.0 + d4) * (h / 6.0);
-        let next = from_raw(&xe);
+        // The state itself is the shared step's (the stages above only carry the
+        // sensitivities along).
+        let next = self.step(x, u, h);
         // Tangent projection at the renormalised end quaternion ȳ = q_e/|q_e|:
         // δθ = (2/|q_e|) Im(ȳ* ⊗ dq) = (2/|q_e|) [−ȳ_v | ȳ_w I − [ȳ_v]×] dq.
         let qn = (xe[6] * xe[6] + xe[7] * xe[7] + xe[8] * xe[8] + xe[9] * xe[9]).sqrt();
@@ -352,7 +329,9 @@ mod tests {
     }
 
     #[test]
-    fn step_matches_the_plant_rk4() {
+    fn prediction_steps_the_plants_dynamics_function() {
+        // One function: the prediction of the nominal vehicle is the plant's RK4 step bit for
+        // bit, over many steps (the textbook check of that function is in `dynamics`).
         let v = seed000_vehicle();
         let model = QuadModel::new(v.clone());
         let plant = Plant::new(v, Integrator::Rk4);
@@ -360,10 +339,15 @@ mod tests {
             thrust_n: 23.0,
             moment_body_nm: Vector3::new(0.1, -0.2, 0.05),
         };
-        let x = generic_state();
-        let a = model.step(&x, &u, 0.05);
-        let b = plant.step(&x, &u, &Vector3::zeros(), 0.05);
-        assert!(boxminus(&a, &b).norm() < 1e-13, "{}", boxminus(&a, &b));
+        let (mut a, mut b) = (generic_state(), generic_state());
+        for _ in 0..200 {
+            a = model.step(&a, &u, 0.005);
+            b = plant.step(&b, &u, &Vector3::zeros(), 0.005);
+        }
+        assert_eq!(a, b);
+        // The stepped motion is the commanded one: 200 steps spun the body up by about
+        // J⁻¹M·t (the gyroscopic term is small), away from where it started.
+        assert!((a.omega_body - generic_state().omega_body).norm() > 10.0);
     }
 
     #[test]
