@@ -319,3 +319,127 @@ fn squat_plot_draws_run_csvs_and_refuses_bad_ones() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Pixels of exactly `rgb`.
+fn pixels_of(img: &RgbImage, rgb: [u8; 3]) -> Vec<(u32, u32)> {
+    img.enumerate_pixels()
+        .filter(|(_, _, p)| p.0 == rgb)
+        .map(|(x, y, _)| (x, y))
+        .collect()
+}
+
+const ORANGE: [u8; 3] = [230, 120, 10];
+const BLUE: [u8; 3] = [31, 119, 180];
+
+#[test]
+fn band_figure_shows_the_success_rate_on_its_right_axis() {
+    // Success rises with the grid value: 10 %, 35 %, 60 % (clear of the legend and of the
+    // bottom, where a point with no success gets its cross).
+    let band = Band {
+        title: "speed and success".into(),
+        x: GridAxis::of(&Grid::parse("planner.max_velocity_mps=1..3:3").unwrap()),
+        points: vec![
+            Some((1.0, 1.2, 1.3)),
+            Some((1.5, 1.7, 1.8)),
+            Some((2.0, 2.2, 2.5)),
+        ],
+        success: vec![Some(0.1), Some(0.35), Some(0.6)],
+        value_label: "average_speed_mps [m/s]".into(),
+        log_y: false,
+        best: None,
+    };
+    let img = render_rgb(&band, &FigureSize::pixels(800, 600)).unwrap();
+    // The markers: 7 × 7 blocks of orange (the joining line is thinner than that); their
+    // centres' heights follow the rate, the middle one half-way.
+    let orange: std::collections::BTreeSet<(u32, u32)> =
+        pixels_of(&img, ORANGE).into_iter().collect();
+    assert!(orange.len() > 100, "success line and markers drawn");
+    let mut marks: Vec<(u32, u32)> = Vec::new();
+    for &(x, y) in &orange {
+        if (0..7).all(|dx| (0..7).all(|dy| orange.contains(&(x + dx, y + dy)))) {
+            marks.push((x + 3, y + 3));
+        }
+    }
+    let centre = |x0: u32, x1: u32| {
+        let ys: Vec<f64> = marks
+            .iter()
+            // The legend's own sample square sits in the top 140 px.
+            .filter(|p| p.0 >= x0 && p.0 < x1 && p.1 > 160)
+            .map(|p| p.1 as f64)
+            .collect();
+        assert!(!ys.is_empty(), "no marker between x {x0} and {x1}");
+        ys.iter().sum::<f64>() / ys.len() as f64
+    };
+    // The points sit at x = 1, 2, 3 on an axis from about 0.94 to 3.06 in the plot area.
+    let (w, _) = img.dimensions();
+    let (y0, y1, y2) = (
+        centre(0, w / 3),
+        centre(w / 3, 2 * w / 3),
+        centre(2 * w / 3, w - 60),
+    );
+    assert!(y0 > y1 + 70.0 && y1 > y2 + 70.0, "{y0} {y1} {y2}");
+    assert!(((y0 + y2) / 2.0 - y1).abs() < 4.0, "{y0} {y1} {y2}");
+    let svg = render_svg(&band, &FigureSize::pixels(800, 600)).unwrap();
+    assert!(svg.contains("success rate") && svg.contains("100 %"));
+}
+
+#[test]
+fn categorical_band_draws_error_bars_not_a_band() {
+    let band = |x: &str| Band {
+        title: "models".into(),
+        x: GridAxis::of(&Grid::parse(x).unwrap()),
+        points: vec![Some((1.4, 1.6, 1.9)), Some((1.3, 1.45, 1.7))],
+        success: vec![Some(1.0), Some(1.0)],
+        value_label: "average_speed_mps [m/s]".into(),
+        log_y: false,
+        best: None,
+    };
+    let size = FigureSize::pixels(800, 600);
+    let listed = render_rgb(&band("planner.model=[integrator,quadrotor]"), &size).unwrap();
+    let numeric = render_rgb(&band("planner.max_velocity_mps=[1,2]"), &size).unwrap();
+    // The translucent band fills the numeric figure only.
+    let band_fill = |img: &RgbImage| {
+        img.pixels()
+            .filter(|p| {
+                let [r, g, b] = p.0;
+                (195..=203).contains(&r) && (217..=225).contains(&g) && (232..=240).contains(&b)
+            })
+            .count()
+    };
+    assert!(band_fill(&numeric) > 5_000, "{}", band_fill(&numeric));
+    assert!(band_fill(&listed) < 100, "{}", band_fill(&listed));
+    // Two vertical bars, far apart, the longer for the wider p10–p90 range: the columns
+    // holding a long unbroken run of the line's blue.
+    let blue: std::collections::BTreeSet<(u32, u32)> =
+        pixels_of(&listed, BLUE).into_iter().collect();
+    let run_in = |x: u32| {
+        let (mut best, mut cur) = (0u32, 0u32);
+        for y in 0..listed.height() {
+            if blue.contains(&(x, y)) {
+                cur += 1;
+                best = best.max(cur);
+            } else {
+                cur = 0;
+            }
+        }
+        best
+    };
+    let bars: Vec<(u32, u32)> = (0..listed.width())
+        .map(|x| (x, run_in(x)))
+        .filter(|&(_, r)| r > 100)
+        .collect();
+    assert!(!bars.is_empty(), "no bar drawn");
+    let (first, last) = (bars[0].0, bars[bars.len() - 1].0);
+    assert!(last - first > 300, "bars far apart: {first}..{last}");
+    let height = |x0: u32, x1: u32| {
+        bars.iter()
+            .filter(|b| b.0 >= x0 && b.0 <= x1)
+            .map(|b| b.1)
+            .max()
+            .unwrap()
+    };
+    // p10–p90 spans 0.5 and 0.4 m/s: the bars' lengths are in that ratio.
+    let (a, b) = (height(first, first + 10), height(last - 10, last));
+    let ratio = a as f64 / b as f64;
+    assert!((ratio - 1.25).abs() < 0.03, "bar heights {a} {b}");
+}

@@ -536,3 +536,185 @@ fn plots_for_one_and_two_grids_and_refusals() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The forest benchmark in small: seeds × models, short flights.
+fn forest_bench(dir: &Path, extra: &[&str]) -> Command {
+    let mut c = squat();
+    c.current_dir(dir)
+        .args([
+            "sweep",
+            "forest",
+            "--set",
+            "sim.duration=2",
+            "--grid",
+            "world.random_forest.seed=0..3:4",
+            "--grid",
+            "planner.model=[integrator,quadrotor]",
+            "--metric",
+            "path_length_m",
+            "--quiet",
+        ])
+        .args(extra);
+    c
+}
+
+#[test]
+fn seed_grids_are_aggregated_and_shards_resummarise_to_the_whole() {
+    let dir = tmp("resummary");
+    ok(forest_bench(
+        &dir,
+        &[
+            "--out",
+            "whole.csv",
+            "--json",
+            "whole.json",
+            "--table",
+            "whole.md",
+            "--plot",
+            "whole.png",
+        ],
+    )
+    .output()
+    .unwrap());
+    let (header, rows) = parse_csv(&read(&dir.join("whole.csv")));
+    assert_eq!(rows.len(), 8);
+    // The JSON keeps every grid point and adds one group per model over the four seeds.
+    let doc: serde_json::Value = serde_json::from_str(&read(&dir.join("whole.json"))).unwrap();
+    assert_eq!(doc["points"].as_array().unwrap().len(), 8);
+    assert_eq!(doc["aggregated_over"][0], "world.random_forest.seed");
+    let groups = doc["groups"].as_array().unwrap();
+    assert_eq!(groups.len(), 2);
+    let (m, len) = (col(&header, "planner.model"), col(&header, "path_length_m"));
+    for (g, model) in groups.iter().zip(["integrator", "quadrotor"]) {
+        assert_eq!(g["values"]["planner.model"], model);
+        assert_eq!(g["flights"], 4);
+        // The group's mean path length is the mean over that model's four rows.
+        let lengths: Vec<f64> = rows
+            .iter()
+            .filter(|r| r[m] == model)
+            .map(|r| r[len].parse().unwrap())
+            .collect();
+        let mean = lengths.iter().sum::<f64>() / 4.0;
+        let got = g["metric"]["mean"].as_f64().unwrap();
+        assert!(
+            (got - mean).abs() <= 1e-12 * mean.abs().max(1.0),
+            "{got} vs {mean}"
+        );
+    }
+    // The table: one line per model, its success counted from the rows.
+    let table = read(&dir.join("whole.md"));
+    let lines: Vec<&str> = table.lines().collect();
+    assert_eq!(lines.len(), 4, "{table}");
+    assert!(lines[0].starts_with("| planner.model | success | collisions |"));
+    let (rg, co, dv) = (
+        col(&header, "reached_goal"),
+        col(&header, "collided"),
+        col(&header, "diverged"),
+    );
+    for (line, model) in lines[2..].iter().zip(["integrator", "quadrotor"]) {
+        let ok = rows
+            .iter()
+            .filter(|r| r[m] == model && r[rg] == "true" && r[co] == "false" && r[dv] == "false")
+            .count();
+        assert!(line.starts_with(&format!("| {model} | {ok}/4 |")), "{line}");
+        assert!(
+            line.contains(" ms |"),
+            "in-memory table has solve times: {line}"
+        );
+    }
+    let img = image::open(dir.join("whole.png")).unwrap();
+    assert_eq!((img.width(), img.height()), (900, 700));
+
+    // Three shards, joined under one header, re-summarised: the same JSON, byte for byte.
+    let mut joined = String::new();
+    for k in 1..=3 {
+        let part = format!("part{k}.csv");
+        ok(
+            forest_bench(&dir, &["--out", &part, "--shard", &format!("{k}/3")])
+                .output()
+                .unwrap(),
+        );
+        let t = read(&dir.join(&part));
+        for (i, l) in t.lines().enumerate() {
+            if i > 0 || k == 1 {
+                joined.push_str(l);
+                joined.push('\n');
+            }
+        }
+    }
+    std::fs::write(dir.join("joined.csv"), &joined).unwrap();
+    ok(forest_bench(
+        &dir,
+        &[
+            "--from",
+            "joined.csv",
+            "--json",
+            "again.json",
+            "--table",
+            "again.md",
+            "--plot",
+            "again.png",
+        ],
+    )
+    .output()
+    .unwrap());
+    assert_eq!(read(&dir.join("again.json")), read(&dir.join("whole.json")));
+    // Without --timings the CSV has no solve times: the table says so, the rest is equal.
+    let again = read(&dir.join("again.md"));
+    assert!(again.contains("— (no --timings)"), "{again}");
+    let strip = |t: &str| -> Vec<String> {
+        t.lines()
+            .map(|l| {
+                let mut c: Vec<&str> = l.split(" | ").collect();
+                if c.len() > 6 {
+                    c.remove(6);
+                }
+                c.join(" | ")
+            })
+            .collect()
+    };
+    assert_eq!(strip(&again), strip(&table));
+    assert!(dir.join("again.png").exists());
+
+    // With --timings, the table from the CSV is the table of the run.
+    ok(forest_bench(
+        &dir,
+        &["--out", "timed.csv", "--timings", "--table", "timed.md"],
+    )
+    .output()
+    .unwrap());
+    ok(
+        forest_bench(&dir, &["--from", "timed.csv", "--table", "timed2.md"])
+            .output()
+            .unwrap(),
+    );
+    assert_eq!(read(&dir.join("timed2.md")), read(&dir.join("timed.md")));
+
+    // Refusals, exit 2 naming --from and the line: other flags, a second header (plain
+    // `cat` of the shards), flights out of order, a missing file.
+    let whole_text = read(&dir.join("whole.csv"));
+    let mut lines: Vec<&str> = whole_text.lines().collect();
+    let doubled = format!("{}\n{}\n", whole_text.trim_end(), lines[0]);
+    std::fs::write(dir.join("doubled.csv"), doubled).unwrap();
+    lines.swap(1, 2);
+    std::fs::write(dir.join("swapped.csv"), lines.join("\n") + "\n").unwrap();
+    for (file, extra, needle) in [
+        ("whole.csv", vec!["--grid", "controller.kp=[1,2]"], "line 1"),
+        ("doubled.csv", vec![], "line 10: a second header"),
+        ("swapped.csv", vec![], "line 3: flight 0 after flight 1"),
+        ("missing.csv", vec![], "missing.csv"),
+    ] {
+        let o = forest_bench(&dir, &["--from", file, "--json", "bad.json"])
+            .args(&extra)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{file}: {err}");
+        assert!(
+            err.contains("--from") && err.contains(needle),
+            "{file}: {err}"
+        );
+        assert!(!dir.join("bad.json").exists());
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

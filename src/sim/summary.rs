@@ -137,6 +137,8 @@ pub struct PlannerSummary {
     pub solve_ms_median: f64,
     /// 90th percentile solve time, ms.
     pub solve_ms_p90: f64,
+    /// 99th percentile solve time, ms.
+    pub solve_ms_p99: f64,
     /// Longest solve, ms.
     pub solve_ms_max: f64,
     /// Median interior-point iterations per solve.
@@ -178,6 +180,7 @@ pub(super) fn build(sim: &Simulation, wall_time_s: f64) -> Summary {
             late_solves: st.late_solves,
             solve_ms_median: quantile(&st.solve_ms, 0.5),
             solve_ms_p90: quantile(&st.solve_ms, 0.9),
+            solve_ms_p99: quantile(&st.solve_ms, 0.99),
             solve_ms_max: st.solve_ms.iter().copied().fold(0.0, f64::max),
             qp_iterations_median: quantile(&iters, 0.5),
             planner_stop_reason: st.stop_reason,

@@ -10,11 +10,13 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use super::figure::{FigureSize, Format, plot_sweep};
 use super::limits::MAX_SHARDS;
+use super::resummary::read_study_csv;
 use super::spec::{Grid, Vary};
 use super::sweep::{
-    FlightRecord, Plan, PointStats, StudyScenario, best_point, point_stats, run_flights,
-    summary_columns, write_csv,
+    FlightRecord, Outcome, Plan, PointStats, Reduced, StudyScenario, best_point, outcome_stats,
+    run_flights, summary_columns, write_csv,
 };
+use super::table::{markdown, table_rows};
 
 /// How a study command ended.
 #[derive(Debug)]
@@ -112,14 +114,26 @@ pub struct SweepArgs {
     #[arg(long, value_name = "FIELD", default_value = "rms_position_error_m")]
     pub metric: String,
     /// CSV, one row per flight: indices, grid values, sampled values, every summary field.
+    #[arg(long, value_name = "FILE", required_unless_present = "from")]
+    pub out: Option<PathBuf>,
+    /// Fly nothing: read the flights from this CSV (the shards of this study concatenated
+    /// under one header) and write the JSON, the figure and the table from it, exactly as
+    /// the unsharded sweep would. Give the flags the sweep was flown with.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["out", "shard", "timings"])]
+    pub from: Option<PathBuf>,
+    /// The benchmark table (Markdown) per group of flights: success, collisions, smallest
+    /// clearance, arrival median / p90, average speed, solve times, failed solves, saturated
+    /// flights. `-` prints it. Grids over a seed are aggregated over, as in the figure.
     #[arg(long, value_name = "FILE")]
-    pub out: PathBuf,
+    pub table: Option<PathBuf>,
     /// Per grid point: the metric's mean, median, p10, p90, worst, and the success rate.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
     /// Figure of the metric (`.png` or `.svg`): a heatmap for two grids (cells where no
     /// flight succeeded crossed out, the best cell framed, the scenario's own values marked),
-    /// a median line with its p10–p90 band for one grid.
+    /// a median line with its p10–p90 band and the success rate for one grid. A grid over a
+    /// seed (`world.random_forest.seed`) holds replicate worlds: the figure aggregates over
+    /// it, so seeds × models plots each model over all seeds.
     #[arg(long, value_name = "FILE")]
     pub plot: Option<PathBuf>,
     /// Logarithmic colour scale (heatmap) or y axis (line).
@@ -261,31 +275,31 @@ fn check_metric(study: &StudyScenario, columns: &[String], metric: &str) -> Resu
 
 /// What a sweep wrote and found.
 pub struct SweepReport {
-    /// Flights flown (finished).
+    /// Flights flown (finished), or read back.
     pub flown: usize,
     /// Flights asked for (this shard's).
     pub asked: usize,
     /// Per grid point.
     pub stats: Vec<PointStats>,
+    /// Per group (grid point aggregated over the seed grids), when there are seed grids.
+    pub groups: Option<Vec<PointStats>>,
 }
 
 /// `squat sweep`.
 pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
-    check_output("--out", &args.out)?;
+    if let Some(p) = &args.out {
+        check_output("--out", p)?;
+    }
     if let Some(p) = &args.json {
         check_output("--json", p)?;
+    }
+    if let Some(p) = args.table.as_ref().filter(|p| p.as_os_str() != "-") {
+        check_output("--table", p)?;
     }
     let figure_size = match &args.plot {
         Some(p) => {
             check_output("--plot", p)?;
             let format = Format::of("--plot", p).map_err(CliError::Input)?;
-            let n = args.grids.len();
-            if !(1..=2).contains(&n) {
-                return Err(CliError::Input(format!(
-                    "--plot {}: a figure needs one or two --grid, got {n} (use the CSV)",
-                    p.display()
-                )));
-            }
             Some(
                 FigureSize::parse("--plot-size", &args.plot_size, args.dpi, format)
                     .map_err(CliError::Input)?,
@@ -301,6 +315,52 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
         args.timings,
     )?;
     let plan = &prepared.plan;
+    let reduced = Reduced::of(plan);
+    if let Some(p) = &args.plot {
+        let n = reduced
+            .as_ref()
+            .map_or(plan.grids.len(), |r| r.plan.grids.len());
+        if !(1..=2).contains(&n) {
+            return Err(CliError::Input(format!(
+                "--plot {}: a figure needs one or two --grid besides seed grids, got {n} (use the CSV)",
+                p.display()
+            )));
+        }
+    }
+    if let (Some(r), false) = (&reduced, args.quiet) {
+        eprintln!(
+            "figure, table and JSON groups aggregate over {} ({} flights per group)",
+            r.over.join(", "),
+            r.plan.samples
+        );
+    }
+    if let Some(from) = &args.from {
+        let back =
+            read_study_csv("--from", from, &prepared.study, plan).map_err(CliError::Input)?;
+        check_metric(&prepared.study, &back.columns, &args.metric)?;
+        let report = write_sweep_outputs(
+            args,
+            &prepared,
+            reduced.as_ref(),
+            None,
+            &back.outcomes,
+            plan.flights(),
+            back.timings,
+        )?;
+        if let (Some(path), Some(size)) = (&args.plot, &figure_size) {
+            plot(path, size, args, &prepared, reduced.as_ref(), &report)?;
+        }
+        if !args.quiet {
+            println!(
+                "read {} of {} flights from {}",
+                report.flown,
+                report.asked,
+                from.display()
+            );
+            print_report(&prepared, reduced.as_ref(), &report, &args.metric);
+        }
+        return Ok(());
+    }
     let range = match args.shard {
         Some((k, n)) => plan.shard(k, n),
         None => 0..plan.flights(),
@@ -340,56 +400,95 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
     let wall = t0.elapsed().as_secs_f64();
     pb.finish_and_clear();
     let interrupted = crate::util::interrupted();
-    let report = write_sweep_outputs(args, &prepared, &records, asked)?;
+    let outcomes: Vec<Outcome> = records.iter().map(Outcome::of_record).collect();
+    let report = write_sweep_outputs(
+        args,
+        &prepared,
+        reduced.as_ref(),
+        Some(&records),
+        &outcomes,
+        asked,
+        true,
+    )?;
     if let (Some(path), Some(size)) = (&args.plot, &figure_size) {
-        plot_sweep(
-            path,
-            size,
-            plan,
-            &report.stats,
-            &args.metric,
-            args.log_scale,
-            Some(&prepared.study),
-        )
-        .map_err(CliError::Failed)?;
+        plot(path, size, args, &prepared, reduced.as_ref(), &report)?;
     }
+    let out = args.out.as_deref().unwrap_or(Path::new("-"));
     if interrupted {
         return Err(CliError::Interrupted(format!(
             "wrote the {} of {} flights that had finished to {}",
             report.flown,
             report.asked,
-            args.out.display()
+            out.display()
         )));
     }
     if !args.quiet {
-        print_report(&prepared, &report, &args.metric, wall);
+        println!(
+            "flew {} flights in {wall:.3} s ({:.0} flights/s)",
+            report.flown,
+            report.flown as f64 / wall.max(1e-9)
+        );
+        print_report(&prepared, reduced.as_ref(), &report, &args.metric);
     }
     Ok(())
 }
 
-/// Write the CSV and the JSON of a (possibly partial) sweep, atomically.
+/// The figure: of the groups when the sweep has seed grids, else of the grid points.
+fn plot(
+    path: &Path,
+    size: &FigureSize,
+    args: &SweepArgs,
+    prepared: &PreparedSweep,
+    reduced: Option<&Reduced>,
+    report: &SweepReport,
+) -> Result<(), CliError> {
+    let (plan, stats) = match (reduced, &report.groups) {
+        (Some(r), Some(g)) => (&r.plan, g.as_slice()),
+        _ => (&prepared.plan, report.stats.as_slice()),
+    };
+    plot_sweep(
+        path,
+        size,
+        plan,
+        stats,
+        &args.metric,
+        args.log_scale,
+        Some(&prepared.study),
+    )
+    .map_err(CliError::Failed)
+}
+
+/// Write the CSV (when `records` are given: a sweep just flown), the JSON and the table of
+/// a (possibly partial) sweep, atomically and together.
 fn write_sweep_outputs(
     args: &SweepArgs,
     prepared: &PreparedSweep,
-    records: &[FlightRecord],
+    reduced: Option<&Reduced>,
+    records: Option<&[FlightRecord]>,
+    outcomes: &[Outcome],
     asked: usize,
+    timings: bool,
 ) -> Result<SweepReport, CliError> {
     let plan = &prepared.plan;
-    // Both outputs are staged and moved into place together, after an interrupt too (the
+    // The outputs are staged and moved into place together, after an interrupt too (the
     // flights finished so far are the point of a partial sweep).
     let mut staging = crate::util::Staging::new();
     let failed = |path: &std::path::Path, what: &str, e: std::io::Error| {
         CliError::Failed(format!("{}: cannot write {what}: {e}", path.display()))
     };
-    let csv_tmp = staging
-        .file(&args.out)
-        .map_err(|e| failed(&args.out, "CSV", e))?;
-    crate::util::write_file(&csv_tmp, |w| write_csv(w, plan, &prepared.columns, records))
-        .map_err(|e| failed(&args.out, "CSV", e))?;
-    let stats = point_stats(plan, records, &args.metric);
+    if let (Some(out), Some(records)) = (&args.out, records) {
+        let csv_tmp = staging.file(out).map_err(|e| failed(out, "CSV", e))?;
+        crate::util::write_file(&csv_tmp, |w| write_csv(w, plan, &prepared.columns, records))
+            .map_err(|e| failed(out, "CSV", e))?;
+    }
+    let stats = outcome_stats(plan, outcomes, &args.metric);
+    let regrouped = reduced.map(|r| r.regroup(outcomes));
+    let groups = reduced
+        .zip(regrouped.as_ref())
+        .map(|(r, o)| outcome_stats(&r.plan, o, &args.metric));
     if let Some(path) = &args.json {
         let best = best_point(&stats, &args.metric).map(|p| p.grid_point);
-        let doc = serde_json::json!({
+        let mut doc = serde_json::json!({
             "scenario": prepared.study.base.name,
             "metric": args.metric,
             "higher_is_better": super::sweep::higher_is_better(&args.metric),
@@ -397,33 +496,61 @@ fn write_sweep_outputs(
             "varies": plan.varies.iter().map(|v| v.key.clone()).collect::<Vec<_>>(),
             "samples": plan.samples,
             "seed": plan.seed,
-            "flights": records.len(),
+            "flights": outcomes.len(),
             "flights_asked": asked,
             "best_grid_point": best,
             "points": stats,
         });
+        if let (Some(r), Some(g)) = (reduced, &groups) {
+            doc["aggregated_over"] = serde_json::json!(r.over);
+            doc["group_grids"] = serde_json::json!(
+                r.plan
+                    .grids
+                    .iter()
+                    .map(|g| g.key.clone())
+                    .collect::<Vec<_>>()
+            );
+            doc["best_group"] =
+                serde_json::json!(best_point(g, &args.metric).map(|p| p.grid_point));
+            doc["groups"] = serde_json::json!(g);
+        }
         let text =
             serde_json::to_string_pretty(&doc).map_err(|e| CliError::Failed(e.to_string()))?;
         let tmp = staging.file(path).map_err(|e| failed(path, "JSON", e))?;
         crate::util::write_file(&tmp, |w| w.write_all(text.as_bytes()))
             .map_err(|e| failed(path, "JSON", e))?;
     }
+    if let Some(path) = &args.table {
+        let (tplan, toutcomes) = match (reduced, &regrouped) {
+            (Some(r), Some(o)) => (&r.plan, o.as_slice()),
+            _ => (plan, outcomes),
+        };
+        let text = markdown(tplan, &table_rows(tplan, toutcomes), timings);
+        if path.as_os_str() == "-" {
+            print!("{text}");
+        } else {
+            let tmp = staging.file(path).map_err(|e| failed(path, "table", e))?;
+            crate::util::write_file(&tmp, |w| w.write_all(text.as_bytes()))
+                .map_err(|e| failed(path, "table", e))?;
+        }
+    }
     staging
         .commit_even_if_interrupted()
-        .map_err(|e| failed(&args.out, "outputs", e))?;
+        .map_err(|e| failed(args.out.as_deref().unwrap_or(Path::new(".")), "outputs", e))?;
     Ok(SweepReport {
-        flown: records.len(),
+        flown: outcomes.len(),
         asked,
         stats,
+        groups,
     })
 }
 
-fn print_report(prepared: &PreparedSweep, report: &SweepReport, metric: &str, wall: f64) {
-    println!(
-        "flew {} flights in {wall:.3} s ({:.0} flights/s)",
-        report.flown,
-        report.flown as f64 / wall.max(1e-9)
-    );
+fn print_report(
+    prepared: &PreparedSweep,
+    reduced: Option<&Reduced>,
+    report: &SweepReport,
+    metric: &str,
+) {
     let successes: f64 = report
         .stats
         .iter()
@@ -435,17 +562,20 @@ fn print_report(prepared: &PreparedSweep, report: &SweepReport, metric: &str, wa
         report.flown,
         report.stats.len()
     );
-    if let Some(best) = best_point(&report.stats, metric) {
-        let values: Vec<String> = prepared
-            .plan
+    let (plan, stats, what) = match (reduced, &report.groups) {
+        (Some(r), Some(g)) => (&r.plan, g.as_slice(), "group"),
+        _ => (&prepared.plan, report.stats.as_slice(), "grid point"),
+    };
+    if let Some(best) = best_point(stats, metric) {
+        let values: Vec<String> = plan
             .grids
             .iter()
-            .zip(prepared.plan.point_values(best.grid_point))
+            .zip(plan.point_values(best.grid_point))
             .map(|(g, v)| format!("{}={}", g.key, v.text))
             .collect();
         if let Some(m) = &best.metric {
             println!(
-                "best grid point {}: {} — mean {metric} {:.4e}, p90 {:.4e}, success {:.0} %",
+                "best {what} {}: {} — mean {metric} {:.4e}, p90 {:.4e}, success {:.0} %",
                 best.grid_point,
                 if values.is_empty() {
                     "(no grid)".to_string()

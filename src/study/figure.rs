@@ -428,7 +428,7 @@ impl Heatmap {
                 "{}: mean {metric}{}",
                 study.map_or("sweep", |s| s.base.name.as_str()),
                 if samples > 1 {
-                    format!(" over {samples} samples")
+                    format!(" over {samples} flights per cell")
                 } else {
                     String::new()
                 }
@@ -863,7 +863,7 @@ impl Band {
         }
         Ok(Band {
             title: format!(
-                "{}: {metric}, median and p10–p90 over {} sample(s)",
+                "{}: {metric}, median and p10–p90 over {} flight(s) per point",
                 study.map_or("sweep", |s| s.base.name.as_str()),
                 plan.samples
             ),
@@ -888,7 +888,7 @@ impl Band {
         &self,
         root: &DrawingArea<DB, Shift>,
         size: &FigureSize,
-        xr: X,
+        xr: impl Fn() -> X,
         yr: Y,
         y_lo: f64,
     ) -> Result<(), String>
@@ -905,8 +905,10 @@ impl Band {
             .margin(size.px(12.0))
             .x_label_area_size(size.px(52.0))
             .y_label_area_size(size.px(72.0))
-            .build_cartesian_2d(xr, yr)
-            .map_err(err)?;
+            .right_y_label_area_size(size.px(64.0))
+            .build_cartesian_2d(xr(), yr)
+            .map_err(err)?
+            .set_secondary_coord(xr(), -0.03..1.03);
         let list = self.x.values.is_none();
         let stride = label_stride(n, 12);
         let xfmt = |v: &f64| {
@@ -931,35 +933,100 @@ impl Band {
             .bold_line_style(RGBColor(215, 215, 215))
             .draw()
             .map_err(err)?;
+        let pct = |v: &f64| format!("{:.0} %", 100.0 * v);
+        chart
+            .configure_secondary_axes()
+            .y_labels(6)
+            .y_label_formatter(&pct)
+            .y_desc("success rate (orange)")
+            .label_style((FONT, size.font(13.0)))
+            .axis_desc_style((FONT, size.font(15.0)))
+            .draw()
+            .map_err(err)?;
         let blue = RGBColor(31, 119, 180);
         let band = blue.mix(0.25).filled();
-        // The band, one polygon per run of consecutive points with values.
+        let line = blue.stroke_width(size.px(2.0).max(1) as u32);
         let runs = runs(&self.points);
-        for run in &runs {
-            let value = |i: usize| self.points[i].unwrap_or((y_lo, y_lo, y_lo));
-            let mut poly: Vec<(f64, f64)> = run.iter().map(|&i| (xs[i], value(i).2)).collect();
-            poly.extend(run.iter().rev().map(|&i| (xs[i], value(i).0)));
-            let s = chart
-                .draw_series(std::iter::once(Polygon::new(poly, band)))
-                .map_err(err)?;
-            if std::ptr::eq(run, &runs[0]) {
-                s.label("p10–p90")
-                    .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], band));
+        if list {
+            // Categories: no line between them; the p10–p90 range as an error bar, the
+            // median as a dot.
+            let w = size.px(10.0).max(3);
+            let bars: Vec<(f64, (f64, f64, f64))> = (0..n)
+                .filter_map(|i| self.points[i].map(|p| (xs[i], p)))
+                .collect();
+            if !bars.is_empty() {
+                chart
+                    .draw_series(
+                        bars.iter().map(|&(x, (lo, _, hi))| {
+                            PathElement::new(vec![(x, lo), (x, hi)], line)
+                        }),
+                    )
+                    .map_err(err)?
+                    .label("median, p10–p90")
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y - 6), (x, y + 6)], line));
+                let caps = bars.iter().flat_map(|&(x, (lo, _, hi))| [(x, lo), (x, hi)]);
+                chart
+                    .draw_series(caps.map(|p| {
+                        EmptyElement::at(p) + PathElement::new(vec![(-w, 0), (w, 0)], line)
+                    }))
+                    .map_err(err)?;
+                chart
+                    .draw_series(bars.iter().map(|&(x, (_, m, _))| {
+                        Circle::new((x, m), size.px(5.0).max(3), blue.filled())
+                    }))
+                    .map_err(err)?;
+            }
+        } else {
+            // The band, one polygon per run of consecutive points with values.
+            for run in &runs {
+                let value = |i: usize| self.points[i].unwrap_or((y_lo, y_lo, y_lo));
+                let mut poly: Vec<(f64, f64)> = run.iter().map(|&i| (xs[i], value(i).2)).collect();
+                poly.extend(run.iter().rev().map(|&i| (xs[i], value(i).0)));
+                let s = chart
+                    .draw_series(std::iter::once(Polygon::new(poly, band)))
+                    .map_err(err)?;
+                if std::ptr::eq(run, &runs[0]) {
+                    s.label("p10–p90")
+                        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], band));
+                }
+            }
+            for (k, run) in runs.iter().enumerate() {
+                let s = chart
+                    .draw_series(LineSeries::new(
+                        run.iter()
+                            .filter_map(|&i| self.points[i].map(|(_, m, _)| (xs[i], m))),
+                        line,
+                    ))
+                    .map_err(err)?;
+                if k == 0 {
+                    s.label("median")
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], line));
+                }
             }
         }
-        let line = blue.stroke_width(size.px(2.0).max(1) as u32);
-        for (k, run) in runs.iter().enumerate() {
-            let s = chart
-                .draw_series(LineSeries::new(
-                    run.iter()
-                        .filter_map(|&i| self.points[i].map(|(_, m, _)| (xs[i], m))),
-                    line,
-                ))
-                .map_err(err)?;
-            if k == 0 {
-                s.label("median")
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], line));
+        // The success rate on the right axis (orange squares, joined on numeric grids).
+        let orange = RGBColor(230, 120, 10);
+        let oline = orange.stroke_width(size.px(1.5).max(1) as u32);
+        let rate: Vec<(f64, f64)> = (0..n)
+            .filter_map(|i| self.success[i].map(|s| (xs[i], s)))
+            .collect();
+        if !rate.is_empty() {
+            if !list {
+                chart
+                    .draw_secondary_series(LineSeries::new(rate.iter().copied(), oline))
+                    .map_err(err)?;
             }
+            let half = size.px(4.0).max(2);
+            chart
+                .draw_secondary_series(rate.iter().map(|&p| {
+                    EmptyElement::at(p)
+                        + Rectangle::new([(-half, -half), (half, half)], orange.filled())
+                }))
+                .map_err(err)?
+                .label("success rate")
+                .legend(move |(x, y)| {
+                    Rectangle::new([(x + 6, y - 4), (x + 14, y + 4)], orange.filled())
+                });
         }
         // Failures: red crosses at the bottom (none succeeded), rings on the line (some).
         let r = size.px(6.0).max(3);
@@ -1065,7 +1132,12 @@ impl Figure for Band {
                 (lo - d, hi + d)
             }
         };
-        let (x_lo, x_hi) = widen(x_lo, x_hi, x_log, 0.03);
+        // Categories sit half a slot in from the ends; numbers get a small margin.
+        let (x_lo, x_hi) = if self.x.values.is_none() {
+            (-0.5, n as f64 - 0.5)
+        } else {
+            widen(x_lo, x_hi, x_log, 0.03)
+        };
         let (y_lo, y_hi) = widen(y_lo, y_hi, y_log, 0.06);
         // Where failed points are drawn: just above the bottom.
         let y_fail = if y_log {
@@ -1074,13 +1146,13 @@ impl Figure for Band {
             y_lo + 0.025 * (y_hi - y_lo)
         };
         match (x_log, y_log) {
-            (false, false) => self.draw_in(root, size, x_lo..x_hi, y_lo..y_hi, y_fail),
-            (true, false) => self.draw_in(root, size, log_axis(x_lo, x_hi), y_lo..y_hi, y_fail),
-            (false, true) => self.draw_in(root, size, x_lo..x_hi, log_axis(y_lo, y_hi), y_fail),
+            (false, false) => self.draw_in(root, size, || x_lo..x_hi, y_lo..y_hi, y_fail),
+            (true, false) => self.draw_in(root, size, || log_axis(x_lo, x_hi), y_lo..y_hi, y_fail),
+            (false, true) => self.draw_in(root, size, || x_lo..x_hi, log_axis(y_lo, y_hi), y_fail),
             (true, true) => self.draw_in(
                 root,
                 size,
-                log_axis(x_lo, x_hi),
+                || log_axis(x_lo, x_hi),
                 log_axis(y_lo, y_hi),
                 y_fail,
             ),

@@ -8,8 +8,10 @@
 pub mod cli;
 pub mod figure;
 pub mod raster;
+pub mod resummary;
 pub mod spec;
 pub mod sweep;
+pub mod table;
 pub mod telemetry_plot;
 pub mod tune;
 
@@ -42,4 +44,7 @@ pub mod limits {
     pub const MAX_PLOT_FILES: usize = 32;
     /// Largest telemetry CSV `squat plot` reads, bytes (a 60 s flight at 1 kHz is ~20 MB).
     pub const MAX_TELEMETRY_BYTES: u64 = 512 * 1024 * 1024;
+    /// Largest study CSV `squat sweep --from` reads, bytes (a row is about 1 kB, so this
+    /// holds [`MAX_FLIGHTS`] rows with room to spare).
+    pub const MAX_STUDY_CSV_BYTES: u64 = 512 * 1024 * 1024;
 }

@@ -29,6 +29,7 @@ pub const TIMING_FIELDS: &[&str] = &[
     "late_solves",
     "solve_ms_median",
     "solve_ms_p90",
+    "solve_ms_p99",
     "solve_ms_max",
 ];
 
@@ -569,9 +570,13 @@ pub struct PointStats {
     pub metric: Option<MetricStats>,
 }
 
-/// Whether a larger value of `metric` is better (clearances); otherwise smaller is.
+/// Whether a larger value of `metric` is better (clearances, average speed, real-time
+/// factor); otherwise smaller is.
 pub fn higher_is_better(metric: &str) -> bool {
-    metric == "min_clearance_m"
+    matches!(
+        metric,
+        "min_clearance_m" | "average_speed_mps" | "real_time_factor"
+    )
 }
 
 /// Order statistics of `values` (non-finite ones left out); `None` when none is finite.
@@ -603,49 +608,185 @@ pub fn metric_stats(values: &[f64], higher_better: bool) -> Option<MetricStats> 
     })
 }
 
+/// A flight's outcome as its CSV row holds it: the per-point figures, the groups and the
+/// benchmark table are made from these, both for a sweep just flown and for rows read back
+/// from a CSV (merged shards), so the two give the same figures.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Outcome {
+    /// Flight index in the study.
+    pub flight: usize,
+    /// Grid point index (of the plan the figures are made for).
+    pub point: usize,
+    /// Summary fields by name, in the summary's order (empty when `error` is set).
+    pub fields: Vec<(String, serde_json::Value)>,
+    /// Why the flight could not be built, if it could not.
+    pub error: Option<String>,
+}
+
+impl Outcome {
+    /// The outcome of a flown (or refused) flight.
+    pub fn of_record(r: &FlightRecord) -> Self {
+        let (fields, error) = match &r.result {
+            Ok(s) => (summary_fields(s), None),
+            Err(e) => (Vec::new(), Some(e.clone())),
+        };
+        Self {
+            flight: r.spec.flight,
+            point: r.spec.point,
+            fields,
+            error,
+        }
+    }
+
+    /// A field by name.
+    pub fn field(&self, name: &str) -> Option<&serde_json::Value> {
+        self.fields.iter().find(|(k, _)| k == name).map(|(_, v)| v)
+    }
+
+    /// A numeric field (`true`/`false` as 1/0); `None` when missing, empty or not a number.
+    pub fn number(&self, name: &str) -> Option<f64> {
+        self.field(name)
+            .and_then(|v| v.as_f64().or_else(|| v.as_bool().map(f64::from)))
+    }
+
+    /// A boolean field (false when missing).
+    pub fn flag(&self, name: &str) -> bool {
+        self.field(name)
+            .is_some_and(|v| v.as_bool().unwrap_or(false))
+    }
+
+    /// Reached the goal, no collision, not diverged.
+    pub fn success(&self) -> bool {
+        self.error.is_none()
+            && self.flag("reached_goal")
+            && !self.flag("collided")
+            && !self.flag("diverged")
+    }
+}
+
 /// Per-grid-point figures of `records` (points with no finished flight are left out).
 pub fn point_stats(plan: &Plan, records: &[FlightRecord], metric: &str) -> Vec<PointStats> {
-    let mut out: Vec<PointStats> = Vec::new();
+    let outcomes: Vec<Outcome> = records.iter().map(Outcome::of_record).collect();
+    outcome_stats(plan, &outcomes, metric)
+}
+
+/// Per-grid-point figures of `outcomes`, which come grouped by point (in flight order, or
+/// grouped by [`Reduced::regroup`]); points with no finished flight are left out.
+pub fn outcome_stats(plan: &Plan, outcomes: &[Outcome], metric: &str) -> Vec<PointStats> {
+    group_by_point(outcomes)
+        .into_iter()
+        .map(|group| {
+            let point = group[0].point;
+            let values: Vec<f64> = group.iter().filter_map(|o| o.number(metric)).collect();
+            PointStats {
+                grid_point: point,
+                values: point_values_json(plan, point),
+                flights: group.len(),
+                success_rate: group.iter().filter(|o| o.success()).count() as f64
+                    / group.len() as f64,
+                diverged: group.iter().filter(|o| o.flag("diverged")).count(),
+                collided: group.iter().filter(|o| o.flag("collided")).count(),
+                errors: group.iter().filter(|o| o.error.is_some()).count(),
+                metric: metric_stats(&values, higher_is_better(metric)),
+            }
+        })
+        .collect()
+}
+
+/// Runs of consecutive outcomes with the same point.
+pub fn group_by_point(outcomes: &[Outcome]) -> Vec<&[Outcome]> {
+    let mut out = Vec::new();
     let mut i = 0;
-    while i < records.len() {
-        let point = records[i].spec.point;
+    while i < outcomes.len() {
+        let point = outcomes[i].point;
         let mut j = i;
-        while j < records.len() && records[j].spec.point == point {
+        while j < outcomes.len() && outcomes[j].point == point {
             j += 1;
         }
-        let group = &records[i..j];
-        let values: Vec<f64> = group
-            .iter()
-            .filter_map(|r| r.result.as_ref().ok())
-            .filter_map(|s| summary_number(s, metric))
-            .collect();
-        let mut map = serde_json::Map::new();
-        for (g, v) in plan.grids.iter().zip(plan.point_values(point)) {
-            let value = v
-                .num
-                .and_then(serde_json::Number::from_f64)
-                .map_or_else(|| serde_json::Value::String(v.text.clone()), Into::into);
-            map.insert(g.key.clone(), value);
-        }
-        let ok = |f: fn(&Summary) -> bool| {
-            group
-                .iter()
-                .filter(|r| r.result.as_ref().is_ok_and(f))
-                .count()
-        };
-        out.push(PointStats {
-            grid_point: point,
-            values: map,
-            flights: group.len(),
-            success_rate: group.iter().filter(|r| r.success()).count() as f64 / group.len() as f64,
-            diverged: ok(|s| s.diverged),
-            collided: ok(|s| s.collided),
-            errors: group.iter().filter(|r| r.result.is_err()).count(),
-            metric: metric_stats(&values, higher_is_better(metric)),
-        });
+        out.push(&outcomes[i..j]);
         i = j;
     }
     out
+}
+
+/// Grid key → value of grid point `point` (numbers as numbers, the rest as text).
+pub fn point_values_json(plan: &Plan, point: usize) -> serde_json::Map<String, serde_json::Value> {
+    let mut map = serde_json::Map::new();
+    for (g, v) in plan.grids.iter().zip(plan.point_values(point)) {
+        let value = v
+            .num
+            .and_then(serde_json::Number::from_f64)
+            .map_or_else(|| serde_json::Value::String(v.text.clone()), Into::into);
+        map.insert(g.key.clone(), value);
+    }
+    map
+}
+
+/// Whether a grid over `key` holds replicates rather than a parameter: a seed
+/// (`world.random_forest.seed`, any key whose last part is `seed`) picks another world of
+/// the same distribution, so figures and tables aggregate over it.
+pub fn is_replicate_key(key: &str) -> bool {
+    key.rsplit('.').next() == Some("seed")
+}
+
+/// A plan with its replicate grids (seeds) folded into the samples: what the figures, the
+/// JSON's `groups` and the benchmark table show.
+#[derive(Clone, Debug)]
+pub struct Reduced {
+    /// The grids that are parameters; `samples` counts the replicates too.
+    pub plan: Plan,
+    /// The keys aggregated over.
+    pub over: Vec<String>,
+    /// Grid index in the full plan of each of `plan`'s grids.
+    kept: Vec<usize>,
+    full: Plan,
+}
+
+impl Reduced {
+    /// The reduced plan when some grid is a replicate and at least one other grid is left;
+    /// `None` otherwise (the figures then show every grid point).
+    pub fn of(plan: &Plan) -> Option<Self> {
+        let (rep, kept): (Vec<usize>, Vec<usize>) =
+            (0..plan.grids.len()).partition(|&i| is_replicate_key(&plan.grids[i].key));
+        if rep.is_empty() || kept.is_empty() {
+            return None;
+        }
+        let replicates: usize = rep.iter().map(|&i| plan.grids[i].values.len()).product();
+        Some(Self {
+            plan: Plan {
+                grids: kept.iter().map(|&i| plan.grids[i].clone()).collect(),
+                varies: plan.varies.clone(),
+                samples: plan.samples.max(1) * replicates,
+                seed: plan.seed,
+            },
+            over: rep.iter().map(|&i| plan.grids[i].key.clone()).collect(),
+            kept,
+            full: plan.clone(),
+        })
+    }
+
+    /// The reduced grid point of the full plan's grid point `point`.
+    pub fn point_of(&self, point: usize) -> usize {
+        let idx = self.full.grid_index(point);
+        self.kept
+            .iter()
+            .zip(&self.plan.grids)
+            .fold(0, |acc, (&i, g)| acc * g.values.len() + idx[i])
+    }
+
+    /// `outcomes` (of the full plan) with reduced points, grouped by reduced point, each
+    /// group in flight order.
+    pub fn regroup(&self, outcomes: &[Outcome]) -> Vec<Outcome> {
+        let mut out: Vec<Outcome> = outcomes
+            .iter()
+            .map(|o| Outcome {
+                point: self.point_of(o.point),
+                ..o.clone()
+            })
+            .collect();
+        out.sort_by_key(|o| (o.point, o.flight));
+        out
+    }
 }
 
 /// The best grid point: the highest success rate, then the best mean metric.
@@ -719,6 +860,58 @@ mod tests {
                 "sim.model_error"
             ]
         );
+    }
+
+    #[test]
+    fn seed_grids_fold_into_the_samples() {
+        let p = Plan {
+            grids: vec![
+                Grid::parse("controller.k=[1,2]").unwrap(),
+                Grid::parse("world.random_forest.seed=0..2:3").unwrap(),
+                Grid::parse("planner.model=[integrator,quadrotor]").unwrap(),
+            ],
+            samples: 2,
+            ..Plan::default()
+        };
+        let r = Reduced::of(&p).unwrap();
+        assert_eq!(r.over, ["world.random_forest.seed"]);
+        assert_eq!(r.plan.grids.len(), 2);
+        assert_eq!(r.plan.samples, 6);
+        assert_eq!(r.plan.flights(), p.flights());
+        for point in 0..p.points() {
+            let full = p.point_values(point);
+            let reduced = r.plan.point_values(r.point_of(point));
+            assert_eq!(
+                (full[0], full[2]),
+                (reduced[0], reduced[1]),
+                "point {point}"
+            );
+        }
+        // Regrouped outcomes come grouped by reduced point, in flight order within.
+        let outcomes: Vec<Outcome> = (0..p.flights())
+            .map(|f| Outcome {
+                flight: f,
+                point: f / 2,
+                fields: Vec::new(),
+                error: None,
+            })
+            .collect();
+        let g = r.regroup(&outcomes);
+        let groups = group_by_point(&g);
+        assert_eq!(groups.len(), 4);
+        assert!(groups.iter().all(|g| g.len() == 6));
+        assert!(
+            g.windows(2)
+                .all(|w| (w[0].point, w[0].flight) < (w[1].point, w[1].flight))
+        );
+        // No seed grid, or nothing but seeds: nothing to fold.
+        assert!(Reduced::of(&plan()).is_none());
+        let only = Plan {
+            grids: vec![Grid::parse("world.random_forest.seed=0..2:3").unwrap()],
+            samples: 1,
+            ..Plan::default()
+        };
+        assert!(Reduced::of(&only).is_none());
     }
 
     #[test]

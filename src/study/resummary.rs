@@ -1,0 +1,267 @@
+//! Reading a study's CSV back (`squat sweep … --from all.csv`): the rows of merged shards
+//! become [`Outcome`]s again, so the JSON summary, the figure and the benchmark table of a
+//! study flown in shards are made exactly as if it had been flown in one run.
+//!
+//! The CSV must be the one these flags write: the same header (with or without the timing
+//! columns of `--timings`), each row's grid values those of its grid point, and the flights
+//! in increasing order, each at most once (the shards concatenated in order under one
+//! header). Anything else is refused with the file and line.
+
+use std::path::Path;
+
+use super::limits::{MAX_FLIGHTS, MAX_STUDY_CSV_BYTES};
+use super::sweep::{Outcome, Plan, StudyScenario, summary_columns};
+
+/// The rows of a study CSV, checked against `plan`.
+#[derive(Clone, Debug)]
+pub struct ReadBack {
+    /// The flights, in flight order.
+    pub outcomes: Vec<Outcome>,
+    /// The summary columns the file has.
+    pub columns: Vec<String>,
+    /// Whether it has the timing columns (`--timings`).
+    pub timings: bool,
+}
+
+/// Split CSV text into records of cells (RFC 4180 quoting: a quoted cell may hold commas,
+/// doubled quotes and line breaks), each with the line it starts on (1-based).
+pub fn csv_records(text: &str) -> Result<Vec<(usize, Vec<String>)>, String> {
+    let mut records = Vec::new();
+    let mut cells = Vec::new();
+    let mut cur = String::new();
+    let mut quoted = false;
+    let mut line = 1;
+    let mut start = 1;
+    let mut chars = text.chars().peekable();
+    while let Some(c) = chars.next() {
+        match c {
+            '"' if quoted && chars.peek() == Some(&'"') => {
+                cur.push('"');
+                chars.next();
+            }
+            '"' if quoted => quoted = false,
+            '"' if cur.is_empty() => quoted = true,
+            '"' => return Err(format!("line {line}: a quote inside an unquoted cell")),
+            '\n' if !quoted => {
+                line += 1;
+                let cell = std::mem::take(&mut cur);
+                let cell = cell.strip_suffix('\r').map(str::to_string).unwrap_or(cell);
+                cells.push(cell);
+                records.push((start, std::mem::take(&mut cells)));
+                start = line;
+            }
+            ',' if !quoted => cells.push(std::mem::take(&mut cur)),
+            c => {
+                if c == '\n' {
+                    line += 1;
+                }
+                cur.push(c);
+            }
+        }
+    }
+    if quoted {
+        return Err(format!("line {start}: a quoted cell is not closed"));
+    }
+    if !cur.is_empty() || !cells.is_empty() {
+        cells.push(cur);
+        records.push((start, cells));
+    }
+    Ok(records)
+}
+
+/// A summary cell as the JSON value it was written from: empty is null, `true`/`false`
+/// booleans, whole numbers integers, other numbers floats (parsed exactly), the rest text.
+pub fn cell_value(cell: &str) -> serde_json::Value {
+    use serde_json::Value;
+    match cell {
+        "" => Value::Null,
+        "true" => Value::Bool(true),
+        "false" => Value::Bool(false),
+        _ => {
+            let float = cell.contains(['.', 'e', 'E']);
+            if !float {
+                if let Ok(u) = cell.parse::<u64>() {
+                    return u.into();
+                }
+                if let Ok(i) = cell.parse::<i64>() {
+                    return i.into();
+                }
+            }
+            match cell.parse::<f64>() {
+                Ok(x)
+                    if x.is_finite()
+                        && cell.starts_with(|c: char| c.is_ascii_digit() || c == '-') =>
+                {
+                    serde_json::Number::from_f64(x).map_or(Value::Null, Value::Number)
+                }
+                _ => Value::String(cell.to_string()),
+            }
+        }
+    }
+}
+
+/// Read `path` (named by `flag` in errors) as the CSV of `plan` on `study`.
+pub fn read_study_csv(
+    flag: &str,
+    path: &Path,
+    study: &StudyScenario,
+    plan: &Plan,
+) -> Result<ReadBack, String> {
+    let name = path.display();
+    let size = std::fs::metadata(path)
+        .map_err(|e| format!("{flag} {name}: {e}"))?
+        .len();
+    if size > MAX_STUDY_CSV_BYTES {
+        return Err(format!(
+            "{flag} {name}: {size} bytes; at most {MAX_STUDY_CSV_BYTES} are read"
+        ));
+    }
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{flag} {name}: {e}"))?;
+    let records = csv_records(&text).map_err(|e| format!("{flag} {name}: {e}"))?;
+    let Some(((_, header), rows)) = records.split_first() else {
+        return Err(format!("{flag} {name}: empty file (no header)"));
+    };
+    if rows.len() > MAX_FLIGHTS {
+        return Err(format!(
+            "{flag} {name}: {} rows; a study has at most {MAX_FLIGHTS} flights",
+            rows.len()
+        ));
+    }
+    let own = plan.columns();
+    let mut found = None;
+    for timings in [false, true] {
+        let columns = summary_columns(study, timings)?;
+        let mut expected = own.clone();
+        expected.extend(columns.iter().cloned());
+        expected.push("error".into());
+        if *header == expected {
+            found = Some((columns, timings));
+            break;
+        }
+        if !timings {
+            // Keep the first difference against the plain header for the message.
+            if let Some(i) =
+                (0..expected.len().max(header.len())).find(|&i| header.get(i) != expected.get(i))
+                && i < own.len()
+            {
+                return Err(format!(
+                    "{flag} {name}: line 1: column {} is `{}`, these flags give `{}` (re-summarise with the --grid/--vary flags the sweep was flown with)",
+                    i + 1,
+                    header.get(i).map_or("(none)", String::as_str),
+                    expected.get(i).map_or("(none)", String::as_str)
+                ));
+            }
+        }
+    }
+    let Some((columns, timings)) = found else {
+        return Err(format!(
+            "{flag} {name}: line 1: the summary columns are not those of this scenario's sweep CSV (same scenario and flags, with or without --timings)"
+        ));
+    };
+    let samples = plan.samples.max(1);
+    let first_summary = own.len();
+    let mut outcomes: Vec<Outcome> = Vec::with_capacity(rows.len());
+    for (line, row) in rows {
+        let at = |what: String| format!("{flag} {name}: line {line}: {what}");
+        if row.first().is_some_and(|c| c == "flight") {
+            return Err(at(
+                "a second header: join the shards with `awk 'FNR > 1 || NR == 1' part-*.csv`"
+                    .into(),
+            ));
+        }
+        if row.len() != header.len() {
+            return Err(at(format!(
+                "{} cells, the header has {}",
+                row.len(),
+                header.len()
+            )));
+        }
+        let index = |i: usize| {
+            row[i]
+                .parse::<usize>()
+                .map_err(|_| at(format!("`{}` is not a {}", row[i], own[i])))
+        };
+        let (flight, point, sample) = (index(0)?, index(1)?, index(2)?);
+        if point >= plan.points() || sample >= samples || flight != point * samples + sample {
+            return Err(at(format!(
+                "flight {flight} (grid point {point}, sample {sample}) is not a flight of these flags ({} grid points × {samples} samples)",
+                plan.points()
+            )));
+        }
+        for (k, (g, v)) in plan.grids.iter().zip(plan.point_values(point)).enumerate() {
+            if row[3 + k] != v.text {
+                return Err(at(format!(
+                    "grid point {point} has {}={}, these flags give {}",
+                    g.key,
+                    row[3 + k],
+                    v.text
+                )));
+            }
+        }
+        if let Some(prev) = outcomes.last()
+            && prev.flight >= flight
+        {
+            return Err(at(format!(
+                "flight {flight} after flight {}: concatenate the shards in order, each once",
+                prev.flight
+            )));
+        }
+        let error = &row[row.len() - 1];
+        let (fields, error) = if error.is_empty() {
+            let fields = columns
+                .iter()
+                .zip(&row[first_summary..row.len() - 1])
+                .map(|(c, v)| (c.clone(), cell_value(v)))
+                .collect();
+            (fields, None)
+        } else {
+            (Vec::new(), Some(error.clone()))
+        };
+        outcomes.push(Outcome {
+            flight,
+            point,
+            fields,
+            error,
+        });
+    }
+    Ok(ReadBack {
+        outcomes,
+        columns,
+        timings,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn records_keep_quoted_commas_quotes_and_line_breaks() {
+        let r = csv_records("a,b,c\n1,\"x, \"\"y\"\"\nz\",\r\n2,,3").unwrap();
+        assert_eq!(r.len(), 3);
+        assert_eq!(r[1], (2, vec!["1".into(), "x, \"y\"\nz".into(), "".into()]));
+        assert_eq!(r[2], (4, vec!["2".into(), "".into(), "3".into()]));
+        assert!(csv_records("a,\"b\n").is_err());
+        assert!(csv_records("a,b\"c\n").is_err());
+    }
+
+    #[test]
+    fn cells_come_back_as_the_values_written() {
+        use serde_json::json;
+        for v in [
+            json!(0.1),
+            json!(1.0),
+            json!(-2.5e-7),
+            json!(300),
+            json!(true),
+            json!(false),
+        ] {
+            assert_eq!(cell_value(&v.to_string()), v, "{v}");
+        }
+        assert_eq!(cell_value(""), serde_json::Value::Null);
+        assert_eq!(cell_value("GoalReached"), json!("GoalReached"));
+        assert_eq!(cell_value("inf"), json!("inf"));
+        let x = 0.123_456_789_012_345_68_f64;
+        assert_eq!(cell_value(&json!(x).to_string()).as_f64(), Some(x));
+    }
+}
