@@ -1,7 +1,10 @@
 //! The "Sweep" panel: a λ × K (or any two gains) map of the current scenario, flown in a
 //! background thread (rayon across flights, on the cores the UI leaves), filling in as the
-//! flights finish. Clicking a cell applies its values and restarts the flight; the current
-//! gains are marked with a red cross.
+//! flights finish. Over it, the stability boundary of the linearised closed loop
+//! ([`crate::analysis`], computed per cell in another background thread): cells whose
+//! poles reach Re s ≥ 0 are hatched and the boundary between them and the stable cells is
+//! drawn. Clicking a cell applies its values and restarts the flight; the current gains are
+//! marked with a red cross.
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
@@ -33,6 +36,65 @@ struct Job {
     records: Arc<Mutex<Vec<FlightRecord>>>,
     done: Arc<AtomicUsize>,
     cancel: Arc<AtomicBool>,
+    /// Per cell (`ix * N + iy`): whether the linearised loop is unstable (`None`: not
+    /// analysed yet, or the analysis failed); filled by a background thread.
+    unstable: Arc<Mutex<Vec<Option<bool>>>>,
+}
+
+/// Whether the linearised closed loop (hover, the scenario's vehicle) of every cell of
+/// `gx` × `gy` is unstable (`ix * ny + iy`; `None` where the cell's scenario or analysis
+/// fails). Stops early, leaving `None`s, when `cancel` turns true.
+pub fn stability_cells(
+    study: &StudyScenario,
+    gx: &Grid,
+    gy: &Grid,
+    cancel: &dyn Fn() -> bool,
+    mut each: impl FnMut(usize, Option<bool>),
+) {
+    for (ix, vx) in gx.values.iter().enumerate() {
+        for (iy, vy) in gy.values.iter().enumerate() {
+            if cancel() {
+                return;
+            }
+            let sets = [
+                format!("{}={}", gx.key, vx.text),
+                format!("{}={}", gy.key, vy.text),
+            ];
+            let verdict = study
+                .build(&sets)
+                .ok()
+                .and_then(|s| crate::analysis::analyse_scenario(&s, None).ok())
+                .map(|r| r.verdict == crate::analysis::Verdict::Unstable);
+            each(ix * gy.values.len() + iy, verdict);
+        }
+    }
+}
+
+/// The edges between neighbouring cells of an `nx` × `ny` map (`ix * ny + iy`) where one
+/// is unstable and the other is not: `((ix, iy), (jx, jy))` with the second cell to the
+/// right of or above the first. Cells not analysed have no edges.
+pub fn boundary_edges(
+    unstable: &[Option<bool>],
+    nx: usize,
+    ny: usize,
+) -> Vec<((usize, usize), (usize, usize))> {
+    let at = |ix: usize, iy: usize| unstable.get(ix * ny + iy).copied().flatten();
+    let mut edges = Vec::new();
+    for ix in 0..nx {
+        for iy in 0..ny {
+            let Some(a) = at(ix, iy) else { continue };
+            for (jx, jy) in [(ix + 1, iy), (ix, iy + 1)] {
+                if jx < nx
+                    && jy < ny
+                    && let Some(b) = at(jx, jy)
+                    && a != b
+                {
+                    edges.push(((ix, iy), (jx, jy)));
+                }
+            }
+        }
+    }
+    edges
 }
 
 /// The panel's state.
@@ -154,7 +216,18 @@ pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
                             records: Arc::new(Mutex::new(Vec::new())),
                             done: Arc::new(AtomicUsize::new(0)),
                             cancel: Arc::new(AtomicBool::new(false)),
+                            unstable: Arc::new(Mutex::new(vec![None; N * N])),
                         };
+                        let (unstable, cancel) = (job.unstable.clone(), job.cancel.clone());
+                        let (astudy, [gx, gy]) = (study.clone(), grids.clone());
+                        std::thread::spawn(move || {
+                            let cancelled = || cancel.load(Ordering::SeqCst);
+                            stability_cells(&astudy, &gx, &gy, &cancelled, |i, v| {
+                                if let Ok(mut u) = unstable.lock() {
+                                    u[i] = v;
+                                }
+                            });
+                        });
                         let (records, done, cancel) =
                             (job.records.clone(), job.done.clone(), job.cancel.clone());
                         std::thread::spawn(move || {
@@ -245,6 +318,53 @@ pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
             }
         }
     }
+    // The linearised loop's stability: unstable cells hatched, the boundary drawn.
+    let unstable: Vec<Option<bool>> = job.unstable.lock().map(|u| u.clone()).unwrap_or_default();
+    let cell_rect = |ix: usize, iy: usize| {
+        egui::Rect::from_min_size(
+            pos2(
+                rect.left() + ix as f32 * cell,
+                rect.bottom() - (iy + 1) as f32 * cell,
+            ),
+            vec2(cell, cell),
+        )
+    };
+    let hatch = Stroke::new(1.0, Color32::from_rgba_unmultiplied(255, 255, 255, 150));
+    for ix in 0..N {
+        for iy in 0..N {
+            if unstable.get(ix * N + iy).copied().flatten() == Some(true) {
+                let r = cell_rect(ix, iy);
+                for k in 1..4 {
+                    let f = k as f32 / 4.0;
+                    painter.line_segment(
+                        [
+                            pos2(r.left(), r.bottom() - f * cell),
+                            pos2(r.left() + f * cell, r.bottom()),
+                        ],
+                        hatch,
+                    );
+                    painter.line_segment(
+                        [
+                            pos2(r.left() + f * cell, r.top()),
+                            pos2(r.right(), r.bottom() - f * cell),
+                        ],
+                        hatch,
+                    );
+                }
+            }
+        }
+    }
+    let edge = Stroke::new(2.5, Color32::from_rgb(255, 0, 200));
+    for ((ix, iy), (jx, _)) in boundary_edges(&unstable, N, N) {
+        let r = cell_rect(ix, iy);
+        let seg = if jx > ix {
+            [r.right_top(), r.right_bottom()]
+        } else {
+            [r.left_top(), r.right_top()]
+        };
+        painter.line_segment(seg, edge);
+    }
+    let analysed = unstable.iter().filter(|u| u.is_some()).count();
     painter.rect_stroke(
         rect,
         0.0,
@@ -262,6 +382,14 @@ pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
         painter.line_segment([p - vec2(6.0, 6.0), p + vec2(6.0, 6.0)], s);
         painter.line_segment([p - vec2(6.0, -6.0), p + vec2(6.0, -6.0)], s);
     }
+    ui.label(format!(
+        "hatched: linearised loop unstable (a pole at Re s ≥ 0), magenta: the stability boundary{}; red ×: the current gains",
+        if analysed < N * N {
+            format!(" ({analysed}/{} cells analysed)", N * N)
+        } else {
+            String::new()
+        }
+    ));
     if resp.clicked()
         && let Some(pos) = resp.interact_pointer_pos()
     {
@@ -284,7 +412,72 @@ pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
             Err(e) => state.say(e, true),
         }
     }
-    if running {
+    if running || analysed < N * N {
         ui.ctx().request_repaint();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn seed_001s_gains_lie_on_the_unstable_side_of_the_boundary() {
+        // Seed 001's Kp = 100, Kd = 10 with λ and K around 20: the attitude loop (poles near
+        // −λ/2 and −K) no faster than the position loop (√Kp = 10 rad/s) diverges, and a
+        // loop several times faster is stable (README, REFERENCE).
+        let study = StudyScenario::load(
+            std::path::Path::new("warehouse"),
+            Some("seed001-sliding"),
+            &[],
+        )
+        .unwrap();
+        let (gx, gy) = (
+            grid_around("controller.lambda", 20.0),
+            grid_around("controller.k", 20.0),
+        );
+        let mut cells = vec![None; N * N];
+        stability_cells(&study, &gx, &gy, &|| false, |i, v| cells[i] = v);
+        assert!(cells.iter().all(Option::is_some), "every cell analysed");
+        // Seed 001's own (20, 20) is not on the grid (its points are rounded), but the
+        // cells around it are unstable and the fastest corner is stable.
+        assert_eq!(cells[0], Some(true), "λ = K = 4");
+        assert_eq!(cells[N * N - 1], Some(false), "λ = K = 100");
+        let unstable = cells.iter().filter(|c| **c == Some(true)).count();
+        assert!(
+            unstable > 10 && unstable < N * N - 10,
+            "{unstable} unstable cells"
+        );
+        // More of either gain never makes a stable cell unstable here: the boundary is a
+        // staircase with the unstable side towards the origin.
+        for ix in 0..N {
+            for iy in 0..N {
+                let u = cells[ix * N + iy].unwrap();
+                if !u {
+                    if ix + 1 < N {
+                        assert!(!cells[(ix + 1) * N + iy].unwrap(), "({ix}, {iy}) right");
+                    }
+                    if iy + 1 < N {
+                        assert!(!cells[ix * N + iy + 1].unwrap(), "({ix}, {iy}) up");
+                    }
+                }
+            }
+        }
+        let edges = boundary_edges(&cells, N, N);
+        assert!(!edges.is_empty());
+        for ((ix, iy), (jx, jy)) in &edges {
+            assert_ne!(cells[ix * N + iy], cells[jx * N + jy]);
+            assert_eq!((jx - ix) + (jy - iy), 1, "neighbours");
+        }
+        // Every unstable-stable neighbour pair is an edge.
+        let pairs = (0..N)
+            .flat_map(|ix| (0..N).map(move |iy| (ix, iy)))
+            .flat_map(|(ix, iy)| [((ix, iy), (ix + 1, iy)), ((ix, iy), (ix, iy + 1))])
+            .filter(|(_, (jx, jy))| *jx < N && *jy < N)
+            .filter(|((ix, iy), (jx, jy))| cells[ix * N + iy] != cells[jx * N + jy])
+            .count();
+        assert_eq!(edges.len(), pairs);
+        // Unanalysed cells have no edges.
+        assert!(boundary_edges(&vec![None; N * N], N, N).is_empty());
     }
 }
