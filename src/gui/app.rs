@@ -73,6 +73,10 @@ struct GuiApp {
     shot: Option<Shot>,
     started: Instant,
     first_frame_ms: Option<f64>,
+    /// Screenshot mode's in-process timers (from the end of the warm-up).
+    profile: super::profile::FrameProfile,
+    /// Time spent building this frame's scene, ms.
+    scene_ms: f64,
 }
 
 impl GuiApp {
@@ -119,6 +123,9 @@ impl GuiApp {
                         )
                     }
                 };
+                if let Some(p) = self.profile.report(f.frames) {
+                    eprintln!("{p}");
+                }
                 let screen = ctx.content_rect().size() * ctx.pixels_per_point();
                 eprintln!(
                     "saved {} ({}×{} px); first frame after {:.0} ms; {} frames, {timing}; 3-D render scale {:.2}; sim t = {:.2} s",
@@ -138,10 +145,12 @@ impl GuiApp {
 
     fn paint_view(
         scenes: &mut SceneBuilder,
+        scene_ms: &mut f64,
         ui: &mut egui::Ui,
         rect: egui::Rect,
         state: &AppState,
     ) {
+        let t0 = Instant::now();
         let ppp = ui.ctx().pixels_per_point();
         let scale = state.render_scale.clamp(0.25, 1.0);
         let w = (rect.width() * ppp * scale).round().max(1.0) as u32;
@@ -150,6 +159,7 @@ impl GuiApp {
         if let Some(a) = state.ghost_run() {
             crate::render::add_ghost(&mut scene, &a.history.frame_at(state.shown_time()));
         }
+        *scene_ms += t0.elapsed().as_secs_f64() * 1e3;
         let cb = ViewCallback {
             scene: Arc::new(scene),
             camera: state.camera,
@@ -196,9 +206,19 @@ impl eframe::App for GuiApp {
             self.scenes_generation = self.state.flight_generation;
         }
         let scenes = &mut self.scenes;
+        let scene_ms = &mut self.scene_ms;
+        *scene_ms = 0.0;
         panel::show(ui, &mut self.state, &mut |ui, rect, state| {
-            Self::paint_view(scenes, ui, rect, state)
+            Self::paint_view(scenes, scene_ms, ui, rect, state)
         });
+        if self.shot.is_some() {
+            let frames = self.state.frames.frames;
+            if frames > WARMUP_FRAMES {
+                self.profile.start(frames);
+            }
+            self.profile
+                .add(now.elapsed().as_secs_f64() * 1e3, self.scene_ms);
+        }
         self.screenshot_step(ui.ctx());
         if self.state.playing || self.shot.is_some() {
             ui.ctx().request_repaint();
@@ -356,6 +376,8 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
                 shot,
                 started,
                 first_frame_ms: None,
+                profile: Default::default(),
+                scene_ms: 0.0,
             }))
         }),
     )

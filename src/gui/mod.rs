@@ -22,6 +22,7 @@ pub mod live;
 pub mod loops_panel;
 pub mod panel;
 pub mod plots;
+pub mod profile;
 pub mod sliders;
 pub mod state;
 pub mod sweep_panel;

@@ -59,9 +59,15 @@ enum MeshKind {
     Cube = 0,
     Cylinder = 1,
     Sphere = 2,
+    /// A coarser sphere for spheres drawn small on screen (plan knots, markers, far
+    /// obstacles): a quarter of the triangles, within a third of a pixel of the fine one.
+    SphereCoarse = 3,
 }
 
-const MESH_COUNT: usize = 3;
+const MESH_COUNT: usize = 4;
+
+/// Spheres whose projected radius is below this many pixels use the coarse mesh.
+const COARSE_SPHERE_MAX_PX: f64 = 16.0;
 
 #[derive(Clone, Copy, Debug)]
 struct MeshRange {
@@ -151,6 +157,10 @@ pub struct SceneRenderer {
     /// `segments`, each repeated once per ribbon corner, as uploaded.
     segment_vertices: Vec<Segment>,
     instance_bytes: Vec<Instance>,
+    /// Pixels per metre at one metre from the eye in the frame being built.
+    px_per_m_at_1m: f64,
+    /// The eye of the frame being built.
+    build_eye: Vector3<f64>,
     /// Clear colour (sRGB).
     pub background: Rgba,
 }
@@ -318,8 +328,12 @@ impl SceneRenderer {
         );
 
         // Upload the unit meshes into one vertex and one index buffer.
-        let datas: [MeshData; MESH_COUNT] =
-            [mesh::cube(), mesh::cylinder(32), mesh::sphere(32, 16)];
+        let datas: [MeshData; MESH_COUNT] = [
+            mesh::cube(),
+            mesh::cylinder(32),
+            mesh::sphere(32, 16),
+            mesh::sphere(16, 8),
+        ];
         let mut vertices: Vec<Vertex> = Vec::new();
         let mut indices: Vec<u32> = Vec::new();
         let mut meshes = [MeshRange {
@@ -392,6 +406,8 @@ impl SceneRenderer {
             late_segments: Vec::new(),
             segment_vertices: Vec::new(),
             instance_bytes: Vec::new(),
+            px_per_m_at_1m: 0.0,
+            build_eye: Vector3::zeros(),
             background: [0.93, 0.94, 0.96, 1.0],
         }
     }
@@ -616,7 +632,25 @@ impl SceneRenderer {
         ]
     }
 
+    /// The sphere mesh to use for a sphere instance `model`: the coarse one when its
+    /// largest semi-axis projects to fewer than [`COARSE_SPHERE_MAX_PX`] pixels.
+    fn sphere_lod(&self, kind: MeshKind, model: &Matrix4<f64>) -> MeshKind {
+        if kind != MeshKind::Sphere {
+            return kind;
+        }
+        let m3 = model.fixed_view::<3, 3>(0, 0);
+        let r = (0..3).map(|c| m3.column(c).norm()).fold(0.0, f64::max);
+        let center = Vector3::new(model[(0, 3)], model[(1, 3)], model[(2, 3)]);
+        let dist = (center - self.build_eye).norm();
+        // Inside or touching the sphere it fills the view: keep the fine mesh.
+        if dist <= r || !(r * self.px_per_m_at_1m < COARSE_SPHERE_MAX_PX * (dist - r)) {
+            return kind;
+        }
+        MeshKind::SphereCoarse
+    }
+
     fn push_opaque(&mut self, kind: MeshKind, model: &Matrix4<f64>, color: Rgba, unlit: bool) {
+        let kind = self.sphere_lod(kind, model);
         let inst = instance(model, self.color(color), unlit);
         self.opaque[kind as usize].push(inst);
     }
@@ -628,6 +662,7 @@ impl SceneRenderer {
         color: Rgba,
         eye: &Vector3<f64>,
     ) {
+        let kind = self.sphere_lod(kind, model);
         let center = Vector3::new(model[(0, 3)], model[(1, 3)], model[(2, 3)]);
         let dist = (center - eye).norm() as f32;
         let inst = instance(model, self.color(color), false);
@@ -682,6 +717,8 @@ impl SceneRenderer {
         self.segments.clear();
         self.late_segments.clear();
         let eye = camera.eye();
+        self.build_eye = eye;
+        self.px_per_m_at_1m = size_px[1] as f64 / (2.0 * (camera.fov_y * 0.5).tan());
         let (bmin, bmax) = (scene.bounds_min, scene.bounds_max);
         let extent = bmax - bmin;
 

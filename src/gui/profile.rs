@@ -1,0 +1,148 @@
+//! Where a frame's time goes, for screenshot mode's printout: in-process timers around the
+//! parts of a frame the GUI itself runs (panel layout, scene building), and the CPU time of
+//! every thread of the process by role (UI thread, the rasteriser threads of a software
+//! Vulkan driver such as lavapipe, the simulation worker), read from
+//! `/proc/self/task/*/schedstat` (nanoseconds on the CPU) on Linux.
+//!
+//! CPU time per frame moves much less with the machine's load than wall-clock frame time,
+//! so it is the figure to compare between builds on a shared machine.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+/// CPU time of this process's threads, ns, summed by role.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ThreadTimes {
+    /// Role → nanoseconds on the CPU.
+    pub by_role: BTreeMap<&'static str, u64>,
+}
+
+/// The role of a thread from its name (`comm`) and whether it is the main thread.
+fn role(comm: &str, main: bool) -> &'static str {
+    if main {
+        "ui"
+    } else if comm.starts_with("llvmpipe") || comm.starts_with("lp:") {
+        "raster"
+    } else if comm.starts_with("squat-sim") {
+        "sim"
+    } else {
+        "other"
+    }
+}
+
+impl ThreadTimes {
+    /// The threads' CPU times now; empty where `/proc` cannot be read (not Linux).
+    pub fn now() -> Self {
+        let mut out = Self::default();
+        let pid = std::process::id();
+        let Ok(dir) = std::fs::read_dir("/proc/self/task") else {
+            return out;
+        };
+        for entry in dir.flatten() {
+            let path = entry.path();
+            let tid: Option<u32> = entry.file_name().to_str().and_then(|s| s.parse().ok());
+            let comm = std::fs::read_to_string(path.join("comm")).unwrap_or_default();
+            let ns = std::fs::read_to_string(path.join("schedstat"))
+                .ok()
+                .and_then(|s| s.split_whitespace().next()?.parse::<u64>().ok());
+            if let Some(ns) = ns {
+                *out.by_role
+                    .entry(role(comm.trim(), tid == Some(pid)))
+                    .or_default() += ns;
+            }
+        }
+        out
+    }
+
+    /// CPU time spent since `earlier`, ns by role (threads that ended in between are lost,
+    /// so a role never goes negative).
+    pub fn since(&self, earlier: &Self) -> Self {
+        let by_role = self
+            .by_role
+            .iter()
+            .map(|(k, v)| (*k, v.saturating_sub(*earlier.by_role.get(k).unwrap_or(&0))))
+            .collect();
+        Self { by_role }
+    }
+}
+
+/// Accumulated in-process timers over the counted frames.
+#[derive(Clone, Debug, Default)]
+pub struct FrameProfile {
+    /// Thread times when counting started.
+    start: Option<(ThreadTimes, Instant, u64)>,
+    /// Frames counted.
+    frames: u64,
+    /// Sum of the UI layout (the whole `ui` call, scene building included), ms.
+    layout_ms: f64,
+    /// Sum of scene building (recorded frame → `Scene`), ms.
+    scene_ms: f64,
+}
+
+impl FrameProfile {
+    /// Start counting at frame `frame` (call once, after the warm-up).
+    pub fn start(&mut self, frame: u64) {
+        if self.start.is_none() {
+            self.start = Some((ThreadTimes::now(), Instant::now(), frame));
+        }
+    }
+
+    /// Add one frame's timers, ms.
+    pub fn add(&mut self, layout_ms: f64, scene_ms: f64) {
+        if self.start.is_some() {
+            self.frames += 1;
+            self.layout_ms += layout_ms;
+            self.scene_ms += scene_ms;
+        }
+    }
+
+    /// One line: per frame, the layout and scene-building time and each role's CPU time,
+    /// from the start of counting to `frame`.
+    pub fn report(&self, frame: u64) -> Option<String> {
+        let (t0, _, f0) = self.start.as_ref()?;
+        let frames = frame.saturating_sub(*f0).max(1) as f64;
+        let per = |ns: u64| ns as f64 * 1e-6 / frames;
+        let cpu = ThreadTimes::now().since(t0);
+        let n = self.frames.max(1) as f64;
+        let mut s = format!(
+            "per frame: layout {:.1} ms (scene {:.2} ms)",
+            self.layout_ms / n,
+            self.scene_ms / n,
+        );
+        if !cpu.by_role.is_empty() {
+            let total: u64 = cpu.by_role.values().sum();
+            s.push_str(&format!("; CPU {:.1} ms =", per(total)));
+            for (k, v) in &cpu.by_role {
+                s.push_str(&format!(" {k} {:.1}", per(*v)));
+            }
+        }
+        Some(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn roles_follow_thread_names() {
+        assert_eq!(role("whatever", true), "ui");
+        assert_eq!(role("llvmpipe-1", false), "raster");
+        assert_eq!(role("squat-sim", false), "sim");
+        assert_eq!(role("tokio", false), "other");
+    }
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn this_thread_spends_cpu_time() {
+        let a = ThreadTimes::now();
+        // Burn a little CPU on the main test thread (not necessarily the process's main).
+        let mut x = 0u64;
+        for i in 0..2_000_000u64 {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(i);
+        }
+        std::hint::black_box(x);
+        let d = ThreadTimes::now().since(&a);
+        assert!(d.by_role.values().sum::<u64>() > 0, "{d:?}");
+    }
+}
