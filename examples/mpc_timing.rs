@@ -2,7 +2,8 @@
 //! (default `scenarios/bench_mpc.toml`), re-solving every warm replan `REPS` times from a
 //! clone and keeping the fastest (the least disturbed by other processes).
 //!
-//! `cargo run --release --example mpc_timing [-- SCENARIO [REPS] [--set KEY=VALUE]…]`
+//! `cargo run --release --example mpc_timing [-- SCENARIO [REPS] [--set KEY=VALUE]…]`, e.g.
+//! `-- scenarios/forest.toml 3 --set planner.model=quadrotor` for formulation 2 on the forest.
 
 use std::time::Instant;
 
@@ -33,12 +34,13 @@ fn main() {
         .map_or(15, |s| s.parse().expect("REPS is a number"));
     let sc = Scenario::load(std::path::Path::new(&path), &sets).expect("scenario loads");
     let cfg = sc.planner.clone().expect("scenario has a [planner]");
-    let mut pl = MpcPlanner::new(
+    // The scenario's vehicle: its collision radius, and formulation 2's prediction model.
+    let mut pl = MpcPlanner::with_vehicle(
         cfg.clone(),
         &sc.world(),
         Vector3::from(sc.mission.start),
         Vector3::from(sc.mission.goal),
-        sc.vehicle.collision_radius,
+        &sc.vehicle_params(),
     )
     .expect("planner builds");
     let mut state = State::at_rest(Vector3::from(sc.mission.start));
