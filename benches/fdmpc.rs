@@ -9,7 +9,8 @@
 //! mean on-CPU time of the thread (Linux `/proc/thread-self/schedstat`, which may advance in
 //! scheduler ticks, hence only its mean is meaningful per replan; on a shared machine wall
 //! time also counts the time other processes held the core), with the SQP/SCP iterations
-//! (QPs) and interior-point iterations per replan. `FDMPC_SKIP_FLIGHTS=1` skips it.
+//! (QPs), interior-point iterations per replan and the QPs clarabel solved in place (same
+//! sparsity as the QP before them). `FDMPC_SKIP_FLIGHTS=1` skips it.
 //!
 //! `cargo bench --bench fdmpc`
 
@@ -86,6 +87,7 @@ fn flight_stats(model: &str) {
     let mut cpu = Vec::new();
     let mut qps = Vec::new();
     let mut ipm = Vec::new();
+    let (mut in_place, mut built) = (0, 0);
     let mut runs: Vec<(&str, Vec<String>)> = (0..10)
         .map(|s| ("forest", vec![format!("world.random_forest.seed={s}")]))
         .collect();
@@ -121,6 +123,9 @@ fn flight_stats(model: &str) {
                 break;
             }
         }
+        let (a, b) = pl.qp_counts();
+        in_place += a;
+        built += b;
         qps.extend(pl.qps_per_replan().iter().map(|&q| q as f64));
         ipm.extend(
             pl.stats()
@@ -132,13 +137,15 @@ fn flight_stats(model: &str) {
     }
     let cpu_mean = cpu.iter().sum::<f64>() / cpu.len().max(1) as f64;
     println!(
-        "{model:>10}: {} replans; wall median {:.2} ms p90 {:.2} ms; on-CPU mean {cpu_mean:.2} ms; QPs per replan median {} max {}; IPM iterations per replan median {}",
+        "{model:>10}: {} replans; wall median {:.2} ms p90 {:.2} ms p99 {:.2} ms; on-CPU mean {cpu_mean:.2} ms; QPs per replan median {} max {}; IPM iterations per replan median {}; QPs solved in place {in_place} of {}",
         wall.len(),
         percentile(&mut wall, 0.5),
         percentile(&mut wall, 0.9),
+        percentile(&mut wall, 0.99),
         percentile(&mut qps, 0.5),
         percentile(&mut qps, 1.0),
         percentile(&mut ipm, 0.5),
+        in_place + built,
     );
 }
 
