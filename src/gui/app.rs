@@ -164,6 +164,7 @@ impl GuiApp {
             scene: Arc::new(scene),
             camera: state.camera,
             size_px: [w, h],
+            backdrops: state.backdrops.clone(),
         };
         ui.painter()
             .add(egui_wgpu::Callback::new_paint_callback(rect, cb));

@@ -297,16 +297,14 @@ pub fn overlay(ui: &egui::Ui, rect: egui::Rect, state: &mut AppState) {
     if !state.show_loops {
         return;
     }
-    let frame = egui::Frame::new()
-        .fill(Color32::from_rgba_unmultiplied(255, 255, 255, 225))
-        .corner_radius(4.0)
-        .inner_margin(6.0);
+    let fill = Color32::from_rgba_unmultiplied(255, 255, 255, 225);
+    let backdrops = state.backdrops.clone();
     let r = egui::Area::new(egui::Id::unique("squat-gui-loops"))
         .pivot(egui::Align2::RIGHT_BOTTOM)
         .fixed_pos(rect.right_bottom() + egui::vec2(-8.0, -8.0))
         .fade_in(false)
         .show(ui.ctx(), |ui| {
-            frame.show(ui, |ui| {
+            super::viewport::backdrop_frame(ui, rect, &backdrops, fill, 4.0, 6.0, |ui| {
                 ui.set_width(WIDTH - 12.0);
                 ui.spacing_mut().item_spacing.y = 2.0;
                 contents(ui, state);

@@ -7,7 +7,7 @@ use std::ops::RangeInclusive;
 use egui::{Color32, RichText};
 
 use super::loops_panel;
-use super::plots::{plot_rows, seed_plots, solve_time_plot};
+use super::plots::{seed_plots, solve_time_plot, window_rows};
 use super::sliders::{self, Travel, gain_travel};
 use super::state::{AppState, Status, TIME_SCALE_RANGE};
 use crate::control::ControllerKind;
@@ -650,20 +650,21 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
     let end = state.plot_end();
     // Every row of the window (bounded by the window: at most 60 s of steps); the plots
     // decimate by min/max per bucket.
-    let rows = plot_rows(
-        state.sim.telemetry(),
-        end,
-        state.plot_window_s,
-        MAX_PLOT_ROWS,
-    );
+    let mut live_cache = std::mem::take(&mut state.plot_rows);
+    let mut ghost_cache = std::mem::take(&mut state.ghost_plot_rows);
+    let all_rows = live_cache.rows(state.flight_generation, state.sim.telemetry());
+    let rows = window_rows(all_rows, end, state.plot_window_s, MAX_PLOT_ROWS);
     let stats = state.sim.planner_stats();
     let n_plots = if stats.is_some() { 5.0 } else { 4.0 };
     let h = ((ui.available_height() - n_plots * 20.0 - 18.0) / n_plots).max(40.0);
     ui.spacing_mut().item_spacing.y = 2.0;
     let x0 = (end - state.plot_window_s).max(0.0);
     let x = [x0, x0 + state.plot_window_s];
+    let pinned = state.pinned.unwrap_or(0) as u64;
     let ghost = state.ghost_run().map(|r| {
-        let s = &r.history.samples;
+        // A run's history never changes: the pinned index and its length name it.
+        let key = (pinned << 40) | r.history.samples.len() as u64;
+        let s = ghost_cache.rows(key, &r.history.samples);
         let lo = s.partition_point(|x| x.t_s <= end - state.plot_window_s);
         let hi = s.partition_point(|x| x.t_s <= end).max(lo);
         &s[lo..hi]
@@ -674,9 +675,13 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
         cursor_s: state.scrub.map(|_| state.shown_time()),
     };
     let rects = seed_plots(ui, &rows, x, h, log, comp, &extras);
+    drop(rows);
+    state.plot_rows = live_cache;
+    state.ghost_plot_rows = ghost_cache;
     for (name, r) in ["pos", "att", "moment", "thrust"].iter().zip(rects) {
         state.widget_rects.insert(format!("plot.{name}"), r);
     }
+    let stats = state.sim.planner_stats();
     if let Some(stats) = stats {
         let budget_ms = state
             .sim
@@ -748,16 +753,13 @@ fn camera_input(ui: &egui::Ui, response: &egui::Response, state: &mut AppState) 
 
 /// The HUD over the 3-D view's top-left corner.
 fn hud_overlay(ui: &egui::Ui, rect: egui::Rect, state: &AppState) {
-    let frame = egui::Frame::new()
-        .fill(Color32::from_rgba_unmultiplied(255, 255, 255, 210))
-        .corner_radius(4.0)
-        .inner_margin(6.0);
+    let fill = Color32::from_rgba_unmultiplied(255, 255, 255, 210);
     egui::Area::new(egui::Id::unique("squat-gui-hud"))
         .fixed_pos(rect.min + egui::vec2(8.0, 8.0))
         .fade_in(false)
         .interactable(false)
         .show(ui.ctx(), |ui| {
-            frame.show(ui, |ui| {
+            super::viewport::backdrop_frame(ui, rect, &state.backdrops, fill, 4.0, 6.0, |ui| {
                 hud(ui, &hud_from_frame(&state.shown_frame()));
                 let mono = |s: String| RichText::new(s).monospace();
                 ui.label(mono(format!(
@@ -803,6 +805,7 @@ pub fn show(
 ) {
     shortcuts(ui.ctx(), state);
     super::timeline::keys(ui.ctx(), state);
+    state.backdrops.clear();
     let (left_w, right_w) = panel_widths(ui.available_width());
     // The panels paint no background of their own: the window's clear colour is the panel
     // colour (see `app`). Big filled rectangles are what a software rasteriser pays for.

@@ -67,6 +67,59 @@ pub fn plot_rows(samples: &[Sample], end_s: f64, window_s: f64, max_rows: usize)
     rows
 }
 
+/// Recorded samples converted to [`PlotRow`]s once and kept: the plots read these every
+/// frame, and converting a window of samples (an attitude error per sample, 350-byte rows)
+/// every frame cost the UI thread several milliseconds at 1 kHz. The flight's history only
+/// grows, so each frame converts just the new samples; another flight (or a shorter or
+/// changed history) starts the rows again.
+#[derive(Clone, Debug, Default)]
+pub struct PlotRowCache {
+    /// Which history the rows are of (caller's key: a flight generation, a run).
+    key: u64,
+    rows: Vec<PlotRow>,
+}
+
+impl PlotRowCache {
+    /// The rows of `samples` (the whole history of the flight named `key`).
+    pub fn rows(&mut self, key: u64, samples: &[Sample]) -> &[PlotRow] {
+        let n = self.rows.len();
+        let same = self.key == key
+            && n <= samples.len()
+            && (n == 0 || self.rows[n - 1] == PlotRow::from(&samples[n - 1]));
+        if !same {
+            self.key = key;
+            self.rows.clear();
+        }
+        let from = self.rows.len();
+        self.rows.extend(samples[from..].iter().map(PlotRow::from));
+        &self.rows
+    }
+}
+
+/// The rows with `end − window < t ≤ end` of time-ordered `rows`, evenly decimated to at
+/// most `max_rows` as [`plot_rows`] does (borrowed when no decimation is needed).
+pub fn window_rows(
+    rows: &[PlotRow],
+    end_s: f64,
+    window_s: f64,
+    max_rows: usize,
+) -> std::borrow::Cow<'_, [PlotRow]> {
+    let lo = rows.partition_point(|s| s.t_s <= end_s - window_s);
+    let hi = rows.partition_point(|s| s.t_s <= end_s).max(lo);
+    let slice = &rows[lo..hi];
+    let step = slice.len().div_ceil(max_rows.max(1)).max(1);
+    if step == 1 {
+        return std::borrow::Cow::Borrowed(slice);
+    }
+    let mut out: Vec<PlotRow> = slice.iter().step_by(step).copied().collect();
+    if let Some(last) = slice.last()
+        && !(slice.len() - 1).is_multiple_of(step)
+    {
+        out.push(*last);
+    }
+    std::borrow::Cow::Owned(out)
+}
+
 /// The GUI's plot style: no background, 2 px lines (without anti-aliasing fringes, see
 /// `app::lean_style`, a thinner line breaks up into dots), x pinned to `x`, interactive
 /// (hover readout, drag to pan, drag / pinch to zoom, double-click to reset).
@@ -95,7 +148,7 @@ pub fn seed_plots(
     height: f32,
     log: bool,
     components: bool,
-    extras: &PlotExtras<'_>,
+    extras: &PlotExtras<'_, PlotRow>,
 ) -> [egui::Rect; 4] {
     let style = PlotStyle {
         log_errors: log,

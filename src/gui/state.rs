@@ -252,6 +252,13 @@ pub struct AppState {
     pub follow: bool,
     /// Width / height of the 3-D view, updated by the panel every frame.
     pub view_aspect: f64,
+    /// Backgrounds of the panels over the 3-D view, painted by its blit (see
+    /// [`super::viewport::Backdrops`]); refilled every frame.
+    pub backdrops: super::viewport::Backdrops,
+    /// The live flight's telemetry as plot rows, kept between frames.
+    pub plot_rows: super::plots::PlotRowCache,
+    /// The ghost run's telemetry as plot rows, kept between frames.
+    pub ghost_plot_rows: super::plots::PlotRowCache,
     /// Set when the camera should frame the whole world again at the next frame (after
     /// the layout has given the view its aspect).
     pub reframe: bool,
@@ -408,6 +415,9 @@ impl AppState {
             frames: FrameStats::default(),
             field_text: BTreeMap::new(),
             widget_rects: BTreeMap::new(),
+            backdrops: Default::default(),
+            plot_rows: Default::default(),
+            ghost_plot_rows: Default::default(),
             timeline_hover: None,
             changed_after_flight: false,
             show_loops: true,

@@ -314,15 +314,26 @@ impl PlotStyle {
     }
 }
 
-/// What the plots draw besides the flight's own lines.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct PlotExtras<'a> {
+/// What the plots draw besides the flight's own lines. The ghost's rows are recorded
+/// samples by default; the GUI passes rows it converted once and keeps.
+#[derive(Clone, Copy, Debug)]
+pub struct PlotExtras<'a, G = crate::sim::Sample> {
     /// The other flight of an A/B comparison, drawn as muted lines under the flight's own.
-    pub ghost: Option<&'a [crate::sim::Sample]>,
+    pub ghost: Option<&'a [G]>,
     /// Names of the two flights (solid, ghost), shown by the overlay's HUD.
     pub labels: Option<[&'a str; 2]>,
     /// A vertical cursor at this sim time in every plot (the scrubbed instant), s.
     pub cursor_s: Option<f64>,
+}
+
+impl<G> Default for PlotExtras<'_, G> {
+    fn default() -> Self {
+        Self {
+            ghost: None,
+            labels: None,
+            cursor_s: None,
+        }
+    }
 }
 
 /// A colour faded towards grey for the ghost's lines.
@@ -343,7 +354,7 @@ type RowFn<'a> = &'a dyn Fn(&dyn TelemetryRow) -> f64;
 /// One plot: caption with the unit (SI-prefixed for the shown data, or "log"), then the
 /// lines. Returns the plot's rect.
 #[allow(clippy::too_many_arguments)]
-fn panel<S: TelemetryRow>(
+fn panel<S: TelemetryRow, G: TelemetryRow>(
     ui: &mut egui::Ui,
     style: &PlotStyle,
     name: &str,
@@ -353,7 +364,7 @@ fn panel<S: TelemetryRow>(
     rows: &[S],
     log: bool,
     x_title: bool,
-    extras: &PlotExtras<'_>,
+    extras: &PlotExtras<'_, G>,
 ) -> egui::Rect {
     let max_abs = lines
         .iter()
@@ -411,15 +422,20 @@ pub fn telemetry_plots<S: TelemetryRow>(
     rows: &[S],
     style: &PlotStyle,
 ) -> [egui::Rect; 4] {
-    telemetry_plots_with(ui, rows, style, &PlotExtras::default())
+    telemetry_plots_with(
+        ui,
+        rows,
+        style,
+        &PlotExtras::<crate::sim::Sample>::default(),
+    )
 }
 
 /// [`telemetry_plots`] with a comparison's muted lines and a time cursor.
-pub fn telemetry_plots_with<S: TelemetryRow>(
+pub fn telemetry_plots_with<S: TelemetryRow, G: TelemetryRow>(
     ui: &mut egui::Ui,
     rows: &[S],
     style: &PlotStyle,
-    extras: &PlotExtras<'_>,
+    extras: &PlotExtras<'_, G>,
 ) -> [egui::Rect; 4] {
     let pos_norm = |r: &dyn TelemetryRow| r.position_error_m();
     let px = |r: &dyn TelemetryRow| r.position_error_xyz()[0];
