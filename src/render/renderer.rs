@@ -643,10 +643,8 @@ impl SceneRenderer {
         let center = Vector3::new(model[(0, 3)], model[(1, 3)], model[(2, 3)]);
         let dist = (center - self.build_eye).norm();
         // Inside or touching the sphere it fills the view: keep the fine mesh.
-        if dist <= r || !(r * self.px_per_m_at_1m < COARSE_SPHERE_MAX_PX * (dist - r)) {
-            return kind;
-        }
-        MeshKind::SphereCoarse
+        let coarse = dist > r && r * self.px_per_m_at_1m < COARSE_SPHERE_MAX_PX * (dist - r);
+        if coarse { MeshKind::SphereCoarse } else { kind }
     }
 
     fn push_opaque(&mut self, kind: MeshKind, model: &Matrix4<f64>, color: Rgba, unlit: bool) {
