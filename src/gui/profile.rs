@@ -134,15 +134,32 @@ mod tests {
 
     #[cfg(target_os = "linux")]
     #[test]
-    fn this_thread_spends_cpu_time() {
+    fn a_busy_thread_is_counted_under_its_role() {
         let a = ThreadTimes::now();
-        // Burn a little CPU on the main test thread (not necessarily the process's main).
-        let mut x = 0u64;
-        for i in 0..2_000_000u64 {
-            x = x.wrapping_mul(6364136223846793005).wrapping_add(i);
-        }
-        std::hint::black_box(x);
+        // A thread named like the sim worker spins for 60 ms of wall time, then blocks
+        // (its CPU time is brought up to date when it leaves the CPU) until we have read it.
+        let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
+        let (go_tx, go_rx) = std::sync::mpsc::channel::<()>();
+        let worker = std::thread::Builder::new()
+            .name("squat-sim-test".into())
+            .spawn(move || {
+                let t0 = Instant::now();
+                let mut x = 0u64;
+                while t0.elapsed().as_millis() < 60 {
+                    x = std::hint::black_box(x.wrapping_mul(6364136223846793005).wrapping_add(1));
+                }
+                done_tx.send(()).unwrap();
+                go_rx.recv().ok();
+            })
+            .unwrap();
+        done_rx.recv().unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(5));
         let d = ThreadTimes::now().since(&a);
-        assert!(d.by_role.values().sum::<u64>() > 0, "{d:?}");
+        go_tx.send(()).unwrap();
+        worker.join().unwrap();
+        let sim_ms = *d.by_role.get("sim").unwrap_or(&0) as f64 * 1e-6;
+        // On the CPU for up to its 60 ms (a loaded machine takes much of it away: at a
+        // load of 12 on 2 cores it got 8 ms), and never more than the wall time allows.
+        assert!((0.5..70.0).contains(&sim_ms), "{d:?}");
     }
 }
