@@ -2,7 +2,7 @@
 //! group of flights — per grid point, aggregated over the replicate grids (seeds), e.g. one
 //! row per `planner.model` over 100 forests — with success, collisions, the smallest
 //! clearance, arrival time median / p90, average speed median (min), solve time and failed
-//! solves, saturated flights.
+//! solves, saturated flights, the largest tracking error and the tube radius.
 //!
 //! Definitions (the summary's): success = reached the goal, no collision, not diverged;
 //! arrival = first time within 0.5 m of the goal; average speed = path length up to then ÷
@@ -37,6 +37,10 @@ pub struct TableRow {
     pub failed_solves: Option<u64>,
     /// Flights with at least one clipped command.
     pub saturated_flights: usize,
+    /// Largest tracking error ‖p − p_ref‖ over the group's flights, m.
+    pub max_tracking_error_m: Option<f64>,
+    /// Largest tracking-tube radius the plans kept (0: no disturbance declared), m.
+    pub tube_radius_m: Option<f64>,
 }
 
 /// Linear-interpolated quantile of finite `v` (sorted here); `None` when empty.
@@ -94,6 +98,8 @@ pub fn table_rows(plan: &Plan, outcomes: &[Outcome]) -> Vec<TableRow> {
                     .iter()
                     .filter(|&&x| x > 0.0)
                     .count(),
+                max_tracking_error_m: numbers("max_position_error_m").into_iter().reduce(f64::max),
+                tube_radius_m: numbers("tube_radius_m").into_iter().reduce(f64::max),
             }
         })
         .collect()
@@ -117,6 +123,8 @@ pub fn markdown(plan: &Plan, rows: &[TableRow], timings: bool) -> String {
             "solve median / p99 (worst p99)",
             "failed solves",
             "saturated flights",
+            "max tracking error",
+            "tube",
         ]
         .map(String::from),
     );
@@ -161,6 +169,11 @@ pub fn markdown(plan: &Plan, rows: &[TableRow], timings: bool) -> String {
         });
         cells.push(r.failed_solves.map_or_else(dash, |f| f.to_string()));
         cells.push(r.saturated_flights.to_string());
+        cells.push(
+            r.max_tracking_error_m
+                .map_or_else(dash, |e| format!("{e:.3} m")),
+        );
+        cells.push(r.tube_radius_m.map_or_else(dash, |t| format!("{t:.3} m")));
         out += &format!("| {} |\n", cells.join(" | "));
     }
     out
@@ -198,7 +211,8 @@ mod tests {
                    "min_clearance_m": clear, "arrival_time_s": arrival,
                    "average_speed_mps": arrival.map(|t| 40.0 / t),
                    "solve_ms_median": med, "solve_ms_p99": p99, "failed_solves": 2,
-                   "saturated_fraction": if reached { 0.0 } else { 0.01 }})
+                   "saturated_fraction": if reached { 0.0 } else { 0.01 },
+                   "max_position_error_m": med / 100.0, "tube_radius_m": 0.05})
         };
         let outcomes = vec![
             outcome(0, 0, f(true, Some(20.0), 0.2, 1.0, 5.0)),
@@ -216,6 +230,10 @@ mod tests {
         assert_eq!(a.average_speed_mps, Some((1.5, 1.0)));
         assert_eq!(a.solve_ms, Some((2.0, 9.0, 30.0)));
         assert_eq!((a.failed_solves, a.saturated_flights), (Some(6), 1));
+        assert_eq!(
+            (a.max_tracking_error_m, a.tube_radius_m),
+            (Some(0.03), Some(0.05))
+        );
         let b = &rows[1];
         assert_eq!((b.successes, b.collisions), (0, 1));
         let md = markdown(&plan, &rows, true);
@@ -223,7 +241,7 @@ mod tests {
         assert_eq!(lines.len(), 4, "{md}");
         assert!(lines[0].starts_with("| planner.model | success |"), "{md}");
         assert!(
-            lines[2].starts_with("| integrator | 2/3 | 0 | 0.100 m | 30.0 / 38.0 s (1.27×) | 1.50 (1.00) m/s | 2.00 / 9.00 (30.0) ms | 6 | 1 |"),
+            lines[2].starts_with("| integrator | 2/3 | 0 | 0.100 m | 30.0 / 38.0 s (1.27×) | 1.50 (1.00) m/s | 2.00 / 9.00 (30.0) ms | 6 | 1 | 0.030 m | 0.050 m |"),
             "{md}"
         );
         // Without timing columns the solve cell says why it is empty.
