@@ -478,6 +478,6 @@ mod tests {
             .count();
         assert_eq!(edges.len(), pairs);
         // Unanalysed cells have no edges.
-        assert!(boundary_edges(&vec![None; N * N], N, N).is_empty());
+        assert!(boundary_edges(&[None; N * N], N, N).is_empty());
     }
 }
