@@ -13,6 +13,7 @@
 
 use nalgebra::Vector3;
 
+#[cfg(doc)]
 use super::desired_attitude;
 use crate::trajectory::FlatOutput;
 
@@ -25,10 +26,42 @@ pub struct BodyRates {
     pub alpha: Vector3<f64>,
 }
 
+/// Body axes `[x_b, y_b, z_b]` (world frame) of [`desired_attitude`]`(f, yaw)` for a
+/// force `f` of norm `c > 0`, in closed form: the shortest arc e3 → z_b is
+/// R = I + [k]× + [k]×² / (1 + z₃) with k = e3 × z_b, so
+/// x = (1 − z₁²/(1+z₃), −z₁z₂/(1+z₃), −z₁), y = (−z₁z₂/(1+z₃), 1 − z₂²/(1+z₃), −z₂), then
+/// rotated by ψ about z_b. Also returns 1/c and 1/(1 + z₃) (bounded below by 1e-9), which
+/// the rates reuse.
+#[inline]
+fn desired_axes(f: &Vector3<f64>, c: f64, yaw_rad: f64) -> ([Vector3<f64>; 3], f64, f64) {
+    let inv_c = 1.0 / c;
+    let z_b = f * inv_c;
+    let one_plus_z = 1.0 + z_b.z;
+    // desired_attitude's antiparallel case (u = −e3 within 1e-12): π about x.
+    let (x_t, y_t, inv_den) = if f.z + c < 1e-12 * c {
+        (Vector3::x(), -Vector3::y(), 1e9)
+    } else {
+        let d = 1.0 / one_plus_z.max(1e-9);
+        let xy = -(z_b.x * z_b.y) * d;
+        (
+            Vector3::new(1.0 - z_b.x * z_b.x * d, xy, -z_b.x),
+            Vector3::new(xy, 1.0 - z_b.y * z_b.y * d, -z_b.y),
+            d,
+        )
+    };
+    let axes = if yaw_rad == 0.0 {
+        [x_t, y_t, z_b]
+    } else {
+        let (s, c) = yaw_rad.sin_cos();
+        [x_t * c + y_t * s, y_t * c - x_t * s, z_b]
+    };
+    (axes, inv_c, inv_den)
+}
+
 /// Feed-forward of a reference sample under gravity `g_mps2`. Degenerate (free-fall)
 /// references give zero rates rather than NaN.
 pub fn body_rates(r: &FlatOutput, g_mps2: f64) -> BodyRates {
-    let f = r.a + Vector3::new(0.0, 0.0, g_mps2);
+    let f = Vector3::new(r.a.x, r.a.y, r.a.z + g_mps2);
     let c = f.norm();
     if !(c.is_finite() && c > 1e-6) {
         return BodyRates {
@@ -36,21 +69,19 @@ pub fn body_rates(r: &FlatOutput, g_mps2: f64) -> BodyRates {
             alpha: Vector3::zeros(),
         };
     }
-    let q = desired_attitude(&f, r.yaw);
-    let [x_b, y_b, z_b] = crate::dynamics::rotated_axes(&q);
+    let ([x_b, y_b, z_b], inv_c, inv_den) = desired_axes(&f, c, r.yaw);
     let c_dot = z_b.dot(&r.j);
-    let h_w = (r.j - z_b * c_dot) / c; // = ω × z_b (world)
+    let h_w = (r.j - z_b * c_dot) * inv_c; // = ω × z_b (world)
     let wx = -h_w.dot(&y_b);
     let wy = h_w.dot(&x_b);
     let z_dot = h_w;
     let c_ddot = z_dot.dot(&r.j) + z_b.dot(&r.s);
-    let z_ddot = (r.s - z_b * c_ddot - z_dot * (2.0 * c_dot)) / c;
+    let z_ddot = (r.s - z_b * c_ddot - z_dot * (2.0 * c_dot)) * inv_c;
     // Rate of the shortest-arc frame about z_b (singular only for z_b = −e3).
-    let den = (1.0 + z_b.z).max(1e-9);
     let cross_dot = z_b.y * z_dot.x - z_b.x * z_dot.y;
-    let wz = r.yaw_rate + cross_dot / den;
-    let az =
-        r.yaw_acc + (z_b.y * z_ddot.x - z_b.x * z_ddot.y) / den - cross_dot * z_dot.z / (den * den);
+    let wz = r.yaw_rate + cross_dot * inv_den;
+    let az = r.yaw_acc
+        + ((z_b.y * z_ddot.x - z_b.x * z_ddot.y) - cross_dot * z_dot.z * inv_den) * inv_den;
     let omega_world = x_b * wx + y_b * wy + z_b * wz;
     let h_a = z_ddot - omega_world.cross(&omega_world.cross(&z_b));
     let ax = -h_a.dot(&y_b);
@@ -64,6 +95,7 @@ pub fn body_rates(r: &FlatOutput, g_mps2: f64) -> BodyRates {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::control::desired_attitude;
     use nalgebra::UnitQuaternion;
 
     /// A smooth analytic reference: circle in the xy-plane, yaw 0.
@@ -79,6 +111,39 @@ mod tests {
             s: Vector3::new(r * w.powi(4) * c, r * w.powi(4) * s, 0.0),
             ..Default::default()
         }
+    }
+
+    #[test]
+    fn closed_form_axes_are_those_of_desired_attitude() {
+        let mut k = 0.37f64;
+        let mut next = || {
+            k = (k * 7.31 + 0.113).fract();
+            k * 2.0 - 1.0
+        };
+        let mut worst = 0.0f64;
+        for i in 0..2000 {
+            // Mostly upright forces, some steep, a few nearly upside down.
+            let z = match i % 4 {
+                0 => -0.999,
+                1 => 0.2,
+                _ => 9.8,
+            };
+            let f = Vector3::new(3.0 * next(), 3.0 * next(), z + next());
+            let yaw = if i % 3 == 0 { 0.0 } else { 3.0 * next() };
+            let (axes, _, _) = desired_axes(&f, f.norm(), yaw);
+            let q = desired_attitude(&f, yaw);
+            for (axis, e) in axes.iter().zip([Vector3::x(), Vector3::y(), Vector3::z()]) {
+                worst = worst.max((axis - q * e).norm());
+            }
+        }
+        let down = Vector3::new(0.0, 0.0, -4.0);
+        let (axes, _, _) = desired_axes(&down, 4.0, 0.0);
+        let q = desired_attitude(&down, 0.0);
+        for (axis, e) in axes.iter().zip([Vector3::x(), Vector3::y(), Vector3::z()]) {
+            worst = worst.max((axis - q * e).norm());
+        }
+        // Round-off only: about 4e-15 at worst (near upside down), 1e-16 upright.
+        assert!(worst < 3e-14, "{worst}");
     }
 
     #[test]

@@ -125,42 +125,59 @@ impl Controller {
             let lim = self.integral_limit.abs();
             self.integral = self.integral.map(|x| x.clamp(-lim, lim));
         }
-        let g_vec = nominal.gravity();
         // Commanded specific force (world frame): what the thrust must provide.
-        let u = reference.a - g_vec - e_p * g.kp - e_v * g.kd - self.integral * g.ki;
+        let mut u = reference.a - e_p * g.kp - e_v * g.kd;
+        if g.ki != 0.0 {
+            u -= self.integral * g.ki;
+        }
+        u.z += nominal.gravity_mps2;
         let q_d = desired_attitude(&u, reference.yaw);
         let thrust = nominal.mass_kg * u.dot(&state.body_z());
 
-        let (omega_d, alpha_d) = if self.feedforward {
-            let ff = flatness::body_rates(reference, nominal.gravity_mps2);
-            (ff.omega, ff.alpha)
-        } else {
-            (Vector3::zeros(), Vector3::zeros())
-        };
-
-        // Error quaternion q_e = q_d* ⊗ q and rate error in the body frame.
+        // Error quaternion q_e = q_d* ⊗ q; R_eᵀ (q_e⁻¹) rotates desired-frame vectors into
+        // the body frame.
         let q_e = q_d.inverse() * state.q;
-        let r_e_t = q_e.inverse(); // rotates desired-frame vectors into the body frame
         let omega = state.omega_body;
-        let omega_r = r_e_t * omega_d;
+        // ω_r = R_eᵀ ω_d and ω̇_r = R_eᵀ α_d − ω × ω_r in the body frame (zero without the
+        // feed-forward).
+        let (omega_d, omega_r, omega_r_dot) = if self.feedforward {
+            let ff = flatness::body_rates(reference, nominal.gravity_mps2);
+            let omega_r = q_e.inverse_transform_vector(&ff.omega);
+            let alpha_r = q_e.inverse_transform_vector(&ff.alpha);
+            (ff.omega, omega_r, alpha_r - omega.cross(&omega_r))
+        } else {
+            (Vector3::zeros(), Vector3::zeros(), Vector3::zeros())
+        };
         let omega_e = omega - omega_r;
-        // ω̇_r in the body frame: R_eᵀ α_d − ω × R_eᵀ ω_d.
-        let omega_r_dot = r_e_t * alpha_d - omega.cross(&omega_r);
         let qe = q_e.quaternion();
         let sgn = if qe.w >= 0.0 { 1.0 } else { -1.0 };
         let q_ev = qe.imag();
+        // The nominal inertia, diagonal as usual: its products without the zero entries.
         let j: &Matrix3<f64> = &nominal.inertia;
-        let gyro = omega.cross(&(j * omega));
+        let diagonal = j.m12 == 0.0
+            && j.m13 == 0.0
+            && j.m21 == 0.0
+            && j.m23 == 0.0
+            && j.m31 == 0.0
+            && j.m32 == 0.0;
+        let times_j = |x: &Vector3<f64>| {
+            if diagonal {
+                Vector3::new(j.m11 * x.x, j.m22 * x.y, j.m33 * x.z)
+            } else {
+                j * x
+            }
+        };
+        let gyro = omega.cross(&times_j(&omega));
         let moment = match self.kind {
             ControllerKind::Pd => {
-                j * (omega_r_dot - q_ev * (g.kp_att * sgn) - omega_e * g.kd_att) + gyro
+                times_j(&(omega_r_dot - q_ev * (g.kp_att * sgn) - omega_e * g.kd_att)) + gyro
             }
             ControllerKind::Sliding => {
                 let s = omega_e + q_ev * (g.lambda * sgn);
                 // q̇_ev = ½ (q_e0 I + [q_ev]×) ω_e
                 let q_ev_dot = (omega_e * qe.w + q_ev.cross(&omega_e)) * 0.5;
                 // J(ω̇_r − λ sgn q̇_ev − K s) + ω × Jω, with one product by J.
-                gyro + j * (omega_r_dot - q_ev_dot * (g.lambda * sgn) - s * g.k)
+                gyro + times_j(&(omega_r_dot - q_ev_dot * (g.lambda * sgn) - s * g.k))
             }
         };
         ControlOutput {
@@ -194,6 +211,9 @@ fn error_angle(w: f64, qv_norm: f64) -> f64 {
 
 /// Desired attitude whose body z axis is along `u`, composed with yaw `yaw_rad`:
 /// q_d = (shortest arc e3 → û) ⊗ Rz(ψ). A vanishing or non-finite `u` gives level attitude.
+///
+/// The shortest arc is (1 + e3·û, e3 × û) normalised, computed from `u` unnormalised:
+/// ∝ (‖u‖ + u_z, −u_y, u_x, 0), whose norm is the one square root and division taken.
 pub fn desired_attitude(u: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
     let yaw =
         (yaw_rad != 0.0).then(|| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad));
@@ -201,14 +221,18 @@ pub fn desired_attitude(u: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
     if !(n.is_finite() && n > 1e-9) {
         return yaw.unwrap_or_else(UnitQuaternion::identity);
     }
-    let uh = u / n;
-    // q = (1 + e3·û, e3 × û) normalised; antiparallel case: rotate π about x.
-    let w = 1.0 + uh.z;
-    let tilt = if w < 1e-12 {
+    let w = n + u.z;
+    // Antiparallel (û = −e3 within 1e-12): rotate π about x.
+    let tilt = if w < 1e-12 * n {
         UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
     } else {
-        let axis = Vector3::z().cross(&uh);
-        UnitQuaternion::new_normalize(nalgebra::Quaternion::from_parts(w, axis))
+        let inv = 1.0 / (w * w + u.x * u.x + u.y * u.y).sqrt();
+        UnitQuaternion::new_unchecked(nalgebra::Quaternion::new(
+            w * inv,
+            -u.y * inv,
+            u.x * inv,
+            0.0,
+        ))
     };
     // Composing with the identity (yaw 0) would change nothing: skip it.
     yaw.map_or(tilt, |yaw| tilt * yaw)

@@ -117,39 +117,9 @@ impl State {
     }
 }
 
-/// `q * e1`, `q * e2`, `q * e3`: nalgebra's rotation `v + w·t + u × t` with `t = 2 u × v`
-/// (u the vector part), written out for the unit axes so the products with their zero
-/// components drop out. Same arithmetic, same results (up to the sign of a zero).
-#[inline]
-pub(crate) fn rotated_axes(q: &UnitQuaternion<f64>) -> [Vector3<f64>; 3] {
-    [rotated_x(q), rotated_y(q), rotated_z(q)]
-}
-
-/// `q * e1`, as [`rotated_axes`].
-#[inline]
-fn rotated_x(q: &UnitQuaternion<f64>) -> Vector3<f64> {
-    let (w, u) = (q.w, &q.coords);
-    let (ty, tz) = (u.z * 2.0, -u.y * 2.0);
-    Vector3::new(
-        (u.y * tz - u.z * ty) + 1.0,
-        ty * w - u.x * tz,
-        tz * w + u.x * ty,
-    )
-}
-
-/// `q * e2`, as [`rotated_axes`].
-#[inline]
-fn rotated_y(q: &UnitQuaternion<f64>) -> Vector3<f64> {
-    let (w, u) = (q.w, &q.coords);
-    let (tx, tz) = (-u.z * 2.0, u.x * 2.0);
-    Vector3::new(
-        tx * w + u.y * tz,
-        (u.z * tx - u.x * tz) + 1.0,
-        tz * w - u.y * tx,
-    )
-}
-
-/// `q * e3`, as [`rotated_axes`].
+/// `q * e3`: nalgebra's rotation `v + w·t + u × t` with `t = 2 u × v` (u the vector
+/// part), written out for the unit axis so the products with its zero components drop out.
+/// Same arithmetic, same results (up to the sign of a zero).
 #[inline]
 fn rotated_z(q: &UnitQuaternion<f64>) -> Vector3<f64> {
     let (w, u) = (q.w, &q.coords);
@@ -607,7 +577,7 @@ mod tests {
     }
 
     #[test]
-    fn rotated_axes_match_nalgebra() {
+    fn rotated_z_matches_nalgebra() {
         let mut k = 0.61f64;
         for _ in 0..1000 {
             let mut next = || {
@@ -615,10 +585,7 @@ mod tests {
                 k * 2.0 - 1.0
             };
             let q = UnitQuaternion::new_normalize(Quaternion::new(next(), next(), next(), next()));
-            let [x, y, z] = rotated_axes(&q);
-            assert_eq!(x, q * Vector3::x());
-            assert_eq!(y, q * Vector3::y());
-            assert_eq!(z, q * Vector3::z());
+            assert_eq!(rotated_z(&q), q * Vector3::z());
         }
     }
 

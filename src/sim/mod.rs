@@ -98,6 +98,8 @@ pub struct Simulation {
     wind: Wind,
     controller: Controller,
     source: Box<dyn ReferenceSource>,
+    /// The source has no duration (a planner): the flight ends at the goal.
+    open_ended: bool,
     state: State,
     step_index: u64,
     period_s: f64,
@@ -161,6 +163,7 @@ impl Simulation {
                 .map_or(crate::scenario::OPEN_FLIGHT_DURATION_S, |d| d + sim.settle)
         });
         let start = State::at_rest(Vector3::from(scenario.mission.start));
+        let open_ended = source.duration().is_none();
         let mut s = Self {
             scenario: scenario.clone(),
             world,
@@ -169,6 +172,7 @@ impl Simulation {
             wind: sim.wind_model(),
             controller: scenario.controller(),
             source,
+            open_ended,
             state: start,
             step_index: 0,
             period_s,
@@ -447,7 +451,10 @@ impl Simulation {
         self.agg.path_length_m += moved_m;
         self.flown_since_anchor_m += moved_m;
         self.state = next;
-        let err_now = (self.state.p - reference.p).norm();
+        // Compared squared (no square root); NaN, and an error too large to square, count as
+        // diverged below.
+        let err_now_sq = (self.state.p - reference.p).norm_squared();
+        let limit = self.scenario.sim.divergence_limit;
         let floor_z =
             self.world.bounds_min.z + self.nominal.collision_radius_m - FLOOR_CONTACT_TOLERANCE_M;
         if self.state.p.z < floor_z || !self.world.in_bounds(&self.state.p) {
@@ -458,11 +465,11 @@ impl Simulation {
             };
             self.agg.first_collision_s.get_or_insert(self.time());
         // NaN counts as diverged.
-        } else if err_now.is_nan() || err_now > self.scenario.sim.divergence_limit {
+        } else if err_now_sq.is_nan() || err_now_sq > limit * limit || err_now_sq == f64::INFINITY {
             self.stop = StopReason::Diverged;
         } else if self.time() >= self.duration_s - 1e-9 {
             self.stop = StopReason::Completed;
-        } else if self.source.duration().is_none() {
+        } else if self.open_ended {
             let goal = Vector3::from(self.scenario.mission.goal);
             if (self.state.p - goal).norm() < self.scenario.mission.goal_tolerance
                 && self.state.v.norm() < 0.1

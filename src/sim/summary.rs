@@ -21,7 +21,8 @@ pub(super) struct Aggregates {
     pub first_collision_s: Option<f64>,
     pub time_to_goal_s: Option<f64>,
     pub path_length_m: f64,
-    pub max_speed: f64,
+    /// Largest ‖v‖², m²/s² (its square root is the largest speed, exactly).
+    pub max_speed_sq: f64,
     /// First time within [`ARRIVAL_RADIUS_M`] of the goal and the path length up to then.
     pub arrival: Option<(f64, f64)>,
 }
@@ -57,13 +58,16 @@ impl Aggregates {
         self.max_thrust = self.max_thrust.max(s.input.thrust_n);
         self.max_moment = self.max_moment.max(s.input.moment_body_nm.amax());
         self.saturated_steps += u64::from(s.saturated);
-        self.max_speed = self.max_speed.max(s.state.v.norm());
-        let d_goal = (s.state.p - goal).norm();
-        if self.time_to_goal_s.is_none() && d_goal < tol {
-            self.time_to_goal_s = Some(s.t_s);
-        }
-        if self.arrival.is_none() && d_goal < ARRIVAL_RADIUS_M {
-            self.arrival = Some((s.t_s, self.path_length_m));
+        self.max_speed_sq = self.max_speed_sq.max(s.state.v.norm_squared());
+        // Distances compared squared: no square root per step.
+        if self.time_to_goal_s.is_none() || self.arrival.is_none() {
+            let d_goal_sq = (s.state.p - goal).norm_squared();
+            if self.time_to_goal_s.is_none() && d_goal_sq < tol * tol && tol > 0.0 {
+                self.time_to_goal_s = Some(s.t_s);
+            }
+            if self.arrival.is_none() && d_goal_sq < ARRIVAL_RADIUS_M * ARRIVAL_RADIUS_M {
+                self.arrival = Some((s.t_s, self.path_length_m));
+            }
         }
     }
 }
@@ -219,7 +223,7 @@ pub(super) fn build(sim: &Simulation, wall_time_s: f64) -> Summary {
         steps: a.steps,
         time_to_goal_s: a.time_to_goal_s,
         path_length_m: a.path_length_m,
-        max_speed_mps: a.max_speed,
+        max_speed_mps: a.max_speed_sq.sqrt(),
         arrival_time_s: a.arrival.map(|(t, _)| t),
         average_speed_mps: a.arrival.and_then(|(t, l)| (t > 0.0).then(|| l / t)),
         planner,

@@ -69,6 +69,90 @@ fn taylor_passes<const N: usize>(
     out
 }
 
+/// Most coefficients per axis that [`SnapTable`] holds (degree 7: min-snap's septics).
+const TABLE_LEN: usize = 8;
+
+/// A segment's position and its first four time derivatives as five polynomials in
+/// τ = t_local / T whose coefficients already carry the chain rule: order k has
+/// `d[k][i] = c_{i+k} · (i+k)!/i! · T⁻ᵏ`, so evaluating it is one Horner pass (no
+/// per-sample copying, scaling or division). Axes side by side, zero-padded.
+#[derive(Clone, Debug, PartialEq)]
+struct HornerTable {
+    /// Coefficients in use per order (the longest axis's count), at most [`TABLE_LEN`].
+    n: usize,
+    /// 1 / T, 1/s.
+    inv_t: f64,
+    /// `d[k][i][axis]`.
+    d: [[[f64; 3]; TABLE_LEN]; 5],
+}
+
+/// How [`Trajectory::sample`] evaluates one segment.
+#[derive(Clone, Debug, PartialEq)]
+enum SnapTable {
+    /// Up to [`TABLE_LEN`] coefficients per axis (every trajectory the project builds).
+    Horner(HornerTable),
+    /// Longer polynomials: [`PolySegment::derivatives_to_snap`].
+    Long,
+}
+
+impl SnapTable {
+    fn new(seg: &PolySegment) -> Self {
+        let n = seg.coeffs.iter().map(Vec::len).max().unwrap_or(0);
+        if n > TABLE_LEN {
+            return SnapTable::Long;
+        }
+        let inv_t = 1.0 / seg.duration_s;
+        let mut d = [[[0.0; 3]; TABLE_LEN]; 5];
+        for (k, dk) in d.iter_mut().enumerate() {
+            let scale = inv_t.powi(k as i32);
+            for (axis, c) in seg.coeffs.iter().enumerate() {
+                for (i, &ci) in c.iter().enumerate().skip(k) {
+                    dk[i - k][axis] = ci * falling_factorial(i, k) * scale;
+                }
+            }
+        }
+        SnapTable::Horner(HornerTable { n, inv_t, d })
+    }
+}
+
+impl HornerTable {
+    #[inline]
+    fn eval(&self, t_local_s: f64) -> [Vector3<f64>; 5] {
+        let tau = t_local_s * self.inv_t;
+        match self.n {
+            0 => [Vector3::zeros(); 5],
+            1 => self.horner::<1>(tau),
+            2 => self.horner::<2>(tau),
+            3 => self.horner::<3>(tau),
+            4 => self.horner::<4>(tau),
+            5 => self.horner::<5>(tau),
+            6 => self.horner::<6>(tau),
+            7 => self.horner::<7>(tau),
+            _ => self.horner::<8>(tau),
+        }
+    }
+
+    /// The five Horner passes for `N` coefficients (unrolled for a fixed `N`).
+    #[inline(always)]
+    fn horner<const N: usize>(&self, tau: f64) -> [Vector3<f64>; 5] {
+        let mut out = [Vector3::zeros(); 5];
+        for (k, o) in out.iter_mut().enumerate() {
+            if k >= N {
+                break;
+            }
+            let dk = &self.d[k];
+            let mut acc = dk[N - 1 - k];
+            for di in dk[..N - 1 - k].iter().rev() {
+                for (a, c) in acc.iter_mut().zip(di) {
+                    *a = *a * tau + c;
+                }
+            }
+            *o = Vector3::new(acc[0], acc[1], acc[2]);
+        }
+        out
+    }
+}
+
 /// One polynomial piece of a [`PiecewisePolynomial`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct PolySegment {
@@ -146,6 +230,9 @@ pub struct PiecewisePolynomial {
     segments: Vec<PolySegment>,
     /// Start time of each segment, s, plus the total duration as last entry.
     knot_times: Vec<f64>,
+    /// Per segment, the derivative polynomials ready to evaluate (what
+    /// [`Trajectory::sample`] uses), built once from `segments`.
+    tables: Vec<SnapTable>,
     /// Constant yaw, rad (0 unless set).
     pub yaw: f64,
 }
@@ -177,9 +264,11 @@ impl PiecewisePolynomial {
             t += seg.duration_s;
         }
         knot_times.push(t);
+        let tables = segments.iter().map(SnapTable::new).collect();
         Ok(Self {
             segments,
             knot_times,
+            tables,
             yaw: 0.0,
         })
     }
@@ -215,24 +304,24 @@ impl PiecewisePolynomial {
     /// points, every derivative zero). Inside, a knot time belongs to the segment it starts.
     pub fn derivative(&self, t_s: f64, order: usize) -> Vector3<f64> {
         match self.locate(t_s) {
-            Some((seg, t_local)) => seg.derivative(t_local, order),
+            Some((idx, t_local)) => self.segments[idx].derivative(t_local, order),
             None if order == 0 => self.clamped_end(t_s),
             None => Vector3::zeros(),
         }
     }
 
-    /// The segment containing `t_s` and the local time, or `None` outside `[0, duration]`
-    /// (and for NaN).
-    fn locate(&self, t_s: f64) -> Option<(&PolySegment, f64)> {
+    /// The index of the segment containing `t_s` and the local time, or `None` outside
+    /// `[0, duration]` (and for NaN).
+    #[inline]
+    fn locate(&self, t_s: f64) -> Option<(usize, f64)> {
         if !(t_s >= 0.0 && t_s <= self.duration()) {
             return None;
         }
         let n = self.segments.len();
-        let idx = self.knot_times[..n]
-            .partition_point(|&k| k <= t_s)
-            .saturating_sub(1);
-        let seg = &self.segments[idx];
-        Some((seg, (t_s - self.knot_times[idx]).clamp(0.0, seg.duration_s)))
+        // knot_times[0] = 0 ≤ t_s: the segments starting after the first that have begun.
+        let idx = self.knot_times[1..n].partition_point(|&k| k <= t_s);
+        let duration = self.segments[idx].duration_s;
+        Some((idx, (t_s - self.knot_times[idx]).clamp(0.0, duration)))
     }
 
     /// The end point held outside `[0, duration]`: the start before (and for NaN), the
@@ -267,14 +356,17 @@ impl PiecewisePolynomial {
 
 impl Trajectory for PiecewisePolynomial {
     fn sample(&self, t_s: f64) -> FlatOutput {
-        let Some((seg, t_local)) = self.locate(t_s) else {
+        let Some((idx, t_local)) = self.locate(t_s) else {
             return FlatOutput {
                 p: self.clamped_end(t_s),
                 yaw: self.yaw,
                 ..Default::default()
             };
         };
-        let [p, v, a, j, s] = seg.derivatives_to_snap(t_local);
+        let [p, v, a, j, s] = match &self.tables[idx] {
+            SnapTable::Horner(t) => t.eval(t_local),
+            SnapTable::Long => self.segments[idx].derivatives_to_snap(t_local),
+        };
         FlatOutput {
             p,
             v,
@@ -402,6 +494,34 @@ mod tests {
         assert!(bad(1.0, vec![]).is_err());
         assert!(bad(1.0, vec![f64::INFINITY]).is_err());
         assert!(bad(1.0, vec![1.0]).is_ok());
+    }
+
+    #[test]
+    fn sampled_tables_match_per_order_evaluation() {
+        let seg = |d: f64, n: usize, phase: f64| PolySegment {
+            duration_s: d,
+            coeffs: std::array::from_fn(|axis| {
+                (0..n.saturating_sub(axis))
+                    .map(|i| ((i * 3 + axis) as f64 + phase).sin() * 2.0)
+                    .collect()
+            }),
+        };
+        // Every table length, a long segment (the fallback), short and long durations.
+        let segs: Vec<PolySegment> = (1..=TABLE_LEN + 2)
+            .map(|n| seg(0.3 + n as f64 * 1.7, n.max(1) + 2, n as f64))
+            .collect();
+        let tr = PiecewisePolynomial::new(segs).unwrap();
+        let mut worst = 0.0f64;
+        for i in 0..=997 {
+            let t = tr.duration() * i as f64 / 997.0;
+            let s = tr.sample(t);
+            for (k, d) in [s.p, s.v, s.a, s.j, s.s].iter().enumerate() {
+                let one = tr.derivative(t, k);
+                worst = worst.max((d - one).norm() / (1.0 + one.norm()));
+            }
+        }
+        // Round-off only: about 5e-16 here.
+        assert!(worst < 5e-15, "{worst}");
     }
 
     #[test]
