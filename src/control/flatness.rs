@@ -32,7 +32,7 @@ pub struct BodyRates {
 /// x = (1 − z₁²/(1+z₃), −z₁z₂/(1+z₃), −z₁), y = (−z₁z₂/(1+z₃), 1 − z₂²/(1+z₃), −z₂), then
 /// rotated by ψ about z_b. Also returns 1/c and 1/(1 + z₃) (bounded below by 1e-9), which
 /// the rates reuse.
-#[inline]
+#[inline(always)]
 fn desired_axes(f: &Vector3<f64>, c: f64, yaw_rad: f64) -> ([Vector3<f64>; 3], f64, f64) {
     let inv_c = 1.0 / c;
     let z_b = f * inv_c;
@@ -60,6 +60,7 @@ fn desired_axes(f: &Vector3<f64>, c: f64, yaw_rad: f64) -> ([Vector3<f64>; 3], f
 
 /// Feed-forward of a reference sample under gravity `g_mps2`. Degenerate (free-fall)
 /// references give zero rates rather than NaN.
+#[inline(always)]
 pub fn body_rates(r: &FlatOutput, g_mps2: f64) -> BodyRates {
     let f = Vector3::new(r.a.x, r.a.y, r.a.z + g_mps2);
     let c = f.norm();

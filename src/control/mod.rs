@@ -110,6 +110,7 @@ impl Controller {
     }
 
     /// Compute the command for one controller period of `dt_s` seconds.
+    #[inline(always)]
     pub fn update(
         &mut self,
         state: &State,
@@ -197,7 +198,7 @@ impl Controller {
 /// vector-part norm `qv_norm` (what `UnitQuaternion::angle` computes). Small angles, the
 /// usual case of a tracking error, take a series instead of `atan2`: for
 /// r = ‖q_v‖/|w| < 1e-3, atan r = r − r³/3 + r⁵/5 with a relative error below r⁶/7 < 2e-19.
-#[inline]
+#[inline(always)]
 fn error_angle(w: f64, qv_norm: f64) -> f64 {
     let w = w.abs();
     if qv_norm < 1e-3 * w {
@@ -214,6 +215,7 @@ fn error_angle(w: f64, qv_norm: f64) -> f64 {
 ///
 /// The shortest arc is (1 + e3·û, e3 × û) normalised, computed from `u` unnormalised:
 /// ∝ (‖u‖ + u_z, −u_y, u_x, 0), whose norm is the one square root and division taken.
+#[inline(always)]
 pub fn desired_attitude(u: &Vector3<f64>, yaw_rad: f64) -> UnitQuaternion<f64> {
     let yaw =
         (yaw_rad != 0.0).then(|| UnitQuaternion::from_axis_angle(&Vector3::z_axis(), yaw_rad));

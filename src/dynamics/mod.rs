@@ -144,7 +144,7 @@ impl Input {
     /// Clamp to the vehicle's actuator limits. Returns the applied input and whether any
     /// component was clipped. A non-finite command is replaced by the hover-safe fallback of
     /// minimum thrust and zero moment (and counts as saturated).
-    #[inline]
+    #[inline(always)]
     pub fn saturate(&self, vehicle: &VehicleParams) -> (Input, bool) {
         if !self.thrust_n.is_finite() || !self.moment_body_nm.iter().all(|m| m.is_finite()) {
             return (
@@ -364,6 +364,7 @@ impl RigidBody {
 
     /// Advance `state` by `dt_s` with `input` and the world-frame force `f_ext_world_n`
     /// held, by `integrator`. Returns the new state with a unit quaternion.
+    #[inline(always)]
     pub fn step(
         &self,
         integrator: Integrator,
@@ -546,7 +547,7 @@ impl Plant {
 
     /// Advance `state` by `dt_s` with the (already saturated) `input` held constant and an
     /// external world-frame force. Returns the new state with a unit quaternion.
-    #[inline]
+    #[inline(always)]
     pub fn step(
         &self,
         state: &State,

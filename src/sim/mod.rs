@@ -385,7 +385,32 @@ impl Simulation {
     }
 
     /// Advance one controller period. Does nothing once the flight has ended.
+    ///
+    /// On x86-64 CPUs with AVX2 the step (controller, limits, plant) is compiled for AVX2
+    /// as well and that copy runs: the same IEEE operations in the same order (Rust never
+    /// fuses or reassociates floating-point arithmetic), so both copies give the same
+    /// flight bit for bit (tested); AVX2 only gives the compiler wider registers and
+    /// three-operand instructions.
     pub fn step(&mut self) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: `step_avx2` only needs AVX2, which the CPU was just found to have.
+            unsafe { self.step_avx2() };
+            return;
+        }
+        self.step_portable();
+    }
+
+    /// [`Simulation::step`] compiled with AVX2 enabled.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn step_avx2(&mut self) {
+        self.step_portable();
+    }
+
+    /// The step itself, inlined into both compiled copies.
+    #[inline(always)]
+    fn step_portable(&mut self) {
         if self.is_finished() {
             return;
         }
@@ -520,5 +545,62 @@ impl Simulation {
     /// Figures of the flight so far. `wall_time_s` is the caller's measurement.
     pub fn summary(&self, wall_time_s: f64) -> Summary {
         summary::build(self, wall_time_s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The AVX2 copy of the step (what `step` runs on such CPUs) and the portable copy fly
+    /// the same flight bit for bit.
+    #[test]
+    fn both_compiled_steps_fly_the_same_flight() {
+        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+        for (name, sets) in [
+            ("warehouse.toml", vec![]),
+            (
+                "warehouse.toml",
+                vec![
+                    "sim.model_error=0.05".to_string(),
+                    "sim.wind=[0.1,0,0]".to_string(),
+                    "sim.gust=[0.05,0.05,0]".to_string(),
+                ],
+            ),
+            ("aggressive.toml", vec!["controller.kind=pd".to_string()]),
+        ] {
+            let sc = Scenario::load(&dir.join(name), &sets).expect("scenario");
+            let mut a = Simulation::new(&sc).expect("sim");
+            let mut b = Simulation::new(&sc).expect("sim");
+            a.set_recording(false);
+            b.set_recording(false);
+            let mut steps = 0;
+            while !a.is_finished() {
+                a.step();
+                b.step_portable();
+                steps += 1;
+                let (x, y) = (a.state(), b.state());
+                assert_eq!(
+                    x.p.map(f64::to_bits),
+                    y.p.map(f64::to_bits),
+                    "{name} {steps}"
+                );
+                assert_eq!(x.q.coords.map(f64::to_bits), y.q.coords.map(f64::to_bits));
+                assert_eq!(
+                    x.omega_body.map(f64::to_bits),
+                    y.omega_body.map(f64::to_bits)
+                );
+            }
+            assert!(b.is_finished() && steps > 1000, "{name}: {steps} steps");
+            let (sa, sb) = (a.summary(0.0), b.summary(0.0));
+            assert_eq!(
+                sa.rms_position_error_m.to_bits(),
+                sb.rms_position_error_m.to_bits()
+            );
+            assert_eq!(
+                sa.max_attitude_error_rad.to_bits(),
+                sb.max_attitude_error_rad.to_bits()
+            );
+        }
     }
 }

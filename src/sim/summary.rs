@@ -50,6 +50,7 @@ impl Aggregates {
         c
     }
 
+    #[inline(always)]
     pub fn observe(&mut self, s: &Sample, goal: &Vector3<f64>, tol: f64) {
         self.steps += 1;
         self.sum_sq_error += s.position_error_m * s.position_error_m;

@@ -69,7 +69,7 @@ fn taylor_passes<const N: usize>(
     out
 }
 
-/// Most coefficients per axis that [`SnapTable`] holds (degree 7: min-snap's septics).
+/// Most coefficients per axis that a [`HornerTable`] holds (degree 7: min-snap's septics).
 const TABLE_LEN: usize = 8;
 
 /// A segment's position and its first four time derivatives as five polynomials in
@@ -86,20 +86,13 @@ struct HornerTable {
     d: [[[f64; 3]; TABLE_LEN]; 5],
 }
 
-/// How [`Trajectory::sample`] evaluates one segment.
-#[derive(Clone, Debug, PartialEq)]
-enum SnapTable {
-    /// Up to [`TABLE_LEN`] coefficients per axis (every trajectory the project builds).
-    Horner(HornerTable),
-    /// Longer polynomials: [`PolySegment::derivatives_to_snap`].
-    Long,
-}
-
-impl SnapTable {
-    fn new(seg: &PolySegment) -> Self {
+impl HornerTable {
+    /// The table of `seg`, or `None` when an axis has more than [`TABLE_LEN`] coefficients
+    /// (such a segment is evaluated by [`PolySegment::derivatives_to_snap`]).
+    fn new(seg: &PolySegment) -> Option<Self> {
         let n = seg.coeffs.iter().map(Vec::len).max().unwrap_or(0);
         if n > TABLE_LEN {
-            return SnapTable::Long;
+            return None;
         }
         let inv_t = 1.0 / seg.duration_s;
         let mut d = [[[0.0; 3]; TABLE_LEN]; 5];
@@ -111,11 +104,9 @@ impl SnapTable {
                 }
             }
         }
-        SnapTable::Horner(HornerTable { n, inv_t, d })
+        Some(HornerTable { n, inv_t, d })
     }
-}
 
-impl HornerTable {
     #[inline]
     fn eval(&self, t_local_s: f64) -> [Vector3<f64>; 5] {
         let tau = t_local_s * self.inv_t;
@@ -231,8 +222,9 @@ pub struct PiecewisePolynomial {
     /// Start time of each segment, s, plus the total duration as last entry.
     knot_times: Vec<f64>,
     /// Per segment, the derivative polynomials ready to evaluate (what
-    /// [`Trajectory::sample`] uses), built once from `segments`.
-    tables: Vec<SnapTable>,
+    /// [`Trajectory::sample`] uses; `None` for a polynomial too long for a table), built
+    /// once from `segments`.
+    tables: Vec<Option<HornerTable>>,
     /// Constant yaw, rad (0 unless set).
     pub yaw: f64,
 }
@@ -264,7 +256,7 @@ impl PiecewisePolynomial {
             t += seg.duration_s;
         }
         knot_times.push(t);
-        let tables = segments.iter().map(SnapTable::new).collect();
+        let tables = segments.iter().map(HornerTable::new).collect();
         Ok(Self {
             segments,
             knot_times,
@@ -364,8 +356,8 @@ impl Trajectory for PiecewisePolynomial {
             };
         };
         let [p, v, a, j, s] = match &self.tables[idx] {
-            SnapTable::Horner(t) => t.eval(t_local),
-            SnapTable::Long => self.segments[idx].derivatives_to_snap(t_local),
+            Some(table) => table.eval(t_local),
+            None => self.segments[idx].derivatives_to_snap(t_local),
         };
         FlatOutput {
             p,
