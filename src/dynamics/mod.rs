@@ -117,39 +117,9 @@ impl State {
     }
 }
 
-/// `q * e1`, `q * e2`, `q * e3`: nalgebra's rotation `v + w·t + u × t` with `t = 2 u × v`
-/// (u the vector part), written out for the unit axes so the products with their zero
-/// components drop out. Same arithmetic, same results (up to the sign of a zero).
-#[inline]
-pub(crate) fn rotated_axes(q: &UnitQuaternion<f64>) -> [Vector3<f64>; 3] {
-    [rotated_x(q), rotated_y(q), rotated_z(q)]
-}
-
-/// `q * e1`, as [`rotated_axes`].
-#[inline]
-fn rotated_x(q: &UnitQuaternion<f64>) -> Vector3<f64> {
-    let (w, u) = (q.w, &q.coords);
-    let (ty, tz) = (u.z * 2.0, -u.y * 2.0);
-    Vector3::new(
-        (u.y * tz - u.z * ty) + 1.0,
-        ty * w - u.x * tz,
-        tz * w + u.x * ty,
-    )
-}
-
-/// `q * e2`, as [`rotated_axes`].
-#[inline]
-fn rotated_y(q: &UnitQuaternion<f64>) -> Vector3<f64> {
-    let (w, u) = (q.w, &q.coords);
-    let (tx, tz) = (-u.z * 2.0, u.x * 2.0);
-    Vector3::new(
-        tx * w + u.y * tz,
-        (u.z * tx - u.x * tz) + 1.0,
-        tz * w - u.y * tx,
-    )
-}
-
-/// `q * e3`, as [`rotated_axes`].
+/// `q * e3`: nalgebra's rotation `v + w·t + u × t` with `t = 2 u × v` (u the vector
+/// part), written out for the unit axis so the products with its zero components drop out.
+/// Same arithmetic, same results (up to the sign of a zero).
 #[inline]
 fn rotated_z(q: &UnitQuaternion<f64>) -> Vector3<f64> {
     let (w, u) = (q.w, &q.coords);
@@ -174,7 +144,7 @@ impl Input {
     /// Clamp to the vehicle's actuator limits. Returns the applied input and whether any
     /// component was clipped. A non-finite command is replaced by the hover-safe fallback of
     /// minimum thrust and zero moment (and counts as saturated).
-    #[inline]
+    #[inline(always)]
     pub fn saturate(&self, vehicle: &VehicleParams) -> (Input, bool) {
         if !self.thrust_n.is_finite() || !self.moment_body_nm.iter().all(|m| m.is_finite()) {
             return (
@@ -394,6 +364,7 @@ impl RigidBody {
 
     /// Advance `state` by `dt_s` with `input` and the world-frame force `f_ext_world_n`
     /// held, by `integrator`. Returns the new state with a unit quaternion.
+    #[inline(always)]
     pub fn step(
         &self,
         integrator: Integrator,
@@ -576,7 +547,7 @@ impl Plant {
 
     /// Advance `state` by `dt_s` with the (already saturated) `input` held constant and an
     /// external world-frame force. Returns the new state with a unit quaternion.
-    #[inline]
+    #[inline(always)]
     pub fn step(
         &self,
         state: &State,
@@ -607,7 +578,7 @@ mod tests {
     }
 
     #[test]
-    fn rotated_axes_match_nalgebra() {
+    fn rotated_z_matches_nalgebra() {
         let mut k = 0.61f64;
         for _ in 0..1000 {
             let mut next = || {
@@ -615,10 +586,7 @@ mod tests {
                 k * 2.0 - 1.0
             };
             let q = UnitQuaternion::new_normalize(Quaternion::new(next(), next(), next(), next()));
-            let [x, y, z] = rotated_axes(&q);
-            assert_eq!(x, q * Vector3::x());
-            assert_eq!(y, q * Vector3::y());
-            assert_eq!(z, q * Vector3::z());
+            assert_eq!(rotated_z(&q), q * Vector3::z());
         }
     }
 
