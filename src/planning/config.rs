@@ -150,6 +150,14 @@ pub struct PlannerConfig {
     /// (only level attitude, v = 0 and ω = 0 are imposed).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub terminal_yaw_rad: Option<f64>,
+    /// `model = "quadrotor"`: thrust kept free for the tracking feedback at both ends of the
+    /// vehicle's thrust range, as a fraction of its weight (a plan may use
+    /// `[thrust_min + h·m·g, thrust_max − h·m·g]`; seed 000: 0, the whole range).
+    pub plan_thrust_headroom: f64,
+    /// `model = "quadrotor"`: fraction of the vehicle's moment limits a plan may use; the
+    /// rest is the attitude feedback's (seed 000: 1, the whole range; under a tracking tube
+    /// at most [`crate::planning::quadrotor::PLAN_MOMENT_HEADROOM`]).
+    pub plan_moment_fraction: f64,
 }
 
 impl Default for PlannerConfig {
@@ -197,6 +205,8 @@ impl Default for PlannerConfig {
             sqp_activation_distance_m: 1.5,
             terminal_yaw_rad: None,
             sqp_first_iterations: 12,
+            plan_thrust_headroom: 0.0,
+            plan_moment_fraction: 1.0,
         }
     }
 }
@@ -287,6 +297,18 @@ impl PlannerConfig {
         nonneg("thrust_weight", self.thrust_weight);
         nonneg("moment_weight", self.moment_weight);
         nonneg("sqp_activation_distance_m", self.sqp_activation_distance_m);
+        if !(0.0..0.5).contains(&self.plan_thrust_headroom) {
+            errs.push(format!(
+                "planner.plan_thrust_headroom must be in [0, 0.5) (got {})",
+                self.plan_thrust_headroom
+            ));
+        }
+        if !(self.plan_moment_fraction > 0.0 && self.plan_moment_fraction <= 1.0) {
+            errs.push(format!(
+                "planner.plan_moment_fraction must be in (0, 1] (got {})",
+                self.plan_moment_fraction
+            ));
+        }
         if let Some(y) = self.terminal_yaw_rad
             && !y.is_finite()
         {

@@ -13,7 +13,7 @@ use nalgebra::Vector3;
 use super::config::{PlannerConfig, PlannerModel};
 use super::flown::FlownPlan;
 use super::integrator::{ChainState, Integrator, Plan};
-use super::quadrotor::{QuadModel, Quadrotor};
+use super::quadrotor::Quadrotor;
 use super::tube::Tube;
 use crate::dynamics::VehicleParams;
 use crate::world::Obstacle;
@@ -118,8 +118,6 @@ pub fn formulation_for(
 ) -> Option<Box<dyn Formulation>> {
     match cfg.model {
         PlannerModel::Integrator => Some(Box::new(Integrator)),
-        PlannerModel::Quadrotor => {
-            vehicle.map(|v| Box::new(Quadrotor::new(QuadModel::new(v.clone()))) as _)
-        }
+        PlannerModel::Quadrotor => vehicle.map(|v| Box::new(Quadrotor::for_planner(cfg, v)) as _),
     }
 }

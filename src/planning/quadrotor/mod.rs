@@ -27,6 +27,7 @@ use super::config::{PlannerConfig, PlannerModel};
 use super::flown::FlownPlan;
 use super::formulation::{Formulation, Replan, SolveFailure, Solved};
 use super::tube::Tube;
+use crate::dynamics::VehicleParams;
 
 /// Fraction of the vehicle's moment limits a formulation-2 plan may use under a tracking
 /// tube (the rest is the attitude feedback's).
@@ -37,14 +38,57 @@ pub const PLAN_MOMENT_HEADROOM: f64 = 0.75;
 /// plan's inputs shifted to the new step grid ([`warm_start`]).
 #[derive(Clone, Debug)]
 pub struct Quadrotor {
-    /// The prediction model (the nominal vehicle, its limits shrunk under a tube).
+    /// The prediction model: the nominal vehicle with the actuator limits a plan may use
+    /// (shrunk by the feedback's headroom and under a tube).
     pub model: QuadModel,
+    /// The nominal vehicle, with its whole actuator range.
+    nominal: VehicleParams,
+    /// Thrust kept free at both ends of the range, N.
+    thrust_headroom_n: f64,
+    /// Fraction of the moment limits a plan may use.
+    moment_fraction: f64,
 }
 
 impl Quadrotor {
-    /// Formulation 2 predicting with `model`.
+    /// Formulation 2 predicting with `model`, whose actuator limits plans may use whole.
     pub fn new(model: QuadModel) -> Self {
-        Self { model }
+        Self {
+            nominal: model.vehicle.clone(),
+            model,
+            thrust_headroom_n: 0.0,
+            moment_fraction: 1.0,
+        }
+    }
+
+    /// Formulation 2 for `vehicle` under `cfg`: plans keep `plan_thrust_headroom` × the
+    /// weight from both thrust limits and use `plan_moment_fraction` of the moment limits,
+    /// so that the tracking feedback rides on top of a plan without saturating.
+    pub fn for_planner(cfg: &PlannerConfig, vehicle: &VehicleParams) -> Self {
+        let mut f = Self::new(QuadModel::new(vehicle.clone()));
+        f.thrust_headroom_n = cfg.plan_thrust_headroom * vehicle.mass_kg * vehicle.gravity_mps2;
+        f.moment_fraction = cfg.plan_moment_fraction;
+        f.rebuild(None);
+        f
+    }
+
+    /// The plan's actuator limits from the nominal vehicle, the headroom and `tube`.
+    fn rebuild(&mut self, tube: Option<&Tube>) {
+        let mut v = self.nominal.clone();
+        let hover = v.mass_kg * v.gravity_mps2;
+        let (mut lo, mut hi) = (
+            v.thrust_min_n + self.thrust_headroom_n,
+            v.thrust_max_n - self.thrust_headroom_n,
+        );
+        let mut moment = self.moment_fraction;
+        if let Some(tube) = tube {
+            lo = lo.max(tube.plan_thrust_n.0);
+            hi = hi.min(tube.plan_thrust_n.1);
+            moment = moment.min(PLAN_MOMENT_HEADROOM) * tube.plan_moment_scale;
+        }
+        v.thrust_max_n = hi.max(hover * 1.01);
+        v.thrust_min_n = lo.min(hover * 0.99);
+        v.moment_max_nm *= moment;
+        self.model = QuadModel::new(v);
     }
 }
 
@@ -66,14 +110,10 @@ impl Formulation for Quadrotor {
 
     /// Plans leave the thrust the disturbance rejection needs ([`Tube::plan_thrust_n`]);
     /// the true inertia is `(1 + ε)` × larger and the attitude feedback needs room, so the
-    /// moment limits shrink by [`Tube::plan_moment_scale`] × [`PLAN_MOMENT_HEADROOM`].
+    /// moment limits shrink by [`Tube::plan_moment_scale`] × at most
+    /// [`PLAN_MOMENT_HEADROOM`].
     fn set_tube(&mut self, tube: &Tube) {
-        let mut v = self.model.vehicle.clone();
-        let hover = v.mass_kg * v.gravity_mps2;
-        v.thrust_max_n = tube.plan_thrust_n.1.max(hover * 1.01);
-        v.thrust_min_n = tube.plan_thrust_n.0.min(hover * 0.99);
-        v.moment_max_nm *= tube.plan_moment_scale * PLAN_MOMENT_HEADROOM;
-        self.model = QuadModel::new(v);
+        self.rebuild(Some(tube));
     }
 
     fn solve(&mut self, cfg: &PlannerConfig, replan: &Replan<'_>) -> Result<Solved, SolveFailure> {
