@@ -627,26 +627,17 @@ impl MpcPlanner {
         grid
     }
 
-    /// First-plan guess: the knots move along the guidance path, from rest to rest over the
-    /// horizon, with half the speed and acceleration limits (so that the tangent planes
-    /// linearised at it are ones the plan can reach: a guess that runs ahead of what the
-    /// limits allow makes the first QP infeasible).
+    /// First-plan guess: the knots move along the guidance path at half the speed limit.
     fn cold_guess(&mut self, x0: &ChainState, t0_s: f64, goal: &Vector3<f64>) -> Option<Plan> {
         let path = self.marked_grid().search(&x0.p, goal)?;
         let dt = self.cfg.dt_s();
-        let a = 0.5
-            * self
-                .cfg
-                .max_acceleration_mps2
-                .min(self.cfg.vertical_acceleration_mps2());
-        let along = rest_to_rest(
-            0.5 * self.cfg.max_velocity_mps,
-            a,
-            self.cfg.horizon_s,
-            path_length(&path),
-        );
         let knots = (0..=self.cfg.steps)
-            .map(|k| ChainState::at_rest(point_along(&path, along(k as f64 * dt))))
+            .map(|k| {
+                ChainState::at_rest(point_along(
+                    &path,
+                    0.5 * self.cfg.max_velocity_mps * dt * k as f64,
+                ))
+            })
             .collect();
         Some(Plan {
             t0_s,
@@ -858,37 +849,6 @@ pub fn benchmark_problem_a() -> (PlannerConfig, World, Vector3<f64>, Vector3<f64
     )
 }
 
-/// Arc length of a polyline, m.
-fn path_length(path: &[Vector3<f64>]) -> f64 {
-    path.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
-}
-
-/// Distance along a rest-to-rest trapezoidal speed profile of duration `t_end_s` with
-/// acceleration `a_mps2` and top speed at most `v_mps` that covers at most `length_m`,
-/// as a function of time (constant after `t_end_s`).
-fn rest_to_rest(v_mps: f64, a_mps2: f64, t_end_s: f64, length_m: f64) -> impl Fn(f64) -> f64 {
-    let (a, t_end) = (a_mps2.max(1e-6), t_end_s.max(1e-6));
-    // The top speed that covers `length_m` in `t_end` (accelerate, cruise, brake), capped by
-    // the speed limit and by what the time allows at all (a triangle at a t_end/2).
-    let disc = (t_end * t_end - 4.0 * length_m / a).max(0.0);
-    let top = ((t_end - disc.sqrt()) * a / 2.0)
-        .min(v_mps)
-        .min(a * t_end / 2.0);
-    let ramp = top / a;
-    move |t: f64| {
-        let t = t.clamp(0.0, t_end);
-        let cruise_end = t_end - ramp;
-        if t <= ramp {
-            0.5 * a * t * t
-        } else if t <= cruise_end {
-            0.5 * a * ramp * ramp + top * (t - ramp)
-        } else {
-            let left = t_end - t;
-            top * (t_end - ramp) - 0.5 * a * left * left
-        }
-    }
-}
-
 /// The flight bounds the plans keep: `lo`..`hi` (already shrunk by the collision radius and
 /// any tube) shrunk by the constraint margin too, as the obstacles are, so a plan that rides
 /// a bound never puts the flown vehicle's sphere past it; never so far that one of `keep_in`
@@ -947,32 +907,6 @@ mod tests {
         );
         // Every plan dropped: the vehicle holds the start, at rest.
         assert_eq!(f.samples.last().unwrap().1.p, start);
-    }
-
-    #[test]
-    fn rest_to_rest_profile_keeps_its_limits_and_length() {
-        // Long path: cruise at the speed limit, brake to rest at the end.
-        let s = rest_to_rest(2.0, 2.0, 3.0, 100.0);
-        assert_eq!(s(0.0), 0.0);
-        assert!((s(3.0) - 2.0 * (3.0 - 1.0)).abs() < 1e-12, "{}", s(3.0));
-        // The speed never exceeds the limit, nor the acceleration (finite differences).
-        let h = 1e-3;
-        for i in 1..3000 {
-            let t = i as f64 * h;
-            let v = (s(t + h) - s(t - h)) / (2.0 * h);
-            let acc = (s(t + h) - 2.0 * s(t) + s(t - h)) / (h * h);
-            assert!(v <= 2.0 + 1e-6 && v >= -1e-9, "v {v} at {t}");
-            let kink = (t - 1.0).abs() < 2.0 * h || (t - 2.0).abs() < 2.0 * h;
-            assert!(acc.abs() <= 2.0 + 1e-3 || kink, "a {acc} at {t}");
-        }
-        // A short path is covered exactly, ending at rest.
-        let s = rest_to_rest(2.0, 2.0, 3.0, 1.5);
-        assert!((s(3.0) - 1.5).abs() < 1e-9, "{}", s(3.0));
-        assert!((s(3.0) - s(3.0 - 1e-4)).abs() < 1e-6);
-        assert_eq!(
-            path_length(&[Vector3::zeros(), Vector3::x(), Vector3::new(1.0, 2.0, 0.0)]),
-            3.0
-        );
     }
 
     #[test]
