@@ -389,7 +389,7 @@ impl MpcPlanner {
         let no_plan_yet = current.as_integrator().is_some_and(|p| p.steps() == 0);
         // While no plan has been accepted, every other try starts from the hold instead (a
         // guidance path the first QP cannot follow must not keep the vehicle at the start).
-        let guided_try = self.stats.failed_solves % 2 == 0;
+        let guided_try = self.stats.failed_solves.is_multiple_of(2);
         let cold_guess = if no_plan_yet
             && guided_try
             && self.cfg.guided_cold_start
