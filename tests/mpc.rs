@@ -285,10 +285,15 @@ fn forest_seeds_0_to_19_reach_the_goal_safely() {
                     && within(&r.j, cfg.max_jerk_mps3)
                     && within(&r.s, cfg.max_snap_mps4)
             });
+            // The forest's settings fly these seeds at 2.51–2.99 m/s on average (path to
+            // the first sample within 0.5 m of the goal ÷ that time; seed 000's planner
+            // 2.2–2.3 m/s where it gets through).
+            let fast = s.average_speed_mps.is_some_and(|v| v >= 2.4);
             let ok = s.reached_goal
                 && !s.collided
                 && !s.diverged
                 && s.saturated_fraction == 0.0
+                && fast
                 && lim_ok;
             (!ok).then(|| (seed, format!("reference limits ok {lim_ok}\n{}", s.human())))
         })
