@@ -393,12 +393,18 @@ impl MpcPlanner {
         };
         // Guided cold start whenever no plan has been accepted yet (formulations that ask).
         let no_plan_yet = current.as_integrator().is_some_and(|p| p.steps() == 0);
-        let cold_guess =
-            if no_plan_yet && self.cfg.guided_cold_start && self.formulation.wants_cold_guess() {
-                self.cold_guess(&x0, t_start, &goal)
-            } else {
-                None
-            };
+        // While no plan has been accepted, every other try starts from the hold instead (a
+        // guidance path the first QP cannot follow must not keep the vehicle at the start).
+        let guided_try = self.stats.failed_solves.is_multiple_of(2);
+        let cold_guess = if no_plan_yet
+            && guided_try
+            && self.cfg.guided_cold_start
+            && self.formulation.wants_cold_guess()
+        {
+            self.cold_guess(&x0, t_start, &goal)
+        } else {
+            None
+        };
         let obstacles: Vec<&Obstacle> = self
             .world
             .obstacles
