@@ -182,6 +182,76 @@ fn emergency_stop_when_an_obstacle_appears_across_the_plan() {
 }
 
 #[test]
+fn emergency_stop_keeps_the_floor() {
+    // A fast descent to a goal near the floor with a small vertical acceleration limit (as a
+    // tube leaves it under disturbances): the stop that brakes along the velocity must still
+    // keep the plans' floor bound (z ≥ 0 + radius 0.5 + margin), at every moment of the
+    // flight. Forest seed 68 under both disturbances crashed into the floor on such a stop.
+    let world = World {
+        bounds_min: Vector3::new(-5.0, -5.0, 0.0),
+        bounds_max: Vector3::new(40.0, 5.0, 6.0),
+        obstacles: vec![],
+    };
+    let start = Vector3::new(0.0, 0.0, 5.0);
+    let goal = Vector3::new(14.0, 0.0, 0.6);
+    let cfg = PlannerConfig {
+        max_velocity_mps: 3.0,
+        max_acceleration_mps2: 3.0,
+        max_vertical_acceleration_mps2: Some(0.5),
+        ..PlannerConfig::default()
+    };
+    let floor = 0.5 + cfg.constraint_margin_m;
+    let mut pl = MpcPlanner::new(cfg, &world, start, goal, 0.5).unwrap();
+    let mut state = squat::dynamics::State::at_rest(start);
+    let (mut lowest, mut fastest_down) = (f64::INFINITY, 0.0f64);
+    for i in 0..120 {
+        let t = i as f64 * 0.1;
+        fly_from(&mut pl, t, t + 0.1, &mut state);
+        fastest_down = fastest_down.min(state.v.z);
+        let stop = pl.emergency_stop_plan(t + 0.1).expect("a stop plan");
+        let end = stop.end_s();
+        assert!(stop.sample(end).v.norm() < 1e-6, "the stop ends at rest");
+        let z = (0..=400)
+            .map(|j| {
+                stop.sample(t + 0.1 + (end - t - 0.1) * j as f64 / 400.0)
+                    .p
+                    .z
+            })
+            .fold(f64::INFINITY, f64::min);
+        lowest = lowest.min(z);
+    }
+    assert!(fastest_down < -0.5, "it descends fast: {fastest_down} m/s");
+    assert!(
+        lowest >= floor - 1e-4,
+        "a stop dips to z = {lowest} (floor {floor})"
+    );
+}
+
+#[test]
+fn forest_seed_68_under_both_disturbances_keeps_the_floor() {
+    // Its emergency stop braked along a descending velocity through the floor bound: the
+    // flight crashed into the floor at 25.17 s. The stop now keeps the bounds.
+    let sc = load(
+        "forest",
+        &[
+            "world.random_forest.seed=68",
+            "sim.model_error=0.1",
+            "sim.wind=[1.0, 0.0, 0.0]",
+            "sim.gust=[0.5, 0.5, 0.2]",
+        ],
+    );
+    let mut sim = Simulation::new(&sc).unwrap();
+    sim.set_recording(false);
+    sim.run_to_end();
+    let s = sim.summary(0.0);
+    assert!(
+        s.reached_goal && !s.collided && s.min_clearance_m > 0.0,
+        "{}",
+        s.human()
+    );
+}
+
+#[test]
 fn forest_on_forced_solver_failures_stays_clear() {
     // Every solve fails from t = 5 s on (iteration limit 1): the plans in hand (each ends at
     // rest inside what was sensed) and the emergency stop bring the vehicle to rest clear.

@@ -30,7 +30,7 @@ use super::formulation::{
     Formulation, LocalProblem, Replan, SolveFailure, Solved, formulation_for,
 };
 use super::guidance::{GuidanceGrid, point_along};
-use super::integrator::qp::{QpProblem, QpSettings};
+use super::integrator::qp::{Cut, QpProblem, QpSettings};
 use super::integrator::{ChainState, Plan};
 use super::tube::Tube;
 use crate::dynamics::{State, VehicleParams};
@@ -512,8 +512,9 @@ impl MpcPlanner {
         }
     }
 
-    /// The plans in hand from `t_s` on, sampled every 20 ms, against the known obstacles:
-    /// the smallest clearance of the vehicle's sphere plus the tube, m.
+    /// The plans in hand from `t_s` on, sampled every 20 ms, against the known obstacles
+    /// and the flight bounds: the smallest clearance of the vehicle's sphere plus the
+    /// tube, m.
     fn clearance_ahead(&self, t_s: f64, plan: Option<&FlownPlan>) -> f64 {
         let r = self.keep_out_m();
         let end = plan.map_or_else(
@@ -525,6 +526,8 @@ impl MpcPlanner {
         for i in 0..=n {
             let t = (t_s + i as f64 * 0.02).min(end);
             let p = plan.unwrap_or_else(|| self.plan_at(t)).sample(t).p;
+            let (lo, hi) = self.bounds;
+            worst = worst.min((p - lo).min()).min((hi - p).min());
             for (o, _) in self
                 .world
                 .obstacles
@@ -561,9 +564,13 @@ impl MpcPlanner {
 
     /// The emergency stop from the reference at `t_s`: a chain-of-integrators plan that
     /// brakes along the current velocity as hard as the v/a/j/s limits allow (its knots are
-    /// pulled to the point a constant maximum deceleration would stop at) and ends at rest.
-    /// No obstacle constraints: it is only flown when the plan in hand is worse. `None` if
-    /// the QP fails.
+    /// pulled to the point a constant maximum deceleration would stop at, kept inside the
+    /// flight bounds) and ends at rest. It keeps the flight bounds the plans keep (shrunk by
+    /// the collision radius, the tube and the margin) at its knots and at
+    /// `subknot_samples` points inside every step: braking along a descending velocity must
+    /// not take the vehicle through the floor. No obstacle constraints: it is only flown
+    /// when the plan in hand is worse. When no stop inside the bounds exists within the
+    /// limits, the unbounded stop; `None` if that QP fails too.
     pub fn emergency_stop_plan(&self, t_s: f64) -> Option<Plan> {
         let x = self.plan_at(t_s).chain_state_at(t_s);
         let n = self.cfg.steps;
@@ -573,9 +580,41 @@ impl MpcPlanner {
             .max_acceleration_mps2
             .min(self.cfg.vertical_acceleration_mps2());
         let speed = x.v.norm();
-        let qp = QpProblem {
+        let (lo, hi) = margined_bounds(
+            self.bounds.0,
+            self.bounds.1,
+            self.cfg.constraint_margin_m,
+            &[x.p],
+        );
+        let along = x.p + x.v * (speed / (2.0 * a));
+        let goal = Vector3::from_fn(|i, _| along[i].clamp(lo[i], hi[i]));
+        let m = self.cfg.subknot_samples;
+        let mut cuts = Vec::with_capacity(6 * n * (m + 1));
+        for k in 0..n {
+            for i in 1..=m + 1 {
+                let tau_s = dt * i as f64 / (m + 1) as f64;
+                for ax in 0..3 {
+                    let e = Vector3::ith(ax, 1.0);
+                    cuts.push(Cut {
+                        step: k,
+                        tau_s,
+                        order: 0,
+                        normal: e,
+                        rhs: lo[ax],
+                    });
+                    cuts.push(Cut {
+                        step: k,
+                        tau_s,
+                        order: 0,
+                        normal: -e,
+                        rhs: -hi[ax],
+                    });
+                }
+            }
+        }
+        let mut qp = QpProblem {
             start: x,
-            goal: x.p + x.v * (speed / (2.0 * a)),
+            goal,
             dt_s: dt,
             steps: n,
             position_weight: 1.0,
@@ -588,7 +627,7 @@ impl MpcPlanner {
                 self.cfg.max_snap_mps4,
             ],
             vertical_acceleration: self.cfg.vertical_acceleration_mps2(),
-            cuts: Vec::new(),
+            cuts,
             ball: None,
             ball_points: Vec::new(),
             bound_mask: None,
@@ -599,8 +638,12 @@ impl MpcPlanner {
             iterative_refinement: true,
             equilibrate: true,
         };
-        let sol = qp.solve(&settings).ok()?;
-        Some(Plan::rollout(t_s, dt, x, sol.snaps))
+        let sol = qp.solve(&settings).or_else(|_| {
+            qp.cuts.clear();
+            qp.goal = along;
+            qp.solve(&settings)
+        });
+        Some(Plan::rollout(t_s, dt, x, sol.ok()?.snaps))
     }
 
     /// The configuration, to change between replans (tests, live tuning): it takes effect at
