@@ -89,10 +89,11 @@ fn main() {
         }
     }
     println!(
-        "warm replans: {} — best-of-{reps} wall time median {:.3} ms, p90 {:.3} ms, max {:.3} ms",
+        "warm replans: {} — best-of-{reps} wall time median {:.3} ms, p90 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
         best_ms.len(),
         q(&best_ms, 0.5),
         q(&best_ms, 0.9),
+        q(&best_ms, 0.99),
         q(&best_ms, 1.0)
     );
     println!(

@@ -105,8 +105,17 @@ pub struct PlannerConfig {
     /// Sub-knot points where the warm start passes closer than this to an inflated
     /// obstacle get a tangent half-space in the first QP, m.
     pub subknot_activation_m: f64,
-    /// Clarabel's gap and feasibility tolerance.
+    /// Clarabel's feasibility tolerance (primal and dual residuals, relative to the QP
+    /// data's norms): how far a plan may break a linearised constraint, so it stays tight
+    /// against the 1–3 cm constraint margins.
     pub solver_tolerance: f64,
+    /// Clarabel's duality-gap tolerance (absolute and relative): how close a plan's cost
+    /// must be to the QP's optimum. The default equals `solver_tolerance`. Looser gaps save
+    /// interior-point iterations (benchmark A: 1e-3 or 1e-4 take the median from 7 to 5 per
+    /// replan, about 15 % of the replan time) but are not the default: with either, one of
+    /// benchmark A's 52 replans fails, and with 1e-3 its cold plan's cost is also 0.03 off
+    /// the reference solvers' 1726.34 (tests/mpc.rs `benchmark_a_cross_checks`).
+    pub solver_gap_tolerance: f64,
     /// Clarabel's iteration limit per QP.
     pub solver_max_iterations: u32,
     /// Clarabel's iterative refinement of the KKT solves (off: faster, and these QPs are
@@ -142,6 +151,8 @@ pub struct PlannerConfig {
     /// `model = "quadrotor"`: clarabel's gap and feasibility tolerance for the SQP's QPs
     /// (each QP only gives a step direction, so it needs less accuracy than formulation 1's).
     pub sqp_solver_tolerance: f64,
+    /// `model = "quadrotor"`: clarabel's duality-gap tolerance for the SQP's QPs.
+    pub sqp_solver_gap_tolerance: f64,
     /// `model = "quadrotor"`: obstacles, bounds and the sensing sphere closer than this to
     /// a point of the SQP's iterate get a linearised constraint there, m (its iterates move
     /// further per iteration than formulation 1's, so it looks further).
@@ -189,6 +200,7 @@ impl Default for PlannerConfig {
             subknot_samples: 6,
             subknot_activation_m: 0.05,
             solver_tolerance: 1e-6,
+            solver_gap_tolerance: 1e-6,
             solver_max_iterations: 100,
             solver_iterative_refinement: false,
             solver_equilibrate: true,
@@ -202,6 +214,7 @@ impl Default for PlannerConfig {
             model_substeps: 1,
             sqp_max_iterations: 2,
             sqp_solver_tolerance: 1e-5,
+            sqp_solver_gap_tolerance: 1e-5,
             sqp_activation_distance_m: 1.5,
             terminal_yaw_rad: None,
             sqp_first_iterations: 12,
@@ -258,6 +271,8 @@ impl PlannerConfig {
         positive("scp_tolerance_m", self.scp_tolerance_m);
         positive("solver_tolerance", self.solver_tolerance);
         positive("sqp_solver_tolerance", self.sqp_solver_tolerance);
+        positive("solver_gap_tolerance", self.solver_gap_tolerance);
+        positive("sqp_solver_gap_tolerance", self.sqp_solver_gap_tolerance);
         positive("guidance_cell_m", self.guidance_cell_m);
         let mut finite = |key: &str, v: f64, allow_inf: bool| {
             if v.is_nan() || (!allow_inf && v.is_infinite()) {

@@ -595,6 +595,7 @@ impl MpcPlanner {
         };
         let settings = QpSettings {
             tolerance: 1e-6,
+            gap_tolerance: 1e-6,
             max_iterations: 200,
             iterative_refinement: true,
             equilibrate: true,

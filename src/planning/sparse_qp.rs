@@ -20,8 +20,13 @@ use clarabel::solver::{
 /// Solver settings of a QP.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct QpSettings {
-    /// Gap / feasibility tolerance (absolute and relative gap, feasibility).
+    /// Feasibility tolerance (clarabel's `tol_feas`: primal and dual residuals relative
+    /// to the data's norms). This one decides how far a solution may break a constraint.
     pub tolerance: f64,
+    /// Duality-gap tolerance (clarabel's `tol_gap_abs` and `tol_gap_rel`): how close the
+    /// cost must be to the optimum. A plan needs far less accuracy here than in
+    /// feasibility; a loose gap saves interior-point iterations.
+    pub gap_tolerance: f64,
     /// Iteration limit.
     pub max_iterations: u32,
     /// Iterative refinement of every KKT solve (clarabel's default; costs about 40 % of
@@ -33,13 +38,12 @@ pub struct QpSettings {
 
 impl QpSettings {
     fn clarabel(&self) -> Result<DefaultSettings<f64>, QpError> {
-        let tol = self.tolerance;
         DefaultSettingsBuilder::default()
             .verbose(false)
             .max_iter(self.max_iterations)
-            .tol_gap_abs(tol)
-            .tol_gap_rel(tol)
-            .tol_feas(tol)
+            .tol_gap_abs(self.gap_tolerance)
+            .tol_gap_rel(self.gap_tolerance)
+            .tol_feas(self.tolerance)
             .iterative_refinement_enable(self.iterative_refinement)
             .equilibrate_enable(self.equilibrate)
             // No presolve and no dropped zeros: the data stay updatable in place (neither
@@ -442,6 +446,7 @@ mod tests {
     fn settings() -> QpSettings {
         QpSettings {
             tolerance: 1e-9,
+            gap_tolerance: 1e-9,
             max_iterations: 50,
             iterative_refinement: false,
             equilibrate: false,

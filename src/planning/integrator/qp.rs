@@ -458,6 +458,7 @@ mod tests {
     fn settings() -> QpSettings {
         QpSettings {
             tolerance: 1e-8,
+            gap_tolerance: 1e-8,
             max_iterations: 100,
             iterative_refinement: true,
             equilibrate: true,

@@ -134,6 +134,7 @@ pub fn solve_scp_in(
     }
     let settings = QpSettings {
         tolerance: cfg.solver_tolerance,
+        gap_tolerance: cfg.solver_gap_tolerance,
         max_iterations: cfg.solver_max_iterations,
         iterative_refinement: cfg.solver_iterative_refinement,
         equilibrate: cfg.solver_equilibrate,

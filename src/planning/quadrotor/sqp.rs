@@ -107,8 +107,10 @@ pub struct SqpConfig {
     /// Terminal yaw (rad, shortest-arc-plus-yaw convention); `None` leaves it free. Its
     /// tolerance is `terminal_tilt_tol`.
     pub terminal_yaw_rad: Option<f64>,
-    /// Clarabel's gap and feasibility tolerance.
+    /// Clarabel's feasibility tolerance.
     pub solver_tolerance: f64,
+    /// Clarabel's duality-gap tolerance.
+    pub solver_gap_tolerance: f64,
     /// Clarabel's iteration limit.
     pub solver_max_iterations: u32,
     /// Clarabel's iterative refinement of the KKT solves.
@@ -141,6 +143,7 @@ impl SqpConfig {
             },
             check_samples: cfg.subknot_samples.div_ceil(substeps).max(1),
             solver_tolerance: cfg.sqp_solver_tolerance,
+            solver_gap_tolerance: cfg.sqp_solver_gap_tolerance,
             solver_max_iterations: cfg.solver_max_iterations,
             iterative_refinement: cfg.solver_iterative_refinement,
             terminal_yaw_rad: cfg.terminal_yaw_rad,
@@ -154,6 +157,7 @@ impl SqpConfig {
     pub fn qp_settings(&self) -> QpSettings {
         QpSettings {
             tolerance: self.solver_tolerance,
+            gap_tolerance: self.solver_gap_tolerance,
             max_iterations: self.solver_max_iterations,
             iterative_refinement: self.iterative_refinement,
             equilibrate: true,
@@ -188,6 +192,7 @@ impl Default for SqpConfig {
             terminal_rate_tol: 0.05,
             terminal_yaw_rad: None,
             solver_tolerance: 1e-7,
+            solver_gap_tolerance: 1e-7,
             solver_max_iterations: 100,
             iterative_refinement: false,
         }
