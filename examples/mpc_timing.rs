@@ -80,6 +80,11 @@ fn main() {
         pl.progress(),
         pl.stats().unwrap().replans
     );
+    println!(
+        "failed replans {} ({:?})",
+        pl.stats().unwrap().failed_solves,
+        pl.failure_counts()
+    );
     if std::env::var_os("MPC_TIMING_VERBOSE").is_some() {
         for (i, ((ms, q), it)) in best_ms.iter().zip(&qps).zip(&iters).enumerate() {
             println!(

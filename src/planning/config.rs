@@ -112,9 +112,12 @@ pub struct PlannerConfig {
     /// Clarabel's duality-gap tolerance (absolute and relative): how close a plan's cost
     /// must be to the QP's optimum. The default equals `solver_tolerance`. Looser gaps save
     /// interior-point iterations (benchmark A: 1e-3 or 1e-4 take the median from 7 to 5 per
-    /// replan, about 15 % of the replan time) but are not the default: with either, one of
-    /// benchmark A's 52 replans fails, and with 1e-3 its cold plan's cost is also 0.03 off
-    /// the reference solvers' 1726.34 (tests/mpc.rs `benchmark_a_cross_checks`).
+    /// replan, about 15 % of the replan time; forest seeds 0–19: same success, no
+    /// collision) but are not the default: on benchmark A without margin (the planner-only
+    /// cross-check in tests/mpc.rs) one of the 52 replans then finds no plan that passes the
+    /// continuous check within `scp_max_iterations`, and with 1e-3 the cold plan's cost is
+    /// 0.03 off the reference solvers' 1726.34. For formulation 2 see
+    /// `sqp_solver_gap_tolerance`.
     pub solver_gap_tolerance: f64,
     /// Clarabel's iteration limit per QP.
     pub solver_max_iterations: u32,
@@ -151,7 +154,9 @@ pub struct PlannerConfig {
     /// `model = "quadrotor"`: clarabel's gap and feasibility tolerance for the SQP's QPs
     /// (each QP only gives a step direction, so it needs less accuracy than formulation 1's).
     pub sqp_solver_tolerance: f64,
-    /// `model = "quadrotor"`: clarabel's duality-gap tolerance for the SQP's QPs.
+    /// `model = "quadrotor"`: clarabel's duality-gap tolerance for the SQP's QPs. Loosening
+    /// it is not safe (forest seeds 0–19: 1e-4 gives 3 failed replans, 1e-3 three
+    /// collisions); the default equals `sqp_solver_tolerance`.
     pub sqp_solver_gap_tolerance: f64,
     /// `model = "quadrotor"`: obstacles, bounds and the sensing sphere closer than this to
     /// a point of the SQP's iterate get a linearised constraint there, m (its iterates move
