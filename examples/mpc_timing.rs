@@ -80,6 +80,11 @@ fn main() {
         pl.progress(),
         pl.stats().unwrap().replans
     );
+    println!(
+        "failed replans {} ({:?})",
+        pl.stats().unwrap().failed_solves,
+        pl.failure_counts()
+    );
     if std::env::var_os("MPC_TIMING_VERBOSE").is_some() {
         for (i, ((ms, q), it)) in best_ms.iter().zip(&qps).zip(&iters).enumerate() {
             println!(
@@ -89,10 +94,11 @@ fn main() {
         }
     }
     println!(
-        "warm replans: {} — best-of-{reps} wall time median {:.3} ms, p90 {:.3} ms, max {:.3} ms",
+        "warm replans: {} — best-of-{reps} wall time median {:.3} ms, p90 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
         best_ms.len(),
         q(&best_ms, 0.5),
         q(&best_ms, 0.9),
+        q(&best_ms, 0.99),
         q(&best_ms, 1.0)
     );
     println!(
