@@ -1025,6 +1025,66 @@ fn a_storyboard_plays_its_acts_with_captions() {
 }
 
 #[test]
+fn a_storyboard_act_holds_its_last_picture_for_its_hold_before_the_next_act() {
+    let text = r#"
+title = "hold"
+scenario = "warehouse"
+
+[[act]]
+duration = 1.0
+hold = 0.6
+
+[[act]]
+duration = 1.0
+set = ["controller.kd=8"]
+"#;
+    let sb = squat::flight::storyboard::Storyboard::from_toml(text, "hold.toml", None).unwrap();
+    let mut h = Harness::new();
+    h.state.play_storyboard(sb).unwrap();
+    let tol = h.state.sim.period() + 1e-9;
+    let act = |h: &Harness| h.state.story.as_ref().map(|s| s.1);
+    // Fly act 1 to its end (1 s of real time at rate 1).
+    let mut real = 0.0;
+    while !h.state.story_holding() && real < 3.0 {
+        h.state.advance(0.1);
+        real += 0.1;
+    }
+    assert!(h.state.story_holding(), "act 1 reached its end");
+    let t_end = h.state.sim.time();
+    assert!((t_end - 1.0).abs() <= tol, "{t_end}");
+    assert_eq!(act(&h), Some(0));
+    // Holding: the picture stays (no sim time passes), still act 1.
+    for _ in 0..4 {
+        h.state.advance(0.1);
+        h.frame(vec![]);
+    }
+    assert_eq!(act(&h), Some(0), "0.5 s into a 0.6 s hold");
+    assert_eq!(h.state.sim.time(), t_end, "the flight holds");
+    // Paused by the user: the hold does not run out.
+    h.state.toggle_play();
+    for _ in 0..10 {
+        h.state.advance(0.1);
+    }
+    assert_eq!(act(&h), Some(0), "a paused hold waits");
+    h.state.toggle_play();
+    // The rest of the hold, then act 2 flies from its start.
+    for _ in 0..3 {
+        h.state.advance(0.1);
+    }
+    assert_eq!(act(&h), Some(1), "act 2 after the hold");
+    assert_eq!(h.state.sim.controller().gains.kd, 8.0);
+    assert!(h.state.sim.time() < 0.5, "{}", h.state.sim.time());
+    // The last act never holds: its flight flies on past its duration.
+    let mut real = 0.0;
+    while h.state.sim.time() < 1.3 && real < 5.0 {
+        h.state.advance(0.1);
+        real += 0.1;
+    }
+    assert!(!h.state.story_holding());
+    assert!(h.state.sim.time() >= 1.3 - 1e-9, "{}", h.state.sim.time());
+}
+
+#[test]
 fn a_storyboard_paces_the_flight_and_moves_the_camera_until_the_user_takes_it_over() {
     use squat::flight::CameraMode;
     let text = r#"

@@ -234,6 +234,8 @@ pub struct AppState {
     /// A storyboard being played, and the act flying.
     pub story: Option<(crate::flight::storyboard::Storyboard, usize)>,
     story_events_shown: usize,
+    /// Playback seconds the current act has held its last picture (its `hold`), s.
+    story_hold_s: f64,
     /// Playback of the act flying (its pauses, slow motion and camera), as in
     /// `squat render STORYBOARD`; `None` outside a storyboard or once its flight restarts.
     pub director: Option<crate::flight::storyboard::Director>,
@@ -394,6 +396,7 @@ impl AppState {
             runs_made: 0,
             story: None,
             story_events_shown: 0,
+            story_hold_s: 0.0,
             director: None,
             story_camera: false,
             playing: true,
@@ -444,7 +447,15 @@ impl AppState {
     pub fn advance(&mut self, real_dt_s: f64) -> usize {
         self.apply_live();
         self.advance_replay(real_dt_s);
-        self.story_step();
+        self.story_step(real_dt_s);
+        if self.story_holding() {
+            // The act's last picture stays for its `hold`, as in `squat render`.
+            if self.paced && self.sent_play != Some((false, self.time_scale)) {
+                self.sim.send(Command::Play(false));
+                self.sent_play = Some((false, self.time_scale));
+            }
+            return self.sim.sync();
+        }
         if self.director.as_ref().is_some_and(|d| d.at_end()) {
             // Past the act's end (the last act): the flight flies on as any other.
             self.director = None;
@@ -788,6 +799,7 @@ impl AppState {
             story.1 = i;
         }
         self.story_events_shown = 0;
+        self.story_hold_s = 0.0;
         self.say(format!("storyboard: {label}"), false);
         Ok(())
     }
@@ -807,13 +819,26 @@ impl AppState {
             .collect()
     }
 
-    /// Start the next act when the current one has flown its duration; show the values
-    /// the act's own events have set in the panel.
-    fn story_step(&mut self) {
+    /// Whether the storyboard act playing has flown its duration (or its flight ended)
+    /// and another act follows: its last picture then holds for the act's `hold` before
+    /// the next act starts. The last act never holds: its flight flies on.
+    pub fn story_holding(&self) -> bool {
+        let Some((sb, i)) = &self.story else {
+            return false;
+        };
+        *i + 1 < sb.acts.len()
+            && (self.sim.time() >= sb.acts[*i].duration_s - 1e-9 || self.sim.is_finished())
+    }
+
+    /// Start the next act when the current one has flown its duration and held its last
+    /// picture for its `hold` (playback seconds: real seconds × the time scale while
+    /// playing, as the act's pauses count); show the values the act's own events have set
+    /// in the panel.
+    fn story_step(&mut self, real_dt_s: f64) {
         let Some((sb, i)) = &self.story else {
             return;
         };
-        let (i, n) = (*i, sb.acts.len());
+        let i = *i;
         let act = &sb.acts[i].flight;
         let now = self.sim.history().steps();
         let passed = act
@@ -830,9 +855,14 @@ impl AppState {
             self.applied = Applied::of(&self.edited);
             self.field_text.clear();
         }
-        let d = sb.acts[i].duration_s;
-        if i + 1 < n
-            && (self.sim.time() >= d - 1e-9 || self.sim.is_finished())
+        let hold = sb.acts[i].hold_s;
+        if !self.story_holding() {
+            return;
+        }
+        if self.playing && real_dt_s.is_finite() {
+            self.story_hold_s += real_dt_s.clamp(0.0, MAX_FRAME_DT_S) * self.time_scale;
+        }
+        if self.story_hold_s >= hold - 1e-9
             && let Err(e) = self.start_act(i + 1)
         {
             self.say(e, true);
