@@ -280,6 +280,54 @@ impl FlightRun {
         self.history.clone_header()
     }
 
+    /// A copy of this run at its current step (a snapshot): flown on, it records what
+    /// this run would. `None` when the simulation cannot be copied
+    /// ([`Simulation::try_clone`]).
+    pub fn try_clone(&self) -> Option<FlightRun> {
+        Some(FlightRun {
+            sim: self.sim.try_clone()?,
+            flight: self.flight.clone(),
+            live: self.live.clone(),
+            next_event: self.next_event,
+            history: self.history.clone(),
+            last_revision: self.last_revision,
+            last_plan: self.last_plan.clone(),
+        })
+    }
+
+    /// A run of `flight` that starts from this run's state at its current step instead of
+    /// from t = 0: "fly from here" without re-simulating what was flown. Valid, and then
+    /// bit-identical to `FlightRun::new(flight)` flown to this step and on, when `flight`
+    /// has this run's scenario and exactly this run's events before the current step (as
+    /// [`Flight::fly_from`] at this or a later step makes) and no event of the current
+    /// step has been applied yet (a run just after [`FlightRun::step`]); `None` otherwise,
+    /// or when the simulation cannot be copied. The new run's history holds only its
+    /// header (the steps so far are this run's).
+    pub fn resume_with(&self, flight: Flight) -> Option<FlightRun> {
+        let now = self.sim.steps();
+        let before = |f: &Flight| f.events.partition_point(|e| e.step < now);
+        let n = before(&self.flight);
+        if flight.scenario != self.flight.scenario
+            || self.next_event != n
+            || before(&flight) != n
+            || flight.events[..n] != self.flight.events[..n]
+            || flight.validate().is_err()
+        {
+            return None;
+        }
+        let mut history = self.history.clone_header();
+        history.events.clone_from(&flight.events);
+        Some(FlightRun {
+            sim: self.sim.try_clone()?,
+            flight,
+            live: self.live.clone(),
+            next_event: n,
+            history,
+            last_revision: self.last_revision,
+            last_plan: self.last_plan.clone(),
+        })
+    }
+
     /// Fly until `t_s` (as [`Simulation::run_until`]) or the end of the flight.
     pub fn run_until(&mut self, t_s: f64) {
         while !self.sim.is_finished() && self.sim.time() < t_s - 1e-9 {

@@ -20,6 +20,9 @@ pub struct LiveFlight {
     summary: Summary,
     sent: u64,
     error: Option<String>,
+    /// The step this flight was resumed from (a snapshot of an earlier flight); 0 when it
+    /// flew from the start.
+    resumed_from: u64,
 }
 
 impl LiveFlight {
@@ -48,9 +51,77 @@ impl LiveFlight {
             summary,
             sent: 0,
             error: None,
+            resumed_from: 0,
         };
         me.sync();
         Ok(me)
+    }
+
+    /// "Fly from here": a new flight — this one's events before `step`, then `changes` at
+    /// `step` ([`Flight::fly_from`]) — started from the latest snapshot at or before
+    /// `step` instead of from t = 0, so only the remainder is re-simulated (the steps
+    /// before the snapshot are this flight's, copied). Holding at the snapshot's step;
+    /// bit-identical to the new flight flown from the start. Without a fitting snapshot it
+    /// flies from the start.
+    pub fn fly_from(
+        &mut self,
+        step: u64,
+        changes: impl IntoIterator<Item = crate::flight::Action>,
+    ) -> Result<Self, ScenarioError> {
+        self.sync();
+        let flight = self.flight().fly_from(step, changes);
+        let resumed = {
+            let snaps = self.worker.snapshots();
+            snaps
+                .resume(step.min(self.local.steps()), &flight)
+                .map(|run| {
+                    let n = run.step_index();
+                    (run, snaps.inherit(n, &flight))
+                })
+        };
+        let Some((run, snaps)) = resumed else {
+            return Self::from_flight(flight);
+        };
+        let n = run.step_index();
+        let mut local = self.local.clone_header();
+        local
+            .samples
+            .extend_from_slice(&self.local.samples[..n as usize]);
+        local.plans.extend(
+            self.local
+                .plans
+                .iter()
+                .filter(|p| p.from_step <= n)
+                .cloned(),
+        );
+        local.events.clone_from(&flight.events);
+        let worker = SimWorker::spawn_run(run, snaps)?;
+        let (controller, stats, summary) = {
+            let s = worker.read();
+            (s.controller.clone(), s.stats.clone(), s.summary.clone())
+        };
+        let mut me = Self {
+            worker,
+            local,
+            controller,
+            stats,
+            summary,
+            sent: 0,
+            error: None,
+            resumed_from: n,
+        };
+        me.sync();
+        Ok(me)
+    }
+
+    /// The step this flight was resumed from by [`Self::fly_from`] (0: from the start).
+    pub fn resumed_from(&self) -> u64 {
+        self.resumed_from
+    }
+
+    /// Steps of the snapshots the worker keeps now, ascending.
+    pub fn snapshot_steps(&self) -> Vec<u64> {
+        self.worker.snapshots().steps()
     }
 
     /// Send a command to the worker.
@@ -224,5 +295,107 @@ impl LiveFlight {
             scenario: self.local.scenario.clone(),
             events: self.local.events.clone(),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::flight::{Action, FlightRun};
+
+    /// Fly `live` to `t` (unpaced) and wait for it.
+    fn fly_to(live: &mut LiveFlight, t: f64) {
+        live.send(Command::RunUntil(t));
+        assert!(
+            live.wait_idle(Duration::from_secs(300)),
+            "never reached {t}"
+        );
+    }
+
+    /// Fly a scenario with a change at 1.3 s to 2.7 s, fly from 2.45 s with another
+    /// change, and compare with the same flight flown from t = 0.
+    fn check(name: &str, sets: &[&str]) {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let scenario = Scenario::builtin(name, &sets).unwrap();
+        let mut live = LiveFlight::new(&scenario).unwrap();
+        fly_to(&mut live, 1.3);
+        live.send(Command::Event(Action::Set(vec!["controller.kd=8".into()])));
+        fly_to(&mut live, 2.7);
+        let period = live.period();
+        assert_eq!(
+            live.snapshot_steps(),
+            vec![(1.0 / period).round() as u64, (2.0 / period).round() as u64],
+            "{name}: a snapshot every second"
+        );
+        let step = live.history().step_at(2.45);
+        let change = vec![Action::Set(vec!["controller.kp=30".into()])];
+        let mut resumed = live.fly_from(step, change.clone()).unwrap();
+        assert_eq!(
+            resumed.resumed_from(),
+            (2.0 / period).round() as u64,
+            "{name}: resumed from the snapshot at 2 s"
+        );
+        assert_eq!(
+            resumed.telemetry()[..],
+            live.telemetry()[..resumed.telemetry().len()]
+        );
+        fly_to(&mut resumed, 3.5);
+        // The same flight from t = 0.
+        let flight = live.flight().fly_from(step, change);
+        assert_eq!(resumed.flight(), flight);
+        let mut fresh = FlightRun::new(flight).unwrap();
+        fresh.run_until(3.5);
+        let h = fresh.history();
+        assert_eq!(resumed.telemetry().len(), h.samples.len());
+        assert!(
+            resumed.telemetry() == &h.samples[..],
+            "{name}: the flight from the snapshot differs from the one flown from 0"
+        );
+        assert_eq!(resumed.controller().gains.kp, 30.0);
+        assert_eq!(resumed.controller().gains.kd, 8.0);
+        let plans = |x: &History| {
+            x.plans
+                .iter()
+                .map(|p| (p.from_step, p.preview.to_preview().knots.clone()))
+                .collect::<Vec<_>>()
+        };
+        assert_eq!(plans(resumed.history()), plans(h), "{name}: the plans");
+        assert_eq!(resumed.state(), &h.final_state);
+        // A flight flown from a snapshot keeps the earlier snapshots.
+        assert_eq!(
+            resumed.snapshot_steps()[..2],
+            [(1.0 / period).round() as u64, (2.0 / period).round() as u64]
+        );
+    }
+
+    #[test]
+    fn fly_from_here_from_a_snapshot_equals_the_flight_flown_from_the_start() {
+        check("warehouse", &["sim.duration=4"]);
+    }
+
+    #[test]
+    fn fly_from_here_from_a_snapshot_equals_the_flight_flown_from_the_start_with_a_planner() {
+        check("forest", &["sim.duration=4"]);
+    }
+
+    #[test]
+    fn snapshots_stay_bounded_and_span_the_flight() {
+        let scenario = Scenario::builtin("warehouse", &[]).unwrap();
+        let mut run = FlightRun::new(Flight::new(scenario)).unwrap();
+        let mut snaps = crate::gui::worker::Snapshots::new(10);
+        for _ in 0..2_000 {
+            run.step();
+            snaps.offer(&run);
+        }
+        let steps = snaps.steps();
+        assert!(steps.len() <= crate::gui::worker::MAX_SNAPSHOTS);
+        assert!(
+            steps.len() > crate::gui::worker::MAX_SNAPSHOTS / 2,
+            "{steps:?}"
+        );
+        let every = snaps.interval();
+        assert_eq!(every, 80, "10 steps doubled three times");
+        let want: Vec<u64> = (1..=2_000 / every).map(|k| k * every).collect();
+        assert_eq!(steps, want);
     }
 }

@@ -584,6 +584,12 @@ impl AppState {
     /// the run history.
     fn restart_flight(&mut self, flight: crate::flight::Flight) -> Result<(), String> {
         let sim = LiveFlight::from_flight(flight).map_err(|e| e.to_string())?;
+        self.restart_with(sim);
+        Ok(())
+    }
+
+    /// Make `sim` the flight; the current one goes into the run history.
+    fn restart_with(&mut self, sim: LiveFlight) {
         self.keep_run();
         self.sim = sim;
         self.director = None;
@@ -593,7 +599,6 @@ impl AppState {
         self.target_s = 0.0;
         self.sent_play = None;
         self.accumulator_s = 0.0;
-        Ok(())
     }
 
     /// Put the current run into the run history (if it flew at all).
@@ -730,7 +735,8 @@ impl AppState {
     }
 
     /// "Fly from here": restart from the scrubbed instant with the values now in the
-    /// panel (the flight is re-simulated exactly up to there); the old flight stays in the
+    /// panel (from the latest snapshot at or before it, re-simulated exactly up to there,
+    /// bit for bit as from t = 0); the old flight stays in the
     /// run history.
     pub fn fly_from_here(&mut self) {
         let Some(step) = self.scrub else {
@@ -745,10 +751,11 @@ impl AppState {
         } else {
             vec![Action::Set(lines)]
         };
-        let flight = old.fly_from(step, changes);
+        // From the latest snapshot at or before the step: only the rest is re-simulated.
         let t = step as f64 * self.sim.period();
-        match self.restart_flight(flight) {
-            Ok(()) => {
+        match self.sim.fly_from(step, changes) {
+            Ok(sim) => {
+                self.restart_with(sim);
                 self.flight_generation += 1;
                 self.applied = Applied::of(&self.edited);
                 self.sim.send(Command::RunUntil(t));

@@ -7,10 +7,14 @@
 //! at the start of the next controller step and are recorded in the flight, so the flight
 //! stays a pure function of its scenario and events. Dropping the worker (window closed,
 //! scenario changed) stops the thread and joins it.
+//!
+//! The worker also keeps [`Snapshots`] of the flight (a copy of the whole run every so
+//! many steps, at most [`MAX_SNAPSHOTS`]), so "fly from here" restarts from the nearest
+//! one at or before the time asked and re-simulates only the remainder.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{Receiver, RecvTimeoutError, Sender, channel};
-use std::sync::{Arc, RwLock, RwLockReadGuard};
+use std::sync::{Arc, Mutex, RwLock, RwLockReadGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
@@ -22,6 +26,94 @@ use crate::sim::Summary;
 const BATCH: Duration = Duration::from_millis(4);
 /// The paced flight never lags real time by more than this; beyond, it drops the lag.
 const MAX_LAG_S: f64 = 0.1;
+
+/// Most snapshots a flight keeps. When one more is due, every other one is dropped and
+/// the interval doubles, so the snapshots always span the whole flight and "fly from here"
+/// re-simulates at most one interval: 1 s of sim time for flights up to 32 s, 2 s up to
+/// 64 s, and so on. Each snapshot is a copy of the simulation (measured as the growth of
+/// the resident set per copy at t = 5 s): about 10 kB for the warehouse (no planner),
+/// 0.12 MB for the forest with the quadrotor model and 0.53 MB with the point-mass model
+/// (its MPC planner's matrices), so a flight's snapshots stay under about 17 MB.
+pub const MAX_SNAPSHOTS: usize = 32;
+
+/// Sim time between snapshots at the start of a flight, s.
+pub const SNAPSHOT_INTERVAL_S: f64 = 1.0;
+
+/// Copies of a run at steps spaced [`Snapshots::interval`] apart (the step-0 state is the
+/// flight's own start and is not kept).
+pub struct Snapshots {
+    interval: u64,
+    runs: Vec<FlightRun>,
+}
+
+impl Snapshots {
+    /// No snapshots yet; one every `interval_steps` (at least 1) steps.
+    pub fn new(interval_steps: u64) -> Self {
+        Self {
+            interval: interval_steps.max(1),
+            runs: Vec::new(),
+        }
+    }
+
+    /// Steps between snapshots now.
+    pub fn interval(&self) -> u64 {
+        self.interval
+    }
+
+    /// Steps of the snapshots kept, ascending.
+    pub fn steps(&self) -> Vec<u64> {
+        self.runs.iter().map(FlightRun::step_index).collect()
+    }
+
+    /// Keep a copy of `run` if its step is due (a multiple of the interval, after every
+    /// kept one), thinning the snapshots to stay within [`MAX_SNAPSHOTS`]. Call right
+    /// after a step, before any change of the step is applied.
+    pub fn offer(&mut self, run: &FlightRun) {
+        let step = run.step_index();
+        if step == 0
+            || !step.is_multiple_of(self.interval)
+            || self.runs.last().is_some_and(|r| r.step_index() >= step)
+        {
+            return;
+        }
+        if self.runs.len() >= MAX_SNAPSHOTS {
+            self.interval = self.interval.saturating_mul(2);
+            let every = self.interval;
+            self.runs.retain(|r| r.step_index().is_multiple_of(every));
+            if !step.is_multiple_of(every) {
+                return;
+            }
+        }
+        if let Some(copy) = run.try_clone() {
+            self.runs.push(copy);
+        }
+    }
+
+    /// The latest snapshot at or before `step`, resumed as a run of `flight` (see
+    /// [`FlightRun::resume_with`]); `None` when there is none or it does not fit `flight`.
+    pub fn resume(&self, step: u64, flight: &Flight) -> Option<FlightRun> {
+        let i = self.runs.partition_point(|r| r.step_index() <= step);
+        self.runs[..i]
+            .iter()
+            .rev()
+            .find_map(|r| r.resume_with(flight.clone()))
+    }
+
+    /// The snapshots at or before `step` that are valid for `flight` too, re-targeted to
+    /// it (a flight flown from a snapshot inherits the earlier ones).
+    pub fn inherit(&self, step: u64, flight: &Flight) -> Self {
+        let runs = self
+            .runs
+            .iter()
+            .filter(|r| r.step_index() <= step)
+            .filter_map(|r| r.resume_with(flight.clone()))
+            .collect();
+        Self {
+            interval: self.interval,
+            runs,
+        }
+    }
+}
 
 /// What the UI asks of the worker.
 #[derive(Clone, Debug, PartialEq)]
@@ -65,6 +157,7 @@ pub struct SimWorker {
     shared: Arc<RwLock<Shared>>,
     alive: Arc<AtomicBool>,
     stop: Arc<AtomicBool>,
+    snapshots: Arc<Mutex<Snapshots>>,
     handle: Option<JoinHandle<Flight>>,
 }
 
@@ -72,6 +165,13 @@ impl SimWorker {
     /// Build the flight and start its thread (holding until told to play).
     pub fn spawn(flight: Flight) -> Result<Self, ScenarioError> {
         let run = FlightRun::new(flight)?;
+        let every = (SNAPSHOT_INTERVAL_S / run.sim().period()).round().max(1.0) as u64;
+        Self::spawn_run(run, Snapshots::new(every))
+    }
+
+    /// Start the thread on a run already built (possibly flown some way, e.g. resumed from
+    /// a snapshot), with the snapshots it starts with.
+    pub fn spawn_run(run: FlightRun, snapshots: Snapshots) -> Result<Self, ScenarioError> {
         let shared = Arc::new(RwLock::new(Shared {
             history: run.empty_history(),
             summary: run.summary(0.0),
@@ -85,12 +185,14 @@ impl SimWorker {
         let (tx, rx) = channel();
         let alive = Arc::new(AtomicBool::new(true));
         let stop = Arc::new(AtomicBool::new(false));
+        let snapshots = Arc::new(Mutex::new(snapshots));
         let handle = {
             let (shared, alive, stop) = (shared.clone(), alive.clone(), stop.clone());
+            let snaps = snapshots.clone();
             std::thread::Builder::new()
                 .name("squat-sim".into())
                 .spawn(move || {
-                    let flight = worker_loop(run, &rx, &shared, &stop);
+                    let flight = worker_loop(run, &rx, &shared, &stop, &snaps);
                     alive.store(false, Ordering::SeqCst);
                     flight
                 })
@@ -103,8 +205,14 @@ impl SimWorker {
             shared,
             alive,
             stop,
+            snapshots,
             handle: Some(handle),
         })
+    }
+
+    /// The flight's snapshots (the worker adds to them as it flies).
+    pub fn snapshots(&self) -> std::sync::MutexGuard<'_, Snapshots> {
+        self.snapshots.lock().unwrap_or_else(|e| e.into_inner())
     }
 
     /// Send a command (ignored once the thread has ended).
@@ -157,7 +265,17 @@ fn worker_loop(
     rx: &Receiver<Command>,
     shared: &RwLock<Shared>,
     stop: &AtomicBool,
+    snapshots: &Mutex<Snapshots>,
 ) -> Flight {
+    // One controller step, then a snapshot when one is due.
+    let step = |run: &mut FlightRun| {
+        run.step();
+        let due = run.step_index();
+        let mut s = snapshots.lock().unwrap_or_else(|e| e.into_inner());
+        if due.is_multiple_of(s.interval()) {
+            s.offer(run);
+        }
+    };
     let mut mode = Mode::Hold;
     let mut speed = 1.0;
     let mut playing = false;
@@ -215,7 +333,7 @@ fn worker_loop(
                 Command::Step => {
                     playing = false;
                     mode = Mode::Hold;
-                    run.step();
+                    step(&mut run);
                 }
             }
         }
@@ -226,7 +344,7 @@ fn worker_loop(
             Mode::Until(t) => {
                 let t = *t;
                 while !run.is_finished() && run.time() < t - 1e-9 && start.elapsed() < BATCH {
-                    run.step();
+                    step(&mut run);
                 }
                 if run.is_finished() || run.time() >= t - 1e-9 {
                     mode = Mode::Hold;
@@ -241,7 +359,7 @@ fn worker_loop(
                     target = run.time() + run.sim().period();
                 }
                 while !run.is_finished() && run.time() < target - 1e-9 && start.elapsed() < BATCH {
-                    run.step();
+                    step(&mut run);
                 }
             }
         }

@@ -795,6 +795,9 @@ impl ReferenceSource for MpcPlanner {
     fn stopped(&self) -> bool {
         matches!(self.progress, Progress::Stopped(_))
     }
+    fn clone_source(&self) -> Option<Box<dyn ReferenceSource>> {
+        Some(Box::new(self.clone()))
+    }
 }
 
 /// A flight with perfect tracking: the vehicle is wherever the reference is.

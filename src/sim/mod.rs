@@ -142,9 +142,39 @@ impl Simulation {
                 }
                 Box::new(planner)
             }
-            None => Box::new(FixedTrajectory(scenario.trajectory()?)),
+            None => Box::new(FixedTrajectory(scenario.trajectory()?.into())),
         };
         Ok(Self::with_source(scenario, world, nominal, source))
+    }
+
+    /// A copy of this flight at its current step, which flies on bit for bit as this one
+    /// would (a snapshot, for "fly from here"); `None` when its reference source cannot be
+    /// copied (see [`ReferenceSource::clone_source`]).
+    pub fn try_clone(&self) -> Option<Self> {
+        Some(Self {
+            scenario: self.scenario.clone(),
+            world: self.world.clone(),
+            nominal: self.nominal.clone(),
+            plant: self.plant.clone(),
+            wind: self.wind.clone(),
+            controller: self.controller.clone(),
+            source: self.source.clone_source()?,
+            open_ended: self.open_ended,
+            state: self.state,
+            step_index: self.step_index,
+            period_s: self.period_s,
+            substeps: self.substeps,
+            duration_s: self.duration_s,
+            telemetry: self.telemetry.clone(),
+            recording: self.recording,
+            last: self.last,
+            stop: self.stop,
+            agg: self.agg.clone(),
+            model_error: self.model_error,
+            summary_only: self.summary_only,
+            clearance_anchor_m: self.clearance_anchor_m,
+            flown_since_anchor_m: self.flown_since_anchor_m,
+        })
     }
 
     /// Build a flight with an explicit reference source (a planner, or a test trajectory).

@@ -71,10 +71,16 @@ pub trait ReferenceSource: Send {
     fn stopped(&self) -> bool {
         false
     }
+    /// A copy in the same state, which gives the same references from here on (for
+    /// snapshots of a flight); `None` when this source cannot be copied.
+    fn clone_source(&self) -> Option<Box<dyn ReferenceSource>> {
+        None
+    }
 }
 
-/// A fixed trajectory as a reference source.
-pub struct FixedTrajectory(pub Box<dyn Trajectory>);
+/// A fixed trajectory as a reference source (shared: a trajectory is immutable).
+#[derive(Clone)]
+pub struct FixedTrajectory(pub std::sync::Arc<dyn Trajectory>);
 
 impl ReferenceSource for FixedTrajectory {
     fn reference(&mut self, t_s: f64, _state: &State) -> FlatOutput {
@@ -82,5 +88,8 @@ impl ReferenceSource for FixedTrajectory {
     }
     fn duration(&self) -> Option<f64> {
         Some(self.0.duration())
+    }
+    fn clone_source(&self) -> Option<Box<dyn ReferenceSource>> {
+        Some(Box::new(self.clone()))
     }
 }
