@@ -1025,6 +1025,32 @@ fn a_storyboard_plays_its_acts_with_captions() {
 }
 
 #[test]
+fn frames_are_drawn_only_while_something_can_change() {
+    let mut h = Harness::new();
+    settle_to(&mut h, 0.5);
+    assert!(h.state.playing);
+    assert!(h.state.needs_repaint(), "a flying flight");
+    // Paused, with everything the worker flew shown: nothing changes without input.
+    h.frame(vec![press(Key::Space)]);
+    assert!(!h.state.playing);
+    h.state.settle(std::time::Duration::from_secs(30));
+    h.state.advance(0.1);
+    assert!(!h.state.needs_repaint(), "a paused flight draws no frames");
+    // Work asked of the worker keeps frames coming until it is shown.
+    h.state.sim.send(squat::gui::worker::Command::RunUntil(1.0));
+    assert!(h.state.needs_repaint(), "a command not taken yet");
+    h.state.settle(std::time::Duration::from_secs(30));
+    assert!(!h.state.needs_repaint());
+    assert!((h.state.sim.time() - 1.0).abs() <= h.state.sim.period() + 1e-9);
+    // Replaying the recording draws frames.
+    h.state.scrub_to_time(0.2);
+    h.state.replay = Some(1.0);
+    assert!(h.state.needs_repaint(), "a replay");
+    h.state.replay = None;
+    assert!(!h.state.needs_repaint());
+}
+
+#[test]
 fn a_storyboard_act_holds_its_last_picture_for_its_hold_before_the_next_act() {
     let text = r#"
 title = "hold"

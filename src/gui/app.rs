@@ -221,7 +221,7 @@ impl eframe::App for GuiApp {
                 .add(now.elapsed().as_secs_f64() * 1e3, self.scene_ms);
         }
         self.screenshot_step(ui.ctx());
-        if self.state.playing || self.shot.is_some() {
+        if self.shot.is_some() || self.state.needs_repaint() {
             ui.ctx().request_repaint();
         }
     }

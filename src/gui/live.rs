@@ -114,6 +114,13 @@ impl LiveFlight {
         Ok(me)
     }
 
+    /// Whether the worker may still bring something to draw: it has commands not taken
+    /// yet, is flying, or has published steps the replica has not moved in yet.
+    pub fn has_news(&self) -> bool {
+        let s = self.worker.read();
+        s.processed < self.sent || !s.idle || !s.history.samples.is_empty()
+    }
+
     /// The step this flight was resumed from by [`Self::fly_from`] (0: from the start).
     pub fn resumed_from(&self) -> u64 {
         self.resumed_from

@@ -826,6 +826,18 @@ impl AppState {
             .collect()
     }
 
+    /// Whether the next frame can differ from this one without any input: the flight
+    /// flies (or the worker has steps not shown yet), a replay or a storyboard plays or
+    /// holds. The window draws a frame only then or on input (egui repaints on input by
+    /// itself), so a paused or finished flight costs no frames.
+    pub fn needs_repaint(&self) -> bool {
+        let flying = self.playing && !self.sim.is_finished();
+        flying
+            || self.sim.has_news()
+            || self.replay.is_some()
+            || (self.playing && (self.director.is_some() || self.story_holding()))
+    }
+
     /// Whether the storyboard act playing has flown its duration (or its flight ended)
     /// and another act follows: its last picture then holds for the act's `hold` before
     /// the next act starts. The last act never holds: its flight flies on.
