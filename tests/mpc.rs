@@ -36,6 +36,67 @@ fn planner_for(sc: &Scenario) -> MpcPlanner {
 }
 
 #[test]
+fn an_scp_left_unsafe_at_the_loose_gap_is_solved_again_at_the_tight_one() {
+    use squat::planning::integrator::scp::solve_scp_in;
+    use squat::planning::sparse_qp::QpWorkspace;
+    let (cfg, world, start, goal, r) = benchmark_problem_a();
+    let prob = LocalProblem {
+        start: ChainState::at_rest(start),
+        t0_s: 0.0,
+        goal,
+        obstacles: world.obstacles.iter().collect(),
+        radius_m: r,
+        bounds: (
+            world.bounds_min.add_scalar(r),
+            world.bounds_max.add_scalar(-r),
+        ),
+        ball: None,
+    };
+    // The cold guess below the cylinders (at rest at y = −2) and one SCP iteration: the
+    // tangent planes at the guess's knots leave the plan cutting a cylinder between knots.
+    let below = Plan {
+        t0_s: 0.0,
+        dt_s: 0.1,
+        knots: (0..=30)
+            .map(|k| ChainState::at_rest(Vector3::new(10.0 * k as f64 / 30.0, -2.0, 1.0)))
+            .collect(),
+        snaps: vec![Vector3::zeros(); 30],
+    };
+    let one = |retry: f64| {
+        let c = PlannerConfig {
+            scp_max_iterations: 1,
+            solver_gap_tolerance: 1e-3,
+            solver_retry_gap_tolerance: retry,
+            ..cfg.clone()
+        };
+        let mut ws = QpWorkspace::default();
+        let r = solve_scp_in(&c, &prob, &below, &mut ws);
+        let (reused, built) = ws.counts();
+        (r, reused + built)
+    };
+    let (loose, qps_loose) = one(1e-3);
+    let (retried, qps_retried) = one(1e-6);
+    assert!(matches!(loose, Err(SolveFailure::Unsafe)), "{loose:?}");
+    assert!(matches!(retried, Err(SolveFailure::Unsafe)), "{retried:?}");
+    // The second attempt ran (its QPs at the tight gap), and only because the first failed.
+    assert!(qps_retried > qps_loose, "{qps_retried} vs {qps_loose}");
+    // With the SCP iterations it needs the first attempt is safe: no second one.
+    let (ok, qps_ok) = {
+        let c = PlannerConfig {
+            solver_gap_tolerance: 1e-3,
+            ..cfg.clone()
+        };
+        let mut ws = QpWorkspace::default();
+        let r = solve_scp_in(&c, &prob, &below, &mut ws);
+        let (reused, built) = ws.counts();
+        (r, reused + built)
+    };
+    let ok = ok.expect("enough SCP iterations find a safe plan at the loose gap");
+    assert_eq!(ok.qps, qps_ok, "no second attempt when the first is safe");
+    assert!(ok.qps >= 1);
+}
+
+#[test]
 fn benchmark_a_cross_checks() {
     let (cfg, world, start, goal, r) = benchmark_problem_a();
     // The cold plan in the homotopy that passes below (−y) the cylinders: REFERENCE's
@@ -76,7 +137,13 @@ fn benchmark_a_cross_checks() {
     // it must match to the rounding.
     assert!((cost - 1726.34).abs() <= 0.005, "cold cost {cost}");
 
-    // Closed loop, planner only, as the benchmark defines it.
+    // Closed loop, planner only, as the benchmark defines it, with the QP gap of
+    // `scenarios/bench_mpc.toml` (1e-3; a replan the loose gap leaves unsafe is solved
+    // again at the tight gap).
+    let cfg = PlannerConfig {
+        solver_gap_tolerance: 1e-3,
+        ..cfg
+    };
     let mut pl = MpcPlanner::new(cfg, &world, start, goal, r).unwrap();
     let flight = fly_planner_only(&mut pl, 0.1, 12.0);
     assert_eq!(flight.progress, Progress::Reached);
@@ -103,6 +170,10 @@ fn benchmark_a_cross_checks() {
     // Between the knots too (sub-knot checks), with the default sampling: fly it again
     // sampled every 7 ms, so nearly every sample falls between the 0.1 s knots.
     let (cfg, ..) = benchmark_problem_a();
+    let cfg = PlannerConfig {
+        solver_gap_tolerance: 1e-3,
+        ..cfg
+    };
     let dt = cfg.dt_s();
     let mut pl = MpcPlanner::new(cfg, &world, start, goal, r).unwrap();
     let dense = fly_planner_only(&mut pl, 0.007, 12.0);

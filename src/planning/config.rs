@@ -119,6 +119,10 @@ pub struct PlannerConfig {
     /// 0.03 off the reference solvers' 1726.34. For formulation 2 see
     /// `sqp_solver_gap_tolerance`.
     pub solver_gap_tolerance: f64,
+    /// Duality gap of formulation 1's second attempt at a replan whose SCP found no plan
+    /// that passes the continuous check at `solver_gap_tolerance` (no second attempt when it
+    /// is not tighter than that).
+    pub solver_retry_gap_tolerance: f64,
     /// Clarabel's iteration limit per QP.
     pub solver_max_iterations: u32,
     /// Clarabel's iterative refinement of the KKT solves (off: faster, and these QPs are
@@ -206,6 +210,7 @@ impl Default for PlannerConfig {
             subknot_activation_m: 0.05,
             solver_tolerance: 1e-6,
             solver_gap_tolerance: 1e-6,
+            solver_retry_gap_tolerance: 1e-6,
             solver_max_iterations: 100,
             solver_iterative_refinement: false,
             solver_equilibrate: true,
@@ -278,6 +283,10 @@ impl PlannerConfig {
         positive("sqp_solver_tolerance", self.sqp_solver_tolerance);
         positive("solver_gap_tolerance", self.solver_gap_tolerance);
         positive("sqp_solver_gap_tolerance", self.sqp_solver_gap_tolerance);
+        positive(
+            "solver_retry_gap_tolerance",
+            self.solver_retry_gap_tolerance,
+        );
         positive("guidance_cell_m", self.guidance_cell_m);
         let mut finite = |key: &str, v: f64, allow_inf: bool| {
             if v.is_nan() || (!allow_inf && v.is_infinite()) {

@@ -62,7 +62,8 @@ pub struct QpProblem {
     /// Limit of the vertical (z) acceleration, m/s² (≤ `limits[1]`; the thrust limits bound
     /// climbing harder than moving sideways).
     pub vertical_acceleration: f64,
-    /// Which two-sided limit rows to include, by [`bound_index`]; `None` includes all.
+    /// Which limit rows (each side apart) to include, by [`bound_index`]; `None` includes
+    /// all.
     /// Leaving out limits that cannot be active keeps the KKT system small; the caller
     /// checks the solution against every limit.
     pub bound_mask: Option<Vec<bool>>,
@@ -88,16 +89,19 @@ pub struct QpSolution {
     pub solve_s: f64,
 }
 
-/// Limit rows per step and axis in [`QpProblem::bound_mask`].
+/// Limits per step and axis in [`QpProblem::bound_mask`] (each with two sides).
 pub const BOUND_ROWS: usize = 7;
 
-/// Index in [`QpProblem::bound_mask`] of a two-sided limit row on `axis`: `order` 1, 2, 3
-/// are v, a, j at knot `step + 1`; 4 is the snap of step `step`; 5 and 6 are the inner
-/// Bernstein coefficients of the cubic v(τ) over step `step`, 7 the inner one of the
-/// quadratic a(τ). By the convex-hull property of the Bernstein basis, rows 5–7 together
-/// with the knot limits bound v and a over the whole step, not only at the knots.
-pub fn bound_index(step: usize, axis: usize, order: usize) -> usize {
-    (step * 3 + axis) * BOUND_ROWS + (order - 1)
+/// Index in [`QpProblem::bound_mask`] of one side (`sign` > 0: `x ≤ limit`, else
+/// `−x ≤ limit`) of a limit on `axis`: `order` 1, 2, 3 are v, a, j at knot `step + 1`; 4
+/// is the snap of step `step`; 5 and 6 are the inner Bernstein coefficients of the cubic
+/// v(τ) over step `step`, 7 the inner one of the quadratic a(τ). By the convex-hull
+/// property of the Bernstein basis, rows 5–7 together with the knot limits bound v and a
+/// over the whole step, not only at the knots. A plan rarely presses both sides of a limit
+/// within one step, so the two sides are masked apart: the rows of the side it does not
+/// approach stay out of the QP (the caller adds them if a solution breaks them).
+pub fn bound_index(step: usize, axis: usize, order: usize, sign: f64) -> usize {
+    2 * ((step * 3 + axis) * BOUND_ROWS + (order - 1)) + usize::from(sign < 0.0)
 }
 
 /// The inner Bernstein coefficients `(v b1, v b2, a b1)` of v(τ) and a(τ) over a step of
@@ -295,16 +299,18 @@ impl QpProblem {
                     row.add(&s, -phi.gamma[o]);
                     eq.push(&row);
                 }
-                let wanted = |order: usize| {
+                let wanted = |order: usize, sign: f64| {
                     self.bound_mask
                         .as_ref()
-                        .is_none_or(|m| m[bound_index(k, ax, order)])
+                        .is_none_or(|m| m[bound_index(k, ax, order, sign)])
                 };
                 // Snap bounds ±s ≤ s_max.
-                if wanted(4) {
+                if wanted(4, 1.0) {
                     let mut up = s.clone();
                     up.c0 -= self.limits[3];
                     ineq.push(&up);
+                }
+                if wanted(4, -1.0) {
                     let mut lo = Lin::default();
                     lo.add(&s, -1.0);
                     lo.c0 -= self.limits[3];
@@ -317,7 +323,8 @@ impl QpProblem {
                         (6, [1.0, 2.0 * dt / 3.0, dt * dt / 6.0], self.limits[0]),
                         (7, [0.0, 1.0, dt / 2.0], self.limit(2, ax)),
                     ] {
-                        if !wanted(order) {
+                        let (upper, lower) = (wanted(order, 1.0), wanted(order, -1.0));
+                        if !upper && !lower {
                             continue;
                         }
                         let mut b = Lin::default();
@@ -326,26 +333,34 @@ impl QpProblem {
                                 b.add(&lay.comp(st, k, ax, o + 1), ci);
                             }
                         }
-                        let mut up = b.clone();
-                        up.c0 -= limit;
-                        ineq.push(&up);
-                        let mut lo = Lin::default();
-                        lo.add(&b, -1.0);
-                        lo.c0 -= limit;
-                        ineq.push(&lo);
+                        if upper {
+                            let mut up = b.clone();
+                            up.c0 -= limit;
+                            ineq.push(&up);
+                        }
+                        if lower {
+                            let mut lo = Lin::default();
+                            lo.add(&b, -1.0);
+                            lo.c0 -= limit;
+                            ineq.push(&lo);
+                        }
                     }
                 }
                 // v, a, j bounds at knots 1..N−1 (knot N is at rest).
                 if k + 1 < n_steps {
-                    for o in (1..4).filter(|&o| wanted(o)) {
+                    for o in 1..4 {
                         let x = lay.comp(st, k + 1, ax, o);
-                        let mut up = x.clone();
-                        up.c0 -= self.limit(o, ax);
-                        ineq.push(&up);
-                        let mut lo = Lin::default();
-                        lo.add(&x, -1.0);
-                        lo.c0 -= self.limit(o, ax);
-                        ineq.push(&lo);
+                        if wanted(o, 1.0) {
+                            let mut up = x.clone();
+                            up.c0 -= self.limit(o, ax);
+                            ineq.push(&up);
+                        }
+                        if wanted(o, -1.0) {
+                            let mut lo = Lin::default();
+                            lo.add(&x, -1.0);
+                            lo.c0 -= self.limit(o, ax);
+                            ineq.push(&lo);
+                        }
                     }
                 }
             }

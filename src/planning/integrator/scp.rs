@@ -71,11 +71,49 @@ pub fn solve_scp(
 /// [`solve_scp`] with its QPs solved in `workspace`: a QP with the sparsity of the one
 /// solved there before it (an earlier SCP iteration, or the previous replan's last QP)
 /// updates that solver in place.
+///
+/// The QPs are solved to `solver_gap_tolerance`. When no iterate passes the continuous
+/// check (the SCP ends unsafe) and `solver_retry_gap_tolerance` is tighter, the replan is
+/// solved again at that gap: a loose gap saves interior-point iterations wherever its
+/// plan is good enough, and a replan that the loose solve leaves unsafe gets the tight
+/// one. The QP and SCP counts of both attempts add up.
 pub fn solve_scp_in(
     cfg: &PlannerConfig,
     prob: &LocalProblem<'_>,
     guess: &Plan,
     workspace: &mut QpWorkspace,
+) -> Result<ScpResult, SolveFailure> {
+    let mut counts = (0, 0);
+    match scp_attempt(
+        cfg,
+        prob,
+        guess,
+        workspace,
+        cfg.solver_gap_tolerance,
+        &mut counts,
+    ) {
+        Err(SolveFailure::Unsafe) if cfg.solver_retry_gap_tolerance < cfg.solver_gap_tolerance => {
+            scp_attempt(
+                cfg,
+                prob,
+                guess,
+                workspace,
+                cfg.solver_retry_gap_tolerance,
+                &mut counts,
+            )
+        }
+        r => r,
+    }
+}
+
+/// One SCP at duality gap `gap_tolerance`; `counts` accumulates (QPs, IPM iterations).
+fn scp_attempt(
+    cfg: &PlannerConfig,
+    prob: &LocalProblem<'_>,
+    guess: &Plan,
+    workspace: &mut QpWorkspace,
+    gap_tolerance: f64,
+    counts: &mut (usize, usize),
 ) -> Result<ScpResult, SolveFailure> {
     let n = cfg.steps;
     let dt = cfg.dt_s();
@@ -107,7 +145,7 @@ pub fn solve_scp_in(
     };
     // Limits that the guess uses by more than half are constrained from the start; the
     // others are added when a solution breaks them.
-    let mut mask = vec![false; 3 * BOUND_ROWS * n];
+    let mut mask = vec![false; 2 * 3 * BOUND_ROWS * n];
     for k in 0..n {
         let (x, _) = guess.state_at(prob.t0_s + (k as f64 + 1.0) * dt);
         let (_, s_k) = guess.state_at(prob.t0_s + (k as f64 + 0.5) * dt);
@@ -120,21 +158,21 @@ pub fn solve_scp_in(
                     x.order(order)[ax]
                 };
                 if val.abs() > cfg.bound_activation * cfg.limit(order, ax) {
-                    mask[bound_index(k, ax, order)] = true;
+                    mask[bound_index(k, ax, order, val)] = true;
                 }
             }
             let b = bernstein_inner(x_k.v[ax], x_k.a[ax], x_k.j[ax], dt);
             let a_lim = cfg.limit(2, ax);
             for (i, (bv, l)) in b.iter().zip([lim[0], lim[0], a_lim]).enumerate() {
                 if k >= 1 && bv.abs() > cfg.bound_activation * l {
-                    mask[bound_index(k, ax, 5 + i)] = true;
+                    mask[bound_index(k, ax, 5 + i, *bv)] = true;
                 }
             }
         }
     }
     let settings = QpSettings {
         tolerance: cfg.solver_tolerance,
-        gap_tolerance: cfg.solver_gap_tolerance,
+        gap_tolerance,
         max_iterations: cfg.solver_max_iterations,
         iterative_refinement: cfg.solver_iterative_refinement,
         equilibrate: cfg.solver_equilibrate,
@@ -143,8 +181,7 @@ pub fn solve_scp_in(
     let mut limit_cuts: Vec<Cut> = Vec::new();
     let mut reference = guess.clone();
     let mut best_safe: Option<Plan> = None;
-    let mut iterations = 0usize;
-    let mut qps = 0usize;
+    let (mut qps, mut iterations) = *counts;
     'scp: for it in 0..cfg.scp_max_iterations {
         qp.cuts.clear();
         let t0 = prob.t0_s;
@@ -263,6 +300,7 @@ pub fn solve_scp_in(
         }
         reference = plan;
     }
+    *counts = (qps, iterations);
     match best_safe {
         Some(plan) => Ok(ScpResult {
             plan,
@@ -290,7 +328,7 @@ fn add_broken_limits(plan: &Plan, cfg: &PlannerConfig, mask: &mut [bool]) -> usi
                 } else {
                     plan.knots[k + 1].order(order)[ax]
                 };
-                let i = bound_index(k, ax, order);
+                let i = bound_index(k, ax, order, val);
                 if !mask[i] && val.abs() > cfg.limit(order, ax) * (1.0 + 1e-6) {
                     mask[i] = true;
                     added += 1;
@@ -442,8 +480,8 @@ fn check_plan(cfg: &PlannerConfig, prob: &LocalProblem<'_>, plan: &Plan) -> Viol
                     nrm[ax] = -val.signum();
                     let rows = match (k, order) {
                         (0, _) => vec![],
-                        (_, 1) => vec![bound_index(k, ax, 5), bound_index(k, ax, 6)],
-                        _ => vec![bound_index(k, ax, 7)],
+                        (_, 1) => vec![bound_index(k, ax, 5, val), bound_index(k, ax, 6, val)],
+                        _ => vec![bound_index(k, ax, 7, val)],
                     };
                     v.limit_cuts.push((
                         Cut {
