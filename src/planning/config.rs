@@ -111,13 +111,13 @@ pub struct PlannerConfig {
     pub solver_tolerance: f64,
     /// Clarabel's duality-gap tolerance (absolute and relative): how close a plan's cost
     /// must be to the QP's optimum. The default equals `solver_tolerance`. Looser gaps save
-    /// interior-point iterations (benchmark A: 1e-3 or 1e-4 take the median from 7 to 5 per
-    /// replan, about 15 % of the replan time; forest seeds 0–19: same success, no
-    /// collision) but are not the default: on benchmark A without margin (the planner-only
-    /// cross-check in tests/mpc.rs) one of the 52 replans then finds no plan that passes the
-    /// continuous check within `scp_max_iterations`, and with 1e-3 the cold plan's cost is
-    /// 0.03 off the reference solvers' 1726.34. For formulation 2 see
-    /// `sqp_solver_gap_tolerance`.
+    /// interior-point iterations: `scenarios/bench_mpc.toml` takes 1e-3 (benchmark A: 7 → 4
+    /// iterations per replan, about 15 % of the replan time), with the second attempt at
+    /// `solver_retry_gap_tolerance` for a replan left unsafe. It is not the default: on the
+    /// forest (equilibrated QPs, sensing cones) one of seeds 0–19 (seed 5) then stalls at
+    /// 12.7 s on QPs that are infeasible at any gap. A cold plan compared with the
+    /// reference solvers' cost needs the tight gap (with 1e-3 it is 0.03–0.2 off 1726.34).
+    /// For formulation 2 see `sqp_solver_gap_tolerance`.
     pub solver_gap_tolerance: f64,
     /// Duality gap of formulation 1's second attempt at a replan whose SCP found no plan
     /// that passes the continuous check at `solver_gap_tolerance` (no second attempt when it
