@@ -399,10 +399,16 @@ mod tests {
         let c = PlannerConfig {
             steps: 0,
             max_jerk_mps3: -1.0,
+            solver_retry_gap_tolerance: f64::NAN,
             ..Default::default()
         };
         let e = c.validate().unwrap_err();
         assert!(e.iter().any(|m| m == "planner.steps must be ≥ 1"), "{e:?}");
+        assert!(
+            e.iter()
+                .any(|m| m.starts_with("planner.solver_retry_gap_tolerance must be > 0")),
+            "{e:?}"
+        );
         assert!(
             e.iter()
                 .any(|m| m.starts_with("planner.max_jerk_mps3 must be > 0")),
