@@ -372,6 +372,37 @@ fn forest_seeds_0_to_19_reach_the_goal_safely() {
 }
 
 #[test]
+fn forest_quadrotor_seeds_25_and_58_leave_their_stalls() {
+    use rayon::prelude::*;
+    // Formulation 2 stalled for good on these seeds: 25 wedged between two cylinders
+    // whose gap the guidance path went through (its search started from the nearest free
+    // cell, on the far side of the gap), 58 in a dead end above the floor where two SQP
+    // iterations per replan, warm-started from the hover, never reached a plan that passes
+    // the check. Measured: arrival at 17.5 s and 23.0 s, min clearance 13 and 18 mm.
+    let failures: Vec<(u64, String)> = [25u64, 58]
+        .into_par_iter()
+        .filter_map(|seed| {
+            let sc = load(
+                "forest",
+                &[
+                    &format!("world.random_forest.seed={seed}"),
+                    "planner.model=quadrotor",
+                ],
+            );
+            let mut sim = Simulation::new(&sc).unwrap();
+            sim.run_to_end();
+            let s = sim.summary(1.0);
+            let ok = s.reached_goal
+                && !s.collided
+                && s.saturated_fraction == 0.0
+                && s.arrival_time_s.is_some_and(|t| t <= 26.0);
+            (!ok).then(|| (seed, s.human()))
+        })
+        .collect();
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
 fn trap_is_escaped_with_the_guidance() {
     let sc = load("trap", &[]);
     let world = sc.world();

@@ -63,6 +63,10 @@ pub struct Replan<'a> {
     pub offset: Option<(Vector3<f64>, Vector3<f64>)>,
     /// Whether this is the flight's first replan.
     pub first: bool,
+    /// Whether the vehicle is stuck: the guidance is on and the plan has not moved for
+    /// `stall_replans` replans. A formulation that spends few iterations per replan
+    /// spends its first plan's budget then.
+    pub stuck: bool,
     /// A first iterate along the guidance path, when [`Formulation::wants_cold_guess`]
     /// and no plan has been accepted yet.
     pub cold_guess: Option<Plan>,

@@ -3,14 +3,23 @@
 //! guidance path gives it an intermediate goal around it. A search that finds no path is
 //! the planner's evidence that the goal cannot be reached through what it knows.
 //!
-//! A cell is blocked when its centre lies inside a known inflated obstacle.
+//! A cell is blocked when its centre lies inside a known inflated obstacle. The search
+//! starts from the free cells the start can see: a straight segment from the start to the
+//! cell's centre that stays out of every marked obstacle. (The nearest free cell alone can
+//! lie on the far side of a gap the vehicle cannot pass: wedged in its mouth, the vehicle
+//! would be handed a path through it and stall there for good.)
 
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
 use nalgebra::Vector3;
 
+use super::formulation::box_distance;
 use crate::world::Obstacle;
+
+/// How many shells of cells around the start [`GuidanceGrid::search`] looks through for a
+/// free cell the start sees (4 m with the default 0.5 m cells, within the sensing range).
+pub const VISIBLE_SHELLS: i64 = 8;
 
 /// Occupancy grid over the flight bounds.
 #[derive(Clone, Debug)]
@@ -23,6 +32,9 @@ pub struct GuidanceGrid {
     dims: [usize; 3],
     /// Blocked flags, x fastest.
     blocked: Vec<bool>,
+    /// The obstacles marked so far with the clearance a straight segment from the start
+    /// must keep from each (the exact Minkowski sum, not the conservative inflated shape).
+    marked: Vec<(Obstacle, f64)>,
 }
 
 #[derive(Copy, Clone, PartialEq)]
@@ -70,6 +82,7 @@ impl GuidanceGrid {
             cell_m,
             dims,
             blocked: vec![false; dims[0] * dims[1] * dims[2]],
+            marked: Vec::new(),
         }
     }
 
@@ -111,6 +124,19 @@ impl GuidanceGrid {
 
     /// Mark the cells whose centre is inside `inflated` (an already inflated obstacle).
     pub fn mark(&mut self, inflated: &Obstacle) {
+        self.marked.push((inflated.clone(), 0.0));
+        self.block(inflated);
+    }
+
+    /// Mark the cells whose centre is inside `obstacle` inflated by `radius_m`
+    /// ([`Obstacle::inflated`], a conservative superset); a start's line of sight keeps
+    /// exactly `radius_m` from `obstacle` itself.
+    pub fn mark_grown(&mut self, obstacle: &Obstacle, radius_m: f64) {
+        self.marked.push((obstacle.clone(), radius_m));
+        self.block(&obstacle.inflated(radius_m));
+    }
+
+    fn block(&mut self, inflated: &Obstacle) {
         let (lo, hi) = inflated.aabb();
         let mut r0 = [0usize; 3];
         let mut r1 = [0usize; 3];
@@ -135,6 +161,64 @@ impl GuidanceGrid {
                 }
             }
         }
+    }
+
+    /// Whether the straight segment `a`–`b` keeps its clearance from every marked obstacle (sampled
+    /// every eighth of a cell; the end points included).
+    pub fn segment_clear(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
+        let n = (((b - a).norm() / (self.cell_m / 8.0)).ceil() as usize).max(1);
+        let (lo, hi) = (a.inf(b), a.sup(b));
+        self.marked.iter().all(|(o, r)| {
+            // Obstacles whose grown box the segment's box does not reach are skipped.
+            let (olo, ohi) = o.aabb();
+            if (0..3).any(|i| olo[i] - r > hi[i] || ohi[i] + r < lo[i]) {
+                return true;
+            }
+            (0..=n).all(|i| {
+                let q = a + (b - a) * (i as f64 / n as f64);
+                box_distance(o, &q) > *r || o.signed_distance(&q) >= *r
+            })
+        })
+    }
+
+    /// The free cells `p` sees (a clear straight segment to their centre) with their
+    /// distance from `p`: those of the nearest shell of cells around `p` that has any, out
+    /// to [`VISIBLE_SHELLS`] cells.
+    fn visible_free(&self, p: &Vector3<f64>) -> Vec<(usize, f64)> {
+        let c = self.cell_of(p);
+        let mut out = Vec::new();
+        let mut first = None;
+        for r in 0..=VISIBLE_SHELLS {
+            for dz in -r..=r {
+                for dy in -r..=r {
+                    for dx in -r..=r {
+                        if dx.abs().max(dy.abs()).max(dz.abs()) != r {
+                            continue;
+                        }
+                        let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
+                        if (0..3).any(|i| q[i] < 0 || q[i] >= self.dims[i] as i64) {
+                            continue;
+                        }
+                        let idx = self.index([q[0] as usize, q[1] as usize, q[2] as usize]);
+                        if self.blocked[idx] {
+                            continue;
+                        }
+                        let centre = self.center(idx);
+                        if self.segment_clear(p, &centre) {
+                            out.push((idx, (centre - p).norm()));
+                        }
+                    }
+                }
+            }
+            // One shell beyond the first that has any: a farther cell may be the shorter way.
+            if first.is_none() && !out.is_empty() {
+                first = Some(r);
+            }
+            if first.is_some_and(|f| r > f) {
+                break;
+            }
+        }
+        out
     }
 
     /// The free cell nearest to `p` (searching outwards a few cells), if any.
@@ -171,9 +255,13 @@ impl GuidanceGrid {
     }
 
     /// Shortest 26-connected path of free cell centres from `from` to `to`, starting with
-    /// `from` and ending with `to`; `None` when no free path exists.
+    /// `from` and ending with `to`; `None` when no free path exists. The path leaves
+    /// `from` through a free cell it sees (the nearest free cell when it sees none).
     pub fn search(&self, from: &Vector3<f64>, to: &Vector3<f64>) -> Option<Vec<Vector3<f64>>> {
-        let s = self.nearest_free(from)?;
+        let mut starts = self.visible_free(from);
+        if starts.is_empty() {
+            starts.push((self.nearest_free(from)?, 0.0));
+        }
         let g = self.nearest_free(to)?;
         let n = self.len();
         let mut cost = vec![f64::INFINITY; n];
@@ -182,12 +270,14 @@ impl GuidanceGrid {
         let goal_c = self.center(g);
         let h = |i: usize| (self.center(i) - goal_c).norm();
         let mut open = BinaryHeap::new();
-        cost[s] = 0.0;
-        open.push(Open {
-            f: h(s),
-            g: 0.0,
-            idx: s,
-        });
+        for &(s, d) in &starts {
+            cost[s] = d;
+            open.push(Open {
+                f: d + h(s),
+                g: d,
+                idx: s,
+            });
+        }
         let mut steps = Vec::with_capacity(26);
         for dz in -1i64..=1 {
             for dy in -1i64..=1 {
@@ -234,7 +324,7 @@ impl GuidanceGrid {
         }
         let mut cells = vec![g];
         let mut cur = g;
-        while cur != s {
+        while parent[cur] != usize::MAX {
             cur = parent[cur];
             cells.push(cur);
         }
@@ -291,6 +381,31 @@ mod tests {
             g.search(&Vector3::new(2.0, 1.0, 2.0), &Vector3::new(2.0, 9.0, 2.0))
                 .is_none()
         );
+    }
+
+    #[test]
+    fn a_start_wedged_between_walls_leaves_the_way_it_can_fly() {
+        // Two walls 1.07 m apart (x in [3.5, 6.5]); a vehicle of radius 0.5 between them
+        // keeps 0.52 m from A and 0.55 m from B, but every cell of the slot is blocked
+        // (their centres lie within 0.5 m of a wall). The goal is beyond wall B.
+        let wall = |y0: f64, y1: f64| Obstacle {
+            center: Vector3::new(5.0, 0.5 * (y0 + y1), 2.0),
+            shape: Shape::Box {
+                half_extents: Vector3::new(1.5, 0.5 * (y1 - y0), 12.0),
+            },
+        };
+        let mut g = GuidanceGrid::new(Vector3::zeros(), Vector3::new(10.0, 10.0, 4.0), 0.5);
+        g.mark_grown(&wall(3.2, 3.9), 0.5);
+        g.mark_grown(&wall(4.97, 5.05), 0.5);
+        let from = Vector3::new(5.0, 4.42, 2.0);
+        let to = Vector3::new(5.0, 8.0, 2.0);
+        let p = g.search(&from, &to).expect("a path around the walls");
+        // The nearest free cell is across wall B (y = 6); the path must not jump there
+        // but leave along the slot and go around the wall's end.
+        assert!(g.segment_clear(&from, &p[1]), "{:?}", &p[..3]);
+        assert!(p[1].y < 4.97, "{:?}", &p[..3]);
+        assert!(p.iter().any(|q| q.x < 3.1 || q.x > 6.9), "{p:?}");
+        assert!(!g.segment_clear(&from, &Vector3::new(5.0, 6.0, 2.0)));
     }
 
     #[test]

@@ -71,8 +71,6 @@ pub struct MpcPlanner {
     tube_exits: usize,
     /// Replans that kept less than the whole tube because their start was closer.
     tube_shrunk: usize,
-    /// Obstacles grown by the collision radius, for the guidance grid only.
-    inflated: Vec<Obstacle>,
     known: Vec<bool>,
     bounds: (Vector3<f64>, Vector3<f64>),
     goal: Vector3<f64>,
@@ -85,6 +83,8 @@ pub struct MpcPlanner {
     progress: Progress,
     /// Distance to the goal at the start of each replan.
     history: Vec<f64>,
+    /// Start position of each replan's plan (the vehicle's, when it left the tube).
+    starts: Vec<Vector3<f64>>,
     guidance_on: bool,
     grid: Option<GuidanceGrid>,
     grid_marked: Vec<bool>,
@@ -200,7 +200,6 @@ impl MpcPlanner {
                 }
             }
         }
-        let inflated = world.obstacles.iter().map(|o| o.inflated(r)).collect();
         let first = formulation.hold(&cfg, 0.0, start);
         let n_obs = world.obstacles.len();
         Ok(Self {
@@ -210,7 +209,6 @@ impl MpcPlanner {
             tube: None,
             tube_exits: 0,
             tube_shrunk: 0,
-            inflated,
             known: vec![false; n_obs],
             bounds: (lo, hi),
             goal,
@@ -220,6 +218,7 @@ impl MpcPlanner {
             stats: PlannerStats::default(),
             progress: Progress::Flying,
             history: Vec::new(),
+            starts: Vec::new(),
             guidance_on: false,
             grid: None,
             grid_marked: vec![false; n_obs],
@@ -380,6 +379,7 @@ impl MpcPlanner {
             return;
         }
         self.history.push(d_goal);
+        self.starts.push(x0.p);
         self.update_guidance(&x0.p);
         if self.finished() {
             return;
@@ -459,6 +459,7 @@ impl MpcPlanner {
             current: &current,
             offset,
             first: self.replan_index == 0,
+            stuck: self.stuck(),
             cold_guess,
         };
         let result = self.formulation.solve(&self.cfg, &replan);
@@ -656,8 +657,6 @@ impl MpcPlanner {
     /// Add an obstacle to the world the planner senses (one that appears during the
     /// flight); it becomes known once it intersects the sensing sphere at a replan.
     pub fn add_obstacle(&mut self, obstacle: Obstacle) {
-        self.inflated
-            .push(obstacle.inflated(self.collision_radius_m));
         self.world.obstacles.push(obstacle);
         self.known.push(false);
         self.grid_marked.push(false);
@@ -668,9 +667,9 @@ impl MpcPlanner {
         let grid = self.grid.get_or_insert_with(|| {
             GuidanceGrid::new(self.bounds.0, self.bounds.1, self.cfg.guidance_cell_m)
         });
-        for (i, o) in self.inflated.iter().enumerate() {
+        for (i, o) in self.world.obstacles.iter().enumerate() {
             if self.known[i] && !self.grid_marked[i] {
-                grid.mark(o);
+                grid.mark_grown(o, self.collision_radius_m);
                 self.grid_marked[i] = true;
             }
         }
@@ -695,6 +694,22 @@ impl MpcPlanner {
             knots,
             snaps: vec![Vector3::zeros(); self.cfg.steps],
         })
+    }
+
+    /// Whether the guidance is on and the plan starts of the last `stall_replans` replans
+    /// have stayed within `stall_progress_m` of the one before them: the vehicle is not
+    /// moving along the guidance path. A formulation whose few iterations per replan end
+    /// on no plan that passes its check again and again (formulation 2 warm-starts each
+    /// replan from the plan in hand, here the hover) would hold it there for good.
+    fn stuck(&self) -> bool {
+        let w = self.cfg.stall_replans;
+        if !self.guidance_on || self.starts.len() <= w {
+            return false;
+        }
+        let recent = &self.starts[self.starts.len() - w - 1..];
+        recent
+            .iter()
+            .all(|p| (p - recent[0]).norm() < self.cfg.stall_progress_m)
     }
 
     fn update_guidance(&mut self, p: &Vector3<f64>) {
