@@ -537,6 +537,43 @@ mod random_worlds {
 }
 
 #[test]
+fn formulation_2_emergency_stops_keep_inside_the_tube() {
+    use rayon::prelude::*;
+    // With 10 % model error, forest seeds 63 and 23 fail a few replans and fly the
+    // emergency stop. It brakes at the planner's per-axis limits; they were not fitted to
+    // the thrust the tube leaves formulation 2 (a 3 / 3 / 2 m/s² stop on every axis at once
+    // asked for 38 N of the vehicle's 25.5 N): the thrust saturated for 7 % of the flight
+    // and the error reached 0.183 m against a 0.162 m tube. Measured now: 0.034 m, max
+    // thrust 24.7 N.
+    let failures: Vec<(u64, String)> = [23u64, 63]
+        .into_par_iter()
+        .filter_map(|seed| {
+            let sc = load(
+                "forest",
+                &[
+                    &format!("world.random_forest.seed={seed}"),
+                    "planner.model=quadrotor",
+                    "sim.model_error=0.1",
+                ],
+            );
+            let thrust_max = sc.vehicle_params().thrust_max_n;
+            let mut sim = Simulation::new(&sc).unwrap();
+            sim.set_recording(false);
+            sim.run_to_end();
+            let s = sim.summary(0.0);
+            let tube = s.planner.as_ref().unwrap().tube_radius_m;
+            let ok = s.reached_goal
+                && !s.collided
+                && s.max_position_error_m <= tube
+                && s.max_thrust_n < thrust_max
+                && s.saturated_fraction <= 0.01;
+            (!ok).then(|| (seed, format!("tube {tube}\n{}", s.human())))
+        })
+        .collect();
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
 fn declared_disturbances_stay_inside_the_tube() {
     // 10 % model error, 1 N wind and gusts: the planner keeps the tube's radius more from
     // everything, the tracking error stays inside it and the sphere never touches.

@@ -32,7 +32,7 @@ use super::formulation::{
 use super::guidance::{GuidanceGrid, point_along};
 use super::integrator::qp::{Cut, QpProblem, QpSettings};
 use super::integrator::{ChainState, Plan};
-use super::tube::Tube;
+use super::tube::{Tube, fit_per_axis};
 use crate::dynamics::{State, VehicleParams};
 use crate::trajectory::{FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
 use crate::world::{Obstacle, World};
@@ -85,6 +85,8 @@ pub struct MpcPlanner {
     history: Vec<f64>,
     /// Start position of each replan's plan (the vehicle's, when it left the tube).
     starts: Vec<Vector3<f64>>,
+    /// The vehicle's mass, kg, and gravity, m/s², when the planner was built for one.
+    mass_gravity: Option<(f64, f64)>,
     guidance_on: bool,
     grid: Option<GuidanceGrid>,
     grid_marked: Vec<bool>,
@@ -149,14 +151,16 @@ impl MpcPlanner {
         vehicle: &VehicleParams,
     ) -> Result<Self, PlannerError> {
         let formulation = formulation_for(&cfg, Some(vehicle)).expect("a vehicle is given");
-        Self::build(
+        let mut planner = Self::build(
             cfg,
             world,
             start,
             goal,
             vehicle.collision_radius_m,
             formulation,
-        )
+        )?;
+        planner.mass_gravity = Some((vehicle.mass_kg, vehicle.gravity_mps2));
+        Ok(planner)
     }
 
     fn build(
@@ -219,6 +223,7 @@ impl MpcPlanner {
             progress: Progress::Flying,
             history: Vec::new(),
             starts: Vec::new(),
+            mass_gravity: None,
             guidance_on: false,
             grid: None,
             grid_marked: vec![false; n_obs],
@@ -240,7 +245,9 @@ impl MpcPlanner {
     /// sphere are kept `tube.radius_m` further away than the collision radius, and a replan
     /// starts from the measured state whenever the vehicle is found outside the tube; the
     /// plans' acceleration (formulation 1) or thrust (formulation 2) limits shrink to what
-    /// the tube leaves ([`Tube::max_acceleration_mps2`], [`Tube::plan_thrust_n`]). Set it
+    /// the tube leaves ([`Tube::max_acceleration_mps2`], [`Tube::plan_thrust_n`]; under
+    /// formulation 2 the per-axis limits of the emergency stop are fitted to that thrust
+    /// range, [`fit_per_axis`]). Set it
     /// before the flight starts.
     pub fn set_tube(&mut self, tube: Tube) -> Result<(), PlannerError> {
         let keep = self.collision_radius_m + tube.radius_m;
@@ -255,7 +262,20 @@ impl MpcPlanner {
         }
         self.bounds = (lo, hi);
         // Actuator limits: plans leave the thrust the disturbance rejection needs.
-        if let Some((a_h, a_z)) = tube.max_acceleration_mps2 {
+        // Formulation 2's plans keep inside the tube's thrust range by their own thrust
+        // limits; the emergency stop (a chain-of-integrators plan braking at the per-axis
+        // limits) is held there by per-axis limits fitted to it.
+        let per_axis = tube.max_acceleration_mps2.or_else(|| {
+            self.mass_gravity.map(|(m, g)| {
+                fit_per_axis(
+                    tube.plan_thrust_n.1 / m,
+                    g,
+                    self.cfg.max_acceleration_mps2,
+                    self.cfg.vertical_acceleration_mps2(),
+                )
+            })
+        });
+        if let Some((a_h, a_z)) = per_axis {
             let a_z = a_z.min(self.cfg.vertical_acceleration_mps2()).max(1e-3);
             self.cfg.max_acceleration_mps2 = self.cfg.max_acceleration_mps2.min(a_h).max(1e-3);
             self.cfg.max_vertical_acceleration_mps2 = Some(a_z);

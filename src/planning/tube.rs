@@ -216,6 +216,18 @@ fn axis_gains(lp: &TrackingLoop, kappa: f64, horizontal: bool) -> Result<(f64, f
     Ok((l1, peak))
 }
 
+/// Per-axis acceleration limits `(a_h, a_z)` (m/s²) lowered from the ones asked for until a
+/// plan using them on all three axes at once needs at most `specific_thrust_mps2` (thrust
+/// over mass): ‖(a_h, a_h, g + a_z)‖ ≤ T/m. The horizontal limit first goes down to at most
+/// what leaves 40 % of the headroom above the hover for climbing, then the vertical one.
+pub fn fit_per_axis(specific_thrust_mps2: f64, g: f64, a_h: f64, a_z: f64) -> (f64, f64) {
+    let c2 = specific_thrust_mps2.powi(2);
+    let head = (c2 - g * g).max(0.0);
+    let a_h = a_h.min((0.3 * head).sqrt());
+    let a_z = a_z.min((c2 - 2.0 * a_h * a_h).max(0.0).sqrt() - g);
+    (a_h, a_z.max(0.0))
+}
+
 impl Tube {
     /// The tube of `lp` flying `vehicle` (nominal) under `dist`, for plans whose per-axis
     /// acceleration is bounded as `accel` says. No disturbance gives a zero radius.
@@ -242,14 +254,7 @@ impl Tube {
             (dist.wind_n.abs() + dist.gust_amplitude_n.abs()).norm() + 0.05 * m * g;
         let t_hi = (vehicle.thrust_max_n - force_margin_n) * kappa;
         let t_lo = ((vehicle.thrust_min_n + force_margin_n) * kappa).min(t_hi);
-        // ‖(a_h, a_h, g + a_z)‖ ≤ t_hi/m.
-        let fit = |a_h: f64, a_z: f64| {
-            let c2 = (t_hi / m).powi(2);
-            let head = (c2 - g * g).max(0.0);
-            let a_h = a_h.min((0.3 * head).sqrt());
-            let a_z = a_z.min((c2 - 2.0 * a_h * a_h).max(0.0).sqrt() - g);
-            (a_h, a_z.max(0.0))
-        };
+        let fit = |a_h: f64, a_z: f64| fit_per_axis(t_hi / m, g, a_h, a_z);
         // d = −κε(a_ref − g_vec) + κ f/m, g_vec = −g e3.
         let wind = dist.wind_n * (kappa / m);
         let gust = dist.gust_amplitude_n.abs() * (kappa / m);
