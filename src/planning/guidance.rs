@@ -35,6 +35,9 @@ pub struct GuidanceGrid {
     /// The obstacles marked so far with the clearance a straight segment from the start
     /// must keep from each (the exact Minkowski sum, not the conservative inflated shape).
     marked: Vec<(Obstacle, f64)>,
+    /// Extra clearance a start's line of sight keeps beyond each marked clearance (the
+    /// tube and the constraint margin the plans keep), m.
+    sight_margin_m: f64,
 }
 
 #[derive(Copy, Clone, PartialEq)]
@@ -83,6 +86,7 @@ impl GuidanceGrid {
             dims,
             blocked: vec![false; dims[0] * dims[1] * dims[2]],
             marked: Vec::new(),
+            sight_margin_m: 0.0,
         }
     }
 
@@ -120,6 +124,12 @@ impl GuidanceGrid {
             c[i] = f.clamp(0.0, (self.dims[i] - 1) as f64) as usize;
         }
         c
+    }
+
+    /// Make a start's line of sight keep `margin_m` more than each marked clearance (what
+    /// the plans keep beyond the collision radius: a segment they cannot fly is no way out).
+    pub fn set_sight_margin(&mut self, margin_m: f64) {
+        self.sight_margin_m = margin_m.max(0.0);
     }
 
     /// Mark the cells whose centre is inside `inflated` (an already inflated obstacle).
@@ -163,20 +173,23 @@ impl GuidanceGrid {
         }
     }
 
-    /// Whether the straight segment `a`–`b` keeps its clearance from every marked obstacle (sampled
-    /// every eighth of a cell; the end points included).
+    /// Whether the straight segment `a`–`b` keeps its clearance from every marked obstacle
+    /// (the marked clearance plus the sight margin, or what `a` itself has when that is
+    /// less), sampled every eighth of a cell, the end points included.
     pub fn segment_clear(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
         let n = (((b - a).norm() / (self.cell_m / 8.0)).ceil() as usize).max(1);
         let (lo, hi) = (a.inf(b), a.sup(b));
         self.marked.iter().all(|(o, r)| {
+            let r = r + self.sight_margin_m;
             // Obstacles whose grown box the segment's box does not reach are skipped.
             let (olo, ohi) = o.aabb();
             if (0..3).any(|i| olo[i] - r > hi[i] || ohi[i] + r < lo[i]) {
                 return true;
             }
+            let need = r.min(o.signed_distance(a) - 1e-9);
             (0..=n).all(|i| {
                 let q = a + (b - a) * (i as f64 / n as f64);
-                box_distance(o, &q) > *r || o.signed_distance(&q) >= *r
+                box_distance(o, &q) > need || o.signed_distance(&q) >= need
             })
         })
     }

@@ -684,8 +684,11 @@ impl MpcPlanner {
 
     /// The guidance grid with every known obstacle marked.
     fn marked_grid(&mut self) -> &GuidanceGrid {
+        let sight = self.tube_radius_m() + self.cfg.constraint_margin_m;
         let grid = self.grid.get_or_insert_with(|| {
-            GuidanceGrid::new(self.bounds.0, self.bounds.1, self.cfg.guidance_cell_m)
+            let mut g = GuidanceGrid::new(self.bounds.0, self.bounds.1, self.cfg.guidance_cell_m);
+            g.set_sight_margin(sight);
+            g
         });
         for (i, o) in self.world.obstacles.iter().enumerate() {
             if self.known[i] && !self.grid_marked[i] {

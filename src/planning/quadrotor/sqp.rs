@@ -434,6 +434,11 @@ fn check(cfg: &SqpConfig, prob: &SqpProblem<'_>, plan: &QuadPlan) -> (Vec<Point>
     let h = cfg.dt_s / m as f64;
     let per = cfg.check_samples + 1;
     let (lo, hi) = prob.bounds;
+    // Obstacles: half the constraint margin is kept on top of the keep-out, for the
+    // tracking error no declared disturbance accounts for (zero-order hold, plan switches:
+    // up to 6 mm on the forest without disturbance; a plan accepted at 0 mm touched by
+    // 0.1 mm on forest seed 75).
+    let keep = prob.radius_m + 0.5 * cfg.constraint_margin_m;
     for k in 0..cfg.steps {
         for i in 1..=(m * per) {
             let tau = h * i as f64 / per as f64;
@@ -444,8 +449,7 @@ fn check(cfg: &SqpConfig, prob: &SqpProblem<'_>, plan: &QuadPlan) -> (Vec<Point>
             let s = point_state(plan, &pt);
             let mut what = None;
             if let Some(o) = prob.obstacles.iter().position(|o| {
-                box_distance(o, &s.p) < prob.radius_m
-                    && o.signed_distance(&s.p) < prob.radius_m - tol
+                box_distance(o, &s.p) < keep && o.signed_distance(&s.p) < keep - tol
             }) {
                 what = Some(format!("within the collision radius of known obstacle {o}"));
             } else if (0..3).any(|a| s.p[a] < lo[a] - tol || s.p[a] > hi[a] + tol) {
