@@ -448,9 +448,11 @@ fn check(cfg: &SqpConfig, prob: &SqpProblem<'_>, plan: &QuadPlan) -> (Vec<Point>
             };
             let s = point_state(plan, &pt);
             let mut what = None;
-            if let Some(o) = prob.obstacles.iter().position(|o| {
-                box_distance(o, &s.p) < keep && o.signed_distance(&s.p) < keep - tol
-            }) {
+            if let Some(o) = prob
+                .obstacles
+                .iter()
+                .position(|o| box_distance(o, &s.p) < keep && o.signed_distance(&s.p) < keep - tol)
+            {
                 what = Some(format!("within the collision radius of known obstacle {o}"));
             } else if (0..3).any(|a| s.p[a] < lo[a] - tol || s.p[a] > hi[a] + tol) {
                 what = Some("outside the flight bounds".to_string());
