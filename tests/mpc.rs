@@ -443,6 +443,37 @@ fn forest_seeds_0_to_19_reach_the_goal_safely() {
 }
 
 #[test]
+fn forest_quadrotor_seeds_25_and_58_leave_their_stalls() {
+    use rayon::prelude::*;
+    // Formulation 2 stalled for good on these seeds: 25 wedged between two cylinders
+    // whose gap the guidance path went through (its search started from the nearest free
+    // cell, on the far side of the gap), 58 in a dead end above the floor where two SQP
+    // iterations per replan, warm-started from the hover, never reached a plan that passes
+    // the check. Measured: arrival at 17.5 s and 23.0 s, min clearance 13 and 18 mm.
+    let failures: Vec<(u64, String)> = [25u64, 58]
+        .into_par_iter()
+        .filter_map(|seed| {
+            let sc = load(
+                "forest",
+                &[
+                    &format!("world.random_forest.seed={seed}"),
+                    "planner.model=quadrotor",
+                ],
+            );
+            let mut sim = Simulation::new(&sc).unwrap();
+            sim.run_to_end();
+            let s = sim.summary(1.0);
+            let ok = s.reached_goal
+                && !s.collided
+                && s.saturated_fraction == 0.0
+                && s.arrival_time_s.is_some_and(|t| t <= 26.0);
+            (!ok).then(|| (seed, s.human()))
+        })
+        .collect();
+    assert!(failures.is_empty(), "{failures:#?}");
+}
+
+#[test]
 fn trap_is_escaped_with_the_guidance() {
     let sc = load("trap", &[]);
     let world = sc.world();
@@ -574,6 +605,43 @@ mod random_worlds {
             prop_assert!(clear >= -1e-3, "clearance {} ({:?})", clear, f.progress);
         }
     }
+}
+
+#[test]
+fn formulation_2_emergency_stops_keep_inside_the_tube() {
+    use rayon::prelude::*;
+    // With 10 % model error, forest seeds 63 and 23 fail a few replans and fly the
+    // emergency stop. It brakes at the planner's per-axis limits; they were not fitted to
+    // the thrust the tube leaves formulation 2 (a 3 / 3 / 2 m/s² stop on every axis at once
+    // asked for 38 N of the vehicle's 25.5 N): the thrust saturated for 7 % of the flight
+    // and the error reached 0.183 m against a 0.162 m tube. Measured now: 0.034 m, max
+    // thrust 24.7 N.
+    let failures: Vec<(u64, String)> = [23u64, 63]
+        .into_par_iter()
+        .filter_map(|seed| {
+            let sc = load(
+                "forest",
+                &[
+                    &format!("world.random_forest.seed={seed}"),
+                    "planner.model=quadrotor",
+                    "sim.model_error=0.1",
+                ],
+            );
+            let thrust_max = sc.vehicle_params().thrust_max_n;
+            let mut sim = Simulation::new(&sc).unwrap();
+            sim.set_recording(false);
+            sim.run_to_end();
+            let s = sim.summary(0.0);
+            let tube = s.planner.as_ref().unwrap().tube_radius_m;
+            let ok = s.reached_goal
+                && !s.collided
+                && s.max_position_error_m <= tube
+                && s.max_thrust_n < thrust_max
+                && s.saturated_fraction <= 0.01;
+            (!ok).then(|| (seed, format!("tube {tube}\n{}", s.human())))
+        })
+        .collect();
+    assert!(failures.is_empty(), "{failures:#?}");
 }
 
 #[test]

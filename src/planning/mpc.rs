@@ -32,7 +32,7 @@ use super::formulation::{
 use super::guidance::{GuidanceGrid, point_along};
 use super::integrator::qp::{Cut, QpProblem, QpSettings};
 use super::integrator::{ChainState, Plan};
-use super::tube::Tube;
+use super::tube::{Tube, fit_per_axis};
 use crate::dynamics::{State, VehicleParams};
 use crate::trajectory::{FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
 use crate::world::{Obstacle, World};
@@ -71,8 +71,6 @@ pub struct MpcPlanner {
     tube_exits: usize,
     /// Replans that kept less than the whole tube because their start was closer.
     tube_shrunk: usize,
-    /// Obstacles grown by the collision radius, for the guidance grid only.
-    inflated: Vec<Obstacle>,
     known: Vec<bool>,
     bounds: (Vector3<f64>, Vector3<f64>),
     goal: Vector3<f64>,
@@ -85,6 +83,10 @@ pub struct MpcPlanner {
     progress: Progress,
     /// Distance to the goal at the start of each replan.
     history: Vec<f64>,
+    /// Start position of each replan's plan (the vehicle's, when it left the tube).
+    starts: Vec<Vector3<f64>>,
+    /// The vehicle's mass, kg, and gravity, m/s², when the planner was built for one.
+    mass_gravity: Option<(f64, f64)>,
     guidance_on: bool,
     grid: Option<GuidanceGrid>,
     grid_marked: Vec<bool>,
@@ -149,14 +151,16 @@ impl MpcPlanner {
         vehicle: &VehicleParams,
     ) -> Result<Self, PlannerError> {
         let formulation = formulation_for(&cfg, Some(vehicle)).expect("a vehicle is given");
-        Self::build(
+        let mut planner = Self::build(
             cfg,
             world,
             start,
             goal,
             vehicle.collision_radius_m,
             formulation,
-        )
+        )?;
+        planner.mass_gravity = Some((vehicle.mass_kg, vehicle.gravity_mps2));
+        Ok(planner)
     }
 
     fn build(
@@ -200,7 +204,6 @@ impl MpcPlanner {
                 }
             }
         }
-        let inflated = world.obstacles.iter().map(|o| o.inflated(r)).collect();
         let first = formulation.hold(&cfg, 0.0, start);
         let n_obs = world.obstacles.len();
         Ok(Self {
@@ -210,7 +213,6 @@ impl MpcPlanner {
             tube: None,
             tube_exits: 0,
             tube_shrunk: 0,
-            inflated,
             known: vec![false; n_obs],
             bounds: (lo, hi),
             goal,
@@ -220,6 +222,8 @@ impl MpcPlanner {
             stats: PlannerStats::default(),
             progress: Progress::Flying,
             history: Vec::new(),
+            starts: Vec::new(),
+            mass_gravity: None,
             guidance_on: false,
             grid: None,
             grid_marked: vec![false; n_obs],
@@ -241,7 +245,9 @@ impl MpcPlanner {
     /// sphere are kept `tube.radius_m` further away than the collision radius, and a replan
     /// starts from the measured state whenever the vehicle is found outside the tube; the
     /// plans' acceleration (formulation 1) or thrust (formulation 2) limits shrink to what
-    /// the tube leaves ([`Tube::max_acceleration_mps2`], [`Tube::plan_thrust_n`]). Set it
+    /// the tube leaves ([`Tube::max_acceleration_mps2`], [`Tube::plan_thrust_n`]; under
+    /// formulation 2 the per-axis limits of the emergency stop are fitted to that thrust
+    /// range, [`fit_per_axis`]). Set it
     /// before the flight starts.
     pub fn set_tube(&mut self, tube: Tube) -> Result<(), PlannerError> {
         let keep = self.collision_radius_m + tube.radius_m;
@@ -256,7 +262,20 @@ impl MpcPlanner {
         }
         self.bounds = (lo, hi);
         // Actuator limits: plans leave the thrust the disturbance rejection needs.
-        if let Some((a_h, a_z)) = tube.max_acceleration_mps2 {
+        // Formulation 2's plans keep inside the tube's thrust range by their own thrust
+        // limits; the emergency stop (a chain-of-integrators plan braking at the per-axis
+        // limits) is held there by per-axis limits fitted to it.
+        let per_axis = tube.max_acceleration_mps2.or_else(|| {
+            self.mass_gravity.map(|(m, g)| {
+                fit_per_axis(
+                    tube.plan_thrust_n.1 / m,
+                    g,
+                    self.cfg.max_acceleration_mps2,
+                    self.cfg.vertical_acceleration_mps2(),
+                )
+            })
+        });
+        if let Some((a_h, a_z)) = per_axis {
             let a_z = a_z.min(self.cfg.vertical_acceleration_mps2()).max(1e-3);
             self.cfg.max_acceleration_mps2 = self.cfg.max_acceleration_mps2.min(a_h).max(1e-3);
             self.cfg.max_vertical_acceleration_mps2 = Some(a_z);
@@ -380,6 +399,7 @@ impl MpcPlanner {
             return;
         }
         self.history.push(d_goal);
+        self.starts.push(x0.p);
         self.update_guidance(&x0.p);
         if self.finished() {
             return;
@@ -459,6 +479,7 @@ impl MpcPlanner {
             current: &current,
             offset,
             first: self.replan_index == 0,
+            stuck: self.stuck(),
             cold_guess,
         };
         let result = self.formulation.solve(&self.cfg, &replan);
@@ -656,8 +677,6 @@ impl MpcPlanner {
     /// Add an obstacle to the world the planner senses (one that appears during the
     /// flight); it becomes known once it intersects the sensing sphere at a replan.
     pub fn add_obstacle(&mut self, obstacle: Obstacle) {
-        self.inflated
-            .push(obstacle.inflated(self.collision_radius_m));
         self.world.obstacles.push(obstacle);
         self.known.push(false);
         self.grid_marked.push(false);
@@ -665,12 +684,15 @@ impl MpcPlanner {
 
     /// The guidance grid with every known obstacle marked.
     fn marked_grid(&mut self) -> &GuidanceGrid {
+        let sight = self.tube_radius_m() + self.cfg.constraint_margin_m;
         let grid = self.grid.get_or_insert_with(|| {
-            GuidanceGrid::new(self.bounds.0, self.bounds.1, self.cfg.guidance_cell_m)
+            let mut g = GuidanceGrid::new(self.bounds.0, self.bounds.1, self.cfg.guidance_cell_m);
+            g.set_sight_margin(sight);
+            g
         });
-        for (i, o) in self.inflated.iter().enumerate() {
+        for (i, o) in self.world.obstacles.iter().enumerate() {
             if self.known[i] && !self.grid_marked[i] {
-                grid.mark(o);
+                grid.mark_grown(o, self.collision_radius_m);
                 self.grid_marked[i] = true;
             }
         }
@@ -695,6 +717,22 @@ impl MpcPlanner {
             knots,
             snaps: vec![Vector3::zeros(); self.cfg.steps],
         })
+    }
+
+    /// Whether the guidance is on and the plan starts of the last `stall_replans` replans
+    /// have stayed within `stall_progress_m` of the one before them: the vehicle is not
+    /// moving along the guidance path. A formulation whose few iterations per replan end
+    /// on no plan that passes its check again and again (formulation 2 warm-starts each
+    /// replan from the plan in hand, here the hover) would hold it there for good.
+    fn stuck(&self) -> bool {
+        let w = self.cfg.stall_replans;
+        if !self.guidance_on || self.starts.len() <= w {
+            return false;
+        }
+        let recent = &self.starts[self.starts.len() - w - 1..];
+        recent
+            .iter()
+            .all(|p| (p - recent[0]).norm() < self.cfg.stall_progress_m)
     }
 
     fn update_guidance(&mut self, p: &Vector3<f64>) {
