@@ -71,7 +71,7 @@ pub struct MpcPlanner {
     tube_exits: usize,
     /// Replans that kept less than the whole tube because their start was closer.
     tube_shrunk: usize,
-    /// Obstacles grown by the collision radius, for the guidance grid only.
+    /// Obstacles grown by the collision radius plus the tube, for the guidance grid only.
     inflated: Vec<Obstacle>,
     known: Vec<bool>,
     bounds: (Vector3<f64>, Vector3<f64>),
@@ -263,6 +263,17 @@ impl MpcPlanner {
         }
         self.formulation.set_tube(&tube);
         self.tube = Some(tube);
+        // The guidance path keeps the whole keep-out too: a gap the plans may not pass
+        // (narrower than twice the collision radius plus the tube) is no way through.
+        let keep = self.keep_out_m();
+        self.inflated = self
+            .world
+            .obstacles
+            .iter()
+            .map(|o| o.inflated(keep))
+            .collect();
+        self.grid = None;
+        self.grid_marked.iter_mut().for_each(|m| *m = false);
         self.stats.tube_radius_m = tube.radius_m;
         Ok(())
     }
@@ -413,10 +424,10 @@ impl MpcPlanner {
             .filter(|(_, k)| **k)
             .map(|(o, _)| o)
             .collect();
-        // A plan that starts inside the tube's margin of an obstacle (a start placed within
-        // the collision radius plus the tube of one) could not keep it at its first knots:
-        // that replan keeps only the clearance its start has (the error is still small so
-        // close to where the vehicle started at rest).
+        // A plan that starts inside the tube of an obstacle (a start placed within the
+        // collision radius plus the tube of one) could not keep it at its first knots: that
+        // replan keeps only the clearance its start has (the error is still small so close
+        // to where the vehicle started at rest). See [`kept_tube_m`].
         let keep_out = {
             let r = self.collision_radius_m;
             let clearance = |p: &Vector3<f64>| {
@@ -431,7 +442,7 @@ impl MpcPlanner {
                 c0 = c0.min(clearance(&self.goal));
             }
             let tube = self.tube_radius_m();
-            let usable = tube.min((c0 - 2.0 * self.cfg.constraint_margin_m).max(0.0));
+            let usable = kept_tube_m(tube, c0, self.cfg.constraint_margin_m);
             if usable < tube {
                 self.tube_shrunk += 1;
             }
@@ -656,8 +667,7 @@ impl MpcPlanner {
     /// Add an obstacle to the world the planner senses (one that appears during the
     /// flight); it becomes known once it intersects the sensing sphere at a replan.
     pub fn add_obstacle(&mut self, obstacle: Obstacle) {
-        self.inflated
-            .push(obstacle.inflated(self.collision_radius_m));
+        self.inflated.push(obstacle.inflated(self.keep_out_m()));
         self.world.obstacles.push(obstacle);
         self.known.push(false);
         self.grid_marked.push(false);
@@ -806,6 +816,25 @@ pub struct PlannerOnlyFlight {
     pub progress: Progress,
     /// Sim time when the planner finished, s (`None` if it ran out of time).
     pub finished_s: Option<f64>,
+}
+
+/// The part of the tube `tube_m` a replan keeps from the obstacles when its start (or, on
+/// the last approach, its goal) has clearance `start_clearance_m` (beyond the collision
+/// radius): the whole tube when the start keeps it, else the start's clearance less one
+/// constraint margin (so that the start meets the QP's margined rows), never below 0.
+/// "Keeps the tube" allows 10 µm: the plans' own checks pass a point 1 µm inside.
+///
+/// A start on a plan in hand that kept the whole tube keeps it, so a plan riding on its
+/// keep-out is followed by one that keeps the same: the keep-out does not ratchet down from
+/// one replan to the next. (It used to shrink whenever the start was closer than the tube
+/// plus two margins, so that a plan riding on its keep-out lost up to a margin at every
+/// replan, down to the bare collision radius.)
+fn kept_tube_m(tube_m: f64, start_clearance_m: f64, margin_m: f64) -> f64 {
+    if start_clearance_m >= tube_m - 1e-5 {
+        tube_m
+    } else {
+        (start_clearance_m - margin_m).max(0.0)
+    }
 }
 
 /// Fly `planner` with perfect tracking, sampling its reference every `dt_s` until it

@@ -1,0 +1,55 @@
+//! Formulation 2 (`planner.model = "quadrotor"`) under the disturbances a scenario declares:
+//! the plans keep the whole tracking tube.
+
+use nalgebra::Vector3;
+use squat::planning::*;
+use squat::scenario::Scenario;
+use squat::sim::tube_for;
+
+fn load(sets: &[&str]) -> Scenario {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    Scenario::load(std::path::Path::new("scenarios/forest.toml"), &sets).expect("scenario loads")
+}
+
+#[test]
+fn plans_riding_the_keep_out_keep_the_whole_tube() {
+    // Forest seed 14 in wind: the plans pass a trunk with the tube's keep-out active for
+    // over a second. A start whose clearance was under the tube plus two margins used to
+    // shrink the keep-out of the whole new plan, and the next start (on that plan) was closer
+    // again: the keep-out ratcheted down to the bare collision radius and the vehicle, 6 mm
+    // off its reference, touched the trunk by 4 mm.
+    let sc = load(&[
+        "world.random_forest.seed=14",
+        "planner.model=quadrotor",
+        "sim.wind=[1.0, 0.0, 0.0]",
+        "sim.gust=[0.5, 0.5, 0.2]",
+    ]);
+    let vehicle = sc.vehicle_params();
+    let tube = tube_for(&sc, &vehicle)
+        .unwrap()
+        .expect("wind declares a tube");
+    let world = sc.world();
+    let mut pl = MpcPlanner::with_vehicle(
+        sc.planner.clone().unwrap(),
+        &world,
+        Vector3::from(sc.mission.start),
+        Vector3::from(sc.mission.goal),
+        &vehicle,
+    )
+    .unwrap();
+    pl.set_tube(tube).unwrap();
+    let flight = fly_planner_only(&mut pl, 0.01, 40.0);
+    assert_eq!(flight.progress, Progress::Reached);
+    let r = vehicle.collision_radius_m;
+    let (worst_t, worst) = flight
+        .samples
+        .iter()
+        .map(|(t, s)| (*t, world.nearest(&s.p).0 - r))
+        .fold((0.0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+    assert!(
+        worst >= tube.radius_m - 2e-3,
+        "the reference comes {worst:.4} m from the trunks at {worst_t:.2} s (tube {:.4} m); {} replans shrank the keep-out",
+        tube.radius_m,
+        pl.tube_shrunk_replans()
+    );
+}
