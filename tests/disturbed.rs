@@ -53,3 +53,40 @@ fn plans_riding_the_keep_out_keep_the_whole_tube() {
         pl.tube_shrunk_replans()
     );
 }
+
+#[test]
+fn wind_flights_clip_no_command_with_the_thrust_rate_cost() {
+    // In wind the position loop's correction (its integral holds ~0.5 m/s² against the
+    // 1 N wind) tilts a small thrust more than a large one, so a plan whose thrust jumped
+    // between steps (or from the input flown to a new plan's first) turned the desired
+    // attitude at once and the attitude loop clipped the moment. Forest seeds 0–19 in
+    // wind: all 20 flights saturated for 0.03–0.6 % of their steps without the cost, none
+    // with `sqp_thrust_rate_weight = 50` (forest.toml).
+    for seed in [3u64, 10, 11] {
+        let fly = |weight: &str| {
+            let sc = load(&[
+                &format!("world.random_forest.seed={seed}"),
+                "planner.model=quadrotor",
+                "sim.wind=[1.0, 0.0, 0.0]",
+                "sim.gust=[0.5, 0.5, 0.2]",
+                &format!("planner.sqp_thrust_rate_weight={weight}"),
+            ]);
+            let mut sim = squat::sim::Simulation::new(&sc).unwrap();
+            sim.set_recording(false);
+            sim.run_to_end();
+            sim.summary(0.0)
+        };
+        let with = fly("50.0");
+        assert!(
+            with.reached_goal && !with.collided && with.saturated_fraction == 0.0,
+            "seed {seed}: {}",
+            with.human()
+        );
+        let without = fly("0.0");
+        assert!(
+            without.saturated_fraction > 0.0,
+            "seed {seed} saturated without the cost too: {}",
+            without.human()
+        );
+    }
+}

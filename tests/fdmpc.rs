@@ -51,6 +51,7 @@ fn open_problem<'a>(model: &'a QuadModel, obstacles: Vec<&'a Obstacle>) -> SqpPr
             Vector3::new(19.5, 44.5, 14.5),
         ),
         ball: Some((start, 4.5)),
+        previous_input: None,
     }
 }
 

@@ -144,6 +144,13 @@ pub struct PlannerConfig {
     pub thrust_weight: f64,
     /// `model = "quadrotor"`: weight K_M of Σ ‖M_B‖², 1/(N·m)² (seed 000: 20).
     pub moment_weight: f64,
+    /// `model = "quadrotor"`: weight R_f of Σ (f_k − f_{k−1})², the jump of the thrust from
+    /// one step to the next and from the input flown to a new plan's first, 1/N² (seed 000:
+    /// 0). Under a wind, a thrust jump turns the attitude the position loop asks for.
+    pub sqp_thrust_rate_weight: f64,
+    /// `model = "quadrotor"`: weight R_M of Σ ‖M_k − M_{k−1}‖², likewise, 1/(N·m)² (seed
+    /// 000: 0).
+    pub sqp_moment_rate_weight: f64,
     /// `model = "quadrotor"`: RK4 steps per horizon step of the prediction model.
     pub model_substeps: usize,
     /// `model = "quadrotor"`: SQP iterations (QPs) per replan, warm-started from the
@@ -216,6 +223,8 @@ impl Default for PlannerConfig {
             stall_progress_m: 0.5,
             thrust_weight: 0.01,
             moment_weight: 20.0,
+            sqp_thrust_rate_weight: 0.0,
+            sqp_moment_rate_weight: 0.0,
             model_substeps: 1,
             sqp_max_iterations: 2,
             sqp_solver_tolerance: 1e-5,
@@ -316,6 +325,8 @@ impl PlannerConfig {
         nonneg("subknot_activation_m", self.subknot_activation_m);
         nonneg("thrust_weight", self.thrust_weight);
         nonneg("moment_weight", self.moment_weight);
+        nonneg("sqp_thrust_rate_weight", self.sqp_thrust_rate_weight);
+        nonneg("sqp_moment_rate_weight", self.sqp_moment_rate_weight);
         nonneg("sqp_activation_distance_m", self.sqp_activation_distance_m);
         if !(0.0..0.5).contains(&self.plan_thrust_headroom) {
             errs.push(format!(

@@ -142,6 +142,12 @@ impl Formulation for Quadrotor {
             radius_m: lp.radius_m,
             bounds: lp.bounds,
             ball: lp.ball,
+            // The input flown just before the start (the plan in hand's; an integrator
+            // plan, flown only as an emergency stop, has none).
+            previous_input: replan
+                .current
+                .as_quadrotor()
+                .map(|p| p.input_at(lp.t0_s - 0.5 * p.dt_s.min(cfg.dt_s()))),
         };
         // Warm start: the current plan, shifted to the new start.
         let guess = replan

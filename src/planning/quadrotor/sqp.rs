@@ -3,14 +3,20 @@
 //!
 //! Problem, for knots `k = 0..N` with step `dt` and inputs `u_k = (f_k, M_k)`:
 //! ```text
-//! min  Σ_{k<N} (K_f f_k² + K_M ‖M_k‖²) + K_p Σ_{k=1..N} ‖p_k − g‖² + W ‖p_N − g‖²
+//! min  Σ_{k<N} (K_f f_k² + K_M ‖M_k‖² + R_f (f_k − f_{k−1})² + R_M ‖M_k − M_{k−1}‖²)
+//!      + K_p Σ_{k=1..N} ‖p_k − g‖² + W ‖p_N − g‖²
 //! s.t. x_{k+1} = F(x_k, u_k)        (RK4, `substeps` steps per dt)
 //!      u_min ≤ u_k ≤ u_max          (thrust and moment limits of the vehicle)
 //!      v_N = 0, z_b(q_N) = e₃ (level; yaw free, or ψ_N given), ω_N = 0
 //!      sd(p, obstacle) ≥ r, flight bounds, sensing ball, |v_i| ≤ v_max  (soft, ℓ1 penalty)
 //! ```
 //! with `W = terminal_weight / max(1 m, ‖p_0 − g‖)` when normalised (seed 000:
-//! `1e5 / 2 = 5e4`).
+//! `1e5 / 2 = 5e4`). The input-rate weights `R_f`, `R_M` (seed 000: 0) price the jump
+//! between consecutive inputs, `u_{−1}` being the input flown just before the plan starts
+//! ([`SqpProblem::previous_input`]; no `k = 0` term without one): a jump of the thrust
+//! turns the attitude the position feedback asks for (a fixed wind correction tilts the
+//! thrust more when the thrust is small), a jump the attitude loop can only follow with
+//! more moment than the plan leaves it.
 //!
 //! Method (a Gauss–Newton SQP; with `max_iterations` 1–2 per replan, a real-time iteration
 //! scheme). Iterates are rollouts of the input sequence from the start, so they satisfy the
@@ -70,6 +76,10 @@ pub struct SqpConfig {
     pub thrust_weight: f64,
     /// Moment weight K_M, 1/(N·m)².
     pub moment_weight: f64,
+    /// Thrust-rate weight R_f of Σ (f_k − f_{k−1})², 1/N².
+    pub thrust_rate_weight: f64,
+    /// Moment-rate weight R_M of Σ ‖M_k − M_{k−1}‖², 1/(N·m)².
+    pub moment_rate_weight: f64,
     /// Terminal position weight (divided by the start's distance to the goal when
     /// `terminal_normalised`).
     pub terminal_weight: f64,
@@ -131,6 +141,8 @@ impl SqpConfig {
             position_weight: cfg.position_weight,
             thrust_weight: cfg.thrust_weight,
             moment_weight: cfg.moment_weight,
+            thrust_rate_weight: cfg.sqp_thrust_rate_weight,
+            moment_rate_weight: cfg.sqp_moment_rate_weight,
             terminal_weight: cfg.terminal_weight,
             terminal_normalised: cfg.terminal_normalised,
             max_velocity_mps: cfg.max_velocity_mps,
@@ -175,6 +187,8 @@ impl Default for SqpConfig {
             position_weight: 0.0,
             thrust_weight: 0.01,
             moment_weight: 20.0,
+            thrust_rate_weight: 0.0,
+            moment_rate_weight: 0.0,
             terminal_weight: 5e4,
             terminal_normalised: true,
             max_velocity_mps: 3.0,
@@ -218,6 +232,9 @@ pub struct SqpProblem<'a> {
     pub bounds: (Vector3<f64>, Vector3<f64>),
     /// Sensing ball `(centre, radius)` the plan must stay in, if sensing is finite.
     pub ball: Option<(Vector3<f64>, f64)>,
+    /// The input flown just before `t0_s` (the plan in hand's), which the input-rate cost
+    /// joins the first input to; `None`: no cost on the first input's jump.
+    pub previous_input: Option<Input>,
 }
 
 /// Why an SQP solve produced no plan.
@@ -293,9 +310,16 @@ fn weights(cfg: &SqpConfig, prob: &SqpProblem<'_>) -> f64 {
 pub fn plan_cost(cfg: &SqpConfig, prob: &SqpProblem<'_>, plan: &QuadPlan) -> f64 {
     let w_term = weights(cfg, prob);
     let mut j = 0.0;
+    let mut before = prob.previous_input;
     for u in &plan.inputs {
         j += cfg.thrust_weight * u.thrust_n * u.thrust_n
             + cfg.moment_weight * u.moment_body_nm.norm_squared();
+        if let Some(b) = before {
+            let df = u.thrust_n - b.thrust_n;
+            j += cfg.thrust_rate_weight * df * df
+                + cfg.moment_rate_weight * (u.moment_body_nm - b.moment_body_nm).norm_squared();
+        }
+        before = Some(*u);
     }
     for x in &plan.knots[1..] {
         j += cfg.position_weight * (x.p - prob.goal).norm_squared();
@@ -734,12 +758,51 @@ fn solve_qp(
             }
         }
     }
+    let mut pj = pi.clone();
+    // Input rates: R (ū_k + δu_k − ū_{k−1} − δu_{k−1})², ū_{−1} the input flown before
+    // (fixed: δu_{−1} = 0).
+    let rate = [
+        cfg.thrust_rate_weight,
+        cfg.moment_rate_weight,
+        cfg.moment_rate_weight,
+        cfg.moment_rate_weight,
+    ];
+    if rate.iter().any(|w| *w > 0.0) {
+        for k in 0..n_steps {
+            let u = pack_input(&plan.inputs[k]);
+            let before = if k == 0 {
+                prob.previous_input.map(|b| pack_input(&b))
+            } else {
+                Some(pack_input(&plan.inputs[k - 1]))
+            };
+            let Some(b) = before else { continue };
+            for a in 0..NU {
+                let w = rate[a];
+                let d = u[a] - b[a];
+                let c = ucol(k) + a;
+                pi.push(c);
+                pj.push(c);
+                pv.push(2.0 * w);
+                q[c] += 2.0 * w * d;
+                if k >= 1 {
+                    let cb = ucol(k - 1) + a;
+                    pi.push(cb);
+                    pj.push(cb);
+                    pv.push(2.0 * w);
+                    pi.push(cb);
+                    pj.push(c);
+                    pv.push(-2.0 * w);
+                    q[cb] -= 2.0 * w * d;
+                }
+            }
+        }
+    }
     for qi in &mut q[n_main..] {
         *qi = mu_c;
     }
     let p_mat = Triplets {
-        i: pi.clone(),
-        j: pi,
+        i: pi,
+        j: pj,
         v: pv,
     };
 
