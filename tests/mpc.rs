@@ -531,11 +531,11 @@ fn declared_disturbances_stay_inside_the_tube() {
             s.max_position_error_m
         );
         assert!(s.reached_goal && !s.collided, "{model}: {}", s.human());
-        // Formulation 1's plans fit the thrust the tube leaves; formulation 2's fast plans
-        // clip the moment for a few controller steps at plan switches (0.08 % here).
-        let clipped = if model == "integrator" { 0.0 } else { 0.005 };
+        // Formulation 1's plans fit the thrust the tube leaves; formulation 2's too, now
+        // that its plans price the thrust's jumps (they clipped the moment for 0.08 % of
+        // the steps here before).
         assert!(
-            s.saturated_fraction <= clipped,
+            s.saturated_fraction == 0.0,
             "{model}: {}",
             s.saturated_fraction
         );
