@@ -90,3 +90,31 @@ fn wind_flights_clip_no_command_with_the_thrust_rate_cost() {
         );
     }
 }
+
+#[test]
+fn plans_riding_the_floor_bound_keep_flying() {
+    // Forest seeds 6 and 56 under both disturbances: the plans dived to the floor bound
+    // (shrunk by the 0.19 m tube) and the vehicle then hovered there, every replan
+    // accepted and none moving, until the flight timed out. The SQP imposed the bound rows
+    // exactly on the bound the dense check tests (a step riding the linearised row can sag
+    // below it in the rollout); they are now imposed 2 cm inside, as the sensing ball is,
+    // and both flights reach the goal.
+    for seed in [6u64, 56] {
+        let sc = load(&[
+            &format!("world.random_forest.seed={seed}"),
+            "planner.model=quadrotor",
+            "sim.model_error=0.1",
+            "sim.wind=[1.0, 0.0, 0.0]",
+            "sim.gust=[0.5, 0.5, 0.2]",
+        ]);
+        let mut sim = squat::sim::Simulation::new(&sc).unwrap();
+        sim.set_recording(false);
+        sim.run_to_end();
+        let s = sim.summary(0.0);
+        assert!(
+            s.reached_goal && !s.collided && s.min_clearance_m > 0.0,
+            "seed {seed}: {}",
+            s.human()
+        );
+    }
+}

@@ -71,7 +71,8 @@ pub struct MpcPlanner {
     tube_exits: usize,
     /// Replans that kept less than the whole tube because their start was closer.
     tube_shrunk: usize,
-    /// Obstacles grown by the collision radius plus the tube, for the guidance grid only.
+    /// Obstacles grown by the collision radius (formulation 2: plus the tube), for the
+    /// guidance grid only.
     inflated: Vec<Obstacle>,
     known: Vec<bool>,
     bounds: (Vector3<f64>, Vector3<f64>),
@@ -263,9 +264,15 @@ impl MpcPlanner {
         }
         self.formulation.set_tube(&tube);
         self.tube = Some(tube);
-        // The guidance path keeps the whole keep-out too: a gap the plans may not pass
-        // (narrower than twice the collision radius plus the tube) is no way through.
-        let keep = self.keep_out_m();
+        // Formulation 2's guidance path keeps the whole keep-out too: a gap its plans may
+        // not pass (narrower than twice the collision radius plus the tube) is no way
+        // through (forest seed 14 in wind stalled in front of one). Formulation 1, which
+        // still lets its keep-out shrink near obstacles, keeps its flights as they were.
+        let keep = if self.formulation.model() == PlannerModel::Quadrotor {
+            self.keep_out_m()
+        } else {
+            self.collision_radius_m
+        };
         self.inflated = self
             .world
             .obstacles
@@ -442,7 +449,17 @@ impl MpcPlanner {
                 c0 = c0.min(clearance(&self.goal));
             }
             let tube = self.tube_radius_m();
-            let usable = kept_tube_m(tube, c0, self.cfg.constraint_margin_m);
+            let m = self.cfg.constraint_margin_m;
+            let usable = if self.formulation.model() == PlannerModel::Quadrotor {
+                kept_tube_m(tube, c0, m)
+            } else {
+                // Formulation 1's obstacle rows are hard and margined: a start at rest
+                // closer than the tube plus the margin would make its first QP infeasible
+                // (forest seeds 6, 62 and 83 in wind then failed every solve), so it keeps
+                // two margins' room, as before, and still loses up to a margin per replan
+                // while riding on its keep-out (no collision measured).
+                tube.min((c0 - 2.0 * m).max(0.0))
+            };
             if usable < tube {
                 self.tube_shrunk += 1;
             }
@@ -667,7 +684,12 @@ impl MpcPlanner {
     /// Add an obstacle to the world the planner senses (one that appears during the
     /// flight); it becomes known once it intersects the sensing sphere at a replan.
     pub fn add_obstacle(&mut self, obstacle: Obstacle) {
-        self.inflated.push(obstacle.inflated(self.keep_out_m()));
+        let keep = if self.formulation.model() == PlannerModel::Quadrotor {
+            self.keep_out_m()
+        } else {
+            self.collision_radius_m
+        };
+        self.inflated.push(obstacle.inflated(keep));
         self.world.obstacles.push(obstacle);
         self.known.push(false);
         self.grid_marked.push(false);
@@ -818,7 +840,8 @@ pub struct PlannerOnlyFlight {
     pub finished_s: Option<f64>,
 }
 
-/// The part of the tube `tube_m` a replan keeps from the obstacles when its start (or, on
+/// The part of the tube `tube_m` a formulation-2 replan (soft obstacle rows) keeps from the
+/// obstacles when its start (or, on
 /// the last approach, its goal) has clearance `start_clearance_m` (beyond the collision
 /// radius): the whole tube when the start keeps it, else the start's clearance less one
 /// constraint margin (so that the start meets the QP's margined rows), never below 0.

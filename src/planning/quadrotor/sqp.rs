@@ -57,8 +57,9 @@ use crate::planning::formulation::box_distance;
 use crate::planning::sparse_qp::{Cones, QpData, QpError, QpSettings, QpWorkspace, Triplets};
 use crate::world::Obstacle;
 
-/// The sensing ball and the speed limit are imposed this much inside (m, m/s), so that
-/// plans riding on them still pass the dense check against the true values.
+/// The sensing ball, the flight bounds and the speed limit are imposed this much inside
+/// (m, m/s), so that plans riding on them still pass the dense check against the true
+/// values.
 const INNER_MARGIN: f64 = 0.02;
 
 /// Settings of the SQP (every field is a plain number; see the module docs for the cost).
@@ -381,7 +382,7 @@ fn soft_violation(
     let (lo, hi) = prob.bounds;
     let mut v_max_excess = 0.0f64;
     for a in 0..3 {
-        viol += (lo[a] - p[a]).max(0.0) + (p[a] - hi[a]).max(0.0);
+        viol += (lo[a] + INNER_MARGIN - p[a]).max(0.0) + (p[a] - (hi[a] - INNER_MARGIN)).max(0.0);
         let e = (v[a].abs() - (cfg.max_velocity_mps - INNER_MARGIN)).max(0.0);
         if knot {
             v_max_excess = v_max_excess.max(e);
@@ -635,10 +636,10 @@ fn build_cuts(
             let mut e = Vector3::zeros();
             e[a] = 1.0;
             if s.p[a] - lo[a] < act {
-                push(0, e, lo[a], sens());
+                push(0, e, lo[a] + INNER_MARGIN, sens());
             }
             if hi[a] - s.p[a] < act {
-                push(0, -e, -hi[a], sens());
+                push(0, -e, -(hi[a] - INNER_MARGIN), sens());
             }
             if !knot && s.v[a].abs() > 0.5 * cfg.max_velocity_mps {
                 let sg = s.v[a].signum();
