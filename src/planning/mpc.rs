@@ -282,6 +282,9 @@ impl MpcPlanner {
         }
         self.formulation.set_tube(&tube);
         self.tube = Some(tube);
+        // The guidance grid is marked again with the tube (see `guidance_keep_m`).
+        self.grid = None;
+        self.grid_marked.iter_mut().for_each(|m| *m = false);
         self.stats.tube_radius_m = tube.radius_m;
         Ok(())
     }
@@ -311,6 +314,19 @@ impl MpcPlanner {
     /// the tube, m.
     fn keep_out_m(&self) -> f64 {
         self.collision_radius_m + self.tube_radius_m()
+    }
+
+    /// How far the guidance grid grows each obstacle. Formulation 2's grid keeps the whole
+    /// keep-out: a gap its plans may not pass (narrower than twice the collision radius
+    /// plus the tube) is no way through (forest seed 14 in wind stalled in front of one).
+    /// Formulation 1, which still lets its keep-out shrink near obstacles, grows by the
+    /// collision radius, so its flights stay as they were.
+    fn guidance_keep_m(&self) -> f64 {
+        if self.formulation.model() == PlannerModel::Quadrotor {
+            self.keep_out_m()
+        } else {
+            self.collision_radius_m
+        }
     }
 
     /// How the flight stands.
@@ -433,10 +449,10 @@ impl MpcPlanner {
             .filter(|(_, k)| **k)
             .map(|(o, _)| o)
             .collect();
-        // A plan that starts inside the tube's margin of an obstacle (a start placed within
-        // the collision radius plus the tube of one) could not keep it at its first knots:
-        // that replan keeps only the clearance its start has (the error is still small so
-        // close to where the vehicle started at rest).
+        // A plan that starts inside the tube of an obstacle (a start placed within the
+        // collision radius plus the tube of one) could not keep it at its first knots: that
+        // replan keeps only the clearance its start has (the error is still small so close
+        // to where the vehicle started at rest). See [`kept_tube_m`].
         let keep_out = {
             let r = self.collision_radius_m;
             let clearance = |p: &Vector3<f64>| {
@@ -451,7 +467,17 @@ impl MpcPlanner {
                 c0 = c0.min(clearance(&self.goal));
             }
             let tube = self.tube_radius_m();
-            let usable = tube.min((c0 - 2.0 * self.cfg.constraint_margin_m).max(0.0));
+            let m = self.cfg.constraint_margin_m;
+            let usable = if self.formulation.model() == PlannerModel::Quadrotor {
+                kept_tube_m(tube, c0, m)
+            } else {
+                // Formulation 1's obstacle rows are hard and margined: a start at rest
+                // closer than the tube plus the margin would make its first QP infeasible
+                // (forest seeds 6, 62 and 83 in wind then failed every solve), so it keeps
+                // two margins' room, as before, and still loses up to a margin per replan
+                // while riding on its keep-out (no collision measured).
+                tube.min((c0 - 2.0 * m).max(0.0))
+            };
             if usable < tube {
                 self.tube_shrunk += 1;
             }
@@ -684,7 +710,10 @@ impl MpcPlanner {
 
     /// The guidance grid with every known obstacle marked.
     fn marked_grid(&mut self) -> &GuidanceGrid {
-        let sight = self.tube_radius_m() + self.cfg.constraint_margin_m;
+        let keep = self.guidance_keep_m();
+        // A start's line of sight keeps what the plans keep: collision radius, tube and
+        // constraint margin.
+        let sight = self.keep_out_m() + self.cfg.constraint_margin_m - keep;
         let grid = self.grid.get_or_insert_with(|| {
             let mut g = GuidanceGrid::new(self.bounds.0, self.bounds.1, self.cfg.guidance_cell_m);
             g.set_sight_margin(sight);
@@ -692,7 +721,7 @@ impl MpcPlanner {
         });
         for (i, o) in self.world.obstacles.iter().enumerate() {
             if self.known[i] && !self.grid_marked[i] {
-                grid.mark_grown(o, self.collision_radius_m);
+                grid.mark_grown(o, keep);
                 self.grid_marked[i] = true;
             }
         }
@@ -847,6 +876,26 @@ pub struct PlannerOnlyFlight {
     pub progress: Progress,
     /// Sim time when the planner finished, s (`None` if it ran out of time).
     pub finished_s: Option<f64>,
+}
+
+/// The part of the tube `tube_m` a formulation-2 replan (soft obstacle rows) keeps from the
+/// obstacles when its start (or, on
+/// the last approach, its goal) has clearance `start_clearance_m` (beyond the collision
+/// radius): the whole tube when the start keeps it, else the start's clearance less one
+/// constraint margin (so that the start meets the QP's margined rows), never below 0.
+/// "Keeps the tube" allows 10 µm: the plans' own checks pass a point 1 µm inside.
+///
+/// A start on a plan in hand that kept the whole tube keeps it, so a plan riding on its
+/// keep-out is followed by one that keeps the same: the keep-out does not ratchet down from
+/// one replan to the next. (It used to shrink whenever the start was closer than the tube
+/// plus two margins, so that a plan riding on its keep-out lost up to a margin at every
+/// replan, down to the bare collision radius.)
+fn kept_tube_m(tube_m: f64, start_clearance_m: f64, margin_m: f64) -> f64 {
+    if start_clearance_m >= tube_m - 1e-5 {
+        tube_m
+    } else {
+        (start_clearance_m - margin_m).max(0.0)
+    }
 }
 
 /// Fly `planner` with perfect tracking, sampling its reference every `dt_s` until it

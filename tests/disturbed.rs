@@ -1,0 +1,120 @@
+//! Formulation 2 (`planner.model = "quadrotor"`) under the disturbances a scenario declares:
+//! the plans keep the whole tracking tube.
+
+use nalgebra::Vector3;
+use squat::planning::*;
+use squat::scenario::Scenario;
+use squat::sim::tube_for;
+
+fn load(sets: &[&str]) -> Scenario {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    Scenario::load(std::path::Path::new("scenarios/forest.toml"), &sets).expect("scenario loads")
+}
+
+#[test]
+fn plans_riding_the_keep_out_keep_the_whole_tube() {
+    // Forest seed 14 in wind: the plans pass a trunk with the tube's keep-out active for
+    // over a second. A start whose clearance was under the tube plus two margins used to
+    // shrink the keep-out of the whole new plan, and the next start (on that plan) was closer
+    // again: the keep-out ratcheted down to the bare collision radius and the vehicle, 6 mm
+    // off its reference, touched the trunk by 4 mm.
+    let sc = load(&[
+        "world.random_forest.seed=14",
+        "planner.model=quadrotor",
+        "sim.wind=[1.0, 0.0, 0.0]",
+        "sim.gust=[0.5, 0.5, 0.2]",
+    ]);
+    let vehicle = sc.vehicle_params();
+    let tube = tube_for(&sc, &vehicle)
+        .unwrap()
+        .expect("wind declares a tube");
+    let world = sc.world();
+    let mut pl = MpcPlanner::with_vehicle(
+        sc.planner.clone().unwrap(),
+        &world,
+        Vector3::from(sc.mission.start),
+        Vector3::from(sc.mission.goal),
+        &vehicle,
+    )
+    .unwrap();
+    pl.set_tube(tube).unwrap();
+    let flight = fly_planner_only(&mut pl, 0.01, 40.0);
+    assert_eq!(flight.progress, Progress::Reached);
+    let r = vehicle.collision_radius_m;
+    let (worst_t, worst) = flight
+        .samples
+        .iter()
+        .map(|(t, s)| (*t, world.nearest(&s.p).0 - r))
+        .fold((0.0, f64::INFINITY), |a, b| if b.1 < a.1 { b } else { a });
+    assert!(
+        worst >= tube.radius_m - 2e-3,
+        "the reference comes {worst:.4} m from the trunks at {worst_t:.2} s (tube {:.4} m); {} replans shrank the keep-out",
+        tube.radius_m,
+        pl.tube_shrunk_replans()
+    );
+}
+
+#[test]
+fn wind_flights_clip_no_command_with_the_thrust_rate_cost() {
+    // In wind the position loop's correction (its integral holds ~0.5 m/s² against the
+    // 1 N wind) tilts a small thrust more than a large one, so a plan whose thrust jumped
+    // between steps (or from the input flown to a new plan's first) turned the desired
+    // attitude at once and the attitude loop clipped the moment. Forest seeds 0–19 in
+    // wind: all 20 flights saturated for 0.03–0.6 % of their steps without the cost, none
+    // with `sqp_thrust_rate_weight = 50` (forest.toml).
+    for seed in [3u64, 10, 11] {
+        let fly = |weight: &str| {
+            let sc = load(&[
+                &format!("world.random_forest.seed={seed}"),
+                "planner.model=quadrotor",
+                "sim.wind=[1.0, 0.0, 0.0]",
+                "sim.gust=[0.5, 0.5, 0.2]",
+                &format!("planner.sqp_thrust_rate_weight={weight}"),
+            ]);
+            let mut sim = squat::sim::Simulation::new(&sc).unwrap();
+            sim.set_recording(false);
+            sim.run_to_end();
+            sim.summary(0.0)
+        };
+        let with = fly("50.0");
+        assert!(
+            with.reached_goal && !with.collided && with.saturated_fraction == 0.0,
+            "seed {seed}: {}",
+            with.human()
+        );
+        let without = fly("0.0");
+        assert!(
+            without.saturated_fraction > 0.0,
+            "seed {seed} saturated without the cost too: {}",
+            without.human()
+        );
+    }
+}
+
+#[test]
+fn plans_riding_the_floor_bound_keep_flying() {
+    // Forest seeds 6 and 56 under both disturbances: the plans dived to the floor bound
+    // (shrunk by the 0.19 m tube) and the vehicle then hovered there, every replan
+    // accepted and none moving, until the flight timed out. The SQP imposed the bound rows
+    // exactly on the bound the dense check tests (a step riding the linearised row can sag
+    // below it in the rollout); they are now imposed 2 cm inside, as the sensing ball is,
+    // and both flights reach the goal.
+    for seed in [6u64, 56] {
+        let sc = load(&[
+            &format!("world.random_forest.seed={seed}"),
+            "planner.model=quadrotor",
+            "sim.model_error=0.1",
+            "sim.wind=[1.0, 0.0, 0.0]",
+            "sim.gust=[0.5, 0.5, 0.2]",
+        ]);
+        let mut sim = squat::sim::Simulation::new(&sc).unwrap();
+        sim.set_recording(false);
+        sim.run_to_end();
+        let s = sim.summary(0.0);
+        assert!(
+            s.reached_goal && !s.collided && s.min_clearance_m > 0.0,
+            "seed {seed}: {}",
+            s.human()
+        );
+    }
+}
