@@ -33,6 +33,11 @@ fn role(comm: &str, main: bool) -> &'static str {
 impl ThreadTimes {
     /// The threads' CPU times now; empty where `/proc` cannot be read (not Linux).
     pub fn now() -> Self {
+        Self::now_of(|_| true)
+    }
+
+    /// The CPU times now of the threads whose name `keep` accepts.
+    fn now_of(keep: impl Fn(&str) -> bool) -> Self {
         let mut out = Self::default();
         let pid = std::process::id();
         let Ok(dir) = std::fs::read_dir("/proc/self/task") else {
@@ -42,6 +47,9 @@ impl ThreadTimes {
             let path = entry.path();
             let tid: Option<u32> = entry.file_name().to_str().and_then(|s| s.parse().ok());
             let comm = std::fs::read_to_string(path.join("comm")).unwrap_or_default();
+            if !keep(comm.trim()) {
+                continue;
+            }
             let ns = std::fs::read_to_string(path.join("schedstat"))
                 .ok()
                 .and_then(|s| s.split_whitespace().next()?.parse::<u64>().ok());
@@ -135,7 +143,10 @@ mod tests {
     #[cfg(target_os = "linux")]
     #[test]
     fn a_busy_thread_is_counted_under_its_role() {
-        let a = ThreadTimes::now();
+        // Only this test's thread is read: other tests of this binary run their own sim
+        // workers at the same time, and those that end in between would be lost.
+        let ours = |comm: &str| comm == "squat-sim-test";
+        let a = ThreadTimes::now_of(ours);
         // A thread named like the sim worker spins for 60 ms of wall time, then blocks
         // (its CPU time is brought up to date when it leaves the CPU) until we have read it.
         let (done_tx, done_rx) = std::sync::mpsc::channel::<()>();
@@ -154,7 +165,7 @@ mod tests {
             .unwrap();
         done_rx.recv().unwrap();
         std::thread::sleep(std::time::Duration::from_millis(5));
-        let d = ThreadTimes::now().since(&a);
+        let d = ThreadTimes::now_of(ours).since(&a);
         go_tx.send(()).unwrap();
         worker.join().unwrap();
         let sim_ms = *d.by_role.get("sim").unwrap_or(&0) as f64 * 1e-6;
