@@ -194,6 +194,22 @@ impl GuidanceGrid {
         })
     }
 
+    /// The free cells of the shell at Chebyshev distance `r` cells around cell `c` that lie
+    /// inside the grid, z slowest and x fastest.
+    fn free_shell(&self, c: [usize; 3], r: i64) -> impl Iterator<Item = usize> + '_ {
+        (-r..=r)
+            .flat_map(move |dz| (-r..=r).flat_map(move |dy| (-r..=r).map(move |dx| [dx, dy, dz])))
+            .filter(move |d| d[0].abs().max(d[1].abs()).max(d[2].abs()) == r)
+            .filter_map(move |d| {
+                let q = [c[0] as i64 + d[0], c[1] as i64 + d[1], c[2] as i64 + d[2]];
+                if (0..3).any(|i| q[i] < 0 || q[i] >= self.dims[i] as i64) {
+                    return None;
+                }
+                let idx = self.index([q[0] as usize, q[1] as usize, q[2] as usize]);
+                (!self.blocked[idx]).then_some(idx)
+            })
+    }
+
     /// The free cells `p` sees (a clear straight segment to their centre) with their
     /// distance from `p`: those of the nearest shell of cells around `p` that has any, out
     /// to [`VISIBLE_SHELLS`] cells.
@@ -202,25 +218,10 @@ impl GuidanceGrid {
         let mut out = Vec::new();
         let mut first = None;
         for r in 0..=VISIBLE_SHELLS {
-            for dz in -r..=r {
-                for dy in -r..=r {
-                    for dx in -r..=r {
-                        if dx.abs().max(dy.abs()).max(dz.abs()) != r {
-                            continue;
-                        }
-                        let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
-                        if (0..3).any(|i| q[i] < 0 || q[i] >= self.dims[i] as i64) {
-                            continue;
-                        }
-                        let idx = self.index([q[0] as usize, q[1] as usize, q[2] as usize]);
-                        if self.blocked[idx] {
-                            continue;
-                        }
-                        let centre = self.center(idx);
-                        if self.segment_clear(p, &centre) {
-                            out.push((idx, (centre - p).norm()));
-                        }
-                    }
+            for idx in self.free_shell(c, r) {
+                let centre = self.center(idx);
+                if self.segment_clear(p, &centre) {
+                    out.push((idx, (centre - p).norm()));
                 }
             }
             // One shell beyond the first that has any: a farther cell may be the shorter way.
@@ -239,25 +240,10 @@ impl GuidanceGrid {
         let c = self.cell_of(p);
         let mut best: Option<(f64, usize)> = None;
         for r in 0..=3i64 {
-            for dz in -r..=r {
-                for dy in -r..=r {
-                    for dx in -r..=r {
-                        if dx.abs().max(dy.abs()).max(dz.abs()) != r {
-                            continue;
-                        }
-                        let q = [c[0] as i64 + dx, c[1] as i64 + dy, c[2] as i64 + dz];
-                        if (0..3).any(|i| q[i] < 0 || q[i] >= self.dims[i] as i64) {
-                            continue;
-                        }
-                        let idx = self.index([q[0] as usize, q[1] as usize, q[2] as usize]);
-                        if self.blocked[idx] {
-                            continue;
-                        }
-                        let d = (self.center(idx) - p).norm();
-                        if best.is_none_or(|(bd, bi)| d < bd || (d == bd && idx < bi)) {
-                            best = Some((d, idx));
-                        }
-                    }
+            for idx in self.free_shell(c, r) {
+                let d = (self.center(idx) - p).norm();
+                if best.is_none_or(|(bd, bi)| d < bd || (d == bd && idx < bi)) {
+                    best = Some((d, idx));
                 }
             }
             if best.is_some() {
