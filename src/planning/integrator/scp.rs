@@ -186,10 +186,7 @@ fn scp_attempt(
         qp.cuts.clear();
         let t0 = prob.t0_s;
         let mut lin = Vec::new();
-        for k in 0..n {
-            linearise_at(cfg, prob, &reference, t0, k, dt, dt, &mut qp.cuts, &mut lin);
-        }
-        for &(k, tau) in &sub_points {
+        let mut cut_at = |k: usize, tau: f64| {
             linearise_at(
                 cfg,
                 prob,
@@ -201,6 +198,12 @@ fn scp_attempt(
                 &mut qp.cuts,
                 &mut lin,
             );
+        };
+        for k in 0..n {
+            cut_at(k, dt);
+        }
+        for &(k, tau) in &sub_points {
+            cut_at(k, tau);
         }
         // Sub-knot times where the reference runs close to an obstacle get their tangent
         // planes up front (the warm start predicts where the polynomial will graze).
@@ -216,17 +219,7 @@ fn scp_attempt(
                         .any(|o| clearance_below(o, &p, prob.radius_m, cfg.subknot_activation_m))
                     {
                         sub_points.push((k, tau));
-                        linearise_at(
-                            cfg,
-                            prob,
-                            &reference,
-                            t0,
-                            k,
-                            tau,
-                            dt,
-                            &mut qp.cuts,
-                            &mut lin,
-                        );
+                        cut_at(k, tau);
                     }
                 }
             }
