@@ -34,14 +34,16 @@ impl LiveFlight {
     /// Start flying `flight` (its events included) on a worker thread (holding).
     pub fn from_flight(flight: Flight) -> Result<Self, ScenarioError> {
         let worker = SimWorker::spawn(flight)?;
-        let (local, controller, stats, summary) = {
+        let local = worker.read().history.clone_header();
+        Ok(Self::attach(worker, local, 0))
+    }
+
+    /// The replica of `worker`'s flight, holding `local` (what was flown up to
+    /// `resumed_from`), brought up to date with what the worker has published.
+    fn attach(worker: SimWorker, local: History, resumed_from: u64) -> Self {
+        let (controller, stats, summary) = {
             let s = worker.read();
-            (
-                s.history.clone_header(),
-                s.controller.clone(),
-                s.stats.clone(),
-                s.summary.clone(),
-            )
+            (s.controller.clone(), s.stats.clone(), s.summary.clone())
         };
         let mut me = Self {
             worker,
@@ -51,10 +53,10 @@ impl LiveFlight {
             summary,
             sent: 0,
             error: None,
-            resumed_from: 0,
+            resumed_from,
         };
         me.sync();
-        Ok(me)
+        me
     }
 
     /// "Fly from here": a new flight — this one's events before `step`, then `changes` at
@@ -96,22 +98,7 @@ impl LiveFlight {
         );
         local.events.clone_from(&flight.events);
         let worker = SimWorker::spawn_run(run, snaps)?;
-        let (controller, stats, summary) = {
-            let s = worker.read();
-            (s.controller.clone(), s.stats.clone(), s.summary.clone())
-        };
-        let mut me = Self {
-            worker,
-            local,
-            controller,
-            stats,
-            summary,
-            sent: 0,
-            error: None,
-            resumed_from: n,
-        };
-        me.sync();
-        Ok(me)
+        Ok(Self::attach(worker, local, n))
     }
 
     /// Whether the worker may still bring something to draw: it has commands not taken
