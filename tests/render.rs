@@ -1039,3 +1039,157 @@ camera = "follow"
     assert!(export::run(&still).is_err());
     assert!(!dir.join("s.png").exists());
 }
+
+/// A horizontal grey ramp (0 to 255 over `W` pixels, `H` rows) drawn by egui-wgpu's own
+/// pipeline into an `Rgba8Unorm` target (the GUI's kind: egui's gamma-framebuffer shader),
+/// with `dithering` on or off; the pixels read back, row by row.
+fn egui_ramp(dithering: bool) -> Vec<Vec<[u8; 4]>> {
+    const W: u32 = 256;
+    const H: u32 = 16;
+    let mut desc = wgpu::InstanceDescriptor::new_without_display_handle();
+    desc.flags = wgpu::InstanceFlags::empty();
+    let instance = wgpu::Instance::new(desc);
+    let adapter = pollster::block_on(instance.request_adapter(&Default::default()))
+        .expect("a wgpu adapter (install mesa-vulkan-drivers)");
+    let (device, queue) =
+        pollster::block_on(adapter.request_device(&Default::default())).expect("a wgpu device");
+    let format = wgpu::TextureFormat::Rgba8Unorm;
+    let mut renderer = egui_wgpu::Renderer::new(
+        &device,
+        format,
+        egui_wgpu::RendererOptions {
+            dithering,
+            predictable_texture_filtering: false,
+            ..Default::default()
+        },
+    );
+    let white = egui::ColorImage::new([1, 1], vec![egui::Color32::WHITE]);
+    renderer.update_texture(
+        &device,
+        &queue,
+        egui::TextureId::default(),
+        &egui::epaint::ImageDelta::full(white, egui::TextureOptions::LINEAR),
+    );
+    let mut mesh = egui::epaint::Mesh::default();
+    let (w, h) = (W as f32, H as f32);
+    for (x, c) in [(0.0, 0u8), (w, 255u8)] {
+        for y in [0.0, h] {
+            mesh.vertices.push(egui::epaint::Vertex {
+                pos: egui::pos2(x, y),
+                uv: egui::pos2(0.5, 0.5),
+                color: egui::Color32::from_gray(c),
+            });
+        }
+    }
+    mesh.indices = vec![0, 1, 2, 2, 1, 3];
+    let prims = [egui::epaint::ClippedPrimitive {
+        clip_rect: egui::Rect::from_min_size(egui::Pos2::ZERO, egui::vec2(w, h)),
+        primitive: egui::epaint::Primitive::Mesh(mesh),
+    }];
+    let screen = egui_wgpu::ScreenDescriptor {
+        size_in_pixels: [W, H],
+        pixels_per_point: 1.0,
+    };
+    let texture = device.create_texture(&wgpu::TextureDescriptor {
+        label: None,
+        size: wgpu::Extent3d {
+            width: W,
+            height: H,
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        view_formats: &[],
+    });
+    let view = texture.create_view(&Default::default());
+    let readback = device.create_buffer(&wgpu::BufferDescriptor {
+        label: None,
+        size: u64::from(W * 4 * H),
+        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+        mapped_at_creation: false,
+    });
+    let mut encoder = device.create_command_encoder(&Default::default());
+    let user = renderer.update_buffers(&device, &queue, &mut encoder, &prims, &screen);
+    {
+        let mut pass = encoder
+            .begin_render_pass(&wgpu::RenderPassDescriptor {
+                color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                    view: &view,
+                    resolve_target: None,
+                    depth_slice: None,
+                    ops: wgpu::Operations {
+                        load: wgpu::LoadOp::Clear(wgpu::Color::BLACK),
+                        store: wgpu::StoreOp::Store,
+                    },
+                })],
+                ..Default::default()
+            })
+            .forget_lifetime();
+        renderer.render(&mut pass, &prims, &screen);
+    }
+    encoder.copy_texture_to_buffer(
+        texture.as_image_copy(),
+        wgpu::TexelCopyBufferInfo {
+            buffer: &readback,
+            layout: wgpu::TexelCopyBufferLayout {
+                offset: 0,
+                bytes_per_row: Some(W * 4),
+                rows_per_image: Some(H),
+            },
+        },
+        texture.size(),
+    );
+    queue.submit(user.into_iter().chain([encoder.finish()]));
+    let slice = readback.slice(..);
+    slice.map_async(wgpu::MapMode::Read, |r| r.expect("readback maps"));
+    device
+        .poll(wgpu::PollType::wait_indefinitely())
+        .expect("the GPU finishes");
+    let data = slice.get_mapped_range().expect("mapped");
+    data.chunks_exact((W * 4) as usize)
+        .map(|row| {
+            row.chunks_exact(4)
+                .map(|p| [p[0], p[1], p[2], p[3]])
+                .collect()
+        })
+        .collect()
+}
+
+/// The vendored egui-wgpu (vendor/egui-wgpu, see its SQUAT_PATCH.md) chooses its dithering
+/// branch by a pipeline constant set from `RendererOptions` rather than by a uniform: with
+/// dithering off (the GUI's setting) a ramp is the same in every row and steps by at most one
+/// level per pixel; switched on, the option still takes effect (rows differ by a level here
+/// and there) and stays within a level of the plain ramp.
+#[test]
+fn egui_dithering_follows_its_renderer_option() {
+    let plain = egui_ramp(false);
+    let dithered = egui_ramp(true);
+    for row in &plain {
+        assert_eq!(row, &plain[0], "without dithering every row is the same");
+    }
+    for w in plain[0].windows(2) {
+        assert!(w[1][0] >= w[0][0] && w[1][0] - w[0][0] <= 2, "{w:?}");
+        assert_eq!(w[0][0], w[0][1]);
+    }
+    assert!(
+        plain[0][0][0] <= 1 && plain[0][255][0] >= 253,
+        "{:?}",
+        (plain[0][0], plain[0][255])
+    );
+    let mut changed = 0;
+    for (p, d) in plain.iter().flatten().zip(dithered.iter().flatten()) {
+        assert!(
+            p[0].abs_diff(d[0]) <= 1,
+            "dithering moves a pixel by one level at most: {p:?} {d:?}"
+        );
+        changed += usize::from(p != d);
+    }
+    let n = plain.len() * plain[0].len();
+    assert!(
+        changed * 20 > n,
+        "dithering on changes many pixels of a ramp: {changed} of {n}"
+    );
+}
