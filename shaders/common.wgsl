@@ -7,12 +7,18 @@ struct Globals {
     eye: vec4<f32>,
     // xyz: direction towards the light (world, unit).
     light_dir: vec4<f32>,
-    // x, y: viewport size in pixels; z: near plane distance; w: 1 to encode the output
-    // to sRGB in the shader (the target is not an sRGB format), 0 otherwise.
+    // x, y: viewport size in pixels; z: near plane distance; w: 1 when the shader encodes
+    // its output to sRGB (see ENCODE_SRGB), 0 otherwise.
     viewport: vec4<f32>,
 };
 
 @group(0) @binding(0) var<uniform> globals: Globals;
+
+// Encode the output to sRGB in the shader (the target is not an sRGB format). A pipeline
+// constant rather than a uniform test: a software rasteriser (llvmpipe) runs both sides of a
+// branch on a uniform under a lane mask, so the encode would cost every fragment even on an
+// sRGB target; a constant condition is folded away when the pipeline is compiled.
+override ENCODE_SRGB: bool = true;
 
 // Linear to sRGB transfer function, for targets that are not sRGB formats.
 fn encode_srgb(c: vec3<f32>) -> vec3<f32> {
@@ -22,7 +28,7 @@ fn encode_srgb(c: vec3<f32>) -> vec3<f32> {
 }
 
 fn output(c: vec4<f32>) -> vec4<f32> {
-    if globals.viewport.w > 0.5 {
+    if ENCODE_SRGB {
         return vec4<f32>(encode_srgb(c.rgb), c.a);
     }
     return c;

@@ -40,18 +40,21 @@ fn vs_main(v: VertexIn) -> VertexOut {
     return out;
 }
 
+// One `output` call at the end: with an early return for unlit fragments, llvmpipe (which
+// runs both sides of a branch under a lane mask) encoded every fragment twice.
 @fragment
 fn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
-    if in.unlit > 0.5 {
-        return output(in.color);
+    var c = in.color;
+    if in.unlit <= 0.5 {
+        var n = normalize(in.normal);
+        if !front {
+            n = -n;
+        }
+        let to_eye = normalize(globals.eye.xyz - in.world);
+        let sun = max(dot(n, globals.light_dir.xyz), 0.0);
+        let head = max(dot(n, to_eye), 0.0);
+        let shade = 0.32 + 0.53 * sun + 0.20 * head;
+        c = vec4<f32>(in.color.rgb * shade, in.color.a);
     }
-    var n = normalize(in.normal);
-    if !front {
-        n = -n;
-    }
-    let to_eye = normalize(globals.eye.xyz - in.world);
-    let sun = max(dot(n, globals.light_dir.xyz), 0.0);
-    let head = max(dot(n, to_eye), 0.0);
-    let shade = 0.32 + 0.53 * sun + 0.20 * head;
-    return output(vec4<f32>(in.color.rgb * shade, in.color.a));
+    return output(c);
 }

@@ -259,6 +259,12 @@ impl SceneRenderer {
             mask: !0,
             alpha_to_coverage_enabled: false,
         };
+        // common.wgsl's ENCODE_SRGB: the shader encodes unless the target does.
+        let encode_srgb = [("ENCODE_SRGB", if target_format.is_srgb() { 0.0 } else { 1.0 })];
+        let fragment_options = wgpu::PipelineCompilationOptions {
+            constants: &encode_srgb,
+            ..Default::default()
+        };
         let make = |label: &str,
                     module: &wgpu::ShaderModule,
                     buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
@@ -291,7 +297,7 @@ impl SceneRenderer {
                 fragment: Some(wgpu::FragmentState {
                     module,
                     entry_point: Some("fs_main"),
-                    compilation_options: Default::default(),
+                    compilation_options: fragment_options.clone(),
                     targets: &[Some(wgpu::ColorTargetState {
                         format: target_format,
                         blend,
