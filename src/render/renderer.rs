@@ -260,7 +260,10 @@ impl SceneRenderer {
             alpha_to_coverage_enabled: false,
         };
         // common.wgsl's ENCODE_SRGB: the shader encodes unless the target does.
-        let encode_srgb = [("ENCODE_SRGB", if target_format.is_srgb() { 0.0 } else { 1.0 })];
+        let encode_srgb = [(
+            "ENCODE_SRGB",
+            if target_format.is_srgb() { 0.0 } else { 1.0 },
+        )];
         let fragment_options = wgpu::PipelineCompilationOptions {
             constants: &encode_srgb,
             ..Default::default()
