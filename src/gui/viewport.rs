@@ -62,6 +62,14 @@ fn fs_main(o: Out) -> @location(0) vec4<f32> {
     }
     return vec4<f32>(rgb, 1.0);
 }
+
+// The same without backdrops, for the parts of the view no backdrop touches (the loop and
+// its distance tests would otherwise run for every pixel: llvmpipe runs them under a lane
+// mask whether or not any lane is inside).
+@fragment
+fn fs_plain(o: Out) -> @location(0) vec4<f32> {
+    return vec4<f32>(textureSample(t_color, s_color, o.uv).rgb, 1.0);
+}
 "#;
 
 /// Most backdrops one frame draws.
@@ -159,6 +167,8 @@ pub struct ViewResources {
     renderer: SceneRenderer,
     format: wgpu::TextureFormat,
     pipeline: wgpu::RenderPipeline,
+    /// The blit without backdrops (`fs_plain`).
+    plain_pipeline: wgpu::RenderPipeline,
     layout: wgpu::BindGroupLayout,
     sampler: wgpu::Sampler,
     backdrop_buffer: wgpu::Buffer,
@@ -210,27 +220,31 @@ impl ViewResources {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let pipeline = device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-            label: Some("squat gui blit"),
-            layout: Some(&pipeline_layout),
-            vertex: wgpu::VertexState {
-                module: &shader,
-                entry_point: Some("vs_main"),
-                compilation_options: Default::default(),
-                buffers: &[],
-            },
-            fragment: Some(wgpu::FragmentState {
-                module: &shader,
-                entry_point: Some("fs_main"),
-                compilation_options: Default::default(),
-                targets: &[Some(format.into())],
-            }),
-            primitive: wgpu::PrimitiveState::default(),
-            depth_stencil: None,
-            multisample: wgpu::MultisampleState::default(),
-            multiview_mask: None,
-            cache: None,
-        });
+        let blit = |entry: &str| {
+            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+                label: Some("squat gui blit"),
+                layout: Some(&pipeline_layout),
+                vertex: wgpu::VertexState {
+                    module: &shader,
+                    entry_point: Some("vs_main"),
+                    compilation_options: Default::default(),
+                    buffers: &[],
+                },
+                fragment: Some(wgpu::FragmentState {
+                    module: &shader,
+                    entry_point: Some(entry),
+                    compilation_options: Default::default(),
+                    targets: &[Some(format.into())],
+                }),
+                primitive: wgpu::PrimitiveState::default(),
+                depth_stencil: None,
+                multisample: wgpu::MultisampleState::default(),
+                multiview_mask: None,
+                cache: None,
+            })
+        };
+        let pipeline = blit("fs_main");
+        let plain_pipeline = blit("fs_plain");
         let sampler = device.create_sampler(&wgpu::SamplerDescriptor {
             label: Some("squat gui blit"),
             mag_filter: wgpu::FilterMode::Linear,
@@ -247,6 +261,7 @@ impl ViewResources {
             renderer,
             format,
             pipeline,
+            plain_pipeline,
             layout,
             sampler,
             backdrop_buffer,
@@ -364,7 +379,7 @@ impl CallbackTrait for ViewCallback {
 
     fn paint(
         &self,
-        _info: PaintCallbackInfo,
+        info: PaintCallbackInfo,
         pass: &mut wgpu::RenderPass<'static>,
         resources: &CallbackResources,
     ) {
@@ -374,8 +389,131 @@ impl CallbackTrait for ViewCallback {
         let Some(target) = &res.target else {
             return;
         };
-        pass.set_pipeline(&res.pipeline);
         pass.set_bind_group(0, &target.bind_group, &[]);
-        pass.draw(0..3, 0..1);
+        let ppp = info.pixels_per_point;
+        let px = |r: egui::Rect| {
+            [
+                (r.min.x * ppp).floor() as i32,
+                (r.min.y * ppp).floor() as i32,
+                (r.max.x * ppp).ceil() as i32,
+                (r.max.y * ppp).ceil() as i32,
+            ]
+        };
+        let vp = info.viewport_in_pixels();
+        let clip = info.clip_rect_in_pixels();
+        let area = [
+            vp.left_px.max(clip.left_px),
+            vp.top_px.max(clip.top_px),
+            (vp.left_px + vp.width_px).min(clip.left_px + clip.width_px),
+            (vp.top_px + vp.height_px).min(clip.top_px + clip.height_px),
+        ];
+        let backdrops: Vec<[i32; 4]> = self
+            .backdrops
+            .get()
+            .iter()
+            .take(MAX_BACKDROPS)
+            .map(|b| px(b.rect))
+            .collect();
+        for (cell, with_backdrops) in blit_cells(area, &backdrops) {
+            pass.set_pipeline(if with_backdrops {
+                &res.pipeline
+            } else {
+                &res.plain_pipeline
+            });
+            pass.set_scissor_rect(
+                cell[0] as u32,
+                cell[1] as u32,
+                (cell[2] - cell[0]) as u32,
+                (cell[3] - cell[1]) as u32,
+            );
+            pass.draw(0..3, 0..1);
+        }
+    }
+}
+
+/// Split the pixel rectangle `area` (`[x0, y0, x1, y1)`) into disjoint cells along the
+/// edges of the `backdrops` (pixel rectangles, in any place): each cell with whether some
+/// backdrop overlaps it (drawn with the backdrop shader) or none does (the plain blit).
+/// Together the cells cover `area` exactly.
+pub fn blit_cells(area: [i32; 4], backdrops: &[[i32; 4]]) -> Vec<([i32; 4], bool)> {
+    if area[0] >= area[2] || area[1] >= area[3] {
+        return Vec::new();
+    }
+    let edges = |lo: usize, hi: usize| {
+        let mut v = vec![area[lo], area[hi]];
+        for b in backdrops {
+            v.push(b[lo].clamp(area[lo], area[hi]));
+            v.push(b[hi].clamp(area[lo], area[hi]));
+        }
+        v.sort_unstable();
+        v.dedup();
+        v
+    };
+    let (xs, ys) = (edges(0, 2), edges(1, 3));
+    let mut cells: Vec<([i32; 4], bool)> = Vec::new();
+    for y in ys.windows(2) {
+        for x in xs.windows(2) {
+            let cell = [x[0], y[0], x[1], y[1]];
+            let hit = backdrops
+                .iter()
+                .any(|b| b[0] < cell[2] && cell[0] < b[2] && b[1] < cell[3] && cell[1] < b[3]);
+            // Merge with the cell to the left in the same row when the shader is the same.
+            match cells.last_mut() {
+                Some((last, h)) if *h == hit && last[1] == cell[1] && last[2] == cell[0] => {
+                    last[2] = cell[2];
+                }
+                _ => cells.push((cell, hit)),
+            }
+        }
+    }
+    cells
+}
+
+#[cfg(test)]
+mod tests {
+    use super::blit_cells;
+
+    #[test]
+    fn blit_cells_cover_the_area_once_and_mark_the_backdrops() {
+        let area = [300, 0, 940, 680];
+        let backdrops = [
+            [308, 8, 530, 200],
+            [650, 340, 935, 672],
+            [900, 600, 1000, 700],
+        ];
+        let cells = blit_cells(area, &backdrops);
+        let mut count = vec![0u8; 640 * 680];
+        for (c, hit) in &cells {
+            assert!(c[0] < c[2] && c[1] < c[3], "{c:?}");
+            let touches = backdrops
+                .iter()
+                .any(|b| b[0] < c[2] && c[0] < b[2] && b[1] < c[3] && c[1] < b[3]);
+            assert_eq!(*hit, touches, "{c:?}");
+            for y in c[1]..c[3] {
+                for x in c[0]..c[2] {
+                    count[y as usize * 640 + (x - 300) as usize] += 1;
+                }
+            }
+        }
+        assert!(
+            count.iter().all(|&n| n == 1),
+            "every pixel in exactly one cell"
+        );
+        // Every backdrop pixel inside the area is in a backdrop cell.
+        for b in &backdrops {
+            for y in b[1].max(area[1])..b[3].min(area[3]) {
+                for x in b[0].max(area[0])..b[2].min(area[2]) {
+                    assert!(cells.iter().any(|(c, hit)| *hit
+                        && c[0] <= x
+                        && x < c[2]
+                        && c[1] <= y
+                        && y < c[3]));
+                }
+            }
+        }
+        // Rows without backdrops are one plain cell each: few draws.
+        assert!(cells.len() <= 20, "{}", cells.len());
+        assert_eq!(blit_cells([5, 5, 5, 9], &backdrops), Vec::new());
+        assert_eq!(blit_cells(area, &[]), vec![(area, false)]);
     }
 }
