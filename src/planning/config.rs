@@ -165,10 +165,20 @@ pub struct PlannerConfig {
     /// `model = "quadrotor"`: clarabel's gap and feasibility tolerance for the SQP's QPs
     /// (each QP only gives a step direction, so it needs less accuracy than formulation 1's).
     pub sqp_solver_tolerance: f64,
-    /// `model = "quadrotor"`: clarabel's duality-gap tolerance for the SQP's QPs. Loosening
-    /// it is not safe (forest seeds 0–19: 1e-4 gives 3 failed replans, 1e-3 three
-    /// collisions); the default equals `sqp_solver_tolerance`.
+    /// `model = "quadrotor"`: clarabel's duality-gap tolerance for the SQP's QPs; the
+    /// default equals `sqp_solver_tolerance`. A looser gap saves interior-point iterations;
+    /// a replan it leaves without a plan that passes the dense check is solved again at
+    /// `sqp_solver_retry_gap_tolerance`.
     pub sqp_solver_gap_tolerance: f64,
+    /// `model = "quadrotor"`: duality gap of the second SQP attempt at a replan whose first
+    /// attempt (at `sqp_solver_gap_tolerance`) found no plan that passes the dense check (no
+    /// second attempt when it is not tighter than that).
+    pub sqp_solver_retry_gap_tolerance: f64,
+    /// `model = "quadrotor"`: clearance beyond the collision radius that a plan of the
+    /// loose-gap attempt must keep from the known obstacles to be flown, m; a replan
+    /// without one is solved again at `sqp_solver_retry_gap_tolerance`, whose plans need
+    /// only the keep-out itself. Only used when the retry gap is tighter.
+    pub sqp_retry_check_margin_m: f64,
     /// `model = "quadrotor"`: obstacles, bounds and the sensing sphere closer than this to
     /// a point of the SQP's iterate get a linearised constraint there, m (its iterates move
     /// further per iteration than formulation 1's, so it looks further).
@@ -234,6 +244,8 @@ impl Default for PlannerConfig {
             sqp_max_iterations: 2,
             sqp_solver_tolerance: 1e-5,
             sqp_solver_gap_tolerance: 1e-5,
+            sqp_solver_retry_gap_tolerance: 1e-5,
+            sqp_retry_check_margin_m: 0.0,
             sqp_activation_distance_m: 1.5,
             terminal_yaw_rad: None,
             sqp_first_iterations: 12,
@@ -293,6 +305,10 @@ impl PlannerConfig {
         positive("solver_gap_tolerance", self.solver_gap_tolerance);
         positive("sqp_solver_gap_tolerance", self.sqp_solver_gap_tolerance);
         positive(
+            "sqp_solver_retry_gap_tolerance",
+            self.sqp_solver_retry_gap_tolerance,
+        );
+        positive(
             "solver_retry_gap_tolerance",
             self.solver_retry_gap_tolerance,
         );
@@ -337,6 +353,7 @@ impl PlannerConfig {
         nonneg("sqp_thrust_rate_weight", self.sqp_thrust_rate_weight);
         nonneg("sqp_moment_rate_weight", self.sqp_moment_rate_weight);
         nonneg("sqp_activation_distance_m", self.sqp_activation_distance_m);
+        nonneg("sqp_retry_check_margin_m", self.sqp_retry_check_margin_m);
         if !(0.0..0.5).contains(&self.plan_thrust_headroom) {
             errs.push(format!(
                 "planner.plan_thrust_headroom must be in [0, 0.5) (got {})",

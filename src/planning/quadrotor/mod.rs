@@ -156,16 +156,43 @@ impl Formulation for Quadrotor {
             .current
             .as_quadrotor()
             .map_or_else(Vec::new, |p| warm_start(&sqp, &prob, p));
-        match solve_sqp_in(&sqp, &prob, &guess, &mut self.workspace) {
+        // A loose duality gap first, its plans keeping `sqp_retry_check_margin_m` more from
+        // the obstacles; a replan it leaves without such a plan again at the tight retry gap
+        // with the plain check (the QP and IPM counts of both attempts add up).
+        let retry = cfg.sqp_solver_retry_gap_tolerance < cfg.sqp_solver_gap_tolerance;
+        let first = SqpConfig {
+            check_margin_m: if retry {
+                cfg.sqp_retry_check_margin_m
+            } else {
+                0.0
+            },
+            ..sqp.clone()
+        };
+        let mut outcome = solve_sqp_in(&first, &prob, &guess, &mut self.workspace);
+        let mut spent = (0, 0);
+        if let Err(SqpFailure::Unsafe {
+            qps, iterations, ..
+        }) = outcome
+        {
+            if retry {
+                spent = (qps, iterations);
+                let tight = SqpConfig {
+                    solver_gap_tolerance: cfg.sqp_solver_retry_gap_tolerance,
+                    ..sqp.clone()
+                };
+                outcome = solve_sqp_in(&tight, &prob, &guess, &mut self.workspace);
+            }
+        }
+        match outcome {
             // Possibly the warm start itself, when no step improved on it: it is the
             // current plan re-rolled from the new start and passed the dense check against
             // every obstacle known now, so it is flown like any other plan.
             Ok(r) => Ok(Solved {
                 plan: FlownPlan::Quadrotor(Box::new(r.plan)),
-                qps: r.sqp_iterations,
-                iterations: r.qp_iterations,
+                qps: spent.0 + r.sqp_iterations,
+                iterations: spent.1 + r.qp_iterations,
             }),
-            Err(SqpFailure::Unsafe(_)) => Err(SolveFailure::Unsafe),
+            Err(SqpFailure::Unsafe { .. }) => Err(SolveFailure::Unsafe),
             Err(SqpFailure::Infeasible(e)) => Err(SolveFailure::Infeasible(e)),
             Err(SqpFailure::Solver(e)) => Err(SolveFailure::Solver(e)),
         }

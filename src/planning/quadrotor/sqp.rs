@@ -8,7 +8,7 @@
 //! s.t. x_{k+1} = F(x_k, u_k)        (RK4, `substeps` steps per dt)
 //!      u_min ≤ u_k ≤ u_max          (thrust and moment limits of the vehicle)
 //!      v_N = 0, z_b(q_N) = e₃ (level; yaw free, or ψ_N given), ω_N = 0
-//!      sd(p, obstacle) ≥ r, flight bounds, sensing ball, |v_i| ≤ v_max  (soft, ℓ1 penalty)
+//!      sd(p, obstacle) ≥ r, flight bounds, sensing ball, |v_i| ≤ v_max  (soft, exact penalty)
 //! ```
 //! with `W = terminal_weight / max(1 m, ‖p_0 − g‖)` when normalised (seed 000:
 //! `1e5 / 2 = 5e4`). The input-rate weights `R_f`, `R_M` (seed 000: 0) price the jump
@@ -31,12 +31,13 @@
 //!    step (banded KKT): exact Hessian of the quadratic cost plus a small Levenberg term,
 //!    linearised dynamics and terminal conditions as equalities, input limits intersected
 //!    with a trust region on δu, a trust region on every knot's δθ, constraints the iterate
-//!    meets as hard rows and those it breaks with ℓ1 slacks (an exact penalty, so a newly
-//!    sensed obstacle cannot make the QP infeasible);
+//!    meets as hard rows and those it breaks with slacks priced μ_c (s + κ s²/2) (an exact
+//!    penalty, so a newly sensed obstacle cannot make the QP infeasible);
 //! 3. rolls the step out under a time-varying LQR about the QP's predicted states
 //!    (`u = ū + α δu + K (x ⊟ (x̄ ⊞ α δx))`), which keeps the nonlinear trial close to the
-//!    QP's prediction over the 3 s horizon, and backtracks on the ℓ1 merit
-//!    `φ = J + μ_c V_soft + μ_T V_terminal` until `φ(α) ≤ φ(0) − 10⁻⁴ α Δ`, Δ the QP's
+//!    QP's prediction over the 3 s horizon, and backtracks on the exact-penalty merit
+//!    `φ = J + μ_c V_soft + μ_T V_terminal` (V_soft = Σ (v + κ v²/2) over the violations,
+//!    V_terminal the ℓ1 terminal residual) until `φ(α) ≤ φ(0) − 10⁻⁴ α Δ`, Δ the QP's
 //!    predicted decrease (μ_c is `penalty` times the cost's gradient scale, μ_T ≥ 1.5 × the
 //!    largest terminal multiplier). The δu trust radius grows after full steps and shrinks
 //!    after short ones.
@@ -97,7 +98,7 @@ pub struct SqpConfig {
     pub max_iterations: usize,
     /// Stop when the predicted decrease is below `tolerance × (1 + J)`.
     pub tolerance: f64,
-    /// Penalty factor: the ℓ1 weight of soft-constraint violations (per m or m/s) is this
+    /// Penalty factor: the weight μ_c of soft-constraint violations (per m or m/s) is this
     /// times `1 + ‖∇J‖`, the gradient scale of the cost at the initial iterate.
     pub penalty: f64,
     /// Initial trust radius: every input increment is limited to this fraction of its range
@@ -109,6 +110,9 @@ pub struct SqpConfig {
     pub attitude_trust_rad: f64,
     /// Extra points checked inside every RK4 sub-step.
     pub check_samples: usize,
+    /// Clearance the dense check asks beyond the collision radius from known obstacles, m
+    /// (0: the keep-out itself; see `Quadrotor::solve` for the loose-gap attempt's).
+    pub check_margin_m: f64,
     /// Terminal speed tolerance, m/s.
     pub terminal_velocity_tol: f64,
     /// Terminal tilt tolerance (‖z_b − e₃‖ components), rad.
@@ -202,6 +206,7 @@ impl Default for SqpConfig {
             attitude_trust_rad: 0.1,
             regularisation: 1e-6,
             check_samples: 2,
+            check_margin_m: 0.0,
             terminal_velocity_tol: 0.05,
             terminal_tilt_tol: 0.02,
             terminal_rate_tol: 0.05,
@@ -245,8 +250,16 @@ pub enum SqpFailure {
     Infeasible(String),
     /// Clarabel stopped without a solution (iterations, numerical trouble).
     Solver(String),
-    /// No iterate passed the dense check.
-    Unsafe(String),
+    /// No iterate passed the dense check (what the last one broke, and the QPs and
+    /// interior-point iterations spent).
+    Unsafe {
+        /// What the last iterate broke.
+        reason: String,
+        /// QPs solved.
+        qps: usize,
+        /// Interior-point iterations summed over the QPs.
+        iterations: usize,
+    },
 }
 
 impl std::fmt::Display for SqpFailure {
@@ -254,7 +267,7 @@ impl std::fmt::Display for SqpFailure {
         match self {
             SqpFailure::Infeasible(s) => write!(f, "QP infeasible: {s}"),
             SqpFailure::Solver(s) => write!(f, "QP solver: {s}"),
-            SqpFailure::Unsafe(s) => write!(f, "no safe iterate: {s}"),
+            SqpFailure::Unsafe { reason, .. } => write!(f, "no safe iterate: {reason}"),
         }
     }
 }
@@ -360,8 +373,25 @@ fn point_state(plan: &QuadPlan, pt: &Point) -> State {
         .0
 }
 
-/// ℓ1 violation of the soft constraints at one position/velocity (at knots the speed
-/// excess is the largest component's, matching the QP's one slack per knot).
+/// Price of a soft constraint's violation `v ≥ 0` (per unit of μ_c): `v + κ v²/2`, the
+/// QP's price of its slack, κ = [`SLACK_CURVATURE`].
+fn penalty(v: f64) -> f64 {
+    v + 0.5 * SLACK_CURVATURE * v * v
+}
+
+/// Curvature κ of the soft constraints' price μ_c (s + κ s²/2), per m (or m/s), in the QP
+/// and in the merit function alike. The quadratic part leaves the penalty exact (its slope
+/// at s = 0 is μ_c) and prices a 10 cm violation 0.05 % more, but it gives the slacks
+/// curvature: with a linear price alone clarabel's initial point puts them near −μ_c
+/// (forest: a primal cost 10⁵ × the optimum's) and its iterations walk back (forest seed
+/// 3's warm replans: 28 → 24 interior-point iterations; κ = 0.1–1 gives no fewer, and
+/// with κ ≥ 0.03 the cold solve of `tests/fdmpc.rs::a_given_terminal_yaw_is_reached` ends
+/// outside the sensing ball).
+const SLACK_CURVATURE: f64 = 0.01;
+
+/// Priced violation of the soft constraints at one position/velocity, Σ [`penalty`] (at
+/// knots the speed excess is the largest component's, matching the QP's one slack per
+/// knot).
 fn soft_violation(
     cfg: &SqpConfig,
     prob: &SqpProblem<'_>,
@@ -376,23 +406,24 @@ fn soft_violation(
         }
         let d = o.signed_distance(p) - prob.radius_m;
         if d < cfg.constraint_margin_m {
-            viol += cfg.constraint_margin_m - d;
+            viol += penalty(cfg.constraint_margin_m - d);
         }
     }
     let (lo, hi) = prob.bounds;
     let mut v_max_excess = 0.0f64;
     for a in 0..3 {
-        viol += (lo[a] + INNER_MARGIN - p[a]).max(0.0) + (p[a] - (hi[a] - INNER_MARGIN)).max(0.0);
+        viol += penalty((lo[a] + INNER_MARGIN - p[a]).max(0.0))
+            + penalty((p[a] - (hi[a] - INNER_MARGIN)).max(0.0));
         let e = (v[a].abs() - (cfg.max_velocity_mps - INNER_MARGIN)).max(0.0);
         if knot {
             v_max_excess = v_max_excess.max(e);
         } else {
-            viol += e;
+            viol += penalty(e);
         }
     }
-    viol += v_max_excess;
+    viol += penalty(v_max_excess);
     if let Some((c, r)) = prob.ball.map(|(c, r)| (c, r - INNER_MARGIN)) {
-        viol += ((p - c).norm() - r).max(0.0);
+        viol += penalty(((p - c).norm() - r).max(0.0));
     }
     viol
 }
@@ -421,7 +452,7 @@ fn points(cfg: &SqpConfig, extra: &[Point]) -> Vec<Point> {
 struct Merit {
     /// Cost J.
     cost: f64,
-    /// ℓ1 violation of the soft constraints.
+    /// Priced violation of the soft constraints (Σ [`penalty`]).
     soft: f64,
     /// ℓ1 norm of the terminal residual.
     terminal: f64,
@@ -464,8 +495,9 @@ fn check(cfg: &SqpConfig, prob: &SqpProblem<'_>, plan: &QuadPlan) -> (Vec<Point>
     // their obstacle constraints then failed the check at every replan (forest seeds 6,
     // 62 and 83 in wind: 300 of 300 solves failed), while without it forest seeds 0–99
     // keep a clearance ≥ 0.36 mm with no disturbance and the replans keep the whole tube
-    // (`kept_tube_m` in planning/mpc.rs).
-    let keep = prob.radius_m;
+    // (`kept_tube_m` in planning/mpc.rs). A loose-gap attempt asks `check_margin_m` more,
+    // and a replan whose loose plans miss it is solved again at the tight gap with none.
+    let keep = prob.radius_m + cfg.check_margin_m;
     for k in 0..cfg.steps {
         for i in 1..=(m * per) {
             let tau = h * i as f64 / per as f64;
@@ -806,8 +838,12 @@ fn solve_qp(
             }
         }
     }
-    for qi in &mut q[n_main..] {
+    // Slacks: μ_c (s + κ s²/2).
+    for (i, qi) in q.iter_mut().enumerate().skip(n_main) {
         *qi = mu_c;
+        pi.push(i);
+        pj.push(i);
+        pv.push(SLACK_CURVATURE * mu_c);
     }
     let p_mat = Triplets {
         i: pi,
@@ -1217,8 +1253,10 @@ pub fn solve_sqp_in(
                 cost,
             })
         }
-        None => Err(SqpFailure::Unsafe(
-            last_reason.unwrap_or_else(|| "no accepted step".to_string()),
-        )),
+        None => Err(SqpFailure::Unsafe {
+            reason: last_reason.unwrap_or_else(|| "no accepted step".to_string()),
+            qps: sqp_iterations,
+            iterations: qp_iterations,
+        }),
     }
 }
