@@ -336,3 +336,65 @@ fn forest_seeds_0_to_9_and_city_reach_the_goal_without_collision() {
         .collect();
     assert!(failures.is_empty(), "{failures:#?}");
 }
+
+/// The forest planner with `sets`, flown planner-only (the vehicle on its reference) for
+/// `replans` replan periods: the references at every period and the QPs of every replan.
+fn planner_only(sets: &[&str], replans: usize) -> (Vec<State>, Vec<usize>) {
+    let sc = load("forest", sets);
+    let cfg = sc.planner.clone().unwrap();
+    let mut pl = MpcPlanner::with_vehicle(
+        cfg.clone(),
+        &sc.world(),
+        Vector3::from(sc.mission.start),
+        Vector3::from(sc.mission.goal),
+        &sc.vehicle_params(),
+    )
+    .unwrap();
+    let mut state = State::at_rest(Vector3::from(sc.mission.start));
+    let mut out = Vec::new();
+    for k in 0..replans {
+        let r = pl.reference(k as f64 * cfg.replan_period_s, &state);
+        state.p = r.p;
+        state.v = r.v;
+        out.push(state);
+    }
+    (out, pl.qps_per_replan().to_vec())
+}
+
+#[test]
+fn a_replan_whose_loose_plans_miss_the_check_margin_is_solved_at_the_tight_gap() {
+    // No plan keeps 10 m beyond the keep-out: every loose-gap attempt ends unsafe, and the
+    // replan is the tight-gap solve's, exactly what a planner at that gap plans.
+    let base = [
+        "planner.model=quadrotor",
+        "planner.sqp_solver_gap_tolerance=1e-5",
+    ];
+    let (tight, tight_qps) = planner_only(&base, 12);
+    let retried = [
+        "planner.model=quadrotor",
+        "planner.sqp_solver_gap_tolerance=1e-3",
+        "planner.sqp_solver_retry_gap_tolerance=1e-5",
+        "planner.sqp_retry_check_margin_m=10",
+    ];
+    let (again, again_qps) = planner_only(&retried, 12);
+    assert_eq!(tight.len(), again.len());
+    for (a, b) in tight.iter().zip(&again) {
+        assert_eq!((a.p, a.v), (b.p, b.v));
+    }
+    // Every replan also spent the QPs of its failed loose attempt.
+    assert!(tight_qps.len() >= 10, "{tight_qps:?}");
+    assert_eq!(tight_qps.len(), again_qps.len());
+    for (t, a) in tight_qps.iter().zip(&again_qps) {
+        assert!(a > t, "{tight_qps:?} {again_qps:?}");
+    }
+    // With a margin of 5 mm (about the tracking error without disturbance), loose plans
+    // are flown: fewer QPs in all.
+    let mut some = retried;
+    some[3] = "planner.sqp_retry_check_margin_m=0.005";
+    let (_, loose_qps) = planner_only(&some, 12);
+    let sum = |v: &[usize]| v.iter().sum::<usize>();
+    assert!(
+        sum(&loose_qps) < sum(&again_qps),
+        "{loose_qps:?} {again_qps:?}"
+    );
+}

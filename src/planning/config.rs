@@ -166,9 +166,14 @@ pub struct PlannerConfig {
     /// (each QP only gives a step direction, so it needs less accuracy than formulation 1's).
     pub sqp_solver_tolerance: f64,
     /// `model = "quadrotor"`: clarabel's duality-gap tolerance for the SQP's QPs; the
-    /// default equals `sqp_solver_tolerance`. A looser gap saves interior-point iterations;
-    /// a replan it leaves without a plan that passes the dense check is solved again at
-    /// `sqp_solver_retry_gap_tolerance`.
+    /// default equals `sqp_solver_tolerance`. A looser gap saves interior-point iterations
+    /// (forest seed 3's warm replans: 24 at 1e-5, 22 at 1e-4, 20 at 1e-3); a replan it
+    /// leaves without a plan that passes the dense check is solved again at
+    /// `sqp_solver_retry_gap_tolerance`. The forest takes 1e-4 with the retry's check
+    /// margin (`sqp_retry_check_margin_m`): 1e-3 alone gives one collision in seeds 0–19
+    /// (seed 13, −0.5 mm: its plans ride the keep-out), and with the margin it leaves seed
+    /// 47 in a pocket the guidance finds no way out of. The price of 1e-4: forest seeds 14
+    /// and 19 in wind clip the moment for 0.05–0.1 % of their steps (none at 1e-5).
     pub sqp_solver_gap_tolerance: f64,
     /// `model = "quadrotor"`: duality gap of the second SQP attempt at a replan whose first
     /// attempt (at `sqp_solver_gap_tolerance`) found no plan that passes the dense check (no
@@ -177,7 +182,10 @@ pub struct PlannerConfig {
     /// `model = "quadrotor"`: clearance beyond the collision radius that a plan of the
     /// loose-gap attempt must keep from the known obstacles to be flown, m; a replan
     /// without one is solved again at `sqp_solver_retry_gap_tolerance`, whose plans need
-    /// only the keep-out itself. Only used when the retry gap is tighter.
+    /// only the keep-out itself. Only used when the retry gap is tighter. Forest seeds
+    /// 0–99 with gap 1e-4 and 5 mm (the tracking error without disturbance): closest pass
+    /// 5 mm with no disturbance (main at gap 1e-5: 0.36 mm); planner-only at gap 1e-3,
+    /// seeds 0, 5, 13, 14, 21: 0–7 retried replans per flight.
     pub sqp_retry_check_margin_m: f64,
     /// `model = "quadrotor"`: obstacles, bounds and the sensing sphere closer than this to
     /// a point of the SQP's iterate get a linearised constraint there, m (its iterates move
@@ -428,9 +436,21 @@ mod tests {
             steps: 0,
             max_jerk_mps3: -1.0,
             solver_retry_gap_tolerance: f64::NAN,
+            sqp_solver_retry_gap_tolerance: 0.0,
+            sqp_retry_check_margin_m: -0.01,
             ..Default::default()
         };
         let e = c.validate().unwrap_err();
+        assert!(
+            e.iter()
+                .any(|m| m.starts_with("planner.sqp_solver_retry_gap_tolerance must be > 0")),
+            "{e:?}"
+        );
+        assert!(
+            e.iter()
+                .any(|m| m.starts_with("planner.sqp_retry_check_margin_m must be")),
+            "{e:?}"
+        );
         assert!(e.iter().any(|m| m == "planner.steps must be ≥ 1"), "{e:?}");
         assert!(
             e.iter()
