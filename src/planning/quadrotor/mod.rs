@@ -173,15 +173,14 @@ impl Formulation for Quadrotor {
         if let Err(SqpFailure::Unsafe {
             qps, iterations, ..
         }) = outcome
+            && retry
         {
-            if retry {
-                spent = (qps, iterations);
-                let tight = SqpConfig {
-                    solver_gap_tolerance: cfg.sqp_solver_retry_gap_tolerance,
-                    ..sqp.clone()
-                };
-                outcome = solve_sqp_in(&tight, &prob, &guess, &mut self.workspace);
-            }
+            spent = (qps, iterations);
+            let tight = SqpConfig {
+                solver_gap_tolerance: cfg.sqp_solver_retry_gap_tolerance,
+                ..sqp.clone()
+            };
+            outcome = solve_sqp_in(&tight, &prob, &guess, &mut self.workspace);
         }
         match outcome {
             // Possibly the warm start itself, when no step improved on it: it is the
