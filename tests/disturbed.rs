@@ -1,5 +1,6 @@
-//! Formulation 2 (`planner.model = "quadrotor"`) under the disturbances a scenario declares:
-//! the plans keep the whole tracking tube.
+//! The planner under the disturbances a scenario declares: formulation 2's plans
+//! (`planner.model = "quadrotor"`) keep the whole tracking tube, and formulation 1 leaves a
+//! start where the tube's limits leave little room.
 
 use nalgebra::Vector3;
 use squat::planning::*;
@@ -113,6 +114,90 @@ fn plans_riding_the_floor_bound_keep_flying() {
         let s = sim.summary(0.0);
         assert!(
             s.reached_goal && !s.collided && s.min_clearance_m > 0.0,
+            "seed {seed}: {}",
+            s.human()
+        );
+    }
+}
+
+#[test]
+fn formulation_1_leaves_a_start_whose_guidance_path_dives_under_an_obstacle() {
+    // Forest seed 61 with model error 0.1: the guidance path dives 1.75 m under an
+    // ellipsoid right after the start, and the tube leaves formulation 1 only 0.56 m/s² of
+    // vertical acceleration. The first plan's guess moved along the path at half the speed
+    // limit, so the first QP's cuts (tangent planes of the ellipsoid above, linearised at
+    // the guess's knots) asked for a descent no plan within that limit can make from rest:
+    // every first-plan QP was infeasible (from that guess and from the hold, in turn) and
+    // the vehicle never left its start, 1.3 m from any obstacle (16 infeasible solves in 3
+    // s here). A third turn now starts from a guess paced within the axis limits.
+    for sets in [
+        &["sim.model_error=0.1"][..],
+        &["sim.wind=[1.0, 0.0, 0.0]", "sim.gust=[0.5, 0.5, 0.2]"][..],
+    ] {
+        let mut all = vec!["world.random_forest.seed=61"];
+        all.extend_from_slice(sets);
+        let sc = load(&all);
+        let vehicle = sc.vehicle_params();
+        let tube = tube_for(&sc, &vehicle)
+            .unwrap()
+            .expect("a disturbance declares a tube");
+        let world = sc.world();
+        let start = Vector3::from(sc.mission.start);
+        let mut pl = MpcPlanner::with_vehicle(
+            sc.planner.clone().unwrap(),
+            &world,
+            start,
+            Vector3::from(sc.mission.goal),
+            &vehicle,
+        )
+        .unwrap();
+        pl.set_tube(tube).unwrap();
+        let flight = fly_planner_only(&mut pl, 0.01, 3.0);
+        let failures = pl.failure_counts();
+        let moved = (flight.samples.last().unwrap().1.p - start).norm();
+        assert!(
+            failures.infeasible <= 2 && moved > 1.0,
+            "{sets:?}: {} infeasible first plans, moved {moved:.3} m in 3 s",
+            failures.infeasible
+        );
+        let r = vehicle.collision_radius_m;
+        let worst = flight
+            .samples
+            .iter()
+            .map(|(_, s)| world.nearest(&s.p).0 - r)
+            .fold(f64::INFINITY, f64::min);
+        // (Formulation 1 may keep less than the whole tube while riding on its keep-out.)
+        assert!(
+            worst > 0.0,
+            "{sets:?}: the reference comes {worst:.4} m from the obstacles"
+        );
+    }
+}
+
+#[test]
+fn formulation_2_guidance_paths_are_ways_its_plans_can_fly() {
+    // Model error 0.1 (a 0.16 m tube), formulation 2. Seed 92 hovered for good in front of
+    // a guidance path whose cells kept the keep-out but not the constraint margin the plans
+    // also keep (the guidance grid now grows by both; with the keep-out alone it still
+    // hovers). Seed 88 flew into a pocket through a gap its plans could pass but which the
+    // keep-out-grown grid (conservative twice over) sealed, and stopped with "guidance
+    // search exhausted"; the grid grown by the collision radius alone now finds the way out.
+    for seed in [92u64, 88] {
+        let sc = load(&[
+            &format!("world.random_forest.seed={seed}"),
+            "planner.model=quadrotor",
+            "sim.model_error=0.1",
+        ]);
+        let mut sim = squat::sim::Simulation::new(&sc).unwrap();
+        sim.set_recording(false);
+        sim.run_to_end();
+        let s = sim.summary(0.0);
+        let tube_m = s.planner.as_ref().map_or(0.0, |p| p.tube_radius_m);
+        assert!(
+            s.reached_goal
+                && !s.collided
+                && s.min_clearance_m > 0.0
+                && s.max_position_error_m <= tube_m,
             "seed {seed}: {}",
             s.human()
         );

@@ -235,11 +235,11 @@ impl GuidanceGrid {
         out
     }
 
-    /// The free cell nearest to `p` (searching outwards a few cells), if any.
-    fn nearest_free(&self, p: &Vector3<f64>) -> Option<usize> {
+    /// The free cell nearest to `p` (searching outwards `shells` cells), if any.
+    fn nearest_free(&self, p: &Vector3<f64>, shells: i64) -> Option<usize> {
         let c = self.cell_of(p);
         let mut best: Option<(f64, usize)> = None;
-        for r in 0..=3i64 {
+        for r in 0..=shells {
             for idx in self.free_shell(c, r) {
                 let d = (self.center(idx) - p).norm();
                 if best.is_none_or(|(bd, bi)| d < bd || (d == bd && idx < bi)) {
@@ -259,9 +259,9 @@ impl GuidanceGrid {
     pub fn search(&self, from: &Vector3<f64>, to: &Vector3<f64>) -> Option<Vec<Vector3<f64>>> {
         let mut starts = self.visible_free(from);
         if starts.is_empty() {
-            starts.push((self.nearest_free(from)?, 0.0));
+            starts.push((self.nearest_free(from, VISIBLE_SHELLS)?, 0.0));
         }
-        let g = self.nearest_free(to)?;
+        let g = self.nearest_free(to, 3)?;
         let n = self.len();
         let mut cost = vec![f64::INFINITY; n];
         let mut parent = vec![usize::MAX; n];
@@ -350,6 +350,57 @@ pub fn point_along(path: &[Vector3<f64>], lookahead_m: f64) -> Vector3<f64> {
     *path.last().expect("non-empty path")
 }
 
+/// Arc lengths along `path` at the times `k·dt_s`, `k = 0..=steps`, of a point that starts
+/// at `path[0]` and moves along the path no faster than `speed_mps`, and no further than a
+/// rest-to-rest move within the per-axis acceleration limits `accel_mps2` could take it:
+/// at time `t` its offset from the start on axis `i` stays within `accel_i t² / 4` (full
+/// acceleration for `t/2`, full braking for the rest). A steep stretch under a small
+/// vertical limit is taken slowly. The point moves on in steps of at most 1 cm and stops
+/// where the next one would break a bound (found to 10 µm).
+pub fn paced_along(
+    path: &[Vector3<f64>],
+    speed_mps: f64,
+    accel_mps2: &Vector3<f64>,
+    dt_s: f64,
+    steps: usize,
+) -> Vec<f64> {
+    const STEP_M: f64 = 0.01;
+    let p0 = path[0];
+    let length: f64 = path.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    let mut out = Vec::with_capacity(steps + 1);
+    let mut s = 0.0;
+    out.push(s);
+    for k in 1..=steps {
+        let t = k as f64 * dt_s;
+        let reach = accel_mps2 * (0.25 * t * t);
+        let within = |s: f64| {
+            let d = point_along(path, s) - p0;
+            (0..3).all(|i| d[i].abs() <= reach[i])
+        };
+        let end = (s + speed_mps * dt_s).min(length);
+        while s < end {
+            let next = (s + STEP_M).min(end);
+            if within(next) {
+                s = next;
+                continue;
+            }
+            // The bound is crossed within this centimetre: find where, to 10 µm.
+            let mut hi = next;
+            while hi - s > 1e-5 {
+                let mid = 0.5 * (s + hi);
+                if within(mid) {
+                    s = mid;
+                } else {
+                    hi = mid;
+                }
+            }
+            break;
+        }
+        out.push(s);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -416,5 +467,42 @@ mod tests {
         ];
         assert!((point_along(&path, 2.0) - Vector3::new(1.0, 1.0, 0.0)).norm() < 1e-12);
         assert_eq!(point_along(&path, 10.0), path[2]);
+    }
+
+    #[test]
+    fn a_paced_guess_keeps_each_axis_within_a_rest_to_rest_move() {
+        // Level for 1 m, then a 45° dive of 2 m: 3 m/s² horizontal, 0.5 m/s² vertical.
+        let path = [
+            Vector3::new(0.0, 0.0, 5.0),
+            Vector3::new(0.0, 1.0, 5.0),
+            Vector3::new(0.0, 3.0, 3.0),
+            Vector3::new(0.0, 20.0, 3.0),
+        ];
+        let a = Vector3::new(3.0, 3.0, 0.5);
+        let (dt, v) = (0.2, 2.0);
+        let s = paced_along(&path, v, &a, dt, 30);
+        assert_eq!(s.len(), 31);
+        assert_eq!(s[0], 0.0);
+        for k in 1..=30 {
+            let t = k as f64 * dt;
+            let d = point_along(&path, s[k]) - path[0];
+            assert!(s[k] >= s[k - 1] && s[k] - s[k - 1] <= v * dt + 1e-12);
+            for i in 0..3 {
+                assert!(d[i].abs() <= a[i] * t * t / 4.0 + 1e-12, "knot {k}: {d:?}");
+            }
+        }
+        // First second: the horizontal bound 0.75 t² rules (0.03 m after 0.2 s).
+        assert!((s[1] - 0.03).abs() < 1e-4, "{}", s[1]);
+        // On the dive the vertical bound 0.125 t² rules: 2 m down takes 4 s.
+        let z_at = |k: usize| point_along(&path, s[k]).z;
+        assert!(z_at(15) > 3.0 + 0.1, "{}", z_at(15));
+        assert!(
+            z_at(30) < 3.0 + 1e-9 && s[30] > 5.0,
+            "{} {}",
+            z_at(30),
+            s[30]
+        );
+        // Past the dive at full speed again.
+        assert!(s[30] - s[29] > v * dt - 0.0101, "{}", s[30] - s[29]);
     }
 }

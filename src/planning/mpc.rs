@@ -29,7 +29,7 @@ use super::flown::FlownPlan;
 use super::formulation::{
     Formulation, LocalProblem, Replan, SolveFailure, Solved, formulation_for,
 };
-use super::guidance::{GuidanceGrid, point_along};
+use super::guidance::{GuidanceGrid, paced_along, point_along};
 use super::integrator::qp::{Cut, QpProblem, QpSettings};
 use super::integrator::{ChainState, Plan};
 use super::tube::{Tube, fit_per_axis};
@@ -90,6 +90,10 @@ pub struct MpcPlanner {
     guidance_on: bool,
     grid: Option<GuidanceGrid>,
     grid_marked: Vec<bool>,
+    /// The guidance grid grown by the collision radius alone, searched when `grid` (grown
+    /// by more) finds no path (see [`MpcPlanner::guidance_search`]).
+    loose_grid: Option<GuidanceGrid>,
+    loose_marked: Vec<bool>,
     guidance_path: Vec<Vector3<f64>>,
     guidance_goal: Option<Vector3<f64>>,
     last_sense_p: Vector3<f64>,
@@ -227,6 +231,8 @@ impl MpcPlanner {
             guidance_on: false,
             grid: None,
             grid_marked: vec![false; n_obs],
+            loose_grid: None,
+            loose_marked: vec![false; n_obs],
             guidance_path: Vec::new(),
             guidance_goal: None,
             last_sense_p: start,
@@ -285,6 +291,8 @@ impl MpcPlanner {
         // The guidance grid is marked again with the tube (see `guidance_keep_m`).
         self.grid = None;
         self.grid_marked.iter_mut().for_each(|m| *m = false);
+        self.loose_grid = None;
+        self.loose_marked.iter_mut().for_each(|m| *m = false);
         self.stats.tube_radius_m = tube.radius_m;
         Ok(())
     }
@@ -316,14 +324,16 @@ impl MpcPlanner {
         self.collision_radius_m + self.tube_radius_m()
     }
 
-    /// How far the guidance grid grows each obstacle. Formulation 2's grid keeps the whole
-    /// keep-out: a gap its plans may not pass (narrower than twice the collision radius
-    /// plus the tube) is no way through (forest seed 14 in wind stalled in front of one).
-    /// Formulation 1, which still lets its keep-out shrink near obstacles, grows by the
-    /// collision radius, so its flights stay as they were.
+    /// How far the guidance grid grows each obstacle. Formulation 2's grid keeps what its
+    /// plans keep, the keep-out and the constraint margin: a gap its plans may not pass is
+    /// no way through (forest seed 14 in wind stalled in front of one narrower than twice
+    /// the keep-out; seeds 92 under model error 0.1 and 22 and 88 under both disturbances
+    /// hovered for good in front of paths whose cells kept the keep-out but not the
+    /// margin). Formulation 1, which still lets its keep-out shrink near obstacles, grows
+    /// by the collision radius, so its flights stay as they were.
     fn guidance_keep_m(&self) -> f64 {
         if self.formulation.model() == PlannerModel::Quadrotor {
-            self.keep_out_m()
+            self.keep_out_m() + self.cfg.constraint_margin_m
         } else {
             self.collision_radius_m
         }
@@ -429,15 +439,17 @@ impl MpcPlanner {
         };
         // Guided cold start whenever no plan has been accepted yet (formulations that ask).
         let no_plan_yet = current.as_integrator().is_some_and(|p| p.steps() == 0);
-        // While no plan has been accepted, every other try starts from the hold instead (a
-        // guidance path the first QP cannot follow must not keep the vehicle at the start).
-        let guided_try = self.stats.failed_solves.is_multiple_of(2);
+        // While no plan has been accepted, the tries take turns: the guess along the
+        // guidance path at half the speed limit, the hold (a guidance path the first QP
+        // cannot follow must not keep the vehicle at the start), and the guess along the
+        // path paced within the axis limits (see [`MpcPlanner::cold_guess`]).
+        let turn = self.stats.failed_solves % 3;
         let cold_guess = if no_plan_yet
-            && guided_try
+            && turn != 1
             && self.cfg.guided_cold_start
             && self.formulation.wants_cold_guess()
         {
-            self.cold_guess(&x0, t_start, &goal)
+            self.cold_guess(&x0, t_start, &goal, turn == 2)
         } else {
             None
         };
@@ -706,39 +718,95 @@ impl MpcPlanner {
         self.world.obstacles.push(obstacle);
         self.known.push(false);
         self.grid_marked.push(false);
+        self.loose_marked.push(false);
     }
 
-    /// The guidance grid with every known obstacle marked.
+    /// The guidance grid with every known obstacle marked (grown by
+    /// [`MpcPlanner::guidance_keep_m`]).
     fn marked_grid(&mut self) -> &GuidanceGrid {
         let keep = self.guidance_keep_m();
-        // A start's line of sight keeps what the plans keep: collision radius, tube and
-        // constraint margin.
-        let sight = self.keep_out_m() + self.cfg.constraint_margin_m - keep;
-        let grid = self.grid.get_or_insert_with(|| {
+        self.grid_grown_by(false, keep)
+    }
+
+    /// The guidance grid `loose` (grown by the collision radius alone) or the main one,
+    /// grown by `keep_m`, with every known obstacle marked. A start's line of sight keeps
+    /// what the plans keep: collision radius, tube and constraint margin.
+    fn grid_grown_by(&mut self, loose: bool, keep_m: f64) -> &GuidanceGrid {
+        let sight = self.keep_out_m() + self.cfg.constraint_margin_m - keep_m;
+        let (slot, marked) = if loose {
+            (&mut self.loose_grid, &mut self.loose_marked)
+        } else {
+            (&mut self.grid, &mut self.grid_marked)
+        };
+        let grid = slot.get_or_insert_with(|| {
             let mut g = GuidanceGrid::new(self.bounds.0, self.bounds.1, self.cfg.guidance_cell_m);
             g.set_sight_margin(sight);
             g
         });
         for (i, o) in self.world.obstacles.iter().enumerate() {
-            if self.known[i] && !self.grid_marked[i] {
-                grid.mark_grown(o, keep);
-                self.grid_marked[i] = true;
+            if self.known[i] && !marked[i] {
+                grid.mark_grown(o, keep_m);
+                marked[i] = true;
             }
         }
         grid
     }
 
-    /// First-plan guess: the knots move along the guidance path at half the speed limit.
-    fn cold_guess(&mut self, x0: &ChainState, t0_s: f64, goal: &Vector3<f64>) -> Option<Plan> {
+    /// The guidance path from `p` to the goal: through the grid grown by the whole keep-out
+    /// where one exists, else (formulation 2, whose grid keeps the tube too) through the
+    /// grid grown by the collision radius alone. The wider grid is conservative twice over
+    /// (its inflated ellipsoids are supersets, and a cell is blocked by its centre), so a
+    /// vehicle that flew into a pocket through a gap its plans could pass can find the
+    /// pocket sealed in it: forest seeds 57 and 88 under model error 0.1 (a 0.16 m tube)
+    /// and 25 in wind stopped there with "guidance search exhausted". The path is only the
+    /// planner's intermediate goal; every plan still keeps the whole keep-out.
+    fn guidance_search(&mut self, p: &Vector3<f64>) -> Option<Vec<Vector3<f64>>> {
+        let goal = self.goal;
+        if let Some(path) = self.marked_grid().search(p, &goal) {
+            return Some(path);
+        }
+        let r = self.collision_radius_m;
+        if self.guidance_keep_m() <= r {
+            return None;
+        }
+        self.grid_grown_by(true, r).search(p, &goal)
+    }
+
+    /// First-plan guess: the knots move along the guidance path at half the speed limit,
+    /// or, `paced`, at up to half the speed limit but each no further from the start on any
+    /// axis than a plan from rest could go and stop within that knot's time under the
+    /// per-axis acceleration limits ([`paced_along`]). The first QP's obstacle cuts are
+    /// linearised at these knots, so a guess that outruns the limits can pose tangent planes
+    /// no plan reaches in time: forest seed 61's guidance path dives 1.75 m under an
+    /// ellipsoid, and with a tube (0.56 m/s² of vertical acceleration left under model
+    /// error 0.1) the cuts of the obstacle above asked for a descent no plan can make;
+    /// every first plan from that guess, and from the hold, was infeasible. The unpaced
+    /// guess is tried first: it serves the other worlds, whose flights stay as they were.
+    fn cold_guess(
+        &mut self,
+        x0: &ChainState,
+        t0_s: f64,
+        goal: &Vector3<f64>,
+        paced: bool,
+    ) -> Option<Plan> {
         let path = self.marked_grid().search(&x0.p, goal)?;
         let dt = self.cfg.dt_s();
-        let knots = (0..=self.cfg.steps)
-            .map(|k| {
-                ChainState::at_rest(point_along(
-                    &path,
-                    0.5 * self.cfg.max_velocity_mps * dt * k as f64,
-                ))
-            })
+        let speed = 0.5 * self.cfg.max_velocity_mps;
+        let arc: Vec<f64> = if paced {
+            let accel = Vector3::new(
+                self.cfg.max_acceleration_mps2,
+                self.cfg.max_acceleration_mps2,
+                self.cfg.vertical_acceleration_mps2(),
+            );
+            paced_along(&path, speed, &accel, dt, self.cfg.steps)
+        } else {
+            (0..=self.cfg.steps)
+                .map(|k| speed * dt * k as f64)
+                .collect()
+        };
+        let knots = arc
+            .into_iter()
+            .map(|s| ChainState::at_rest(point_along(&path, s)))
             .collect();
         Some(Plan {
             t0_s,
@@ -786,8 +854,7 @@ impl MpcPlanner {
         if !self.guidance_on {
             return;
         }
-        let goal = self.goal;
-        match self.marked_grid().search(p, &goal) {
+        match self.guidance_search(p) {
             Some(path) => {
                 let look = if self.cfg.sensing_radius_m.is_finite() {
                     (self.cfg.sensing_radius_m - self.keep_out_m()) * 0.8
