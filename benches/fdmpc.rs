@@ -50,7 +50,7 @@ fn bench(c: &mut Criterion) {
     let mut g = c.benchmark_group("forest_replan");
     g.sample_size(30);
     for model in ["quadrotor", "integrator"] {
-        for t in [5.0, 10.0, 15.0] {
+        for t in [4.0, 8.0, 12.0] {
             let (pl, state) = planner_before(model, t);
             g.bench_function(format!("{model}_t{t}"), |b| {
                 b.iter_batched(
