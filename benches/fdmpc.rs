@@ -21,6 +21,7 @@ use nalgebra::Vector3;
 use squat::dynamics::State;
 use squat::planning::MpcPlanner;
 use squat::scenario::Scenario;
+use squat::sim::planner_for;
 use squat::trajectory::ReferenceSource;
 
 /// The forest planner with `model`, flown with perfect tracking until `t_s` (exclusive),
@@ -28,12 +29,10 @@ use squat::trajectory::ReferenceSource;
 fn planner_before(model: &str, t_s: f64) -> (MpcPlanner, State) {
     let sets = vec![format!("planner.model={model}")];
     let s = Scenario::load(Path::new("scenarios/forest.toml"), &sets).expect("forest scenario");
-    let world = s.world();
-    let vehicle = s.vehicle_params();
-    let cfg = s.planner.clone().expect("forest has a planner");
     let start = Vector3::from(s.mission.start);
-    let goal = Vector3::from(s.mission.goal);
-    let mut pl = MpcPlanner::with_vehicle(cfg, &world, start, goal, &vehicle).expect("planner");
+    let mut pl = planner_for(&s)
+        .expect("planner")
+        .expect("forest has a planner");
     let mut state = State::at_rest(start);
     let dt = 0.01;
     let mut i = 0u64;
@@ -96,14 +95,7 @@ fn flight_stats(model: &str) {
         sets.push(format!("planner.model={model}"));
         let s =
             Scenario::load(Path::new(&format!("scenarios/{name}.toml")), &sets).expect("scenario");
-        let mut pl = MpcPlanner::with_vehicle(
-            s.planner.clone().expect("planner"),
-            &s.world(),
-            Vector3::from(s.mission.start),
-            Vector3::from(s.mission.goal),
-            &s.vehicle_params(),
-        )
-        .expect("planner");
+        let mut pl = planner_for(&s).expect("planner").expect("a [planner]");
         let mut state = State::at_rest(Vector3::from(s.mission.start));
         let dt = 0.01;
         for i in 0..9000u64 {

@@ -9,7 +9,6 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 use squat::dynamics::State;
-use squat::planning::MpcPlanner;
 use squat::scenario::Scenario;
 use squat::trajectory::ReferenceSource;
 
@@ -34,15 +33,11 @@ fn main() {
         .map_or(15, |s| s.parse().expect("REPS is a number"));
     let sc = Scenario::load(std::path::Path::new(&path), &sets).expect("scenario loads");
     let cfg = sc.planner.clone().expect("scenario has a [planner]");
-    // The scenario's vehicle: its collision radius, and formulation 2's prediction model.
-    let mut pl = MpcPlanner::with_vehicle(
-        cfg.clone(),
-        &sc.world(),
-        Vector3::from(sc.mission.start),
-        Vector3::from(sc.mission.goal),
-        &sc.vehicle_params(),
-    )
-    .expect("planner builds");
+    // The planner a flight of the scenario flies: its vehicle (collision radius, formulation
+    // 2's prediction model) and the tube of the disturbances it declares.
+    let mut pl = squat::sim::planner_for(&sc)
+        .expect("planner builds")
+        .expect("scenario has a [planner]");
     let mut state = State::at_rest(Vector3::from(sc.mission.start));
     let mut best_ms = Vec::new();
     let mut qps = Vec::new();

@@ -5,7 +5,7 @@
 use nalgebra::Vector3;
 use squat::planning::*;
 use squat::scenario::Scenario;
-use squat::sim::tube_for;
+use squat::sim::{planner_for, tube_for};
 
 fn load(sets: &[&str]) -> Scenario {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
@@ -30,15 +30,7 @@ fn plans_riding_the_keep_out_keep_the_whole_tube() {
         .unwrap()
         .expect("wind declares a tube");
     let world = sc.world();
-    let mut pl = MpcPlanner::with_vehicle(
-        sc.planner.clone().unwrap(),
-        &world,
-        Vector3::from(sc.mission.start),
-        Vector3::from(sc.mission.goal),
-        &vehicle,
-    )
-    .unwrap();
-    pl.set_tube(tube).unwrap();
+    let mut pl = planner_for(&sc).unwrap().unwrap();
     let flight = fly_planner_only(&mut pl, 0.01, 40.0);
     assert_eq!(flight.progress, Progress::Reached);
     let r = vehicle.collision_radius_m;
@@ -138,20 +130,13 @@ fn formulation_1_leaves_a_start_whose_guidance_path_dives_under_an_obstacle() {
         all.extend_from_slice(sets);
         let sc = load(&all);
         let vehicle = sc.vehicle_params();
-        let tube = tube_for(&sc, &vehicle)
-            .unwrap()
-            .expect("a disturbance declares a tube");
+        assert!(
+            tube_for(&sc, &vehicle).unwrap().is_some(),
+            "a disturbance declares a tube"
+        );
         let world = sc.world();
         let start = Vector3::from(sc.mission.start);
-        let mut pl = MpcPlanner::with_vehicle(
-            sc.planner.clone().unwrap(),
-            &world,
-            start,
-            Vector3::from(sc.mission.goal),
-            &vehicle,
-        )
-        .unwrap();
-        pl.set_tube(tube).unwrap();
+        let mut pl = planner_for(&sc).unwrap().unwrap();
         let flight = fly_planner_only(&mut pl, 0.01, 3.0);
         let failures = pl.failure_counts();
         let moved = (flight.samples.last().unwrap().1.p - start).norm();

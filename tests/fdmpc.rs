@@ -14,7 +14,7 @@ use squat::planning::quadrotor::{
 };
 use squat::planning::{MpcPlanner, PlannerModel, Progress};
 use squat::scenario::Scenario;
-use squat::sim::Simulation;
+use squat::sim::{Simulation, planner_for};
 use squat::trajectory::ReferenceSource;
 use squat::world::{Axis, Obstacle, Shape};
 
@@ -233,16 +233,8 @@ fn fly_checked(seed: u64) -> (f64, f64, f64, bool) {
             &format!("world.random_forest.seed={seed}"),
         ],
     );
-    let world = sc.world();
     let vehicle = sc.vehicle_params();
-    let mut pl = MpcPlanner::with_vehicle(
-        sc.planner.clone().unwrap(),
-        &world,
-        Vector3::from(sc.mission.start),
-        Vector3::from(sc.mission.goal),
-        &vehicle,
-    )
-    .unwrap();
+    let mut pl = planner_for(&sc).unwrap().unwrap();
     let plant = Plant::new(vehicle.clone(), Integrator::Rk4);
     let mut ctrl = sc.controller();
     let dt = 1.0 / sc.sim.controller_rate_hz;
@@ -342,14 +334,7 @@ fn forest_seeds_0_to_9_and_city_reach_the_goal_without_collision() {
 fn planner_only(sets: &[&str], replans: usize) -> (Vec<State>, Vec<usize>) {
     let sc = load("forest", sets);
     let cfg = sc.planner.clone().unwrap();
-    let mut pl = MpcPlanner::with_vehicle(
-        cfg.clone(),
-        &sc.world(),
-        Vector3::from(sc.mission.start),
-        Vector3::from(sc.mission.goal),
-        &sc.vehicle_params(),
-    )
-    .unwrap();
+    let mut pl = planner_for(&sc).unwrap().unwrap();
     let mut state = State::at_rest(Vector3::from(sc.mission.start));
     let mut out = Vec::new();
     for k in 0..replans {

@@ -62,6 +62,38 @@ pub enum StopReason {
 /// Error building a simulation.
 pub type SimError = ScenarioError;
 
+/// The receding-horizon planner a scenario with a `[planner]` flies: its world, start, goal
+/// and nominal vehicle, and the tube of the disturbances it declares ([`tube_for`]); `None`
+/// when it flies a fixed trajectory. [`Simulation::new`] flies this planner; a planner-only
+/// flight (tests, benches) builds the same one here.
+pub fn planner_for(scenario: &Scenario) -> Result<Option<MpcPlanner>, SimError> {
+    planner_in(scenario, &scenario.world(), &scenario.vehicle_params())
+}
+
+/// [`planner_for`] with the scenario's world and nominal vehicle already built.
+fn planner_in(
+    scenario: &Scenario,
+    world: &World,
+    nominal: &VehicleParams,
+) -> Result<Option<MpcPlanner>, SimError> {
+    let Some(cfg) = &scenario.planner else {
+        return Ok(None);
+    };
+    let err = |e: String| ScenarioError::plain(&scenario.origin, format!("planner: {e}"));
+    let mut planner = MpcPlanner::with_vehicle(
+        cfg.clone(),
+        world,
+        Vector3::from(scenario.mission.start),
+        Vector3::from(scenario.mission.goal),
+        nominal,
+    )
+    .map_err(|e| err(e.to_string()))?;
+    if let Some(tube) = tube_for(scenario, nominal).map_err(|e| err(e.to_string()))? {
+        planner.set_tube(tube).map_err(|e| err(e.to_string()))?;
+    }
+    Ok(Some(planner))
+}
+
 /// The tracking tube of a planner scenario: the bound on the tracking error its controller
 /// keeps under the disturbances it declares (`sim.model_error`, `sim.wind`, `sim.gust`);
 /// `None` when it declares none.
@@ -125,23 +157,8 @@ impl Simulation {
     pub fn new(scenario: &Scenario) -> Result<Self, SimError> {
         let world = scenario.world();
         let nominal = scenario.vehicle_params();
-        let source: Box<dyn ReferenceSource> = match &scenario.planner {
-            Some(cfg) => {
-                let err =
-                    |e: String| ScenarioError::plain(&scenario.origin, format!("planner: {e}"));
-                let mut planner = MpcPlanner::with_vehicle(
-                    cfg.clone(),
-                    &world,
-                    Vector3::from(scenario.mission.start),
-                    Vector3::from(scenario.mission.goal),
-                    &nominal,
-                )
-                .map_err(|e| err(e.to_string()))?;
-                if let Some(tube) = tube_for(scenario, &nominal).map_err(|e| err(e.to_string()))? {
-                    planner.set_tube(tube).map_err(|e| err(e.to_string()))?;
-                }
-                Box::new(planner)
-            }
+        let source: Box<dyn ReferenceSource> = match planner_in(scenario, &world, &nominal)? {
+            Some(planner) => Box::new(planner),
             None => Box::new(FixedTrajectory(scenario.trajectory()?.into())),
         };
         Ok(Self::with_source(scenario, world, nominal, source))
