@@ -105,6 +105,10 @@ struct GuiArgs {
     /// Frames to fly before the screenshot.
     #[arg(long, value_name = "N", default_value_t = 60)]
     after_frames: u64,
+    /// With `--screenshot`: also write a per-frame log (FILE.csv: each frame's interval and
+    /// its CPU time by thread, the UI thread's split into user and kernel time).
+    #[arg(long, value_name = "FILE")]
+    frame_log: Option<PathBuf>,
     /// Window size in logical pixels, WIDTHxHEIGHT.
     #[arg(long, value_name = "WxH", default_value = "1280x720", value_parser = parse_size)]
     size: [u32; 2],
@@ -179,6 +183,23 @@ fn check_gui_flags(args: &GuiArgs) -> Result<(), Failure> {
             )
             .map_err(Failure::bad_input)?;
     }
+    if let Some(path) = &args.frame_log {
+        if args.screenshot.is_none() {
+            return Err(Failure::bad_input(
+                "--frame-log needs --screenshot: the log covers a screenshot run's frames"
+                    .to_string(),
+            ));
+        }
+        let ext = path
+            .extension()
+            .map(|e| e.to_string_lossy().to_ascii_lowercase());
+        if ext.as_deref() != Some("csv") {
+            return Err(Failure::bad_input(format!(
+                "--frame-log {}: the log is written as CSV; name the file FILE.csv",
+                path.display()
+            )));
+        }
+    }
     if let Some(r) = args.render_scale
         && !(r.is_finite() && (0.25..=1.0).contains(&r))
     {
@@ -219,8 +240,11 @@ fn gui(args: &GuiArgs) -> Result<(), Failure> {
     // The GUI keeps the whole telemetry of a flight for its plots.
     loaded.check_recordable().map_err(Failure::bad_input)?;
     if let Some(path) = &args.screenshot {
-        // Fail before the window opens when the screenshot cannot be written.
+        // Fail before the window opens when the screenshot (or the log) cannot be written.
         Staging::new().file(path).map_err(Failure::failed)?;
+        if let Some(log) = &args.frame_log {
+            Staging::new().file(log).map_err(Failure::failed)?;
+        }
     }
     let compare = if args.compare_set.is_empty() {
         None
@@ -240,6 +264,7 @@ fn gui(args: &GuiArgs) -> Result<(), Failure> {
         size: args.size,
         screenshot: args.screenshot.clone(),
         after_frames: args.after_frames,
+        frame_log: args.frame_log.clone(),
         start_at_s: args.start_at,
         msaa: args.msaa,
         render_scale: args.render_scale,

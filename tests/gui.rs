@@ -480,6 +480,7 @@ fn screenshot_mode_shows_the_scene_and_the_panel() {
     let dir = std::env::temp_dir().join(format!("squat-gui-shot-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let out_png: PathBuf = dir.join("shot.png");
+    let out_log: PathBuf = dir.join("frames.csv");
     let out = Command::new("xvfb-run")
         .args(["-a", "-s", "-screen 0 1280x800x24"])
         .arg(env!("CARGO_BIN_EXE_squat"))
@@ -495,6 +496,8 @@ fn screenshot_mode_shows_the_scene_and_the_panel() {
             "--screenshot",
         ])
         .arg(&out_png)
+        .arg("--frame-log")
+        .arg(&out_log)
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
@@ -525,6 +528,24 @@ fn screenshot_mode_shows_the_scene_and_the_panel() {
             p[0] as i32 - p[2] as i32 > 40 && p[0] > 80
         });
     assert!(brown.count() > 2000, "no obstacle in the view");
+    // The frame log: one row per frame up to the one the screenshot came in, numbered in
+    // turn, each with its interval and the rasteriser's CPU time.
+    let log = std::fs::read_to_string(&out_log).unwrap();
+    let mut lines = log.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    assert_eq!(header[..3], ["frame", "start_ms", "interval_ms"]);
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert!((10..200).contains(&rows.len()), "{log}");
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let mut raster_ms = 0.0;
+    for (k, r) in rows.iter().enumerate() {
+        assert_eq!(r.len(), header.len(), "{log}");
+        assert_eq!(r[0], (k + 1).to_string(), "{log}");
+        let interval: f64 = r[col("interval_ms")].parse().unwrap();
+        assert!(interval > 0.0 && interval < 60_000.0, "{log}");
+        raster_ms += r[col("raster_cpu_ms")].parse::<f64>().unwrap();
+    }
+    assert!(raster_ms > 0.0, "no rasteriser time logged\n{log}");
     // No temp file left beside the PNG.
     let left: Vec<_> = std::fs::read_dir(&dir)
         .unwrap()
@@ -546,6 +567,8 @@ fn gui_arguments_are_checked_before_opening_a_window() {
         vec!["gui", "no-such-scenario.toml"],
         vec!["gui", "--preset", "nope"],
         vec!["gui", "--set", "controller.kp=-1"],
+        vec!["gui", "--frame-log", "frames.csv"],
+        vec!["gui", "--screenshot", "a.png", "--frame-log", "frames.txt"],
     ] {
         let out = Command::new(bin)
             .args(&args)

@@ -28,6 +28,9 @@ pub struct GuiOptions {
     pub screenshot: Option<PathBuf>,
     /// Frames to fly before the screenshot.
     pub after_frames: u64,
+    /// Screenshot mode: also write the per-frame log (CSV, see [`super::profile::FrameLog`])
+    /// here, with the screenshot.
+    pub frame_log: Option<PathBuf>,
     /// Fly this many sim seconds before the window opens.
     pub start_at_s: f64,
     /// MSAA samples of the 3-D view (1 or 4).
@@ -48,6 +51,7 @@ impl Default for GuiOptions {
             scenario_dir: PathBuf::from("scenarios"),
             screenshot: None,
             after_frames: 60,
+            frame_log: None,
             start_at_s: 0.0,
             msaa: 1,
             render_scale: None,
@@ -77,6 +81,8 @@ struct GuiApp {
     profile: super::profile::FrameProfile,
     /// Time spent building this frame's scene, ms.
     scene_ms: f64,
+    /// Screenshot mode's per-frame log, and where to write it.
+    frame_log: Option<(PathBuf, super::profile::FrameLog)>,
 }
 
 impl GuiApp {
@@ -97,7 +103,7 @@ impl GuiApp {
         }
         let image = shot.image.lock().unwrap_or_else(|e| e.into_inner()).take();
         let outcome = match image {
-            Some(img) => Some(save_png(&shot.path, &img)),
+            Some(img) => Some(save_outputs(&shot.path, &img, self.frame_log.as_ref())),
             None if shot
                 .requested_at
                 .is_some_and(|r| frames > r + SCREENSHOT_PATIENCE_FRAMES) =>
@@ -136,6 +142,13 @@ impl GuiApp {
                     f.frames,
                     self.state.render_scale,
                     self.state.sim.time()
+                );
+            }
+            if let (Ok(()), Some((path, log))) = (&outcome, &self.frame_log) {
+                eprintln!(
+                    "frame log: {} ({} frames)",
+                    path.display(),
+                    log.len().saturating_sub(1)
                 );
             }
             *shot.result.lock().unwrap_or_else(|e| e.into_inner()) = Some(outcome);
@@ -182,6 +195,13 @@ impl eframe::App for GuiApp {
             self.first_frame_ms = Some((now - self.started).as_secs_f64() * 1e3);
         }
         let real_dt = self.state.frames.tick(now);
+        if let Some((_, log)) = &mut self.frame_log {
+            log.start_frame(
+                self.state.frames.frames,
+                self.state.render_scale,
+                self.state.sim.time(),
+            );
+        }
         // Screenshot mode flies a fixed 1/60 s per frame, so its pictures are reproducible.
         let dt = if self.shot.is_some() {
             1.0 / 60.0
@@ -219,6 +239,9 @@ impl eframe::App for GuiApp {
             }
             self.profile
                 .add(now.elapsed().as_secs_f64() * 1e3, self.scene_ms);
+        }
+        if let Some((_, log)) = &mut self.frame_log {
+            log.end_frame(now.elapsed().as_secs_f64() * 1e3);
         }
         self.screenshot_step(ui.ctx());
         if self.shot.is_some() || self.state.needs_repaint() {
@@ -260,8 +283,12 @@ fn scene_options(state: &AppState) -> SceneOptions {
     }
 }
 
-/// Write an egui screenshot as PNG, atomically.
-fn save_png(path: &std::path::Path, img: &egui::ColorImage) -> Result<(), String> {
+/// Write an egui screenshot as PNG and, if asked, the frame log beside it: both or neither.
+fn save_outputs(
+    path: &std::path::Path,
+    img: &egui::ColorImage,
+    frame_log: Option<&(PathBuf, super::profile::FrameLog)>,
+) -> Result<(), String> {
     let [w, h] = img.size;
     let mut bytes = Vec::with_capacity(w * h * 4);
     for c in &img.pixels {
@@ -273,7 +300,21 @@ fn save_png(path: &std::path::Path, img: &egui::ColorImage) -> Result<(), String
     image::DynamicImage::ImageRgba8(rgba)
         .write_to(&mut png, image::ImageFormat::Png)
         .map_err(|e| format!("cannot encode the screenshot: {e}"))?;
-    crate::util::write_atomic(path, |wr| wr.write_all(png.get_ref()))
+    let mut staging = crate::util::Staging::new();
+    let staged = |staging: &mut crate::util::Staging,
+                  dest: &std::path::Path,
+                  write: &dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()>| {
+        staging
+            .file(dest)
+            .and_then(|tmp| crate::util::write_file(&tmp, write))
+            .map_err(|e| format!("{}: cannot write: {e}", dest.display()))
+    };
+    staged(&mut staging, path, &|wr| wr.write_all(png.get_ref()))?;
+    if let Some((log_path, log)) = frame_log {
+        staged(&mut staging, log_path, &|wr| log.write_csv(wr))?;
+    }
+    staging
+        .commit()
         .map_err(|e| format!("{}: cannot write screenshot: {e}", path.display()))
 }
 
@@ -378,6 +419,11 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
                 started,
                 first_frame_ms: None,
                 profile: Default::default(),
+                frame_log: opts
+                    .frame_log
+                    .clone()
+                    .filter(|_| screenshot_mode)
+                    .map(|p| (p, Default::default())),
                 scene_ms: 0.0,
             }))
         }),

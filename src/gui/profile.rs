@@ -128,6 +128,123 @@ impl FrameProfile {
     }
 }
 
+/// User and system CPU time of the calling thread, ms (`getrusage(RUSAGE_THREAD)`, µs
+/// resolution); `None` where unavailable (not Linux).
+pub fn thread_cpu_ms() -> Option<(f64, f64)> {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: `getrusage` writes the struct it is given and nothing else.
+        let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+        let rc = unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut ru) };
+        if rc != 0 {
+            return None;
+        }
+        let ms = |t: libc::timeval| t.tv_sec as f64 * 1e3 + t.tv_usec as f64 * 1e-3;
+        Some((ms(ru.ru_utime), ms(ru.ru_stime)))
+    }
+    #[cfg(not(target_os = "linux"))]
+    {
+        None
+    }
+}
+
+/// One frame of a [`FrameLog`]: readings taken when the frame starts.
+#[derive(Clone, Debug)]
+struct FrameMark {
+    frame: u64,
+    at: Instant,
+    threads: ThreadTimes,
+    ui: Option<(f64, f64)>,
+    layout_ms: f64,
+    render_scale: f32,
+    sim_time_s: f64,
+}
+
+/// Screenshot mode's per-frame log (`squat gui --frame-log FILE.csv`): for every frame,
+/// its interval and where the CPU time went in it, by thread role, with the UI thread's
+/// time split into user and system (kernel) time. A slow frame can then be put down to
+/// the rasteriser, the UI thread's own work, the kernel (e.g. the copy of each presented
+/// frame to the X server) or the simulation worker. Its length is bounded by the frames of
+/// the run ([`crate::limits::FRAMES`] plus the screenshot's patience).
+#[derive(Clone, Debug, Default)]
+pub struct FrameLog {
+    marks: Vec<FrameMark>,
+}
+
+/// Header of [`FrameLog::write_csv`]'s table.
+pub const FRAME_LOG_HEADER: &str = "frame,start_ms,interval_ms,layout_ms,ui_cpu_ms,ui_user_ms,ui_sys_ms,raster_cpu_ms,sim_cpu_ms,other_cpu_ms,render_scale,sim_time_s";
+
+impl FrameLog {
+    /// Mark the start of frame `frame` (the readings cost a few hundred µs: only when logging).
+    pub fn start_frame(&mut self, frame: u64, render_scale: f32, sim_time_s: f64) {
+        self.marks.push(FrameMark {
+            frame,
+            at: Instant::now(),
+            threads: ThreadTimes::now(),
+            ui: thread_cpu_ms(),
+            layout_ms: f64::NAN,
+            render_scale,
+            sim_time_s,
+        });
+    }
+
+    /// The layout time of the frame marked last, ms.
+    pub fn end_frame(&mut self, layout_ms: f64) {
+        if let Some(m) = self.marks.last_mut() {
+            m.layout_ms = layout_ms;
+        }
+    }
+
+    /// Frames marked so far.
+    pub fn len(&self) -> usize {
+        self.marks.len()
+    }
+
+    /// Whether no frame is marked.
+    pub fn is_empty(&self) -> bool {
+        self.marks.is_empty()
+    }
+
+    /// The table: one row per frame that has a next one (its interval runs to the next
+    /// frame's start); times in ms, empty cells where a reading is unavailable.
+    pub fn write_csv(&self, w: &mut dyn std::io::Write) -> std::io::Result<()> {
+        writeln!(w, "{FRAME_LOG_HEADER}")?;
+        let Some(first) = self.marks.first() else {
+            return Ok(());
+        };
+        for pair in self.marks.windows(2) {
+            let (a, b) = (&pair[0], &pair[1]);
+            let cpu = b.threads.since(&a.threads);
+            let role = |k: &str| {
+                if cpu.by_role.is_empty() {
+                    String::new()
+                } else {
+                    format!("{:.3}", *cpu.by_role.get(k).unwrap_or(&0) as f64 * 1e-6)
+                }
+            };
+            let (user, sys) = match (a.ui, b.ui) {
+                (Some(x), Some(y)) => (format!("{:.3}", y.0 - x.0), format!("{:.3}", y.1 - x.1)),
+                _ => (String::new(), String::new()),
+            };
+            writeln!(
+                w,
+                "{},{:.3},{:.3},{:.3},{},{user},{sys},{},{},{},{:.2},{:.4}",
+                a.frame,
+                (a.at - first.at).as_secs_f64() * 1e3,
+                (b.at - a.at).as_secs_f64() * 1e3,
+                a.layout_ms,
+                role("ui"),
+                role("raster"),
+                role("sim"),
+                role("other"),
+                a.render_scale,
+                a.sim_time_s,
+            )?;
+        }
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -172,5 +289,51 @@ mod tests {
         // On the CPU for up to its 60 ms (a loaded machine takes much of it away: at a
         // load of 12 on 2 cores it got 8 ms), and never more than the wall time allows.
         assert!((0.5..70.0).contains(&sim_ms), "{d:?}");
+    }
+
+    #[test]
+    fn the_frame_log_has_one_row_per_finished_frame() {
+        let mut log = FrameLog::default();
+        let mut out = Vec::new();
+        log.write_csv(&mut out).unwrap();
+        assert_eq!(String::from_utf8(out).unwrap().trim(), FRAME_LOG_HEADER);
+        for k in 0..3u64 {
+            log.start_frame(k, 0.8, k as f64 / 60.0);
+            // Some work on this thread, so its CPU time moves.
+            let t0 = Instant::now();
+            let mut x = 1u64;
+            while t0.elapsed().as_millis() < 3 {
+                x = std::hint::black_box(x.wrapping_mul(3).wrapping_add(7));
+            }
+            log.end_frame(1.5);
+        }
+        let mut out = Vec::new();
+        log.write_csv(&mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        let rows: Vec<Vec<&str>> = text
+            .lines()
+            .skip(1)
+            .map(|l| l.split(',').collect())
+            .collect();
+        assert_eq!(rows.len(), 2, "{text}");
+        let cols = FRAME_LOG_HEADER.split(',').count();
+        for (k, r) in rows.iter().enumerate() {
+            assert_eq!(r.len(), cols, "{text}");
+            assert_eq!(r[0], k.to_string());
+            let interval: f64 = r[2].parse().unwrap();
+            // At least the 3 ms of work; a loaded machine may stretch it, not shrink it.
+            assert!((3.0..1000.0).contains(&interval), "{text}");
+            assert_eq!(r[3], "1.500");
+            assert_eq!(r[10], "0.80");
+            #[cfg(target_os = "linux")]
+            {
+                let user: f64 = r[5].parse().unwrap();
+                let sys: f64 = r[6].parse().unwrap();
+                assert!(
+                    user >= 0.0 && sys >= 0.0 && user + sys <= interval + 5.0,
+                    "{text}"
+                );
+            }
+        }
     }
 }
