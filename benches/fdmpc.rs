@@ -83,6 +83,8 @@ fn percentile(v: &mut [f64], q: f64) -> f64 {
 /// Every replan of planner-only flights over forest seeds 0–9 and the city.
 fn flight_stats(model: &str) {
     let mut wall = Vec::new();
+    let mut forest_wall = Vec::new();
+    let mut first = Vec::new();
     let mut cpu = Vec::new();
     let mut qps = Vec::new();
     let mut ipm = Vec::new();
@@ -98,15 +100,27 @@ fn flight_stats(model: &str) {
         let mut pl = planner_for(&s).expect("planner").expect("a [planner]");
         let mut state = State::at_rest(Vector3::from(s.mission.start));
         let dt = 0.01;
+        let mut planned = 0;
         for i in 0..9000u64 {
             let t = i as f64 * dt;
             let replans = !pl.finished() && t + 1e-9 >= pl.next_replan_s();
             let (c0, w0) = (thread_cpu_ns(), std::time::Instant::now());
             let r = pl.reference(t, &state);
             if replans {
-                wall.push(w0.elapsed().as_secs_f64() * 1e3);
-                if let (Some(a), Some(b)) = (c0, thread_cpu_ns()) {
-                    cpu.push((b - a) as f64 * 1e-6);
+                let ms = w0.elapsed().as_secs_f64() * 1e3;
+                planned += 1;
+                // The first plan of a flight is a cold start with its own iteration budget
+                // (`sqp_first_iterations`): kept apart from the warm replans.
+                if planned == 1 {
+                    first.push(ms);
+                } else {
+                    wall.push(ms);
+                    if name == "forest" {
+                        forest_wall.push(ms);
+                    }
+                    if let (Some(a), Some(b)) = (c0, thread_cpu_ns()) {
+                        cpu.push((b - a) as f64 * 1e-6);
+                    }
                 }
             }
             state.p = r.p;
@@ -129,11 +143,15 @@ fn flight_stats(model: &str) {
     }
     let cpu_mean = cpu.iter().sum::<f64>() / cpu.len().max(1) as f64;
     println!(
-        "{model:>10}: {} replans; wall median {:.2} ms p90 {:.2} ms p99 {:.2} ms; on-CPU mean {cpu_mean:.2} ms; QPs per replan median {} max {}; IPM iterations per replan median {}; QPs solved in place {in_place} of {}",
+        "{model:>10}: {} warm replans; wall median {:.2} ms p90 {:.2} ms p99 {:.2} ms (forest only: median {:.2} ms p99 {:.2} ms); first plans median {:.2} ms max {:.2} ms; on-CPU mean {cpu_mean:.2} ms; QPs per replan median {} max {}; IPM iterations per replan median {}; QPs solved in place {in_place} of {}",
         wall.len(),
         percentile(&mut wall, 0.5),
         percentile(&mut wall, 0.9),
         percentile(&mut wall, 0.99),
+        percentile(&mut forest_wall, 0.5),
+        percentile(&mut forest_wall, 0.99),
+        percentile(&mut first, 0.5),
+        percentile(&mut first, 1.0),
         percentile(&mut qps, 0.5),
         percentile(&mut qps, 1.0),
         percentile(&mut ipm, 0.5),

@@ -9,6 +9,7 @@
 //! lie on the far side of a gap the vehicle cannot pass: wedged in its mouth, the vehicle
 //! would be handed a path through it and stall there for good.)
 
+use std::cell::RefCell;
 use std::cmp::Ordering;
 use std::collections::BinaryHeap;
 
@@ -38,9 +39,69 @@ pub struct GuidanceGrid {
     /// Extra clearance a start's line of sight keeps beyond each marked clearance (the
     /// tube and the constraint margin the plans keep), m.
     sight_margin_m: f64,
+    /// The search's per-cell arrays, kept between searches (a planner with guidance on
+    /// searches at every replan; fresh arrays cost a page fault per 4 kB of the grid).
+    scratch: RefCell<SearchScratch>,
 }
 
-#[derive(Copy, Clone, PartialEq)]
+/// A* bookkeeping reused between searches. A cell's cost and parent are valid in the
+/// current search when its `seen` stamp is the search's epoch, and it is closed when its
+/// `closed` stamp is; bumping the epoch clears all three at once.
+#[derive(Clone, Debug, Default)]
+struct SearchScratch {
+    epoch: u32,
+    seen: Vec<u32>,
+    closed: Vec<u32>,
+    cost: Vec<f64>,
+    parent: Vec<usize>,
+    open: Vec<Open>,
+}
+
+impl SearchScratch {
+    /// Start a search over `n` cells: every cell unseen and open.
+    fn begin(&mut self, n: usize) {
+        if self.seen.len() != n || self.epoch == u32::MAX {
+            self.seen = vec![0; n];
+            self.closed = vec![0; n];
+            self.cost = vec![f64::INFINITY; n];
+            self.parent = vec![usize::MAX; n];
+            self.epoch = 0;
+        }
+        self.epoch += 1;
+    }
+
+    fn cost(&self, i: usize) -> f64 {
+        if self.seen[i] == self.epoch {
+            self.cost[i]
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    fn parent(&self, i: usize) -> usize {
+        if self.seen[i] == self.epoch {
+            self.parent[i]
+        } else {
+            usize::MAX
+        }
+    }
+
+    fn set(&mut self, i: usize, cost: f64, parent: usize) {
+        self.seen[i] = self.epoch;
+        self.cost[i] = cost;
+        self.parent[i] = parent;
+    }
+
+    fn is_closed(&self, i: usize) -> bool {
+        self.closed[i] == self.epoch
+    }
+
+    fn close(&mut self, i: usize) {
+        self.closed[i] = self.epoch;
+    }
+}
+
+#[derive(Copy, Clone, Debug, PartialEq)]
 struct Open {
     f: f64,
     g: f64,
@@ -87,6 +148,7 @@ impl GuidanceGrid {
             blocked: vec![false; dims[0] * dims[1] * dims[2]],
             marked: Vec::new(),
             sight_margin_m: 0.0,
+            scratch: RefCell::default(),
         }
     }
 
@@ -165,7 +227,7 @@ impl GuidanceGrid {
             for y in r0[1]..=r1[1] {
                 for x in r0[0]..=r1[0] {
                     let idx = self.index([x, y, z]);
-                    if !self.blocked[idx] && inflated.signed_distance(&self.center(idx)) < 0.0 {
+                    if !self.blocked[idx] && inflated.is_inside(&self.center(idx)) {
                         self.blocked[idx] = true;
                     }
                 }
@@ -263,14 +325,15 @@ impl GuidanceGrid {
         }
         let g = self.nearest_free(to, 3)?;
         let n = self.len();
-        let mut cost = vec![f64::INFINITY; n];
-        let mut parent = vec![usize::MAX; n];
-        let mut closed = vec![false; n];
+        let mut scratch = self.scratch.borrow_mut();
+        let sc = &mut *scratch;
+        sc.begin(n);
         let goal_c = self.center(g);
         let h = |i: usize| (self.center(i) - goal_c).norm();
-        let mut open = BinaryHeap::new();
+        let mut open = BinaryHeap::from(std::mem::take(&mut sc.open));
+        open.clear();
         for &(s, d) in &starts {
-            cost[s] = d;
+            sc.set(s, d, usize::MAX);
             open.push(Open {
                 f: d + h(s),
                 g: d,
@@ -289,10 +352,10 @@ impl GuidanceGrid {
             }
         }
         while let Some(Open { idx, g: gc, .. }) = open.pop() {
-            if closed[idx] {
+            if sc.is_closed(idx) {
                 continue;
             }
-            closed[idx] = true;
+            sc.close(idx);
             if idx == g {
                 break;
             }
@@ -303,13 +366,12 @@ impl GuidanceGrid {
                     continue;
                 }
                 let j = self.index([q[0] as usize, q[1] as usize, q[2] as usize]);
-                if self.blocked[j] || closed[j] {
+                if self.blocked[j] || sc.is_closed(j) {
                     continue;
                 }
                 let ng = gc + len;
-                if ng < cost[j] {
-                    cost[j] = ng;
-                    parent[j] = idx;
+                if ng < sc.cost(j) {
+                    sc.set(j, ng, idx);
                     open.push(Open {
                         f: ng + h(j),
                         g: ng,
@@ -318,13 +380,14 @@ impl GuidanceGrid {
                 }
             }
         }
-        if !closed[g] {
+        sc.open = open.into_vec();
+        if !sc.is_closed(g) {
             return None;
         }
         let mut cells = vec![g];
         let mut cur = g;
-        while parent[cur] != usize::MAX {
-            cur = parent[cur];
+        while sc.parent(cur) != usize::MAX {
+            cur = sc.parent(cur);
             cells.push(cur);
         }
         cells.reverse();

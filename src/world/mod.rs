@@ -172,6 +172,25 @@ impl Obstacle {
         }
     }
 
+    /// Whether `signed_distance(p) < 0`, with the exact distance computed only where a
+    /// cheaper test cannot tell: an ellipsoid's implicit function decides every point
+    /// outside it (not inside: the distance is ≥ 0) and every point clearly inside it (its
+    /// closest surface point is then far more than rounding away, so the distance is < 0);
+    /// the points within 1e-9 of its surface in that function, and the other shapes, take
+    /// the exact distance. The answer is always that of the exact distance.
+    pub fn is_inside(&self, p: &Vector3<f64>) -> bool {
+        if let Shape::Ellipsoid { semi_axes } = &self.shape {
+            let ratio = (p - self.center).component_div(semi_axes).norm_squared();
+            if ratio > 1.0 {
+                return false;
+            }
+            if ratio < 1.0 - 1e-9 {
+                return true;
+            }
+        }
+        self.signed_distance(p) < 0.0
+    }
+
     /// Signed distance from `p` to the surface, m (negative inside): the `signed_distance`
     /// of [`Obstacle::proximity`], without the closest point and normal.
     pub fn signed_distance(&self, p: &Vector3<f64>) -> f64 {
@@ -304,6 +323,65 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn is_inside_answers_as_the_exact_signed_distance() {
+        // Points spread over each obstacle's box, and points on, just inside and just
+        // outside an ellipsoid's surface (where the cheap test must defer to the distance).
+        let shapes = [
+            Shape::Ellipsoid {
+                semi_axes: Vector3::new(0.7, 1.3, 2.9),
+            },
+            Shape::Box {
+                half_extents: Vector3::new(0.5, 1.0, 2.0),
+            },
+            Shape::Cylinder {
+                axis: Axis::Z,
+                radius: 0.6,
+                half_length: Some(1.5),
+            },
+        ];
+        let mut seed = 12345u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut inside, mut outside) = (0, 0);
+        for shape in shapes {
+            let o = Obstacle {
+                center: Vector3::new(1.0, -2.0, 3.0),
+                shape,
+            }
+            .inflated(0.25);
+            let (lo, hi) = o.aabb();
+            for k in 0..4000 {
+                let mut p = Vector3::from_fn(|i, _| lo[i] + (hi[i] - lo[i]) * next());
+                if k % 2 == 0
+                    && let Shape::Ellipsoid { semi_axes } = &o.shape
+                {
+                    // Onto the surface along the ray from the centre, then nudged by ±1e-12 .. ±1e-6.
+                    let d = p - o.center;
+                    let r = d.component_div(semi_axes).norm();
+                    let nudge =
+                        10f64.powf(-6.0 - 6.0 * next()) * if k % 4 == 0 { 1.0 } else { -1.0 };
+                    p = o.center + d * ((1.0 + nudge) / r);
+                }
+                let exact = o.signed_distance(&p) < 0.0;
+                assert_eq!(o.is_inside(&p), exact, "{:?} at {p:?}", o.shape);
+                if exact {
+                    inside += 1;
+                } else {
+                    outside += 1;
+                }
+            }
+        }
+        assert!(
+            inside > 1000 && outside > 1000,
+            "{inside} inside, {outside} outside"
+        );
+    }
 
     #[test]
     fn box_distance_outside_inside() {
