@@ -222,7 +222,7 @@ pub const REPLANS: Limit = Limit {
 pub const PLANNER_ITERATIONS: Limit = Limit {
     name: "QPs per replan",
     max: 100,
-    set_by: "planner.scp_max_iterations, planner.sqp_max_iterations, planner.sqp_first_iterations",
+    set_by: "planner.scp_max_iterations, planner.sqp_max_iterations, planner.sqp_first_iterations, planner.sqp_stuck_iterations",
     why: "each is one QP solve",
 };
 

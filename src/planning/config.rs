@@ -162,6 +162,10 @@ pub struct PlannerConfig {
     pub sqp_max_iterations: usize,
     /// `model = "quadrotor"`: SQP iterations of the first plan (cold start from hover).
     pub sqp_first_iterations: usize,
+    /// `model = "quadrotor"`: SQP iterations of a replan while the planner is stuck (the
+    /// guidance is on and the plans' starts have not moved for `stall_replans` replans);
+    /// the default equals `sqp_first_iterations`' default.
+    pub sqp_stuck_iterations: usize,
     /// `model = "quadrotor"`: clarabel's gap and feasibility tolerance for the SQP's QPs
     /// (each QP only gives a step direction, so it needs less accuracy than formulation 1's).
     pub sqp_solver_tolerance: f64,
@@ -257,6 +261,7 @@ impl Default for PlannerConfig {
             sqp_activation_distance_m: 1.5,
             terminal_yaw_rad: None,
             sqp_first_iterations: 12,
+            sqp_stuck_iterations: 12,
             plan_thrust_headroom: 0.0,
             plan_moment_fraction: 1.0,
         }
@@ -383,6 +388,7 @@ impl PlannerConfig {
             ("model_substeps", self.model_substeps),
             ("sqp_max_iterations", self.sqp_max_iterations),
             ("sqp_first_iterations", self.sqp_first_iterations),
+            ("sqp_stuck_iterations", self.sqp_stuck_iterations),
         ] {
             if v < 1 {
                 errs.push(format!("planner.{key} must be ≥ 1"));

@@ -164,6 +164,7 @@ impl Scenario {
                 ("scp_max_iterations", p.scp_max_iterations),
                 ("sqp_max_iterations", p.sqp_max_iterations),
                 ("sqp_first_iterations", p.sqp_first_iterations),
+                ("sqp_stuck_iterations", p.sqp_stuck_iterations),
             ] {
                 limits::PLANNER_ITERATIONS.check(&key(k), v, v as f64)?;
             }

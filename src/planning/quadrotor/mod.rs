@@ -134,7 +134,7 @@ impl Formulation for Quadrotor {
         }
         // Stuck (a few iterations from the plan in hand reach no plan that passes the
         // check, replan after replan): the first plan's budget.
-        let sqp = SqpConfig::from_planner(cfg, replan.first || replan.stuck);
+        let sqp = SqpConfig::from_planner(cfg, replan.first, replan.stuck);
         let prob = SqpProblem {
             model,
             start,

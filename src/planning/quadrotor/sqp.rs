@@ -135,9 +135,10 @@ pub struct SqpConfig {
 impl SqpConfig {
     /// The SQP settings of a `[planner]` table with `model = "quadrotor"`: its horizon,
     /// weights, speed limit, margin, `sqp_*` values and clarabel settings, and
-    /// `sqp_first_iterations` or `sqp_max_iterations` iterations. `subknot_samples` points
-    /// per step are checked (spread over the RK4 sub-steps).
-    pub fn from_planner(cfg: &PlannerConfig, first_plan: bool) -> Self {
+    /// `sqp_first_iterations` (the first plan), `sqp_stuck_iterations` (a stuck planner's
+    /// replans) or `sqp_max_iterations` iterations. `subknot_samples` points per step are
+    /// checked (spread over the RK4 sub-steps).
+    pub fn from_planner(cfg: &PlannerConfig, first_plan: bool, stuck: bool) -> Self {
         let substeps = cfg.model_substeps.max(1);
         Self {
             steps: cfg.steps,
@@ -155,6 +156,8 @@ impl SqpConfig {
             constraint_margin_m: cfg.constraint_margin_m,
             max_iterations: if first_plan {
                 cfg.sqp_first_iterations
+            } else if stuck {
+                cfg.sqp_stuck_iterations
             } else {
                 cfg.sqp_max_iterations
             },
