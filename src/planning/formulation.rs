@@ -147,5 +147,7 @@ pub fn box_distance(o: &Obstacle, p: &Vector3<f64>) -> f64 {
 /// where the bounding box does not already rule it out (the box test has 1 nm to spare, so
 /// rounding in the exact distance cannot make the two disagree).
 pub fn clearance_below(o: &Obstacle, p: &Vector3<f64>, radius_m: f64, d: f64) -> bool {
-    box_distance(o, p) - radius_m < d + 1e-9 && o.signed_distance(p) - radius_m < d
+    box_distance(o, p) - radius_m < d + 1e-9
+        && !o.surely_beyond(p, radius_m + d)
+        && o.signed_distance(p) - radius_m < d
 }

@@ -251,7 +251,9 @@ impl GuidanceGrid {
             let need = r.min(o.signed_distance(a) - 1e-9);
             (0..=n).all(|i| {
                 let q = a + (b - a) * (i as f64 / n as f64);
-                box_distance(o, &q) > need || o.signed_distance(&q) >= need
+                box_distance(o, &q) > need
+                    || o.surely_beyond(&q, need)
+                    || o.signed_distance(&q) >= need
             })
         })
     }

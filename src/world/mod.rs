@@ -191,6 +191,23 @@ impl Obstacle {
         self.signed_distance(p) < 0.0
     }
 
+    /// Whether `signed_distance(p) ≥ d` is certain without computing it: true for an
+    /// ellipsoid when `p` lies outside the ellipsoid scaled by `(a_min + d) / a_min` (for
+    /// `d > 0`; itself for `d ≤ 0`), which contains every point within `d` of it (the
+    /// scaling of [`Obstacle::inflated`]), by a relative 1e-9 of its implicit function, so
+    /// that the exact distance exceeds `d` by far more than its rounding. False otherwise
+    /// (and for the other shapes): the caller computes the distance. Prefilters that skip
+    /// an obstacle on `true` therefore decide exactly as the exact distance would.
+    pub fn surely_beyond(&self, p: &Vector3<f64>, d: f64) -> bool {
+        let Shape::Ellipsoid { semi_axes } = &self.shape else {
+            return false;
+        };
+        let a_min = semi_axes.min();
+        let s = if d > 0.0 { (a_min + d) / a_min } else { 1.0 };
+        let ratio = (p - self.center).component_div(semi_axes).norm_squared();
+        ratio > s * s * (1.0 + 1e-9)
+    }
+
     /// Signed distance from `p` to the surface, m (negative inside): the `signed_distance`
     /// of [`Obstacle::proximity`], without the closest point and normal.
     pub fn signed_distance(&self, p: &Vector3<f64>) -> f64 {
@@ -323,6 +340,54 @@ impl World {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn surely_beyond_never_contradicts_the_exact_distance() {
+        // Ellipsoids elongated and round, offsets negative to large, points near the
+        // offset surface (where the bound is tight, at the shortest axis) and far off.
+        let mut seed = 99u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut skipped = 0;
+        let mut total = 0;
+        for axes in [[0.3, 0.3, 3.0], [1.0, 1.0, 1.0], [0.05, 0.8, 0.4]] {
+            let o = Obstacle {
+                center: Vector3::new(2.0, 1.0, -1.0),
+                shape: Shape::Ellipsoid {
+                    semi_axes: Vector3::from(axes),
+                },
+            };
+            for d in [-0.1f64, 0.0, 1e-6, 0.2, 0.7, 2.5] {
+                for k in 0..3000 {
+                    let dir = Vector3::new(next() - 0.5, next() - 0.5, next() - 0.5).normalize();
+                    // Distances from the centre up to the offset body's reach and beyond,
+                    // a third of them right at the shortest axis' tip of the bound.
+                    let reach = Vector3::from(axes).max() + d.max(0.0);
+                    let p = if k % 3 == 0 {
+                        let mut t = Vector3::zeros();
+                        let i = (0..3).min_by(|&a, &b| axes[a].total_cmp(&axes[b])).unwrap();
+                        t[i] = (axes[i] + d.max(0.0)) * (1.0 + (next() - 0.5) * 1e-8);
+                        o.center + t
+                    } else {
+                        o.center + dir * (2.0 * reach * next())
+                    };
+                    total += 1;
+                    if o.surely_beyond(&p, d) {
+                        skipped += 1;
+                        assert!(o.signed_distance(&p) >= d, "{axes:?} d {d} at {p:?}");
+                    }
+                }
+            }
+        }
+        assert!(
+            skipped > total / 10,
+            "{skipped} of {total} settled by the bound"
+        );
+    }
 
     #[test]
     fn is_inside_answers_as_the_exact_signed_distance() {

@@ -355,7 +355,9 @@ fn linearise_at(
         cfg.subknot_activation_m.max(cfg.constraint_margin_m)
     };
     for (oi, o) in prob.obstacles.iter().enumerate() {
-        if box_distance(o, &p) - prob.radius_m >= act + 1e-9 {
+        if box_distance(o, &p) - prob.radius_m >= act + 1e-9
+            || o.surely_beyond(&p, prob.radius_m + act)
+        {
             continue;
         }
         let prox = o.proximity(&p);

@@ -404,7 +404,8 @@ fn soft_violation(
 ) -> f64 {
     let mut viol = 0.0;
     for o in &prob.obstacles {
-        if box_distance(o, p) >= prob.radius_m + cfg.constraint_margin_m {
+        let reach = prob.radius_m + cfg.constraint_margin_m;
+        if box_distance(o, p) >= reach || o.surely_beyond(p, reach) {
             continue;
         }
         let d = o.signed_distance(p) - prob.radius_m;
@@ -510,11 +511,11 @@ fn check(cfg: &SqpConfig, prob: &SqpProblem<'_>, plan: &QuadPlan) -> (Vec<Point>
             };
             let s = point_state(plan, &pt);
             let mut what = None;
-            if let Some(o) = prob
-                .obstacles
-                .iter()
-                .position(|o| box_distance(o, &s.p) < keep && o.signed_distance(&s.p) < keep - tol)
-            {
+            if let Some(o) = prob.obstacles.iter().position(|o| {
+                box_distance(o, &s.p) < keep
+                    && !o.surely_beyond(&s.p, keep)
+                    && o.signed_distance(&s.p) < keep - tol
+            }) {
                 what = Some(format!("within the collision radius of known obstacle {o}"));
             } else if (0..3).any(|a| s.p[a] < lo[a] - tol || s.p[a] > hi[a] + tol) {
                 what = Some("outside the flight bounds".to_string());
@@ -665,7 +666,9 @@ fn build_cuts(
                 });
             };
         for o in &prob.obstacles {
-            if box_distance(o, &s.p) >= prob.radius_m + act {
+            if box_distance(o, &s.p) >= prob.radius_m + act
+                || o.surely_beyond(&s.p, prob.radius_m + act)
+            {
                 continue;
             }
             // Supporting half-space of the obstacle offset by the radius, at the projection.
