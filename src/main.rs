@@ -2,7 +2,7 @@
 //!
 //! With no subcommand it opens the GUI on the built-in warehouse scenario.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
@@ -156,6 +156,21 @@ fn parse_size(s: &str) -> Result<[u32; 2], String> {
     Ok([w, h])
 }
 
+/// Refuse `path` given to `flag` unless it ends in `.ext` (any case): `why` says what is
+/// written there.
+fn check_extension(flag: &str, path: &Path, ext: &str, why: &str) -> Result<(), Failure> {
+    let got = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    if got.as_deref() == Some(ext) {
+        return Ok(());
+    }
+    Err(Failure::bad_input(format!(
+        "{flag} {}: {why}; name the file FILE.{ext}",
+        path.display()
+    )))
+}
+
 /// Check the flags of `squat gui` that the window itself does not: `--start-at`,
 /// `--screenshot`, `--after-frames`, `--render-scale`.
 fn check_gui_flags(args: &GuiArgs) -> Result<(), Failure> {
@@ -166,15 +181,12 @@ fn check_gui_flags(args: &GuiArgs) -> Result<(), Failure> {
         )));
     }
     if let Some(path) = &args.screenshot {
-        let ext = path
-            .extension()
-            .map(|e| e.to_string_lossy().to_ascii_lowercase());
-        if ext.as_deref() != Some("png") {
-            return Err(Failure::bad_input(format!(
-                "--screenshot {}: screenshots are written as PNG; name the file FILE.png",
-                path.display()
-            )));
-        }
+        check_extension(
+            "--screenshot",
+            path,
+            "png",
+            "screenshots are written as PNG",
+        )?;
         squat::limits::FRAMES
             .check(
                 "--after-frames",
@@ -190,15 +202,7 @@ fn check_gui_flags(args: &GuiArgs) -> Result<(), Failure> {
                     .to_string(),
             ));
         }
-        let ext = path
-            .extension()
-            .map(|e| e.to_string_lossy().to_ascii_lowercase());
-        if ext.as_deref() != Some("csv") {
-            return Err(Failure::bad_input(format!(
-                "--frame-log {}: the log is written as CSV; name the file FILE.csv",
-                path.display()
-            )));
-        }
+        check_extension("--frame-log", path, "csv", "the log is written as CSV")?;
     }
     if let Some(r) = args.render_scale
         && !(r.is_finite() && (0.25..=1.0).contains(&r))

@@ -341,17 +341,21 @@ impl World {
 mod tests {
     use super::*;
 
-    #[test]
-    fn surely_beyond_never_contradicts_the_exact_distance() {
-        // Ellipsoids elongated and round, offsets negative to large, points near the
-        // offset surface (where the bound is tight, at the shortest axis) and far off.
-        let mut seed = 99u64;
-        let mut next = || {
+    /// Uniform draws in [0, 1) from a fixed seed (a 64-bit LCG's top 53 bits).
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
             seed = seed
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        }
+    }
+
+    #[test]
+    fn surely_beyond_never_contradicts_the_exact_distance() {
+        // Ellipsoids elongated and round, offsets negative to large, points near the
+        // offset surface (where the bound is tight, at the shortest axis) and far off.
+        let mut next = uniform(99);
         let mut skipped = 0;
         let mut total = 0;
         for axes in [[0.3, 0.3, 3.0], [1.0, 1.0, 1.0], [0.05, 0.8, 0.4]] {
@@ -406,13 +410,7 @@ mod tests {
                 half_length: Some(1.5),
             },
         ];
-        let mut seed = 12345u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut next = uniform(12345);
         let (mut inside, mut outside) = (0, 0);
         for shape in shapes {
             let o = Obstacle {
