@@ -183,7 +183,7 @@ pub const GUIDANCE_CELLS: Limit = Limit {
     name: "guidance grid cells",
     max: 2_000_000,
     set_by: "world bounds / planner.guidance_cell_m, cells per axis multiplied",
-    why: "about 20 bytes a cell, every A* search may visit all: the trap with 1.7 million cells (0.16 m) flew in 1.5 s, 32 MB",
+    why: "about 20 bytes a cell, and 25 more kept per thread for the A* search, which may visit all: the trap with 1.7 million cells (0.16 m) flew in 1.5 s, 32 MB",
 };
 
 /// Knots of one MPC plan.

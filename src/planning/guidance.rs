@@ -39,15 +39,22 @@ pub struct GuidanceGrid {
     /// Extra clearance a start's line of sight keeps beyond each marked clearance (the
     /// tube and the constraint margin the plans keep), m.
     sight_margin_m: f64,
-    /// The search's per-cell arrays, kept between searches (a planner with guidance on
-    /// searches at every replan; fresh arrays cost a page fault per 4 kB of the grid).
-    scratch: RefCell<SearchScratch>,
+}
+
+thread_local! {
+    /// The search's per-cell arrays, kept between searches on this thread: a planner with
+    /// the guidance on searches at every replan, and fresh arrays (17 bytes a cell, 3 MB
+    /// for the forest's 180 000 cells) cost a page fault per 4 kB. Kept per thread, not
+    /// per grid, so copies of a planner (the GUI's snapshots, timing clones) carry none and
+    /// find them warm. At most about 25 bytes a cell of the largest grid searched on the
+    /// thread ([`crate::limits::GUIDANCE_CELLS`]).
+    static SCRATCH: RefCell<SearchScratch> = RefCell::new(SearchScratch::default());
 }
 
 /// A* bookkeeping reused between searches. A cell's cost and parent are valid in the
 /// current search when its `seen` stamp is the search's epoch, and it is closed when its
 /// `closed` stamp is; bumping the epoch clears all three at once.
-#[derive(Clone, Debug, Default)]
+#[derive(Debug, Default)]
 struct SearchScratch {
     epoch: u32,
     seen: Vec<u32>,
@@ -148,7 +155,6 @@ impl GuidanceGrid {
             blocked: vec![false; dims[0] * dims[1] * dims[2]],
             marked: Vec::new(),
             sight_margin_m: 0.0,
-            scratch: RefCell::default(),
         }
     }
 
@@ -327,14 +333,26 @@ impl GuidanceGrid {
         }
         let g = self.nearest_free(to, 3)?;
         let n = self.len();
-        let mut scratch = self.scratch.borrow_mut();
-        let sc = &mut *scratch;
+        SCRATCH.with_borrow_mut(|sc| self.search_in(sc, from, to, &starts, g, n))
+    }
+
+    /// [`GuidanceGrid::search`] from the start cells `starts` to the goal cell `g` in the
+    /// scratch arrays `sc`.
+    fn search_in(
+        &self,
+        sc: &mut SearchScratch,
+        from: &Vector3<f64>,
+        to: &Vector3<f64>,
+        starts: &[(usize, f64)],
+        g: usize,
+        n: usize,
+    ) -> Option<Vec<Vector3<f64>>> {
         sc.begin(n);
         let goal_c = self.center(g);
         let h = |i: usize| (self.center(i) - goal_c).norm();
         let mut open = BinaryHeap::from(std::mem::take(&mut sc.open));
         open.clear();
-        for &(s, d) in &starts {
+        for &(s, d) in starts {
             sc.set(s, d, usize::MAX);
             open.push(Open {
                 f: d + h(s),
