@@ -517,6 +517,35 @@ mod tests {
     }
 
     #[test]
+    fn a_search_answers_the_same_whatever_was_searched_before_on_its_thread() {
+        // The A* arrays are reused between searches: a search after others (on this grid,
+        // on a grid of another size, one that found nothing) equals the first.
+        let wall = Obstacle {
+            center: Vector3::new(3.75, 5.0, 2.0),
+            shape: Shape::Box {
+                half_extents: Vector3::new(4.25, 0.3, 3.0),
+            },
+        };
+        let mut g = GuidanceGrid::new(Vector3::zeros(), Vector3::new(10.0, 10.0, 4.0), 0.5);
+        g.mark(&wall);
+        let (a, b) = (Vector3::new(2.0, 1.0, 2.0), Vector3::new(2.0, 9.0, 2.0));
+        let first = g.search(&a, &b).expect("path around the wall");
+        let mut other = GuidanceGrid::new(Vector3::zeros(), Vector3::new(12.0, 12.0, 3.0), 0.25);
+        other.mark(&wall);
+        assert!(other.search(&b, &a).is_some());
+        let mut closed = g.clone();
+        closed.mark(&Obstacle {
+            center: Vector3::new(9.0, 5.0, 2.0),
+            shape: Shape::Box {
+                half_extents: Vector3::new(1.5, 0.3, 3.0),
+            },
+        });
+        assert!(closed.search(&a, &b).is_none());
+        assert!(g.search(&b, &a).is_some());
+        assert_eq!(g.search(&a, &b).expect("path again"), first);
+    }
+
+    #[test]
     fn a_start_wedged_between_walls_leaves_the_way_it_can_fly() {
         // Two walls 1.07 m apart (x in [3.5, 6.5]); a vehicle of radius 0.5 between them
         // keeps 0.52 m from A and 0.55 m from B, but every cell of the slot is blocked
