@@ -12,6 +12,14 @@ fn load(sets: &[&str]) -> Scenario {
     Scenario::load(std::path::Path::new("scenarios/forest.toml"), &sets).expect("scenario loads")
 }
 
+/// Fly `sc` to its end without recording telemetry; its summary.
+fn fly(sc: &Scenario) -> squat::sim::Summary {
+    let mut sim = squat::sim::Simulation::new(sc).unwrap();
+    sim.set_recording(false);
+    sim.run_to_end();
+    sim.summary(0.0)
+}
+
 #[test]
 fn plans_riding_the_keep_out_keep_the_whole_tube() {
     // Forest seed 14 in wind: the plans pass a trunk with the tube's keep-out active for
@@ -64,10 +72,7 @@ fn wind_flights_clip_no_command_with_the_thrust_rate_cost() {
                 "sim.gust=[0.5, 0.5, 0.2]",
                 &format!("planner.sqp_thrust_rate_weight={weight}"),
             ]);
-            let mut sim = squat::sim::Simulation::new(&sc).unwrap();
-            sim.set_recording(false);
-            sim.run_to_end();
-            sim.summary(0.0)
+            fly(&sc)
         };
         let with = fly("50.0");
         assert!(
@@ -100,10 +105,7 @@ fn plans_riding_the_floor_bound_keep_flying() {
             "sim.wind=[1.0, 0.0, 0.0]",
             "sim.gust=[0.5, 0.5, 0.2]",
         ]);
-        let mut sim = squat::sim::Simulation::new(&sc).unwrap();
-        sim.set_recording(false);
-        sim.run_to_end();
-        let s = sim.summary(0.0);
+        let s = fly(&sc);
         assert!(
             s.reached_goal && !s.collided && s.min_clearance_m > 0.0,
             "seed {seed}: {}",
@@ -173,10 +175,7 @@ fn formulation_2_guidance_paths_are_ways_its_plans_can_fly() {
             "planner.model=quadrotor",
             "sim.model_error=0.1",
         ]);
-        let mut sim = squat::sim::Simulation::new(&sc).unwrap();
-        sim.set_recording(false);
-        sim.run_to_end();
-        let s = sim.summary(0.0);
+        let s = fly(&sc);
         let tube_m = s.planner.as_ref().map_or(0.0, |p| p.tube_radius_m);
         assert!(
             s.reached_goal

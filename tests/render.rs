@@ -802,6 +802,28 @@ fn missing_adapter_is_a_clear_error_not_a_panic() {
     assert!(entries(&dir).is_empty(), "left behind: {:?}", entries(&dir));
 }
 
+/// A `size` texture of `format` to render into and copy out of, as a window's surface is.
+fn target_texture(
+    device: &wgpu::Device,
+    format: wgpu::TextureFormat,
+    size: [u32; 2],
+) -> wgpu::Texture {
+    device.create_texture(&wgpu::TextureDescriptor {
+        label: None,
+        size: wgpu::Extent3d {
+            width: size[0],
+            height: size[1],
+            depth_or_array_layers: 1,
+        },
+        mip_level_count: 1,
+        sample_count: 1,
+        dimension: wgpu::TextureDimension::D2,
+        format,
+        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+        view_formats: &[],
+    })
+}
+
 /// Render with [`squat::render::SceneRenderer`] directly into a caller-owned texture of
 /// `format`, as a window host does, and read it back.
 fn render_with_scene_renderer(
@@ -817,20 +839,7 @@ fn render_with_scene_renderer(
     let (device, queue) =
         pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor::default())).unwrap();
     let mut sr = squat::render::SceneRenderer::new(&device, format, 4);
-    let texture = device.create_texture(&wgpu::TextureDescriptor {
-        label: None,
-        size: wgpu::Extent3d {
-            width: size[0],
-            height: size[1],
-            depth_or_array_layers: 1,
-        },
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format,
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        view_formats: &[],
-    });
+    let texture = target_texture(&device, format, size);
     let view = texture.create_view(&Default::default());
     let row = (size[0] * 4).div_ceil(256) * 256;
     let buffer = device.create_buffer(&wgpu::BufferDescriptor {
@@ -1090,20 +1099,7 @@ fn egui_ramp(dithering: bool) -> Vec<Vec<[u8; 4]>> {
         size_in_pixels: [W, H],
         pixels_per_point: 1.0,
     };
-    let texture = device.create_texture(&wgpu::TextureDescriptor {
-        label: None,
-        size: wgpu::Extent3d {
-            width: W,
-            height: H,
-            depth_or_array_layers: 1,
-        },
-        mip_level_count: 1,
-        sample_count: 1,
-        dimension: wgpu::TextureDimension::D2,
-        format,
-        usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-        view_formats: &[],
-    });
+    let texture = target_texture(&device, format, [W, H]);
     let view = texture.create_view(&Default::default());
     let readback = device.create_buffer(&wgpu::BufferDescriptor {
         label: None,

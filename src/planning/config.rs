@@ -444,30 +444,20 @@ mod tests {
             solver_retry_gap_tolerance: f64::NAN,
             sqp_solver_retry_gap_tolerance: 0.0,
             sqp_retry_check_margin_m: -0.01,
+            sqp_stuck_iterations: 0,
             ..Default::default()
         };
         let e = c.validate().unwrap_err();
-        assert!(
-            e.iter()
-                .any(|m| m.starts_with("planner.sqp_solver_retry_gap_tolerance must be > 0")),
-            "{e:?}"
-        );
-        assert!(
-            e.iter()
-                .any(|m| m.starts_with("planner.sqp_retry_check_margin_m must be")),
-            "{e:?}"
-        );
-        assert!(e.iter().any(|m| m == "planner.steps must be ≥ 1"), "{e:?}");
-        assert!(
-            e.iter()
-                .any(|m| m.starts_with("planner.solver_retry_gap_tolerance must be > 0")),
-            "{e:?}"
-        );
-        assert!(
-            e.iter()
-                .any(|m| m.starts_with("planner.max_jerk_mps3 must be > 0")),
-            "{e:?}"
-        );
+        for start in [
+            "planner.sqp_solver_retry_gap_tolerance must be > 0",
+            "planner.sqp_retry_check_margin_m must be",
+            "planner.steps must be ≥ 1",
+            "planner.solver_retry_gap_tolerance must be > 0",
+            "planner.max_jerk_mps3 must be > 0",
+            "planner.sqp_stuck_iterations must be ≥ 1",
+        ] {
+            assert!(e.iter().any(|m| m.starts_with(start)), "{start}: {e:?}");
+        }
     }
 
     #[test]
