@@ -4,6 +4,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
+use std::time::{Duration, Instant};
 
 use egui::{Event, Key, Modifiers, PointerButton, Pos2, RawInput, Rect, pos2, vec2};
 use squat::gui::AppState;
@@ -464,17 +465,148 @@ fn stats(img: &image::RgbaImage, x0: u32, y0: u32, x1: u32, y1: u32) -> (f64, f6
     (mean, var)
 }
 
+/// Whether a 960×540 picture of the warehouse window shows the 3-D scene and the panel: the
+/// reason it does not, if not.
+fn shows_the_warehouse(img: &image::RgbaImage) -> Result<(), String> {
+    if img.dimensions() != (960, 540) {
+        return Err(format!(
+            "the picture is {:?}, not 960×540",
+            img.dimensions()
+        ));
+    }
+    // Layout at 960 points: controls 0–221, plots 701–960, the 3-D view between.
+    let (view_mean, view_var) = stats(img, 260, 80, 660, 500);
+    let (panel_mean, panel_var) = stats(img, 4, 4, 200, 530);
+    if view_var <= 200.0 {
+        return Err(format!("the 3-D view is flat (variance {view_var:.1})"));
+    }
+    if panel_var <= 50.0 {
+        return Err(format!("the panel shows nothing (variance {panel_var:.1})"));
+    }
+    if (view_mean - panel_mean).abs() <= 3.0 && (view_var - panel_var).abs() <= 100.0 {
+        return Err("view and panel look alike".into());
+    }
+    // The obstacle's orange-brown shows in the view (red well above blue: a picture with red
+    // and blue exchanged fails here).
+    let brown = (260..660)
+        .flat_map(|x| (80..500).map(move |y| (x, y)))
+        .filter(|&(x, y)| {
+            let p = img.get_pixel(x, y);
+            p[0] as i32 - p[2] as i32 > 40 && p[0] > 80
+        })
+        .count();
+    if brown <= 2000 {
+        return Err(format!("no obstacle in the view ({brown} orange pixels)"));
+    }
+    Ok(())
+}
+
+/// Fail in CI, or skip with a note elsewhere, when `cmd` is not installed.
+fn require(cmd: &str, test: &str) -> bool {
+    if have(cmd) {
+        return true;
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!(
+            "{cmd} is required in CI (apt-get install xvfb xauth mesa-vulkan-drivers libvulkan1 ffmpeg)"
+        );
+    }
+    eprintln!("SKIPPED {test}: {cmd} is not installed");
+    false
+}
+
+/// What the X server shows of the window, presented through X11 shared memory (the default
+/// on a CPU adapter) and through the wgpu surface (`--present-through-surface`): the window,
+/// not a capture of it, must show the scene, in its colours.
 #[test]
-fn screenshot_mode_shows_the_scene_and_the_panel() {
-    if !have("xvfb-run") {
-        if std::env::var_os("CI").is_some() {
+fn the_window_shows_the_scene_presented_either_way() {
+    let test = "the_window_shows_the_scene_presented_either_way";
+    if !require("Xvfb", test) || !require("ffmpeg", test) {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("squat-gui-present-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    for surface in [false, true] {
+        // An X server of its own, on the first free display (-displayfd writes its number).
+        let mut xvfb = Command::new("Xvfb")
+            .args([
+                "-displayfd",
+                "1",
+                "-screen",
+                "0",
+                "960x540x24",
+                "-nolisten",
+                "tcp",
+            ])
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut number = String::new();
+        std::io::BufRead::read_line(
+            &mut std::io::BufReader::new(xvfb.stdout.take().unwrap()),
+            &mut number,
+        )
+        .unwrap();
+        let display = format!(":{}", number.trim());
+        // The warehouse flight is over at 40 s: the window draws its last picture and holds it.
+        let mut gui = Command::new(env!("CARGO_BIN_EXE_squat"));
+        gui.args(["gui", "warehouse", "--size", "960x540", "--start-at", "40"])
+            .env("DISPLAY", &display)
+            .env_remove("WAYLAND_DISPLAY")
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null());
+        if surface {
+            gui.arg("--present-through-surface");
+        }
+        let mut gui = gui.spawn().unwrap();
+        let grab = dir.join(format!("grab-{surface}.png"));
+        let mut verdict = Err("the window never showed".to_string());
+        let deadline = Instant::now() + Duration::from_secs(120);
+        while Instant::now() < deadline {
+            std::thread::sleep(Duration::from_millis(500));
+            if let Ok(Some(status)) = gui.try_wait() {
+                verdict = Err(format!("the GUI exited: {status}"));
+                break;
+            }
+            let grabbed = Command::new("ffmpeg")
+                .args([
+                    "-loglevel",
+                    "error",
+                    "-y",
+                    "-f",
+                    "x11grab",
+                    "-video_size",
+                    "960x540",
+                ])
+                .args(["-i", &format!("{display}+0,0"), "-frames:v", "1"])
+                .arg(&grab)
+                .status()
+                .is_ok_and(|s| s.success());
+            if grabbed {
+                verdict = shows_the_warehouse(&png(&grab));
+                if verdict.is_ok() {
+                    break;
+                }
+            }
+        }
+        gui.kill().ok();
+        gui.wait().ok();
+        xvfb.kill().ok();
+        xvfb.wait().ok();
+        if let Err(why) = verdict {
             panic!(
-                "xvfb-run is required in CI (apt-get install xvfb xauth mesa-vulkan-drivers libvulkan1)"
+                "presented through the {}: {why}",
+                if surface { "surface" } else { "shared memory" }
             );
         }
-        eprintln!(
-            "SKIPPED screenshot_mode_shows_the_scene_and_the_panel: xvfb-run is not installed"
-        );
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn screenshot_mode_shows_the_scene_and_the_panel() {
+    if !require("xvfb-run", "screenshot_mode_shows_the_scene_and_the_panel") {
         return;
     }
     let dir = std::env::temp_dir().join(format!("squat-gui-shot-{}", std::process::id()));
@@ -503,31 +635,17 @@ fn screenshot_mode_shows_the_scene_and_the_panel() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "exit {:?}\n{stderr}", out.status);
     assert!(stderr.contains("mean frame"), "{stderr}");
+    // lavapipe (the CPU adapter CI has) in an X11 window presents through shared memory.
+    if stderr.contains("adapter: llvmpipe") {
+        assert!(
+            stderr.contains("presented through X11 shared memory ("),
+            "{stderr}"
+        );
+    }
     let img = png(&out_png);
-    assert_eq!(img.dimensions(), (960, 540));
-    // Layout at 960 points: controls 0–221, plots 701–960, the 3-D view between.
-    let (view_mean, view_var) = stats(&img, 260, 80, 660, 500);
-    let (panel_mean, panel_var) = stats(&img, 4, 4, 200, 530);
-    assert!(
-        view_var > 200.0,
-        "the 3-D view is flat (variance {view_var:.1})"
-    );
-    assert!(
-        panel_var > 50.0,
-        "the panel shows nothing (variance {panel_var:.1})"
-    );
-    assert!(
-        (view_mean - panel_mean).abs() > 3.0 || (view_var - panel_var).abs() > 100.0,
-        "view and panel look alike"
-    );
-    // The obstacle's orange-brown shows in the view.
-    let brown = (260..660)
-        .flat_map(|x| (80..500).map(move |y| (x, y)))
-        .filter(|&(x, y)| {
-            let p = img.get_pixel(x, y);
-            p[0] as i32 - p[2] as i32 > 40 && p[0] > 80
-        });
-    assert!(brown.count() > 2000, "no obstacle in the view");
+    if let Err(why) = shows_the_warehouse(&img) {
+        panic!("{why}");
+    }
     // The frame log: one row per frame up to the one the screenshot came in, numbered in
     // turn, each with its interval and the rasteriser's CPU time.
     let log = std::fs::read_to_string(&out_log).unwrap();
