@@ -638,7 +638,7 @@ fn screenshot_mode_shows_the_scene_and_the_panel() {
     // lavapipe (the CPU adapter CI has) in an X11 window presents through shared memory.
     if stderr.contains("adapter: llvmpipe") {
         assert!(
-            stderr.contains("presented through X11 shared memory ("),
+            stderr.contains("presented through softbuffer ("),
             "{stderr}"
         );
     }

@@ -145,7 +145,9 @@ impl GuiApp {
                 eprintln!(
                     "presented through {}",
                     if through_shm > 0 {
-                        format!("X11 shared memory ({through_shm} frames)")
+                        format!(
+                            "softbuffer ({through_shm} frames: X11 shared memory where the server has MIT-SHM, else PutImage)"
+                        )
                     } else {
                         "the wgpu surface".to_string()
                     }
