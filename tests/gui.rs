@@ -569,8 +569,11 @@ fn the_window_shows_the_scene_presented_either_way() {
                 verdict = Err(format!("the GUI exited: {status}"));
                 break;
             }
-            let grabbed = Command::new("ffmpeg")
+            // Under `timeout`: a grab that hangs must not hang the test.
+            let grabbed = Command::new("timeout")
                 .args([
+                    "30",
+                    "ffmpeg",
                     "-loglevel",
                     "error",
                     "-y",
@@ -635,7 +638,7 @@ fn screenshot_mode_shows_the_scene_and_the_panel() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "exit {:?}\n{stderr}", out.status);
     assert!(stderr.contains("mean frame"), "{stderr}");
-    // lavapipe (the CPU adapter CI has) in an X11 window presents through shared memory.
+    // lavapipe (the CPU adapter CI has) in an X11 window presents through softbuffer.
     if stderr.contains("adapter: llvmpipe") {
         assert!(
             stderr.contains("presented through softbuffer ("),
