@@ -6,10 +6,12 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
+mod analyse;
+
 use clap::{Args, Parser, Subcommand};
-use squat::scenario::{PRESETS, Scenario, overrides_with_preset};
-use squat::sim::{Simulation, write_csv_rows};
-use squat::util::{EXIT_STATUS_HELP, Failure, Staging, install_interrupt_handler, write_file};
+use squat_core::scenario::{PRESETS, Scenario, overrides_with_preset};
+use squat_core::sim::{Simulation, write_csv_rows};
+use squat_core::util::{EXIT_STATUS_HELP, Failure, Staging, install_interrupt_handler, write_file};
 
 /// Smooth QUadrotor Agile Trajectory planning.
 #[derive(Parser)]
@@ -31,16 +33,16 @@ enum Command {
     Gui(GuiArgs),
     /// Render a still PNG, a GIF / MP4 animation or PNG frames of a flight, headlessly.
     #[command(after_help = EXIT_STATUS_HELP)]
-    Render(squat::export::RenderArgs),
+    Render(squat_render::export::RenderArgs),
     /// Linearise the closed loop and say whether (and why) a gain set is stable.
     #[command(alias = "analyze")]
-    Analyse(squat::analysis::cli::AnalyseArgs),
+    Analyse(analyse::AnalyseArgs),
     /// Fly a grid of scenario values × Monte Carlo samples in parallel; CSV, JSON, plot.
-    Sweep(squat::study::cli::SweepArgs),
+    Sweep(squat_study::cli::SweepArgs),
     /// Tune scenario values (gains) by derivative-free optimisation; writes tuned.toml.
-    Tune(squat::study::cli::TuneArgs),
+    Tune(squat_study::cli::TuneArgs),
     /// Publication figure of `squat run --csv` telemetry: error, attitude, moment, thrust.
-    Plot(squat::study::telemetry_plot::PlotArgs),
+    Plot(squat_study::telemetry_plot::PlotArgs),
 }
 
 /// Options shared by every command that loads a scenario.
@@ -191,7 +193,7 @@ fn check_gui_flags(args: &GuiArgs) -> Result<(), Failure> {
             "png",
             "screenshots are written as PNG",
         )?;
-        squat::limits::FRAMES
+        squat_core::limits::FRAMES
             .check(
                 "--after-frames",
                 args.after_frames,
@@ -221,8 +223,8 @@ fn check_gui_flags(args: &GuiArgs) -> Result<(), Failure> {
 fn gui(args: &GuiArgs) -> Result<(), Failure> {
     check_gui_flags(args)?;
     let storyboard = match &args.scenario {
-        Some(p) if squat::flight::storyboard::is_storyboard(p) => {
-            Some(squat::flight::storyboard::Storyboard::load(p).map_err(Failure::bad_input)?)
+        Some(p) if squat_core::flight::storyboard::is_storyboard(p) => {
+            Some(squat_core::flight::storyboard::Storyboard::load(p).map_err(Failure::bad_input)?)
         }
         _ => None,
     };
@@ -287,7 +289,7 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
     if args.csv.is_some() {
         scenario.check_recordable().map_err(Failure::bad_input)?;
     }
-    let compare = squat::flight::compare::CompareSpec {
+    let compare = squat_core::flight::compare::CompareSpec {
         sets: args.compare_set.clone(),
         other: args.compare.clone(),
     };
@@ -298,7 +300,7 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
             .load_b(&args.scenario.scenario, &sets)
             .map_err(Failure::bad_input)?;
         let label_a = args.scenario.scenario.display().to_string();
-        return squat::flight::compare::run_cli(
+        return squat_core::flight::compare::run_cli(
             &scenario,
             &b,
             [&label_a, &compare.label()],
@@ -324,7 +326,7 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
     sim.set_recording(csv.is_some());
     sim.set_summary_only(csv.is_none());
     let t0 = Instant::now();
-    if !sim.run_until_unless(f64::INFINITY, squat::util::interrupted) {
+    if !sim.run_until_unless(f64::INFINITY, squat_core::util::interrupted) {
         return Err(Failure::interrupted());
     }
     let wall = t0.elapsed().as_secs_f64();
@@ -358,16 +360,16 @@ fn main() -> ExitCode {
     let result = match cli.command {
         Some(Command::Run(args)) => run(&args),
         Some(Command::Sweep(args)) => {
-            return squat::study::cli::exit_code(squat::study::cli::sweep(&args));
+            return squat_study::cli::exit_code(squat_study::cli::sweep(&args));
         }
         Some(Command::Tune(args)) => {
-            return squat::study::cli::exit_code(squat::study::cli::tune(&args));
+            return squat_study::cli::exit_code(squat_study::cli::tune(&args));
         }
         Some(Command::Plot(args)) => {
-            return squat::study::cli::exit_code(squat::study::telemetry_plot::plot(&args));
+            return squat_study::cli::exit_code(squat_study::telemetry_plot::plot(&args));
         }
-        Some(Command::Render(args)) => squat::export::run(&args).map_err(|e| Failure {
-            kind: Failure::kind_of(&e, squat::util::FailureKind::Failed),
+        Some(Command::Render(args)) => squat_render::export::run(&args).map_err(|e| Failure {
+            kind: Failure::kind_of(&e, squat_core::util::FailureKind::Failed),
             message: format!("{e:#}"),
         }),
         Some(Command::Presets) => {
@@ -386,7 +388,7 @@ fn main() -> ExitCode {
             Ok(())
         }
         Some(Command::Gui(args)) => gui(&args),
-        Some(Command::Analyse(args)) => return squat::analysis::cli::main(&args),
+        Some(Command::Analyse(args)) => return analyse::main(&args),
         None => gui(&GuiArgs {
             size: [1280, 720],
             after_frames: 60,
@@ -398,8 +400,8 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             // An interrupt decides the status, whatever failed after it.
-            let kind = if squat::util::interrupted() {
-                squat::util::FailureKind::Interrupted
+            let kind = if squat_core::util::interrupted() {
+                squat_core::util::FailureKind::Interrupted
             } else {
                 e.kind
             };

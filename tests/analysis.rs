@@ -2,9 +2,9 @@
 
 use std::process::Command;
 
-use squat::analysis::{Verdict, analyse_scenario};
-use squat::scenario::{PRESETS, Scenario, overrides_with_preset};
-use squat::sim::{Simulation, StopReason};
+use squat_core::analysis::{Verdict, analyse_scenario};
+use squat_core::scenario::{PRESETS, Scenario, overrides_with_preset};
+use squat_core::sim::{Simulation, StopReason};
 
 /// Fly the whole warehouse mission: did it fail (diverge, crash, leave the bounds, miss
 /// the goal)?

@@ -450,11 +450,11 @@ fn shipped_storyboards_load() {
         "storyboards/seed001_gains.toml",
         "storyboards/feedforward.toml",
     ] {
-        let sb = squat::flight::storyboard::Storyboard::load(std::path::Path::new(name))
+        let sb = squat_core::flight::storyboard::Storyboard::load(std::path::Path::new(name))
             .unwrap_or_else(|e| panic!("{e}"));
         assert!(sb.acts.len() >= 2, "{name}");
     }
-    let sb = squat::flight::storyboard::Storyboard::load(std::path::Path::new(
+    let sb = squat_core::flight::storyboard::Storyboard::load(std::path::Path::new(
         "storyboards/seed001_gains.toml",
     ))
     .unwrap();

@@ -4,10 +4,10 @@
 use std::path::{Path, PathBuf};
 
 use image::RgbImage;
-use squat::study::figure::{
+use squat_study::figure::{
     Band, FigureSize, GridAxis, HeatCell, Heatmap, render_rgb, render_svg, viridis,
 };
-use squat::study::spec::Grid;
+use squat_study::spec::Grid;
 
 /// Mean absolute difference per channel (0–255) above which a golden comparison fails.
 /// The figure is bit-identical run to run (integer rasterisation, an embedded font).
@@ -212,8 +212,8 @@ fn band_figure_draws_median_band_and_failures() {
     assert!(red > 20);
 }
 
-fn synthetic_run(name: &str, gain: f64) -> squat::study::telemetry_plot::Run {
-    use squat::study::telemetry_plot::Run;
+fn synthetic_run(name: &str, gain: f64) -> squat_study::telemetry_plot::Run {
+    use squat_study::telemetry_plot::Run;
     let t: Vec<f64> = (0..=2000).map(|i| i as f64 * 5e-3).collect();
     let f = |g: &dyn Fn(f64) -> f64| t.iter().map(|&x| g(x)).collect::<Vec<f64>>();
     Run {
@@ -232,7 +232,7 @@ fn synthetic_run(name: &str, gain: f64) -> squat::study::telemetry_plot::Run {
 
 #[test]
 fn telemetry_figure_matches_its_golden_image() {
-    use squat::study::telemetry_plot::{Panel, TelemetryFigure};
+    use squat_study::telemetry_plot::{Panel, TelemetryFigure};
     let fig = TelemetryFigure {
         runs: vec![synthetic_run("stable", 1.0), synthetic_run("gentle", 2.0)],
         panels: vec![Panel::Error, Panel::Attitude, Panel::Moment, Panel::Thrust],

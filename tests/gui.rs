@@ -9,8 +9,8 @@ use std::time::{Duration, Instant};
 use egui::{Event, Key, Modifiers, PointerButton, Pos2, RawInput, Rect, pos2, vec2};
 use squat::gui::AppState;
 use squat::gui::panel;
-use squat::scenario::Scenario;
-use squat::sim::StopReason;
+use squat_core::scenario::Scenario;
+use squat_core::sim::StopReason;
 
 /// Runs frames of the GUI's panel on a plain egui context, with no window and no GPU.
 struct Harness {
@@ -305,7 +305,7 @@ fn a_gui_session_replays_bit_for_bit_from_its_recorded_events() {
     h.state.advance(0.1);
     let flight = h.state.sim.flight();
     // Each preset is one event that names it; the panel shows the values that fly.
-    use squat::flight::Action;
+    use squat_core::flight::Action;
     let presets: Vec<(u64, &Action)> = flight
         .events
         .iter()
@@ -353,7 +353,7 @@ fn a_gui_session_replays_bit_for_bit_from_its_recorded_events() {
         .iter()
         .map(|s| format!("{s:?}"))
         .collect();
-    let mut run = squat::flight::FlightRun::new(flight).unwrap();
+    let mut run = squat_core::flight::FlightRun::new(flight).unwrap();
     run.run_until(h.state.sim.time());
     let replayed: Vec<String> = run
         .history()
@@ -726,9 +726,9 @@ fn extreme_values_fly_or_stop_but_never_crash() {
         }
         for pd in [false, true] {
             h.state.edited.controller.kind = if pd {
-                squat::control::ControllerKind::Pd
+                squat_core::control::ControllerKind::Pd
             } else {
-                squat::control::ControllerKind::Sliding
+                squat_core::control::ControllerKind::Sliding
             };
             h.state.reset_flight();
             for _ in 0..40 {
@@ -896,10 +896,10 @@ fn the_loops_panel_follows_the_sliders_before_the_flight_does() {
             .map(|r| r.0.verdict)
             .unwrap()
     };
-    assert_eq!(verdict(&h), squat::analysis::Verdict::Stable);
+    assert_eq!(verdict(&h), squat_core::analysis::Verdict::Stable);
     assert!(h.state.widget_rects.contains_key("loops.poles"));
     h.click("preset.seed001-sliding");
-    assert_eq!(verdict(&h), squat::analysis::Verdict::Unstable);
+    assert_eq!(verdict(&h), squat_core::analysis::Verdict::Unstable);
     // Still flying fine at this instant: the panel says it first.
     assert!(!h.state.sim.is_finished());
     let report = squat::gui::loops_panel::report(&h.ctx, &h.state).unwrap();
@@ -942,7 +942,7 @@ fn settle_to(h: &mut Harness, t: f64) {
 
 #[test]
 fn scrubbing_the_timeline_shows_the_recorded_flight_and_replays_it_backwards() {
-    use squat::render::{SceneBuilder, SceneOptions};
+    use squat_render::{SceneBuilder, SceneOptions};
     let mut h = Harness::new();
     settle_to(&mut h, 1.0);
     h.frame(vec![press(Key::Space)]); // pause the live flight
@@ -954,7 +954,7 @@ fn scrubbing_the_timeline_shows_the_recorded_flight_and_replays_it_backwards() {
     assert!(h.state.scrub.is_some());
     assert!((shown - end / 2.0).abs() < 0.05 * end, "{shown} of {end}");
     // The view shows the flight as it was: equal to a fresh flight stopped there.
-    let mut fresh = squat::sim::Simulation::new(&h.state.loaded).unwrap();
+    let mut fresh = squat_core::sim::Simulation::new(&h.state.loaded).unwrap();
     fresh.run_until(shown);
     let opts = SceneOptions::default();
     assert_eq!(
@@ -987,7 +987,7 @@ fn scrubbing_the_timeline_shows_the_recorded_flight_and_replays_it_backwards() {
 
 #[test]
 fn fly_from_here_equals_a_flight_with_the_change_at_that_time() {
-    use squat::flight::{Action, Event, Flight, FlightRun};
+    use squat_core::flight::{Action, Event, Flight, FlightRun};
     let mut h = Harness::new();
     settle_to(&mut h, 1.0);
     h.frame(vec![press(Key::Space)]);
@@ -1044,7 +1044,7 @@ fn reset_after_a_gain_change_pins_the_previous_run_as_a_and_the_table_matches() 
     // The table's A is the first run's summary, B this run's: equal to the same flights
     // flown headlessly.
     let a_run = h.state.pinned_run().unwrap().clone();
-    let mut a = squat::flight::FlightRun::new(squat::flight::Flight {
+    let mut a = squat_core::flight::FlightRun::new(squat_core::flight::Flight {
         scenario: a_run.history.scenario.clone(),
         events: a_run.history.events.clone(),
     })
@@ -1054,7 +1054,7 @@ fn reset_after_a_gain_change_pins_the_previous_run_as_a_and_the_table_matches() 
         a.summary(0.0).rms_position_error_m,
         a_run.summary.rms_position_error_m
     );
-    let rows = squat::flight::compare::ab_rows(&a_run.summary, h.state.sim.summary());
+    let rows = squat_core::flight::compare::ab_rows(&a_run.summary, h.state.sim.summary());
     assert_eq!(rows[0].a, Some(a_run.summary.rms_position_error_m));
     assert_eq!(rows[0].b, Some(h.state.sim.summary().rms_position_error_m));
     assert_ne!(rows[0].a, rows[0].b, "Kd 20 and Kd 12 fly differently");
@@ -1114,10 +1114,10 @@ fn a_saved_session_is_a_storyboard_that_replays_the_flight() {
         h.state.status
     );
     assert!(dir.join("lecture.scenario.toml").is_file());
-    let sb = squat::flight::storyboard::Storyboard::load(&path).unwrap();
+    let sb = squat_core::flight::storyboard::Storyboard::load(&path).unwrap();
     let act = &sb.acts[0];
     assert_eq!(act.flight.events, h.state.sim.flight().events);
-    let mut run = squat::flight::FlightRun::new(act.flight.clone()).unwrap();
+    let mut run = squat_core::flight::FlightRun::new(act.flight.clone()).unwrap();
     run.run_until(h.state.sim.time());
     let a: Vec<String> = run
         .history()
@@ -1138,9 +1138,10 @@ fn a_saved_session_is_a_storyboard_that_replays_the_flight() {
 
 #[test]
 fn a_storyboard_plays_its_acts_with_captions() {
-    let sb =
-        squat::flight::storyboard::Storyboard::load(Path::new("storyboards/seed001_gains.toml"))
-            .unwrap();
+    let sb = squat_core::flight::storyboard::Storyboard::load(Path::new(
+        "storyboards/seed001_gains.toml",
+    ))
+    .unwrap();
     let mut h = Harness::new();
     h.state.play_storyboard(sb).unwrap();
     assert_eq!(h.state.sim.controller().gains.kd, 0.0, "act 1: seed001-p");
@@ -1156,8 +1157,9 @@ fn a_storyboard_plays_its_acts_with_captions() {
     assert_eq!(h.state.sim.controller().gains.kd, 10.0);
     assert_eq!(h.state.runs.len(), 1, "act 1 is kept in the run history");
     // An event inside an act shows in the panel once the flight passes it.
-    let ff = squat::flight::storyboard::Storyboard::load(Path::new("storyboards/feedforward.toml"))
-        .unwrap();
+    let ff =
+        squat_core::flight::storyboard::Storyboard::load(Path::new("storyboards/feedforward.toml"))
+            .unwrap();
     h.state.play_storyboard(ff).unwrap();
     assert!(h.state.edited.controller.feedforward);
     settle_to(&mut h, 9.2);
@@ -1208,7 +1210,8 @@ hold = 0.6
 duration = 1.0
 set = ["controller.kd=8"]
 "#;
-    let sb = squat::flight::storyboard::Storyboard::from_toml(text, "hold.toml", None).unwrap();
+    let sb =
+        squat_core::flight::storyboard::Storyboard::from_toml(text, "hold.toml", None).unwrap();
     let mut h = Harness::new();
     h.state.play_storyboard(sb).unwrap();
     let tol = h.state.sim.period() + 1e-9;
@@ -1256,7 +1259,7 @@ set = ["controller.kd=8"]
 
 #[test]
 fn a_storyboard_paces_the_flight_and_moves_the_camera_until_the_user_takes_it_over() {
-    use squat::flight::CameraMode;
+    use squat_core::flight::CameraMode;
     let text = r#"
 title = "pacing"
 scenario = "warehouse"
@@ -1283,7 +1286,8 @@ t = 3.0
 zoom = 2.0
 over = 0.0
 "#;
-    let sb = squat::flight::storyboard::Storyboard::from_toml(text, "pacing.toml", None).unwrap();
+    let sb =
+        squat_core::flight::storyboard::Storyboard::from_toml(text, "pacing.toml", None).unwrap();
     let mut h = Harness::new();
     h.state.play_storyboard(sb).unwrap();
     let period = h.state.sim.period();

@@ -8,11 +8,11 @@ use std::path::{Path, PathBuf};
 
 use image::RgbaImage;
 use nalgebra::{UnitQuaternion, Vector3};
-use squat::render::{
+use squat_core::world::{Axis, Obstacle, Shape};
+use squat_render::{
     Camera, DronePose, Marker, OffscreenRenderer, Polyline, Scene, SceneObstacle, SensingSphere,
     palette,
 };
-use squat::world::{Axis, Obstacle, Shape};
 
 fn renderer() -> OffscreenRenderer {
     match OffscreenRenderer::new() {
@@ -165,7 +165,7 @@ fn obstacles_between_the_camera_and_the_drone_go_see_through_when_asked() {
     let mut r = renderer();
     let mut scene = synthetic_scene();
     scene.obstacles.clear();
-    scene.vehicle_scale = squat::render::VehicleScale::Quadruple;
+    scene.vehicle_scale = squat_render::VehicleScale::Quadruple;
     let cam = Camera::framing(&scene.bounds_min, &scene.bounds_max);
     let d = scene.drone.unwrap();
     // A box half way from the eye to the drone, hiding it.
@@ -268,10 +268,10 @@ fn zero_size_is_an_error() {
 // ---------------------------------------------------------------------------------------
 // Flights: scene from a simulation, golden images, exporter behaviour.
 
-use squat::export::{self, CameraMode, RenderArgs};
-use squat::render::{SceneBuilder, SceneOptions};
-use squat::scenario::Scenario;
-use squat::sim::Simulation;
+use squat_core::scenario::Scenario;
+use squat_core::sim::Simulation;
+use squat_render::export::{self, CameraMode, RenderArgs};
+use squat_render::{SceneBuilder, SceneOptions};
 
 /// Mean absolute difference per channel (0–255) above which a golden comparison fails.
 /// Frames here are bit-identical run to run; the margin absorbs other Mesa/LLVM versions.
@@ -824,7 +824,7 @@ fn target_texture(
     })
 }
 
-/// Render with [`squat::render::SceneRenderer`] directly into a caller-owned texture of
+/// Render with [`squat_render::SceneRenderer`] directly into a caller-owned texture of
 /// `format`, as a window host does, and read it back.
 fn render_with_scene_renderer(
     scene: &Scene,
@@ -838,7 +838,7 @@ fn render_with_scene_renderer(
             .expect("a wgpu adapter (install mesa-vulkan-drivers)");
     let (device, queue) =
         pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor::default())).unwrap();
-    let mut sr = squat::render::SceneRenderer::new(&device, format, 4);
+    let mut sr = squat_render::SceneRenderer::new(&device, format, 4);
     let texture = target_texture(&device, format, size);
     let view = texture.create_view(&Default::default());
     let row = (size[0] * 4).div_ceil(256) * 256;

@@ -1,9 +1,9 @@
 //! Flights as recorded timelines: replay bit for bit, scrubbing, "fly from here", memory.
 
-use squat::flight::{Action, Event, Flight, FlightRun, History, fly, step_of};
-use squat::render::{SceneBuilder, SceneOptions, hud_from_frame, hud_from_sim};
-use squat::scenario::Scenario;
-use squat::sim::{Sample, Simulation};
+use squat_core::flight::{Action, Event, Flight, FlightRun, History, fly, step_of};
+use squat_core::scenario::Scenario;
+use squat_core::sim::{Sample, Simulation};
+use squat_render::{SceneBuilder, SceneOptions, hud_from_frame, hud_from_sim};
 
 fn scenario(name: &str, sets: &[&str]) -> Scenario {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
@@ -72,7 +72,7 @@ fn a_preset_event_at_step_zero_equals_the_preset_in_the_scenario() {
         action: Action::Preset("gentle".into()),
     }]);
     let (a, _) = fly(with_event).unwrap();
-    let preset: Vec<String> = squat::scenario::preset("gentle")
+    let preset: Vec<String> = squat_core::scenario::preset("gentle")
         .unwrap()
         .sets
         .iter()

@@ -8,8 +8,8 @@ use std::time::Instant;
 use super::panel;
 use super::state::{AppState, WARMUP_FRAMES};
 use super::viewport::{ViewCallback, ViewResources};
-use crate::render::{SceneBuilder, SceneOptions};
-use crate::scenario::Scenario;
+use squat_core::scenario::Scenario;
+use squat_render::{SceneBuilder, SceneOptions};
 
 /// Frame time the automatic 3-D render scale aims under, ms.
 const TARGET_FRAME_MS: f64 = 25.0;
@@ -41,7 +41,7 @@ pub struct GuiOptions {
     /// window opens and pinned, so its ghost flies beside the live flight.
     pub compare: Option<Scenario>,
     /// A storyboard to play (its first act flies; the next starts when one ends).
-    pub storyboard: Option<crate::flight::storyboard::Storyboard>,
+    pub storyboard: Option<squat_core::flight::storyboard::Storyboard>,
     /// On a CPU adapter in an X11 window, present frames through X11 shared memory rather
     /// than the wgpu surface (whose software swapchain writes each frame into the X
     /// connection's socket). Elsewhere the surface presents either way.
@@ -189,7 +189,7 @@ impl GuiApp {
         let h = (rect.height() * ppp * scale).round().max(1.0) as u32;
         let mut scene = scenes.build_frame(&state.shown_frame(), &scene_options(state));
         if let Some(a) = state.ghost_run() {
-            crate::render::add_ghost(&mut scene, &a.history.frame_at(state.shown_time()));
+            squat_render::add_ghost(&mut scene, &a.history.frame_at(state.shown_time()));
         }
         *scene_ms += t0.elapsed().as_secs_f64() * 1e3;
         let cb = ViewCallback {
@@ -319,13 +319,13 @@ fn save_outputs(
     image::DynamicImage::ImageRgba8(rgba)
         .write_to(&mut png, image::ImageFormat::Png)
         .map_err(|e| format!("cannot encode the screenshot: {e}"))?;
-    let mut staging = crate::util::Staging::new();
-    let staged = |staging: &mut crate::util::Staging,
+    let mut staging = squat_core::util::Staging::new();
+    let staged = |staging: &mut squat_core::util::Staging,
                   dest: &std::path::Path,
                   write: &dyn Fn(&mut dyn std::io::Write) -> std::io::Result<()>| {
         staging
             .file(dest)
-            .and_then(|tmp| crate::util::write_file(&tmp, write))
+            .and_then(|tmp| squat_core::util::write_file(&tmp, write))
             .map_err(|e| format!("{}: cannot write: {e}", dest.display()))
     };
     staged(&mut staging, path, &|wr| wr.write_all(png.get_ref()))?;

@@ -5,9 +5,9 @@
 use egui::{Color32, RichText};
 
 use super::state::AppState;
-use crate::flight::History;
-use crate::flight::compare::{Better, ab_rows, fmt_value};
-use crate::sim::Summary;
+use squat_core::flight::History;
+use squat_core::flight::compare::{Better, ab_rows, fmt_value};
+use squat_core::sim::Summary;
 
 /// Runs kept in the history.
 pub const MAX_RUNS: usize = 8;

@@ -1,15 +1,15 @@
 //! The UI thread's view of the flight flying on the [`SimWorker`]: a replica of the
 //! recorded history, moved over from the worker after every batch, and the read API the
-//! panel and the view need (the same names as [`crate::sim::Simulation`]'s).
+//! panel and the view need (the same names as [`squat_core::sim::Simulation`]'s).
 
 use std::time::{Duration, Instant};
 
 use super::worker::{Command, SimWorker};
-use crate::control::Controller;
-use crate::flight::{Flight, Frame, History};
-use crate::scenario::{Scenario, ScenarioError};
-use crate::sim::{Sample, StopReason, Summary};
-use crate::trajectory::{PlanPreview, PlannerStats};
+use squat_core::control::Controller;
+use squat_core::flight::{Flight, Frame, History};
+use squat_core::scenario::{Scenario, ScenarioError};
+use squat_core::sim::{Sample, StopReason, Summary};
+use squat_core::trajectory::{PlanPreview, PlannerStats};
 
 /// The flight as the UI sees it.
 pub struct LiveFlight {
@@ -68,7 +68,7 @@ impl LiveFlight {
     pub fn fly_from(
         &mut self,
         step: u64,
-        changes: impl IntoIterator<Item = crate::flight::Action>,
+        changes: impl IntoIterator<Item = squat_core::flight::Action>,
     ) -> Result<Self, ScenarioError> {
         self.sync();
         let flight = self.flight().fly_from(step, changes);
@@ -234,7 +234,7 @@ impl LiveFlight {
     }
 
     /// The vehicle's latest state.
-    pub fn state(&self) -> &crate::dynamics::State {
+    pub fn state(&self) -> &squat_core::dynamics::State {
         &self.local.final_state
     }
 
@@ -254,9 +254,9 @@ impl LiveFlight {
     }
 
     /// The reference at the latest published step (hover at the vehicle before the first).
-    pub fn current_reference(&self) -> crate::trajectory::FlatOutput {
+    pub fn current_reference(&self) -> squat_core::trajectory::FlatOutput {
         self.telemetry().last().map_or_else(
-            || crate::trajectory::FlatOutput::hover(self.state().p),
+            || squat_core::trajectory::FlatOutput::hover(self.state().p),
             |s| s.reference,
         )
     }
@@ -295,7 +295,7 @@ impl LiveFlight {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::flight::{Action, FlightRun};
+    use squat_core::flight::{Action, FlightRun};
 
     /// Fly `live` to `t` (unpaced) and wait for it.
     fn fly_to(live: &mut LiveFlight, t: f64) {

@@ -1,5 +1,5 @@
 //! The "Loops" panel: the live loop analysis of the values being edited
-//! ([`crate::analysis`]) — the closed-loop poles in the complex plane (position and
+//! ([`squat_core::analysis`]) — the closed-loop poles in the complex plane (position and
 //! attitude loop in two colours, the stability boundary drawn), the verdict with its
 //! reason, the loops' natural frequencies and damping, and the linearised loop's response
 //! to a 1 m position step. It follows every slider at once, before the flight shows it.
@@ -13,8 +13,8 @@ use egui::{Color32, RichText};
 use egui_plot::{HLine, Line, MarkerShape, Plot, PlotPoints, Points, VLine};
 
 use super::state::AppState;
-use crate::analysis::{LoopKind, LoopReport, StepResponse, Verdict, analyse};
-use crate::trajectory::FlatOutput;
+use squat_core::analysis::{LoopKind, LoopReport, StepResponse, Verdict, analyse};
+use squat_core::trajectory::FlatOutput;
 
 /// Colour of the position loop's poles.
 pub const POSITION_COLOR: Color32 = Color32::from_rgb(30, 100, 220);
@@ -213,10 +213,11 @@ pub fn contents(ui: &mut egui::Ui, state: &mut AppState) {
         .insert("loops.poles".into(), resp.response.rect);
 
     // Figures.
-    let fig = |f: &crate::analysis::LoopFigures| match (f.natural_frequency_radps, f.min_damping) {
-        (Some(w), Some(z)) => format!("ωn {w:.1} rad/s, ζ {z:.2}"),
-        _ => "—".into(),
-    };
+    let fig =
+        |f: &squat_core::analysis::LoopFigures| match (f.natural_frequency_radps, f.min_damping) {
+            (Some(w), Some(z)) => format!("ωn {w:.1} rad/s, ζ {z:.2}"),
+            _ => "—".into(),
+        };
     ui.label(
         RichText::new(format!("position: {}", fig(&r.position)))
             .small()

@@ -1,5 +1,5 @@
 //! The interactive GUI: a thin eframe host over the shared scene renderer and the one
-//! [`crate::sim::Simulation`].
+//! [`squat_core::sim::Simulation`].
 //!
 //! - [`state`]: the plain application state and every action the panel offers;
 //! - [`panel`]: the egui code (controls, plots, HUD, camera input, shortcuts) as ordinary
@@ -8,8 +8,8 @@
 //! - [`loops_panel`]: the live loop analysis (poles, verdict, step response);
 //! - [`sliders`]: logarithmic gain sliders with a "0" end stop;
 //! - [`viewport`]: the egui_wgpu paint callback that draws the frame's scene (built by
-//!   [`crate::render::SceneBuilder`]) offscreen with
-//!   [`crate::render::SceneRenderer`] and blits it into the window;
+//!   [`squat_render::SceneBuilder`]) offscreen with
+//!   [`squat_render::SceneRenderer`] and blits it into the window;
 //! - [`app`]: the eframe glue, [`run`] and screenshot mode;
 //! - [`worker`]: a flight on its own thread, fed changes as timed events.
 //!

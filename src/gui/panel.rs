@@ -10,14 +10,14 @@ use super::loops_panel;
 use super::plots::{seed_plots, solve_time_plot, window_rows};
 use super::sliders::{self, Travel, gain_travel};
 use super::state::{AppState, Status, TIME_SCALE_RANGE};
-use crate::control::ControllerKind;
-use crate::render::TrailColoring;
-use crate::render::hud_from_frame;
-use crate::render::overlay::hud;
-use crate::scenario::PRESETS;
+use squat_core::control::ControllerKind;
+use squat_core::scenario::PRESETS;
+use squat_render::TrailColoring;
+use squat_render::hud_from_frame;
+use squat_render::overlay::hud;
 
 /// Rows handed to the plots at most (60 s at 2 kHz); they draw at most
-/// [`crate::render::overlay::MAX_PLOT_POINTS`] points per line of them.
+/// [`squat_render::overlay::MAX_PLOT_POINTS`] points per line of them.
 const MAX_PLOT_ROWS: usize = 120_000;
 
 /// Format a number for an entry field: up to six significant digits, so typed values keep
@@ -278,7 +278,7 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
     );
     let pd = state.is_pd();
     let unstable = loops_panel::report(ui.ctx(), state)
-        .is_some_and(|r| r.0.verdict == crate::analysis::Verdict::Unstable);
+        .is_some_and(|r| r.0.verdict == squat_core::analysis::Verdict::Unstable);
     let gains: [(&str, &str, &str, bool); 7] = [
         ("kp", "Kp", "position proportional gain, 1/s²", true),
         ("kd", "Kd", "position derivative gain, 1/s", true),
@@ -463,14 +463,14 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
     ui.checkbox(&mut state.show_loops, "Loops panel (poles, verdict, step)");
     ui.horizontal(|ui| {
         ui.label("vehicle drawn");
-        let current = crate::render::VehicleScale::ALL
+        let current = squat_render::VehicleScale::ALL
             .iter()
             .find(|(v, _)| *v == state.vehicle_scale)
             .map_or("", |(_, l)| l);
         egui::ComboBox::from_id_salt("squat-vehicle-scale")
             .selected_text(current)
             .show_ui(ui, |ui| {
-                for (v, label) in crate::render::VehicleScale::ALL {
+                for (v, label) in squat_render::VehicleScale::ALL {
                     ui.selectable_value(&mut state.vehicle_scale, v, label);
                 }
             })
@@ -669,7 +669,7 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
         let hi = s.partition_point(|x| x.t_s <= end).max(lo);
         &s[lo..hi]
     });
-    let extras = crate::render::overlay::PlotExtras {
+    let extras = squat_render::overlay::PlotExtras {
         ghost,
         labels: None,
         cursor_s: state.scrub.map(|_| state.shown_time()),
@@ -732,7 +732,7 @@ fn camera_input(ui: &egui::Ui, response: &egui::Response, state: &mut AppState) 
     }
     if let Some(c) = state.directed_camera() {
         state.camera = c;
-        state.follow = state.story_camera_mode() == Some(crate::flight::CameraMode::Follow);
+        state.follow = state.story_camera_mode() == Some(squat_core::flight::CameraMode::Follow);
     }
     if response.dragged_by(egui::PointerButton::Primary) {
         state.camera.orbit(-d.x as f64 * 0.008, d.y as f64 * 0.008);
@@ -842,7 +842,7 @@ pub fn show(
         let captions = state.story_captions();
         if !captions.is_empty() {
             ui.scope_builder(egui::UiBuilder::new().max_rect(rect), |ui| {
-                crate::render::captions::captions_ui(ui, &captions);
+                squat_render::captions::captions_ui(ui, &captions);
             });
         }
     });

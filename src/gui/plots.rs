@@ -2,7 +2,7 @@
 //! applied moment, applied thrust) over a rolling window of sim time, and the MPC solve
 //! times when a planner runs.
 //!
-//! The panels themselves are [`crate::render::overlay::telemetry_plots`], shared with the
+//! The panels themselves are [`squat_render::overlay::telemetry_plots`], shared with the
 //! exporter's overlay, drawn in the GUI's lean [`gui_style`]: no plot background and a
 //! sparse grid (each faint grid line is a feathered quad across the plot, and on lavapipe
 //! their pixels cost as much as the rest of the panel), the x axis pinned to the window so
@@ -11,9 +11,9 @@
 use egui::{Color32, RichText};
 use egui_plot::PlotPoints;
 
-use crate::render::overlay::{PlotExtras, PlotStyle, TelemetryRow, telemetry_plots_with};
+use squat_render::overlay::{PlotExtras, PlotStyle, TelemetryRow, telemetry_plots_with};
 
-use crate::sim::Sample;
+use squat_core::sim::Sample;
 
 /// One decimated telemetry row.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -165,7 +165,7 @@ struct FrameMark {
 /// time split into user and system (kernel) time. A slow frame can then be put down to
 /// the rasteriser, the UI thread's own work, the kernel (e.g. the copy of each presented
 /// frame to the X server) or the simulation worker. Its length is bounded by the frames of
-/// the run ([`crate::limits::FRAMES`] plus the screenshot's patience).
+/// the run ([`squat_core::limits::FRAMES`] plus the screenshot's patience).
 #[derive(Clone, Debug, Default)]
 pub struct FrameLog {
     marks: Vec<FrameMark>,

@@ -9,11 +9,11 @@ use std::time::{Duration, Instant};
 
 use super::live::LiveFlight;
 use super::worker::Command;
-use crate::control::ControllerKind;
-use crate::flight::Action;
-use crate::render::{Camera, TrailColoring};
-use crate::scenario::{BUILTIN, PRESETS, Scenario};
-use crate::sim::StopReason;
+use squat_core::control::ControllerKind;
+use squat_core::flight::Action;
+use squat_core::scenario::{BUILTIN, PRESETS, Scenario};
+use squat_core::sim::StopReason;
+use squat_render::{Camera, TrailColoring};
 
 /// Real time folded into one frame at most, s: a stall (window drag, slow frame) never
 /// turns into a burst of catch-up steps.
@@ -232,13 +232,13 @@ pub struct AppState {
     pub pinned: Option<usize>,
     runs_made: usize,
     /// A storyboard being played, and the act flying.
-    pub story: Option<(crate::flight::storyboard::Storyboard, usize)>,
+    pub story: Option<(squat_core::flight::storyboard::Storyboard, usize)>,
     story_events_shown: usize,
     /// Playback seconds the current act has held its last picture (its `hold`), s.
     story_hold_s: f64,
     /// Playback of the act flying (its pauses, slow motion and camera), as in
     /// `squat render STORYBOARD`; `None` outside a storyboard or once its flight restarts.
-    pub director: Option<crate::flight::storyboard::Director>,
+    pub director: Option<squat_core::flight::storyboard::Director>,
     /// The storyboard drives the camera (until the user drags or zooms the view).
     pub story_camera: bool,
     /// Whether sim time advances.
@@ -293,7 +293,7 @@ pub struct AppState {
     /// Show the Loops panel (poles, verdict, step response) over the 3-D view.
     pub show_loops: bool,
     /// Display scale of the vehicle model.
-    pub vehicle_scale: crate::render::VehicleScale,
+    pub vehicle_scale: squat_render::VehicleScale,
     /// Draw the collision sphere.
     pub show_collision_sphere: bool,
     /// The "Sweep" panel (its background flights).
@@ -342,7 +342,7 @@ fn live_lines(a: &Applied, b: &Applied) -> Vec<String> {
 /// What was last pushed into the simulation, to push only changes.
 #[derive(Clone, Debug, PartialEq)]
 struct Applied {
-    controller: crate::scenario::ControllerConfig,
+    controller: squat_core::scenario::ControllerConfig,
     model_error: f64,
     wind: [f64; 3],
 }
@@ -424,7 +424,7 @@ impl AppState {
             timeline_hover: None,
             changed_after_flight: false,
             show_loops: true,
-            vehicle_scale: crate::render::VehicleScale::Auto,
+            vehicle_scale: squat_render::VehicleScale::Auto,
             show_collision_sphere: false,
         })
     }
@@ -502,7 +502,7 @@ impl AppState {
     /// the time scale into sim time (held through pauses, stretched by slow motion) and the
     /// worker is asked for exactly that time, paced or not.
     ///
-    /// [`Director`]: crate::flight::storyboard::Director
+    /// [`Director`]: squat_core::flight::storyboard::Director
     fn advance_directed(&mut self, real_dt_s: f64) -> usize {
         if self.paced && self.sent_play != Some((false, self.time_scale)) {
             // The director paces the flight, not the worker's clock.
@@ -533,7 +533,7 @@ impl AppState {
     }
 
     /// The storyboard's camera mode at the shown time, while it drives the camera.
-    pub fn story_camera_mode(&self) -> Option<crate::flight::CameraMode> {
+    pub fn story_camera_mode(&self) -> Option<squat_core::flight::CameraMode> {
         if !self.story_camera {
             return None;
         }
@@ -544,20 +544,13 @@ impl AppState {
     /// then its zoom), framed for the view's aspect, as `squat render STORYBOARD` places it;
     /// `None` when no storyboard drives the camera.
     pub fn directed_camera(&self) -> Option<Camera> {
-        use crate::export::CameraMode as Mode;
-        use crate::flight::CameraMode as Story;
         if !self.story_camera {
             return None;
         }
         let (mode, zoom) = self.director.as_ref()?.camera_at(self.shown_time());
         let fr = self.shown_frame();
-        let mode = match mode {
-            Story::Fixed => Mode::Fixed,
-            Story::Follow => Mode::Follow,
-            Story::Orbit => Mode::Orbit,
-        };
         let base = home_camera(&self.edited, self.view_aspect);
-        let mut c = crate::export::camera_for(
+        let mut c = squat_render::camera_for(
             &base,
             mode,
             fr.world,
@@ -577,12 +570,12 @@ impl AppState {
 
     /// Start a new flight of `scenario` on a fresh worker (the old one is stopped).
     fn restart(&mut self, scenario: &Scenario) -> Result<(), String> {
-        self.restart_flight(crate::flight::Flight::new(scenario.clone()))
+        self.restart_flight(squat_core::flight::Flight::new(scenario.clone()))
     }
 
     /// Start `flight` (its events included) on a fresh worker; the current run goes into
     /// the run history.
-    fn restart_flight(&mut self, flight: crate::flight::Flight) -> Result<(), String> {
+    fn restart_flight(&mut self, flight: squat_core::flight::Flight) -> Result<(), String> {
         let sim = LiveFlight::from_flight(flight).map_err(|e| e.to_string())?;
         self.restart_with(sim);
         Ok(())
@@ -643,8 +636,9 @@ impl AppState {
 
     /// Fly `scenario` headlessly to its end and keep it as the pinned reference run A.
     pub fn add_reference_run(&mut self, scenario: &Scenario, label: &str) -> Result<(), String> {
-        let (history, summary) = crate::flight::fly(crate::flight::Flight::new(scenario.clone()))
-            .map_err(|e| e.to_string())?;
+        let (history, summary) =
+            squat_core::flight::fly(squat_core::flight::Flight::new(scenario.clone()))
+                .map_err(|e| e.to_string())?;
         self.runs.push(super::compare::RunRecord {
             label: format!("reference: {label}"),
             history,
@@ -673,7 +667,7 @@ impl AppState {
     }
 
     /// What the view shows: the recorded instant being scrubbed, or the live flight.
-    pub fn shown_frame(&self) -> crate::flight::Frame<'_> {
+    pub fn shown_frame(&self) -> squat_core::flight::Frame<'_> {
         match self.scrub {
             Some(n) => self.sim.history().frame_at_step(n),
             None => self.sim.frame(),
@@ -771,7 +765,7 @@ impl AppState {
     /// Play a storyboard: its first act flies now, each next one when the act ends.
     pub fn play_storyboard(
         &mut self,
-        sb: crate::flight::storyboard::Storyboard,
+        sb: squat_core::flight::storyboard::Storyboard,
     ) -> Result<(), String> {
         self.story = Some((sb, 0));
         self.start_act(0)
@@ -796,8 +790,8 @@ impl AppState {
         self.edited = act.flight.scenario.clone();
         self.applied = Applied::of(&self.edited);
         self.field_text.clear();
-        self.follow = act.camera == crate::flight::CameraMode::Follow;
-        self.director = Some(crate::flight::storyboard::Director::new(&act));
+        self.follow = act.camera == squat_core::flight::CameraMode::Follow;
+        self.director = Some(squat_core::flight::storyboard::Director::new(&act));
         self.story_camera = true;
         if let Some(b) = &act.compare {
             self.add_reference_run(b, &act.compare_label)?;
@@ -819,7 +813,7 @@ impl AppState {
         let Some(act) = sb.acts.get(*i) else {
             return Vec::new();
         };
-        crate::flight::storyboard::Director::new(act)
+        squat_core::flight::storyboard::Director::new(act)
             .captions_at(self.shown_time())
             .into_iter()
             .map(str::to_string)
@@ -1069,7 +1063,7 @@ impl AppState {
             "# Saved from the SQuAT GUI (based on {}).\n",
             self.loaded.origin
         );
-        let written = crate::util::write_atomic(&path, |w| {
+        let written = squat_core::util::write_atomic(&path, |w| {
             w.write_all(header.as_bytes())?;
             w.write_all(text.as_bytes())
         });
@@ -1108,25 +1102,25 @@ impl AppState {
         let duration = self.sim.time().max(self.sim.period());
         let result = (|| -> Result<(), String> {
             let scenario_text = flight.scenario.to_toml().map_err(|e| e.to_string())?;
-            let sb = crate::flight::storyboard::session_toml(
+            let sb = squat_core::flight::storyboard::session_toml(
                 &scenario_name,
                 &flight,
                 &format!("Session on {}", flight.scenario.name),
                 duration,
             )?;
-            crate::util::write_atomic(&scenario_path, |w| {
+            squat_core::util::write_atomic(&scenario_path, |w| {
                 w.write_all(b"# Scenario of a session saved from the SQuAT GUI.\n")?;
                 w.write_all(scenario_text.as_bytes())
             })
             .map_err(|e| format!("{}: {e}", scenario_path.display()))?;
-            crate::util::write_atomic(&path, |w| {
+            squat_core::util::write_atomic(&path, |w| {
                 w.write_all(
                     b"# Session saved from the SQuAT GUI: squat render or squat gui it.\n",
                 )?;
                 w.write_all(sb.as_bytes())
             })
             .map_err(|e| format!("{}: {e}", path.display()))?;
-            crate::flight::storyboard::Storyboard::load(&path)
+            squat_core::flight::storyboard::Storyboard::load(&path)
                 .map(|_| ())
                 .map_err(|e| e.to_string())
         })();

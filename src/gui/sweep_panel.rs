@@ -1,7 +1,7 @@
 //! The "Sweep" panel: a λ × K (or any two gains) map of the current scenario, flown in a
 //! background thread (rayon across flights, on the cores the UI leaves), filling in as the
 //! flights finish. Over it, the stability boundary of the linearised closed loop
-//! ([`crate::analysis`], computed per cell in another background thread): cells whose
+//! ([`squat_core::analysis`], computed per cell in another background thread): cells whose
 //! poles reach Re s ≥ 0 are hatched and the boundary between them and the stable cells is
 //! drawn. Clicking a cell applies its values and restarts the flight; the current gains are
 //! marked with a red cross.
@@ -12,9 +12,9 @@ use std::sync::{Arc, Mutex};
 use egui::{Color32, Sense, Stroke, StrokeKind, pos2, vec2};
 
 use super::state::AppState;
-use crate::study::figure::{GridAxis, HeatCell, Heatmap};
-use crate::study::spec::{Grid, GridValue, Spacing};
-use crate::study::sweep::{FlightRecord, Plan, StudyScenario, point_stats, run_flights};
+use squat_study::figure::{GridAxis, HeatCell, Heatmap};
+use squat_study::spec::{Grid, GridValue, Spacing};
+use squat_study::sweep::{FlightRecord, Plan, StudyScenario, point_stats, run_flights};
 
 /// Gains the panel can map: (scenario key, label).
 const KEYS: [(&str, &str); 6] = [
@@ -63,8 +63,8 @@ pub fn stability_cells(
             let verdict = study
                 .build(&sets)
                 .ok()
-                .and_then(|s| crate::analysis::analyse_scenario(&s, None).ok())
-                .map(|r| r.verdict == crate::analysis::Verdict::Unstable);
+                .and_then(|s| squat_core::analysis::analyse_scenario(&s, None).ok())
+                .map(|r| r.verdict == squat_core::analysis::Verdict::Unstable);
             each(ix * gy.values.len() + iy, verdict);
         }
     }
@@ -129,7 +129,7 @@ impl Drop for SweepPanel {
     }
 }
 
-fn value_of(s: &crate::scenario::Scenario, key: &str) -> f64 {
+fn value_of(s: &squat_core::scenario::Scenario, key: &str) -> f64 {
     let c = &s.controller;
     match key {
         "controller.lambda" => c.lambda,
@@ -153,7 +153,7 @@ fn grid_around(key: &str, v: f64) -> Grid {
             let x = (lo.ln() + (hi.ln() - lo.ln()) * i as f64 / (N - 1) as f64).exp();
             let x = (x * 1000.0).round() / 1000.0;
             GridValue {
-                text: crate::study::spec::format_number(x),
+                text: squat_study::spec::format_number(x),
                 num: Some(x),
             }
         })
@@ -271,7 +271,7 @@ pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
         title: String::new(),
         x: GridAxis::of(gx),
         y: GridAxis::of(gy),
-        cells: crate::study::figure::heat_cells(job.plan.points(), &stats),
+        cells: squat_study::figure::heat_cells(job.plan.points(), &stats),
         value_label: String::new(),
         log_color: true,
         higher_better: false,

@@ -14,7 +14,7 @@ use std::sync::{Arc, Mutex};
 use egui::PaintCallbackInfo;
 use egui_wgpu::{CallbackResources, CallbackTrait, ScreenDescriptor};
 
-use crate::render::{Camera, Scene, SceneRenderer};
+use squat_render::{Camera, Scene, SceneRenderer};
 
 const BLIT_WGSL: &str = r#"
 struct Out {

@@ -18,9 +18,9 @@ use std::sync::{Arc, Mutex, RwLock, RwLockReadGuard};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
-use crate::flight::{Action, Flight, FlightRun, History};
-use crate::scenario::ScenarioError;
-use crate::sim::Summary;
+use squat_core::flight::{Action, Flight, FlightRun, History};
+use squat_core::scenario::ScenarioError;
+use squat_core::sim::Summary;
 
 /// Wall time of one batch of steps before the worker publishes and reads commands again.
 const BATCH: Duration = Duration::from_millis(4);
@@ -146,9 +146,9 @@ pub struct Shared {
     /// Whether the worker holds (nothing to fly until the next command).
     pub idle: bool,
     /// The controller flying now (gains after every event so far).
-    pub controller: crate::control::Controller,
+    pub controller: squat_core::control::Controller,
     /// Planner counters and timings, if a planner flies.
-    pub stats: Option<crate::trajectory::PlannerStats>,
+    pub stats: Option<squat_core::trajectory::PlannerStats>,
 }
 
 /// A flight flying on its own thread.
@@ -388,13 +388,13 @@ fn worker_loop(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::flight::fly;
-    use crate::scenario::Scenario;
+    use squat_core::flight::fly;
+    use squat_core::scenario::Scenario;
 
     fn wait_until(w: &SimWorker, t: f64) {
         for _ in 0..60_000 {
             if w.read().history.end_s() >= t - 1e-9
-                || w.read().history.stop != crate::sim::StopReason::Running
+                || w.read().history.stop != squat_core::sim::StopReason::Running
             {
                 return;
             }

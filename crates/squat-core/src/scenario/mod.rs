@@ -1,0 +1,950 @@
+//! Scenario files: TOML in, validated typed configuration out.
+//!
+//! A scenario names the world, the obstacles, the mission, the vehicle, the reference
+//! (trajectory or planner), the controller and the simulation settings. Loading goes
+//! text → TOML tree → `--set KEY=VALUE` overrides applied to the tree → serde into
+//! [`Scenario`] (unknown keys refused) → [`Scenario::validate`]. Every error names the
+//! origin (file or `--set`), the line and column where the file holds the key, and the key.
+
+mod error;
+mod overrides;
+mod presets;
+mod work;
+
+pub use error::{ScenarioError, leaf_keys};
+pub use overrides::apply_override;
+pub use presets::{PRESETS, Preset, overrides_with_preset, preset};
+pub use work::{FlightDuration, OPEN_FLIGHT_DURATION_S};
+
+use std::path::Path;
+
+use nalgebra::{Matrix3, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::control::{Controller, ControllerKind, Gains};
+use crate::dynamics::{Integrator, STANDARD_GRAVITY, VehicleParams, Wind};
+use crate::planning::PlannerConfig;
+use crate::trajectory::{self, Trajectory};
+use crate::world::{Axis, Obstacle, RandomForestConfig, Shape, World};
+
+/// Largest scenario file read, bytes (scenarios are a few kB; this keeps a stray large file
+/// from being read whole).
+pub const MAX_FILE_BYTES: u64 = 4 << 20;
+
+/// Scenarios shipped inside the binary, by name.
+pub const BUILTIN: &[(&str, &str)] = &[
+    (
+        "warehouse",
+        include_str!("../../../../scenarios/warehouse.toml"),
+    ),
+    (
+        "aggressive",
+        include_str!("../../../../scenarios/aggressive.toml"),
+    ),
+    ("forest", include_str!("../../../../scenarios/forest.toml")),
+    ("city", include_str!("../../../../scenarios/city.toml")),
+    ("trap", include_str!("../../../../scenarios/trap.toml")),
+    (
+        "bench_mpc",
+        include_str!("../../../../scenarios/bench_mpc.toml"),
+    ),
+];
+
+/// A whole scenario, as written in a TOML file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Display name.
+    pub name: String,
+    /// One-paragraph description.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub description: String,
+    /// Flight bounds.
+    pub world: WorldConfig,
+    /// Static obstacles.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleConfig>,
+    /// Start, goal and waypoints.
+    pub mission: MissionConfig,
+    /// Vehicle parameters.
+    #[serde(default)]
+    pub vehicle: VehicleConfig,
+    /// Reference trajectory (used when there is no planner).
+    #[serde(default)]
+    pub trajectory: TrajectoryConfig,
+    /// Receding-horizon planner; when present it replaces `[trajectory]` as the reference.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planner: Option<PlannerConfig>,
+    /// Tracking controller.
+    #[serde(default)]
+    pub controller: ControllerConfig,
+    /// Simulation settings.
+    #[serde(default)]
+    pub sim: SimConfig,
+    /// Where the scenario came from (file path or built-in name); not part of the file.
+    #[serde(skip)]
+    pub origin: String,
+}
+
+/// `[world]`: the flight volume.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct WorldConfig {
+    /// Lower corner, m.
+    pub bounds_min: [f64; 3],
+    /// Upper corner, m.
+    pub bounds_max: [f64; 3],
+    /// Seeded random obstacles added to `[[obstacles]]` (seed 000's forest).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub random_forest: Option<RandomForestConfig>,
+}
+
+/// One `[[obstacles]]` entry. Which keys apply depends on `shape`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleConfig {
+    /// "box" | "cylinder" | "ellipsoid".
+    pub shape: ShapeKind,
+    /// Centre (a point on the axis for cylinders), m.
+    pub center: [f64; 3],
+    /// Box half extents, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub half_extents: Option<[f64; 3]>,
+    /// Cylinder axis.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub axis: Option<Axis>,
+    /// Cylinder radius, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub radius: Option<f64>,
+    /// Cylinder half length, m; left out: infinite.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub half_length: Option<f64>,
+    /// Ellipsoid semi-axes, m.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub semi_axes: Option<[f64; 3]>,
+}
+
+/// Obstacle shape names.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ShapeKind {
+    /// Axis-aligned box.
+    Box,
+    /// Cylinder along x, y or z.
+    Cylinder,
+    /// Axis-aligned ellipsoid.
+    Ellipsoid,
+}
+
+/// `[mission]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MissionConfig {
+    /// Start position (at rest, level), m.
+    pub start: [f64; 3],
+    /// Goal position, m.
+    pub goal: [f64; 3],
+    /// Intermediate waypoints, m.
+    #[serde(default)]
+    pub waypoints: Vec<[f64; 3]>,
+    /// Distance to the goal under which the goal counts as reached, m.
+    #[serde(default = "default_goal_tolerance")]
+    pub goal_tolerance: f64,
+}
+
+fn default_goal_tolerance() -> f64 {
+    0.1
+}
+
+/// Inertia as a diagonal `[Jxx, Jyy, Jzz]` or a full 3 × 3 matrix (rows), kg·m².
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum InertiaConfig {
+    /// Diagonal entries.
+    Diagonal([f64; 3]),
+    /// Full symmetric matrix, row by row.
+    Full([[f64; 3]; 3]),
+}
+
+impl InertiaConfig {
+    /// As a matrix.
+    pub fn matrix(&self) -> Matrix3<f64> {
+        match self {
+            InertiaConfig::Diagonal(d) => Matrix3::from_diagonal(&Vector3::from(*d)),
+            InertiaConfig::Full(r) => Matrix3::from_fn(|i, j| r[i][j]),
+        }
+    }
+}
+
+/// `[vehicle]`. Defaults: a 250 g quadrotor (seed 001's mass, realistic inertia).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct VehicleConfig {
+    /// Mass, kg.
+    pub mass: f64,
+    /// Inertia, kg·m².
+    pub inertia: InertiaConfig,
+    /// Collision sphere radius, m.
+    pub collision_radius: f64,
+    /// Minimum collective thrust, N.
+    pub thrust_min: f64,
+    /// Maximum collective thrust, N.
+    pub thrust_max: f64,
+    /// Per-axis body moment limit, N·m.
+    pub moment_max: [f64; 3],
+    /// Arm length, m (drawing only).
+    pub arm_length: f64,
+    /// Gravity, m/s².
+    pub gravity: f64,
+}
+
+impl Default for VehicleConfig {
+    fn default() -> Self {
+        Self {
+            mass: 0.25,
+            inertia: InertiaConfig::Diagonal([2.5e-4, 2.5e-4, 4.5e-4]),
+            collision_radius: 0.15,
+            thrust_min: 0.0,
+            thrust_max: 6.0,
+            moment_max: [0.15, 0.15, 0.03],
+            arm_length: 0.1,
+            gravity: STANDARD_GRAVITY,
+        }
+    }
+}
+
+/// Reference trajectory kinds.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum TrajectoryKind {
+    /// Rest-to-rest quintic segments through the waypoints (seed 001).
+    #[default]
+    MinJerk,
+    /// Minimum-snap 7th-order segments through the waypoints.
+    MinSnap,
+    /// Figure-eight around `center`.
+    Lemniscate,
+    /// Hold the start.
+    Hover,
+}
+
+/// `[trajectory]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrajectoryConfig {
+    /// Kind of reference.
+    pub kind: TrajectoryKind,
+    /// Segment durations, s (one per leg start → waypoints → goal).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub durations: Option<Vec<f64>>,
+    /// Cruise speed for duration allocation when `durations` is left out, m/s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub speed: Option<f64>,
+    /// Lemniscate centre, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub center: Option<[f64; 3]>,
+    /// Lemniscate amplitude, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub amplitude: Option<f64>,
+    /// Lemniscate period, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub period: Option<f64>,
+    /// Lemniscate laps.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub laps: Option<f64>,
+    /// Lemniscate ramp-up and ramp-down time, s.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub ramp: Option<f64>,
+}
+
+impl Default for TrajectoryConfig {
+    fn default() -> Self {
+        Self {
+            kind: TrajectoryKind::MinJerk,
+            durations: None,
+            speed: Some(1.0),
+            center: None,
+            amplitude: None,
+            period: None,
+            laps: None,
+            ramp: None,
+        }
+    }
+}
+
+/// `[controller]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ControllerConfig {
+    /// "pd" | "sliding".
+    pub kind: ControllerKind,
+    /// Position Kp, 1/s².
+    pub kp: f64,
+    /// Position Kd, 1/s.
+    pub kd: f64,
+    /// Position integral gain, 1/s³.
+    pub ki: f64,
+    /// PD attitude proportional gain, 1/s².
+    pub kp_att: f64,
+    /// PD attitude derivative gain, 1/s.
+    pub kd_att: f64,
+    /// Sliding surface slope λ, 1/s.
+    pub lambda: f64,
+    /// Sliding reaching gain K, 1/s.
+    pub k: f64,
+    /// Differential-flatness feed-forward on or off.
+    pub feedforward: bool,
+    /// Anti-windup bound on each integrated error component, m·s.
+    pub integral_limit: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            kind: ControllerKind::Sliding,
+            kp: 100.0,
+            kd: 20.0,
+            ki: 0.0,
+            kp_att: 2500.0,
+            kd_att: 100.0,
+            lambda: 80.0,
+            k: 80.0,
+            feedforward: true,
+            integral_limit: 1.0,
+        }
+    }
+}
+
+impl ControllerConfig {
+    /// The gains as the controller's struct.
+    pub fn gains(&self) -> Gains {
+        Gains {
+            kp: self.kp,
+            kd: self.kd,
+            ki: self.ki,
+            kp_att: self.kp_att,
+            kd_att: self.kd_att,
+            lambda: self.lambda,
+            k: self.k,
+        }
+    }
+}
+
+/// `[sim]`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimConfig {
+    /// Plant integration step, s.
+    pub dt: f64,
+    /// Controller rate, Hz; its period must be a whole number of plant steps.
+    pub controller_rate_hz: f64,
+    /// Flight duration, s; left out: the trajectory's duration plus `settle`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub duration: Option<f64>,
+    /// Time flown after the trajectory ends when `duration` is left out, s.
+    pub settle: f64,
+    /// "rk4" | "euler".
+    pub integrator: Integrator,
+    /// Relative model error: the plant's mass and inertia are (1 + model_error) × nominal.
+    pub model_error: f64,
+    /// Constant wind force, world frame, N.
+    pub wind: [f64; 3],
+    /// Gust amplitude per axis, N.
+    pub gust: [f64; 3],
+    /// Gust base frequency, Hz.
+    pub gust_frequency: f64,
+    /// Position error beyond which the flight is declared diverged and stopped, m.
+    pub divergence_limit: f64,
+}
+
+impl Default for SimConfig {
+    fn default() -> Self {
+        Self {
+            dt: 0.001,
+            controller_rate_hz: 1000.0,
+            duration: None,
+            settle: 2.0,
+            integrator: Integrator::Rk4,
+            model_error: 0.0,
+            wind: [0.0; 3],
+            gust: [0.0; 3],
+            gust_frequency: 0.5,
+            divergence_limit: 5.0,
+        }
+    }
+}
+
+impl SimConfig {
+    /// Wind model.
+    pub fn wind_model(&self) -> Wind {
+        Wind {
+            constant_n: Vector3::from(self.wind),
+            gust_amplitude_n: Vector3::from(self.gust),
+            gust_frequency_hz: self.gust_frequency,
+        }
+    }
+
+    /// Plant steps per controller period (validated to be a positive integer).
+    pub fn substeps(&self) -> usize {
+        ((1.0 / self.controller_rate_hz) / self.dt).round().max(1.0) as usize
+    }
+}
+
+impl Scenario {
+    /// Load a scenario file (or a built-in by name when no such path exists), apply
+    /// `KEY=VALUE` overrides, deserialise and validate.
+    ///
+    /// A path that exists but cannot be read (a directory, no permission, not UTF-8) is an
+    /// error even when a built-in has that name ([`Scenario::is_builtin`] tells which was
+    /// used).
+    pub fn load(path: &Path, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+        let (origin, text) = Self::read_source(path)?;
+        Self::from_toml(&text, &origin, overrides)
+    }
+
+    /// The origin (as errors name it) and the TOML text [`Scenario::load`] reads for `path`:
+    /// the file, or the built-in of that name when no such file exists. Hosts that build
+    /// many variants of one scenario (sweeps) read it once and call [`Scenario::from_toml`].
+    pub fn read_source(path: &Path) -> Result<(String, String), ScenarioError> {
+        let origin = path.display().to_string();
+        let builtin = BUILTIN.iter().find(|(n, _)| *n == origin);
+        match std::fs::symlink_metadata(path) {
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                return match builtin {
+                    Some((name, text)) => Ok((name.to_string(), text.to_string())),
+                    None => Err(ScenarioError::io(&origin, &e)),
+                };
+            }
+            Ok(meta) if meta.is_dir() => {
+                return Err(ScenarioError::plain(
+                    &origin,
+                    format!(
+                        "is a directory, not a scenario file{}",
+                        if builtin.is_some() {
+                            " (the built-in of that name is flown only when no such path exists)"
+                        } else {
+                            ""
+                        }
+                    ),
+                ));
+            }
+            _ => {}
+        }
+        let meta = std::fs::metadata(path).map_err(|e| ScenarioError::io(&origin, &e))?;
+        if meta.len() > MAX_FILE_BYTES {
+            return Err(ScenarioError::plain(
+                &origin,
+                format!(
+                    "is {} bytes; a scenario file is at most {MAX_FILE_BYTES} bytes",
+                    meta.len()
+                ),
+            ));
+        }
+        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::io(&origin, &e))?;
+        Ok((origin, text))
+    }
+
+    /// Whether this scenario is a built-in one (its origin names a built-in and no such
+    /// path exists, which is when [`Scenario::load`] flies the built-in).
+    pub fn is_builtin(&self) -> bool {
+        BUILTIN.iter().any(|(n, _)| *n == self.origin)
+            && std::fs::symlink_metadata(&self.origin).is_err()
+    }
+
+    /// A built-in scenario by name, with overrides.
+    pub fn builtin(name: &str, overrides: &[String]) -> Result<Scenario, ScenarioError> {
+        let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name).ok_or_else(|| {
+            ScenarioError::plain(name, format!("no built-in scenario named `{name}`"))
+        })?;
+        Self::from_toml(text, name, overrides)
+    }
+
+    /// Parse `text` (named `origin` in errors), apply overrides, validate.
+    pub fn from_toml(
+        text: &str,
+        origin: &str,
+        overrides: &[String],
+    ) -> Result<Scenario, ScenarioError> {
+        crate::limits::OVERRIDES
+            .check(
+                "--set",
+                format!("{} overrides", overrides.len()),
+                overrides.len() as f64,
+            )
+            .map_err(|e| ScenarioError::plain(origin, e.to_string()))?;
+        let mut table: toml::Table =
+            toml::from_str(text).map_err(|e| ScenarioError::from_toml(origin, text, &e))?;
+        // The file alone must be valid, so that an error after the overrides is theirs.
+        let mut scenario: Scenario = table
+            .clone()
+            .try_into()
+            .map_err(|e: toml::de::Error| ScenarioError::from_toml_value(origin, text, &e))?;
+        if !overrides.is_empty() {
+            for o in overrides {
+                apply_override(&mut table, o).map_err(|m| ScenarioError::set(o, m))?;
+            }
+            scenario = match table.try_into() {
+                Ok(s) => s,
+                Err(e) => return Err(Self::blame_override(text, overrides, &e)),
+            };
+        }
+        scenario.origin = origin.to_string();
+        if let Err((key, message)) = scenario.validate() {
+            return Err(ScenarioError::invalid(
+                origin, text, overrides, &key, message,
+            ));
+        }
+        Ok(scenario)
+    }
+
+    /// The error of the first override after which the tree no longer deserialises, naming
+    /// that override and its key (the tree carries no spans, so serde's message alone would
+    /// not say where, e.g. "invalid length 4, expected fewer elements in array").
+    fn blame_override(text: &str, overrides: &[String], all: &toml::de::Error) -> ScenarioError {
+        let mut table: toml::Table = toml::from_str(text).unwrap_or_default();
+        for o in overrides {
+            if apply_override(&mut table, o).is_err() {
+                break;
+            }
+            if let Err(e) = table.clone().try_into::<Scenario>() {
+                let mut err = ScenarioError::set(o, e.message().trim().to_string());
+                err.key = o.split('=').next().map(|k| k.trim().to_string());
+                return err;
+            }
+        }
+        ScenarioError::set(&overrides.join(" "), all.message().trim().to_string())
+    }
+
+    /// Serialise back to TOML that [`Scenario::load`] accepts.
+    pub fn to_toml(&self) -> Result<String, toml::ser::Error> {
+        toml::to_string(self)
+    }
+
+    /// Check every value; on failure, the dotted key and a message.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        fn finite3(key: &str, v: &[f64; 3]) -> Result<(), (String, String)> {
+            if v.iter().all(|x| x.is_finite()) {
+                Ok(())
+            } else {
+                Err((key.into(), format!("must be finite, got {v:?}")))
+            }
+        }
+        fn positive(key: &str, v: f64) -> Result<(), (String, String)> {
+            if v.is_finite() && v > 0.0 {
+                Ok(())
+            } else {
+                Err((key.into(), format!("must be a finite number > 0, got {v}")))
+            }
+        }
+        fn positive3(key: &str, v: &[f64; 3]) -> Result<(), (String, String)> {
+            if v.iter().all(|x| x.is_finite() && *x > 0.0) {
+                Ok(())
+            } else {
+                Err((
+                    key.into(),
+                    format!("every component must be a finite number > 0, got {v:?}"),
+                ))
+            }
+        }
+        fn nonneg(key: &str, v: f64) -> Result<(), (String, String)> {
+            if v.is_finite() && v >= 0.0 {
+                Ok(())
+            } else {
+                Err((key.into(), format!("must be a finite number ≥ 0, got {v}")))
+            }
+        }
+        let w = &self.world;
+        finite3("world.bounds_min", &w.bounds_min)?;
+        finite3("world.bounds_max", &w.bounds_max)?;
+        if (0..3).any(|i| w.bounds_max[i] <= w.bounds_min[i]) {
+            return Err((
+                "world.bounds_max".into(),
+                "must exceed world.bounds_min on every axis".into(),
+            ));
+        }
+        for (i, o) in self.obstacles.iter().enumerate() {
+            let k = |f: &str| format!("obstacles.{i}.{f}");
+            finite3(&k("center"), &o.center)?;
+            let allowed: &[&str] = match o.shape {
+                ShapeKind::Box => &["half_extents"],
+                ShapeKind::Cylinder => &["axis", "radius", "half_length"],
+                ShapeKind::Ellipsoid => &["semi_axes"],
+            };
+            let present = [
+                ("half_extents", o.half_extents.is_some()),
+                ("axis", o.axis.is_some()),
+                ("radius", o.radius.is_some()),
+                ("half_length", o.half_length.is_some()),
+                ("semi_axes", o.semi_axes.is_some()),
+            ];
+            for (name, there) in present {
+                if there && !allowed.contains(&name) {
+                    return Err((
+                        k(name),
+                        format!(
+                            "does not apply to a {:?} (its keys: {})",
+                            o.shape,
+                            allowed.join(", ")
+                        ),
+                    ));
+                }
+            }
+            match o.shape {
+                ShapeKind::Box => positive3(
+                    &k("half_extents"),
+                    &o.half_extents
+                        .ok_or((k("half_extents"), "is required for a box".into()))?,
+                )?,
+                ShapeKind::Cylinder => {
+                    o.axis.ok_or((
+                        k("axis"),
+                        "is required for a cylinder (\"x\" | \"y\" | \"z\")".into(),
+                    ))?;
+                    positive(
+                        &k("radius"),
+                        o.radius
+                            .ok_or((k("radius"), "is required for a cylinder".into()))?,
+                    )?;
+                    if let Some(h) = o.half_length {
+                        positive(&k("half_length"), h)?;
+                    }
+                }
+                ShapeKind::Ellipsoid => positive3(
+                    &k("semi_axes"),
+                    &o.semi_axes
+                        .ok_or((k("semi_axes"), "is required for an ellipsoid".into()))?,
+                )?,
+            }
+        }
+        if let Some(f) = &w.random_forest {
+            f.validate()?;
+        }
+        if let Some(p) = &self.planner
+            && let Err(errs) = p.validate()
+        {
+            // Each message starts with its dotted key.
+            let first = &errs[0];
+            let (key, msg) = first.split_once(' ').unwrap_or((first.as_str(), ""));
+            return Err((key.to_string(), msg.to_string()));
+        }
+        let m = &self.mission;
+        finite3("mission.start", &m.start)?;
+        finite3("mission.goal", &m.goal)?;
+        for (i, p) in m.waypoints.iter().enumerate() {
+            finite3(&format!("mission.waypoints.{i}"), p)?;
+        }
+        positive("mission.goal_tolerance", m.goal_tolerance)?;
+        let v = &self.vehicle;
+        positive("vehicle.mass", v.mass)?;
+        let j = v.inertia.matrix();
+        if !j.iter().all(|x| x.is_finite())
+            || (j - j.transpose()).norm() > 1e-12 * j.norm()
+            || j.cholesky().is_none()
+        {
+            return Err((
+                "vehicle.inertia".into(),
+                "must be symmetric positive definite".into(),
+            ));
+        }
+        nonneg("vehicle.collision_radius", v.collision_radius)?;
+        nonneg("vehicle.thrust_min", v.thrust_min)?;
+        positive("vehicle.thrust_max", v.thrust_max)?;
+        if v.thrust_max <= v.thrust_min {
+            return Err((
+                "vehicle.thrust_max".into(),
+                "must exceed vehicle.thrust_min".into(),
+            ));
+        }
+        if v.thrust_max <= v.mass * v.gravity {
+            return Err((
+                "vehicle.thrust_max".into(),
+                format!(
+                    "{} N cannot lift {} kg (needs > {:.3} N)",
+                    v.thrust_max,
+                    v.mass,
+                    v.mass * v.gravity
+                ),
+            ));
+        }
+        positive3("vehicle.moment_max", &v.moment_max)?;
+        positive("vehicle.arm_length", v.arm_length)?;
+        positive("vehicle.gravity", v.gravity)?;
+        let t = &self.trajectory;
+        if let Some(d) = &t.durations {
+            let legs = m.waypoints.len() + 1;
+            if d.len() != legs {
+                return Err((
+                    "trajectory.durations".into(),
+                    format!(
+                        "needs {legs} entries (start → {} waypoints → goal), got {}",
+                        m.waypoints.len(),
+                        d.len()
+                    ),
+                ));
+            }
+            if let Some(x) = d.iter().find(|x| !(x.is_finite() && **x > 0.0)) {
+                return Err((
+                    "trajectory.durations".into(),
+                    format!("every duration must be > 0 s, got {x}"),
+                ));
+            }
+        }
+        if let Some(s) = t.speed {
+            positive("trajectory.speed", s)?;
+        }
+        // Lemniscate keys are checked whatever the kind: a value that does not apply is
+        // still refused when it is not a number.
+        for (key, val) in [
+            ("amplitude", t.amplitude),
+            ("period", t.period),
+            ("laps", t.laps),
+            ("ramp", t.ramp),
+        ] {
+            if let Some(v) = val
+                && !v.is_finite()
+            {
+                return Err((
+                    format!("trajectory.{key}"),
+                    format!("must be finite, got {v}"),
+                ));
+            }
+        }
+        if let Some(c) = &t.center {
+            finite3("trajectory.center", c)?;
+        }
+        if t.kind == TrajectoryKind::Lemniscate {
+            finite3(
+                "trajectory.center",
+                &t.center.ok_or((
+                    "trajectory.center".to_string(),
+                    "is required for a lemniscate".to_string(),
+                ))?,
+            )?;
+            for (key, val) in [
+                ("amplitude", t.amplitude),
+                ("period", t.period),
+                ("laps", t.laps),
+            ] {
+                positive(
+                    &format!("trajectory.{key}"),
+                    val.ok_or((
+                        format!("trajectory.{key}"),
+                        "is required for a lemniscate".into(),
+                    ))?,
+                )?;
+            }
+            nonneg("trajectory.ramp", t.ramp.unwrap_or(0.0))?;
+            // The figure spans ±A along x and ±A/2 along y around its centre: it must fit
+            // in the world, like every point of a mission.
+            let (c, a) = (t.center.unwrap_or(m.start), t.amplitude.unwrap_or(1.0));
+            let (lo, hi) = (&self.world.bounds_min, &self.world.bounds_max);
+            let half = [a, a / 2.0, 0.0];
+            if (0..3).any(|i| c[i] - half[i] < lo[i] || c[i] + half[i] > hi[i]) {
+                return Err((
+                    "trajectory.amplitude".into(),
+                    format!(
+                        "{a} m around {c:?} leaves the world bounds {lo:?}–{hi:?} (the figure spans ±amplitude along x, ±amplitude/2 along y)"
+                    ),
+                ));
+            }
+        }
+        let c = &self.controller;
+        for (key, val) in [
+            ("kp", c.kp),
+            ("kd", c.kd),
+            ("ki", c.ki),
+            ("kp_att", c.kp_att),
+            ("kd_att", c.kd_att),
+            ("lambda", c.lambda),
+            ("k", c.k),
+        ] {
+            nonneg(&format!("controller.{key}"), val)?;
+        }
+        nonneg("controller.integral_limit", c.integral_limit)?;
+        let s = &self.sim;
+        positive("sim.dt", s.dt)?;
+        if s.dt > 0.1 {
+            return Err((
+                "sim.dt".into(),
+                format!(
+                    "{} s is too coarse for the attitude dynamics (≤ 0.1 s)",
+                    s.dt
+                ),
+            ));
+        }
+        positive("sim.controller_rate_hz", s.controller_rate_hz)?;
+        let ratio = (1.0 / s.controller_rate_hz) / s.dt;
+        if ratio < 0.999 || (ratio - ratio.round()).abs() > 1e-6 {
+            return Err((
+                "sim.controller_rate_hz".into(),
+                format!(
+                    "its period must be a whole number (≥ 1) of sim.dt = {} s",
+                    s.dt
+                ),
+            ));
+        }
+        if let Some(d) = s.duration {
+            positive("sim.duration", d)?;
+        }
+        nonneg("sim.settle", s.settle)?;
+        if !(s.model_error.is_finite() && s.model_error > -0.9 && s.model_error < 10.0) {
+            return Err((
+                "sim.model_error".into(),
+                format!("must lie in (-0.9, 10), got {}", s.model_error),
+            ));
+        }
+        finite3("sim.wind", &s.wind)?;
+        finite3("sim.gust", &s.gust)?;
+        positive("sim.gust_frequency", s.gust_frequency)?;
+        positive("sim.divergence_limit", s.divergence_limit)?;
+        // Work and memory: before anything is built (the forest, the trajectory).
+        self.check_limits()
+            .map_err(crate::limits::LimitError::into_key_message)?;
+        // Geometry: start, waypoints and goal must be in bounds and clear of obstacles.
+        let world = self.world();
+        let r = v.collision_radius;
+        let points = std::iter::once(("mission.start".to_string(), m.start))
+            .chain(
+                m.waypoints
+                    .iter()
+                    .enumerate()
+                    .map(|(i, w)| (format!("mission.waypoints.{i}"), *w)),
+            )
+            .chain(std::iter::once(("mission.goal".to_string(), m.goal)));
+        for (key, raw) in points {
+            let key = key.as_str();
+            let p = Vector3::from(raw);
+            if !world.in_bounds(&p) {
+                return Err((
+                    key.into(),
+                    format!(
+                        "{raw:?} lies outside the world bounds {:?}–{:?}",
+                        self.world.bounds_min, self.world.bounds_max
+                    ),
+                ));
+            }
+            let (d, idx) = world.nearest(&p);
+            if d < r {
+                let i = idx.unwrap_or(0);
+                return Err((
+                    key.into(),
+                    format!(
+                        "lies inside obstacle {i} ({}) or within the collision radius {r} m of it (clearance {d:.3} m)",
+                        world.obstacles[i].kind_name()
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The world with its obstacles (the listed ones, then the random forest's).
+    pub fn world(&self) -> World {
+        let mut obstacles: Vec<Obstacle> = self
+            .obstacles
+            .iter()
+            .map(ObstacleConfig::obstacle)
+            .collect();
+        if let Some(f) = &self.world.random_forest {
+            obstacles.extend(f.generate(
+                &Vector3::from(self.mission.start),
+                &Vector3::from(self.mission.goal),
+                self.vehicle.collision_radius,
+            ));
+        }
+        World {
+            bounds_min: Vector3::from(self.world.bounds_min),
+            bounds_max: Vector3::from(self.world.bounds_max),
+            obstacles,
+        }
+    }
+
+    /// Nominal vehicle parameters (what the controller believes).
+    pub fn vehicle_params(&self) -> VehicleParams {
+        let v = &self.vehicle;
+        VehicleParams {
+            mass_kg: v.mass,
+            inertia: v.inertia.matrix(),
+            collision_radius_m: v.collision_radius,
+            thrust_min_n: v.thrust_min,
+            thrust_max_n: v.thrust_max,
+            moment_max_nm: Vector3::from(v.moment_max),
+            arm_length_m: v.arm_length,
+            gravity_mps2: v.gravity,
+        }
+    }
+
+    /// A controller built from `[controller]`.
+    pub fn controller(&self) -> Controller {
+        let c = &self.controller;
+        Controller::new(c.kind, c.gains(), c.feedforward, c.integral_limit)
+    }
+
+    /// Start, waypoints and goal in order.
+    pub fn route(&self) -> Vec<Vector3<f64>> {
+        let m = &self.mission;
+        std::iter::once(m.start)
+            .chain(m.waypoints.iter().copied())
+            .chain(std::iter::once(m.goal))
+            .map(Vector3::from)
+            .collect()
+    }
+
+    /// The reference trajectory of `[trajectory]`.
+    pub fn trajectory(&self) -> Result<Box<dyn Trajectory>, ScenarioError> {
+        let t = &self.trajectory;
+        let route = self.route();
+        let durations = || match &t.durations {
+            Some(d) => d.clone(),
+            None => trajectory::allocate_durations(&route, t.speed.unwrap_or(1.0)),
+        };
+        let wrap = |e: trajectory::TrajectoryError| {
+            ScenarioError::plain(&self.origin, format!("trajectory: {e}"))
+        };
+        Ok(match t.kind {
+            TrajectoryKind::MinJerk => {
+                Box::new(trajectory::min_jerk(&route, &durations()).map_err(wrap)?)
+            }
+            TrajectoryKind::MinSnap => {
+                Box::new(trajectory::min_snap(&route, &durations()).map_err(wrap)?)
+            }
+            TrajectoryKind::Lemniscate => Box::new(
+                trajectory::Lemniscate::new(
+                    Vector3::from(t.center.unwrap_or(self.mission.start)),
+                    t.amplitude.unwrap_or(1.0),
+                    t.period.unwrap_or(4.0),
+                    t.laps.unwrap_or(1.0),
+                    t.ramp.unwrap_or(0.0),
+                )
+                .map_err(wrap)?,
+            ),
+            TrajectoryKind::Hover => Box::new(trajectory::Hover {
+                p: Vector3::from(self.mission.start),
+                yaw: 0.0,
+            }),
+        })
+    }
+}
+
+impl ObstacleConfig {
+    /// The geometric obstacle (call after validation).
+    pub fn obstacle(&self) -> Obstacle {
+        let shape = match self.shape {
+            ShapeKind::Box => Shape::Box {
+                half_extents: Vector3::from(self.half_extents.unwrap_or([0.5; 3])),
+            },
+            ShapeKind::Cylinder => Shape::Cylinder {
+                axis: self.axis.unwrap_or(Axis::Z),
+                radius: self.radius.unwrap_or(0.5),
+                half_length: self.half_length,
+            },
+            ShapeKind::Ellipsoid => Shape::Ellipsoid {
+                semi_axes: Vector3::from(self.semi_axes.unwrap_or([0.5; 3])),
+            },
+        };
+        Obstacle {
+            center: Vector3::from(self.center),
+            shape,
+        }
+    }
+}

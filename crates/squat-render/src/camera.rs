@@ -1,0 +1,253 @@
+//! Orbit camera: a target point, yaw and pitch around it, and a distance.
+//!
+//! Right-handed world with +z up. Yaw is measured from +x towards +y of the direction
+//! from the target to the eye; pitch is the elevation of the eye above the target.
+//! The projection maps depth to `[0, 1]` (wgpu convention).
+
+use nalgebra::{Matrix4, Point3, Vector3};
+use squat_core::flight::CameraMode;
+
+/// Yaw rate of the `orbit` camera, rad per second of sim time.
+const ORBIT_RATE_RAD_S: f64 = 0.2;
+
+/// Pitch stays inside ±`PITCH_LIMIT` rad so the view never flips over the pole.
+const PITCH_LIMIT: f64 = 1.55;
+
+/// An orbit camera.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Camera {
+    /// Point looked at, world frame, m.
+    pub target: Vector3<f64>,
+    /// Azimuth of the eye around the target, rad (0: the eye is on the +x side).
+    pub yaw: f64,
+    /// Elevation of the eye, rad (positive: looking down).
+    pub pitch: f64,
+    /// Distance from the eye to the target, m.
+    pub distance: f64,
+    /// Vertical field of view, rad.
+    pub fov_y: f64,
+}
+
+impl Default for Camera {
+    fn default() -> Self {
+        Self {
+            target: Vector3::zeros(),
+            yaw: -2.2,
+            pitch: 0.6,
+            distance: 10.0,
+            fov_y: 45f64.to_radians(),
+        }
+    }
+}
+
+impl Camera {
+    /// The default view of a world: looking at the centre of the bounds from above one
+    /// corner, far enough that the whole box fits.
+    pub fn framing(bounds_min: &Vector3<f64>, bounds_max: &Vector3<f64>) -> Self {
+        let mut c = Self::default();
+        let center = (bounds_min + bounds_max) * 0.5;
+        let radius = ((bounds_max - bounds_min) * 0.5).norm().max(0.5);
+        // Aim a little below the centre so the floor, where most detail is, fills the frame.
+        c.target = center - Vector3::new(0.0, 0.0, 0.15 * (bounds_max.z - bounds_min.z));
+        c.distance = radius / (c.fov_y * 0.5).sin() * 0.92;
+        c
+    }
+
+    /// Eye position, world frame, m.
+    pub fn eye(&self) -> Vector3<f64> {
+        let (sy, cy) = self.yaw.sin_cos();
+        let (sp, cp) = self.pitch.sin_cos();
+        self.target + Vector3::new(cp * cy, cp * sy, sp) * self.distance
+    }
+
+    /// Near clipping distance, m.
+    pub fn near(&self) -> f64 {
+        (self.distance * 0.01).clamp(0.01, 1.0)
+    }
+
+    /// Far clipping distance, m.
+    pub fn far(&self) -> f64 {
+        self.distance * 20.0 + 200.0
+    }
+
+    /// View matrix (world → camera).
+    pub fn view(&self) -> Matrix4<f64> {
+        let eye = Point3::from(self.eye());
+        let target = Point3::from(self.target);
+        Matrix4::look_at_rh(&eye, &target, &Vector3::z())
+    }
+
+    /// Right-handed perspective projection with depth in `[0, 1]`.
+    pub fn projection(&self, aspect: f64) -> Matrix4<f64> {
+        let aspect = if aspect.is_finite() && aspect > 0.0 {
+            aspect
+        } else {
+            1.0
+        };
+        let f = 1.0 / (self.fov_y * 0.5).tan();
+        let (n, fa) = (self.near(), self.far());
+        #[rustfmt::skip]
+        let m = Matrix4::new(
+            f / aspect, 0.0, 0.0, 0.0,
+            0.0, f, 0.0, 0.0,
+            0.0, 0.0, fa / (n - fa), n * fa / (n - fa),
+            0.0, 0.0, -1.0, 0.0,
+        );
+        m
+    }
+
+    /// Combined projection × view for a viewport of the given width / height.
+    pub fn view_proj(&self, aspect: f64) -> Matrix4<f64> {
+        self.projection(aspect) * self.view()
+    }
+
+    /// Project a world point to pixel coordinates (origin top-left) of a `size_px` viewport;
+    /// `None` when the point is behind the camera.
+    pub fn project(&self, p: &Vector3<f64>, size_px: [u32; 2]) -> Option<[f64; 2]> {
+        let (w, h) = (size_px[0] as f64, size_px[1] as f64);
+        let c = self.view_proj(w / h) * p.push(1.0);
+        if c.w <= self.near() * 0.5 {
+            return None;
+        }
+        let (x, y) = (c.x / c.w, c.y / c.w);
+        Some([(x + 1.0) * 0.5 * w, (1.0 - y) * 0.5 * h])
+    }
+
+    /// Rotate around the target: `dx` adds to yaw, `dy` to pitch, radians.
+    pub fn orbit(&mut self, dx: f64, dy: f64) {
+        self.yaw = (self.yaw + dx).rem_euclid(std::f64::consts::TAU);
+        self.pitch = (self.pitch + dy).clamp(-PITCH_LIMIT, PITCH_LIMIT);
+    }
+
+    /// Move the target in the view plane. `dx`, `dy` are fractions of the distance
+    /// (positive `dx` moves the view content left, i.e. the camera right; positive `dy` up).
+    pub fn pan(&mut self, dx: f64, dy: f64) {
+        let forward = (self.target - self.eye()).normalize();
+        let right = forward
+            .cross(&Vector3::z())
+            .try_normalize(1e-9)
+            .unwrap_or_else(Vector3::x);
+        let up = right.cross(&forward);
+        self.target += (right * dx + up * dy) * self.distance;
+    }
+
+    /// Multiply the distance by `factor` (< 1 zooms in), kept within `[0.05, 10⁴]` m.
+    pub fn zoom(&mut self, factor: f64) {
+        if factor.is_finite() && factor > 0.0 {
+            self.distance = (self.distance * factor).clamp(0.05, 1e4);
+        }
+    }
+
+    /// Look at `target` (keeping yaw, pitch and distance).
+    pub fn follow(&mut self, target: Vector3<f64>) {
+        self.target = target;
+    }
+}
+
+/// The camera of one frame: `base` moved by `mode` at sim time `t_s` around a vehicle at
+/// `p` (whose recent `telemetry` gives the follow camera's direction); with `overlay_size`,
+/// the world is centred in the part the plots leave free.
+pub fn camera_for(
+    base: &Camera,
+    mode: CameraMode,
+    world: &squat_core::world::World,
+    p: &nalgebra::Vector3<f64>,
+    telemetry: &[squat_core::sim::Sample],
+    t_s: f64,
+    overlay_size: Option<[u32; 2]>,
+) -> Camera {
+    let mut c = *base;
+    match mode {
+        CameraMode::Fixed => {}
+        CameraMode::Orbit => c.orbit(ORBIT_RATE_RAD_S * t_s, 0.0),
+        CameraMode::Follow => {
+            let radius = ((world.bounds_max - world.bounds_min) * 0.5).norm();
+            c.follow(*p);
+            c.distance = (radius * 0.45).clamp(1.5, 40.0);
+            c.pitch = 0.45;
+            c.yaw = chase_yaw(telemetry, p, c.yaw);
+        }
+    }
+    if let Some(size) = overlay_size {
+        // The plots cover the right third: centre the world in the rest, a bit smaller.
+        let aspect = size[0] as f64 / size[1].max(1) as f64;
+        let width_over_distance = 2.0 * (c.fov_y * 0.5).tan() * aspect;
+        c.zoom(1.15);
+        c.pan(0.17 * width_over_distance, 0.0);
+    }
+    c
+}
+
+/// Yaw that puts the eye behind the vehicle's recent horizontal motion (its displacement
+/// over the last [`CHASE_WINDOW_S`]), blended towards `default_yaw` when it barely moved, so
+/// the view turns smoothly and never jumps when the vehicle stops.
+fn chase_yaw(
+    telemetry: &[squat_core::sim::Sample],
+    p: &nalgebra::Vector3<f64>,
+    default_yaw: f64,
+) -> f64 {
+    let Some(last) = telemetry.last() else {
+        return default_yaw;
+    };
+    let t_old = last.t_s - CHASE_WINDOW_S;
+    let i = telemetry.partition_point(|s| s.t_s < t_old);
+    let old = telemetry[i.min(telemetry.len() - 1)].state.p;
+    let d = nalgebra::Vector2::new(p.x - old.x, p.y - old.y);
+    let weight = (d.norm() / 0.5).clamp(0.0, 1.0);
+    if weight == 0.0 {
+        return default_yaw;
+    }
+    let chase = (-d.y).atan2(-d.x);
+    // Shortest-arc blend between the two angles.
+    let delta = (chase - default_yaw + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+        - std::f64::consts::PI;
+    default_yaw + weight * delta
+}
+
+/// Window of the follow camera's motion estimate, s.
+const CHASE_WINDOW_S: f64 = 1.5;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn target_projects_to_viewport_centre_and_depth_in_range() {
+        let c = Camera::framing(&Vector3::zeros(), &Vector3::new(10.0, 10.0, 5.0));
+        let px = c.project(&c.target, [320, 180]).unwrap();
+        assert!(
+            (px[0] - 160.0).abs() < 1e-9 && (px[1] - 90.0).abs() < 1e-9,
+            "{px:?}"
+        );
+        let clip = c.view_proj(16.0 / 9.0) * c.target.push(1.0);
+        let z = clip.z / clip.w;
+        assert!(z > 0.0 && z < 1.0, "{z}");
+        // Every corner of the bounds is in view.
+        for i in 0..8 {
+            let p = Vector3::new(
+                if i & 1 == 0 { 0.0 } else { 10.0 },
+                if i & 2 == 0 { 0.0 } else { 10.0 },
+                if i & 4 == 0 { 0.0 } else { 5.0 },
+            );
+            let q = c.project(&p, [320, 180]).unwrap();
+            assert!(
+                q[0] >= 0.0 && q[0] <= 320.0 && q[1] >= 0.0 && q[1] <= 180.0,
+                "{p} {q:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn up_is_up_and_orbit_clamps_pitch() {
+        let mut c = Camera::default();
+        let above = c.project(&(c.target + Vector3::z()), [100, 100]).unwrap();
+        assert!(above[1] < 50.0, "{above:?}");
+        c.orbit(0.0, 10.0);
+        assert!(c.pitch <= PITCH_LIMIT);
+        c.zoom(0.5);
+        assert!((c.distance - 5.0).abs() < 1e-12);
+        let t0 = c.target;
+        c.pan(0.1, 0.0);
+        assert!(((c.target - t0).norm() - 0.5).abs() < 1e-9);
+    }
+}

@@ -1,0 +1,88 @@
+//! `squat analyse SCENARIO [--preset NAME] [--set K=V] [--at T] [--json FILE]`: the loop
+//! analysis of a scenario's controller, printed and optionally written as JSON.
+//!
+//! Exit status: 0 done, 2 bad input (scenario, flags), 1 when the analysis or the JSON
+//! write fails after the scenario loaded. The JSON file is written atomically.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::Args;
+
+use squat_core::analysis::analyse_scenario;
+use squat_core::scenario::{Scenario, overrides_with_preset};
+
+/// Flags of `squat analyse`.
+#[derive(Args, Clone, Debug)]
+pub struct AnalyseArgs {
+    /// Scenario file (TOML), or the name of a built-in scenario.
+    #[arg(value_name = "SCENARIO")]
+    pub scenario: PathBuf,
+    /// Override a scenario key by its dotted path, e.g. `--set controller.kp=100`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub sets: Vec<String>,
+    /// Apply a named gain preset (see `squat presets`) before any `--set`.
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<String>,
+    /// Linearise about the reference trajectory at this time, s (default: hover at the
+    /// start).
+    #[arg(long, value_name = "SECONDS")]
+    pub at: Option<f64>,
+    /// Also write the report as JSON.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<PathBuf>,
+    /// Print nothing but errors.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// Run `squat analyse`; returns the process exit status.
+pub fn main(args: &AnalyseArgs) -> ExitCode {
+    let scenario = match overrides_with_preset(args.preset.as_deref(), &args.sets)
+        .and_then(|sets| Scenario::load(&args.scenario, &sets).map_err(|e| e.to_string()))
+    {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Some(t) = args.at
+        && !(t.is_finite() && t >= 0.0)
+    {
+        eprintln!("error: --at {t}: must be a finite time ≥ 0 s");
+        return ExitCode::from(2);
+    }
+    let t0 = Instant::now();
+    let report = match analyse_scenario(&scenario, args.at) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(match e {
+                squat_core::analysis::AnalysisError::PlannerReference
+                | squat_core::analysis::AnalysisError::BadTime(_) => 2,
+                _ => 1,
+            });
+        }
+    };
+    let elapsed = t0.elapsed().as_secs_f64();
+    if !args.quiet {
+        println!("scenario                {}", scenario.name);
+        print!("{}", report.human());
+        println!("analysis time           {:.3} ms", elapsed * 1e3);
+    }
+    if let Some(path) = &args.json {
+        let written = serde_json::to_string_pretty(&report)
+            .map_err(|e| e.to_string())
+            .and_then(|json| {
+                squat_core::util::write_atomic(path, |w| w.write_all(json.as_bytes()))
+                    .map_err(|e| e.to_string())
+            });
+        if let Err(e) = written {
+            eprintln!("error: {}: cannot write the report: {e}", path.display());
+            return ExitCode::from(1);
+        }
+    }
+    ExitCode::SUCCESS
+}
