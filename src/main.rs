@@ -128,10 +128,6 @@ struct GuiArgs {
     /// window opens, pinned: its ghost flies beside the live flight.
     #[arg(long = "compare-set", value_name = "KEY=VALUE")]
     compare_set: Vec<String>,
-    /// On a CPU rasteriser (lavapipe) in an X11 window, present each frame through the wgpu
-    /// surface (the X connection's socket) instead of X11 shared memory.
-    #[arg(long)]
-    present_through_surface: bool,
 }
 
 fn parse_msaa(s: &str) -> Result<u32, String> {
@@ -278,7 +274,6 @@ fn gui(args: &GuiArgs) -> Result<(), Failure> {
         start_at_s: args.start_at,
         msaa: args.msaa,
         render_scale: args.render_scale,
-        shared_memory_present: !args.present_through_surface,
         ..Default::default()
     };
     squat::gui::run(loaded, opts).map_err(Failure::failed)

@@ -515,94 +515,85 @@ fn require(cmd: &str, test: &str) -> bool {
     false
 }
 
-/// What the X server shows of the window, presented through X11 shared memory (the default
-/// on a CPU adapter) and through the wgpu surface (`--present-through-surface`): the window,
-/// not a capture of it, must show the scene, in its colours.
+/// What the X server shows of the window: the window, not a capture of it, must show the
+/// scene, in its colours.
 #[test]
-fn the_window_shows_the_scene_presented_either_way() {
-    let test = "the_window_shows_the_scene_presented_either_way";
+fn the_window_shows_the_scene() {
+    let test = "the_window_shows_the_scene";
     if !require("Xvfb", test) || !require("ffmpeg", test) {
         return;
     }
     let dir = std::env::temp_dir().join(format!("squat-gui-present-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    for surface in [false, true] {
-        // An X server of its own, on the first free display (-displayfd writes its number).
-        let mut xvfb = Command::new("Xvfb")
-            .args([
-                "-displayfd",
-                "1",
-                "-screen",
-                "0",
-                "960x540x24",
-                "-nolisten",
-                "tcp",
-            ])
-            .stdout(std::process::Stdio::piped())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .unwrap();
-        let mut number = String::new();
-        std::io::BufRead::read_line(
-            &mut std::io::BufReader::new(xvfb.stdout.take().unwrap()),
-            &mut number,
-        )
+    // An X server of its own, on the first free display (-displayfd writes its number).
+    let mut xvfb = Command::new("Xvfb")
+        .args([
+            "-displayfd",
+            "1",
+            "-screen",
+            "0",
+            "960x540x24",
+            "-nolisten",
+            "tcp",
+        ])
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::null())
+        .spawn()
         .unwrap();
-        let display = format!(":{}", number.trim());
-        // The warehouse flight is over at 40 s: the window draws its last picture and holds it.
-        let mut gui = Command::new(env!("CARGO_BIN_EXE_squat"));
-        gui.args(["gui", "warehouse", "--size", "960x540", "--start-at", "40"])
-            .env("DISPLAY", &display)
-            .env_remove("WAYLAND_DISPLAY")
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null());
-        if surface {
-            gui.arg("--present-through-surface");
+    let mut number = String::new();
+    std::io::BufRead::read_line(
+        &mut std::io::BufReader::new(xvfb.stdout.take().unwrap()),
+        &mut number,
+    )
+    .unwrap();
+    let display = format!(":{}", number.trim());
+    // The warehouse flight is over at 40 s: the window draws its last picture and holds it.
+    let mut gui = Command::new(env!("CARGO_BIN_EXE_squat"));
+    gui.args(["gui", "warehouse", "--size", "960x540", "--start-at", "40"])
+        .env("DISPLAY", &display)
+        .env_remove("WAYLAND_DISPLAY")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null());
+    let mut gui = gui.spawn().unwrap();
+    let grab = dir.join("grab.png");
+    let mut verdict = Err("the window never showed".to_string());
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(500));
+        if let Ok(Some(status)) = gui.try_wait() {
+            verdict = Err(format!("the GUI exited: {status}"));
+            break;
         }
-        let mut gui = gui.spawn().unwrap();
-        let grab = dir.join(format!("grab-{surface}.png"));
-        let mut verdict = Err("the window never showed".to_string());
-        let deadline = Instant::now() + Duration::from_secs(120);
-        while Instant::now() < deadline {
-            std::thread::sleep(Duration::from_millis(500));
-            if let Ok(Some(status)) = gui.try_wait() {
-                verdict = Err(format!("the GUI exited: {status}"));
+        // Under `timeout`: a grab that hangs must not hang the test.
+        let grabbed = Command::new("timeout")
+            .args([
+                "30",
+                "ffmpeg",
+                "-loglevel",
+                "error",
+                "-y",
+                "-f",
+                "x11grab",
+                "-video_size",
+                "960x540",
+            ])
+            .args(["-i", &format!("{display}+0,0"), "-frames:v", "1"])
+            .arg(&grab)
+            .status()
+            .is_ok_and(|s| s.success());
+        if grabbed {
+            verdict = shows_the_warehouse(&png(&grab));
+            if verdict.is_ok() {
                 break;
             }
-            // Under `timeout`: a grab that hangs must not hang the test.
-            let grabbed = Command::new("timeout")
-                .args([
-                    "30",
-                    "ffmpeg",
-                    "-loglevel",
-                    "error",
-                    "-y",
-                    "-f",
-                    "x11grab",
-                    "-video_size",
-                    "960x540",
-                ])
-                .args(["-i", &format!("{display}+0,0"), "-frames:v", "1"])
-                .arg(&grab)
-                .status()
-                .is_ok_and(|s| s.success());
-            if grabbed {
-                verdict = shows_the_warehouse(&png(&grab));
-                if verdict.is_ok() {
-                    break;
-                }
-            }
         }
-        gui.kill().ok();
-        gui.wait().ok();
-        xvfb.kill().ok();
-        xvfb.wait().ok();
-        if let Err(why) = verdict {
-            panic!(
-                "presented through the {}: {why}",
-                if surface { "surface" } else { "shared memory" }
-            );
-        }
+    }
+    gui.kill().ok();
+    gui.wait().ok();
+    xvfb.kill().ok();
+    xvfb.wait().ok();
+    if let Err(why) = verdict {
+        panic!("{why}");
     }
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -638,13 +629,6 @@ fn screenshot_mode_shows_the_scene_and_the_panel() {
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "exit {:?}\n{stderr}", out.status);
     assert!(stderr.contains("mean frame"), "{stderr}");
-    // lavapipe (the CPU adapter CI has) in an X11 window presents through softbuffer.
-    if stderr.contains("adapter: llvmpipe") {
-        assert!(
-            stderr.contains("presented through softbuffer ("),
-            "{stderr}"
-        );
-    }
     let img = png(&out_png);
     if let Err(why) = shows_the_warehouse(&img) {
         panic!("{why}");

@@ -42,10 +42,6 @@ pub struct GuiOptions {
     pub compare: Option<Scenario>,
     /// A storyboard to play (its first act flies; the next starts when one ends).
     pub storyboard: Option<squat_core::flight::storyboard::Storyboard>,
-    /// On a CPU adapter in an X11 window, present frames through X11 shared memory rather
-    /// than the wgpu surface (whose software swapchain writes each frame into the X
-    /// connection's socket). Elsewhere the surface presents either way.
-    pub shared_memory_present: bool,
 }
 
 impl Default for GuiOptions {
@@ -61,7 +57,6 @@ impl Default for GuiOptions {
             render_scale: None,
             compare: None,
             storyboard: None,
-            shared_memory_present: true,
         }
     }
 }
@@ -138,20 +133,6 @@ impl GuiApp {
                     eprintln!("{p}");
                 }
                 let screen = ctx.content_rect().size() * ctx.pixels_per_point();
-                #[cfg(target_os = "linux")]
-                let through_shm = egui_wgpu::frames_presented_through_cpu();
-                #[cfg(not(target_os = "linux"))]
-                let through_shm = 0;
-                eprintln!(
-                    "presented through {}",
-                    if through_shm > 0 {
-                        format!(
-                            "softbuffer ({through_shm} frames: X11 shared memory where the server has MIT-SHM, else PutImage)"
-                        )
-                    } else {
-                        "the wgpu surface".to_string()
-                    }
-                );
                 eprintln!(
                     "saved {} ({}×{} px); first frame after {:.0} ms; {} frames, {timing}; 3-D render scale {:.2}; sim t = {:.2} s",
                     shot.path.display(),
@@ -390,7 +371,6 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
             },
             desired_maximum_frame_latency: Some(2),
         },
-        present_through_cpu: opts.shared_memory_present,
         ..Default::default()
     };
     let [w, h] = [opts.size[0].max(320), opts.size[1].max(240)];
