@@ -14,7 +14,7 @@ use egui::{Color32, Sense, Stroke, StrokeKind, pos2, vec2};
 use super::state::AppState;
 use squat_study::figure::{GridAxis, HeatCell, Heatmap};
 use squat_study::spec::{Grid, GridValue, Spacing};
-use squat_study::sweep::{FlightRecord, Plan, StudyScenario, point_stats, run_flights};
+use squat_study::sweep::{FlightRecord, StudyPlan, StudyScenario, point_stats, run_flights};
 
 /// Gains the panel can map: (scenario key, label).
 const KEYS: [(&str, &str); 6] = [
@@ -31,7 +31,7 @@ const N: usize = 12;
 
 /// A sweep running (or done) in the background.
 struct Job {
-    plan: Plan,
+    plan: StudyPlan,
     keys: [usize; 2],
     records: Arc<Mutex<Vec<FlightRecord>>>,
     done: Arc<AtomicUsize>,
@@ -204,7 +204,7 @@ pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
                 let grids = keys.map(|k| grid_around(KEYS[k].0, value_of(&edited, KEYS[k].0)));
                 match StudyScenario::from_scenario(&edited) {
                     Ok(study) => {
-                        let plan = Plan {
+                        let plan = StudyPlan {
                             grids: grids.to_vec(),
                             varies: Vec::new(),
                             samples: 1,

@@ -102,8 +102,9 @@ fn an_scp_left_unsafe_at_the_loose_gap_is_solved_again_at_the_tight_one() {
 #[test]
 fn benchmark_a_cross_checks() {
     let (cfg, world, start, goal, r) = benchmark_problem_a();
-    // The cold plan in the homotopy that passes below (−y) the cylinders: REFERENCE's
-    // 1726.34 with the benchmark's cost definition, knot constraints only.
+    // The cold plan in the homotopy that passes below (−y) the cylinders: the reference
+    // answer's 1726.34 (docs/benchmark-problem-a.md) with the benchmark's cost definition,
+    // knot constraints only.
     let knots_only = PlannerConfig {
         subknot_samples: 0,
         scp_max_iterations: 30,
@@ -135,7 +136,7 @@ fn benchmark_a_cross_checks() {
     // Where the expected figures come from: the problem is defined in
     // `scenarios/bench_mpc.toml` (and `benchmark_problem_a`); 1726.34 (cold cost), 52 replans
     // and a path of 11.01 m are what independent solvers — GEKKO, CasADi + IPOPT and a Python
-    // clarabel SCP — all reach on it (/work/shared/REFERENCE.md, "Benchmark problem A").
+    // clarabel SCP — all reach on it (docs/benchmark-problem-a.md).
     // Measured here: 1726.33988, 52 replans, 10.9715 m. The cost is given to 2 decimals, so
     // it must match to the rounding.
     assert!((cost - 1726.34).abs() <= 0.005, "cold cost {cost}");

@@ -67,7 +67,6 @@ struct Target {
 pub struct OffscreenRenderer {
     device: wgpu::Device,
     queue: wgpu::Queue,
-    info: wgpu::AdapterInfo,
     scene_renderer: SceneRenderer,
     overlay: Option<OverlayRenderer>,
     target: Option<Target>,
@@ -91,7 +90,6 @@ impl OffscreenRenderer {
             }),
         }
         .map_err(RenderError::NoAdapter)?;
-        let info = adapter.get_info();
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("squat offscreen"),
             required_features: wgpu::Features::empty(),
@@ -103,26 +101,15 @@ impl OffscreenRenderer {
         Ok(Self {
             device,
             queue,
-            info,
             scene_renderer,
             overlay: None,
             target: None,
         })
     }
 
-    /// Which adapter is in use (name, backend, device type).
-    pub fn adapter_info(&self) -> &wgpu::AdapterInfo {
-        &self.info
-    }
-
     /// The wgpu device (for hosts that add their own passes).
     pub fn device(&self) -> &wgpu::Device {
         &self.device
-    }
-
-    /// Mutable access to the scene renderer (e.g. to change its background colour).
-    pub fn scene_renderer_mut(&mut self) -> &mut SceneRenderer {
-        &mut self.scene_renderer
     }
 
     /// Render `scene` at `size_px` and read it back.

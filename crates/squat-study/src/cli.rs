@@ -13,8 +13,8 @@ use super::limits::MAX_SHARDS;
 use super::resummary::read_study_csv;
 use super::spec::{Grid, Vary};
 use super::sweep::{
-    FlightRecord, Outcome, Plan, PointStats, Reduced, StudyScenario, best_point, outcome_stats,
-    run_flights, summary_columns, write_csv,
+    FlightRecord, Outcome, PointStats, Reduced, StudyPlan, StudyScenario, best_point,
+    outcome_stats, run_flights, summary_columns, write_csv,
 };
 use super::table::{markdown, table_rows};
 
@@ -221,7 +221,7 @@ pub struct PreparedSweep {
     /// The scenario.
     pub study: StudyScenario,
     /// Grids and samples.
-    pub plan: Plan,
+    pub plan: StudyPlan,
     /// Summary columns of the CSV.
     pub columns: Vec<String>,
 }
@@ -240,7 +240,7 @@ pub fn prepare_sweep(
         .collect::<Result<Vec<_>, _>>()?;
     let varies = mc.varies()?;
     let study = scenario.load()?;
-    let plan = Plan {
+    let plan = StudyPlan {
         grids,
         varies,
         samples: mc.samples,
@@ -716,7 +716,7 @@ pub fn tune(args: &TuneArgs) -> Result<(), CliError> {
             start: value.clamp(lo, hi),
         });
     }
-    let plan = Plan {
+    let plan = StudyPlan {
         grids: Vec::new(),
         varies: varies.clone(),
         samples: args.monte_carlo.samples,

@@ -14,7 +14,7 @@ use plotters::style::FontStyle;
 use super::limits::MAX_FIGURE_PX;
 use super::raster::TextBitmap;
 use super::spec::{Grid, Spacing};
-use super::sweep::{Plan, PointStats, StudyScenario, best_point, higher_is_better};
+use super::sweep::{PointStats, StudyPlan, StudyScenario, best_point, higher_is_better};
 
 /// The font family every figure uses (registered from the embedded Ubuntu Light).
 pub const FONT: &str = "sans-serif";
@@ -398,21 +398,25 @@ pub fn heat_cells(points: usize, stats: &[PointStats]) -> Vec<HeatCell> {
     cells
 }
 
+/// `Err("{what}, the sweep has N")` unless the sweep has `n` grids.
+fn require_grids(plan: &StudyPlan, n: usize, what: &str) -> Result<(), String> {
+    if plan.grids.len() == n {
+        Ok(())
+    } else {
+        Err(format!("{what}, the sweep has {}", plan.grids.len()))
+    }
+}
+
 impl Heatmap {
     /// The heatmap of a two-grid sweep.
     pub fn of_sweep(
-        plan: &Plan,
+        plan: &StudyPlan,
         stats: &[PointStats],
         metric: &str,
         log_color: bool,
         study: Option<&StudyScenario>,
     ) -> Result<Heatmap, String> {
-        if plan.grids.len() != 2 {
-            return Err(format!(
-                "a heatmap needs two grids, the sweep has {}",
-                plan.grids.len()
-            ));
-        }
+        require_grids(plan, 2, "a heatmap needs two grids")?;
         let (gx, gy) = (&plan.grids[0], &plan.grids[1]);
         let (x, y) = (GridAxis::of(gx), GridAxis::of(gy));
         let ny = gy.values.len();
@@ -840,18 +844,13 @@ pub struct Band {
 impl Band {
     /// The band figure of a one-grid sweep.
     pub fn of_sweep(
-        plan: &Plan,
+        plan: &StudyPlan,
         stats: &[PointStats],
         metric: &str,
         log_y: bool,
         study: Option<&StudyScenario>,
     ) -> Result<Band, String> {
-        if plan.grids.len() != 1 {
-            return Err(format!(
-                "a line plot needs one grid, the sweep has {}",
-                plan.grids.len()
-            ));
-        }
+        require_grids(plan, 1, "a line plot needs one grid")?;
         let n = plan.points();
         let mut points = vec![None; n];
         let mut success = vec![None; n];
@@ -1222,7 +1221,7 @@ fn runs<T>(v: &[Option<T>]) -> Vec<Vec<usize>> {
 pub fn plot_sweep(
     path: &Path,
     size: &FigureSize,
-    plan: &Plan,
+    plan: &StudyPlan,
     stats: &[PointStats],
     metric: &str,
     log_scale: bool,

@@ -10,7 +10,7 @@
 use std::path::Path;
 
 use super::limits::{MAX_FLIGHTS, MAX_STUDY_CSV_BYTES};
-use super::sweep::{Outcome, Plan, StudyScenario, summary_columns};
+use super::sweep::{Outcome, StudyPlan, StudyScenario, summary_columns};
 
 /// The rows of a study CSV, checked against `plan`.
 #[derive(Clone, Debug)]
@@ -105,7 +105,7 @@ pub fn read_study_csv(
     flag: &str,
     path: &Path,
     study: &StudyScenario,
-    plan: &Plan,
+    plan: &StudyPlan,
 ) -> Result<ReadBack, String> {
     let name = path.display();
     let size = std::fs::metadata(path)

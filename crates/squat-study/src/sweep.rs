@@ -132,9 +132,9 @@ impl StudyScenario {
     }
 }
 
-/// The flights of a study: grids × samples.
+/// The flights of a study: grids × samples (not a flight's plan, which is `planning`'s).
 #[derive(Clone, Debug, Default)]
-pub struct Plan {
+pub struct StudyPlan {
     /// `--grid`s, outermost first.
     pub grids: Vec<Grid>,
     /// `--vary`s, drawn in this order.
@@ -160,7 +160,7 @@ pub struct FlightSpec {
     pub sampled: Vec<Sampled>,
 }
 
-impl Plan {
+impl StudyPlan {
     /// Grid points (1 without grids).
     pub fn points(&self) -> usize {
         self.grids.iter().map(|g| g.values.len()).product()
@@ -400,7 +400,7 @@ pub fn fly(
 /// back in flight order.
 pub fn run_flights(
     study: &StudyScenario,
-    plan: &Plan,
+    plan: &StudyPlan,
     range: Range<usize>,
     cancel: &(dyn Fn() -> bool + Sync),
     done: &(dyn Fn(&FlightRecord) + Sync),
@@ -485,7 +485,7 @@ fn json_cell(v: &serde_json::Value) -> String {
 /// Write the CSV (header, then one row per record) to `w`.
 pub fn write_csv(
     w: &mut dyn std::io::Write,
-    plan: &Plan,
+    plan: &StudyPlan,
     summary_columns: &[String],
     records: &[FlightRecord],
 ) -> std::io::Result<()> {
@@ -665,14 +665,14 @@ impl Outcome {
 }
 
 /// Per-grid-point figures of `records` (points with no finished flight are left out).
-pub fn point_stats(plan: &Plan, records: &[FlightRecord], metric: &str) -> Vec<PointStats> {
+pub fn point_stats(plan: &StudyPlan, records: &[FlightRecord], metric: &str) -> Vec<PointStats> {
     let outcomes: Vec<Outcome> = records.iter().map(Outcome::of_record).collect();
     outcome_stats(plan, &outcomes, metric)
 }
 
 /// Per-grid-point figures of `outcomes`, which come grouped by point (in flight order, or
 /// grouped by [`Reduced::regroup`]); points with no finished flight are left out.
-pub fn outcome_stats(plan: &Plan, outcomes: &[Outcome], metric: &str) -> Vec<PointStats> {
+pub fn outcome_stats(plan: &StudyPlan, outcomes: &[Outcome], metric: &str) -> Vec<PointStats> {
     group_by_point(outcomes)
         .into_iter()
         .map(|group| {
@@ -710,7 +710,10 @@ pub fn group_by_point(outcomes: &[Outcome]) -> Vec<&[Outcome]> {
 }
 
 /// Grid key → value of grid point `point` (numbers as numbers, the rest as text).
-pub fn point_values_json(plan: &Plan, point: usize) -> serde_json::Map<String, serde_json::Value> {
+pub fn point_values_json(
+    plan: &StudyPlan,
+    point: usize,
+) -> serde_json::Map<String, serde_json::Value> {
     let mut map = serde_json::Map::new();
     for (g, v) in plan.grids.iter().zip(plan.point_values(point)) {
         let value = v
@@ -734,18 +737,18 @@ pub fn is_replicate_key(key: &str) -> bool {
 #[derive(Clone, Debug)]
 pub struct Reduced {
     /// The grids that are parameters; `samples` counts the replicates too.
-    pub plan: Plan,
+    pub plan: StudyPlan,
     /// The keys aggregated over.
     pub over: Vec<String>,
     /// Grid index in the full plan of each of `plan`'s grids.
     kept: Vec<usize>,
-    full: Plan,
+    full: StudyPlan,
 }
 
 impl Reduced {
     /// The reduced plan when some grid is a replicate and at least one other grid is left;
     /// `None` otherwise (the figures then show every grid point).
-    pub fn of(plan: &Plan) -> Option<Self> {
+    pub fn of(plan: &StudyPlan) -> Option<Self> {
         let (rep, kept): (Vec<usize>, Vec<usize>) =
             (0..plan.grids.len()).partition(|&i| is_replicate_key(&plan.grids[i].key));
         if rep.is_empty() || kept.is_empty() {
@@ -753,7 +756,7 @@ impl Reduced {
         }
         let replicates: usize = rep.iter().map(|&i| plan.grids[i].values.len()).product();
         Some(Self {
-            plan: Plan {
+            plan: StudyPlan {
                 grids: kept.iter().map(|&i| plan.grids[i].clone()).collect(),
                 varies: plan.varies.clone(),
                 samples: plan.samples.max(1) * replicates,
@@ -824,8 +827,8 @@ pub fn numeric_summary_fields(study: &StudyScenario) -> Vec<String> {
 mod tests {
     use super::*;
 
-    fn plan() -> Plan {
-        Plan {
+    fn plan() -> StudyPlan {
+        StudyPlan {
             grids: vec![
                 Grid::parse("controller.lambda=[20,80]").unwrap(),
                 Grid::parse("controller.k=10..30:3").unwrap(),
@@ -864,14 +867,14 @@ mod tests {
 
     #[test]
     fn seed_grids_fold_into_the_samples() {
-        let p = Plan {
+        let p = StudyPlan {
             grids: vec![
                 Grid::parse("controller.k=[1,2]").unwrap(),
                 Grid::parse("world.random_forest.seed=0..2:3").unwrap(),
                 Grid::parse("planner.model=[integrator,quadrotor]").unwrap(),
             ],
             samples: 2,
-            ..Plan::default()
+            ..StudyPlan::default()
         };
         let r = Reduced::of(&p).unwrap();
         assert_eq!(r.over, ["world.random_forest.seed"]);
@@ -906,10 +909,10 @@ mod tests {
         );
         // No seed grid, or nothing but seeds: nothing to fold.
         assert!(Reduced::of(&plan()).is_none());
-        let only = Plan {
+        let only = StudyPlan {
             grids: vec![Grid::parse("world.random_forest.seed=0..2:3").unwrap()],
             samples: 1,
-            ..Plan::default()
+            ..StudyPlan::default()
         };
         assert!(Reduced::of(&only).is_none());
     }
@@ -951,16 +954,16 @@ mod tests {
             study.number_at("controller.kp"),
             Some(study.base.controller.kp)
         );
-        let bad = Plan {
+        let bad = StudyPlan {
             varies: vec![Vary::parse("world.random_forest.seed=uniform(0,9)").unwrap()],
             samples: 1,
-            ..Plan::default()
+            ..StudyPlan::default()
         };
         assert!(bad.check(&study).unwrap_err().contains("choice"));
-        let ok = Plan {
+        let ok = StudyPlan {
             varies: vec![Vary::parse("world.random_forest.seed=choice(1,2)").unwrap()],
             samples: 1,
-            ..Plan::default()
+            ..StudyPlan::default()
         };
         ok.check(&study).unwrap();
     }

@@ -10,7 +10,7 @@
 //! each flight's median solve time, and of each flight's 99th percentile, with the worst
 //! flight's 99th percentile (wall-clock figures: only when the timing columns are there).
 
-use super::sweep::{Outcome, Plan, group_by_point};
+use super::sweep::{Outcome, StudyPlan, group_by_point};
 
 /// One row of the table.
 #[derive(Clone, Debug, PartialEq)]
@@ -60,7 +60,7 @@ fn quantile(v: &[f64], q: f64) -> Option<f64> {
 }
 
 /// The rows of `outcomes`, grouped by point of `plan` (see [`super::sweep::Reduced`]).
-pub fn table_rows(plan: &Plan, outcomes: &[Outcome]) -> Vec<TableRow> {
+pub fn table_rows(plan: &StudyPlan, outcomes: &[Outcome]) -> Vec<TableRow> {
     group_by_point(outcomes)
         .into_iter()
         .map(|g| {
@@ -107,7 +107,7 @@ pub fn table_rows(plan: &Plan, outcomes: &[Outcome]) -> Vec<TableRow> {
 
 /// The table as Markdown: a header, then one line per row. `timings` says whether the
 /// solve-time columns could be filled (the CSV's timing fields).
-pub fn markdown(plan: &Plan, rows: &[TableRow], timings: bool) -> String {
+pub fn markdown(plan: &StudyPlan, rows: &[TableRow], timings: bool) -> String {
     let keys: Vec<&str> = plan.grids.iter().map(|g| g.key.as_str()).collect();
     let mut head: Vec<String> = keys.iter().map(|k| k.to_string()).collect();
     if head.is_empty() {
@@ -201,10 +201,10 @@ mod tests {
 
     #[test]
     fn rows_aggregate_each_group() {
-        let plan = Plan {
+        let plan = StudyPlan {
             grids: vec![Grid::parse("planner.model=[integrator,quadrotor]").unwrap()],
             samples: 3,
-            ..Plan::default()
+            ..StudyPlan::default()
         };
         let f = |reached: bool, arrival: Option<f64>, clear: f64, med: f64, p99: f64| {
             json!({"reached_goal": reached, "collided": clear < 0.0, "diverged": false,

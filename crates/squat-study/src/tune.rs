@@ -17,7 +17,7 @@ use argmin::core::{CostFunction, Error as ArgminError, Executor};
 use argmin::solver::neldermead::NelderMead;
 
 use super::spec::{Grid, GridValue, Spacing, Vary, format_number};
-use super::sweep::{Plan, StudyScenario, run_flights, summary_number};
+use super::sweep::{StudyPlan, StudyScenario, run_flights, summary_number};
 
 /// Score of an infeasible candidate (before its badness factor): above any metric a
 /// feasible flight can have.
@@ -99,7 +99,7 @@ impl Problem<'_> {
 
     /// Fly candidate `x` over the samples and score it; `None` when cancelled.
     pub fn score(&self, x: &[f64]) -> Option<Scored> {
-        let plan = Plan {
+        let plan = StudyPlan {
             grids: self
                 .params
                 .iter()

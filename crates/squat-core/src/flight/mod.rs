@@ -175,11 +175,6 @@ impl FlightRun {
         self.history
     }
 
-    /// The scenario with every event so far applied (the values flying now).
-    pub fn live_scenario(&self) -> &Scenario {
-        &self.live
-    }
-
     /// Controller steps flown.
     pub fn step_index(&self) -> u64 {
         self.sim.steps()

@@ -999,8 +999,8 @@ pub fn fly_planner_only(planner: &mut MpcPlanner, dt_s: f64, max_s: f64) -> Plan
     }
 }
 
-/// Benchmark problem A of REFERENCE.md: its planner settings, world, start, goal and the
-/// obstacle margin (used as the collision radius).
+/// Benchmark problem A (`docs/benchmark-problem-a.md`): its planner settings, world, start,
+/// goal and the obstacle margin (used as the collision radius).
 pub fn benchmark_problem_a() -> (PlannerConfig, World, Vector3<f64>, Vector3<f64>, f64) {
     use crate::world::{Axis, Shape};
     let cfg = PlannerConfig {

@@ -265,12 +265,6 @@ impl PiecewisePolynomial {
         })
     }
 
-    /// The same trajectory with constant yaw `yaw_rad`.
-    pub fn with_yaw(mut self, yaw_rad: f64) -> Self {
-        self.yaw = yaw_rad;
-        self
-    }
-
     /// The segments, in order.
     pub fn segments(&self) -> &[PolySegment] {
         &self.segments
@@ -338,11 +332,6 @@ impl PiecewisePolynomial {
     /// `∫ ‖snap‖² dt` over the whole trajectory, m²/s⁷ (exact).
     pub fn snap_cost(&self) -> f64 {
         self.integral_squared_derivative(4)
-    }
-
-    /// `∫ ‖jerk‖² dt` over the whole trajectory, m²/s⁵ (exact).
-    pub fn jerk_cost(&self) -> f64 {
-        self.integral_squared_derivative(3)
     }
 }
 

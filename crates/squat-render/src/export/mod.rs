@@ -10,7 +10,7 @@
 
 mod encode;
 mod output;
-mod storyboard;
+mod story_video;
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
@@ -20,7 +20,7 @@ use image::RgbaImage;
 
 pub use encode::{AnimFormat, find_on_path};
 pub use output::check_mp4;
-pub use storyboard::render_storyboard;
+pub use story_video::render_storyboard;
 
 use crate::camera::camera_for;
 use crate::overlay::{PlotExtras, overlay_layout_with};
@@ -105,6 +105,19 @@ pub struct RenderArgs {
 }
 
 impl RenderArgs {
+    /// The scene options these flags ask for (`--see-through`, `--trail`).
+    fn scene_options(&self) -> SceneOptions {
+        SceneOptions {
+            see_through: self.see_through,
+            trail: match self.trail {
+                TrailArg::Speed => TrailColoring::Speed,
+                TrailArg::Error => TrailColoring::Error,
+                TrailArg::Plain => TrailColoring::Plain,
+            },
+            ..SceneOptions::default()
+        }
+    }
+
     /// Arguments with the command line's defaults for `scenario` and `out`, except that
     /// `quiet` is on (no progress bar or report when called as a library).
     pub fn new(scenario: impl Into<PathBuf>, out: impl Into<PathBuf>) -> Self {
@@ -292,15 +305,7 @@ impl Session {
         let world = sim.world();
         let base_camera = Camera::framing(&world.bounds_min, &world.bounds_max);
         let renderer = OffscreenRenderer::with_msaa(args.msaa)?;
-        let opts = SceneOptions {
-            see_through: args.see_through,
-            trail: match args.trail {
-                TrailArg::Speed => TrailColoring::Speed,
-                TrailArg::Error => TrailColoring::Error,
-                TrailArg::Plain => TrailColoring::Plain,
-            },
-            ..SceneOptions::default()
-        };
+        let opts = args.scene_options();
         Ok(Self {
             sim,
             ghost,
@@ -458,7 +463,7 @@ impl AnimStats {
 /// Run `squat render`: validate, fly, render and write the output atomically.
 pub fn run(args: &RenderArgs) -> Result<()> {
     if squat_core::flight::storyboard::is_storyboard(&args.scenario) {
-        return storyboard::run(args);
+        return story_video::run(args);
     }
     let kind = validate(args).map_err(|e| Failure::bad_input(format!("{e:#}")))?;
     install_interrupt_handler();

@@ -12,7 +12,7 @@ use anyhow::{Context, Result};
 use image::RgbaImage;
 
 use super::encode::{self, AnimFormat};
-use super::{AnimStats, OutputKind, RenderArgs, TrailArg, TrailColoring};
+use super::{AnimStats, OutputKind, RenderArgs};
 use crate::camera::camera_for;
 use crate::overlay::{PlotExtras, overlay_layout_with};
 use crate::{Camera, OffscreenRenderer, SceneBuilder, SceneOptions, add_ghost, hud_from_frame};
@@ -119,15 +119,7 @@ pub fn render_storyboard(
     let mut renderer = OffscreenRenderer::with_msaa(args.msaa)?;
     let mut encoder = encode::Encoder::spawn(format, &tmp, args.size, args.fps)?;
     let bar = super::progress_bar(frames as u64, args.quiet);
-    let opts = SceneOptions {
-        see_through: args.see_through,
-        trail: match args.trail {
-            TrailArg::Speed => TrailColoring::Speed,
-            TrailArg::Error => TrailColoring::Error,
-            TrailArg::Plain => TrailColoring::Plain,
-        },
-        ..SceneOptions::default()
-    };
+    let opts = args.scene_options();
     let mut stats = AnimStats::default();
     let dt = 1.0 / args.fps;
     for (i, act) in sb.acts.iter().enumerate() {
