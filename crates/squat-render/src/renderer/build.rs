@@ -1,0 +1,570 @@
+//! Building a frame's draw lists from a [`Scene`]: instances of the meshes (opaque and
+//! translucent, back to front), line segments of polylines, the vehicle and its ghost.
+
+use super::*;
+
+impl SceneRenderer {
+    /// Convert an sRGB scene colour to linear for shading. Shaders encode back to sRGB
+    /// themselves when the target is not an sRGB format, so both kinds look the same.
+    pub(super) fn color(&self, c: Rgba) -> [f32; 4] {
+        [
+            srgb_to_linear(c[0]),
+            srgb_to_linear(c[1]),
+            srgb_to_linear(c[2]),
+            c[3],
+        ]
+    }
+
+    /// The sphere mesh to use for a sphere instance `model`: the coarse one when its
+    /// largest semi-axis projects to fewer than [`COARSE_SPHERE_MAX_PX`] pixels.
+    fn sphere_lod(&self, kind: MeshKind, model: &Matrix4<f64>) -> MeshKind {
+        if kind != MeshKind::Sphere {
+            return kind;
+        }
+        let m3 = model.fixed_view::<3, 3>(0, 0);
+        let r = (0..3).map(|c| m3.column(c).norm()).fold(0.0, f64::max);
+        let center = Vector3::new(model[(0, 3)], model[(1, 3)], model[(2, 3)]);
+        let dist = (center - self.build_eye).norm();
+        // Inside or touching the sphere it fills the view: keep the fine mesh.
+        let coarse = dist > r && r * self.px_per_m_at_1m < COARSE_SPHERE_MAX_PX * (dist - r);
+        if coarse { MeshKind::SphereCoarse } else { kind }
+    }
+
+    fn push_opaque(&mut self, kind: MeshKind, model: &Matrix4<f64>, color: Rgba, unlit: bool) {
+        let kind = self.sphere_lod(kind, model);
+        let inst = instance(model, self.color(color), unlit);
+        self.opaque[kind as usize].push(inst);
+    }
+
+    fn push_translucent(
+        &mut self,
+        kind: MeshKind,
+        model: &Matrix4<f64>,
+        color: Rgba,
+        eye: &Vector3<f64>,
+    ) {
+        let kind = self.sphere_lod(kind, model);
+        let center = Vector3::new(model[(0, 3)], model[(1, 3)], model[(2, 3)]);
+        let dist = (center - eye).norm() as f32;
+        let inst = instance(model, self.color(color), false);
+        self.translucent.push((dist, kind, inst));
+    }
+
+    fn push_mesh(&mut self, kind: MeshKind, model: &Matrix4<f64>, color: Rgba, eye: &Vector3<f64>) {
+        if color[3] < 0.999 {
+            self.push_translucent(kind, model, color, eye);
+        } else {
+            self.push_opaque(kind, model, color, false);
+        }
+    }
+
+    fn push_segment(
+        &mut self,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+        ca: Rgba,
+        cb: Rgba,
+        width_px: f32,
+    ) {
+        let (ca, cb) = (self.color(ca), self.color(cb));
+        self.segments.push(Segment {
+            p0_width: [a.x as f32, a.y as f32, a.z as f32, width_px],
+            p1: [b.x as f32, b.y as f32, b.z as f32, 0.0],
+            c0: ca,
+            c1: cb,
+        });
+    }
+
+    fn push_polyline(&mut self, line: &Polyline) {
+        let pts = &line.points;
+        for i in 1..pts.len() {
+            let (ca, cb) = match &line.vertex_colors {
+                Some(c) if c.len() == pts.len() => (c[i - 1], c[i]),
+                _ => (line.color, line.color),
+            };
+            if !(pts[i - 1].iter().all(|x| x.is_finite()) && pts[i].iter().all(|x| x.is_finite())) {
+                continue;
+            }
+            self.push_segment(&pts[i - 1], &pts[i], ca, cb, line.width_px);
+        }
+    }
+
+    /// Turn the scene into instance and segment lists.
+    pub(super) fn build(&mut self, scene: &Scene, camera: &Camera, size_px: [u32; 2]) {
+        for l in self.opaque.iter_mut() {
+            l.clear();
+        }
+        self.translucent.clear();
+        self.segments.clear();
+        self.late_segments.clear();
+        let eye = camera.eye();
+        self.build_eye = eye;
+        self.px_per_m_at_1m = size_px[1] as f64 / (2.0 * (camera.fov_y * 0.5).tan());
+        let (bmin, bmax) = (scene.bounds_min, scene.bounds_max);
+        let extent = bmax - bmin;
+
+        // Ground slab just under the floor, then the grid and the bounds box.
+        let ground_pad = 0.05 * extent.x.max(extent.y);
+        let ground_t = 0.02 * extent.max().max(0.1);
+        let ground_center = Vector3::new(
+            (bmin.x + bmax.x) * 0.5,
+            (bmin.y + bmax.y) * 0.5,
+            bmin.z - ground_t * 0.5 - 1e-3,
+        );
+        let ground_size = Vector3::new(
+            extent.x + 2.0 * ground_pad,
+            extent.y + 2.0 * ground_pad,
+            ground_t,
+        );
+        self.push_opaque(
+            MeshKind::Cube,
+            &trs(&ground_center, &Matrix3::identity(), &ground_size),
+            [0.80, 0.81, 0.83, 1.0],
+            false,
+        );
+        let spacing = grid_spacing(extent.x.max(extent.y));
+        let grid_color = [0.55, 0.57, 0.62, 0.8];
+        let z = bmin.z + 1e-3 * extent.max().max(1.0);
+        let mut x = (bmin.x / spacing).ceil() * spacing;
+        while x <= bmax.x + 1e-9 {
+            self.push_segment(
+                &Vector3::new(x, bmin.y, z),
+                &Vector3::new(x, bmax.y, z),
+                grid_color,
+                grid_color,
+                1.5,
+            );
+            x += spacing;
+        }
+        let mut y = (bmin.y / spacing).ceil() * spacing;
+        while y <= bmax.y + 1e-9 {
+            self.push_segment(
+                &Vector3::new(bmin.x, y, z),
+                &Vector3::new(bmax.x, y, z),
+                grid_color,
+                grid_color,
+                1.5,
+            );
+            y += spacing;
+        }
+        let box_color = [0.35, 0.37, 0.42, 0.9];
+        let corner = |i: usize| {
+            Vector3::new(
+                if i & 1 == 0 { bmin.x } else { bmax.x },
+                if i & 2 == 0 { bmin.y } else { bmax.y },
+                if i & 4 == 0 { bmin.z } else { bmax.z },
+            )
+        };
+        for i in 0..8usize {
+            for bit in [1usize, 2, 4] {
+                if i & bit == 0 {
+                    let (a, b) = (corner(i), corner(i | bit));
+                    self.push_segment(&a, &b, box_color, box_color, 2.0);
+                }
+            }
+        }
+
+        // Obstacles. Those between the camera and the vehicle go translucent when asked.
+        let target = scene
+            .drone
+            .as_ref()
+            .map(|d| d.p)
+            .filter(|_| scene.see_through_occluders);
+        for so in &scene.obstacles {
+            let occludes = target.is_some_and(|t| segment_hits(&so.obstacle, &eye, &t));
+            let base = if so.known {
+                palette::OBSTACLE
+            } else {
+                palette::OBSTACLE_UNKNOWN
+            };
+            let alpha = if !so.known {
+                UNKNOWN_ALPHA
+            } else if scene.see_through || occludes {
+                SEE_THROUGH_ALPHA
+            } else {
+                1.0
+            };
+            let color = [base[0], base[1], base[2], alpha];
+            let o = &so.obstacle;
+            let (kind, model) = match &o.shape {
+                Shape::Box { half_extents } => (
+                    MeshKind::Cube,
+                    trs(&o.center, &Matrix3::identity(), &(half_extents * 2.0)),
+                ),
+                Shape::Ellipsoid { semi_axes } => (
+                    MeshKind::Sphere,
+                    trs(&o.center, &Matrix3::identity(), semi_axes),
+                ),
+                Shape::Cylinder {
+                    axis,
+                    radius,
+                    half_length,
+                } => {
+                    let a = axis.index();
+                    let (center, half) = match half_length {
+                        Some(h) => (o.center, *h),
+                        None => {
+                            // Clip an infinite cylinder to the world bounds along its axis.
+                            let mut c = o.center;
+                            c[a] = (bmin[a] + bmax[a]) * 0.5;
+                            (c, (bmax[a] - bmin[a]) * 0.5)
+                        }
+                    };
+                    (
+                        MeshKind::Cylinder,
+                        trs(
+                            &center,
+                            &axis_rotation(*axis),
+                            &Vector3::new(*radius, *radius, half),
+                        ),
+                    )
+                }
+            };
+            self.push_mesh(kind, &model, color, &eye);
+        }
+
+        // Polylines.
+        for line in &scene.polylines {
+            self.push_polyline(line);
+        }
+
+        // Markers and plan knots.
+        for m in &scene.markers {
+            let model = trs(
+                &m.position,
+                &Matrix3::identity(),
+                &Vector3::repeat(m.radius_m),
+            );
+            self.push_mesh(MeshKind::Sphere, &model, m.color, &eye);
+        }
+        let knot_r = 0.012 * extent.max().max(1.0);
+        for k in &scene.plan_knots {
+            let model = trs(k, &Matrix3::identity(), &Vector3::repeat(knot_r));
+            self.push_opaque(MeshKind::Sphere, &model, palette::PLAN, false);
+        }
+
+        // Vehicle, and the comparison's ghost.
+        if let Some(d) = &scene.drone {
+            self.push_drone(d, camera, size_px, scene, &eye);
+        }
+        if let Some(g) = &scene.ghost {
+            self.push_ghost(g, camera, size_px, &eye);
+        }
+
+        // Sensing range.
+        if let Some(s) = &scene.sensing
+            && s.radius_m.is_finite()
+            && s.radius_m > 0.0
+        {
+            let model = trs(
+                &s.center,
+                &Matrix3::identity(),
+                &Vector3::repeat(s.radius_m),
+            );
+            self.push_translucent(MeshKind::Sphere, &model, palette::SENSING, &eye);
+        }
+    }
+
+    /// The ghost vehicle: body, arms and rotors translucent, no axes or arrows.
+    fn push_ghost(
+        &mut self,
+        d: &crate::scene::DronePose,
+        camera: &Camera,
+        size_px: [u32; 2],
+        eye: &Vector3<f64>,
+    ) {
+        if !d.p.iter().all(|x| x.is_finite()) {
+            return;
+        }
+        let px_per_m = {
+            let h = size_px[1] as f64;
+            let dist = (d.p - camera.eye()).norm().max(1e-6);
+            h / (2.0 * dist * (camera.fov_y * 0.5).tan())
+        };
+        let min_arm_px = (0.02 * size_px[1] as f64).clamp(4.0, 14.0);
+        let arm = d.arm_length_m.max(1e-3).max(min_arm_px / px_per_m);
+        let rot: Matrix3<f64> = *d.q.to_rotation_matrix().matrix();
+        let model = |c: Vector3<f64>, r: Matrix3<f64>, s: Vector3<f64>| {
+            trs(&(d.p + rot * c), &(rot * r), &s)
+        };
+        let c = palette::GHOST;
+        let body = model(
+            Vector3::zeros(),
+            Matrix3::identity(),
+            Vector3::new(0.6, 0.6, 0.25) * arm,
+        );
+        self.push_translucent(MeshKind::Cube, &body, c, eye);
+        for k in 0..2 {
+            let yaw = std::f64::consts::FRAC_PI_4 + k as f64 * std::f64::consts::FRAC_PI_2;
+            let r = *Rotation3::from_axis_angle(&Vector3::z_axis(), yaw).matrix();
+            let m = model(
+                Vector3::zeros(),
+                r,
+                Vector3::new(2.0 * arm, 0.12 * arm, 0.08 * arm),
+            );
+            self.push_translucent(MeshKind::Cube, &m, c, eye);
+        }
+        for k in 0..4 {
+            let yaw = std::f64::consts::FRAC_PI_4 + k as f64 * std::f64::consts::FRAC_PI_2;
+            let at = Vector3::new(yaw.cos(), yaw.sin(), 0.12) * arm;
+            let m = model(
+                at,
+                Matrix3::identity(),
+                Vector3::new(0.45 * arm, 0.45 * arm, 0.03 * arm),
+            );
+            self.push_translucent(MeshKind::Cylinder, &m, c, eye);
+        }
+    }
+
+    fn push_drone(
+        &mut self,
+        d: &crate::scene::DronePose,
+        camera: &Camera,
+        size_px: [u32; 2],
+        scene: &Scene,
+        eye: &Vector3<f64>,
+    ) {
+        let collided = scene.collided;
+        if !d.p.iter().all(|x| x.is_finite()) {
+            return;
+        }
+        if scene.show_collision_sphere && d.collision_radius_m > 0.0 {
+            let model = trs(
+                &d.p,
+                &Matrix3::identity(),
+                &Vector3::repeat(d.collision_radius_m),
+            );
+            self.push_translucent(MeshKind::Sphere, &model, palette::COLLISION_SPHERE, eye);
+        }
+        // Never draw the model smaller than a few pixels: scale the arm up when far away.
+        let px_per_m = {
+            let h = size_px[1] as f64;
+            let dist = (d.p - camera.eye()).norm().max(1e-6);
+            h / (2.0 * dist * (camera.fov_y * 0.5).tan())
+        };
+        let min_arm_px = (0.02 * size_px[1] as f64).clamp(4.0, 14.0);
+        let arm = scene
+            .vehicle_scale
+            .drawn_arm(d.arm_length_m, px_per_m, min_arm_px);
+        let rot: Matrix3<f64> = *d.q.to_rotation_matrix().matrix();
+        let body_model =
+            |local_center: Vector3<f64>, local_rot: Matrix3<f64>, scale: Vector3<f64>| {
+                let c = d.p + rot * local_center;
+                trs(&c, &(rot * local_rot), &scale)
+            };
+        let body = [0.18, 0.20, 0.24, 1.0];
+        let arm_color = [0.30, 0.32, 0.36, 1.0];
+        let rotor = [0.20, 0.60, 0.95, 1.0];
+        self.push_opaque(
+            MeshKind::Cube,
+            &body_model(
+                Vector3::zeros(),
+                Matrix3::identity(),
+                Vector3::new(0.6, 0.6, 0.25) * arm,
+            ),
+            body,
+            false,
+        );
+        for k in 0..2 {
+            let yaw = std::f64::consts::FRAC_PI_4 + k as f64 * std::f64::consts::FRAC_PI_2;
+            let r = *Rotation3::from_axis_angle(&Vector3::z_axis(), yaw).matrix();
+            self.push_opaque(
+                MeshKind::Cube,
+                &body_model(
+                    Vector3::zeros(),
+                    r,
+                    Vector3::new(2.0 * arm, 0.12 * arm, 0.08 * arm),
+                ),
+                arm_color,
+                false,
+            );
+        }
+        for k in 0..4 {
+            let yaw = std::f64::consts::FRAC_PI_4 + k as f64 * std::f64::consts::FRAC_PI_2;
+            let c = Vector3::new(yaw.cos(), yaw.sin(), 0.12) * arm;
+            self.push_opaque(
+                MeshKind::Cylinder,
+                &body_model(
+                    c,
+                    Matrix3::identity(),
+                    Vector3::new(0.45 * arm, 0.45 * arm, 0.03 * arm),
+                ),
+                rotor,
+                false,
+            );
+        }
+        // Body axes (x red, y green, z blue) and the thrust arrow.
+        let axes = [
+            (Vector3::x(), [0.9, 0.15, 0.15, 1.0]),
+            (Vector3::y(), [0.15, 0.75, 0.2, 1.0]),
+            (Vector3::z(), [0.15, 0.3, 0.95, 1.0]),
+        ];
+        for (axis, c) in axes {
+            let tip = d.p + rot * axis * (1.6 * arm);
+            self.push_segment(&d.p, &tip, c, c, 2.5);
+        }
+        let weight = d.mass_kg * d.gravity_mps2;
+        if weight > 0.0 && d.thrust_n.is_finite() && d.thrust_n > 0.0 {
+            let len = 2.5 * arm * d.thrust_n / weight;
+            let dir = rot * Vector3::z();
+            let base = d.p + dir * (0.2 * arm);
+            let tip = base + dir * len;
+            let c = [0.98, 0.55, 0.05, 1.0];
+            self.push_segment(&base, &tip, c, c, 4.0);
+            // Arrow head: a short cone approximated by a thin sphere at the tip.
+            let head = trs(&tip, &rot, &Vector3::new(0.18 * arm, 0.18 * arm, 0.3 * arm));
+            self.push_opaque(MeshKind::Sphere, &head, c, false);
+        }
+        if collided {
+            let halo = trs(&d.p, &Matrix3::identity(), &Vector3::repeat(2.2 * arm));
+            self.push_translucent(MeshKind::Sphere, &halo, palette::COLLISION, eye);
+            let ring = [1.0, 0.0, 0.0, 1.0];
+            let r = 2.4 * arm;
+            let n = 32;
+            for i in 0..n {
+                let a0 = i as f64 / n as f64 * std::f64::consts::TAU;
+                let a1 = (i + 1) as f64 / n as f64 * std::f64::consts::TAU;
+                let p0 = d.p + Vector3::new(a0.cos(), a0.sin(), 0.0) * r;
+                let p1 = d.p + Vector3::new(a1.cos(), a1.sin(), 0.0) * r;
+                self.push_segment(&p0, &p1, ring, ring, 4.0);
+                let seg = self.segments.pop().expect("just pushed");
+                self.late_segments.push(seg);
+            }
+        }
+    }
+}
+
+/// A grid step of 1, 2 or 5 × 10ⁿ m giving about 10–25 lines across `extent`.
+fn grid_spacing(extent: f64) -> f64 {
+    if !(extent.is_finite() && extent > 0.0) {
+        return 1.0;
+    }
+    let raw = extent / 12.0;
+    let p = 10f64.powf(raw.log10().floor());
+    let m = raw / p;
+    let step = if m < 1.5 {
+        1.0
+    } else if m < 3.5 {
+        2.0
+    } else if m < 7.5 {
+        5.0
+    } else {
+        10.0
+    };
+    step * p
+}
+
+/// Rotation taking the mesh z axis onto a world axis.
+fn axis_rotation(axis: Axis) -> Matrix3<f64> {
+    match axis {
+        Axis::Z => Matrix3::identity(),
+        Axis::X => {
+            *UnitQuaternion::from_axis_angle(&Vector3::y_axis(), std::f64::consts::FRAC_PI_2)
+                .to_rotation_matrix()
+                .matrix()
+        }
+        Axis::Y => {
+            *UnitQuaternion::from_axis_angle(&Vector3::x_axis(), -std::f64::consts::FRAC_PI_2)
+                .to_rotation_matrix()
+                .matrix()
+        }
+    }
+}
+
+/// Translation × rotation × scale.
+fn trs(t: &Vector3<f64>, r: &Matrix3<f64>, s: &Vector3<f64>) -> Matrix4<f64> {
+    let rs = r * Matrix3::from_diagonal(s);
+    let mut m = Matrix4::identity();
+    m.fixed_view_mut::<3, 3>(0, 0).copy_from(&rs);
+    m.fixed_view_mut::<3, 1>(0, 3).copy_from(t);
+    m
+}
+
+fn instance(model: &Matrix4<f64>, color: [f32; 4], unlit: bool) -> Instance {
+    let m3: Matrix3<f64> = model.fixed_view::<3, 3>(0, 0).into_owned();
+    let n = m3
+        .try_inverse()
+        .map(|i| i.transpose())
+        .unwrap_or_else(Matrix3::identity);
+    let mut normal = [[0.0f32; 4]; 3];
+    for (c, col) in normal.iter_mut().enumerate() {
+        for r in 0..3 {
+            col[r] = n[(r, c)] as f32;
+        }
+    }
+    normal[0][3] = if unlit { 1.0 } else { 0.0 };
+    Instance {
+        model: to_f32_mat(model),
+        normal,
+        color,
+    }
+}
+
+/// Column-major f32 copy of a matrix (WGSL's layout).
+pub(super) fn to_f32_mat(m: &Matrix4<f64>) -> [[f32; 4]; 4] {
+    let mut out = [[0.0f32; 4]; 4];
+    for (c, col) in out.iter_mut().enumerate() {
+        for (r, v) in col.iter_mut().enumerate() {
+            *v = m[(r, c)] as f32;
+        }
+    }
+    out
+}
+
+/// sRGB transfer function inverse.
+fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// Whether the segment from `a` to `b` passes through `o` (sampled every 1/64 of its
+/// length, the last 5 % next to the vehicle left out so the obstacle the vehicle touches
+/// stays opaque).
+fn segment_hits(o: &squat_core::world::Obstacle, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
+    (0..61).any(|i| {
+        let p = a + (b - a) * (i as f64 / 64.0);
+        o.signed_distance(&p) < 0.0
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn grid_spacing_is_round() {
+        assert_eq!(grid_spacing(10.0), 1.0);
+        assert_eq!(grid_spacing(30.0), 2.0);
+        assert_eq!(grid_spacing(100.0), 10.0);
+        assert_eq!(grid_spacing(f64::NAN), 1.0);
+    }
+
+    #[test]
+    fn axis_rotation_maps_z_to_axis() {
+        for (axis, e) in [
+            (Axis::X, Vector3::x()),
+            (Axis::Y, Vector3::y()),
+            (Axis::Z, Vector3::z()),
+        ] {
+            assert!((axis_rotation(axis) * Vector3::z() - e).norm() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn segment_hits_finds_the_occluder_only() {
+        use squat_core::world::{Obstacle, Shape};
+        let wall = Obstacle {
+            center: Vector3::new(5.0, 0.0, 0.0),
+            shape: Shape::Box {
+                half_extents: Vector3::new(0.5, 2.0, 2.0),
+            },
+        };
+        let eye = Vector3::new(0.0, 0.0, 0.0);
+        assert!(segment_hits(&wall, &eye, &Vector3::new(10.0, 0.0, 0.0)));
+        assert!(!segment_hits(&wall, &eye, &Vector3::new(10.0, 9.0, 0.0)));
+        assert!(!segment_hits(&wall, &eye, &Vector3::new(3.0, 0.0, 0.0)));
+    }
+}
