@@ -24,7 +24,7 @@ impl Harness {
         let scenario = Scenario::builtin("warehouse", &[]).unwrap();
         let mut state = AppState::new(scenario, Path::new("scenarios")).unwrap();
         // Step counts below must not depend on how busy the test machine is.
-        state.step_budget = std::time::Duration::from_secs(10);
+        state.flight.step_budget = std::time::Duration::from_secs(10);
         let ctx = egui::Context::default();
         ctx.all_styles_mut(|s| s.animation_time = 0.0);
         let mut h = Self { ctx, state, t: 0.0 };
@@ -51,10 +51,10 @@ impl Harness {
     }
 
     fn rect(&self, name: &str) -> Rect {
-        *self.state.widget_rects.get(name).unwrap_or_else(|| {
+        *self.state.panels.widget_rects.get(name).unwrap_or_else(|| {
             panic!(
                 "no widget named {name}: {:?}",
-                self.state.widget_rects.keys()
+                self.state.panels.widget_rects.keys()
             )
         })
     }
@@ -80,6 +80,7 @@ impl Harness {
     fn type_into(&mut self, key: &str, text: &str) {
         self.click(&format!("{key}.text"));
         self.state
+            .panels
             .field_text
             .insert(key.to_string(), text.to_string());
         self.frame(vec![press(Key::Enter)]);
@@ -87,7 +88,7 @@ impl Harness {
     }
 
     fn kp_used(&self) -> f64 {
-        self.state.sim.controller().gains.kp
+        self.state.flight.sim.controller().gains.kp
     }
 }
 
@@ -125,7 +126,7 @@ fn dragging_the_kp_slider_changes_the_gain_the_flight_uses() {
     );
     // Steps after the change are computed with it: the flight goes on and stays finite.
     h.state.advance(0.05);
-    assert!(h.state.sim.state().is_finite());
+    assert!(h.state.flight.sim.state().is_finite());
     // Dragging far past the right end clamps to the slider's maximum.
     let r = h.rect("kp.slider");
     h.drag(r.center(), pos2(r.right() + 500.0, r.center().y));
@@ -147,20 +148,20 @@ fn typed_values_are_applied_clamped_or_refused() {
         let s = h.state.status.clone().expect("a refusal is reported");
         assert!(s.is_error && s.text.contains("Kp"), "{s:?}");
         assert_eq!(
-            h.state.field_text["kp"], "250",
+            h.state.panels.field_text["kp"], "250",
             "the field shows the kept value again"
         );
     }
 
     h.type_into("kd", "-5");
     assert_eq!(
-        h.state.sim.controller().gains.kd,
+        h.state.flight.sim.controller().gains.kd,
         0.0,
         "negative gains clamp to 0"
     );
     h.type_into("lambda", "1e12");
     assert_eq!(
-        h.state.sim.controller().gains.lambda,
+        h.state.flight.sim.controller().gains.lambda,
         1000.0,
         "huge values clamp to the maximum"
     );
@@ -179,16 +180,16 @@ fn typed_values_are_applied_clamped_or_refused() {
     h.type_into("wind_x", "1.5");
     assert_eq!(h.state.edited.sim.wind, [1.5, 0.0, 0.0]);
     h.type_into("time_scale", "0");
-    assert_eq!(h.state.time_scale, 0.1);
+    assert_eq!(h.state.flight.time_scale, 0.1);
     h.type_into("time_scale", "1000");
-    assert_eq!(h.state.time_scale, 10.0);
+    assert_eq!(h.state.flight.time_scale, 10.0);
 }
 
 #[test]
 fn presets_apply_with_one_click_and_reset_restores_the_scenario() {
     let mut h = Harness::new();
     h.click("preset.gentle");
-    let g = h.state.sim.controller().gains;
+    let g = h.state.flight.sim.controller().gains;
     assert_eq!((g.kp, g.kd, g.lambda, g.k), (16.0, 8.0, 20.0, 20.0));
     assert!(
         h.state
@@ -197,43 +198,43 @@ fn presets_apply_with_one_click_and_reset_restores_the_scenario() {
             .is_some_and(|s| !s.is_error && s.text.contains("gentle"))
     );
     h.click("reset_values");
-    let g = h.state.sim.controller().gains;
+    let g = h.state.flight.sim.controller().gains;
     assert_eq!((g.kp, g.kd, g.lambda, g.k), (100.0, 20.0, 80.0, 80.0));
 }
 
 #[test]
 fn keys_play_pause_step_and_reset() {
     let mut h = Harness::new();
-    assert!(h.state.playing);
+    assert!(h.state.flight.playing);
     h.frame(vec![press(Key::Space)]);
-    assert!(!h.state.playing);
-    let t0 = h.state.sim.time();
+    assert!(!h.state.flight.playing);
+    let t0 = h.state.flight.sim.time();
     h.frame(vec![press(Key::Period)]);
     assert!(
-        (h.state.sim.time() - t0 - h.state.sim.period()).abs() < 1e-12,
+        (h.state.flight.sim.time() - t0 - h.state.flight.sim.period()).abs() < 1e-12,
         "one controller period"
     );
     h.frame(vec![press(Key::Space)]);
-    assert!(h.state.playing);
+    assert!(h.state.flight.playing);
     h.state.advance(0.05);
-    assert!(h.state.sim.time() > 0.04);
+    assert!(h.state.flight.sim.time() > 0.04);
     h.frame(vec![press(Key::R)]);
-    assert_eq!(h.state.sim.time(), 0.0);
+    assert_eq!(h.state.flight.sim.time(), 0.0);
     // After clicking the Pause button, Space toggles once (not once for the shortcut and
     // once more for a focused button).
     h.click("play");
-    assert!(!h.state.playing);
+    assert!(!h.state.flight.playing);
     h.frame(vec![press(Key::Space)]);
     h.frame(vec![]);
-    assert!(h.state.playing);
+    assert!(h.state.flight.playing);
     // While a text field has the keyboard, the shortcuts are the field's.
     h.click("kp.text");
     h.state.advance(0.05);
-    let t = h.state.sim.time();
+    let t = h.state.flight.sim.time();
     assert!(t > 0.0);
     h.frame(vec![press(Key::R), press(Key::Space)]);
-    assert!(h.state.playing);
-    assert_eq!(h.state.sim.time(), t);
+    assert!(h.state.flight.playing);
+    assert_eq!(h.state.flight.sim.time(), t);
 }
 
 #[test]
@@ -243,27 +244,34 @@ fn a_diverging_flight_stops_itself_and_reset_recovers() {
     h.click("preset.seed001-sliding");
     for _ in 0..2000 {
         h.state.advance(0.1);
-        if h.state.sim.is_finished() {
+        if h.state.flight.sim.is_finished() {
             break;
         }
     }
     // It falls: the solid floor ends the flight.
-    assert_eq!(h.state.sim.stop_reason(), StopReason::Crashed);
+    assert_eq!(h.state.flight.sim.stop_reason(), StopReason::Crashed);
     assert!(h.state.flight_status().contains("CRASHED"));
-    assert!(h.state.sim.telemetry().iter().all(|s| s.state.is_finite()));
+    assert!(
+        h.state
+            .flight
+            .sim
+            .telemetry()
+            .iter()
+            .all(|s| s.state.is_finite())
+    );
     h.frame(vec![]); // the panel draws a diverged flight without trouble
     h.click("preset.stable");
     h.click("reset");
-    assert_eq!(h.state.sim.stop_reason(), StopReason::Running);
-    assert_eq!(h.state.sim.time(), 0.0);
+    assert_eq!(h.state.flight.sim.stop_reason(), StopReason::Running);
+    assert_eq!(h.state.flight.sim.time(), 0.0);
     h.state.advance(0.1);
-    assert!(h.state.sim.time() > 0.09);
+    assert!(h.state.flight.sim.time() > 0.09);
 }
 
 #[test]
 fn the_sim_advances_by_sim_time_with_bounded_work_per_frame() {
     let mut h = Harness::new();
-    let period = h.state.sim.period();
+    let period = h.state.flight.sim.period();
     // 1/60 s at 1× is 16 or 17 controller periods of 1 ms, whatever the frame rate.
     let mut steps = 0;
     for _ in 0..60 {
@@ -283,12 +291,12 @@ fn the_sim_advances_by_sim_time_with_bounded_work_per_frame() {
     // Out of wall-clock budget, a frame does not wait for the flight (a slow step, e.g. a
     // planner solve, runs on the worker thread): it shows what has arrived, and the
     // flight reaches the time asked of it on its own.
-    h.state.step_budget = std::time::Duration::ZERO;
+    h.state.flight.step_budget = std::time::Duration::ZERO;
     h.state.set_time_scale(1.0);
-    let t0 = h.state.sim.time();
+    let t0 = h.state.flight.sim.time();
     let _ = h.state.advance(0.05);
     assert!(h.state.settle(std::time::Duration::from_secs(30)));
-    assert!((h.state.sim.time() - t0 - 50.0 * period).abs() < 1e-9);
+    assert!((h.state.flight.sim.time() - t0 - 50.0 * period).abs() < 1e-9);
 }
 
 #[test]
@@ -303,7 +311,7 @@ fn a_gui_session_replays_bit_for_bit_from_its_recorded_events() {
     h.state.advance(0.1);
     h.click("preset.seed001-sliding");
     h.state.advance(0.1);
-    let flight = h.state.sim.flight();
+    let flight = h.state.flight.sim.flight();
     // Each preset is one event that names it; the panel shows the values that fly.
     use squat_core::flight::Action;
     let presets: Vec<(u64, &Action)> = flight
@@ -322,7 +330,7 @@ fn a_gui_session_replays_bit_for_bit_from_its_recorded_events() {
         flight.events
     );
     assert_eq!(flight.events.len(), 4, "{:?}", flight.events);
-    let flying = h.state.sim.controller().gains;
+    let flying = h.state.flight.sim.controller().gains;
     assert_eq!(
         (flying.kp, flying.kd, flying.lambda, flying.k),
         (100.0, 10.0, 20.0, 20.0)
@@ -330,14 +338,14 @@ fn a_gui_session_replays_bit_for_bit_from_its_recorded_events() {
     assert_eq!(h.state.edited.controller.kp, 100.0);
     assert_eq!(h.state.edited.controller.lambda, 20.0);
     // The timeline marker of the last preset says which it was.
-    let period = h.state.sim.period();
-    let end = h.state.sim.time();
+    let period = h.state.flight.sim.period();
+    let end = h.state.flight.sim.time();
     let bar = h.rect("timeline");
     let x = bar.left() + bar.width() * (presets[1].0 as f64 * period / end) as f32;
     h.frame(vec![Event::PointerMoved(pos2(x, bar.center().y))]);
     h.frame(vec![]);
     assert_eq!(
-        h.state.timeline_hover.as_deref(),
+        h.state.panels.timeline_hover.as_deref(),
         Some(
             format!(
                 "t = {:.3} s: preset seed001-sliding",
@@ -348,13 +356,14 @@ fn a_gui_session_replays_bit_for_bit_from_its_recorded_events() {
     );
     let live: Vec<String> = h
         .state
+        .flight
         .sim
         .telemetry()
         .iter()
         .map(|s| format!("{s:?}"))
         .collect();
     let mut run = squat_core::flight::FlightRun::new(flight).unwrap();
-    run.run_until(h.state.sim.time());
+    run.run_until(h.state.flight.sim.time());
     let replayed: Vec<String> = run
         .history()
         .samples
@@ -368,17 +377,18 @@ fn a_gui_session_replays_bit_for_bit_from_its_recorded_events() {
 #[test]
 fn the_sim_thread_ends_on_scenario_change_and_window_close() {
     let mut h = Harness::new();
-    let first = h.state.sim.alive_flag();
+    let first = h.state.flight.sim.alive_flag();
     assert!(first.load(std::sync::atomic::Ordering::SeqCst));
     let i = h
         .state
+        .files
         .catalog
         .iter()
         .position(|c| c.label().starts_with("forest"))
         .unwrap();
     h.state.select(i);
     assert!(!first.load(std::sync::atomic::Ordering::SeqCst));
-    let second = h.state.sim.alive_flag();
+    let second = h.state.flight.sim.alive_flag();
     h.frame(vec![]);
     assert!(second.load(std::sync::atomic::Ordering::SeqCst));
     drop(h);
@@ -393,7 +403,7 @@ fn save_as_writes_a_scenario_that_loads_with_the_current_values() {
     let dir = std::env::temp_dir().join(format!("squat-gui-save-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("tuned.toml");
-    h.state.save_path = path.display().to_string();
+    h.state.files.save_path = path.display().to_string();
     h.click("save");
     assert!(
         h.state.status.as_ref().is_some_and(|s| !s.is_error),
@@ -416,7 +426,7 @@ fn save_as_writes_a_scenario_that_loads_with_the_current_values() {
         String::from_utf8_lossy(&out.stderr)
     );
     // Saving into a folder that does not exist fails with a message, not a panic.
-    h.state.save_path = dir.join("no/such/dir/x.toml").display().to_string();
+    h.state.files.save_path = dir.join("no/such/dir/x.toml").display().to_string();
     h.click("save");
     assert!(h.state.status.as_ref().is_some_and(|s| s.is_error));
     std::fs::remove_dir_all(&dir).ok();
@@ -425,14 +435,14 @@ fn save_as_writes_a_scenario_that_loads_with_the_current_values() {
 #[test]
 fn opening_a_bad_path_reports_and_keeps_flying() {
     let mut h = Harness::new();
-    h.state.open_path = "no/such/file.toml".into();
+    h.state.files.open_path = "no/such/file.toml".into();
     h.state.open_typed_path();
     assert!(h.state.status.as_ref().is_some_and(|s| s.is_error));
     assert_eq!(h.state.edited.name, "Warehouse");
-    h.state.open_path = "aggressive".into();
+    h.state.files.open_path = "aggressive".into();
     h.state.open_typed_path();
     assert_ne!(h.state.edited.name, "Warehouse");
-    assert!(h.state.catalog.len() >= 2);
+    assert!(h.state.files.catalog.len() >= 2);
 }
 
 // ---- The real window under Xvfb. ----
@@ -719,7 +729,7 @@ fn extreme_values_fly_or_stop_but_never_crash() {
                 h.state.advance(0.1);
                 h.frame(vec![]);
             }
-            let sim = &h.state.sim;
+            let sim = &h.state.flight.sim;
             assert!(
                 sim.state().is_finite(),
                 "{text} pd={pd}: the state must stay finite"
@@ -737,7 +747,7 @@ fn extreme_values_fly_or_stop_but_never_crash() {
 #[test]
 fn planner_weights_and_sensing_apply_at_the_next_restart() {
     let mut h = Harness::new();
-    h.state.open_path = "scenarios/forest.toml".into();
+    h.state.files.open_path = "scenarios/forest.toml".into();
     h.state.open_typed_path();
     assert!(
         h.state.status.as_ref().is_some_and(|s| !s.is_error),
@@ -748,6 +758,7 @@ fn planner_weights_and_sensing_apply_at_the_next_restart() {
     h.frame(vec![]);
     let before = h
         .state
+        .flight
         .sim
         .scenario()
         .planner
@@ -759,21 +770,25 @@ fn planner_weights_and_sensing_apply_at_the_next_restart() {
     h.type_into("sensing_radius", "8");
     assert!(h.state.loaded_planner_differs());
     assert_eq!(
-        h.state.sim.scenario().planner.as_ref(),
+        h.state.flight.sim.scenario().planner.as_ref(),
         Some(&before),
         "the flying planner is untouched"
     );
     h.frame(vec![press(Key::R)]);
-    let now = h.state.sim.scenario().planner.clone().unwrap();
+    let now = h.state.flight.sim.scenario().planner.clone().unwrap();
     assert_eq!((now.snap_weight, now.sensing_radius_m), (3.0, 8.0));
     assert!(!h.state.loaded_planner_differs());
     // The new planner flies.
     for _ in 0..10 {
         h.state.advance(0.1);
     }
-    assert!(h.state.sim.time() > 0.9);
+    assert!(h.state.flight.sim.time() > 0.9);
     assert_eq!(
-        h.state.sim.plan_preview().map(|p| p.sensing_radius_m),
+        h.state
+            .flight
+            .sim
+            .plan_preview()
+            .map(|p| p.sensing_radius_m),
         Some(8.0)
     );
 }
@@ -804,7 +819,7 @@ fn gain_sliders_are_logarithmic_with_a_zero_end_stop() {
     assert!((10.0..=100.0).contains(&mid), "{mid}");
     // 0 is typed or at the end stop.
     h.type_into("lambda", "0");
-    assert_eq!(h.state.sim.controller().gains.lambda, 0.0);
+    assert_eq!(h.state.flight.sim.controller().gains.lambda, 0.0);
 }
 
 #[test]
@@ -812,7 +827,7 @@ fn typed_values_keep_their_precision() {
     let mut h = Harness::new();
     h.type_into("kp", "12.3456");
     assert_eq!(h.kp_used(), 12.3456);
-    assert_eq!(h.state.field_text["kp"], "12.3456");
+    assert_eq!(h.state.panels.field_text["kp"], "12.3456");
     assert_eq!(panel::fmt_num(0.000123), "0.000123");
     assert_eq!(panel::fmt_num(2500.0), "2500");
 }
@@ -823,36 +838,36 @@ fn changing_a_gain_after_the_flight_says_so_and_offers_fly_again() {
     h.state.set_time_scale(10.0);
     for _ in 0..400 {
         h.state.advance(0.1);
-        if h.state.sim.is_finished() {
+        if h.state.flight.sim.is_finished() {
             break;
         }
     }
-    assert!(h.state.sim.is_finished());
+    assert!(h.state.flight.sim.is_finished());
     h.frame(vec![]);
-    assert!(!h.state.widget_rects.contains_key("fly_again"));
+    assert!(!h.state.panels.widget_rects.contains_key("fly_again"));
     h.click("preset.gentle");
-    assert!(h.state.changed_after_flight);
+    assert!(h.state.flight.changed_after_flight);
     h.frame(vec![]);
     assert!(
-        h.state.sim.is_finished(),
+        h.state.flight.sim.is_finished(),
         "a preset does not restart the flight"
     );
     h.click("fly_again");
-    assert_eq!(h.state.sim.time(), 0.0);
-    assert_eq!(h.state.sim.controller().gains.kp, 16.0);
-    assert!(!h.state.changed_after_flight);
+    assert_eq!(h.state.flight.sim.time(), 0.0);
+    assert_eq!(h.state.flight.sim.controller().gains.kp, 16.0);
+    assert!(!h.state.flight.changed_after_flight);
     // "Reset to scenario values" keeps the playing state too.
-    h.state.playing = false;
+    h.state.flight.playing = false;
     h.frame(vec![]); // the layout settles after the note went away
     h.click("reset_values");
-    assert!(!h.state.playing);
-    assert_eq!(h.state.sim.controller().gains.kp, 100.0);
+    assert!(!h.state.flight.playing);
+    assert_eq!(h.state.flight.sim.controller().gains.kp, 100.0);
 }
 
 #[test]
 fn the_status_line_stays_at_the_top_of_the_panel() {
     let mut h = Harness::new();
-    h.state.open_path = "no/such/scenario.toml".into();
+    h.state.files.open_path = "no/such/scenario.toml".into();
     h.state.open_typed_path();
     h.frame(vec![]);
     let r = h.rect("status");
@@ -881,11 +896,11 @@ fn the_loops_panel_follows_the_sliders_before_the_flight_does() {
             .unwrap()
     };
     assert_eq!(verdict(&h), squat_core::analysis::Verdict::Stable);
-    assert!(h.state.widget_rects.contains_key("loops.poles"));
+    assert!(h.state.panels.widget_rects.contains_key("loops.poles"));
     h.click("preset.seed001-sliding");
     assert_eq!(verdict(&h), squat_core::analysis::Verdict::Unstable);
     // Still flying fine at this instant: the panel says it first.
-    assert!(!h.state.sim.is_finished());
+    assert!(!h.state.flight.sim.is_finished());
     let report = squat::gui::loops_panel::report(&h.ctx, &h.state).unwrap();
     assert!(
         report.0.reason.contains("1.0× faster"),
@@ -902,7 +917,7 @@ fn saved_scenarios_carry_their_name_and_join_the_picker() {
     let dir = std::env::temp_dir().join(format!("squat-gui-named-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("named.toml");
-    h.state.save_path = path.display().to_string();
+    h.state.files.save_path = path.display().to_string();
     h.state.edited.name = "My tuned warehouse".into();
     h.click("save");
     assert!(
@@ -913,12 +928,12 @@ fn saved_scenarios_carry_their_name_and_join_the_picker() {
     let s = Scenario::load(&path, &[]).unwrap();
     assert_eq!(s.name, "My tuned warehouse");
     let label = path.display().to_string();
-    assert!(h.state.catalog.iter().any(|c| c.label() == label));
+    assert!(h.state.files.catalog.iter().any(|c| c.label() == label));
     let _ = std::fs::remove_dir_all(&dir);
 }
 
 fn settle_to(h: &mut Harness, t: f64) {
-    while h.state.sim.time() < t - 1e-9 {
+    while h.state.flight.sim.time() < t - 1e-9 {
         h.state.advance(0.05);
     }
     h.state.settle(std::time::Duration::from_secs(30));
@@ -930,12 +945,12 @@ fn scrubbing_the_timeline_shows_the_recorded_flight_and_replays_it_backwards() {
     let mut h = Harness::new();
     settle_to(&mut h, 1.0);
     h.frame(vec![press(Key::Space)]); // pause the live flight
-    let end = h.state.sim.time();
+    let end = h.state.flight.sim.time();
     // Drag the bar to its middle.
     let r = h.rect("timeline");
     h.drag(r.left_center() + vec2(2.0, 0.0), r.center());
     let shown = h.state.shown_time();
-    assert!(h.state.scrub.is_some());
+    assert!(h.state.replay.scrub.is_some());
     assert!((shown - end / 2.0).abs() < 0.05 * end, "{shown} of {end}");
     // The view shows the flight as it was: equal to a fresh flight stopped there.
     let mut fresh = squat_core::sim::Simulation::new(&h.state.loaded).unwrap();
@@ -946,27 +961,27 @@ fn scrubbing_the_timeline_shows_the_recorded_flight_and_replays_it_backwards() {
         SceneBuilder::new().build(&fresh, &opts)
     );
     // Arrow keys step one controller period, Home and End jump.
-    let n = h.state.scrub.unwrap();
+    let n = h.state.replay.scrub.unwrap();
     h.frame(vec![press(Key::ArrowLeft)]);
-    assert_eq!(h.state.scrub, Some(n - 1));
+    assert_eq!(h.state.replay.scrub, Some(n - 1));
     h.frame(vec![press(Key::ArrowRight)]);
     h.frame(vec![press(Key::ArrowRight)]);
-    assert_eq!(h.state.scrub, Some(n + 1));
+    assert_eq!(h.state.replay.scrub, Some(n + 1));
     h.frame(vec![press(Key::Home)]);
-    assert_eq!(h.state.scrub, Some(0));
+    assert_eq!(h.state.replay.scrub, Some(0));
     // Replay backwards from 0.8 s at 1×: 0.1 s of real time shows 0.7 s, no re-simulation.
     h.state.scrub_to_time(0.8);
     h.state.start_replay(-1.0);
-    let steps_before = h.state.sim.telemetry().len();
+    let steps_before = h.state.flight.sim.telemetry().len();
     h.state.advance(0.1);
     assert!(
         (h.state.shown_time() - 0.7).abs() < 2e-3,
         "{}",
         h.state.shown_time()
     );
-    assert_eq!(h.state.sim.telemetry().len(), steps_before);
+    assert_eq!(h.state.flight.sim.telemetry().len(), steps_before);
     h.frame(vec![press(Key::End)]);
-    assert_eq!(h.state.scrub, None);
+    assert_eq!(h.state.replay.scrub, None);
 }
 
 #[test]
@@ -979,14 +994,14 @@ fn fly_from_here_equals_a_flight_with_the_change_at_that_time() {
     h.type_into("kp", "60");
     h.click("fly_from_here");
     assert_eq!(
-        h.state.runs.len(),
+        h.state.ab.runs.len(),
         1,
         "the old flight stays in the run history"
     );
-    assert!((h.state.sim.time() - 0.5).abs() < 1e-9);
+    assert!((h.state.flight.sim.time() - 0.5).abs() < 1e-9);
     h.frame(vec![press(Key::Space)]);
     settle_to(&mut h, 1.2);
-    let t = h.state.sim.time();
+    let t = h.state.flight.sim.time();
     let written = Flight::new(h.state.loaded.clone()).with_events([Event {
         step: 500,
         action: Action::Set(vec!["controller.kp=60.0".into()]),
@@ -1001,6 +1016,7 @@ fn fly_from_here_equals_a_flight_with_the_change_at_that_time() {
         .collect();
     let b: Vec<String> = h
         .state
+        .flight
         .sim
         .telemetry()
         .iter()
@@ -1016,9 +1032,9 @@ fn reset_after_a_gain_change_pins_the_previous_run_as_a_and_the_table_matches() 
     settle_to(&mut h, 2.0);
     h.type_into("kd", "12");
     h.frame(vec![press(Key::R)]);
-    assert_eq!(h.state.runs.len(), 1);
+    assert_eq!(h.state.ab.runs.len(), 1);
     assert_eq!(
-        h.state.pinned,
+        h.state.ab.pinned,
         Some(0),
         "R after a gain change pins the previous run"
     );
@@ -1038,16 +1054,19 @@ fn reset_after_a_gain_change_pins_the_previous_run_as_a_and_the_table_matches() 
         a.summary(0.0).rms_position_error_m,
         a_run.summary.rms_position_error_m
     );
-    let rows = squat_core::flight::compare::ab_rows(&a_run.summary, h.state.sim.summary());
+    let rows = squat_core::flight::compare::ab_rows(&a_run.summary, h.state.flight.sim.summary());
     assert_eq!(rows[0].a, Some(a_run.summary.rms_position_error_m));
-    assert_eq!(rows[0].b, Some(h.state.sim.summary().rms_position_error_m));
+    assert_eq!(
+        rows[0].b,
+        Some(h.state.flight.sim.summary().rms_position_error_m)
+    );
     assert_ne!(rows[0].a, rows[0].b, "Kd 20 and Kd 12 fly differently");
     // Eight runs at most.
     for _ in 0..10 {
         h.state.advance(0.05);
         h.frame(vec![press(Key::R)]);
     }
-    assert_eq!(h.state.runs.len(), 8);
+    assert_eq!(h.state.ab.runs.len(), 8);
 }
 
 #[test]
@@ -1075,8 +1094,8 @@ fn the_sweep_panel_maps_two_gains_in_the_background_and_a_click_flies_a_cell() {
     h.frame(vec![button(p, false)]);
     assert_eq!(h.state.edited.controller.lambda, 400.0);
     assert_eq!(h.state.edited.controller.k, 400.0);
-    assert_eq!(h.state.sim.controller().gains.lambda, 400.0);
-    assert!(h.state.sim.time() < 0.1, "the flight restarted");
+    assert_eq!(h.state.flight.sim.controller().gains.lambda, 400.0);
+    assert!(h.state.flight.sim.time() < 0.1, "the flight restarted");
 }
 
 #[test]
@@ -1090,7 +1109,7 @@ fn a_saved_session_is_a_storyboard_that_replays_the_flight() {
     let dir = std::env::temp_dir().join(format!("squat-gui-session-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("lecture.toml");
-    h.state.session_path = path.display().to_string();
+    h.state.files.session_path = path.display().to_string();
     h.click("save_session");
     assert!(
         h.state.status.as_ref().is_some_and(|s| !s.is_error),
@@ -1100,9 +1119,9 @@ fn a_saved_session_is_a_storyboard_that_replays_the_flight() {
     assert!(dir.join("lecture.scenario.toml").is_file());
     let sb = squat_core::flight::storyboard::Storyboard::load(&path).unwrap();
     let act = &sb.acts[0];
-    assert_eq!(act.flight.events, h.state.sim.flight().events);
+    assert_eq!(act.flight.events, h.state.flight.sim.flight().events);
     let mut run = squat_core::flight::FlightRun::new(act.flight.clone()).unwrap();
-    run.run_until(h.state.sim.time());
+    run.run_until(h.state.flight.sim.time());
     let a: Vec<String> = run
         .history()
         .samples
@@ -1111,6 +1130,7 @@ fn a_saved_session_is_a_storyboard_that_replays_the_flight() {
         .collect();
     let b: Vec<String> = h
         .state
+        .flight
         .sim
         .telemetry()
         .iter()
@@ -1128,18 +1148,22 @@ fn a_storyboard_plays_its_acts_with_captions() {
     .unwrap();
     let mut h = Harness::new();
     h.state.play_storyboard(sb).unwrap();
-    assert_eq!(h.state.sim.controller().gains.kd, 0.0, "act 1: seed001-p");
+    assert_eq!(
+        h.state.flight.sim.controller().gains.kd,
+        0.0,
+        "act 1: seed001-p"
+    );
     assert!(!h.state.story_captions().is_empty());
     // Act 1 diverges before its 6 s; then act 2 (seed001-pd) flies.
     for _ in 0..400 {
         h.state.advance(0.1);
-        if h.state.story.as_ref().is_some_and(|s| s.1 == 1) {
+        if h.state.story.board.as_ref().is_some_and(|s| s.1 == 1) {
             break;
         }
     }
-    assert_eq!(h.state.story.as_ref().map(|s| s.1), Some(1));
-    assert_eq!(h.state.sim.controller().gains.kd, 10.0);
-    assert_eq!(h.state.runs.len(), 1, "act 1 is kept in the run history");
+    assert_eq!(h.state.story.board.as_ref().map(|s| s.1), Some(1));
+    assert_eq!(h.state.flight.sim.controller().gains.kd, 10.0);
+    assert_eq!(h.state.ab.runs.len(), 1, "act 1 is kept in the run history");
     // An event inside an act shows in the panel once the flight passes it.
     let ff =
         squat_core::flight::storyboard::Storyboard::load(Path::new("storyboards/feedforward.toml"))
@@ -1148,7 +1172,7 @@ fn a_storyboard_plays_its_acts_with_captions() {
     assert!(h.state.edited.controller.feedforward);
     settle_to(&mut h, 9.2);
     assert!(
-        !h.state.sim.controller().feedforward,
+        !h.state.flight.sim.controller().feedforward,
         "the act switched it off at 9 s"
     );
     assert!(!h.state.edited.controller.feedforward, "the panel shows it");
@@ -1158,25 +1182,28 @@ fn a_storyboard_plays_its_acts_with_captions() {
 fn frames_are_drawn_only_while_something_can_change() {
     let mut h = Harness::new();
     settle_to(&mut h, 0.5);
-    assert!(h.state.playing);
+    assert!(h.state.flight.playing);
     assert!(h.state.needs_repaint(), "a flying flight");
     // Paused, with everything the worker flew shown: nothing changes without input.
     h.frame(vec![press(Key::Space)]);
-    assert!(!h.state.playing);
+    assert!(!h.state.flight.playing);
     h.state.settle(std::time::Duration::from_secs(30));
     h.state.advance(0.1);
     assert!(!h.state.needs_repaint(), "a paused flight draws no frames");
     // Work asked of the worker keeps frames coming until it is shown.
-    h.state.sim.send(squat::gui::worker::Command::RunUntil(1.0));
+    h.state
+        .flight
+        .sim
+        .send(squat::gui::worker::Command::RunUntil(1.0));
     assert!(h.state.needs_repaint(), "a command not taken yet");
     h.state.settle(std::time::Duration::from_secs(30));
     assert!(!h.state.needs_repaint());
-    assert!((h.state.sim.time() - 1.0).abs() <= h.state.sim.period() + 1e-9);
+    assert!((h.state.flight.sim.time() - 1.0).abs() <= h.state.flight.sim.period() + 1e-9);
     // Replaying the recording draws frames.
     h.state.scrub_to_time(0.2);
-    h.state.replay = Some(1.0);
+    h.state.replay.rate = Some(1.0);
     assert!(h.state.needs_repaint(), "a replay");
-    h.state.replay = None;
+    h.state.replay.rate = None;
     assert!(!h.state.needs_repaint());
 }
 
@@ -1198,8 +1225,8 @@ set = ["controller.kd=8"]
         squat_core::flight::storyboard::Storyboard::from_toml(text, "hold.toml", None).unwrap();
     let mut h = Harness::new();
     h.state.play_storyboard(sb).unwrap();
-    let tol = h.state.sim.period() + 1e-9;
-    let act = |h: &Harness| h.state.story.as_ref().map(|s| s.1);
+    let tol = h.state.flight.sim.period() + 1e-9;
+    let act = |h: &Harness| h.state.story.board.as_ref().map(|s| s.1);
     // Fly act 1 to its end (1 s of real time at rate 1).
     let mut real = 0.0;
     while !h.state.story_holding() && real < 3.0 {
@@ -1207,7 +1234,7 @@ set = ["controller.kd=8"]
         real += 0.1;
     }
     assert!(h.state.story_holding(), "act 1 reached its end");
-    let t_end = h.state.sim.time();
+    let t_end = h.state.flight.sim.time();
     assert!((t_end - 1.0).abs() <= tol, "{t_end}");
     assert_eq!(act(&h), Some(0));
     // Holding: the picture stays (no sim time passes), still act 1.
@@ -1216,7 +1243,7 @@ set = ["controller.kd=8"]
         h.frame(vec![]);
     }
     assert_eq!(act(&h), Some(0), "0.5 s into a 0.6 s hold");
-    assert_eq!(h.state.sim.time(), t_end, "the flight holds");
+    assert_eq!(h.state.flight.sim.time(), t_end, "the flight holds");
     // Paused by the user: the hold does not run out.
     h.state.toggle_play();
     for _ in 0..10 {
@@ -1229,16 +1256,24 @@ set = ["controller.kd=8"]
         h.state.advance(0.1);
     }
     assert_eq!(act(&h), Some(1), "act 2 after the hold");
-    assert_eq!(h.state.sim.controller().gains.kd, 8.0);
-    assert!(h.state.sim.time() < 0.5, "{}", h.state.sim.time());
+    assert_eq!(h.state.flight.sim.controller().gains.kd, 8.0);
+    assert!(
+        h.state.flight.sim.time() < 0.5,
+        "{}",
+        h.state.flight.sim.time()
+    );
     // The last act never holds: its flight flies on past its duration.
     let mut real = 0.0;
-    while h.state.sim.time() < 1.3 && real < 5.0 {
+    while h.state.flight.sim.time() < 1.3 && real < 5.0 {
         h.state.advance(0.1);
         real += 0.1;
     }
     assert!(!h.state.story_holding());
-    assert!(h.state.sim.time() >= 1.3 - 1e-9, "{}", h.state.sim.time());
+    assert!(
+        h.state.flight.sim.time() >= 1.3 - 1e-9,
+        "{}",
+        h.state.flight.sim.time()
+    );
 }
 
 #[test]
@@ -1274,7 +1309,7 @@ over = 0.0
         squat_core::flight::storyboard::Storyboard::from_toml(text, "pacing.toml", None).unwrap();
     let mut h = Harness::new();
     h.state.play_storyboard(sb).unwrap();
-    let period = h.state.sim.period();
+    let period = h.state.flight.sim.period();
     let tol = period + 1e-9;
     let play = |h: &mut Harness, real_s: f64| {
         for _ in 0..(real_s / 0.1).round() as usize {
@@ -1285,81 +1320,87 @@ over = 0.0
     // Real time at the act's rate 1; the camera orbits at 0.2 rad/s of sim time.
     play(&mut h, 0.5);
     assert!(
-        (h.state.sim.time() - 0.5).abs() <= tol,
+        (h.state.flight.sim.time() - 0.5).abs() <= tol,
         "{}",
-        h.state.sim.time()
+        h.state.flight.sim.time()
     );
     assert_eq!(h.state.story_camera_mode(), Some(CameraMode::Orbit));
-    let (t_a, yaw_a) = (h.state.shown_time(), h.state.camera.yaw);
+    let (t_a, yaw_a) = (h.state.shown_time(), h.state.view.camera.yaw);
     play(&mut h, 0.5);
-    let t1 = h.state.sim.time();
+    let t1 = h.state.flight.sim.time();
     assert!((t1 - 1.0).abs() <= tol, "{t1}");
-    let dyaw = (h.state.camera.yaw - yaw_a).rem_euclid(std::f64::consts::TAU);
+    let dyaw = (h.state.view.camera.yaw - yaw_a).rem_euclid(std::f64::consts::TAU);
     assert!(
         (dyaw - 0.2 * (h.state.shown_time() - t_a)).abs() < 1e-9,
         "{dyaw}"
     );
     // Slow motion: 0.8 s of real time is 0.2 s of sim time.
     play(&mut h, 0.8);
-    let t2 = h.state.sim.time();
+    let t2 = h.state.flight.sim.time();
     assert!((t2 - t1 - 0.2).abs() <= tol, "{t1} -> {t2}");
     // Paused by the user: neither the director nor the flight moves.
     h.state.toggle_play();
     play(&mut h, 0.5);
-    assert_eq!(h.state.sim.time(), t2);
+    assert_eq!(h.state.flight.sim.time(), t2);
     h.state.toggle_play();
     // On to 1.5 s (still slow): the act switches the camera to follow the drone.
     play(&mut h, 1.2);
-    assert!((h.state.sim.time() - 1.5).abs() <= tol);
+    assert!((h.state.flight.sim.time() - 1.5).abs() <= tol);
     assert_eq!(h.state.story_camera_mode(), Some(CameraMode::Follow));
-    assert!(h.state.follow);
+    assert!(h.state.view.follow);
     let p = h.state.shown_frame().state.p;
-    assert!((h.state.camera.target - p).norm() < 1e-12);
+    assert!((h.state.view.camera.target - p).norm() < 1e-12);
     // Scrubbing back shows the camera the act had then.
     h.state.scrub_to_time(t_a);
     h.frame(vec![]);
     assert_eq!(h.state.story_camera_mode(), Some(CameraMode::Orbit));
-    assert!((h.state.camera.yaw - yaw_a).abs() < 1e-9);
+    assert!((h.state.view.camera.yaw - yaw_a).abs() < 1e-9);
     h.state.go_live();
     // The rest of the slow span (0.5 s of sim time in 2 s), then 0.5 s at rate 1.
     play(&mut h, 2.0);
-    assert!((h.state.sim.time() - 2.0).abs() <= tol);
+    assert!((h.state.flight.sim.time() - 2.0).abs() <= tol);
     for _ in 0..20 {
-        if h.state.sim.time() >= 2.5 - 1e-9 {
+        if h.state.flight.sim.time() >= 2.5 - 1e-9 {
             break;
         }
         play(&mut h, 0.1);
     }
-    let t_pause = h.state.sim.time();
+    let t_pause = h.state.flight.sim.time();
     assert!((t_pause - 2.5).abs() <= tol, "{t_pause}");
     // The act's pause holds the flight for 0.5 s of real time.
     play(&mut h, 0.4);
-    assert_eq!(h.state.sim.time(), t_pause);
-    let d_before = h.state.camera.distance;
+    assert_eq!(h.state.flight.sim.time(), t_pause);
+    let d_before = h.state.view.camera.distance;
     play(&mut h, 1.0);
-    assert!(h.state.sim.time() > 3.0, "{}", h.state.sim.time());
     assert!(
-        (h.state.camera.distance / d_before - 0.5).abs() < 1e-9,
+        h.state.flight.sim.time() > 3.0,
+        "{}",
+        h.state.flight.sim.time()
+    );
+    assert!(
+        (h.state.view.camera.distance / d_before - 0.5).abs() < 1e-9,
         "the act zoomed in twice: {} -> {}",
         d_before,
-        h.state.camera.distance
+        h.state.view.camera.distance
     );
     // Dragging the view takes the camera over: the storyboard stops moving it.
     let v = h.rect("view");
     h.drag(v.center(), v.center() + vec2(60.0, 0.0));
-    assert!(!h.state.story_camera);
+    assert!(!h.state.story.camera);
     assert_eq!(h.state.story_camera_mode(), None);
-    let (yaw, dist) = (h.state.camera.yaw, h.state.camera.distance);
+    let (yaw, dist) = (h.state.view.camera.yaw, h.state.view.camera.distance);
     play(&mut h, 0.5);
-    assert_eq!(h.state.camera.yaw, yaw);
-    assert_eq!(h.state.camera.distance, dist);
+    assert_eq!(h.state.view.camera.yaw, yaw);
+    assert_eq!(h.state.view.camera.distance, dist);
     // Past the act's 4 s (the last act) the flight flies on at the panel's speed.
-    while h.state.director.as_ref().is_some_and(|d| !d.at_end()) && h.state.sim.time() < 5.0 {
+    while h.state.story.director.as_ref().is_some_and(|d| !d.at_end())
+        && h.state.flight.sim.time() < 5.0
+    {
         play(&mut h, 0.1);
     }
-    let t_end = h.state.sim.time();
+    let t_end = h.state.flight.sim.time();
     assert!((t_end - 4.0).abs() <= tol, "{t_end}");
     play(&mut h, 1.0);
-    assert!(h.state.director.is_none());
-    assert!((h.state.sim.time() - t_end - 1.0).abs() <= tol);
+    assert!(h.state.story.director.is_none());
+    assert!((h.state.flight.sim.time() - t_end - 1.0).abs() <= tol);
 }

@@ -6,7 +6,8 @@ use std::sync::{Arc, Mutex};
 use std::time::Instant;
 
 use super::panel;
-use super::state::{AppState, WARMUP_FRAMES};
+use super::profile::WARMUP_FRAMES;
+use super::state::AppState;
 use super::viewport::{ViewCallback, ViewResources};
 use squat_core::scenario::Scenario;
 use squat_render::{SceneBuilder, SceneOptions};
@@ -140,8 +141,8 @@ impl GuiApp {
                     screen.y.round(),
                     self.first_frame_ms.unwrap_or(f64::NAN),
                     f.frames,
-                    self.state.render_scale,
-                    self.state.sim.time()
+                    self.state.view.render_scale,
+                    self.state.flight.sim.time()
                 );
             }
             if let (Ok(()), Some((path, log))) = (&outcome, &self.frame_log) {
@@ -165,7 +166,7 @@ impl GuiApp {
     ) {
         let t0 = Instant::now();
         let ppp = ui.ctx().pixels_per_point();
-        let scale = state.render_scale.clamp(0.25, 1.0);
+        let scale = state.view.render_scale.clamp(0.25, 1.0);
         let w = (rect.width() * ppp * scale).round().max(1.0) as u32;
         let h = (rect.height() * ppp * scale).round().max(1.0) as u32;
         let mut scene = scenes.build_frame(&state.shown_frame(), &scene_options(state));
@@ -175,9 +176,9 @@ impl GuiApp {
         *scene_ms += t0.elapsed().as_secs_f64() * 1e3;
         let cb = ViewCallback {
             scene: Arc::new(scene),
-            camera: state.camera,
+            camera: state.view.camera,
             size_px: [w, h],
-            backdrops: state.backdrops.clone(),
+            backdrops: state.view.backdrops.clone(),
         };
         ui.painter()
             .add(egui_wgpu::Callback::new_paint_callback(rect, cb));
@@ -198,8 +199,8 @@ impl eframe::App for GuiApp {
         if let Some((_, log)) = &mut self.frame_log {
             log.start_frame(
                 self.state.frames.frames,
-                self.state.render_scale,
-                self.state.sim.time(),
+                self.state.view.render_scale,
+                self.state.flight.sim.time(),
             );
         }
         // Screenshot mode flies a fixed 1/60 s per frame, so its pictures are reproducible.
@@ -222,9 +223,9 @@ impl eframe::App for GuiApp {
             self.state.settle(std::time::Duration::from_secs(600));
         }
         self.state.adapt_render_scale(TARGET_FRAME_MS);
-        if self.scenes_generation != self.state.flight_generation {
+        if self.scenes_generation != self.state.flight.flight_generation {
             self.scenes.reset();
-            self.scenes_generation = self.state.flight_generation;
+            self.scenes_generation = self.state.flight.flight_generation;
         }
         let scenes = &mut self.scenes;
         let scene_ms = &mut self.scene_ms;
@@ -273,12 +274,12 @@ pub fn lean_style(ctx: &egui::Context) {
 /// The scene options the view settings of `state` ask for.
 fn scene_options(state: &AppState) -> SceneOptions {
     SceneOptions {
-        see_through: state.see_through,
-        trail: state.trail,
-        vehicle_scale: state.vehicle_scale,
-        show_collision_sphere: state.show_collision_sphere,
+        see_through: state.view.see_through,
+        trail: state.view.trail,
+        vehicle_scale: state.view.vehicle_scale,
+        show_collision_sphere: state.view.show_collision_sphere,
         // Following the drone, whatever stands in front of it goes see-through.
-        see_through_occluders: state.follow,
+        see_through_occluders: state.view.follow,
         ..SceneOptions::default()
     }
 }
@@ -331,19 +332,20 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
     }
     if opts.start_at_s > 0.0 && opts.start_at_s.is_finite() {
         state
+            .flight
             .sim
             .send(super::worker::Command::RunUntil(opts.start_at_s));
         state.settle(std::time::Duration::from_secs(600));
     }
     if opts.screenshot.is_some() {
         // Pipelined: each frame asks for 1/60 s more and draws what has arrived.
-        state.step_budget = std::time::Duration::ZERO;
+        state.flight.step_budget = std::time::Duration::ZERO;
     } else {
-        state.paced = true;
+        state.flight.paced = true;
     }
     if let Some(s) = opts.render_scale {
-        state.auto_render_scale = false;
-        state.render_scale = if s.is_finite() {
+        state.view.auto_render_scale = false;
+        state.view.render_scale = if s.is_finite() {
             s.clamp(0.25, 1.0)
         } else {
             1.0

@@ -52,8 +52,11 @@ fn cached(
     let about_ref = ctx.data(|d| d.get_temp::<bool>(about_reference_id()).unwrap_or(false));
     let s = &state.edited;
     let (reference, about) = if about_ref {
-        let r = state.sim.current_reference();
-        (r, format!("the reference at t = {:.2} s", state.sim.time()))
+        let r = state.flight.sim.current_reference();
+        (
+            r,
+            format!("the reference at t = {:.2} s", state.flight.sim.time()),
+        )
     } else {
         let p = nalgebra::Vector3::from(s.mission.start);
         (
@@ -150,6 +153,7 @@ pub fn contents(ui: &mut egui::Ui, state: &mut AppState) {
             .color(verdict_color(r.verdict)),
     );
     state
+        .panels
         .widget_rects
         .insert("loops.verdict".into(), verdict.rect);
     ui.add(egui::Label::new(RichText::new(&r.reason).small()).wrap());
@@ -209,6 +213,7 @@ pub fn contents(ui: &mut egui::Ui, state: &mut AppState) {
         );
     });
     state
+        .panels
         .widget_rects
         .insert("loops.poles".into(), resp.response.rect);
 
@@ -271,6 +276,7 @@ pub fn contents(ui: &mut egui::Ui, state: &mut AppState) {
             );
         });
     state
+        .panels
         .widget_rects
         .insert("loops.step".into(), resp.response.rect);
 }
@@ -295,11 +301,11 @@ fn decade_marks(input: egui_plot::GridInput) -> Vec<egui_plot::GridMark> {
 /// The panel in the bottom-right corner of the 3-D view `rect` (when shown): the default
 /// cameras look at the start from the bottom left, where the drone begins.
 pub fn overlay(ui: &egui::Ui, rect: egui::Rect, state: &mut AppState) {
-    if !state.show_loops {
+    if !state.panels.show_loops {
         return;
     }
     let fill = Color32::from_rgba_unmultiplied(255, 255, 255, 225);
-    let backdrops = state.backdrops.clone();
+    let backdrops = state.view.backdrops.clone();
     let r = egui::Area::new(egui::Id::unique("squat-gui-loops"))
         .pivot(egui::Align2::RIGHT_BOTTOM)
         .fixed_pos(rect.right_bottom() + egui::vec2(-8.0, -8.0))
@@ -311,7 +317,10 @@ pub fn overlay(ui: &egui::Ui, rect: egui::Rect, state: &mut AppState) {
                 contents(ui, state);
             });
         });
-    state.widget_rects.insert("loops".into(), r.response.rect);
+    state
+        .panels
+        .widget_rects
+        .insert("loops".into(), r.response.rect);
 }
 
 #[cfg(test)]

@@ -7,9 +7,10 @@ use std::ops::RangeInclusive;
 use egui::{Color32, RichText};
 
 use super::loops_panel;
+use super::playback::TIME_SCALE_RANGE;
 use super::plots::{seed_plots, solve_time_plot, window_rows};
 use super::sliders::{self, Travel, gain_travel};
-use super::state::{AppState, Status, TIME_SCALE_RANGE};
+use super::state::{AppState, Status};
 use squat_core::control::ControllerKind;
 use squat_core::scenario::PRESETS;
 use squat_render::TrailColoring;
@@ -152,20 +153,34 @@ fn number_row(
 pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
     ui.heading("SQuAT");
     ui.label(RichText::new(&state.edited.name).strong());
+    scenario_controls(ui, state);
+    flight_controls(ui, state);
+    controller_controls(ui, state);
+    preset_controls(ui, state);
+    disturbance_controls(ui, state);
+    section(ui, "Planner");
+    planner_controls(ui, state);
+    save_controls(ui, state);
+    view_controls(ui, state);
+    compare_controls(ui, state);
+}
 
+/// The scenario picker and "open file".
+fn scenario_controls(ui: &mut egui::Ui, state: &mut AppState) {
     section(ui, "Scenario");
     let current = state
+        .files
         .selected
-        .and_then(|i| state.catalog.get(i))
+        .and_then(|i| state.files.catalog.get(i))
         .map_or_else(|| state.loaded.origin.clone(), |s| s.label());
     let mut pick = None;
     egui::ComboBox::from_id_salt("squat-scenario")
         .selected_text(current)
         .width(ui.available_width() - 8.0)
         .show_ui(ui, |ui| {
-            for (i, s) in state.catalog.iter().enumerate() {
+            for (i, s) in state.files.catalog.iter().enumerate() {
                 if ui
-                    .selectable_label(state.selected == Some(i), s.label())
+                    .selectable_label(state.files.selected == Some(i), s.label())
                     .clicked()
                 {
                     pick = Some(i);
@@ -177,7 +192,7 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
     }
     ui.horizontal(|ui| {
         let r = ui.add(
-            egui::TextEdit::singleline(&mut state.open_path)
+            egui::TextEdit::singleline(&mut state.files.open_path)
                 .hint_text("path/to/scenario.toml")
                 .desired_width(ui.available_width() - 50.0),
         );
@@ -186,13 +201,20 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
             state.open_typed_path();
         }
     });
+}
 
+/// Play, step, reset, the time scale and where the flight stands.
+fn flight_controls(ui: &mut egui::Ui, state: &mut AppState) {
     section(ui, "Flight");
     ui.horizontal(|ui| {
         let play = ui
-            .button(if state.playing { "Pause" } else { "Play" })
+            .button(if state.flight.playing {
+                "Pause"
+            } else {
+                "Play"
+            })
             .on_hover_text("Space");
-        state.widget_rects.insert("play".into(), play.rect);
+        state.panels.widget_rects.insert("play".into(), play.rect);
         if play.clicked() {
             state.toggle_play();
         }
@@ -206,12 +228,12 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
         let reset = ui
             .button("Reset")
             .on_hover_text("R: restart the flight with the current values");
-        state.widget_rects.insert("reset".into(), reset.rect);
+        state.panels.widget_rects.insert("reset".into(), reset.rect);
         if reset.clicked() {
             state.reset_flight();
         }
     });
-    let mut scale = state.time_scale;
+    let mut scale = state.flight.time_scale;
     let spec = NumSpec {
         key: "time_scale",
         label: "speed ×",
@@ -222,8 +244,8 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
     };
     if number_row(
         ui,
-        &mut state.field_text,
-        &mut state.widget_rects,
+        &mut state.panels.field_text,
+        &mut state.panels.widget_rects,
         &mut state.status,
         &spec,
         &mut scale,
@@ -231,38 +253,45 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
         state.set_time_scale(scale);
     }
     let status = state.flight_status();
-    let color = if state.sim.is_finished() && status != "completed" {
+    let color = if state.flight.sim.is_finished() && status != "completed" {
         Color32::from_rgb(200, 30, 30)
     } else {
         ui.visuals().text_color()
     };
     // Paused or stepping: the time to the millisecond (one controller period at 1 kHz).
-    let t_text = if state.playing && !state.sim.is_finished() {
-        format!("{:.2}", state.sim.time())
+    let t_text = if state.flight.playing && !state.flight.sim.is_finished() {
+        format!("{:.2}", state.flight.sim.time())
     } else {
-        format!("{:.3}", state.sim.time())
+        format!("{:.3}", state.flight.sim.time())
     };
     ui.label(
         RichText::new(format!(
             "t = {t_text} / {:.1} s — {status}",
-            state.sim.duration_hint()
+            state.flight.sim.duration_hint()
         ))
         .color(color),
     );
-    if state.sim.is_finished() && state.changed_after_flight {
+    if state.flight.sim.is_finished() && state.flight.changed_after_flight {
         ui.horizontal_wrapped(|ui| {
             ui.label(
                 RichText::new("values changed after the flight ended:")
                     .color(Color32::from_rgb(190, 110, 0)),
             );
             let again = ui.button("Fly again (R)");
-            state.widget_rects.insert("fly_again".into(), again.rect);
+            state
+                .panels
+                .widget_rects
+                .insert("fly_again".into(), again.rect);
             if again.clicked() {
                 state.reset_flight();
             }
         });
     }
+}
 
+/// The controller law, feed-forward and gains (those of the other law disabled, warned
+/// when the loop is unstable).
+fn controller_controls(ui: &mut egui::Ui, state: &mut AppState) {
     section(ui, "Controller");
     ui.horizontal(|ui| {
         ui.radio_value(&mut state.edited.controller.kind, ControllerKind::Pd, "PD");
@@ -327,15 +356,18 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
         ui.add_enabled_ui(used, |ui| {
             number_row(
                 ui,
-                &mut state.field_text,
-                &mut state.widget_rects,
+                &mut state.panels.field_text,
+                &mut state.panels.widget_rects,
                 &mut state.status,
                 &spec,
                 value,
             );
         });
     }
+}
 
+/// The presets and "reset to scenario values".
+fn preset_controls(ui: &mut egui::Ui, state: &mut AppState) {
     section(ui, "Presets");
     ui.horizontal_wrapped(|ui| {
         for p in PRESETS {
@@ -345,6 +377,7 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
                 p.sets.join("  ")
             ));
             state
+                .panels
                 .widget_rects
                 .insert(format!("preset.{}", p.name), b.rect);
             if b.clicked() {
@@ -353,11 +386,17 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
         }
     });
     let rv = ui.button("Reset to scenario values");
-    state.widget_rects.insert("reset_values".into(), rv.rect);
+    state
+        .panels
+        .widget_rects
+        .insert("reset_values".into(), rv.rect);
     if rv.clicked() {
         state.reset_values();
     }
+}
 
+/// The model error and the wind.
+fn disturbance_controls(ui: &mut egui::Ui, state: &mut AppState) {
     section(ui, "Disturbances");
     let mut pct = state.edited.sim.model_error * 100.0;
     let spec = NumSpec {
@@ -370,8 +409,8 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
     };
     if number_row(
         ui,
-        &mut state.field_text,
-        &mut state.widget_rects,
+        &mut state.panels.field_text,
+        &mut state.panels.widget_rects,
         &mut state.status,
         &spec,
         &mut pct,
@@ -392,17 +431,17 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
         let w = &mut state.edited.sim.wind[i];
         number_row(
             ui,
-            &mut state.field_text,
-            &mut state.widget_rects,
+            &mut state.panels.field_text,
+            &mut state.panels.widget_rects,
             &mut state.status,
             &spec,
             w,
         );
     }
+}
 
-    section(ui, "Planner");
-    planner_controls(ui, state);
-
+/// The scenario's name, "save as" and "save session".
+fn save_controls(ui: &mut egui::Ui, state: &mut AppState) {
     section(ui, "Save as scenario");
     ui.horizontal(|ui| {
         ui.label("name");
@@ -411,91 +450,122 @@ pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
                 .hint_text("scenario name")
                 .desired_width(ui.available_width() - 8.0),
         );
-        state.widget_rects.insert("save_name".into(), r.rect);
+        state.panels.widget_rects.insert("save_name".into(), r.rect);
     });
     ui.horizontal(|ui| {
         let r = ui.add(
-            egui::TextEdit::singleline(&mut state.save_path)
+            egui::TextEdit::singleline(&mut state.files.save_path)
                 .desired_width(ui.available_width() - 50.0),
         );
-        state.widget_rects.insert("save_path".into(), r.rect);
+        state.panels.widget_rects.insert("save_path".into(), r.rect);
         let s = ui.button("Save");
-        state.widget_rects.insert("save".into(), s.rect);
+        state.panels.widget_rects.insert("save".into(), s.rect);
         if s.clicked() {
             state.save_as();
         }
     });
     ui.horizontal(|ui| {
         let r = ui.add(
-            egui::TextEdit::singleline(&mut state.session_path)
+            egui::TextEdit::singleline(&mut state.files.session_path)
                 .desired_width(ui.available_width() - 90.0),
         );
-        state.widget_rects.insert("session_path".into(), r.rect);
+        state
+            .panels
+            .widget_rects
+            .insert("session_path".into(), r.rect);
         let s = ui
             .button("Save session")
             .on_hover_text("this flight and every change as a storyboard: squat render it later");
-        state.widget_rects.insert("save_session".into(), s.rect);
+        state
+            .panels
+            .widget_rects
+            .insert("save_session".into(), s.rect);
         if s.clicked() {
             state.save_session();
         }
     });
+}
 
+/// The 3-D view's options.
+fn view_controls(ui: &mut egui::Ui, state: &mut AppState) {
     section(ui, "View");
     ui.horizontal(|ui| {
         if ui
-            .checkbox(&mut state.follow, "follow drone")
+            .checkbox(&mut state.view.follow, "follow drone")
             .on_hover_text("follow the drone; obstacles in front of it are drawn see-through")
             .changed()
         {
-            state.story_camera = false;
+            state.story.camera = false;
         }
         if ui.button("Reset view").clicked() {
             state.reset_view();
-            state.story_camera = false;
+            state.story.camera = false;
         }
     });
     ui.horizontal(|ui| {
         ui.label("trail:");
-        ui.radio_value(&mut state.trail, TrailColoring::Speed, "speed");
-        ui.radio_value(&mut state.trail, TrailColoring::Error, "error");
+        ui.radio_value(&mut state.view.trail, TrailColoring::Speed, "speed");
+        ui.radio_value(&mut state.view.trail, TrailColoring::Error, "error");
     });
-    ui.checkbox(&mut state.see_through, "see-through obstacles");
-    ui.checkbox(&mut state.show_loops, "Loops panel (poles, verdict, step)");
+    ui.checkbox(&mut state.view.see_through, "see-through obstacles");
+    ui.checkbox(
+        &mut state.panels.show_loops,
+        "Loops panel (poles, verdict, step)",
+    );
     ui.horizontal(|ui| {
         ui.label("vehicle drawn");
         let current = squat_render::VehicleScale::ALL
             .iter()
-            .find(|(v, _)| *v == state.vehicle_scale)
+            .find(|(v, _)| *v == state.view.vehicle_scale)
             .map_or("", |(_, l)| l);
         egui::ComboBox::from_id_salt("squat-vehicle-scale")
             .selected_text(current)
             .show_ui(ui, |ui| {
                 for (v, label) in squat_render::VehicleScale::ALL {
-                    ui.selectable_value(&mut state.vehicle_scale, v, label);
+                    ui.selectable_value(&mut state.view.vehicle_scale, v, label);
                 }
             })
             .response
             .on_hover_text("display scale of the vehicle model only: the physics and the collision sphere keep their true size");
     });
     ui.checkbox(
-        &mut state.show_collision_sphere,
+        &mut state.view.show_collision_sphere,
         "collision sphere (true size)",
     );
     ui.horizontal(|ui| {
-        ui.checkbox(&mut state.auto_render_scale, "auto");
+        ui.checkbox(&mut state.view.auto_render_scale, "auto");
         ui.add_enabled(
-            !state.auto_render_scale,
-            egui::Slider::new(&mut state.render_scale, 0.25..=1.0).text("3-D resolution"),
+            !state.view.auto_render_scale,
+            egui::Slider::new(&mut state.view.render_scale, 0.25..=1.0).text("3-D resolution"),
         );
     });
+}
 
+/// The run history with the A/B table, and the sweep.
+fn compare_controls(ui: &mut egui::Ui, state: &mut AppState) {
     section(ui, "Compare");
-    super::compare::panel(ui, state);
+    super::ab_runs::panel(
+        ui,
+        &mut state.ab,
+        state.flight.sim.summary(),
+        &mut state.panels.widget_rects,
+    );
 
     let sweep = egui::CollapsingHeader::new("Sweep")
         .id_salt("squat-sweep")
-        .show(ui, |ui| super::sweep_panel::show(ui, state));
+        .show(ui, |ui| {
+            super::sweep_panel::show(
+                ui,
+                &mut state.sweep,
+                &state.edited,
+                &mut state.panels.widget_rects,
+            )
+        });
+    for action in sweep.body_returned.into_iter().flatten() {
+        state.apply_sweep(action);
+    }
     state
+        .panels
         .widget_rects
         .insert("sweep.header".into(), sweep.header_response.rect);
 }
@@ -512,7 +582,7 @@ pub fn status_line(ui: &mut egui::Ui, state: &mut AppState) {
         None => ("ready", ui.visuals().weak_text_color()),
     };
     let r = ui.add(egui::Label::new(RichText::new(text).color(c)).wrap());
-    state.widget_rects.insert("status".into(), r.rect);
+    state.panels.widget_rects.insert("status".into(), r.rect);
     ui.separator();
 }
 
@@ -556,8 +626,8 @@ fn planner_controls(ui: &mut egui::Ui, state: &mut AppState) {
         };
         number_row(
             ui,
-            &mut state.field_text,
-            &mut state.widget_rects,
+            &mut state.panels.field_text,
+            &mut state.panels.widget_rects,
             &mut state.status,
             &spec,
             value,
@@ -581,8 +651,8 @@ fn planner_controls(ui: &mut egui::Ui, state: &mut AppState) {
         };
         number_row(
             ui,
-            &mut state.field_text,
-            &mut state.widget_rects,
+            &mut state.panels.field_text,
+            &mut state.panels.widget_rects,
             &mut state.status,
             &spec,
             &mut cfg.sensing_radius_m,
@@ -619,24 +689,27 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
         ui.spacing_mut().slider_width = (ui.available_width() - 170.0).clamp(40.0, 100.0);
         ui.label("window");
         ui.add(
-            egui::Slider::new(&mut state.plot_window_s, 1.0..=60.0)
+            egui::Slider::new(&mut state.panels.plot_window_s, 1.0..=60.0)
                 .suffix(" s")
                 .logarithmic(true),
         );
-        let mut paused = state.plots_frozen_at.is_some();
+        let mut paused = state.panels.plots_frozen_at.is_some();
         if ui.checkbox(&mut paused, "pause").changed() {
-            state.plots_frozen_at = paused.then(|| state.sim.time());
+            state.panels.plots_frozen_at = paused.then(|| state.flight.sim.time());
         }
     });
     ui.horizontal_wrapped(|ui| {
         let l = ui
             .checkbox(&mut log, "log errors")
             .on_hover_text("position and attitude error on a log10 scale");
-        state.widget_rects.insert("plots.log".into(), l.rect);
+        state.panels.widget_rects.insert("plots.log".into(), l.rect);
         let c = ui
             .checkbox(&mut comp, "x/y/z")
             .on_hover_text("errors per axis: x, y, z; roll, pitch, yaw");
-        state.widget_rects.insert("plots.components".into(), c.rect);
+        state
+            .panels
+            .widget_rects
+            .insert("plots.components".into(), c.rect);
         ui.label(
             RichText::new("drag: pan · double-click: reset")
                 .weak()
@@ -650,40 +723,41 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
     let end = state.plot_end();
     // Every row of the window (bounded by the window: at most 60 s of steps); the plots
     // decimate by min/max per bucket.
-    let mut live_cache = std::mem::take(&mut state.plot_rows);
-    let mut ghost_cache = std::mem::take(&mut state.ghost_plot_rows);
-    let all_rows = live_cache.rows(state.flight_generation, state.sim.telemetry());
-    let rows = window_rows(all_rows, end, state.plot_window_s, MAX_PLOT_ROWS);
-    let stats = state.sim.planner_stats();
+    let mut live_cache = std::mem::take(&mut state.panels.plot_rows);
+    let mut ghost_cache = std::mem::take(&mut state.panels.ghost_plot_rows);
+    let all_rows = live_cache.rows(state.flight.flight_generation, state.flight.sim.telemetry());
+    let rows = window_rows(all_rows, end, state.panels.plot_window_s, MAX_PLOT_ROWS);
+    let stats = state.flight.sim.planner_stats();
     let n_plots = if stats.is_some() { 5.0 } else { 4.0 };
     let h = ((ui.available_height() - n_plots * 20.0 - 18.0) / n_plots).max(40.0);
     ui.spacing_mut().item_spacing.y = 2.0;
-    let x0 = (end - state.plot_window_s).max(0.0);
-    let x = [x0, x0 + state.plot_window_s];
-    let pinned = state.pinned.unwrap_or(0) as u64;
+    let x0 = (end - state.panels.plot_window_s).max(0.0);
+    let x = [x0, x0 + state.panels.plot_window_s];
+    let pinned = state.ab.pinned.unwrap_or(0) as u64;
     let ghost = state.ghost_run().map(|r| {
         // A run's history never changes: the pinned index and its length name it.
         let key = (pinned << 40) | r.history.samples.len() as u64;
         let s = ghost_cache.rows(key, &r.history.samples);
-        let lo = s.partition_point(|x| x.t_s <= end - state.plot_window_s);
+        let lo = s.partition_point(|x| x.t_s <= end - state.panels.plot_window_s);
         let hi = s.partition_point(|x| x.t_s <= end).max(lo);
         &s[lo..hi]
     });
     let extras = squat_render::overlay::PlotExtras {
         ghost,
         labels: None,
-        cursor_s: state.scrub.map(|_| state.shown_time()),
+        cursor_s: state.replay.scrub.map(|_| state.shown_time()),
     };
     let rects = seed_plots(ui, &rows, x, h, log, comp, &extras);
     drop(rows);
-    state.plot_rows = live_cache;
-    state.ghost_plot_rows = ghost_cache;
+    state.panels.plot_rows = live_cache;
+    state.panels.ghost_plot_rows = ghost_cache;
     for (name, r) in ["pos", "att", "moment", "thrust"].iter().zip(rects) {
-        state.widget_rects.insert(format!("plot.{name}"), r);
+        state.panels.widget_rects.insert(format!("plot.{name}"), r);
     }
-    let stats = state.sim.planner_stats();
+    let stats = state.flight.sim.planner_stats();
     if let Some(stats) = stats {
         let budget_ms = state
+            .flight
             .sim
             .scenario()
             .planner
@@ -728,26 +802,30 @@ fn camera_input(ui: &egui::Ui, response: &egui::Response, state: &mut AppState) 
     };
     if response.dragged() || scroll != 0.0 {
         // The user takes the camera over from a storyboard.
-        state.story_camera = false;
+        state.story.camera = false;
     }
     if let Some(c) = state.directed_camera() {
-        state.camera = c;
-        state.follow = state.story_camera_mode() == Some(squat_core::flight::CameraMode::Follow);
+        state.view.camera = c;
+        state.view.follow =
+            state.story_camera_mode() == Some(squat_core::flight::CameraMode::Follow);
     }
     if response.dragged_by(egui::PointerButton::Primary) {
-        state.camera.orbit(-d.x as f64 * 0.008, d.y as f64 * 0.008);
+        state
+            .view
+            .camera
+            .orbit(-d.x as f64 * 0.008, d.y as f64 * 0.008);
     } else if response.dragged_by(egui::PointerButton::Secondary)
         || response.dragged_by(egui::PointerButton::Middle)
     {
-        state.camera.pan(-d.x as f64 / h, d.y as f64 / h);
-        state.follow = false;
+        state.view.camera.pan(-d.x as f64 / h, d.y as f64 / h);
+        state.view.follow = false;
     }
     if scroll != 0.0 {
-        state.camera.zoom((-scroll * 0.002).exp());
+        state.view.camera.zoom((-scroll * 0.002).exp());
     }
-    if state.follow && !state.story_camera {
+    if state.view.follow && !state.story.camera {
         let p = state.shown_frame().state.p;
-        state.camera.follow(p);
+        state.view.camera.follow(p);
     }
 }
 
@@ -759,32 +837,40 @@ fn hud_overlay(ui: &egui::Ui, rect: egui::Rect, state: &AppState) {
         .fade_in(false)
         .interactable(false)
         .show(ui.ctx(), |ui| {
-            super::viewport::backdrop_frame(ui, rect, &state.backdrops, fill, 4.0, 6.0, |ui| {
-                hud(ui, &hud_from_frame(&state.shown_frame()));
-                let mono = |s: String| RichText::new(s).monospace();
-                ui.label(mono(format!(
-                    "frame {:6.1} ms {:5.0} FPS",
-                    state.frames.frame_ms,
-                    state.frames.fps()
-                )));
-                if state.render_scale < 1.0 {
-                    ui.label(
-                        mono(format!(
-                            "3-D at {:.0} % resolution",
-                            state.render_scale * 100.0
-                        ))
-                        .weak(),
-                    );
-                }
-                let status = state.flight_status();
-                if state.sim.is_finished() && status != "completed" {
-                    ui.label(
-                        RichText::new(status)
-                            .strong()
-                            .color(Color32::from_rgb(220, 20, 20)),
-                    );
-                }
-            });
+            super::viewport::backdrop_frame(
+                ui,
+                rect,
+                &state.view.backdrops,
+                fill,
+                4.0,
+                6.0,
+                |ui| {
+                    hud(ui, &hud_from_frame(&state.shown_frame()));
+                    let mono = |s: String| RichText::new(s).monospace();
+                    ui.label(mono(format!(
+                        "frame {:6.1} ms {:5.0} FPS",
+                        state.frames.frame_ms,
+                        state.frames.fps()
+                    )));
+                    if state.view.render_scale < 1.0 {
+                        ui.label(
+                            mono(format!(
+                                "3-D at {:.0} % resolution",
+                                state.view.render_scale * 100.0
+                            ))
+                            .weak(),
+                        );
+                    }
+                    let status = state.flight_status();
+                    if state.flight.sim.is_finished() && status != "completed" {
+                        ui.label(
+                            RichText::new(status)
+                                .strong()
+                                .color(Color32::from_rgb(220, 20, 20)),
+                        );
+                    }
+                },
+            );
         });
 }
 
@@ -805,7 +891,7 @@ pub fn show(
 ) {
     shortcuts(ui.ctx(), state);
     super::timeline::keys(ui.ctx(), state);
-    state.backdrops.clear();
+    state.view.backdrops.clear();
     let (left_w, right_w) = panel_widths(ui.available_width());
     // The panels paint no background of their own: the window's clear colour is the panel
     // colour (see `app`). Big filled rectangles are what a software rasteriser pays for.
@@ -829,9 +915,9 @@ pub fn show(
         let rect = egui::Rect::from_min_max(full.min, egui::pos2(full.max.x, full.max.y - bar_h));
         let bar = egui::Rect::from_min_max(egui::pos2(full.min.x, rect.max.y), full.max);
         let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
-        state.widget_rects.insert("view".into(), rect);
-        state.view_aspect = (rect.width() / rect.height().max(1.0)) as f64;
-        if state.reframe {
+        state.panels.widget_rects.insert("view".into(), rect);
+        state.view.view_aspect = (rect.width() / rect.height().max(1.0)) as f64;
+        if state.view.reframe {
             state.reset_view();
         }
         camera_input(ui, &response, state);

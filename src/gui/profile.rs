@@ -5,7 +5,8 @@
 //! `/proc/self/task/*/schedstat` (nanoseconds on the CPU) on Linux.
 //!
 //! CPU time per frame moves much less with the machine's load than wall-clock frame time,
-//! so it is the figure to compare between builds on a shared machine.
+//! so it is the figure to compare between builds on a shared machine. [`FrameStats`] keeps
+//! the frame intervals themselves (smoothed, mean and percentiles) for the HUD.
 
 use std::collections::BTreeMap;
 use std::time::Instant;
@@ -245,9 +246,128 @@ impl FrameLog {
     }
 }
 
+/// Frame intervals left out of [`FrameStats::mean_ms`]: start-up (shader compilation,
+/// first uploads) makes the first frames slow.
+pub const WARMUP_FRAMES: u64 = 5;
+
+/// Frame timing, for the HUD and the benchmark printout (constant memory however long it runs).
+#[derive(Clone, Debug, Default)]
+pub struct FrameStats {
+    last: Option<Instant>,
+    /// Smoothed frame time, ms.
+    pub frame_ms: f64,
+    /// Frames drawn.
+    pub frames: u64,
+    sum_ms: f64,
+    counted: u64,
+    max_ms: f64,
+    /// Counts of the counted frame intervals by 0.1 ms bin (the last bin holds all longer
+    /// ones): percentiles in constant memory.
+    histogram: Vec<u32>,
+}
+
+/// Bins of [`FrameStats`]' histogram: 0.1 ms each, up to 1 s.
+const HISTOGRAM_BINS: usize = 10_000;
+
+impl FrameStats {
+    /// Record the start of a frame; returns the real time since the previous frame, s
+    /// (0 for the first).
+    pub fn tick(&mut self, now: Instant) -> f64 {
+        self.frames += 1;
+        let dt = self.last.map_or(0.0, |l| (now - l).as_secs_f64());
+        self.last = Some(now);
+        if self.frames > 1 {
+            let ms = dt * 1e3;
+            // Interval k ends frame k + 1; the first WARMUP_FRAMES intervals are skipped.
+            if self.frames > WARMUP_FRAMES + 1 {
+                self.sum_ms += ms;
+                self.counted += 1;
+                self.max_ms = self.max_ms.max(ms);
+                if self.histogram.is_empty() {
+                    self.histogram = vec![0; HISTOGRAM_BINS];
+                }
+                let bin = ((ms * 10.0) as usize).min(HISTOGRAM_BINS - 1);
+                self.histogram[bin] += 1;
+            }
+            self.frame_ms = if self.frame_ms == 0.0 {
+                ms
+            } else {
+                self.frame_ms * 0.9 + ms * 0.1
+            };
+        }
+        dt
+    }
+
+    /// Frames per second from the smoothed frame time.
+    pub fn fps(&self) -> f64 {
+        if self.frame_ms > 0.0 {
+            1e3 / self.frame_ms
+        } else {
+            0.0
+        }
+    }
+
+    /// Mean frame interval after the first [`WARMUP_FRAMES`] intervals, ms.
+    pub fn mean_ms(&self) -> Option<f64> {
+        (self.counted > 0).then(|| self.sum_ms / self.counted as f64)
+    }
+
+    /// Longest frame interval after the warm-up, ms.
+    pub fn max_ms(&self) -> Option<f64> {
+        (self.counted > 0).then_some(self.max_ms)
+    }
+
+    /// Frame interval not exceeded by a fraction `q` of the intervals after the warm-up
+    /// (nearest 0.1 ms bin, upper edge; capped by the longest), ms.
+    pub fn quantile_ms(&self, q: f64) -> Option<f64> {
+        if self.counted == 0 {
+            return None;
+        }
+        let want = ((q.clamp(0.0, 1.0) * self.counted as f64).ceil() as u64).max(1);
+        let mut seen = 0u64;
+        for (i, n) in self.histogram.iter().enumerate() {
+            seen += u64::from(*n);
+            if seen >= want {
+                return Some(((i + 1) as f64 * 0.1).min(self.max_ms));
+            }
+        }
+        Some(self.max_ms)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::time::Duration;
+
+    #[test]
+    fn frame_stats_skip_warmup_and_average() {
+        let mut f = FrameStats::default();
+        let t0 = Instant::now();
+        assert_eq!(f.tick(t0), 0.0);
+        // Five slow warm-up intervals, then ten of 20 ms.
+        let mut t = t0;
+        for _ in 0..WARMUP_FRAMES {
+            t += Duration::from_millis(500);
+            f.tick(t);
+        }
+        assert_eq!(f.mean_ms(), None);
+        for _ in 0..10 {
+            t += Duration::from_millis(20);
+            f.tick(t);
+        }
+        assert!((f.mean_ms().unwrap() - 20.0).abs() < 1e-9);
+        assert_eq!(f.frames, 16);
+        // One slow frame in 100: the max sees it, p99 of 100 intervals does not.
+        for k in 0..90 {
+            t += Duration::from_millis(if k == 40 { 70 } else { 20 });
+            f.tick(t);
+        }
+        assert!((f.max_ms().unwrap() - 70.0).abs() < 1e-6);
+        assert!((f.quantile_ms(0.99).unwrap() - 20.0).abs() < 0.11);
+        assert!((f.quantile_ms(1.0).unwrap() - 70.0).abs() < 1e-6);
+        assert!(f.fps() > 1.0);
+    }
 
     #[test]
     fn roles_follow_thread_names() {

@@ -6,12 +6,13 @@
 //! drawn. Clicking a cell applies its values and restarts the flight; the current gains are
 //! marked with a red cross.
 
+use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
 use egui::{Color32, Sense, Stroke, StrokeKind, pos2, vec2};
 
-use super::state::AppState;
+use squat_core::scenario::{ControllerConfig, Scenario};
 use squat_study::figure::{GridAxis, HeatCell, Heatmap};
 use squat_study::spec::{Grid, GridValue, Spacing};
 use squat_study::sweep::{FlightRecord, StudyPlan, StudyScenario, point_stats, run_flights};
@@ -129,7 +130,7 @@ impl Drop for SweepPanel {
     }
 }
 
-fn value_of(s: &squat_core::scenario::Scenario, key: &str) -> f64 {
+fn value_of(s: &Scenario, key: &str) -> f64 {
     let c = &s.controller;
     match key {
         "controller.lambda" => c.lambda,
@@ -165,11 +166,30 @@ fn grid_around(key: &str, v: f64) -> Grid {
     }
 }
 
-/// Draw the panel.
-pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
-    let edited = state.edited.clone();
+/// What the panel asks of the application, in the order it asked.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SweepAction {
+    /// Report a failure in the status line.
+    Error(String),
+    /// Fly a clicked cell: take its controller and restart the flight.
+    Apply {
+        /// The edited controller with the cell's values.
+        controller: ControllerConfig,
+        /// The cell's `KEY=VALUE` lines, joined by spaces (for the status line).
+        sets: String,
+    },
+}
+
+/// Draw the panel for the scenario being edited (`edited`); named widgets go into
+/// `widget_rects` (`sweep.start`, `sweep.map`). Returns what the application should do.
+pub fn show(
+    ui: &mut egui::Ui,
+    panel: &mut SweepPanel,
+    edited: &Scenario,
+    widget_rects: &mut BTreeMap<String, egui::Rect>,
+) -> Vec<SweepAction> {
+    let mut actions = Vec::new();
     let mut error = None;
-    let panel = &mut state.sweep;
     ui.horizontal(|ui| {
         for (axis, name) in [(0, "x"), (1, "y")] {
             egui::ComboBox::from_id_salt(("squat-sweep-key", axis))
@@ -201,8 +221,8 @@ pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
                     j.cancel.store(true, Ordering::SeqCst);
                 }
                 let keys = panel.keys;
-                let grids = keys.map(|k| grid_around(KEYS[k].0, value_of(&edited, KEYS[k].0)));
-                match StudyScenario::from_scenario(&edited) {
+                let grids = keys.map(|k| grid_around(KEYS[k].0, value_of(edited, KEYS[k].0)));
+                match StudyScenario::from_scenario(edited) {
                     Ok(study) => {
                         let plan = StudyPlan {
                             grids: grids.to_vec(),
@@ -254,14 +274,14 @@ pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
         })
         .inner;
     if let Some(e) = error {
-        state.say(e, true);
+        actions.push(SweepAction::Error(e));
     }
     if let Some(r) = start_rect {
-        state.widget_rects.insert("sweep.start".into(), r);
+        widget_rects.insert("sweep.start".into(), r);
     }
-    let Some(job) = &state.sweep.job else {
+    let Some(job) = &panel.job else {
         ui.label("maps RMS error over two gains; click a cell to fly it");
-        return;
+        return actions;
     };
     let mut records: Vec<FlightRecord> = job.records.lock().map(|v| v.clone()).unwrap_or_default();
     records.sort_by_key(|r| r.spec.flight);
@@ -288,7 +308,7 @@ pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
     let side = ui.available_width().min(260.0);
     let (resp, painter) = ui.allocate_painter(vec2(side, side), Sense::click());
     let rect = resp.rect;
-    state.widget_rects.insert("sweep.map".into(), rect);
+    widget_rects.insert("sweep.map".into(), rect);
     let cell = side / N as f32;
     let range = map.value_range();
     for ix in 0..N {
@@ -372,7 +392,7 @@ pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
         StrokeKind::Inside,
     );
     // The current gains.
-    let cur = [0, 1].map(|a| value_of(&edited, KEYS[job.keys[a]].0));
+    let cur = [0, 1].map(|a| value_of(edited, KEYS[job.keys[a]].0));
     if let (Some(px), Some(py)) = (map.x.position(cur[0]), map.y.position(cur[1])) {
         let p = pos2(
             rect.left() + (px as f32 + 0.5) * cell,
@@ -399,22 +419,20 @@ pub fn show(ui: &mut egui::Ui, state: &mut AppState) {
             format!("{}={}", gx.key, gx.values[ix].text),
             format!("{}={}", gy.key, gy.values[iy].text),
         ];
-        match StudyScenario::from_scenario(&edited)
+        match StudyScenario::from_scenario(edited)
             .and_then(|s| s.build(&sets).map_err(|e| e.to_string()))
         {
-            Ok(s) => {
-                state.edited.controller = s.controller;
-                state.field_text.clear();
-                state.apply_live();
-                state.reset_flight();
-                state.say(format!("sweep cell applied: {}", sets.join(" ")), false);
-            }
-            Err(e) => state.say(e, true),
+            Ok(s) => actions.push(SweepAction::Apply {
+                controller: s.controller,
+                sets: sets.join(" "),
+            }),
+            Err(e) => actions.push(SweepAction::Error(e)),
         }
     }
     if running || analysed < N * N {
         ui.ctx().request_repaint();
     }
+    actions
 }
 
 #[cfg(test)]

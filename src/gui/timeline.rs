@@ -22,10 +22,10 @@ pub fn bar(ui: &mut egui::Ui, rect: Rect, state: &mut AppState) {
         rect.min + vec2(8.0, 4.0),
         Pos2::new(rect.max.x - 8.0, rect.min.y + 18.0),
     );
-    let end = state.sim.time();
-    let period = state.sim.period();
+    let end = state.flight.sim.time();
+    let period = state.flight.sim.period();
     let response = ui.allocate_rect(strip, Sense::click_and_drag());
-    state.widget_rects.insert("timeline".into(), strip);
+    state.panels.widget_rects.insert("timeline".into(), strip);
     let painter = ui.painter_at(rect);
     painter.rect_filled(strip, 0.0, Color32::from_gray(215));
     let shown_t = state.shown_time();
@@ -37,7 +37,7 @@ pub fn bar(ui: &mut egui::Ui, rect: Rect, state: &mut AppState) {
     // Event markers, with the one under the pointer described.
     let mut hovered: Option<String> = None;
     let pointer = response.hover_pos();
-    for e in &state.sim.history().events {
+    for e in &state.flight.sim.history().events {
         let t = e.step as f64 * period;
         let x = x_of(strip, t, end);
         let color = if e.action.changes_flight() {
@@ -64,7 +64,7 @@ pub fn bar(ui: &mut egui::Ui, rect: Rect, state: &mut AppState) {
         ],
         Stroke::new(2.5, Color32::from_rgb(20, 40, 120)),
     );
-    state.timeline_hover.clone_from(&hovered);
+    state.panels.timeline_hover.clone_from(&hovered);
     if let Some(text) = hovered {
         response.clone().on_hover_text(text);
     }
@@ -79,7 +79,7 @@ pub fn bar(ui: &mut egui::Ui, rect: Rect, state: &mut AppState) {
     let row = Rect::from_min_max(Pos2::new(rect.min.x + 8.0, strip.max.y + 4.0), rect.max);
     ui.scope_builder(egui::UiBuilder::new().max_rect(row), |ui| {
         ui.horizontal(|ui| {
-            let live = state.scrub.is_none();
+            let live = state.replay.scrub.is_none();
             let label = if live {
                 format!("live  t = {end:.2} s")
             } else {
@@ -87,32 +87,32 @@ pub fn bar(ui: &mut egui::Ui, rect: Rect, state: &mut AppState) {
             };
             ui.label(RichText::new(label).monospace());
             let r = ui.button("<<").on_hover_text("replay the recording backwards");
-            state.widget_rects.insert("replay_back".into(), r.rect);
+            state.panels.widget_rects.insert("replay_back".into(), r.rect);
             if r.clicked() {
-                state.start_replay(-state.replay_speed);
+                state.start_replay(-state.replay.speed);
             }
             let r = ui.button(">>").on_hover_text("replay the recording");
-            state.widget_rects.insert("replay_fwd".into(), r.rect);
+            state.panels.widget_rects.insert("replay_fwd".into(), r.rect);
             if r.clicked() {
-                state.start_replay(state.replay_speed);
+                state.start_replay(state.replay.speed);
             }
             egui::ComboBox::from_id_salt("replay-speed")
                 .width(56.0)
-                .selected_text(format!("{}×", state.replay_speed))
+                .selected_text(format!("{}×", state.replay.speed))
                 .show_ui(ui, |ui| {
                     for s in REPLAY_SPEEDS {
-                        ui.selectable_value(&mut state.replay_speed, s, format!("{s}×"));
+                        ui.selectable_value(&mut state.replay.speed, s, format!("{s}×"));
                     }
                 });
             let r = ui
                 .add_enabled(!live, egui::Button::new("Fly from here"))
                 .on_hover_text("restart from the viewed time with the values now in the panel; the old flight stays in the run history");
-            state.widget_rects.insert("fly_from_here".into(), r.rect);
+            state.panels.widget_rects.insert("fly_from_here".into(), r.rect);
             if r.clicked() {
                 state.fly_from_here();
             }
             let r = ui.add_enabled(!live, egui::Button::new("Live"));
-            state.widget_rects.insert("live".into(), r.rect);
+            state.panels.widget_rects.insert("live".into(), r.rect);
             if r.clicked() {
                 state.go_live();
             }
@@ -136,7 +136,7 @@ pub fn keys(ctx: &egui::Context, state: &mut AppState) {
         )
     });
     let per = if shift {
-        (0.1 / state.sim.period()).round().max(1.0) as i64
+        (0.1 / state.flight.sim.period()).round().max(1.0) as i64
     } else {
         1
     };

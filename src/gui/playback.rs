@@ -1,0 +1,412 @@
+//! The flight and how it is played: the [`LiveFlight`] on its worker thread, play and
+//! pause, the time scale, the values last pushed into it ([`Playback`]), and the replay
+//! of its recording ([`Replay`]).
+
+use std::time::Duration;
+
+use super::live::LiveFlight;
+use super::worker::Command;
+use squat_core::control::ControllerKind;
+use squat_core::flight::storyboard::Director;
+use squat_core::flight::{Action, Frame};
+use squat_core::scenario::Scenario;
+use squat_core::sim::StopReason;
+
+/// Real time folded into one frame at most, s: a stall (window drag, slow frame) never
+/// turns into a burst of catch-up steps.
+pub const MAX_FRAME_DT_S: f64 = 0.1;
+
+/// Default wall-clock budget for stepping the simulation in one frame.
+pub const STEP_BUDGET: Duration = Duration::from_millis(12);
+
+/// Allowed time-scale range (× real time).
+pub const TIME_SCALE_RANGE: (f64, f64) = (0.1, 10.0);
+
+/// `real_dt_s` as folded into one frame: clamped to [0, [`MAX_FRAME_DT_S`]], 0 when not
+/// finite.
+fn frame_dt(real_dt_s: f64) -> f64 {
+    if real_dt_s.is_finite() {
+        real_dt_s.clamp(0.0, MAX_FRAME_DT_S)
+    } else {
+        0.0
+    }
+}
+
+/// The `KEY=VALUE` lines that turn the values of `a` into those of `b`.
+fn live_lines(a: &Applied, b: &Applied) -> Vec<String> {
+    let mut out = Vec::new();
+    let (ca, cb) = (&a.controller, &b.controller);
+    if ca.kind != cb.kind {
+        let k = match cb.kind {
+            ControllerKind::Pd => "pd",
+            ControllerKind::Sliding => "sliding",
+        };
+        out.push(format!("controller.kind=\"{k}\""));
+    }
+    for (name, x, y) in [
+        ("kp", ca.kp, cb.kp),
+        ("kd", ca.kd, cb.kd),
+        ("ki", ca.ki, cb.ki),
+        ("kp_att", ca.kp_att, cb.kp_att),
+        ("kd_att", ca.kd_att, cb.kd_att),
+        ("lambda", ca.lambda, cb.lambda),
+        ("k", ca.k, cb.k),
+        ("integral_limit", ca.integral_limit, cb.integral_limit),
+    ] {
+        if x.to_bits() != y.to_bits() {
+            out.push(format!("controller.{name}={y:?}"));
+        }
+    }
+    if ca.feedforward != cb.feedforward {
+        out.push(format!("controller.feedforward={}", cb.feedforward));
+    }
+    if a.model_error.to_bits() != b.model_error.to_bits() {
+        out.push(format!("sim.model_error={:?}", b.model_error));
+    }
+    if a.wind != b.wind {
+        let w = b.wind;
+        out.push(format!("sim.wind=[{:?}, {:?}, {:?}]", w[0], w[1], w[2]));
+    }
+    out
+}
+
+/// The `KEY=VALUE` lines that turn the live values (gains, controller law, model error,
+/// wind) of `a` into those of `b`.
+pub fn live_changes(a: &Scenario, b: &Scenario) -> Vec<String> {
+    live_lines(&Applied::of(a), &Applied::of(b))
+}
+
+/// What was last pushed into the simulation, to push only changes.
+#[derive(Clone, Debug, PartialEq)]
+struct Applied {
+    controller: squat_core::scenario::ControllerConfig,
+    model_error: f64,
+    wind: [f64; 3],
+}
+
+impl Applied {
+    fn of(s: &Scenario) -> Self {
+        Self {
+            controller: s.controller.clone(),
+            model_error: s.sim.model_error,
+            wind: s.sim.wind,
+        }
+    }
+}
+
+/// The flight on its worker thread and how it is played.
+pub struct Playback {
+    /// The flight, flying on its worker thread.
+    pub sim: LiveFlight,
+    /// Let the worker fly paced by real time (the interactive window); otherwise every
+    /// `AppState::advance` asks it for a whole number of controller periods (tests and
+    /// screenshot mode, reproducible).
+    pub paced: bool,
+    /// Sim time the unpaced flight has been asked to reach, s.
+    target_s: f64,
+    /// Play state and speed last sent to a paced worker.
+    sent_play: Option<(bool, f64)>,
+    /// Whether sim time advances.
+    pub playing: bool,
+    /// Sim seconds per real second, within [`TIME_SCALE_RANGE`].
+    pub time_scale: f64,
+    /// Wall-clock time one `AppState::advance` may spend stepping ([`STEP_BUDGET`]).
+    pub step_budget: Duration,
+    /// Sim time owed to the unpaced flight, less than a controller period, s.
+    accumulator_s: f64,
+    /// Counts flight restarts and scenario changes (the host drops its caches on a change).
+    pub flight_generation: u64,
+    /// Values were changed after the flight had ended (the panel offers "fly again").
+    pub changed_after_flight: bool,
+    /// The values last pushed into the flight.
+    applied: Applied,
+}
+
+impl Playback {
+    /// Play `sim`, flying `scenario`'s values.
+    pub fn new(sim: LiveFlight, scenario: &Scenario) -> Self {
+        Self {
+            sim,
+            paced: false,
+            target_s: 0.0,
+            sent_play: None,
+            playing: true,
+            time_scale: 1.0,
+            step_budget: STEP_BUDGET,
+            accumulator_s: 0.0,
+            flight_generation: 0,
+            changed_after_flight: false,
+            applied: Applied::of(scenario),
+        }
+    }
+
+    /// Make `sim` the flight, from its start (the old one is dropped: keep its run first).
+    pub fn replace(&mut self, sim: LiveFlight) {
+        self.sim = sim;
+        self.target_s = 0.0;
+        self.sent_play = None;
+        self.accumulator_s = 0.0;
+    }
+
+    /// Record `s`'s live values as those the flight flies (nothing is sent).
+    pub fn mark_applied(&mut self, s: &Scenario) {
+        self.applied = Applied::of(s);
+    }
+
+    /// Send the live values of `edited` that changed (gains, controller law, model error,
+    /// wind) to the flight, as one event at the current step (recorded in the flight, so
+    /// the session replays). Returns a change the worker refused, as a status message.
+    pub fn apply_live(&mut self, edited: &Scenario) -> Option<String> {
+        let now = Applied::of(edited);
+        if now == self.applied {
+            return self
+                .sim
+                .take_error()
+                .map(|e| format!("change refused: {e}"));
+        }
+        if self.sim.is_finished() {
+            self.changed_after_flight = true;
+        }
+        let lines = live_lines(&self.applied, &now);
+        if !lines.is_empty() {
+            self.sim.send(Command::Event(Action::Set(lines)));
+            self.sim.set_controller_view(edited.controller());
+            if !self.paced {
+                self.sim
+                    .wait_taken(self.step_budget.max(Duration::from_millis(100)));
+            }
+        }
+        self.applied = now;
+        None
+    }
+
+    /// Record the preset `name` in the flight (its name on the timeline, not the lines it
+    /// sets), `edited` holding the values it gave.
+    pub fn send_preset(&mut self, name: &str, edited: &Scenario) {
+        self.sim
+            .send(Command::Event(Action::Preset(name.to_string())));
+        self.sim.set_controller_view(edited.controller());
+        if !self.paced {
+            self.sim
+                .wait_taken(self.step_budget.max(Duration::from_millis(100)));
+        }
+        self.applied = Applied::of(edited);
+    }
+
+    /// Ask the flight to reach sim time `t_s` (from where it is).
+    pub fn run_until(&mut self, t_s: f64) {
+        self.sim.send(Command::RunUntil(t_s));
+        self.target_s = t_s;
+    }
+
+    /// Play or pause.
+    pub fn toggle_play(&mut self) {
+        self.playing = !self.playing;
+        if !self.playing && !self.paced {
+            // Hold where the flight is: drop what was asked but not flown yet.
+            self.sim.send(Command::Play(false));
+            self.sim.wait_idle(self.step_budget);
+            self.target_s = self.sim.time();
+        }
+    }
+
+    /// Advance exactly one controller period (paused).
+    pub fn single_step(&mut self) {
+        self.playing = false;
+        self.sim.send(Command::Step);
+        self.sim.wait_idle(Duration::from_secs(10));
+        self.target_s = self.sim.time();
+        self.sent_play = Some((false, self.time_scale));
+    }
+
+    /// Set the time scale, clamped to [`TIME_SCALE_RANGE`]; non-finite values are refused.
+    pub fn set_time_scale(&mut self, x: f64) {
+        if x.is_finite() {
+            self.time_scale = x.clamp(TIME_SCALE_RANGE.0, TIME_SCALE_RANGE.1);
+        }
+    }
+
+    /// Whether sim time is to advance: playing, and the flight not ended.
+    pub fn flying(&self) -> bool {
+        self.playing && !self.sim.is_finished()
+    }
+
+    /// One line describing where the flight stands.
+    pub fn flight_status(&self) -> String {
+        match self.sim.stop_reason() {
+            StopReason::Running if self.playing => "flying".into(),
+            StopReason::Running => "paused".into(),
+            StopReason::Completed => "completed".into(),
+            StopReason::Diverged => "DIVERGED: press R to reset".into(),
+            StopReason::NonFinite => "state became non-finite: press R to reset".into(),
+            StopReason::Crashed => "CRASHED into the floor: press R to reset".into(),
+            StopReason::LeftBounds => "LEFT THE WORLD BOUNDS: press R to reset".into(),
+        }
+    }
+
+    /// Stop a paced worker's own clock (a storyboard's director or hold paces the flight).
+    fn pause_paced_worker(&mut self) {
+        if self.paced && self.sent_play != Some((false, self.time_scale)) {
+            self.sim.send(Command::Play(false));
+            self.sent_play = Some((false, self.time_scale));
+        }
+    }
+
+    /// A frame while a storyboard act holds its last picture: the flight stays where it
+    /// is. Returns the steps that arrived.
+    pub fn hold_still(&mut self) -> usize {
+        self.pause_paced_worker();
+        self.sim.sync()
+    }
+
+    /// Advance by `real_dt_s` seconds of real time × the time scale, outside a storyboard.
+    ///
+    /// Paced: the worker flies by real time on its own; this only moves what it recorded
+    /// into the view. Unpaced: the flight is asked for whole controller periods (the
+    /// remainder carries over; at most [`MAX_FRAME_DT_S`] of real time per call) and
+    /// waited for at most [`Self::step_budget`] — a slow solve makes the view lag, never
+    /// the frame. Returns the steps that arrived.
+    pub fn advance(&mut self, real_dt_s: f64) -> usize {
+        if self.paced {
+            let want = (self.flying(), self.time_scale);
+            if self.sent_play != Some(want) {
+                self.sim.send(Command::Speed(want.1));
+                self.sim.send(Command::Play(want.0));
+                self.sent_play = Some(want);
+            }
+            return self.sim.sync();
+        }
+        if !self.flying() {
+            self.accumulator_s = 0.0;
+            return self.sim.sync();
+        }
+        self.accumulator_s += frame_dt(real_dt_s) * self.time_scale;
+        let period = self.sim.period();
+        let n = (self.accumulator_s / period + 1e-9).floor();
+        if n >= 1.0 {
+            self.accumulator_s -= n * period;
+            let base = self.target_s.max(self.sim.time());
+            self.target_s = base + n * period;
+            self.sim.send(Command::RunUntil(self.target_s));
+        }
+        let before = self.sim.telemetry().len();
+        self.sim.wait_idle(self.step_budget);
+        if self.sim.is_finished() {
+            self.accumulator_s = 0.0;
+        }
+        self.sim.telemetry().len() - before
+    }
+
+    /// [`Self::advance`] while a storyboard act plays: its `director` turns real time × the
+    /// time scale into sim time (held through pauses, stretched by slow motion) and the
+    /// worker is asked for exactly that time, paced or not.
+    pub fn advance_directed(&mut self, director: &mut Director, real_dt_s: f64) -> usize {
+        // The director paces the flight, not the worker's clock.
+        self.pause_paced_worker();
+        if self.flying() {
+            let t = director.advance(frame_dt(real_dt_s) * self.time_scale);
+            if t > self.target_s {
+                self.target_s = t;
+                self.sim.send(Command::RunUntil(t));
+            }
+        }
+        if self.paced {
+            return self.sim.sync();
+        }
+        let before = self.sim.telemetry().len();
+        self.sim.wait_idle(self.step_budget);
+        self.sim.telemetry().len() - before
+    }
+}
+
+/// The recorded instant shown instead of the live flight, and its replay.
+#[derive(Clone, Debug)]
+pub struct Replay {
+    /// The recorded step shown instead of the live flight (scrubbing); `None`: live.
+    pub scrub: Option<u64>,
+    /// Replaying the recording at this rate (× real time, negative: backwards).
+    pub rate: Option<f64>,
+    /// Speed the replay buttons use.
+    pub speed: f64,
+    /// Sim time the replay has reached, s.
+    pos_s: f64,
+}
+
+impl Default for Replay {
+    fn default() -> Self {
+        Self {
+            scrub: None,
+            rate: None,
+            speed: 1.0,
+            pos_s: 0.0,
+        }
+    }
+}
+
+impl Replay {
+    /// Sim time shown: the scrubbed instant of `sim`'s record, or its live time.
+    pub fn shown_time(&self, sim: &LiveFlight) -> f64 {
+        self.scrub
+            .map_or_else(|| sim.time(), |n| n as f64 * sim.period())
+    }
+
+    /// What the view shows: the recorded instant being scrubbed, or the live flight.
+    pub fn shown_frame<'a>(&self, sim: &'a LiveFlight) -> Frame<'a> {
+        match self.scrub {
+            Some(n) => sim.history().frame_at_step(n),
+            None => sim.frame(),
+        }
+    }
+
+    /// Show `sim`'s record at step `n` (clamped to the record).
+    pub fn scrub_to_step(&mut self, n: u64, sim: &LiveFlight) {
+        self.scrub = Some(n.min(sim.history().steps()));
+        self.rate = None;
+    }
+
+    /// Show `sim`'s record at sim time `t_s`.
+    pub fn scrub_to_time(&mut self, t_s: f64, sim: &LiveFlight) {
+        let n = sim.history().step_at(t_s);
+        self.scrub_to_step(n, sim);
+    }
+
+    /// Move the scrubbed instant by `steps` controller steps (from the live end when live).
+    pub fn scrub_by(&mut self, steps: i64, sim: &LiveFlight) {
+        let now = self.scrub.unwrap_or_else(|| sim.history().steps());
+        let n = (now as i64 + steps).max(0) as u64;
+        self.scrub_to_step(n, sim);
+    }
+
+    /// Back to the live flight.
+    pub fn go_live(&mut self) {
+        self.scrub = None;
+        self.rate = None;
+    }
+
+    /// Replay `sim`'s record from the shown instant at `speed` × real time (negative:
+    /// backwards), without re-simulating.
+    pub fn start(&mut self, speed: f64, sim: &LiveFlight) {
+        if !speed.is_finite() || speed == 0.0 {
+            return;
+        }
+        let from = self.scrub.unwrap_or(0);
+        self.scrub = Some(from);
+        self.pos_s = from as f64 * sim.period();
+        self.rate = Some(speed);
+    }
+
+    /// Move a replay on by `real_dt_s` seconds of real time; it stops at either end of
+    /// `sim`'s record.
+    pub fn advance(&mut self, real_dt_s: f64, sim: &LiveFlight) {
+        let Some(speed) = self.rate else {
+            return;
+        };
+        let dt = frame_dt(real_dt_s);
+        let end = sim.time();
+        self.pos_s = (self.pos_s + speed * dt).clamp(0.0, end);
+        self.scrub = Some(sim.history().step_at(self.pos_s));
+        if self.pos_s <= 0.0 || self.pos_s >= end {
+            self.rate = None;
+        }
+    }
+}
