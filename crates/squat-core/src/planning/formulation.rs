@@ -2,20 +2,21 @@
 //! of a prediction model, so that sensing, replan timing, guidance, the tube and the
 //! emergency stop are written once and fly either model without knowing which it has.
 //!
-//! The two implementations are siblings: [`Integrator`](super::integrator::Integrator)
-//! (formulation 1, chain of integrators solved by SCP, [`super::integrator`]) and
-//! [`Quadrotor`](super::quadrotor::Quadrotor) (formulation 2, full rigid-body dynamics
-//! solved by SQP, [`super::quadrotor`]). [`formulation_for`] picks the one a
+//! This file knows neither model: plans cross it as [`FlownPlan`] trait objects, states as
+//! the flat [`ChainState`], and the first plan's guess as bare knot positions. The two
+//! implementations, which import it, are siblings: `Integrator` (formulation 1, chain of
+//! integrators solved by SCP, [`super::integrator`]) and `Quadrotor` (formulation 2, full
+//! rigid-body dynamics solved by SQP, [`super::quadrotor`]);
+//! [`formulation_for`](super::formulation_for), in the parent module, picks the one a
 //! `[planner]` table names.
+
+use std::sync::Arc;
 
 use nalgebra::Vector3;
 
 use super::config::{PlannerConfig, PlannerModel};
-use super::flown::FlownPlan;
-use super::integrator::{ChainState, Integrator, Plan};
-use super::quadrotor::Quadrotor;
+use super::flown::{ChainState, FlownPlan};
 use super::tube::Tube;
-use crate::dynamics::VehicleParams;
 use crate::world::Obstacle;
 
 /// Why one replan produced no plan.
@@ -57,7 +58,7 @@ pub struct Replan<'a> {
     /// The local problem; its start already carries `offset`.
     pub problem: LocalProblem<'a>,
     /// The plan flying at the start time (the warm start's source).
-    pub current: &'a FlownPlan,
+    pub current: &'a dyn FlownPlan,
     /// The measured offset `(Δp, Δv)` of the vehicle from the plan when it has left the
     /// tube (the plan starts from where the vehicle is), else `None`.
     pub offset: Option<(Vector3<f64>, Vector3<f64>)>,
@@ -68,15 +69,16 @@ pub struct Replan<'a> {
     /// spends its first plan's budget then.
     pub stuck: bool,
     /// A first iterate along the guidance path, when [`Formulation::wants_cold_guess`]
-    /// and no plan has been accepted yet.
-    pub cold_guess: Option<Plan>,
+    /// and no plan has been accepted yet: the positions of knots `0..=N` (knot `k` at
+    /// `t0 + k·dt`), for the formulation to make its own guess of.
+    pub cold_guess: Option<Vec<Vector3<f64>>>,
 }
 
 /// An accepted plan and what it cost.
 #[derive(Clone, Debug)]
 pub struct Solved {
     /// The plan.
-    pub plan: FlownPlan,
+    pub plan: Arc<dyn FlownPlan>,
     /// QPs solved.
     pub qps: usize,
     /// Interior-point iterations summed over the QPs.
@@ -89,7 +91,7 @@ pub trait Formulation: Send {
     fn model(&self) -> PlannerModel;
 
     /// The plan that holds `p` at rest from `t0_s` (flown before the first solve).
-    fn hold(&self, cfg: &PlannerConfig, t0_s: f64, p: Vector3<f64>) -> FlownPlan;
+    fn hold(&self, cfg: &PlannerConfig, t0_s: f64, p: Vector3<f64>) -> Arc<dyn FlownPlan>;
 
     /// Whether the first plan is solved from a guess along the guidance path (the loop
     /// builds it, as [`Replan::cold_guess`], when `planner.guided_cold_start` is set).
@@ -116,38 +118,4 @@ impl Clone for Box<dyn Formulation> {
     fn clone(&self) -> Self {
         self.box_clone()
     }
-}
-
-/// The formulation `cfg.model` names; formulation 2 predicts with `vehicle`'s dynamics
-/// (`None` for formulation 1, which needs none).
-pub fn formulation_for(
-    cfg: &PlannerConfig,
-    vehicle: Option<&VehicleParams>,
-) -> Option<Box<dyn Formulation>> {
-    match cfg.model {
-        PlannerModel::Integrator => Some(Box::<Integrator>::default()),
-        PlannerModel::Quadrotor => vehicle.map(|v| Box::new(Quadrotor::for_planner(cfg, v)) as _),
-    }
-}
-
-/// Distance from `p` to the obstacle's (axis-aligned) bounding box: a cheap lower bound of
-/// its distance to the obstacle, which spares the exact (iterative, for ellipsoids)
-/// projection of obstacles that are far away.
-pub fn box_distance(o: &Obstacle, p: &Vector3<f64>) -> f64 {
-    let (lo, hi) = o.aabb();
-    let mut d2 = 0.0;
-    for a in 0..3 {
-        let e = (lo[a] - p[a]).max(p[a] - hi[a]).max(0.0);
-        d2 += e * e;
-    }
-    d2.sqrt()
-}
-
-/// Whether `o.signed_distance(p) − radius_m < d`, with the exact distance only computed
-/// where the bounding box does not already rule it out (the box test has 1 nm to spare, so
-/// rounding in the exact distance cannot make the two disagree).
-pub fn clearance_below(o: &Obstacle, p: &Vector3<f64>, radius_m: f64, d: f64) -> bool {
-    box_distance(o, p) - radius_m < d + 1e-9
-        && !o.surely_beyond(p, radius_m + d)
-        && o.signed_distance(p) - radius_m < d
 }

@@ -15,7 +15,6 @@ use std::collections::BinaryHeap;
 
 use nalgebra::Vector3;
 
-use super::formulation::box_distance;
 use crate::world::Obstacle;
 
 /// How many shells of cells around the start [`GuidanceGrid::search`] looks through for a
@@ -257,7 +256,7 @@ impl GuidanceGrid {
             let need = r.min(o.signed_distance(a) - 1e-9);
             (0..=n).all(|i| {
                 let q = a + (b - a) * (i as f64 / n as f64);
-                box_distance(o, &q) > need
+                o.box_distance(&q) > need
                     || o.surely_beyond(&q, need)
                     || o.signed_distance(&q) >= need
             })

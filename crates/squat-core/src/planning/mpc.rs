@@ -20,18 +20,18 @@
 //! plan. Nothing depends on wall-clock time unless `enforce_wall_budget` is set.
 
 use std::collections::VecDeque;
+use std::sync::Arc;
 use std::time::Instant;
 
 use nalgebra::Vector3;
 
 use super::config::{PlannerConfig, PlannerModel};
-use super::flown::FlownPlan;
-use super::formulation::{
-    Formulation, LocalProblem, Replan, SolveFailure, Solved, formulation_for,
-};
+use super::flown::{ChainState, FlownPlan};
+use super::formulation::{Formulation, LocalProblem, Replan, SolveFailure, Solved};
+use super::formulation_for;
 use super::guidance::{GuidanceGrid, paced_along, point_along};
+use super::integrator::Plan;
 use super::integrator::qp::{Cut, QpProblem, QpSettings};
-use super::integrator::{ChainState, Plan};
 use super::tube::{Tube, fit_per_axis};
 use crate::dynamics::{State, VehicleParams};
 use crate::trajectory::{FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
@@ -75,7 +75,7 @@ pub struct MpcPlanner {
     bounds: (Vector3<f64>, Vector3<f64>),
     goal: Vector3<f64>,
     /// Plans by take-over time; the front is flying now.
-    plans: VecDeque<FlownPlan>,
+    plans: VecDeque<Arc<dyn FlownPlan>>,
     /// The prediction model and its solver (formulation 1 or 2).
     formulation: Box<dyn Formulation>,
     replan_index: u64,
@@ -377,7 +377,13 @@ impl MpcPlanner {
     }
 
     /// The plan flying at sim time `t_s` (the latest one that has taken over).
-    pub fn plan_at(&self, t_s: f64) -> &FlownPlan {
+    pub fn plan_at(&self, t_s: f64) -> &dyn FlownPlan {
+        self.shared_plan_at(t_s).as_ref()
+    }
+
+    /// [`MpcPlanner::plan_at`] as the queue holds it (a replan keeps the plan in hand while
+    /// it changes the planner).
+    fn shared_plan_at(&self, t_s: f64) -> &Arc<dyn FlownPlan> {
         self.plans
             .iter()
             .rev()
@@ -386,8 +392,8 @@ impl MpcPlanner {
     }
 
     /// Every plan still queued (the flying one first).
-    pub fn plans(&self) -> impl Iterator<Item = &FlownPlan> {
-        self.plans.iter()
+    pub fn plans(&self) -> impl Iterator<Item = &dyn FlownPlan> {
+        self.plans.iter().map(|p| p.as_ref())
     }
 
     fn sense(&mut self, p: &Vector3<f64>) {
@@ -404,7 +410,7 @@ impl MpcPlanner {
     pub fn replan(&mut self, t_s: f64, state: &State) {
         self.sense(&state.p);
         let t_start = t_s + self.cfg.solve_budget_s;
-        let current = self.plan_at(t_start).clone();
+        let current = Arc::clone(self.shared_plan_at(t_start));
         let mut x0 = current.chain_state_at(t_start);
         // Outside the tube the vehicle no longer follows the plan within the bound the
         // constraints assume: plan from where it is (its measured offset from the reference,
@@ -449,7 +455,7 @@ impl MpcPlanner {
             && self.cfg.guided_cold_start
             && self.formulation.wants_cold_guess()
         {
-            self.cold_guess(&x0, t_start, &goal, turn == 2)
+            self.cold_guess(&x0, &goal, turn == 2)
         } else {
             None
         };
@@ -514,7 +520,7 @@ impl MpcPlanner {
                 bounds,
                 ball,
             },
-            current: &current,
+            current: current.as_ref(),
             offset,
             first: self.replan_index == 0,
             stuck: self.stuck(),
@@ -574,7 +580,7 @@ impl MpcPlanner {
     /// The plans in hand from `t_s` on, sampled every 20 ms, against the known obstacles
     /// and the flight bounds: the smallest clearance of the vehicle's sphere plus the
     /// tube, m.
-    fn clearance_ahead(&self, t_s: f64, plan: Option<&FlownPlan>) -> f64 {
+    fn clearance_ahead(&self, t_s: f64, plan: Option<&dyn FlownPlan>) -> f64 {
         let r = self.keep_out_m();
         let end = plan.map_or_else(
             || self.plans.back().map_or(t_s, |p| p.end_s()),
@@ -611,8 +617,8 @@ impl MpcPlanner {
         let Some(stop) = self.emergency_stop_plan(t_s) else {
             return;
         };
-        let stop = FlownPlan::Integrator(stop);
-        if self.clearance_ahead(t_s, Some(&stop)) > ahead {
+        let stop: Arc<dyn FlownPlan> = Arc::new(stop);
+        if self.clearance_ahead(t_s, Some(stop.as_ref())) > ahead {
             while self.plans.len() > 1 && self.plans.back().is_some_and(|p| p.t0_s() >= t_s) {
                 self.plans.pop_back();
             }
@@ -772,7 +778,8 @@ impl MpcPlanner {
         self.grid_grown_by(true, r).search(p, &goal)
     }
 
-    /// First-plan guess: the knots move along the guidance path at half the speed limit,
+    /// First-plan guess ([`Replan::cold_guess`], the knot positions from the start's knot
+    /// on, one step apart): the knots move along the guidance path at half the speed limit,
     /// or, `paced`, at up to half the speed limit but each no further from the start on any
     /// axis than a plan from rest could go and stop within that knot's time under the
     /// per-axis acceleration limits ([`paced_along`]). The first QP's obstacle cuts are
@@ -785,10 +792,9 @@ impl MpcPlanner {
     fn cold_guess(
         &mut self,
         x0: &ChainState,
-        t0_s: f64,
         goal: &Vector3<f64>,
         paced: bool,
-    ) -> Option<Plan> {
+    ) -> Option<Vec<Vector3<f64>>> {
         let path = self.marked_grid().search(&x0.p, goal)?;
         let dt = self.cfg.dt_s();
         let speed = 0.5 * self.cfg.max_velocity_mps;
@@ -804,16 +810,7 @@ impl MpcPlanner {
                 .map(|k| speed * dt * k as f64)
                 .collect()
         };
-        let knots = arc
-            .into_iter()
-            .map(|s| ChainState::at_rest(point_along(&path, s)))
-            .collect();
-        Some(Plan {
-            t0_s,
-            dt_s: dt,
-            knots,
-            snaps: vec![Vector3::zeros(); self.cfg.steps],
-        })
+        Some(arc.into_iter().map(|s| point_along(&path, s)).collect())
     }
 
     /// Whether the guidance is on and the plan starts of the last `stall_replans` replans

@@ -208,6 +208,28 @@ impl Obstacle {
         ratio > s * s * (1.0 + 1e-9)
     }
 
+    /// Distance from `p` to the obstacle's (axis-aligned) bounding box: a cheap lower bound
+    /// of its distance to the obstacle, which spares the exact (iterative, for ellipsoids)
+    /// projection of obstacles that are far away.
+    pub fn box_distance(&self, p: &Vector3<f64>) -> f64 {
+        let (lo, hi) = self.aabb();
+        let mut d2 = 0.0;
+        for a in 0..3 {
+            let e = (lo[a] - p[a]).max(p[a] - hi[a]).max(0.0);
+            d2 += e * e;
+        }
+        d2.sqrt()
+    }
+
+    /// Whether `self.signed_distance(p) − radius_m < d`, with the exact distance only
+    /// computed where the bounding box does not already rule it out (the box test has 1 nm
+    /// to spare, so rounding in the exact distance cannot make the two disagree).
+    pub fn clearance_below(&self, p: &Vector3<f64>, radius_m: f64, d: f64) -> bool {
+        self.box_distance(p) - radius_m < d + 1e-9
+            && !self.surely_beyond(p, radius_m + d)
+            && self.signed_distance(p) - radius_m < d
+    }
+
     /// Signed distance from `p` to the surface, m (negative inside): the `signed_distance`
     /// of [`Obstacle::proximity`], without the closest point and normal.
     pub fn signed_distance(&self, p: &Vector3<f64>) -> f64 {

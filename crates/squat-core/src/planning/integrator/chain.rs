@@ -1,5 +1,6 @@
-//! The per-axis chain of integrators `p → v → a → j`, driven by a piecewise-constant snap,
-//! and the plans it produces.
+//! The per-axis chain of integrators `p → v → a → j`, driven by a piecewise-constant snap:
+//! its exact step of a [`ChainState`] (the flat state both formulations share, defined in
+//! [`flown`](crate::planning::flown)) and the plans it produces.
 //!
 //! The discretisation is the exact zero-order hold: with snap `s` held over a step of `dt`,
 //! the state moves along the quartic `p(τ) = p + vτ + aτ²/2 + jτ³/6 + sτ⁴/24` (and its
@@ -8,6 +9,7 @@
 
 use nalgebra::{Matrix4, Vector3, Vector4};
 
+use crate::planning::flown::ChainState;
 use crate::trajectory::FlatOutput;
 
 /// Exact zero-order-hold discretisation `x⁺ = Φ x + Γ s` of the 4-state chain of
@@ -66,38 +68,8 @@ impl Discretisation {
     }
 }
 
-/// One axis-stacked knot state: position, velocity, acceleration, jerk.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
-pub struct ChainState {
-    /// Position, m.
-    pub p: Vector3<f64>,
-    /// Velocity, m/s.
-    pub v: Vector3<f64>,
-    /// Acceleration, m/s².
-    pub a: Vector3<f64>,
-    /// Jerk, m/s³.
-    pub j: Vector3<f64>,
-}
-
+/// The exact step of the chain of integrators.
 impl ChainState {
-    /// At rest at `p`.
-    pub fn at_rest(p: Vector3<f64>) -> Self {
-        Self {
-            p,
-            ..Default::default()
-        }
-    }
-
-    /// Derivative `order` (0 = p … 3 = j).
-    pub fn order(&self, order: usize) -> &Vector3<f64> {
-        match order {
-            0 => &self.p,
-            1 => &self.v,
-            2 => &self.a,
-            _ => &self.j,
-        }
-    }
-
     /// Advance by `tau_s` with snap `s` held (exact).
     pub fn advance(&self, s: &Vector3<f64>, tau_s: f64) -> ChainState {
         let eval = |order: usize| -> Vector3<f64> {

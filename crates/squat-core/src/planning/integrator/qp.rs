@@ -11,7 +11,8 @@
 
 use nalgebra::Vector3;
 
-use super::chain::{ChainState, Discretisation};
+use super::chain::Discretisation;
+use crate::planning::flown::ChainState;
 use crate::planning::sparse_qp::{Cones, QpData, Triplets};
 pub use crate::planning::sparse_qp::{QpError, QpSettings, QpWorkspace};
 

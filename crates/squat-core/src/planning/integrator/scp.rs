@@ -21,7 +21,7 @@ use super::qp::{
     BOUND_ROWS, BallPoint, Cut, QpProblem, QpSettings, QpWorkspace, bernstein_inner, bound_index,
 };
 use crate::planning::config::PlannerConfig;
-use crate::planning::formulation::{LocalProblem, SolveFailure, box_distance, clearance_below};
+use crate::planning::formulation::{LocalProblem, SolveFailure};
 use crate::world::Obstacle;
 
 /// Outcome of one SCP solve.
@@ -216,7 +216,7 @@ fn scp_attempt(
                     if prob
                         .obstacles
                         .iter()
-                        .any(|o| clearance_below(o, &p, prob.radius_m, cfg.subknot_activation_m))
+                        .any(|o| o.clearance_below(&p, prob.radius_m, cfg.subknot_activation_m))
                     {
                         sub_points.push((k, tau));
                         cut_at(k, tau);
@@ -355,7 +355,7 @@ fn linearise_at(
         cfg.subknot_activation_m.max(cfg.constraint_margin_m)
     };
     for (oi, o) in prob.obstacles.iter().enumerate() {
-        if box_distance(o, &p) - prob.radius_m >= act + 1e-9
+        if o.box_distance(&p) - prob.radius_m >= act + 1e-9
             || o.surely_beyond(&p, prob.radius_m + act)
         {
             continue;
@@ -415,7 +415,7 @@ fn check_plan(cfg: &PlannerConfig, prob: &LocalProblem<'_>, plan: &Plan) -> Viol
         let knot_bad = prob
             .obstacles
             .iter()
-            .any(|o| clearance_below(o, &pk, prob.radius_m, -tol))
+            .any(|o| o.clearance_below(&pk, prob.radius_m, -tol))
             || (0..3).any(|i| pk[i] < lo[i] - tol || pk[i] > hi[i] + tol);
         if knot_bad {
             v.knots += 1;
@@ -426,14 +426,14 @@ fn check_plan(cfg: &PlannerConfig, prob: &LocalProblem<'_>, plan: &Plan) -> Viol
         let near: Vec<&&Obstacle> = prob
             .obstacles
             .iter()
-            .filter(|o| clearance_below(o, &x0.p, prob.radius_m, reach))
+            .filter(|o| o.clearance_below(&x0.p, prob.radius_m, reach))
             .collect();
         for i in 1..=m {
             let tau = dt * i as f64 / (m + 1) as f64;
             let x = x0.advance(&s, tau);
             if near
                 .iter()
-                .any(|o| clearance_below(o, &x.p, prob.radius_m, -tol))
+                .any(|o| o.clearance_below(&x.p, prob.radius_m, -tol))
                 || (0..3).any(|a| x.p[a] < lo[a] - tol || x.p[a] > hi[a] + tol)
             {
                 v.obstacle_points.push((k, tau));

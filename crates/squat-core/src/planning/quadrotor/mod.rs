@@ -6,7 +6,8 @@
 //! - [`plan`]: [`QuadPlan`], a piecewise-constant input sequence with its rollout, sampled
 //!   as the tracking reference (p, v, a, jerk, snap, yaw and its rates);
 //! - [`sqp`]: [`solve_sqp`], one replan: linearise, QP, line search on an ℓ1 merit;
-//! - [`Quadrotor`]: the [`Formulation`] the receding-horizon loop drives.
+//! - [`Quadrotor`]: the [`Formulation`] the receding-horizon loop drives; [`QuadPlan`] is
+//!   the [`FlownPlan`] it flies.
 //!
 //! Names: `k` indexes horizon steps (knot `k` at `t0 + k·dt`), `j` the RK4 sub-steps of a
 //! step, `tau_s` the time into a step; `δ` quantities are tangent-space increments about the
@@ -23,14 +24,17 @@ pub use sqp::{
     SqpConfig, SqpFailure, SqpProblem, SqpResult, plan_cost, solve_sqp, solve_sqp_in, warm_start,
 };
 
+use std::sync::Arc;
+
 use nalgebra::Vector3;
 
 use super::config::{PlannerConfig, PlannerModel};
-use super::flown::FlownPlan;
+use super::flown::{ChainState, FlownPlan};
 use super::formulation::{Formulation, Replan, SolveFailure, Solved};
 use super::sparse_qp::QpWorkspace;
 use super::tube::Tube;
-use crate::dynamics::VehicleParams;
+use crate::dynamics::{State, VehicleParams};
+use crate::trajectory::FlatOutput;
 
 /// Fraction of the vehicle's moment limits a formulation-2 plan may use under a tracking
 /// tube (the rest is the attitude feedback's).
@@ -103,15 +107,15 @@ impl Formulation for Quadrotor {
         PlannerModel::Quadrotor
     }
 
-    fn hold(&self, cfg: &PlannerConfig, t0_s: f64, p: Vector3<f64>) -> FlownPlan {
-        FlownPlan::Quadrotor(Box::new(QuadPlan::hold(
+    fn hold(&self, cfg: &PlannerConfig, t0_s: f64, p: Vector3<f64>) -> Arc<dyn FlownPlan> {
+        Arc::new(QuadPlan::hold(
             &self.model,
             t0_s,
             cfg.dt_s(),
             cfg.model_substeps,
             0,
             p,
-        )))
+        ))
     }
 
     /// Plans leave the thrust the disturbance rejection needs ([`Tube::plan_thrust_n`]);
@@ -187,7 +191,7 @@ impl Formulation for Quadrotor {
             // current plan re-rolled from the new start and passed the dense check against
             // every obstacle known now, so it is flown like any other plan.
             Ok(r) => Ok(Solved {
-                plan: FlownPlan::Quadrotor(Box::new(r.plan)),
+                plan: Arc::new(r.plan),
                 qps: spent.0 + r.sqp_iterations,
                 iterations: spent.1 + r.qp_iterations,
             }),
@@ -203,5 +207,52 @@ impl Formulation for Quadrotor {
 
     fn box_clone(&self) -> Box<dyn Formulation> {
         Box::new(self.clone())
+    }
+}
+
+impl FlownPlan for QuadPlan {
+    fn t0_s(&self) -> f64 {
+        self.t0_s
+    }
+
+    fn end_s(&self) -> f64 {
+        QuadPlan::end_s(self)
+    }
+
+    fn sample(&self, t_s: f64) -> FlatOutput {
+        QuadPlan::sample(self, t_s)
+    }
+
+    fn knot_positions(&self) -> Vec<Vector3<f64>> {
+        self.knots.iter().map(|k| k.p).collect()
+    }
+
+    fn start_position(&self) -> Vector3<f64> {
+        self.knots[0].p
+    }
+
+    fn curve(&self, per_step: usize) -> Vec<Vector3<f64>> {
+        QuadPlan::curve(self, per_step)
+    }
+
+    fn chain_state_at(&self, t_s: f64) -> ChainState {
+        let r = QuadPlan::sample(self, t_s);
+        ChainState {
+            p: r.p,
+            v: r.v,
+            a: r.a,
+            j: r.j,
+        }
+    }
+
+    fn rigid_state_at(&self, t_s: f64, _g_mps2: f64) -> State {
+        self.state_at(t_s).0
+    }
+}
+
+impl dyn FlownPlan {
+    /// The full-dynamics plan, if this is one.
+    pub fn as_quadrotor(&self) -> Option<&QuadPlan> {
+        self.downcast_ref()
     }
 }

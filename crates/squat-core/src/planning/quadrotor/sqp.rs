@@ -54,7 +54,6 @@ use super::model::{InputVector, NU, NX, QuadModel, pack_input, unpack_input};
 use super::plan::{QuadPlan, yaw_of};
 use crate::dynamics::{Input, State};
 use crate::planning::config::PlannerConfig;
-use crate::planning::formulation::box_distance;
 use crate::planning::sparse_qp::{Cones, QpData, QpError, QpSettings, QpWorkspace, Triplets};
 use crate::world::Obstacle;
 
@@ -405,7 +404,7 @@ fn soft_violation(
     let mut viol = 0.0;
     for o in &prob.obstacles {
         let reach = prob.radius_m + cfg.constraint_margin_m;
-        if box_distance(o, p) >= reach || o.surely_beyond(p, reach) {
+        if o.box_distance(p) >= reach || o.surely_beyond(p, reach) {
             continue;
         }
         let d = o.signed_distance(p) - prob.radius_m;
@@ -512,7 +511,7 @@ fn check(cfg: &SqpConfig, prob: &SqpProblem<'_>, plan: &QuadPlan) -> (Vec<Point>
             let s = point_state(plan, &pt);
             let mut what = None;
             if let Some(o) = prob.obstacles.iter().position(|o| {
-                box_distance(o, &s.p) < keep
+                o.box_distance(&s.p) < keep
                     && !o.surely_beyond(&s.p, keep)
                     && o.signed_distance(&s.p) < keep - tol
             }) {
@@ -666,7 +665,7 @@ fn build_cuts(
                 });
             };
         for o in &prob.obstacles {
-            if box_distance(o, &s.p) >= prob.radius_m + act
+            if o.box_distance(&s.p) >= prob.radius_m + act
                 || o.surely_beyond(&s.p, prob.radius_m + act)
             {
                 continue;
