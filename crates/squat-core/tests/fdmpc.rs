@@ -5,7 +5,7 @@ mod support;
 
 use nalgebra::{UnitQuaternion, Vector3};
 use rayon::prelude::*;
-use squat_core::dynamics::{Input, Integrator, Plant, State, VehicleParams};
+use squat_core::dynamics::{Input, Plant, State, StepScheme, VehicleParams};
 use squat_core::planning::quadrotor::model::{
     NU, NX, Tangent, boxminus, boxplus, pack_input, unpack_input,
 };
@@ -237,7 +237,7 @@ fn fly_checked(seed: u64) -> (f64, f64, f64, bool) {
     );
     let vehicle = sc.vehicle_params();
     let mut pl = planner_for(&sc).unwrap().unwrap();
-    let plant = Plant::new(vehicle.clone(), Integrator::Rk4);
+    let plant = Plant::new(vehicle.clone(), StepScheme::Rk4);
     let mut ctrl = sc.controller();
     let dt = 1.0 / sc.sim.controller_rate_hz;
     let sub = sc.sim.substeps();

@@ -3,7 +3,7 @@
 mod support;
 
 use nalgebra::Vector3;
-use squat_core::dynamics::{Input, Integrator, Plant, State};
+use squat_core::dynamics::{Input, Plant, State, StepScheme};
 use squat_core::scenario::{PRESETS, Scenario, preset};
 use squat_core::sim::{Simulation, StopReason};
 
@@ -50,7 +50,7 @@ fn euler_converges_to_rk4_as_dt_shrinks() {
         thrust_n: v.mass_kg * 11.0,
         moment_body_nm: Vector3::new(2e-4, -1e-4, 5e-5),
     };
-    let run = |integ: Integrator, dt: f64| {
+    let run = |integ: StepScheme, dt: f64| {
         let plant = Plant::new(v.clone(), integ);
         let mut st = State::at_rest(Vector3::zeros());
         let n = (1.0 / dt).round() as usize;
@@ -59,10 +59,10 @@ fn euler_converges_to_rk4_as_dt_shrinks() {
         }
         st
     };
-    let reference = run(Integrator::Rk4, 1e-4);
+    let reference = run(StepScheme::Rk4, 1e-4);
     let mut last = f64::INFINITY;
     for dt in [1e-2, 5e-3, 2.5e-3, 1.25e-3] {
-        let e = (run(Integrator::Euler, dt).p - reference.p).norm();
+        let e = (run(StepScheme::Euler, dt).p - reference.p).norm();
         assert!(
             e < last * 0.6,
             "Euler error {e} at dt {dt} did not shrink (previous {last})"
@@ -70,7 +70,7 @@ fn euler_converges_to_rk4_as_dt_shrinks() {
         last = e;
     }
     // RK4 at a coarse step is already far better than Euler at a fine one.
-    let rk = (run(Integrator::Rk4, 1e-2).p - reference.p).norm();
+    let rk = (run(StepScheme::Rk4, 1e-2).p - reference.p).norm();
     assert!(rk < last, "rk4 {rk} vs euler {last}");
 }
 

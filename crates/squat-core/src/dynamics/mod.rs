@@ -7,10 +7,13 @@
 //! Equations of motion (what [`derivative`] evaluates):
 //! ṗ = v; m v̇ = m g + R(q)·[0, 0, T] + f_ext; q̇ = ½ q ⊗ (0, ω); J ω̇ = M − ω × Jω.
 //!
-//! Invariant: every integrator step returns a unit quaternion (renormalised each step).
+//! Invariant: every step returns a unit quaternion (renormalised each step). The stepping
+//! schemes themselves are the generic ones of [`ode`].
 
+pub mod ode;
 mod wind;
 
+pub use ode::{OdeState, euler_step, rk4_step};
 pub use wind::Wind;
 
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
@@ -176,15 +179,28 @@ impl Input {
     }
 }
 
-/// Numerical integration scheme of the plant.
+/// Numerical stepping scheme of the plant (scenario key `sim.integrator`, written
+/// `"euler"` or `"rk4"`). Not to be confused with the planner's formulation 1,
+/// `planning::integrator::Integrator` (the chain of integrators).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
-pub enum Integrator {
-    /// Explicit Euler (the seed's scheme).
+pub enum StepScheme {
+    /// Explicit Euler (the seed's scheme), [`euler_step`].
     Euler,
-    /// Classical fourth-order Runge–Kutta.
+    /// Classical fourth-order Runge–Kutta, [`rk4_step`].
     #[default]
     Rk4,
+}
+
+impl StepScheme {
+    /// One step of `h` seconds of `ẋ = f(x)` by this scheme.
+    #[inline(always)]
+    pub fn step<X: OdeState>(self, x: &X, h: f64, f: impl FnMut(&X) -> X::Rate) -> X {
+        match self {
+            StepScheme::Euler => euler_step(x, h, f),
+            StepScheme::Rk4 => rk4_step(x, h, f),
+        }
+    }
 }
 
 /// Time derivative of the state, as plain vectors (the quaternion derivative is 4-D).
@@ -198,6 +214,58 @@ pub struct StateDot {
     pub q_dot: Quaternion<f64>,
     /// ω̇ in the body frame, rad/s².
     pub omega_dot: Vector3<f64>,
+}
+
+/// The state as the stages of a step see it: [`State`] with the quaternion as four free
+/// numbers (slightly off unit inside a step; [`finish`] renormalises it).
+#[derive(Clone, Copy, Debug)]
+struct Free {
+    /// Position, world frame, m.
+    p: Vector3<f64>,
+    /// Velocity, world frame, m/s.
+    v: Vector3<f64>,
+    /// Attitude, body to world, not necessarily unit.
+    q: Quaternion<f64>,
+    /// Angular rate, body frame, rad/s.
+    omega_body: Vector3<f64>,
+}
+
+impl Free {
+    #[inline(always)]
+    fn of(state: &State) -> Self {
+        Self {
+            p: state.p,
+            v: state.v,
+            q: *state.q.quaternion(),
+            omega_body: state.omega_body,
+        }
+    }
+}
+
+/// `x + k·h` field by field; the RK4 sum as `k1 + (k2 + k3)·2 + k4` (one product by two per
+/// component instead of two).
+impl OdeState for Free {
+    type Rate = StateDot;
+
+    #[inline(always)]
+    fn advanced(&self, k: &StateDot, h: f64) -> Self {
+        Self {
+            p: self.p + k.p_dot * h,
+            v: self.v + k.v_dot * h,
+            q: self.q + k.q_dot * h,
+            omega_body: self.omega_body + k.omega_dot * h,
+        }
+    }
+
+    #[inline(always)]
+    fn rk4_sum(k1: &StateDot, k2: &StateDot, k3: &StateDot, k4: &StateDot) -> StateDot {
+        StateDot {
+            p_dot: k1.p_dot + (k2.p_dot + k3.p_dot) * 2.0 + k4.p_dot,
+            v_dot: k1.v_dot + (k2.v_dot + k3.v_dot) * 2.0 + k4.v_dot,
+            q_dot: k1.q_dot + (k2.q_dot + k3.q_dot) * 2.0 + k4.q_dot,
+            omega_dot: k1.omega_dot + (k2.omega_dot + k3.omega_dot) * 2.0 + k4.omega_dot,
+        }
+    }
 }
 
 /// Evaluate the equations of motion at `(p, v, q, ω)` where `q` may be slightly off unit
@@ -362,40 +430,34 @@ impl RigidBody {
         }
     }
 
-    /// Advance `state` by `dt_s` with `input` and the world-frame force `f_ext_world_n`
-    /// held, by `integrator`. Returns the new state with a unit quaternion.
+    /// Advance `state` by `dt_s` seconds with `input` and the world-frame force
+    /// `f_ext_world_n` (N) held, by `scheme`. Returns the new state with a unit quaternion.
     #[inline(always)]
     pub fn step(
         &self,
-        integrator: Integrator,
+        scheme: StepScheme,
         state: &State,
         input: &Input,
         f_ext_world_n: &Vector3<f64>,
         dt_s: f64,
     ) -> State {
         let held = self.hold(input, f_ext_world_n);
-        match (&self.diagonal, integrator) {
-            (Some((_, gyro)), Integrator::Rk4) => rk4(state, dt_s, |v, q, w| {
-                stage(&held, v, q, w, |a, w| angular_diagonal(gyro, a, w))
+        let x = Free::of(state);
+        finish(match &self.diagonal {
+            Some((_, gyro)) => scheme.step(&x, dt_s, |x| {
+                stage(&held, &x.v, &x.q, &x.omega_body, |a, w| {
+                    angular_diagonal(gyro, a, w)
+                })
             }),
-            (Some((_, gyro)), Integrator::Euler) => euler(state, dt_s, |v, q, w| {
-                stage(&held, v, q, w, |a, w| angular_diagonal(gyro, a, w))
+            None => scheme.step(&x, dt_s, |x| {
+                stage(&held, &x.v, &x.q, &x.omega_body, |a, w| {
+                    angular_full(&self.inertia, &self.inertia_inv, a, w)
+                })
             }),
-            (None, integrator) => {
-                let f = |v: &Vector3<f64>, q: &Quaternion<f64>, w: &Vector3<f64>| {
-                    stage(&held, v, q, w, |a, w| {
-                        angular_full(&self.inertia, &self.inertia_inv, a, w)
-                    })
-                };
-                match integrator {
-                    Integrator::Rk4 => rk4(state, dt_s, f),
-                    Integrator::Euler => euler(state, dt_s, f),
-                }
-            }
-        }
+        })
     }
 
-    /// One classical RK4 step of `dt_s` ([`RigidBody::step`] with [`Integrator::Rk4`]).
+    /// One classical RK4 step of `dt_s` ([`RigidBody::step`] with [`StepScheme::Rk4`]).
     pub fn rk4_step(
         &self,
         state: &State,
@@ -403,7 +465,7 @@ impl RigidBody {
         f_ext_world_n: &Vector3<f64>,
         dt_s: f64,
     ) -> State {
-        self.step(Integrator::Rk4, state, input, f_ext_world_n, dt_s)
+        self.step(StepScheme::Rk4, state, input, f_ext_world_n, dt_s)
     }
 }
 
@@ -428,7 +490,8 @@ fn angular_full(
     alpha_m - j_inv * w.cross(&(j * w))
 }
 
-/// The state derivative at one RK stage, with the held accelerations.
+/// The state derivative at one stage of a step (the position does not enter), with the
+/// held accelerations.
 #[inline(always)]
 fn stage(
     held: &Held,
@@ -456,65 +519,15 @@ fn stage(
     }
 }
 
-/// One explicit Euler step with the state derivative `f(v, q, ω)`.
-#[inline(always)]
-fn euler<F>(state: &State, h: f64, f: F) -> State
-where
-    F: Fn(&Vector3<f64>, &Quaternion<f64>, &Vector3<f64>) -> StateDot,
-{
-    let q0 = *state.q.quaternion();
-    let k = f(&state.v, &q0, &state.omega_body);
-    finish(
-        state.p + k.p_dot * h,
-        state.v + k.v_dot * h,
-        q0 + k.q_dot * h,
-        state.omega_body + k.omega_dot * h,
-    )
-}
-
-/// One classical RK4 step with the state derivative `f(v, q, ω)`.
-#[inline(always)]
-fn rk4<F>(state: &State, h: f64, f: F) -> State
-where
-    F: Fn(&Vector3<f64>, &Quaternion<f64>, &Vector3<f64>) -> StateDot,
-{
-    let q0 = *state.q.quaternion();
-    let (v0, w0) = (state.v, state.omega_body);
-    let half = h * 0.5;
-    let k1 = f(&v0, &q0, &w0);
-    let k2 = f(
-        &(v0 + k1.v_dot * half),
-        &(q0 + k1.q_dot * half),
-        &(w0 + k1.omega_dot * half),
-    );
-    let k3 = f(
-        &(v0 + k2.v_dot * half),
-        &(q0 + k2.q_dot * half),
-        &(w0 + k2.omega_dot * half),
-    );
-    let k4 = f(
-        &(v0 + k3.v_dot * h),
-        &(q0 + k3.q_dot * h),
-        &(w0 + k3.omega_dot * h),
-    );
-    let s = h / 6.0;
-    finish(
-        state.p + (k1.p_dot + (k2.p_dot + k3.p_dot) * 2.0 + k4.p_dot) * s,
-        v0 + (k1.v_dot + (k2.v_dot + k3.v_dot) * 2.0 + k4.v_dot) * s,
-        q0 + (k1.q_dot + (k2.q_dot + k3.q_dot) * 2.0 + k4.q_dot) * s,
-        w0 + (k1.omega_dot + (k2.omega_dot + k3.omega_dot) * 2.0 + k4.omega_dot) * s,
-    )
-}
-
 /// The stepped state, its quaternion renormalised (one square root, one division).
 #[inline(always)]
-fn finish(p: Vector3<f64>, v: Vector3<f64>, q: Quaternion<f64>, w: Vector3<f64>) -> State {
-    let inv_norm = 1.0 / q.norm_squared().sqrt();
+fn finish(x: Free) -> State {
+    let inv_norm = 1.0 / x.q.norm_squared().sqrt();
     State {
-        p,
-        v,
-        q: UnitQuaternion::new_unchecked(q * inv_norm),
-        omega_body: w,
+        p: x.p,
+        v: x.v,
+        q: UnitQuaternion::new_unchecked(x.q * inv_norm),
+        omega_body: x.omega_body,
     }
 }
 
@@ -524,14 +537,14 @@ pub struct Plant {
     /// True (possibly perturbed) parameters.
     pub vehicle: VehicleParams,
     body: RigidBody,
-    /// Integration scheme.
-    pub integrator: Integrator,
+    /// Stepping scheme.
+    pub integrator: StepScheme,
 }
 
 impl Plant {
     /// Build a plant. The inertia must be invertible (scenario validation ensures it is
     /// positive definite); a singular one falls back to the identity's inverse.
-    pub fn new(vehicle: VehicleParams, integrator: Integrator) -> Self {
+    pub fn new(vehicle: VehicleParams, integrator: StepScheme) -> Self {
         let body = RigidBody::new(&vehicle);
         Self {
             vehicle,
@@ -723,11 +736,11 @@ mod tests {
             thrust_n: 2.0,
             moment_body_nm: Vector3::new(1e-3, 2e-3, -1e-3),
         };
-        for integrator in [Integrator::Rk4, Integrator::Euler] {
+        for scheme in [StepScheme::Rk4, StepScheme::Euler] {
             let (mut a, mut b) = (tumbling_state(), tumbling_state());
             for _ in 0..1000 {
-                a = diag.step(integrator, &a, &input, &Vector3::zeros(), 1e-3);
-                b = general.step(integrator, &b, &input, &Vector3::zeros(), 1e-3);
+                a = diag.step(scheme, &a, &input, &Vector3::zeros(), 1e-3);
+                b = general.step(scheme, &b, &input, &Vector3::zeros(), 1e-3);
             }
             // Round-off only (about 2e-16 and 2e-15 here).
             assert!((a.omega_body - b.omega_body).norm() < 2e-15 * a.omega_body.norm());
@@ -738,7 +751,7 @@ mod tests {
     #[test]
     fn free_fall_matches_closed_form() {
         let v = vehicle();
-        let plant = Plant::new(v.clone(), Integrator::Rk4);
+        let plant = Plant::new(v.clone(), StepScheme::Rk4);
         let mut s = State::at_rest(Vector3::new(0.0, 0.0, 10.0));
         let input = Input::default();
         for _ in 0..1000 {
@@ -751,7 +764,7 @@ mod tests {
     #[test]
     fn thrust_acts_along_body_z() {
         let v = vehicle();
-        let plant = Plant::new(v.clone(), Integrator::Rk4);
+        let plant = Plant::new(v.clone(), StepScheme::Rk4);
         let mut s = State::at_rest(Vector3::zeros());
         // Tilted 90° about x: body z points along world −y.
         s.q = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::FRAC_PI_2);
@@ -767,7 +780,7 @@ mod tests {
     #[test]
     fn torque_free_spin_keeps_unit_quaternion_and_energy() {
         let v = vehicle();
-        let plant = Plant::new(v.clone(), Integrator::Rk4);
+        let plant = Plant::new(v.clone(), StepScheme::Rk4);
         let mut s = State::at_rest(Vector3::zeros());
         s.omega_body = Vector3::new(3.0, -2.0, 5.0);
         let energy = |s: &State| 0.5 * s.omega_body.dot(&(v.inertia * s.omega_body));
@@ -791,7 +804,7 @@ mod tests {
     fn quaternion_kinematics_constant_rate() {
         // Constant body rate about z for 1 s gives a rotation of |ω| rad about z.
         let v = vehicle();
-        let plant = Plant::new(v, Integrator::Rk4);
+        let plant = Plant::new(v, StepScheme::Rk4);
         let mut s = State::at_rest(Vector3::zeros());
         s.omega_body = Vector3::new(0.0, 0.0, 1.2);
         for _ in 0..1000 {

@@ -47,7 +47,7 @@
 use nalgebra::Vector3;
 
 use crate::control::{ControllerKind, Gains};
-use crate::dynamics::VehicleParams;
+use crate::dynamics::{VehicleParams, rk4_step};
 
 /// What the scenario declares about the disturbances the vehicle meets.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -160,24 +160,9 @@ fn axis_gains(lp: &TrackingLoop, kappa: f64, horizontal: bool) -> Result<(f64, f
     let fastest = (kd_a + kp_a.sqrt()).max(g.kd + g.kp.sqrt()).max(1.0);
     let dt = (0.05 / fastest).min(1e-3);
     let max_steps = (600.0 / dt) as usize;
-    let rk4 = |x: &[f64; 5], d: f64| -> [f64; 5] {
-        let add = |a: &[f64; 5], b: &[f64; 5], s: f64| {
-            let mut r = *a;
-            for i in 0..5 {
-                r[i] += s * b[i];
-            }
-            r
-        };
-        let k1 = f(x, d);
-        let k2 = f(&add(x, &k1, dt / 2.0), d);
-        let k3 = f(&add(x, &k2, dt / 2.0), d);
-        let k4 = f(&add(x, &k3, dt), d);
-        let mut r = *x;
-        for i in 0..5 {
-            r[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
-        r
-    };
+    // The one RK4 scheme on arrays: `x[i] + k[i]·s`, the sum `k1 + 2 k2 + 2 k3 + k4` left to
+    // right.
+    let rk4 = |x: &[f64; 5], d: f64| rk4_step(x, dt, |x| f(x, d));
     let unstable = || {
         TubeError::Unstable(format!(
             "kp {}, kd {}, ki {}, attitude ({kp_a}, {kd_a})",

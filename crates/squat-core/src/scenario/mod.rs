@@ -22,7 +22,7 @@ use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::control::{Controller, ControllerKind, Gains};
-use crate::dynamics::{Integrator, STANDARD_GRAVITY, VehicleParams, Wind};
+use crate::dynamics::{STANDARD_GRAVITY, StepScheme, VehicleParams, Wind};
 use crate::planning::PlannerConfig;
 use crate::trajectory::{self, Trajectory};
 use crate::world::{Axis, Obstacle, RandomForestConfig, Shape, World};
@@ -344,7 +344,7 @@ pub struct SimConfig {
     /// Time flown after the trajectory ends when `duration` is left out, s.
     pub settle: f64,
     /// "rk4" | "euler".
-    pub integrator: Integrator,
+    pub integrator: StepScheme,
     /// Relative model error: the plant's mass and inertia are (1 + model_error) × nominal.
     pub model_error: f64,
     /// Constant wind force, world frame, N.
@@ -364,7 +364,7 @@ impl Default for SimConfig {
             controller_rate_hz: 1000.0,
             duration: None,
             settle: 2.0,
-            integrator: Integrator::Rk4,
+            integrator: StepScheme::Rk4,
             model_error: 0.0,
             wind: [0.0; 3],
             gust: [0.0; 3],

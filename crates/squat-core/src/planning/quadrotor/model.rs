@@ -12,12 +12,12 @@
 //! The Jacobians are forward-mode derivatives of the RK4 stages: the 13 × 16 sensitivity of
 //! the raw state `(p, v, q₄, ω)` is pushed through the four stages with the analytic
 //! Jacobian of the equations of motion (the stage values from [`RigidBody::derivative`]),
-//! then mapped to the tangent space at the renormalised end quaternion. No finite
-//! differences are involved.
+//! by the same generic scheme ([`rk4_step`]) the rigid body steps with, then mapped to the
+//! tangent space at the renormalised end quaternion. No finite differences are involved.
 
 use nalgebra::{Matrix3, Quaternion, SMatrix, SVector, UnitQuaternion, Vector3};
 
-use crate::dynamics::{Input, RigidBody, State, VehicleParams};
+use crate::dynamics::{Input, RigidBody, State, VehicleParams, rk4_step};
 
 /// Tangent-space state dimension.
 pub const NX: usize = 12;
@@ -262,16 +262,12 @@ impl QuadModel {
             cols += fu;
             (d, ds)
         };
-        let h = h_s;
-        let (k1, d1) = stage(&x0, &s0);
-        let (k2, d2) = stage(&(x0 + k1 * (h / 2.0)), &(s0 + d1 * (h / 2.0)));
-        let (k3, d3) = stage(&(x0 + k2 * (h / 2.0)), &(s0 + d2 * (h / 2.0)));
-        let (k4, d4) = stage(&(x0 + k3 * h), &(s0 + d3 * h));
-        let xe = x0 + (k1 + k2 * 2.0 + k3 * 2.0 + k4) * (h / 6.0);
-        let se = s0 + (d1 + d2 * 2.0 + d3 * 2.0 + d4) * (h / 6.0);
+        // The raw state and its sensitivity stepped together by the one RK4 scheme (stages
+        // `x + k·(h/2)`, sum `k1 + k2·2 + k3·2 + k4` scaled by `h/6`, entry by entry).
+        let (xe, se) = rk4_step(&(x0, s0), h_s, |(xs, ss)| stage(xs, ss));
         // The state itself is the shared step's (the stages above only carry the
         // sensitivities along).
-        let next = self.step(x, u, h);
+        let next = self.step(x, u, h_s);
         // Tangent projection at the renormalised end quaternion ȳ = q_e/|q_e|:
         // δθ = (2/|q_e|) Im(ȳ* ⊗ dq) = (2/|q_e|) [−ȳ_v | ȳ_w I − [ȳ_v]×] dq.
         let qn = (xe[6] * xe[6] + xe[7] * xe[7] + xe[8] * xe[8] + xe[9] * xe[9]).sqrt();
@@ -313,7 +309,7 @@ impl QuadModel {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dynamics::{Integrator, Plant};
+    use crate::dynamics::{Plant, StepScheme};
 
     pub(crate) fn seed000_vehicle() -> VehicleParams {
         VehicleParams::seed000()
@@ -334,7 +330,7 @@ mod tests {
         // bit, over many steps (the textbook check of that function is in `dynamics`).
         let v = seed000_vehicle();
         let model = QuadModel::new(v.clone());
-        let plant = Plant::new(v, Integrator::Rk4);
+        let plant = Plant::new(v, StepScheme::Rk4);
         let u = Input {
             thrust_n: 23.0,
             moment_body_nm: Vector3::new(0.1, -0.2, 0.05),
