@@ -20,8 +20,8 @@ use squat_core::world::{Axis, Obstacle, Shape};
 
 /// Seed 000's vehicle: 2 kg, J = diag(0.0125, 0.0125, 0.025), thrust [0.2, 1.3] m g,
 /// torque (m g / 4)·2·0.2·0.195 N·m per axis, collision radius 0.5 m.
-fn seed000_vehicle() -> VehicleParams {
-    VehicleParams::seed000()
+fn reference_vehicle() -> VehicleParams {
+    VehicleParams::reference_2kg()
 }
 
 fn within_limits(v: &VehicleParams, u: &Input) -> bool {
@@ -58,7 +58,7 @@ fn open_problem<'a>(model: &'a QuadModel, obstacles: Vec<&'a Obstacle>) -> SqpPr
 
 #[test]
 fn rk4_jacobians_match_central_differences_at_an_aggressive_state() {
-    let model = QuadModel::new(seed000_vehicle());
+    let model = QuadModel::new(reference_vehicle());
     let x = State {
         p: Vector3::new(-1.0, 2.0, 0.5),
         v: Vector3::new(2.5, -1.0, 0.8),
@@ -105,7 +105,7 @@ fn rk4_jacobians_match_central_differences_at_an_aggressive_state() {
 
 #[test]
 fn one_solve_from_rest_heads_for_the_goal_within_limits() {
-    let model = QuadModel::new(seed000_vehicle());
+    let model = QuadModel::new(reference_vehicle());
     let cfg = SqpConfig {
         max_iterations: 12,
         ..SqpConfig::default()
@@ -130,7 +130,7 @@ fn one_solve_from_rest_heads_for_the_goal_within_limits() {
 
 #[test]
 fn a_given_terminal_yaw_is_reached() {
-    let model = QuadModel::new(seed000_vehicle());
+    let model = QuadModel::new(reference_vehicle());
     let cfg = SqpConfig {
         max_iterations: 15,
         terminal_yaw_rad: Some(0.5),
@@ -145,7 +145,7 @@ fn a_given_terminal_yaw_is_reached() {
 
 #[test]
 fn one_solve_goes_around_an_obstacle_straight_ahead() {
-    let model = QuadModel::new(seed000_vehicle());
+    let model = QuadModel::new(reference_vehicle());
     // A vertical cylinder across the straight line, slightly off-centre (seed 000 notes a
     // dead-centre obstacle stalls any local planner).
     let pole = Obstacle {
@@ -175,7 +175,7 @@ fn one_solve_goes_around_an_obstacle_straight_ahead() {
 
 #[test]
 fn warm_start_reproduces_the_previous_plan_on_an_offset_grid() {
-    let model = QuadModel::new(seed000_vehicle());
+    let model = QuadModel::new(reference_vehicle());
     let cfg = SqpConfig {
         max_iterations: 12,
         ..SqpConfig::default()

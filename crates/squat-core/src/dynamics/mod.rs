@@ -52,7 +52,7 @@ impl VehicleParams {
     /// Seed 000's vehicle: 2 kg, J = diag(0.0125, 0.0125, 0.025) kg·m², thrust in
     /// [0.2 m g, 1.3 m g] N, moment limit (m g / 4)·2·0.2·0.195 N·m per axis, collision
     /// radius 0.5 m, standard gravity (scenarios/forest.toml writes the same numbers out).
-    pub fn seed000() -> Self {
+    pub fn reference_2kg() -> Self {
         let m = 2.0;
         let g = STANDARD_GRAVITY;
         Self {

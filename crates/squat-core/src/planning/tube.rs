@@ -340,7 +340,7 @@ mod tests {
         assert!(matches!(
             Tube::compute(
                 &lp,
-                &VehicleParams::seed000(),
+                &VehicleParams::reference_2kg(),
                 &Disturbance::default(),
                 PlanAcceleration::PerAxis(2.0, 2.0)
             ),
@@ -350,7 +350,7 @@ mod tests {
 
     #[test]
     fn radius_grows_with_the_declared_disturbance() {
-        let v = VehicleParams::seed000();
+        let v = VehicleParams::reference_2kg();
         let lp = pd(5.0, 10.0, 0.0);
         let none = Tube::compute(
             &lp,
@@ -381,7 +381,7 @@ mod tests {
 
     #[test]
     fn plans_are_held_inside_the_thrust_the_true_vehicle_has() {
-        let v = VehicleParams::seed000();
+        let v = VehicleParams::reference_2kg();
         let mut lp = pd(25.0, 10.0, 15.0);
         // (With the seed's attitude gains, 250 and 50, this position loop is unstable.)
         assert!(Tube::compute(&lp, &v, &Disturbance::default(), PlanAcceleration::Thrust).is_err());

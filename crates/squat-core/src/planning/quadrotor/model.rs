@@ -311,8 +311,8 @@ mod tests {
     use super::*;
     use crate::dynamics::{Plant, StepScheme};
 
-    pub(crate) fn seed000_vehicle() -> VehicleParams {
-        VehicleParams::seed000()
+    pub(crate) fn reference_vehicle() -> VehicleParams {
+        VehicleParams::reference_2kg()
     }
 
     fn generic_state() -> State {
@@ -328,7 +328,7 @@ mod tests {
     fn prediction_steps_the_plants_dynamics_function() {
         // One function: the prediction of the nominal vehicle is the plant's RK4 step bit for
         // bit, over many steps (the textbook check of that function is in `dynamics`).
-        let v = seed000_vehicle();
+        let v = reference_vehicle();
         let model = QuadModel::new(v.clone());
         let plant = Plant::new(v, StepScheme::Rk4);
         let u = Input {
@@ -356,7 +356,7 @@ mod tests {
 
     #[test]
     fn step_jacobian_matches_central_differences() {
-        let model = QuadModel::new(seed000_vehicle());
+        let model = QuadModel::new(reference_vehicle());
         let x = generic_state();
         let u = Input {
             thrust_n: 21.0,

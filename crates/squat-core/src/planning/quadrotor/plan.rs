@@ -168,11 +168,6 @@ impl QuadPlan {
             })
             .collect()
     }
-
-    /// Largest thrust of the plan, N.
-    pub fn peak_thrust_n(&self) -> f64 {
-        self.inputs.iter().map(|u| u.thrust_n).fold(0.0, f64::max)
-    }
 }
 
 /// Yaw of `q` in the convention `q = (shortest arc e₃ → z_b) ⊗ Rz(ψ)`.
@@ -218,7 +213,7 @@ mod tests {
     use crate::dynamics::VehicleParams;
 
     fn vehicle() -> VehicleParams {
-        VehicleParams::seed000()
+        VehicleParams::reference_2kg()
     }
 
     fn wiggly_plan() -> QuadPlan {
