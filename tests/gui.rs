@@ -804,7 +804,7 @@ fn gain_sliders_are_logarithmic_with_a_zero_end_stop() {
     let r = h.rect("kp.slider");
     // Wide enough at 1280 px that 20 px of travel never spans more than a factor of 3.
     assert!(r.width() >= 140.0, "Kp slider only {} px wide", r.width());
-    let travel = squat::gui::sliders::gain_travel("kp");
+    let travel = squat::gui::sliders::gain_travel(squat_core::flight::Param::Kp);
     assert!(travel.max_ratio_per(20.0, r.width() as f64 - r.height() as f64) <= 3.0);
     let mut last = 0.0;
     for frac in [0.1_f32, 0.5, 0.9] {
@@ -1009,7 +1009,7 @@ fn fly_from_here_equals_a_flight_with_the_change_at_that_time() {
     let t = h.state.flight.sim.time();
     let written = Flight::new(h.state.loaded.clone()).with_events([Event {
         step: 500,
-        action: Action::Set(vec!["controller.kp=60.0".into()]),
+        action: Action::set_lines(["controller.kp=60.0"]).unwrap(),
     }]);
     let mut run = FlightRun::new(written).unwrap();
     run.run_until(t);
@@ -1465,7 +1465,7 @@ fn the_latency_and_motor_rows_change_the_flying_scenario_live() {
     assert!(
         events
             .iter()
-            .any(|e| format!("{:?}", e.action).contains("sensors.latency_s=0.008")),
+            .any(|e| e.action.describe().contains("sensors.latency_s=0.008")),
         "{events:?}"
     );
     // Refused and clamped as any other row.

@@ -19,7 +19,7 @@ fn assert_same_telemetry(a: &[Sample], b: &[Sample]) {
 }
 
 fn set(line: &str) -> Action {
-    Action::Set(vec![line.to_string()])
+    Action::set_lines([line]).unwrap()
 }
 
 #[test]
@@ -42,7 +42,8 @@ fn live_session_replays_bit_for_bit() {
     .unwrap();
     live.run_until(8.0);
     live.push_now(set("controller.kind=pd")).unwrap();
-    assert!(live.push_now(set("mission.goal=[1, 1, 1]")).is_err());
+    // A key that cannot change while flying is not a live change at all.
+    assert!(Action::set_lines(["mission.goal=[1, 1, 1]"]).is_err());
     assert!(live.push_now(set("controller.kd=nan")).is_err());
     live.run_to_end();
     let recorded = live.flight().clone();

@@ -319,7 +319,9 @@ mod tests {
         let scenario = Scenario::builtin(name, &sets).unwrap();
         let mut live = LiveFlight::new(&scenario).unwrap();
         fly_to(&mut live, 1.3);
-        live.send(Command::Event(Action::Set(vec!["controller.kd=8".into()])));
+        live.send(Command::Event(
+            Action::set_lines(["controller.kd=8"]).unwrap(),
+        ));
         fly_to(&mut live, 2.7);
         let period = live.period();
         assert_eq!(
@@ -328,7 +330,7 @@ mod tests {
             "{name}: a snapshot every second"
         );
         let step = live.history().step_at(2.45);
-        let change = vec![Action::Set(vec!["controller.kp=30".into()])];
+        let change = vec![Action::set_lines(["controller.kp=30"]).unwrap()];
         let mut resumed = live.fly_from(step, change.clone()).unwrap();
         assert_eq!(
             resumed.resumed_from(),

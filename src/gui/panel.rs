@@ -12,6 +12,7 @@ use super::plots::{seed_plots, solve_time_plot, window_rows};
 use super::sliders::{self, Travel, gain_travel};
 use super::state::{AppState, Status};
 use squat_core::control::ControllerKind;
+use squat_core::flight::{Change, Param, Value};
 use squat_core::scenario::PRESETS;
 use squat_render::TrailColoring;
 use squat_render::hud_from_frame;
@@ -309,37 +310,40 @@ fn controller_controls(ui: &mut egui::Ui, state: &mut AppState) {
     );
     let pd = state.is_pd();
     let unstable = loops_panel::report(ui.ctx(), state).is_some_and(|r| r.0.verdict.fails());
-    let gains: [(&str, &str, &str, bool); 7] = [
-        ("kp", "Kp", "position proportional gain, 1/s²", true),
-        ("kd", "Kd", "position derivative gain, 1/s", true),
-        ("ki", "Ki", "position integral gain, 1/s³", true),
+    let gains: [(Param, &str, &str, bool); 7] = [
+        (Param::Kp, "Kp", "position proportional gain, 1/s²", true),
+        (Param::Kd, "Kd", "position derivative gain, 1/s", true),
+        (Param::Ki, "Ki", "position integral gain, 1/s³", true),
         (
-            "lambda",
+            Param::Lambda,
             "λ",
             "sliding surface slope, 1/s (sliding mode)",
             !pd,
         ),
-        ("k", "K", "sliding reaching gain, 1/s (sliding mode)", !pd),
         (
-            "kp_att",
+            Param::K,
+            "K",
+            "sliding reaching gain, 1/s (sliding mode)",
+            !pd,
+        ),
+        (
+            Param::KpAtt,
             "Kp_att",
             "attitude proportional gain, 1/s² (PD)",
             pd,
         ),
-        ("kd_att", "Kd_att", "attitude derivative gain, 1/s (PD)", pd),
+        (
+            Param::KdAtt,
+            "Kd_att",
+            "attitude derivative gain, 1/s (PD)",
+            pd,
+        ),
     ];
-    for (key, label, hint, used) in gains {
-        let c = &mut state.edited.controller;
-        let value = match key {
-            "kp" => &mut c.kp,
-            "kd" => &mut c.kd,
-            "ki" => &mut c.ki,
-            "lambda" => &mut c.lambda,
-            "k" => &mut c.k,
-            "kp_att" => &mut c.kp_att,
-            _ => &mut c.kd_att,
+    for (param, label, hint, used) in gains {
+        let Some(Value::Number(mut value)) = param.get(&state.edited) else {
+            continue;
         };
-        let travel = gain_travel(key);
+        let travel = gain_travel(param);
         let hint = format!(
             "{hint}; slider {}–{} (log), far left = 0; type any value in 0–{}",
             fmt_num(travel.lo),
@@ -347,23 +351,28 @@ fn controller_controls(ui: &mut egui::Ui, state: &mut AppState) {
             fmt_num(travel.hi)
         );
         let spec = NumSpec {
-            key,
+            key: param.field(),
             label,
             hint: &hint,
             range: 0.0..=travel.hi,
             travel: Some(travel),
-            warn: unstable && used && key != "ki",
+            warn: unstable && used && param != Param::Ki,
         };
-        ui.add_enabled_ui(used, |ui| {
-            number_row(
-                ui,
-                &mut state.panels.field_text,
-                &mut state.panels.widget_rects,
-                &mut state.status,
-                &spec,
-                value,
-            );
-        });
+        let changed = ui
+            .add_enabled_ui(used, |ui| {
+                number_row(
+                    ui,
+                    &mut state.panels.field_text,
+                    &mut state.panels.widget_rects,
+                    &mut state.status,
+                    &spec,
+                    &mut value,
+                )
+            })
+            .inner;
+        if changed && let Some(c) = Change::number(param, value) {
+            c.write_to(&mut state.edited);
+        }
     }
 }
 
@@ -450,7 +459,7 @@ fn disturbance_controls(ui: &mut egui::Ui, state: &mut AppState) {
 /// One live value of the real vehicle as the panel edits it: shown in `scale` × the
 /// scenario's SI unit, over `range` (in the shown unit).
 struct RealRow {
-    key: &'static str,
+    param: Param,
     label: &'static str,
     hint: &'static str,
     scale: f64,
@@ -461,28 +470,28 @@ struct RealRow {
 /// of each in its hint. The ranges run from 0 to a few times the Crazyflie's values.
 const SENSOR_ROWS: [RealRow; 4] = [
     RealRow {
-        key: "sensors.gyro_noise_density",
+        param: Param::GyroNoiseDensity,
         label: "gyro",
         hint: "gyro white-noise density, mrad/s/√Hz (sensors.gyro_noise_density; a Crazyflie's BMI088: 0.244)",
         scale: 1e3,
         range: 0.0..=1.0,
     },
     RealRow {
-        key: "sensors.accel_noise_density",
+        param: Param::AccelNoiseDensity,
         label: "accel",
         hint: "accelerometer white-noise density, mm/s²/√Hz (sensors.accel_noise_density; a Crazyflie's BMI088: 1.72)",
         scale: 1e3,
         range: 0.0..=10.0,
     },
     RealRow {
-        key: "sensors.position_noise_m",
+        param: Param::PositionNoise,
         label: "pos noise",
         hint: "motion-capture position noise, mm per axis, 1σ (sensors.position_noise_m; Vicon-like: 0.5)",
         scale: 1e3,
         range: 0.0..=2.5,
     },
     RealRow {
-        key: "sensors.latency_s",
+        param: Param::Latency,
         label: "latency",
         hint: "measurement-to-command delay, ms (sensors.latency_s), rounded to whole controller periods; see the delay margin in Loops",
         scale: 1e3,
@@ -492,7 +501,7 @@ const SENSOR_ROWS: [RealRow; 4] = [
 
 /// The row for the rotors' motor lag.
 const MOTOR_ROW: RealRow = RealRow {
-    key: "vehicle.motor_time_constant_s",
+    param: Param::MotorTimeConstant,
     label: "motor τ",
     hint: "motor time constant, ms (vehicle.motor_time_constant_s): each rotor's speed follows its command as a first-order lag (a Crazyflie: 72)",
     scale: 1e3,
@@ -518,30 +527,29 @@ fn real_vehicle_controls(ui: &mut egui::Ui, state: &mut AppState) {
     };
     ui.add_space(2.0);
     ui.add(egui::Label::new(RichText::new(units).weak()).wrap());
-    let mut rows: Vec<(&RealRow, f64)> = Vec::new();
-    if let Some(s) = &state.edited.sensors {
-        let values = [
-            s.gyro_noise_density,
-            s.accel_noise_density,
-            s.position_noise_m,
-            s.latency_s,
-        ];
-        rows.extend(SENSOR_ROWS.iter().zip(values));
+    let mut rows: Vec<&RealRow> = Vec::new();
+    if sensors {
+        rows.extend(&SENSOR_ROWS);
     }
-    if let Some(tau) = state.edited.rotor_params().map(|r| r.motor_time_constant_s) {
-        rows.push((&MOTOR_ROW, tau));
+    if rotors {
+        rows.push(&MOTOR_ROW);
     }
     // The latency's row ends at the limit on it (whole controller periods).
     let latency_max_ms =
         1e3 * squat_core::limits::LATENCY_PERIODS.max as f64 / state.edited.sim.controller_rate_hz;
-    for (row, si) in rows {
-        let range = if row.key == "sensors.latency_s" {
+    for row in rows {
+        // Left out, the motor time constant is 0: speeds follow at once.
+        let si = match row.param.get(&state.edited) {
+            Some(Value::Number(x)) => x,
+            _ => 0.0,
+        };
+        let range = if row.param == Param::Latency {
             *row.range.start()..=row.range.end().min(latency_max_ms)
         } else {
             row.range.clone()
         };
         let spec = NumSpec {
-            key: row.key,
+            key: row.param.key(),
             label: row.label,
             hint: row.hint,
             range,
@@ -549,25 +557,16 @@ fn real_vehicle_controls(ui: &mut egui::Ui, state: &mut AppState) {
             warn: false,
         };
         let mut shown = si * row.scale;
-        if !number_row(
+        if number_row(
             ui,
             &mut state.panels.field_text,
             &mut state.panels.widget_rects,
             &mut state.status,
             &spec,
             &mut shown,
-        ) {
-            continue;
-        }
-        let v = shown / row.scale;
-        let e = &mut state.edited;
-        match (row.key, e.sensors.as_mut()) {
-            ("vehicle.motor_time_constant_s", _) => e.vehicle.motor_time_constant_s = Some(v),
-            ("sensors.gyro_noise_density", Some(s)) => s.gyro_noise_density = v,
-            ("sensors.accel_noise_density", Some(s)) => s.accel_noise_density = v,
-            ("sensors.position_noise_m", Some(s)) => s.position_noise_m = v,
-            ("sensors.latency_s", Some(s)) => s.latency_s = v,
-            _ => {}
+        ) && let Some(c) = Change::number(row.param, shown / row.scale)
+        {
+            c.write_to(&mut state.edited);
         }
     }
 }

@@ -6,9 +6,8 @@ use std::time::Duration;
 
 use super::live::LiveFlight;
 use super::worker::Command;
-use squat_core::control::ControllerKind;
 use squat_core::flight::storyboard::Director;
-use squat_core::flight::{Action, Frame};
+use squat_core::flight::{Action, Change, Frame};
 use squat_core::scenario::Scenario;
 use squat_core::sim::StopReason;
 
@@ -29,107 +28,6 @@ fn frame_dt(real_dt_s: f64) -> f64 {
         real_dt_s.clamp(0.0, MAX_FRAME_DT_S)
     } else {
         0.0
-    }
-}
-
-/// The `KEY=VALUE` lines that turn the values of `a` into those of `b`.
-fn live_lines(a: &Applied, b: &Applied) -> Vec<String> {
-    let mut out = Vec::new();
-    let (ca, cb) = (&a.controller, &b.controller);
-    if ca.kind != cb.kind {
-        let k = match cb.kind {
-            ControllerKind::Pd => "pd",
-            ControllerKind::Sliding => "sliding",
-        };
-        out.push(format!("controller.kind=\"{k}\""));
-    }
-    for (name, x, y) in [
-        ("kp", ca.kp, cb.kp),
-        ("kd", ca.kd, cb.kd),
-        ("ki", ca.ki, cb.ki),
-        ("kp_att", ca.kp_att, cb.kp_att),
-        ("kd_att", ca.kd_att, cb.kd_att),
-        ("lambda", ca.lambda, cb.lambda),
-        ("k", ca.k, cb.k),
-        ("integral_limit", ca.integral_limit, cb.integral_limit),
-    ] {
-        if x.to_bits() != y.to_bits() {
-            out.push(format!("controller.{name}={y:?}"));
-        }
-    }
-    if ca.feedforward != cb.feedforward {
-        out.push(format!("controller.feedforward={}", cb.feedforward));
-    }
-    if a.model_error.to_bits() != b.model_error.to_bits() {
-        out.push(format!("sim.model_error={:?}", b.model_error));
-    }
-    if a.wind != b.wind {
-        let w = b.wind;
-        out.push(format!("sim.wind=[{:?}, {:?}, {:?}]", w[0], w[1], w[2]));
-    }
-    // The real vehicle's live keys, where both sides have them (the panel edits values of
-    // a `[sensors]` table and a motor lag the scenario has; it never adds or removes them).
-    if let (Some(sa), Some(sb)) = (&a.sensors, &b.sensors) {
-        for (name, x, y) in [
-            (
-                "gyro_noise_density",
-                sa.gyro_noise_density,
-                sb.gyro_noise_density,
-            ),
-            (
-                "accel_noise_density",
-                sa.accel_noise_density,
-                sb.accel_noise_density,
-            ),
-            ("position_noise_m", sa.position_noise_m, sb.position_noise_m),
-            (
-                "attitude_noise_rad",
-                sa.attitude_noise_rad,
-                sb.attitude_noise_rad,
-            ),
-            ("latency_s", sa.latency_s, sb.latency_s),
-        ] {
-            if x.to_bits() != y.to_bits() {
-                out.push(format!("sensors.{name}={y:?}"));
-            }
-        }
-    }
-    // Left out means 0 (speeds follow at once); a scenario without rotors has neither.
-    let (x, y) = (
-        a.motor_time_constant_s.unwrap_or(0.0),
-        b.motor_time_constant_s.unwrap_or(0.0),
-    );
-    if x.to_bits() != y.to_bits() {
-        out.push(format!("vehicle.motor_time_constant_s={y:?}"));
-    }
-    out
-}
-
-/// The `KEY=VALUE` lines that turn the live values (gains, controller law, model error,
-/// wind, sensor noise, latency, motor time constant) of `a` into those of `b`.
-pub fn live_changes(a: &Scenario, b: &Scenario) -> Vec<String> {
-    live_lines(&Applied::of(a), &Applied::of(b))
-}
-
-/// What was last pushed into the simulation, to push only changes.
-#[derive(Clone, Debug, PartialEq)]
-struct Applied {
-    controller: squat_core::scenario::ControllerConfig,
-    model_error: f64,
-    wind: [f64; 3],
-    sensors: Option<squat_core::sensors::SensorsConfig>,
-    motor_time_constant_s: Option<f64>,
-}
-
-impl Applied {
-    fn of(s: &Scenario) -> Self {
-        Self {
-            controller: s.controller.clone(),
-            model_error: s.sim.model_error,
-            wind: s.sim.wind,
-            sensors: s.sensors.clone(),
-            motor_time_constant_s: s.vehicle.motor_time_constant_s,
-        }
     }
 }
 
@@ -157,8 +55,8 @@ pub struct Playback {
     pub flight_generation: u64,
     /// Values were changed after the flight had ended (the panel offers "fly again").
     pub changed_after_flight: bool,
-    /// The values last pushed into the flight.
-    applied: Applied,
+    /// The scenario whose live values were last pushed into the flight.
+    applied: Scenario,
 }
 
 impl Playback {
@@ -175,7 +73,7 @@ impl Playback {
             accumulator_s: 0.0,
             flight_generation: 0,
             changed_after_flight: false,
-            applied: Applied::of(scenario),
+            applied: scenario.clone(),
         }
     }
 
@@ -189,15 +87,15 @@ impl Playback {
 
     /// Record `s`'s live values as those the flight flies (nothing is sent).
     pub fn mark_applied(&mut self, s: &Scenario) {
-        self.applied = Applied::of(s);
+        self.applied.clone_from(s);
     }
 
     /// Send the live values of `edited` that changed (gains, controller law, model error,
     /// wind, sensor noise, latency, motor time constant) to the flight, as one event at the current step (recorded in the flight, so
     /// the session replays). Returns a change the worker refused, as a status message.
     pub fn apply_live(&mut self, edited: &Scenario) -> Option<String> {
-        let now = Applied::of(edited);
-        if now == self.applied {
+        let changes = Change::diff(&self.applied, edited);
+        if changes.is_empty() {
             return self
                 .sim
                 .take_error()
@@ -206,16 +104,13 @@ impl Playback {
         if self.sim.is_finished() {
             self.changed_after_flight = true;
         }
-        let lines = live_lines(&self.applied, &now);
-        if !lines.is_empty() {
-            self.sim.send(Command::Event(Action::Set(lines)));
-            self.sim.set_controller_view(edited.controller());
-            if !self.paced {
-                self.sim
-                    .wait_taken(self.step_budget.max(Duration::from_millis(100)));
-            }
+        self.sim.send(Command::Event(Action::Set(changes)));
+        self.sim.set_controller_view(edited.controller());
+        if !self.paced {
+            self.sim
+                .wait_taken(self.step_budget.max(Duration::from_millis(100)));
         }
-        self.applied = now;
+        self.applied.clone_from(edited);
         None
     }
 
@@ -229,7 +124,7 @@ impl Playback {
             self.sim
                 .wait_taken(self.step_budget.max(Duration::from_millis(100)));
         }
-        self.applied = Applied::of(edited);
+        self.applied.clone_from(edited);
     }
 
     /// Ask the flight to reach sim time `t_s` (from where it is).
@@ -447,38 +342,5 @@ impl Replay {
         if self.pos_s <= 0.0 || self.pos_s >= end {
             self.rate = None;
         }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn live_changes_carry_the_real_vehicles_keys() {
-        let a = Scenario::builtin("crazyflie", &[]).unwrap();
-        let mut b = a.clone();
-        assert!(live_changes(&a, &b).is_empty());
-        let s = b.sensors.as_mut().unwrap();
-        s.latency_s = 0.01;
-        s.accel_noise_density = 0.0;
-        b.vehicle.motor_time_constant_s = Some(0.05);
-        let lines = live_changes(&a, &b);
-        assert_eq!(
-            lines,
-            [
-                "sensors.accel_noise_density=0.0",
-                "sensors.latency_s=0.01",
-                "vehicle.motor_time_constant_s=0.05",
-            ]
-        );
-        // The lines make the one scenario the other's, as a live event.
-        let mut c = a.clone();
-        squat_core::flight::apply_live(&mut c, &lines).unwrap();
-        assert_eq!(c.sensors, b.sensors);
-        assert_eq!(c.vehicle, b.vehicle);
-        // An ideal scenario has none of these keys.
-        let w = Scenario::builtin("warehouse", &[]).unwrap();
-        assert!(live_changes(&w, &w.clone()).is_empty());
     }
 }

@@ -4,6 +4,8 @@
 //! least `lo`). Typed values may be anything in `[0, hi]` (below `lo` too); the slider
 //! then rests at its left end.
 
+use squat_core::flight::Param;
+
 /// Travel of one slider.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Travel {
@@ -60,22 +62,22 @@ impl Travel {
     }
 }
 
-/// Documented travel of each controller gain, by scenario key: (travel, what it is).
-pub const GAIN_TRAVEL: [(&str, Travel); 7] = [
-    ("kp", Travel::gain(1.0, 1000.0)),
-    ("kd", Travel::gain(0.3, 300.0)),
-    ("ki", Travel::gain(0.3, 300.0)),
-    ("lambda", Travel::gain(1.0, 1000.0)),
-    ("k", Travel::gain(1.0, 1000.0)),
-    ("kp_att", Travel::gain(10.0, 10_000.0)),
-    ("kd_att", Travel::gain(1.0, 1000.0)),
+/// Documented travel of each controller gain.
+pub const GAIN_TRAVEL: [(Param, Travel); 7] = [
+    (Param::Kp, Travel::gain(1.0, 1000.0)),
+    (Param::Kd, Travel::gain(0.3, 300.0)),
+    (Param::Ki, Travel::gain(0.3, 300.0)),
+    (Param::Lambda, Travel::gain(1.0, 1000.0)),
+    (Param::K, Travel::gain(1.0, 1000.0)),
+    (Param::KpAtt, Travel::gain(10.0, 10_000.0)),
+    (Param::KdAtt, Travel::gain(1.0, 1000.0)),
 ];
 
-/// The travel of gain `key` (see [`GAIN_TRAVEL`]); unknown keys get 1–1000.
-pub fn gain_travel(key: &str) -> Travel {
+/// The travel of gain `param` (see [`GAIN_TRAVEL`]); other parameters get 1–1000.
+pub fn gain_travel(param: Param) -> Travel {
     GAIN_TRAVEL
         .iter()
-        .find(|(k, _)| *k == key)
+        .find(|(p, _)| *p == param)
         .map_or(Travel::gain(1.0, 1000.0), |(_, t)| *t)
 }
 
@@ -107,15 +109,20 @@ mod tests {
             assert!((v[1] - (t.lo * t.hi).sqrt()).abs() < 1e-9 * v[1], "{key}");
         }
         // The shipped gains sit well inside the travel, not crowded at an end.
-        for (key, typical) in [("kp", 100.0), ("kd", 20.0), ("lambda", 80.0), ("k", 80.0)] {
+        for (key, typical) in [
+            (Param::Kp, 100.0),
+            (Param::Kd, 20.0),
+            (Param::Lambda, 80.0),
+            (Param::K, 80.0),
+        ] {
             let u = gain_travel(key).position_of(typical);
             assert!((0.3..=0.8).contains(&u), "{key} {typical} at {u}");
         }
         for (key, typical) in [
-            ("kp_att", 250.0),
-            ("kd_att", 50.0),
-            ("kp", 5.0),
-            ("kd", 10.0),
+            (Param::KpAtt, 250.0),
+            (Param::KdAtt, 50.0),
+            (Param::Kp, 5.0),
+            (Param::Kd, 10.0),
         ] {
             let u = gain_travel(key).position_of(typical);
             assert!((0.2..=0.8).contains(&u), "{key} {typical} at {u}");
@@ -124,7 +131,7 @@ mod tests {
 
     #[test]
     fn zero_end_stop_and_round_trip() {
-        let t = gain_travel("kp");
+        let t = gain_travel(Param::Kp);
         assert_eq!(t.value_at(0.0), 0.0);
         assert_eq!(t.position_of(0.0), 0.0);
         assert_eq!(t.value_at(1.0), 1000.0);

@@ -12,7 +12,7 @@ use std::time::Duration;
 use super::ab_runs::{AbRuns, RunRecord};
 use super::files::ScenarioFiles;
 use super::live::LiveFlight;
-use super::playback::{MAX_FRAME_DT_S, Playback, Replay, live_changes};
+use super::playback::{MAX_FRAME_DT_S, Playback, Replay};
 use super::plots::PlotRowCache;
 use super::profile::FrameStats;
 use super::story::Story;
@@ -20,7 +20,7 @@ use super::sweep_panel::{SweepAction, SweepPanel};
 use super::view::{View, home_camera};
 use squat_core::control::ControllerKind;
 use squat_core::flight::storyboard::Storyboard;
-use squat_core::flight::{Action, CameraMode, Frame};
+use squat_core::flight::{Action, CameraMode, Change, Frame, apply_changes};
 use squat_core::scenario::{PRESETS, Scenario};
 use squat_render::Camera;
 
@@ -271,11 +271,11 @@ impl AppState {
             return;
         };
         let old = self.flight.sim.flight();
-        let lines = live_changes(&old.scenario_at(step), &self.edited);
-        let changes = if lines.is_empty() {
+        let diff = Change::diff(&old.scenario_at(step), &self.edited);
+        let changes = if diff.is_empty() {
             Vec::new()
         } else {
-            vec![Action::Set(lines)]
+            vec![Action::Set(diff)]
         };
         // From the latest snapshot at or before the step: only the rest is re-simulated.
         let t = step as f64 * self.flight.sim.period();
@@ -475,14 +475,10 @@ impl AppState {
             self.say(format!("no preset named {name}"), true);
             return;
         };
-        let sets: Vec<String> = p.sets.iter().map(|s| s.to_string()).collect();
-        let result = self
-            .edited
-            .to_toml()
-            .map_err(|e| e.to_string())
-            .and_then(|text| {
-                Scenario::from_toml(&text, &self.edited.origin, &sets).map_err(|e| e.to_string())
-            });
+        let mut s = self.edited.clone();
+        let result = Change::parse_all(p.sets)
+            .and_then(|changes| apply_changes(&mut s, &changes))
+            .map(|()| s);
         match result {
             Ok(s) => {
                 // Edits not sent yet go first, so the preset applies on top of what flies.

@@ -409,8 +409,12 @@ mod tests {
         let w = SimWorker::spawn(Flight::new(s)).unwrap();
         w.send(Command::RunUntil(1.0));
         wait_until(&w, 1.0);
-        w.send(Command::Event(Action::Set(vec!["controller.kp=60".into()])));
-        w.send(Command::Event(Action::Set(vec!["controller.kp=-1".into()])));
+        w.send(Command::Event(
+            Action::set_lines(["controller.kp=60"]).unwrap(),
+        ));
+        w.send(Command::Event(
+            Action::set_lines(["controller.kp=-1"]).unwrap(),
+        ));
         w.send(Command::RunUntil(2.5));
         wait_until(&w, 2.5);
         w.send(Command::Event(Action::Preset("gentle".into())));

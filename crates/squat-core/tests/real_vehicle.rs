@@ -347,7 +347,7 @@ fn real_vehicle_keys_change_live() {
     use squat_core::flight::{Action, Event, Flight, fly};
     let at = |t: f64, set: &str| Event {
         step: (t * 500.0) as u64,
-        action: Action::Set(vec![set.to_string()]),
+        action: Action::set_lines([set]).unwrap(),
     };
     let mut f = Flight::new(crazyflie(&[]));
     f.events.push(at(5.0, "sensors.latency_s=0.03"));
@@ -368,7 +368,7 @@ fn real_vehicle_keys_change_live() {
     let mut f = Flight::new(Scenario::builtin("warehouse", &[]).unwrap());
     f.events.push(Event {
         step: 10_000,
-        action: Action::Set(vec!["sensors.position_noise_m=0.001".into()]),
+        action: Action::set_lines(["sensors.position_noise_m=0.001"]).unwrap(),
     });
     let (h, sum) = fly(f).unwrap();
     assert!(sum.reached_goal, "{}", sum.human());

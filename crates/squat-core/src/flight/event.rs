@@ -2,23 +2,15 @@
 //!
 //! An event is applied at the start of one controller step (before the step runs), so a
 //! flight is a pure function of its scenario and its events. Events that change the flight
-//! are KEY=VALUE lines on the live scenario keys ([`LIVE_KEYS`]); the others (captions,
-//! camera moves, pauses, slow motion) only change how the flight is shown.
+//! are typed [`Change`]s of the live parameters ([`Param`]); the others (captions, camera
+//! moves, pauses, slow motion) only change how the flight is shown.
 
 use serde::{Deserialize, Serialize};
 
-use crate::scenario::{Scenario, apply_override, preset};
-
-/// Scenario keys an event may change while flying (prefixes end in `.`).
-pub const LIVE_KEYS: &[&str] = &[
-    "controller.",
-    "sim.model_error",
-    "sim.wind",
-    "sim.gust",
-    "sim.gust_frequency",
-    "sensors.",
-    "vehicle.motor_time_constant_s",
-];
+use super::change::Change;
+#[cfg(doc)]
+use super::change::Param;
+use crate::scenario::preset;
 
 /// How the camera moves from an event on.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -36,8 +28,8 @@ pub enum CameraMode {
 /// What an event does.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Action {
-    /// Change live scenario keys (`controller.kp=50`, `sim.wind=[1, 0, 0]`), in order.
-    Set(Vec<String>),
+    /// Change live parameters (`controller.kp=50`, `sim.wind=[1, 0, 0]`), in order.
+    Set(Vec<Change>),
     /// Apply a named gain preset (`squat presets`).
     Preset(String),
     /// Show a caption over the view for `duration_s` seconds of sim time.
@@ -76,14 +68,20 @@ impl Action {
         matches!(self, Action::Set(_) | Action::Preset(_))
     }
 
-    /// The KEY=VALUE lines the action applies to the live scenario (empty for display
-    /// actions). An unknown preset is an error.
-    pub fn overrides(&self) -> Result<Vec<String>, String> {
+    /// Change live parameters given as `KEY=VALUE` lines (storyboards, tests): the first
+    /// line that is not a live parameter with a value of its type is the error.
+    pub fn set_lines<S: AsRef<str>>(lines: impl IntoIterator<Item = S>) -> Result<Action, String> {
+        Change::parse_all(lines).map(Action::Set)
+    }
+
+    /// The changes the action applies to the live scenario (empty for display actions).
+    /// An unknown preset is an error.
+    pub fn changes(&self) -> Result<Vec<Change>, String> {
         match self {
-            Action::Set(sets) => Ok(sets.clone()),
+            Action::Set(changes) => Ok(changes.clone()),
             Action::Preset(name) => preset(name)
-                .map(|p| p.sets.iter().map(|s| s.to_string()).collect())
-                .ok_or_else(|| format!("no preset named `{name}` (see `squat presets`)")),
+                .ok_or_else(|| format!("no preset named `{name}` (see `squat presets`)"))
+                .and_then(|p| Change::parse_all(p.sets)),
             _ => Ok(Vec::new()),
         }
     }
@@ -91,7 +89,11 @@ impl Action {
     /// A few words saying what the action does (timeline tooltips, captions of sessions).
     pub fn describe(&self) -> String {
         match self {
-            Action::Set(sets) => sets.join(", "),
+            Action::Set(changes) => changes
+                .iter()
+                .map(|c| c.to_string())
+                .collect::<Vec<_>>()
+                .join(", "),
             Action::Preset(name) => format!("preset {name}"),
             Action::Caption { text, .. } => format!("caption: {text}"),
             Action::Camera(m) => format!("camera {m:?}").to_lowercase(),
@@ -113,47 +115,6 @@ pub struct Event {
     pub action: Action,
 }
 
-/// Whether `key` (the part before `=`) may change while flying.
-pub fn is_live_key(key: &str) -> bool {
-    LIVE_KEYS.iter().any(|k| {
-        if k.ends_with('.') {
-            key.starts_with(k)
-        } else {
-            key == *k
-        }
-    })
-}
-
-/// Apply live overrides to `scenario`: each key must be a live key; the result is
-/// deserialised and validated like a scenario file. On error, the scenario is unchanged
-/// and the message names the offending line.
-pub fn apply_live(scenario: &mut Scenario, sets: &[String]) -> Result<(), String> {
-    if sets.is_empty() {
-        return Ok(());
-    }
-    for s in sets {
-        let key = s.split('=').next().unwrap_or("").trim();
-        if !is_live_key(key) {
-            return Err(format!(
-                "`{s}`: `{key}` cannot change during a flight (live keys: {})",
-                LIVE_KEYS.join(", ")
-            ));
-        }
-    }
-    let mut table = toml::Table::try_from(&*scenario).map_err(|e| e.to_string())?;
-    for s in sets {
-        apply_override(&mut table, s).map_err(|m| format!("`{s}`: {m}"))?;
-    }
-    let mut next: Scenario = table
-        .try_into()
-        .map_err(|e: toml::de::Error| format!("`{}`: {}", sets.join(" "), e.message().trim()))?;
-    next.origin = scenario.origin.clone();
-    next.validate()
-        .map_err(|(key, message)| format!("`{key}` {message}"))?;
-    *scenario = next;
-    Ok(())
-}
-
 /// Controller step of sim time `t_s` for a controller period `period_s` (nearest step).
 pub fn step_of(t_s: f64, period_s: f64) -> u64 {
     (t_s / period_s).round().max(0.0) as u64
@@ -164,26 +125,22 @@ mod tests {
     use super::*;
 
     #[test]
-    fn live_keys_and_validation() {
-        let mut s = Scenario::builtin("warehouse", &[]).unwrap();
-        apply_live(
-            &mut s,
-            &["controller.kp=50".into(), "sim.wind=[1, 0, 0]".into()],
-        )
-        .unwrap();
-        assert_eq!(s.controller.kp, 50.0);
-        assert_eq!(s.sim.wind, [1.0, 0.0, 0.0]);
-        let e = apply_live(&mut s, &["mission.goal=[1, 1, 1]".into()]).unwrap_err();
-        assert!(e.contains("cannot change during a flight"), "{e}");
-        let e = apply_live(&mut s, &["controller.kp=-1".into()]).unwrap_err();
-        assert!(e.contains("controller.kp"), "{e}");
-        assert_eq!(
-            s.controller.kp, 50.0,
-            "a refused change leaves the scenario as it was"
+    fn presets_are_changes_and_steps_round() {
+        let c = Action::Preset("gentle".into()).changes().unwrap();
+        assert!(!c.is_empty());
+        assert!(Action::Preset("nope".into()).changes().is_err());
+        assert!(
+            Action::Camera(CameraMode::Follow)
+                .changes()
+                .unwrap()
+                .is_empty()
         );
-        let e = apply_live(&mut s, &["controller.bogus=1".into()]).unwrap_err();
-        assert!(e.contains("bogus"), "{e}");
-        assert!(Action::Preset("nope".into()).overrides().is_err());
+        let set = Action::set_lines(["controller.kp=50", "sim.wind=[1, 0, 0]"]).unwrap();
+        assert_eq!(
+            set.describe(),
+            "controller.kp=50.0, sim.wind=[1.0, 0.0, 0.0]"
+        );
+        assert!(Action::set_lines(["mission.goal=[1, 1, 1]"]).is_err());
         assert_eq!(step_of(1.2345, 0.001), 1235);
     }
 }

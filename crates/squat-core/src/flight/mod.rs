@@ -12,12 +12,14 @@
 //!
 //! Nothing here imports wgpu, winit or egui.
 
+mod change;
 pub mod compare;
 mod event;
 mod history;
 pub mod storyboard;
 
-pub use event::{Action, CameraMode, Event, LIVE_KEYS, apply_live, is_live_key, step_of};
+pub use change::{Change, Param, Value, ValueKind, apply_changes};
+pub use event::{Action, CameraMode, Event, step_of};
 pub use history::{Frame, History, PlanPreviewShared, PlanRecord, PlannerStatus};
 
 use crate::scenario::{Scenario, ScenarioError};
@@ -54,12 +56,13 @@ impl Flight {
     }
 
     /// Check every event against the scenario: each flight-changing event applied in turn
-    /// must leave a valid scenario. The error names the event's index and time.
+    /// must leave a valid scenario (each validated once, as the file loader validates).
+    /// The error names the event's index and time.
     pub fn validate(&self) -> Result<(), String> {
         let mut live = self.scenario.clone();
         for (i, e) in self.events.iter().enumerate() {
-            let sets = e.action.overrides()?;
-            apply_live(&mut live, &sets).map_err(|m| {
+            let changes = e.action.changes()?;
+            apply_changes(&mut live, &changes).map_err(|m| {
                 format!(
                     "event {i} at t = {} s: {m}",
                     e.step as f64 * self.period_s()
@@ -86,12 +89,13 @@ impl Flight {
     }
 
     /// The scenario with every flight-changing event up to and including `step` applied
-    /// (what the panel shows at that time).
+    /// (what the panel shows at that time). Events that [`Flight::validate`] would refuse
+    /// are skipped.
     pub fn scenario_at(&self, step: u64) -> Scenario {
         let mut live = self.scenario.clone();
         for e in self.events.iter().filter(|e| e.step <= step) {
-            if let Ok(sets) = e.action.overrides() {
-                let _ = apply_live(&mut live, &sets);
+            if let Ok(changes) = e.action.changes() {
+                let _ = apply_changes(&mut live, &changes);
             }
         }
         live
@@ -194,40 +198,52 @@ impl FlightRun {
 
     /// Add an event at the current step (a live change from the GUI): it applies before
     /// the next step and is recorded in the flight. A change that would make the scenario
-    /// invalid is refused with a message and not recorded.
+    /// invalid is refused with a message and not recorded. Validated once: the checked
+    /// scenario becomes the live one.
     pub fn push_now(&mut self, action: Action) -> Result<(), String> {
-        let sets = action.overrides()?;
-        let mut trial = self.live.clone();
-        apply_live(&mut trial, &sets)?;
+        let changes = action.changes()?;
+        // Events already due at this step go first (as they would before the next step),
+        // so the new one applies on top of them and goes after them in the list.
+        self.apply_due_events();
+        let mut next = self.live.clone();
+        apply_changes(&mut next, &changes)?;
         let e = Event {
             step: self.sim.steps(),
             action,
         };
-        // Keep the list sorted: it goes after every event of steps up to now.
-        let at = self.flight.events.partition_point(|x| x.step <= e.step);
+        let at = self.next_event;
+        debug_assert_eq!(at, self.flight.events.partition_point(|x| x.step <= e.step));
         self.flight.events.insert(at, e.clone());
         self.history.events.insert(at, e);
+        self.next_event += 1;
         // Applied now: nothing happens between now and the next step, so this is the same
         // as applying it before that step, and the controller shows the new values at once.
-        self.apply_due_events();
+        if !changes.is_empty() {
+            self.live = next;
+            apply_scenario_values(&mut self.sim, &self.live);
+        }
         Ok(())
     }
 
+    /// Apply the events due at the current step, in order. Each was validated when it
+    /// entered the flight ([`Flight::validate`] in [`FlightRun::new`] and
+    /// [`FlightRun::resume_with`], or [`FlightRun::push_now`]), in this order from the
+    /// same scenario, so its values are written without validating again.
     fn apply_due_events(&mut self) {
         let step = self.sim.steps();
         while let Some(e) = self.flight.events.get(self.next_event) {
             if e.step > step {
                 break;
             }
-            let sets = e.action.overrides().unwrap_or_default();
+            let changes = e.action.changes().unwrap_or_default();
             self.next_event += 1;
-            if sets.is_empty() {
+            if changes.is_empty() {
                 continue;
             }
-            // Validated when the event was added; a failure here leaves the values as they were.
-            if apply_live(&mut self.live, &sets).is_ok() {
-                apply_scenario_values(&mut self.sim, &self.live);
+            for c in &changes {
+                c.write_to(&mut self.live);
             }
+            apply_scenario_values(&mut self.sim, &self.live);
         }
     }
 

@@ -31,8 +31,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use super::Flight;
+use super::change::{Change, Param, Value, apply_changes};
 use super::event::{Action, CameraMode, Event, step_of};
-use super::{Flight, apply_live};
 use crate::scenario::{Scenario, ScenarioError};
 
 /// Most acts in one storyboard.
@@ -144,7 +145,9 @@ impl EventFile {
             ..Default::default()
         };
         match action {
-            Action::Set(s) => e.set = Some(s.clone()),
+            Action::Set(changes) => {
+                e.set = Some(changes.iter().map(|c| c.to_string()).collect());
+            }
             Action::Preset(p) => e.preset = Some(p.clone()),
             Action::Caption { text, duration_s } => {
                 e.caption = Some(text.clone());
@@ -166,33 +169,23 @@ impl EventFile {
 
     /// The action, or (the key at fault, what is wrong).
     fn action(&self) -> Result<Action, (&'static str, String)> {
+        // The file's shorthand keys are typed changes of one parameter each.
+        let one = |param, value| Action::Set(Change::new(param, value).into_iter().collect());
         let mut found: Vec<(&'static str, Action)> = Vec::new();
         if let Some(s) = &self.set {
-            found.push(("set", Action::Set(s.clone())));
+            found.push(("set", Action::set_lines(s).map_err(|m| ("set", m))?));
         }
         if let Some(p) = &self.preset {
             found.push(("preset", Action::Preset(p.clone())));
         }
         if let Some(e) = self.model_error {
-            found.push((
-                "model_error",
-                Action::Set(vec![format!("sim.model_error={e:?}")]),
-            ));
+            found.push(("model_error", one(Param::ModelError, Value::Number(e))));
         }
         if let Some(w) = self.wind {
-            found.push((
-                "wind",
-                Action::Set(vec![format!(
-                    "sim.wind=[{:?}, {:?}, {:?}]",
-                    w[0], w[1], w[2]
-                )]),
-            ));
+            found.push(("wind", one(Param::Wind, Value::Vector(w))));
         }
         if let Some(f) = self.feedforward {
-            found.push((
-                "feedforward",
-                Action::Set(vec![format!("controller.feedforward={f}")]),
-            ));
+            found.push(("feedforward", one(Param::Feedforward, Value::Flag(f))));
         }
         if let Some(text) = &self.caption {
             found.push((
@@ -410,8 +403,8 @@ impl Storyboard {
                     ));
                 }
                 let action = e.action().map_err(|(k, m)| at(&ekey(k), m))?;
-                let sets = action.overrides().map_err(|m| at(&ekey("preset"), m))?;
-                apply_live(&mut live, &sets).map_err(|m| {
+                let changes = action.changes().map_err(|m| at(&ekey("preset"), m))?;
+                apply_changes(&mut live, &changes).map_err(|m| {
                     let k = if e.preset.is_some() {
                         "preset"
                     } else if e.set.is_some() {

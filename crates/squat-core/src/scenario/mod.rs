@@ -13,7 +13,7 @@ mod real;
 mod work;
 
 pub use error::{ScenarioError, leaf_keys};
-pub use overrides::apply_override;
+pub use overrides::{apply_override, split_override};
 pub use presets::{PRESETS, Preset, overrides_with_preset, preset};
 pub use work::{FlightDuration, OPEN_FLIGHT_DURATION_S};
 

@@ -8,6 +8,19 @@ pub const MAX_SET_BYTES: usize = 64 * 1024;
 
 /// Apply one override to the tree. Errors name the part of the path that is wrong.
 pub fn apply_override(root: &mut toml::Table, set: &str) -> Result<(), String> {
+    let (key, value) = split_override(set)?;
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut node = toml::Value::Table(std::mem::take(root));
+    let result = set_path(&mut node, &parts, value, "");
+    if let toml::Value::Table(t) = node {
+        *root = t;
+    }
+    result
+}
+
+/// Split `KEY=VALUE` into its dotted key (trimmed) and its value (TOML, else a string),
+/// refusing control characters, over-long lines and malformed keys.
+pub fn split_override(set: &str) -> Result<(&str, toml::Value), String> {
     if let Some(c) = set.chars().find(|c| c.is_control() && *c != '\t') {
         return Err(format!(
             "contains the control character {c:?}: a KEY=VALUE is one line"
@@ -26,13 +39,7 @@ pub fn apply_override(root: &mut toml::Table, set: &str) -> Result<(), String> {
     if key.is_empty() || key.split('.').any(str::is_empty) {
         return Err(format!("`{key}` is not a dotted key"));
     }
-    let parts: Vec<&str> = key.split('.').collect();
-    let mut node = toml::Value::Table(std::mem::take(root));
-    let result = set_path(&mut node, &parts, parse_value(raw.trim()), "");
-    if let toml::Value::Table(t) = node {
-        *root = t;
-    }
-    result
+    Ok((key, parse_value(raw.trim())))
 }
 
 fn set_path(
