@@ -1,6 +1,7 @@
 //! The analysis against README's small-angle formulas and the Jacobian's known entries.
 
 use super::*;
+use nalgebra::Complex;
 
 fn warehouse(sets: &[&str]) -> Scenario {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();

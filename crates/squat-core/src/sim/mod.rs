@@ -12,10 +12,14 @@
 //! [`FLOOR_CONTACT_TOLERANCE_M`]) ends the flight as [`StopReason::Crashed`], a centre
 //! outside the bounds as [`StopReason::LeftBounds`]; both count as a collision.
 
+mod planner;
 pub mod real;
 mod summary;
 mod telemetry;
+#[cfg(test)]
+mod tests;
 
+pub use planner::{estimate_error_bound, planner_for, tube_for};
 pub use real::{PeriodOutcome, RealVehicle};
 pub use summary::{ARRIVAL_RADIUS_M, PlannerSummary, Summary, quantile as summary_quantile};
 pub use summary::{EFFORT_SCALE_RADPS2, ERROR_SCALE_M, RealSummary};
@@ -25,12 +29,10 @@ use nalgebra::Vector3;
 
 use crate::control::Controller;
 use crate::dynamics::{Plant, State, VehicleParams, Wind};
-use crate::planning::{
-    Disturbance, MpcPlanner, PlanAcceleration, PlannerModel, TrackingLoop, Tube, TubeError,
-};
 use crate::scenario::{Scenario, ScenarioError};
 use crate::trajectory::{FixedTrajectory, FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
 use crate::world::World;
+use planner::planner_in;
 
 /// How far the collision sphere may dip into the floor before the flight counts as
 /// crashed, m: a graze, not a crash. The MPC keeps its plans in the bounds shrunk by the
@@ -64,82 +66,6 @@ pub enum StopReason {
 
 /// Error building a simulation.
 pub type SimError = ScenarioError;
-
-/// The receding-horizon planner a scenario with a `[planner]` flies: its world, start, goal
-/// and nominal vehicle, and the tube of the disturbances it declares ([`tube_for`]); `None`
-/// when it flies a fixed trajectory. [`Simulation::new`] flies this planner; a planner-only
-/// flight (tests, benches) builds the same one here.
-pub fn planner_for(scenario: &Scenario) -> Result<Option<MpcPlanner>, SimError> {
-    planner_in(scenario, &scenario.world(), &scenario.vehicle_params())
-}
-
-/// [`planner_for`] with the scenario's world and nominal vehicle already built.
-fn planner_in(
-    scenario: &Scenario,
-    world: &World,
-    nominal: &VehicleParams,
-) -> Result<Option<MpcPlanner>, SimError> {
-    let Some(cfg) = &scenario.planner else {
-        return Ok(None);
-    };
-    let err = |e: String| ScenarioError::plain(&scenario.origin, format!("planner: {e}"));
-    let mut planner = MpcPlanner::with_vehicle(
-        cfg.clone(),
-        world,
-        Vector3::from(scenario.mission.start),
-        Vector3::from(scenario.mission.goal),
-        nominal,
-    )
-    .map_err(|e| err(e.to_string()))?;
-    if let Some(tube) = tube_for(scenario, nominal).map_err(|e| err(e.to_string()))? {
-        planner.set_tube(tube).map_err(|e| err(e.to_string()))?;
-    }
-    Ok(Some(planner))
-}
-
-/// The tracking tube of a planner scenario: the bound on the tracking error its controller
-/// keeps under the disturbances it declares (`sim.model_error`, `sim.wind`, `sim.gust`,
-/// and the estimator's error with `[sensors]`); `None` when it declares none.
-pub fn tube_for(scenario: &Scenario, nominal: &VehicleParams) -> Result<Option<Tube>, TubeError> {
-    let s = &scenario.sim;
-    let dist = Disturbance {
-        model_error: s.model_error,
-        wind_n: Vector3::from(s.wind),
-        gust_amplitude_n: Vector3::from(s.gust),
-        estimate_error_m: estimate_error_bound(scenario, nominal),
-    };
-    if dist.is_zero() {
-        return Ok(None);
-    }
-    let accel = match &scenario.planner {
-        Some(p) if p.model == PlannerModel::Quadrotor => PlanAcceleration::Thrust,
-        Some(p) => {
-            PlanAcceleration::PerAxis(p.max_acceleration_mps2, p.vertical_acceleration_mps2())
-        }
-        None => PlanAcceleration::PerAxis(0.0, 0.0),
-    };
-    let lp = TrackingLoop {
-        kind: scenario.controller.kind,
-        gains: scenario.controller.gains(),
-    };
-    Tube::compute(&lp, nominal, &dist, accel).map(Some)
-}
-
-/// The bound on the estimator's position error the tube covers, m: 4√3 σ of the
-/// estimator's settled position covariance per axis (0 without `[sensors]`).
-pub fn estimate_error_bound(scenario: &Scenario, nominal: &VehicleParams) -> f64 {
-    let Some(cfg) = &scenario.sensors else {
-        return 0.0;
-    };
-    let start = State::at_rest(Vector3::from(scenario.mission.start));
-    let mut rv = RealVehicle::new(None, Some(cfg), nominal, &start, scenario.sim.dt, 0);
-    let substeps = scenario.sim.substeps();
-    let hyper = (rv.hyperperiod(substeps) * substeps) as u64;
-    rv.settle_covariance(scenario.sim.dt, hyper, 30.0);
-    rv.sensing.as_ref().map_or(0.0, |s| {
-        4.0 * 3f64.sqrt() * s.estimator.filter.p[(0, 0)].max(0.0).sqrt()
-    })
-}
 
 /// A running flight.
 pub struct Simulation {
@@ -738,64 +664,5 @@ impl Simulation {
     /// Figures of the flight so far. `wall_time_s` is the caller's measurement.
     pub fn summary(&self, wall_time_s: f64) -> Summary {
         summary::build(self, wall_time_s)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The AVX2 copy of the step (what `step` runs on such CPUs) and the portable copy fly
-    /// the same flight bit for bit.
-    #[test]
-    fn both_compiled_steps_fly_the_same_flight() {
-        let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../scenarios");
-        for (name, sets) in [
-            ("warehouse.toml", vec![]),
-            (
-                "warehouse.toml",
-                vec![
-                    "sim.model_error=0.05".to_string(),
-                    "sim.wind=[0.1,0,0]".to_string(),
-                    "sim.gust=[0.05,0.05,0]".to_string(),
-                ],
-            ),
-            ("aggressive.toml", vec!["controller.kind=pd".to_string()]),
-            // The real vehicle: rotors, sensors, estimator, latency.
-            ("crazyflie.toml", vec![]),
-        ] {
-            let sc = Scenario::load(&dir.join(name), &sets).expect("scenario");
-            let mut a = Simulation::new(&sc).expect("sim");
-            let mut b = Simulation::new(&sc).expect("sim");
-            a.set_recording(false);
-            b.set_recording(false);
-            let mut steps = 0;
-            while !a.is_finished() {
-                a.step();
-                b.step_portable();
-                steps += 1;
-                let (x, y) = (a.state(), b.state());
-                assert_eq!(
-                    x.p.map(f64::to_bits),
-                    y.p.map(f64::to_bits),
-                    "{name} {steps}"
-                );
-                assert_eq!(x.q.coords.map(f64::to_bits), y.q.coords.map(f64::to_bits));
-                assert_eq!(
-                    x.omega_body.map(f64::to_bits),
-                    y.omega_body.map(f64::to_bits)
-                );
-            }
-            assert!(b.is_finished() && steps > 1000, "{name}: {steps} steps");
-            let (sa, sb) = (a.summary(0.0), b.summary(0.0));
-            assert_eq!(
-                sa.rms_position_error_m.to_bits(),
-                sb.rms_position_error_m.to_bits()
-            );
-            assert_eq!(
-                sa.max_attitude_error_rad.to_bits(),
-                sb.max_attitude_error_rad.to_bits()
-            );
-        }
     }
 }

@@ -13,6 +13,7 @@ use bytemuck::{Pod, Zeroable};
 use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion, Vector3};
 
 mod build;
+mod setup;
 
 use build::to_f32_mat;
 
@@ -179,222 +180,16 @@ impl SceneRenderer {
         msaa_samples: u32,
     ) -> Self {
         let msaa_samples = if msaa_samples >= 4 { 4 } else { 1 };
-        let globals_buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("squat globals"),
-            size: std::mem::size_of::<Globals>() as u64,
-            usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
-        let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some("squat globals layout"),
-            entries: &[wgpu::BindGroupLayoutEntry {
-                binding: 0,
-                visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Uniform,
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            }],
-        });
-        let globals_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("squat globals"),
-            layout: &bgl,
-            entries: &[wgpu::BindGroupEntry {
-                binding: 0,
-                resource: globals_buffer.as_entire_binding(),
-            }],
-        });
-        let layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some("squat layout"),
-            bind_group_layouts: &[Some(&bgl)],
-            immediate_size: 0,
-        });
-        let mesh_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("squat mesh.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(
-                concat!(
-                    include_str!("../../../../shaders/common.wgsl"),
-                    include_str!("../../../../shaders/mesh.wgsl")
-                )
-                .into(),
-            ),
-        });
-        let line_shader = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("squat line.wgsl"),
-            source: wgpu::ShaderSource::Wgsl(
-                concat!(
-                    include_str!("../../../../shaders/common.wgsl"),
-                    include_str!("../../../../shaders/line.wgsl")
-                )
-                .into(),
-            ),
-        });
-
-        let vertex_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
-        let instance_attrs = wgpu::vertex_attr_array![
-            2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4,
-            6 => Float32x4, 7 => Float32x4, 8 => Float32x4, 9 => Float32x4
-        ];
-        let mesh_buffers = [
-            Some(wgpu::VertexBufferLayout {
-                array_stride: std::mem::size_of::<Vertex>() as u64,
-                step_mode: wgpu::VertexStepMode::Vertex,
-                attributes: &vertex_attrs,
-            }),
-            Some(wgpu::VertexBufferLayout {
-                array_stride: std::mem::size_of::<Instance>() as u64,
-                step_mode: wgpu::VertexStepMode::Instance,
-                attributes: &instance_attrs,
-            }),
-        ];
-        let segment_attrs = wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4, 2 => Float32x4, 3 => Float32x4];
-        // Each segment is stored six times (one per ribbon corner) and drawn without
-        // instancing: lavapipe pays a fixed cost per instance, which made thousands of
-        // one-segment instances the most expensive part of a frame.
-        let segment_buffers = [Some(wgpu::VertexBufferLayout {
-            array_stride: std::mem::size_of::<Segment>() as u64,
-            step_mode: wgpu::VertexStepMode::Vertex,
-            attributes: &segment_attrs,
-        })];
-        let multisample = wgpu::MultisampleState {
-            count: msaa_samples,
-            mask: !0,
-            alpha_to_coverage_enabled: false,
-        };
-        // common.wgsl's ENCODE_SRGB: the shader encodes unless the target does.
-        let encode_srgb = [(
-            "ENCODE_SRGB",
-            if target_format.is_srgb() { 0.0 } else { 1.0 },
-        )];
-        let fragment_options = wgpu::PipelineCompilationOptions {
-            constants: &encode_srgb,
-            ..Default::default()
-        };
-        let make = |label: &str,
-                    module: &wgpu::ShaderModule,
-                    buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
-                    blend: Option<wgpu::BlendState>,
-                    depth_write: bool,
-                    cull: Option<wgpu::Face>| {
-            device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
-                label: Some(label),
-                layout: Some(&layout),
-                vertex: wgpu::VertexState {
-                    module,
-                    entry_point: Some("vs_main"),
-                    compilation_options: Default::default(),
-                    buffers,
-                },
-                primitive: wgpu::PrimitiveState {
-                    topology: wgpu::PrimitiveTopology::TriangleList,
-                    front_face: wgpu::FrontFace::Ccw,
-                    cull_mode: cull,
-                    ..Default::default()
-                },
-                depth_stencil: Some(wgpu::DepthStencilState {
-                    format: DEPTH_FORMAT,
-                    depth_write_enabled: Some(depth_write),
-                    depth_compare: Some(wgpu::CompareFunction::LessEqual),
-                    stencil: Default::default(),
-                    bias: Default::default(),
-                }),
-                multisample,
-                fragment: Some(wgpu::FragmentState {
-                    module,
-                    entry_point: Some("fs_main"),
-                    compilation_options: fragment_options.clone(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format: target_format,
-                        blend,
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
-                }),
-                multiview_mask: None,
-                cache: None,
-            })
-        };
-        let opaque_pipeline = make(
-            "squat opaque",
-            &mesh_shader,
-            &mesh_buffers,
-            None,
-            true,
-            Some(wgpu::Face::Back),
-        );
-        let translucent_pipeline = make(
-            "squat translucent",
-            &mesh_shader,
-            &mesh_buffers,
-            Some(wgpu::BlendState::ALPHA_BLENDING),
-            false,
-            None,
-        );
-        let line_pipeline = make(
-            "squat lines",
-            &line_shader,
-            &segment_buffers,
-            Some(wgpu::BlendState::ALPHA_BLENDING),
-            false,
-            None,
-        );
-
-        // Upload the unit meshes into one vertex and one index buffer.
-        let datas: [MeshData; MESH_COUNT] = [
-            mesh::cube(),
-            mesh::cylinder(32),
-            mesh::sphere(32, 16),
-            mesh::sphere(16, 8),
-        ];
-        let mut vertices: Vec<Vertex> = Vec::new();
-        let mut indices: Vec<u32> = Vec::new();
-        let mut meshes = [MeshRange {
-            first_index: 0,
-            index_count: 0,
-            base_vertex: 0,
-        }; MESH_COUNT];
-        for (i, d) in datas.iter().enumerate() {
-            meshes[i] = MeshRange {
-                first_index: indices.len() as u32,
-                index_count: d.indices.len() as u32,
-                base_vertex: vertices.len() as i32,
-            };
-            vertices.extend_from_slice(&d.vertices);
-            indices.extend_from_slice(&d.indices);
-        }
-        let vertex_buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("squat mesh vertices"),
-            size: (vertices.len() * std::mem::size_of::<Vertex>()) as u64,
-            usage: wgpu::BufferUsages::VERTEX | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: true,
-        });
-        vertex_buffer
-            .slice(..)
-            .get_mapped_range_mut()
-            .expect("freshly mapped buffer")
-            .copy_from_slice(bytemuck::cast_slice(&vertices));
-        vertex_buffer.unmap();
-        let index_buffer = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("squat mesh indices"),
-            size: (indices.len() * 4) as u64,
-            usage: wgpu::BufferUsages::INDEX | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: true,
-        });
-        index_buffer
-            .slice(..)
-            .get_mapped_range_mut()
-            .expect("freshly mapped buffer")
-            .copy_from_slice(bytemuck::cast_slice(&indices));
-        index_buffer.unmap();
-
+        let (globals_buffer, globals_bind_group, layout) = setup::globals(device);
+        let pipelines = setup::pipelines(device, &layout, target_format, msaa_samples);
+        let (vertex_buffer, index_buffer, meshes) = setup::unit_meshes(device);
         Self {
             format: target_format,
             msaa_samples,
             srgb_target: target_format.is_srgb(),
-            opaque_pipeline,
-            translucent_pipeline,
-            line_pipeline,
+            opaque_pipeline: pipelines.opaque,
+            translucent_pipeline: pipelines.translucent,
+            line_pipeline: pipelines.line,
             globals_buffer,
             globals_bind_group,
             vertex_buffer,

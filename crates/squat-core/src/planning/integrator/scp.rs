@@ -117,59 +117,8 @@ fn scp_attempt(
 ) -> Result<ScpResult, SolveFailure> {
     let n = cfg.steps;
     let dt = cfg.dt_s();
-    let lim = [
-        cfg.max_velocity_mps,
-        cfg.max_acceleration_mps2,
-        cfg.max_jerk_mps3,
-        cfg.max_snap_mps4,
-    ];
-    let d_goal = if cfg.terminal_normalised {
-        (prob.start.p - prob.goal).norm().max(1.0)
-    } else {
-        1.0
-    };
-    let mut qp = QpProblem {
-        start: prob.start,
-        goal: prob.goal,
-        dt_s: dt,
-        steps: n,
-        position_weight: cfg.position_weight,
-        snap_weight: cfg.snap_weight,
-        terminal_weight: cfg.terminal_weight / d_goal,
-        limits: lim,
-        vertical_acceleration: cfg.vertical_acceleration_mps2(),
-        cuts: Vec::new(),
-        ball: prob.ball,
-        ball_points: (0..n).map(|k| BallPoint { step: k, tau_s: dt }).collect(),
-        bound_mask: None,
-    };
-    // Limits that the guess uses by more than half are constrained from the start; the
-    // others are added when a solution breaks them.
-    let mut mask = vec![false; 2 * 3 * BOUND_ROWS * n];
-    for k in 0..n {
-        let (x, _) = guess.state_at(prob.t0_s + (k as f64 + 1.0) * dt);
-        let (_, s_k) = guess.state_at(prob.t0_s + (k as f64 + 0.5) * dt);
-        let (x_k, _) = guess.state_at(prob.t0_s + k as f64 * dt);
-        for ax in 0..3 {
-            for order in 1..=4 {
-                let val = if order == 4 {
-                    s_k[ax]
-                } else {
-                    x.order(order)[ax]
-                };
-                if val.abs() > cfg.bound_activation * cfg.limit(order, ax) {
-                    mask[bound_index(k, ax, order, val)] = true;
-                }
-            }
-            let b = bernstein_inner(x_k.v[ax], x_k.a[ax], x_k.j[ax], dt);
-            let a_lim = cfg.limit(2, ax);
-            for (i, (bv, l)) in b.iter().zip([lim[0], lim[0], a_lim]).enumerate() {
-                if k >= 1 && bv.abs() > cfg.bound_activation * l {
-                    mask[bound_index(k, ax, 5 + i, *bv)] = true;
-                }
-            }
-        }
-    }
+    let mut qp = local_qp(cfg, prob);
+    let mut mask = initial_bound_mask(cfg, prob, guess, qp.limits[0]);
     let settings = QpSettings {
         tolerance: cfg.solver_tolerance,
         gap_tolerance,
@@ -181,8 +130,8 @@ fn scp_attempt(
     let mut limit_cuts: Vec<Cut> = Vec::new();
     let mut reference = guess.clone();
     let mut best_safe: Option<Plan> = None;
-    let (mut qps, mut iterations) = *counts;
-    'scp: for it in 0..cfg.scp_max_iterations {
+    let mut spent = *counts;
+    for it in 0..cfg.scp_max_iterations {
         qp.cuts.clear();
         let t0 = prob.t0_s;
         let mut lin = Vec::new();
@@ -208,62 +157,23 @@ fn scp_attempt(
         // Sub-knot times where the reference runs close to an obstacle get their tangent
         // planes up front (the warm start predicts where the polynomial will graze).
         if it == 0 && cfg.subknot_samples > 0 {
-            for k in 0..n {
-                for i in 1..=cfg.subknot_samples {
-                    let tau = dt * i as f64 / (cfg.subknot_samples + 1) as f64;
-                    let x = reference.sample(t0 + k as f64 * dt + tau);
-                    let p = x.p;
-                    if prob
-                        .obstacles
-                        .iter()
-                        .any(|o| o.clearance_below(&p, prob.radius_m, cfg.subknot_activation_m))
-                    {
-                        sub_points.push((k, tau));
-                        cut_at(k, tau);
-                    }
-                }
+            for (k, tau) in grazing_points(cfg, prob, &reference) {
+                sub_points.push((k, tau));
+                cut_at(k, tau);
             }
         }
         qp.cuts.extend_from_slice(&limit_cuts);
-        let mut tries = 0;
-        let plan = loop {
-            qp.bound_mask = Some(mask.clone());
-            let sol = match qp.solve_in(&settings, workspace) {
-                Ok(sol) => sol,
-                // A later iteration that fails leaves the last safe iterate standing.
-                Err(_) if best_safe.is_some() => break 'scp,
-                Err(e) if e.is_infeasible() => return Err(SolveFailure::Infeasible(e.to_string())),
-                Err(e) => return Err(SolveFailure::Solver(e.to_string())),
-            };
-            qps += 1;
-            iterations += sol.iterations as usize;
-            let plan = Plan::rollout(t0, dt, prob.start, sol.snaps);
-            tries += 1;
-            // A relaxation that broke a left-out limit is not this linearisation's
-            // solution: add the broken limits (after three tries, all) and solve again.
-            let broken = add_broken_limits(&plan, cfg, &mut mask);
-            if broken == 0 {
-                break plan;
-            }
-            if tries >= 3 {
-                mask.iter_mut().for_each(|m| *m = true);
-            }
+        let solved = solve_within_limits(
+            cfg, prob, &mut qp, &settings, workspace, &mut mask, &mut spent,
+        );
+        let plan = match solved {
+            Ok(plan) => plan,
+            // A later iteration that fails leaves the last safe iterate standing.
+            Err(_) if best_safe.is_some() => break,
+            Err(e) => return Err(e),
         };
         let viol = check_plan(cfg, prob, &plan);
-        // Converged when re-linearising at the new iterate could not relax any nearly
-        // active obstacle constraint by more than the tolerance: the gap between the true
-        // distance and the tangent plane (≥ 0 for convex obstacles) is small wherever the
-        // plane is within 5 cm of active.
-        let moved = lin
-            .iter()
-            .filter_map(|&(ci, oi)| {
-                let c = &qp.cuts[ci];
-                let p = plan.sample(t0 + c.step as f64 * dt + c.tau_s).p;
-                let plane = c.normal.dot(&p) - (c.rhs - cfg.constraint_margin_m);
-                (plane < 0.05)
-                    .then(|| prob.obstacles[oi].signed_distance(&p) - prob.radius_m - plane)
-            })
-            .fold(0.0, f64::max);
+        let moved = linearisation_gap(cfg, prob, &qp.cuts, &lin, &plan);
         let safe = viol.is_empty();
         if safe {
             best_safe = Some(plan.clone());
@@ -293,7 +203,8 @@ fn scp_attempt(
         }
         reference = plan;
     }
-    *counts = (qps, iterations);
+    *counts = spent;
+    let (qps, iterations) = spent;
     match best_safe {
         Some(plan) => Ok(ScpResult {
             plan,
@@ -302,6 +213,162 @@ fn scp_attempt(
         }),
         None => Err(SolveFailure::Unsafe),
     }
+}
+
+/// The local problem's QP before any cut: horizon, weights (the terminal one divided by
+/// the start's distance to the goal when normalised), limits, sensing ball at the knots.
+fn local_qp(cfg: &PlannerConfig, prob: &LocalProblem<'_>) -> QpProblem {
+    let n = cfg.steps;
+    let dt = cfg.dt_s();
+    let lim = [
+        cfg.max_velocity_mps,
+        cfg.max_acceleration_mps2,
+        cfg.max_jerk_mps3,
+        cfg.max_snap_mps4,
+    ];
+    let d_goal = if cfg.terminal_normalised {
+        (prob.start.p - prob.goal).norm().max(1.0)
+    } else {
+        1.0
+    };
+    QpProblem {
+        start: prob.start,
+        goal: prob.goal,
+        dt_s: dt,
+        steps: n,
+        position_weight: cfg.position_weight,
+        snap_weight: cfg.snap_weight,
+        terminal_weight: cfg.terminal_weight / d_goal,
+        limits: lim,
+        vertical_acceleration: cfg.vertical_acceleration_mps2(),
+        cuts: Vec::new(),
+        ball: prob.ball,
+        ball_points: (0..n).map(|k| BallPoint { step: k, tau_s: dt }).collect(),
+        bound_mask: None,
+    }
+}
+
+/// The limit rows constrained from the start: those the guess uses by more than
+/// `bound_activation` (the others are added when a solution breaks them). `v_max` is the
+/// speed limit the Bernstein rows of the speed keep.
+fn initial_bound_mask(
+    cfg: &PlannerConfig,
+    prob: &LocalProblem<'_>,
+    guess: &Plan,
+    v_max: f64,
+) -> Vec<bool> {
+    let n = cfg.steps;
+    let dt = cfg.dt_s();
+    let mut mask = vec![false; 2 * 3 * BOUND_ROWS * n];
+    for k in 0..n {
+        let (x, _) = guess.state_at(prob.t0_s + (k as f64 + 1.0) * dt);
+        let (_, s_k) = guess.state_at(prob.t0_s + (k as f64 + 0.5) * dt);
+        let (x_k, _) = guess.state_at(prob.t0_s + k as f64 * dt);
+        for ax in 0..3 {
+            for order in 1..=4 {
+                let val = if order == 4 {
+                    s_k[ax]
+                } else {
+                    x.order(order)[ax]
+                };
+                if val.abs() > cfg.bound_activation * cfg.limit(order, ax) {
+                    mask[bound_index(k, ax, order, val)] = true;
+                }
+            }
+            let b = bernstein_inner(x_k.v[ax], x_k.a[ax], x_k.j[ax], dt);
+            let a_lim = cfg.limit(2, ax);
+            for (i, (bv, l)) in b.iter().zip([v_max, v_max, a_lim]).enumerate() {
+                if k >= 1 && bv.abs() > cfg.bound_activation * l {
+                    mask[bound_index(k, ax, 5 + i, *bv)] = true;
+                }
+            }
+        }
+    }
+    mask
+}
+
+/// Sub-knot times `(step, τ)` where `reference` runs within `subknot_activation_m` of an
+/// obstacle, in time order.
+fn grazing_points(
+    cfg: &PlannerConfig,
+    prob: &LocalProblem<'_>,
+    reference: &Plan,
+) -> Vec<(usize, f64)> {
+    let dt = cfg.dt_s();
+    let t0 = prob.t0_s;
+    let mut points = Vec::new();
+    for k in 0..cfg.steps {
+        for i in 1..=cfg.subknot_samples {
+            let tau = dt * i as f64 / (cfg.subknot_samples + 1) as f64;
+            let x = reference.sample(t0 + k as f64 * dt + tau);
+            let p = x.p;
+            if prob
+                .obstacles
+                .iter()
+                .any(|o| o.clearance_below(&p, prob.radius_m, cfg.subknot_activation_m))
+            {
+                points.push((k, tau));
+            }
+        }
+    }
+    points
+}
+
+/// Solve `qp` with the limit rows of `mask`. A relaxation that broke a left-out limit is
+/// not this linearisation's solution: the broken limits are added (after three tries,
+/// all) and it is solved again. `spent` accumulates (QPs, IPM iterations).
+fn solve_within_limits(
+    cfg: &PlannerConfig,
+    prob: &LocalProblem<'_>,
+    qp: &mut QpProblem,
+    settings: &QpSettings,
+    workspace: &mut QpWorkspace,
+    mask: &mut [bool],
+    spent: &mut (usize, usize),
+) -> Result<Plan, SolveFailure> {
+    let mut tries = 0;
+    loop {
+        qp.bound_mask = Some(mask.to_vec());
+        let sol = match qp.solve_in(settings, workspace) {
+            Ok(sol) => sol,
+            Err(e) if e.is_infeasible() => return Err(SolveFailure::Infeasible(e.to_string())),
+            Err(e) => return Err(SolveFailure::Solver(e.to_string())),
+        };
+        spent.0 += 1;
+        spent.1 += sol.iterations as usize;
+        let plan = Plan::rollout(prob.t0_s, cfg.dt_s(), prob.start, sol.snaps);
+        tries += 1;
+        let broken = add_broken_limits(&plan, cfg, mask);
+        if broken == 0 {
+            return Ok(plan);
+        }
+        if tries >= 3 {
+            mask.iter_mut().for_each(|m| *m = true);
+        }
+    }
+}
+
+/// How far re-linearising at `plan` could relax a nearly active obstacle constraint: the
+/// gap between the true distance and the tangent plane (≥ 0 for convex obstacles) wherever
+/// the plane is within 5 cm of active; the SCP has converged when it is below its
+/// tolerance. `linearised` pairs each obstacle cut in `cuts` with its obstacle.
+fn linearisation_gap(
+    cfg: &PlannerConfig,
+    prob: &LocalProblem<'_>,
+    cuts: &[Cut],
+    linearised: &[(usize, usize)],
+    plan: &Plan,
+) -> f64 {
+    let (t0, dt) = (prob.t0_s, cfg.dt_s());
+    linearised
+        .iter()
+        .filter_map(|&(ci, oi)| {
+            let c = &cuts[ci];
+            let p = plan.sample(t0 + c.step as f64 * dt + c.tau_s).p;
+            let plane = c.normal.dot(&p) - (c.rhs - cfg.constraint_margin_m);
+            (plane < 0.05).then(|| prob.obstacles[oi].signed_distance(&p) - prob.radius_m - plane)
+        })
+        .fold(0.0, f64::max)
 }
 
 /// Mark every knot limit the plan breaks (beyond a relative 1e-6) in `mask`; returns how
