@@ -189,90 +189,12 @@ pub fn show(
     widget_rects: &mut BTreeMap<String, egui::Rect>,
 ) -> Vec<SweepAction> {
     let mut actions = Vec::new();
-    let mut error = None;
-    ui.horizontal(|ui| {
-        for (axis, name) in [(0, "x"), (1, "y")] {
-            egui::ComboBox::from_id_salt(("squat-sweep-key", axis))
-                .selected_text(format!("{name}: {}", KEYS[panel.keys[axis]].1))
-                .show_ui(ui, |ui| {
-                    for (i, (_, label)) in KEYS.iter().enumerate() {
-                        ui.selectable_value(&mut panel.keys[axis], i, *label);
-                    }
-                });
-        }
-    });
+    key_pickers(ui, panel);
     let running = panel
         .job
         .as_ref()
         .is_some_and(|j| j.done.load(Ordering::SeqCst) < j.plan.flights());
-    let start_rect = ui
-        .horizontal(|ui| {
-            let start = ui.add_enabled(
-                panel.keys[0] != panel.keys[1],
-                egui::Button::new(if running {
-                    "Restart sweep"
-                } else {
-                    "Sweep ×5 around"
-                }),
-            );
-            let start_rect = start.rect;
-            if start.clicked() {
-                if let Some(j) = panel.job.take() {
-                    j.cancel.store(true, Ordering::SeqCst);
-                }
-                let keys = panel.keys;
-                let grids = keys.map(|k| grid_around(KEYS[k].0, value_of(edited, KEYS[k].0)));
-                match StudyScenario::from_scenario(edited) {
-                    Ok(study) => {
-                        let plan = StudyPlan {
-                            grids: grids.to_vec(),
-                            varies: Vec::new(),
-                            samples: 1,
-                            seed: 0,
-                        };
-                        let job = Job {
-                            plan: plan.clone(),
-                            keys,
-                            records: Arc::new(Mutex::new(Vec::new())),
-                            done: Arc::new(AtomicUsize::new(0)),
-                            cancel: Arc::new(AtomicBool::new(false)),
-                            unstable: Arc::new(Mutex::new(vec![None; N * N])),
-                        };
-                        let (unstable, cancel) = (job.unstable.clone(), job.cancel.clone());
-                        let (astudy, [gx, gy]) = (study.clone(), grids.clone());
-                        std::thread::spawn(move || {
-                            let cancelled = || cancel.load(Ordering::SeqCst);
-                            stability_cells(&astudy, &gx, &gy, &cancelled, |i, v| {
-                                if let Ok(mut u) = unstable.lock() {
-                                    u[i] = v;
-                                }
-                            });
-                        });
-                        let (records, done, cancel) =
-                            (job.records.clone(), job.done.clone(), job.cancel.clone());
-                        std::thread::spawn(move || {
-                            let cancelled = || cancel.load(Ordering::SeqCst);
-                            run_flights(&study, &plan, 0..plan.flights(), &cancelled, &|r| {
-                                if let Ok(mut v) = records.lock() {
-                                    v.push(r.clone());
-                                }
-                                done.fetch_add(1, Ordering::SeqCst);
-                            });
-                        });
-                        panel.job = Some(job);
-                    }
-                    Err(e) => error = Some(e),
-                }
-            }
-            if running
-                && ui.button("Stop").clicked()
-                && let Some(j) = &panel.job
-            {
-                j.cancel.store(true, Ordering::SeqCst);
-            }
-            Some(start_rect)
-        })
-        .inner;
+    let (start_rect, error) = controls(ui, panel, edited, running);
     if let Some(e) = error {
         actions.push(SweepAction::Error(e));
     }
@@ -310,80 +232,10 @@ pub fn show(
     let rect = resp.rect;
     widget_rects.insert("sweep.map".into(), rect);
     let cell = side / N as f32;
-    let range = map.value_range();
-    for ix in 0..N {
-        for iy in 0..N {
-            let c: &HeatCell = &map.cells[ix * N + iy];
-            if c.flights == 0 {
-                continue;
-            }
-            let color = match (c.success_rate > 0.0, c.value, range) {
-                (true, Some(v), Some(r)) => {
-                    let [r_, g, b] = map.color_of(v, r);
-                    Color32::from_rgb(r_, g, b)
-                }
-                _ if c.collided => Color32::from_rgb(190, 90, 80),
-                _ => Color32::from_gray(150),
-            };
-            let min = pos2(
-                rect.left() + ix as f32 * cell,
-                rect.bottom() - (iy + 1) as f32 * cell,
-            );
-            let r = egui::Rect::from_min_size(min, vec2(cell, cell));
-            painter.rect_filled(r, 0.0, color);
-            if c.success_rate <= 0.0 {
-                let s = Stroke::new(1.0, Color32::BLACK);
-                painter.line_segment([r.left_top(), r.right_bottom()], s);
-                painter.line_segment([r.left_bottom(), r.right_top()], s);
-            }
-        }
-    }
+    paint_cells(&painter, &map, rect, cell);
     // The linearised loop's stability: unstable cells hatched, the boundary drawn.
     let unstable: Vec<Option<bool>> = job.unstable.lock().map(|u| u.clone()).unwrap_or_default();
-    let cell_rect = |ix: usize, iy: usize| {
-        egui::Rect::from_min_size(
-            pos2(
-                rect.left() + ix as f32 * cell,
-                rect.bottom() - (iy + 1) as f32 * cell,
-            ),
-            vec2(cell, cell),
-        )
-    };
-    let hatch = Stroke::new(1.0, Color32::from_rgba_unmultiplied(255, 255, 255, 150));
-    for ix in 0..N {
-        for iy in 0..N {
-            if unstable.get(ix * N + iy).copied().flatten() == Some(true) {
-                let r = cell_rect(ix, iy);
-                for k in 1..4 {
-                    let f = k as f32 / 4.0;
-                    painter.line_segment(
-                        [
-                            pos2(r.left(), r.bottom() - f * cell),
-                            pos2(r.left() + f * cell, r.bottom()),
-                        ],
-                        hatch,
-                    );
-                    painter.line_segment(
-                        [
-                            pos2(r.left() + f * cell, r.top()),
-                            pos2(r.right(), r.bottom() - f * cell),
-                        ],
-                        hatch,
-                    );
-                }
-            }
-        }
-    }
-    let edge = Stroke::new(2.5, Color32::from_rgb(255, 0, 200));
-    for ((ix, iy), (jx, _)) in boundary_edges(&unstable, N, N) {
-        let r = cell_rect(ix, iy);
-        let seg = if jx > ix {
-            [r.right_top(), r.right_bottom()]
-        } else {
-            [r.left_top(), r.right_top()]
-        };
-        painter.line_segment(seg, edge);
-    }
+    paint_stability(&painter, &unstable, rect, cell);
     let analysed = unstable.iter().filter(|u| u.is_some()).count();
     painter.rect_stroke(
         rect,
@@ -415,24 +267,210 @@ pub fn show(
     {
         let ix = (((pos.x - rect.left()) / cell) as usize).min(N - 1);
         let iy = (((rect.bottom() - pos.y) / cell) as usize).min(N - 1);
-        let sets = [
-            format!("{}={}", gx.key, gx.values[ix].text),
-            format!("{}={}", gy.key, gy.values[iy].text),
-        ];
-        match StudyScenario::from_scenario(edited)
-            .and_then(|s| s.build(&sets).map_err(|e| e.to_string()))
-        {
-            Ok(s) => actions.push(SweepAction::Apply {
-                controller: s.controller,
-                sets: sets.join(" "),
-            }),
-            Err(e) => actions.push(SweepAction::Error(e)),
-        }
+        actions.push(fly_cell(edited, gx, gy, ix, iy));
     }
     if running || analysed < N * N {
         ui.ctx().request_repaint();
     }
     actions
+}
+
+/// The two gain pickers.
+fn key_pickers(ui: &mut egui::Ui, panel: &mut SweepPanel) {
+    ui.horizontal(|ui| {
+        for (axis, name) in [(0, "x"), (1, "y")] {
+            egui::ComboBox::from_id_salt(("squat-sweep-key", axis))
+                .selected_text(format!("{name}: {}", KEYS[panel.keys[axis]].1))
+                .show_ui(ui, |ui| {
+                    for (i, (_, label)) in KEYS.iter().enumerate() {
+                        ui.selectable_value(&mut panel.keys[axis], i, *label);
+                    }
+                });
+        }
+    });
+}
+
+/// The start (restart) and stop buttons: the start button's rect, and why a sweep could
+/// not start.
+fn controls(
+    ui: &mut egui::Ui,
+    panel: &mut SweepPanel,
+    edited: &Scenario,
+    running: bool,
+) -> (Option<egui::Rect>, Option<String>) {
+    let mut error = None;
+    let start_rect = ui
+        .horizontal(|ui| {
+            let start = ui.add_enabled(
+                panel.keys[0] != panel.keys[1],
+                egui::Button::new(if running {
+                    "Restart sweep"
+                } else {
+                    "Sweep ×5 around"
+                }),
+            );
+            let start_rect = start.rect;
+            if start.clicked() {
+                if let Some(j) = panel.job.take() {
+                    j.cancel.store(true, Ordering::SeqCst);
+                }
+                match start_job(panel.keys, edited) {
+                    Ok(job) => panel.job = Some(job),
+                    Err(e) => error = Some(e),
+                }
+            }
+            if running
+                && ui.button("Stop").clicked()
+                && let Some(j) = &panel.job
+            {
+                j.cancel.store(true, Ordering::SeqCst);
+            }
+            Some(start_rect)
+        })
+        .inner;
+    (start_rect, error)
+}
+
+/// Start the sweep of `keys` ×5 around `edited`'s values: the flights and the linearised
+/// loop's stability of every cell, each on a thread of its own.
+fn start_job(keys: [usize; 2], edited: &Scenario) -> Result<Job, String> {
+    let grids = keys.map(|k| grid_around(KEYS[k].0, value_of(edited, KEYS[k].0)));
+    let study = StudyScenario::from_scenario(edited)?;
+    let plan = StudyPlan {
+        grids: grids.to_vec(),
+        varies: Vec::new(),
+        samples: 1,
+        seed: 0,
+    };
+    let job = Job {
+        plan: plan.clone(),
+        keys,
+        records: Arc::new(Mutex::new(Vec::new())),
+        done: Arc::new(AtomicUsize::new(0)),
+        cancel: Arc::new(AtomicBool::new(false)),
+        unstable: Arc::new(Mutex::new(vec![None; N * N])),
+    };
+    let (unstable, cancel) = (job.unstable.clone(), job.cancel.clone());
+    let (astudy, [gx, gy]) = (study.clone(), grids.clone());
+    std::thread::spawn(move || {
+        let cancelled = || cancel.load(Ordering::SeqCst);
+        stability_cells(&astudy, &gx, &gy, &cancelled, |i, v| {
+            if let Ok(mut u) = unstable.lock() {
+                u[i] = v;
+            }
+        });
+    });
+    let (records, done, cancel) = (job.records.clone(), job.done.clone(), job.cancel.clone());
+    std::thread::spawn(move || {
+        let cancelled = || cancel.load(Ordering::SeqCst);
+        run_flights(&study, &plan, 0..plan.flights(), &cancelled, &|r| {
+            if let Ok(mut v) = records.lock() {
+                v.push(r.clone());
+            }
+            done.fetch_add(1, Ordering::SeqCst);
+        });
+    });
+    Ok(job)
+}
+
+/// Cell `(ix, iy)` of the map drawn in `rect` (`cell` points a side), `iy` up.
+fn cell_rect(rect: egui::Rect, cell: f32, ix: usize, iy: usize) -> egui::Rect {
+    egui::Rect::from_min_size(
+        pos2(
+            rect.left() + ix as f32 * cell,
+            rect.bottom() - (iy + 1) as f32 * cell,
+        ),
+        vec2(cell, cell),
+    )
+}
+
+/// The flown cells, coloured by their value (collided ones red, failed ones crossed).
+fn paint_cells(painter: &egui::Painter, map: &Heatmap, rect: egui::Rect, cell: f32) {
+    let range = map.value_range();
+    for ix in 0..N {
+        for iy in 0..N {
+            let c: &HeatCell = &map.cells[ix * N + iy];
+            if c.flights == 0 {
+                continue;
+            }
+            let color = match (c.success_rate > 0.0, c.value, range) {
+                (true, Some(v), Some(r)) => {
+                    let [r_, g, b] = map.color_of(v, r);
+                    Color32::from_rgb(r_, g, b)
+                }
+                _ if c.collided => Color32::from_rgb(190, 90, 80),
+                _ => Color32::from_gray(150),
+            };
+            let r = cell_rect(rect, cell, ix, iy);
+            painter.rect_filled(r, 0.0, color);
+            if c.success_rate <= 0.0 {
+                let s = Stroke::new(1.0, Color32::BLACK);
+                painter.line_segment([r.left_top(), r.right_bottom()], s);
+                painter.line_segment([r.left_bottom(), r.right_top()], s);
+            }
+        }
+    }
+}
+
+/// The cells whose linearised loop is unstable, hatched, and the stability boundary.
+fn paint_stability(
+    painter: &egui::Painter,
+    unstable: &[Option<bool>],
+    rect: egui::Rect,
+    cell: f32,
+) {
+    let hatch = Stroke::new(1.0, Color32::from_rgba_unmultiplied(255, 255, 255, 150));
+    for ix in 0..N {
+        for iy in 0..N {
+            if unstable.get(ix * N + iy).copied().flatten() == Some(true) {
+                let r = cell_rect(rect, cell, ix, iy);
+                for k in 1..4 {
+                    let f = k as f32 / 4.0;
+                    painter.line_segment(
+                        [
+                            pos2(r.left(), r.bottom() - f * cell),
+                            pos2(r.left() + f * cell, r.bottom()),
+                        ],
+                        hatch,
+                    );
+                    painter.line_segment(
+                        [
+                            pos2(r.left() + f * cell, r.top()),
+                            pos2(r.right(), r.bottom() - f * cell),
+                        ],
+                        hatch,
+                    );
+                }
+            }
+        }
+    }
+    let edge = Stroke::new(2.5, Color32::from_rgb(255, 0, 200));
+    for ((ix, iy), (jx, _)) in boundary_edges(unstable, N, N) {
+        let r = cell_rect(rect, cell, ix, iy);
+        let seg = if jx > ix {
+            [r.right_top(), r.right_bottom()]
+        } else {
+            [r.left_top(), r.right_top()]
+        };
+        painter.line_segment(seg, edge);
+    }
+}
+
+/// What a click on cell `(ix, iy)` asks: fly the edited scenario with its gains.
+fn fly_cell(edited: &Scenario, gx: &Grid, gy: &Grid, ix: usize, iy: usize) -> SweepAction {
+    let sets = [
+        format!("{}={}", gx.key, gx.values[ix].text),
+        format!("{}={}", gy.key, gy.values[iy].text),
+    ];
+    match StudyScenario::from_scenario(edited)
+        .and_then(|s| s.build(&sets).map_err(|e| e.to_string()))
+    {
+        Ok(s) => SweepAction::Apply {
+            controller: s.controller,
+            sets: sets.join(" "),
+        },
+        Err(e) => SweepAction::Error(e),
+    }
 }
 
 #[cfg(test)]
