@@ -1,8 +1,9 @@
 //! `squat analyse SCENARIO [--preset NAME] [--set K=V] [--at T] [--json FILE]`: the loop
 //! analysis of a scenario's controller, printed and optionally written as JSON.
 //!
-//! Exit status: 0 done, 2 bad input (scenario, flags), 1 when the analysis or the JSON
-//! write fails after the scenario loaded. The JSON file is written atomically.
+//! Exit status: 0 done, 2 bad input (scenario, flags, an output that cannot be written or
+//! names the scenario), 1 when the analysis or the JSON write fails after it started, 130
+//! interrupted. The JSON file is reserved before the analysis and written atomically.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -12,6 +13,7 @@ use clap::Args;
 
 use squat_core::analysis::analyse_scenario;
 use squat_core::scenario::{Scenario, overrides_with_preset};
+use squat_core::util::Staging;
 
 /// Flags of `squat analyse`.
 #[derive(Args, Clone, Debug)]
@@ -27,7 +29,7 @@ pub struct AnalyseArgs {
     pub preset: Option<String>,
     /// Linearise about the reference trajectory at this time, s (default: hover at the
     /// start).
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub at: Option<f64>,
     /// Also write the report as JSON.
     #[arg(long, value_name = "FILE")]
@@ -39,6 +41,10 @@ pub struct AnalyseArgs {
 
 /// Run `squat analyse`; returns the process exit status.
 pub fn main(args: &AnalyseArgs) -> ExitCode {
+    if let Err(f) = squat_core::util::check_regular_input("scenario", &args.scenario) {
+        eprintln!("error: {f}");
+        return ExitCode::from(2);
+    }
     let scenario = match overrides_with_preset(args.preset.as_deref(), &args.sets)
         .and_then(|sets| Scenario::load(&args.scenario, &sets).map_err(|e| e.to_string()))
     {
@@ -48,12 +54,39 @@ pub fn main(args: &AnalyseArgs) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    if let Some(t) = args.at
-        && !(t.is_finite() && t >= 0.0)
-    {
-        eprintln!("error: --at {t}: must be a finite time ≥ 0 s");
-        return ExitCode::from(2);
+    if let Some(t) = args.at {
+        if !(t.is_finite() && t >= 0.0) {
+            eprintln!("error: --at {t}: must be a finite time ≥ 0 s");
+            return ExitCode::from(2);
+        }
+        // A planner's reference is not known before it flies (analyse_scenario refuses it).
+        if scenario.planner.is_none()
+            && let Ok(traj) = scenario.trajectory()
+            && t > traj.duration()
+        {
+            eprintln!(
+                "error: --at {t}: past the end of the reference trajectory ({} s)",
+                traj.duration()
+            );
+            return ExitCode::from(2);
+        }
     }
+    // The report is reserved before the analysis: refused (exit 2) when it cannot be
+    // written or names the scenario.
+    let mut staging = Staging::new();
+    let json_tmp = match staging.inputs([args.scenario.as_path()]).and_then(|()| {
+        args.json
+            .as_ref()
+            .map(|p| staging.output("--json", p))
+            .transpose()
+    }) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    squat_core::util::install_interrupt_handler();
     let t0 = Instant::now();
     let report = match analyse_scenario(&scenario, args.at) {
         Ok(r) => r,
@@ -72,17 +105,25 @@ pub fn main(args: &AnalyseArgs) -> ExitCode {
         print!("{}", report.human());
         println!("analysis time           {:.3} ms", elapsed * 1e3);
     }
-    if let Some(path) = &args.json {
+    if let (Some(path), Some(tmp)) = (&args.json, &json_tmp) {
         let written = serde_json::to_string_pretty(&report)
             .map_err(|e| e.to_string())
             .and_then(|json| {
-                squat_core::util::write_atomic(path, |w| w.write_all(json.as_bytes()))
+                squat_core::util::write_file(tmp, |w| w.write_all(json.as_bytes()))
                     .map_err(|e| e.to_string())
             });
         if let Err(e) = written {
             eprintln!("error: {}: cannot write the report: {e}", path.display());
             return ExitCode::from(1);
         }
+    }
+    if let Err(e) = staging.commit() {
+        eprintln!("error: {e}");
+        return ExitCode::from(if squat_core::util::interrupted() {
+            130
+        } else {
+            1
+        });
     }
     ExitCode::SUCCESS
 }

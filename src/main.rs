@@ -62,6 +62,7 @@ pub struct ScenarioArgs {
 
 impl ScenarioArgs {
     fn load(&self) -> Result<Scenario, String> {
+        squat_core::util::check_regular_input("scenario", &self.scenario).map_err(|f| f.message)?;
         let sets = overrides_with_preset(self.preset.as_deref(), &self.sets)?;
         Scenario::load(&self.scenario, &sets).map_err(|e| e.to_string())
     }
@@ -105,24 +106,34 @@ struct GuiArgs {
     #[arg(long, value_name = "FILE")]
     screenshot: Option<PathBuf>,
     /// Frames to fly before the screenshot.
-    #[arg(long, value_name = "N", default_value_t = 60)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 60,
+        allow_negative_numbers = true
+    )]
     after_frames: u64,
     /// With `--screenshot`: also write a per-frame log (FILE.csv: each frame's interval and
     /// its CPU time by thread, the UI thread's split into user and kernel time).
     #[arg(long, value_name = "FILE")]
     frame_log: Option<PathBuf>,
     /// Window size in logical pixels, WIDTHxHEIGHT.
-    #[arg(long, value_name = "WxH", default_value = "1280x720", value_parser = parse_size)]
+    #[arg(long, value_name = "WxH", default_value = "1280x720", value_parser = parse_size, allow_hyphen_values = true)]
     size: [u32; 2],
     /// Fly this many sim seconds before the window opens.
-    #[arg(long, value_name = "SECONDS", default_value_t = 0.0)]
+    #[arg(
+        long,
+        value_name = "SECONDS",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
     start_at: f64,
     /// MSAA samples of the 3-D view: 1 or 4.
-    #[arg(long, default_value_t = 1, value_parser = parse_msaa)]
+    #[arg(long, default_value_t = 1, value_parser = parse_msaa, allow_hyphen_values = true)]
     msaa: u32,
     /// Fixed resolution of the 3-D view relative to the window, 0.25–1 (default: adapt to
     /// the frame time).
-    #[arg(long, value_name = "SCALE")]
+    #[arg(long, value_name = "SCALE", allow_negative_numbers = true)]
     render_scale: Option<f32>,
     /// Fly a reference run A with these overrides after the others (repeatable) before the
     /// window opens, pinned: its ghost flies beside the live flight.
@@ -218,8 +229,18 @@ fn check_gui_flags(args: &GuiArgs) -> Result<(), Failure> {
 
 fn gui(args: &GuiArgs) -> Result<(), Failure> {
     check_gui_flags(args)?;
+    if let Some(p) = &args.scenario {
+        squat_core::util::check_regular_input("scenario", p)?;
+    }
     let storyboard = match &args.scenario {
         Some(p) if squat_core::flight::storyboard::is_storyboard(p) => {
+            // As `squat render STORYBOARD` does: the acts set the scenario's values.
+            if !args.sets.is_empty() || args.preset.is_some() || !args.compare_set.is_empty() {
+                return Err(Failure::bad_input(format!(
+                    "{}: --set, --preset and --compare-set do not apply to a storyboard: write them in its acts",
+                    p.display()
+                )));
+            }
             Some(squat_core::flight::storyboard::Storyboard::load(p).map_err(Failure::bad_input)?)
         }
         _ => None,
@@ -246,10 +267,13 @@ fn gui(args: &GuiArgs) -> Result<(), Failure> {
     // The GUI keeps the whole telemetry of a flight for its plots.
     loaded.check_recordable().map_err(Failure::bad_input)?;
     if let Some(path) = &args.screenshot {
-        // Fail before the window opens when the screenshot (or the log) cannot be written.
-        Staging::new().file(path).map_err(Failure::failed)?;
+        // Fail before the window opens when the screenshot (or the log) cannot be written
+        // or names the scenario or the other output (exit 2).
+        let mut staging = Staging::new();
+        staging.inputs(args.scenario.as_deref())?;
+        staging.output("--screenshot", path)?;
         if let Some(log) = &args.frame_log {
-            Staging::new().file(log).map_err(Failure::failed)?;
+            staging.output("--frame-log", log)?;
         }
     }
     let compare = if args.compare_set.is_empty() {
@@ -280,6 +304,9 @@ fn gui(args: &GuiArgs) -> Result<(), Failure> {
 }
 
 fn run(args: &RunArgs) -> Result<(), Failure> {
+    if let Some(other) = &args.compare {
+        squat_core::util::check_regular_input("--compare scenario", other)?;
+    }
     let scenario = args.scenario.load().map_err(Failure::bad_input)?;
     if args.csv.is_some() {
         scenario.check_recordable().map_err(Failure::bad_input)?;
@@ -288,36 +315,53 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
         sets: args.compare_set.clone(),
         other: args.compare.clone(),
     };
+    // Every output is reserved before the flight (an unwritable one, or one that names an
+    // input or another output, is refused now with exit 2) and moved into place only once
+    // all are written: none is replaced unless the command succeeds.
+    let mut staging = Staging::new();
+    staging
+        .inputs(std::iter::once(args.scenario.scenario.as_path()).chain(args.compare.as_deref()))?;
+    let csv = args
+        .csv
+        .as_ref()
+        .map(|p| staging.output("--csv", p))
+        .transpose()?;
+    let json = args
+        .summary_json
+        .as_ref()
+        .map(|p| staging.output("--summary-json", p))
+        .transpose()?;
     if compare.is_active() {
         let sets = overrides_with_preset(args.scenario.preset.as_deref(), &args.scenario.sets)
             .map_err(Failure::bad_input)?;
         let b = compare
             .load_b(&args.scenario.scenario, &sets)
             .map_err(Failure::bad_input)?;
-        let label_a = args.scenario.scenario.display().to_string();
-        return squat_core::flight::compare::run_cli(
+        if args.csv.is_some() {
+            b.check_recordable().map_err(Failure::bad_input)?;
+        }
+        let csv_b = match &args.csv {
+            Some(p) if p.as_os_str() == "-" => {
+                return Err(Failure::bad_input(
+                    "--csv -: with --compare-set or --compare, flight B's CSV is written beside \
+                     flight A's (FILE.b.csv); give a file",
+                ));
+            }
+            Some(p) => Some(staging.output("--csv (flight B's, FILE.b.csv)", &b_csv_path(p))?),
+            None => None,
+        };
+        install_interrupt_handler();
+        return run_compare(
+            args,
             &scenario,
             &b,
-            [&label_a, &compare.label()],
-            args.csv.as_deref(),
-            args.summary_json.as_deref(),
-            args.quiet,
-        )
-        .map_err(Failure::failed);
+            &compare.label(),
+            staging,
+            [csv, csv_b, json],
+        );
     }
     let mut sim = Simulation::new(&scenario).map_err(Failure::bad_input)?;
     install_interrupt_handler();
-    // Every output is reserved before the flight (an unwritable one fails now) and moved
-    // into place only once all are written: none is replaced unless the command succeeds.
-    let mut staging = Staging::new();
-    let mut reserve = |p: &Option<PathBuf>| {
-        p.as_ref()
-            .map(|p| staging.file(p))
-            .transpose()
-            .map_err(Failure::failed)
-    };
-    let csv = reserve(&args.csv)?;
-    let json = reserve(&args.summary_json)?;
     sim.set_recording(csv.is_some());
     sim.set_summary_only(csv.is_none());
     let t0 = Instant::now();
@@ -348,6 +392,48 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
         write_file(tmp, |w| w.write_all(text.as_bytes())).map_err(|e| {
             Failure::failed(format!("{}: cannot write summary: {e}", path.display()))
         })?;
+    }
+    staging.commit().map_err(Failure::failed)
+}
+
+/// Where `squat run --csv FILE` with a flight B writes B's CSV: `FILE.b.csv` (the
+/// extension replaced: `t.csv` → `t.b.csv`).
+fn b_csv_path(csv: &Path) -> PathBuf {
+    csv.with_extension("b.csv")
+}
+
+/// Fly A and B, print them side by side and write the reserved outputs (A's CSV, B's CSV,
+/// the JSON of both summaries), committed together.
+fn run_compare(
+    args: &RunArgs,
+    a: &Scenario,
+    b: &Scenario,
+    label_b: &str,
+    staging: Staging,
+    [csv_a, csv_b, json]: [Option<PathBuf>; 3],
+) -> Result<(), Failure> {
+    use squat_core::flight::compare::{fly_pair, side_by_side, summaries_json};
+    let label_a = args.scenario.scenario.display().to_string();
+    let [(sim_a, wall_a), (sim_b, wall_b)] =
+        fly_pair(a, b, csv_a.is_some()).map_err(Failure::failed)?;
+    squat_core::util::check_interrupted()?;
+    let (sa, sb) = (sim_a.summary(wall_a), sim_b.summary(wall_b));
+    if !args.quiet {
+        print!("{}", side_by_side(&sa, &sb, &label_a, label_b));
+    }
+    for (tmp, sim) in [(&csv_a, &sim_a), (&csv_b, &sim_b)] {
+        if let Some(tmp) = tmp {
+            write_file(tmp, |w| {
+                write_csv_rows(w, sim.telemetry(), sim.real_telemetry())
+            })
+            .map_err(|e| Failure::failed(format!("--csv: cannot write CSV: {e}")))?;
+        }
+    }
+    if let Some(tmp) = &json {
+        let text = serde_json::to_string_pretty(&summaries_json(&sa, &sb, &label_a, label_b))
+            .map_err(Failure::failed)?;
+        write_file(tmp, |w| w.write_all(text.as_bytes()))
+            .map_err(|e| Failure::failed(format!("--summary-json: cannot write summary: {e}")))?;
     }
     staging.commit().map_err(Failure::failed)
 }

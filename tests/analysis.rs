@@ -165,7 +165,11 @@ fn analyse_prints_the_verdict_and_writes_json_atomically() {
         String::from_utf8_lossy(&out.stderr)
     );
     let text = String::from_utf8_lossy(&out.stdout);
-    assert!(text.contains("UNSTABLE"), "{text}");
+    let verdict = text
+        .lines()
+        .find_map(|l| l.strip_prefix("verdict"))
+        .map(str::trim);
+    assert_eq!(verdict, Some("UNSTABLE"), "{text}");
     assert!(
         text.contains("position loop too fast for the attitude loop")
             && text.contains("raise K = 20"),
@@ -185,7 +189,13 @@ fn analyse_prints_the_verdict_and_writes_json_atomically() {
 
     let out = squat().args(["analyse", "warehouse"]).output().unwrap();
     assert!(out.status.success());
-    assert!(String::from_utf8_lossy(&out.stdout).contains("STABLE"));
+    // The verdict line itself: `contains("STABLE")` would also pass on "UNSTABLE".
+    let text = String::from_utf8_lossy(&out.stdout);
+    let verdict = text
+        .lines()
+        .find_map(|l| l.strip_prefix("verdict"))
+        .map(str::trim);
+    assert_eq!(verdict, Some("STABLE"), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -203,11 +213,11 @@ fn analyse_exit_codes() {
         assert_eq!(out.status.code(), Some(2), "{args:?}");
         assert!(!out.stderr.is_empty());
     }
-    // A report that cannot be written, after the analysis ran: 1.
+    // A report that cannot be written is refused before the analysis: 2.
     let out = squat()
         .args(["analyse", "warehouse", "--json", "/no/such/dir/x.json"])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("x.json"));
 }

@@ -238,7 +238,7 @@ fn names(dir: &std::path::Path) -> Vec<String> {
 }
 
 #[test]
-fn an_unwritable_second_output_keeps_the_first_and_exits_1() {
+fn an_unwritable_second_output_keeps_the_first_and_exits_2_before_flying() {
     let dir = scratch("keep");
     let keep = dir.join("keep.csv");
     std::fs::write(&keep, "old").unwrap();
@@ -250,8 +250,13 @@ fn an_unwritable_second_output_keeps_the_first_and_exits_1() {
             .output()
             .unwrap();
         let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(1), "{bad}: {stderr}");
-        assert!(stderr.contains("cannot write"), "{stderr}");
+        // Refused before the flight: bad input, exit 2, with the flag named.
+        assert_eq!(out.status.code(), Some(2), "{bad}: {stderr}");
+        assert!(
+            stderr.contains("--summary-json")
+                && (stderr.contains("cannot write") || stderr.contains("not created under")),
+            "{stderr}"
+        );
         assert_eq!(std::fs::read_to_string(&keep).unwrap(), "old");
         assert_eq!(names(&dir), ["keep.csv"], "a temporary was left");
     }

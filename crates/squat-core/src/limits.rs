@@ -292,6 +292,14 @@ pub const SWEEP_FLIGHTS: Limit = Limit {
     why: "each is a whole flight",
 };
 
+/// Bytes of a storyboard file.
+pub const STORYBOARD_BYTES: Limit = Limit {
+    name: "bytes of a storyboard file",
+    max: 4 << 20,
+    set_by: "the storyboard given to squat render or squat gui (a FIFO or other non-regular file is read up to this many bytes)",
+    why: "as a scenario file: 64 acts of 1000 events are far smaller; the TOML is parsed whole",
+};
+
 /// Every limit, in the order of the README's table.
 pub const ALL: &[Limit] = &[
     CONTROLLER_STEPS,
@@ -316,6 +324,7 @@ pub const ALL: &[Limit] = &[
     FRAME_PIXELS,
     MC_SAMPLES,
     SWEEP_FLIGHTS,
+    STORYBOARD_BYTES,
 ];
 
 /// The limits as a Markdown table (what the README shows).

@@ -26,6 +26,12 @@ pub struct ReadBack {
 /// Split CSV text into records of cells (RFC 4180 quoting: a quoted cell may hold commas,
 /// doubled quotes and line breaks), each with the line it starts on (1-based).
 pub fn csv_records(text: &str) -> Result<Vec<(usize, Vec<String>)>, String> {
+    csv_records_at_most(text, usize::MAX)
+}
+
+/// [`csv_records`], refused once there are more than `max` records (before they are all
+/// held: memory stays within `max` records and the text).
+pub fn csv_records_at_most(text: &str, max: usize) -> Result<Vec<(usize, Vec<String>)>, String> {
     let mut records = Vec::new();
     let mut cells = Vec::new();
     let mut cur = String::new();
@@ -48,6 +54,12 @@ pub fn csv_records(text: &str) -> Result<Vec<(usize, Vec<String>)>, String> {
                 let cell = cell.strip_suffix('\r').map(str::to_string).unwrap_or(cell);
                 cells.push(cell);
                 records.push((start, std::mem::take(&mut cells)));
+                if records.len() > max {
+                    return Err(format!(
+                        "line {start}: more than {max} records (a header and at most {} flights)",
+                        max.saturating_sub(1)
+                    ));
+                }
                 start = line;
             }
             ',' if !quoted => cells.push(std::mem::take(&mut cur)),
@@ -108,16 +120,12 @@ pub fn read_study_csv(
     plan: &StudyPlan,
 ) -> Result<ReadBack, String> {
     let name = path.display();
-    let size = std::fs::metadata(path)
-        .map_err(|e| format!("{flag} {name}: {e}"))?
-        .len();
-    if size > MAX_STUDY_CSV_BYTES {
-        return Err(format!(
-            "{flag} {name}: {size} bytes; at most {MAX_STUDY_CSV_BYTES} are read"
-        ));
-    }
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{flag} {name}: {e}"))?;
-    let records = csv_records(&text).map_err(|e| format!("{flag} {name}: {e}"))?;
+    let text = squat_core::util::read_input_to_string(path, MAX_STUDY_CSV_BYTES)
+        .map_err(|e| format!("{flag} {e}"))?;
+    // At most a header and MAX_FLIGHTS rows are parsed (a file of newlines used to take
+    // about 45 times its size before the row count was checked).
+    let records =
+        csv_records_at_most(&text, MAX_FLIGHTS + 1).map_err(|e| format!("{flag} {name}: {e}"))?;
     let Some(((_, header), rows)) = records.split_first() else {
         return Err(format!("{flag} {name}: empty file (no header)"));
     };
@@ -160,6 +168,7 @@ pub fn read_study_csv(
     };
     let samples = plan.samples.max(1);
     let first_summary = own.len();
+    let numeric = crate::sweep::numeric_summary_fields(study);
     let mut outcomes: Vec<Outcome> = Vec::with_capacity(rows.len());
     for (line, row) in rows {
         let at = |what: String| format!("{flag} {name}: line {line}: {what}");
@@ -205,6 +214,24 @@ pub fn read_study_csv(
                 "flight {flight} after flight {}: concatenate the shards in order, each once",
                 prev.flight
             )));
+        }
+        // A summary value that is not a finite number where the sweep writes numbers
+        // (`inf`, `NaN`, text) would be read as a missing metric and pass as a success.
+        for (k, (c, v)) in columns
+            .iter()
+            .zip(&row[first_summary..row.len() - 1])
+            .enumerate()
+        {
+            let number = v.is_empty()
+                || v == "true"
+                || v == "false"
+                || v.parse::<f64>().is_ok_and(f64::is_finite);
+            if numeric.contains(c) && !number {
+                return Err(at(format!(
+                    "column {} (`{c}`): `{v}` is not a finite number",
+                    first_summary + k + 1
+                )));
+            }
         }
         let error = &row[row.len() - 1];
         let (fields, error) = if error.is_empty() {

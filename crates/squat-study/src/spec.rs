@@ -340,12 +340,29 @@ impl Vary {
                 if let Some((l, h)) = lo.iter().zip(&hi).find(|(l, h)| l >= h) {
                     return Err(format!("uniform(…): low {l} must be below high {h}"));
                 }
+                // A draw is lo + u (hi − lo): a width that overflows draws only infinities.
+                if let Some((l, h)) = lo.iter().zip(&hi).find(|(l, h)| !(**h - **l).is_finite()) {
+                    return Err(format!(
+                        "uniform({l}, {h}): the width overflows a 64-bit float; narrow the range"
+                    ));
+                }
                 (Distribution::Uniform { lo, hi }, vector)
             }
             "normal" => {
                 let (mean, sd, vector) = pair("mean, standard deviation")?;
                 if let Some(s) = sd.iter().find(|s| **s < 0.0) {
                     return Err(format!("normal(…): standard deviation {s} is negative"));
+                }
+                // The draws reach about 8.6 standard deviations (Box–Muller on 53-bit
+                // uniforms): those must stay finite.
+                if let Some((m, s)) = mean
+                    .iter()
+                    .zip(&sd)
+                    .find(|(m, s)| !(m.abs() + MAX_NORMAL_SIGMAS * **s).is_finite())
+                {
+                    return Err(format!(
+                        "normal({m}, {s}): draws up to {MAX_NORMAL_SIGMAS} standard deviations away overflow a 64-bit float"
+                    ));
                 }
                 (Distribution::Normal { mean, sd }, vector)
             }
@@ -423,6 +440,10 @@ impl Vary {
         }
     }
 }
+
+/// How far (in standard deviations) a normal draw of [`standard_normal`] can land:
+/// √(−2 ln 2⁻⁵³) ≈ 8.6, rounded up.
+pub const MAX_NORMAL_SIGMAS: f64 = 9.0;
 
 /// A standard normal draw (Box–Muller, one of the pair; `1 − u` keeps the log finite).
 pub fn standard_normal(rng: &mut SplitMix64) -> f64 {
@@ -523,6 +544,12 @@ mod tests {
             ("sim.model_error=0.1", "expected uniform"),
             ("sim.model_error=choice()", "at least one"),
             ("sim.model_error=uniform(0,x)", "not a number"),
+            ("controller.kd=uniform(-1e308,1e308)", "overflows"),
+            ("controller.kd=normal(1e308,1e307)", "overflow"),
+            (
+                "sim.wind=uniform([0,0,-1.7e308],[1,1,1.7e308])",
+                "overflows",
+            ),
         ] {
             let e = Vary::parse(arg).unwrap_err();
             assert!(e.contains(needle), "{arg}: {e}");

@@ -8,8 +8,8 @@ use clap::Args;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 
-use super::cli::{CliError, check_output};
-use super::figure::{FONT, Figure, FigureSize, Format, save, tick};
+use super::cli::CliError;
+use super::figure::{FONT, Figure, FigureSize, Format, save_into, tick};
 use super::limits::{MAX_PLOT_FILES, MAX_TELEMETRY_BYTES};
 
 /// One panel of the figure.
@@ -54,10 +54,20 @@ pub struct PlotArgs {
     )]
     pub panels: Vec<Panel>,
     /// Figure size: `7x5in`, `18x12cm` or pixels `WxH`.
-    #[arg(long, value_name = "SIZE", default_value = "7x5in")]
+    #[arg(
+        long,
+        value_name = "SIZE",
+        default_value = "7x5in",
+        allow_hyphen_values = true
+    )]
     pub size: String,
     /// Dots per inch (PNG).
-    #[arg(long, value_name = "DPI", default_value_t = 300.0)]
+    #[arg(
+        long,
+        value_name = "DPI",
+        default_value_t = 300.0,
+        allow_negative_numbers = true
+    )]
     pub dpi: f64,
     /// Legend names of the runs, comma-separated (default: the file names).
     #[arg(long, value_name = "NAMES", value_delimiter = ',')]
@@ -84,17 +94,12 @@ pub struct Run {
 /// Read a `squat run --csv` file (refused past [`MAX_TELEMETRY_BYTES`]); errors name the
 /// file, the line and the column.
 pub fn read_run(path: &Path, name: String) -> Result<Run, String> {
-    let shown = path.display();
-    let meta = std::fs::metadata(path).map_err(|e| format!("{shown}: {e}"))?;
-    if meta.len() > MAX_TELEMETRY_BYTES {
-        return Err(format!(
-            "{shown}: {} bytes; at most {MAX_TELEMETRY_BYTES} are read",
-            meta.len()
-        ));
-    }
-    let text = std::fs::read_to_string(path).map_err(|e| format!("{shown}: {e}"))?;
-    parse_run(&text, &shown.to_string(), name)
+    let text = squat_core::util::read_input_to_string(path, MAX_TELEMETRY_BYTES)?;
+    parse_run(&text, &path.display().to_string(), name)
 }
+
+/// Most rows of one telemetry file: a recorded flight's steps and its first state.
+pub const MAX_ROWS: usize = squat_core::limits::RECORDED_STEPS.max as usize + 1;
 
 /// Parse telemetry CSV text named `origin`.
 pub fn parse_run(text: &str, origin: &str, name: String) -> Result<Run, String> {
@@ -126,6 +131,15 @@ pub fn parse_run(text: &str, origin: &str, name: String) -> Result<Run, String> 
     for (i, line) in lines.enumerate() {
         if line.trim().is_empty() {
             continue;
+        }
+        // `squat run --csv` writes at most this many rows: the memory a run holds is
+        // bounded by it (7 numbers a row: 28 MB), whatever the file's length.
+        if run.t_s.len() >= MAX_ROWS {
+            return Err(format!(
+                "{origin}:{}: more than {MAX_ROWS} rows (`squat run --csv` records at most {} steps)",
+                i + 2,
+                squat_core::limits::RECORDED_STEPS.max
+            ));
         }
         let cells: Vec<&str> = line.split(',').collect();
         let mut v = [0.0; 7];
@@ -247,6 +261,7 @@ impl Figure for TelemetryFigure {
             .filter_map(|r| r.t_s.first().copied())
             .fold(f64::INFINITY, f64::min)
             .min(t_max - 1e-6);
+        let (t_min, t_max) = drawable_range(t_min, t_max);
         for (k, (panel, area)) in self.panels.iter().zip(areas.iter()).enumerate() {
             // Series of this panel: (run index, component, points).
             let mut series: Vec<Series> = Vec::new();
@@ -274,9 +289,7 @@ impl Figure for TelemetryFigure {
             if matches!(panel, Panel::Error | Panel::Attitude) {
                 lo = lo.min(0.0);
             }
-            if hi - lo <= f64::EPSILON * hi.abs().max(1.0) {
-                hi = lo + 1.0;
-            }
+            (lo, hi) = drawable_range(lo, hi);
             let pad = 0.05 * (hi - lo);
             let mut chart = ChartBuilder::on(area)
                 .margin(size.px(8.0))
@@ -349,12 +362,45 @@ impl Figure for TelemetryFigure {
     }
 }
 
+/// Largest magnitude an axis of `squat plot` spans: values beyond are clipped at the frame
+/// (the tick search of plotters never ends on a range that overflows, such as ±1.7e308).
+pub const MAX_AXIS_MAGNITUDE: f64 = 1e300;
+
+/// An axis range that can be drawn: within ±[`MAX_AXIS_MAGNITUDE`] and of a width that is
+/// a number (a flat line gets a range of 1, or of its own magnitude when that is larger).
+fn drawable_range(lo: f64, hi: f64) -> (f64, f64) {
+    let clamp = |v: f64| {
+        if v.is_nan() {
+            0.0
+        } else {
+            v.clamp(-MAX_AXIS_MAGNITUDE, MAX_AXIS_MAGNITUDE)
+        }
+    };
+    let (lo, mut hi) = (clamp(lo), clamp(hi));
+    if hi - lo <= f64::EPSILON * hi.abs().max(1.0) {
+        hi = lo + 1.0;
+        if hi - lo <= f64::EPSILON * hi.abs() {
+            hi = lo + lo.abs();
+        }
+    }
+    (lo, hi)
+}
+
 /// `squat plot`.
 pub fn plot(args: &PlotArgs) -> Result<(), CliError> {
     let bad = CliError::Input;
-    check_output("--out", &args.out)?;
     let format = Format::of("--out", &args.out).map_err(bad)?;
     let size = FigureSize::parse("--size", &args.size, args.dpi, format).map_err(bad)?;
+    // The figure is reserved before any file is read: refused with exit 2 when it cannot
+    // be written or names one of the CSVs plotted.
+    let mut staging = squat_core::util::Staging::new();
+    staging
+        .inputs(args.files.iter().map(PathBuf::as_path))
+        .map_err(|f| bad(f.message))?;
+    let tmp = staging
+        .output("--out", &args.out)
+        .map_err(|f| bad(f.message))?;
+    squat_core::util::install_interrupt_handler();
     if args.files.len() > MAX_PLOT_FILES {
         return Err(bad(format!(
             "{} files; at most {MAX_PLOT_FILES} runs are overlaid",
@@ -388,7 +434,13 @@ pub fn plot(args: &PlotArgs) -> Result<(), CliError> {
         runs,
         panels: args.panels.clone(),
     };
-    save(&fig, &args.out, &size).map_err(CliError::Failed)
+    save_into(&fig, &args.out, &tmp, &size).map_err(CliError::Failed)?;
+    if squat_core::util::interrupted() {
+        return Err(CliError::Interrupted("nothing written".into()));
+    }
+    staging
+        .commit()
+        .map_err(|e| CliError::Failed(format!("--out: {e}")))
 }
 
 #[cfg(test)]
@@ -432,6 +484,32 @@ mod tests {
             )
             .is_err()
         );
+    }
+
+    #[test]
+    fn axis_ranges_are_finite_and_wide_enough_for_any_finite_input() {
+        for (lo, hi) in [
+            (-1.7e308, 1.7e308),
+            (1.7e308, 1.7e308),
+            (-f64::MAX, -f64::MAX),
+            (0.0, 5e-324),
+            (5e-324, 5e-324),
+            (1e300, 1e300),
+            (2.0, 2.0),
+        ] {
+            let (a, b) = drawable_range(lo, hi);
+            let pad = 0.05 * (b - a);
+            assert!(
+                a.is_finite() && b.is_finite() && (a - pad).is_finite() && (b + pad).is_finite(),
+                "{lo}..{hi}: {a}..{b}"
+            );
+            assert!(
+                b - a > f64::EPSILON * b.abs().max(a.abs()),
+                "{lo}..{hi}: {a}..{b}"
+            );
+        }
+        assert_eq!(drawable_range(0.0, 0.0), (0.0, 1.0));
+        assert_eq!(drawable_range(-1.0, 3.0), (-1.0, 3.0));
     }
 
     #[test]

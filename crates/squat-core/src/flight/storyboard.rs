@@ -300,18 +300,26 @@ pub struct Storyboard {
 
 /// Whether `path` names a storyboard (a TOML file with `[[act]]` tables) rather than a
 /// scenario.
+/// Only a regular file within [`crate::limits::STORYBOARD_BYTES`] is looked into (a FIFO
+/// is never read here, so reading it is left to the one loader that takes it).
 pub fn is_storyboard(path: &Path) -> bool {
-    std::fs::read_to_string(path)
-        .ok()
-        .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
-        .is_some_and(|t| t.contains_key("act"))
+    std::fs::metadata(path).is_ok_and(|m| m.is_file())
+        && crate::util::read_input_to_string(path, crate::limits::STORYBOARD_BYTES.max)
+            .ok()
+            .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
+            .is_some_and(|t| t.contains_key("act"))
 }
 
 impl Storyboard {
     /// Read, parse and validate a storyboard file.
     pub fn load(path: &Path) -> Result<Self, ScenarioError> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| ScenarioError::io(&origin, &e))?;
+        // Read once, within its limit (a FIFO or a device too).
+        let text = crate::util::read_input_to_string(path, crate::limits::STORYBOARD_BYTES.max)
+            .map_err(|m| {
+                let m = m.strip_prefix(&format!("{origin}: ")).unwrap_or(&m);
+                ScenarioError::plain(&origin, m)
+            })?;
         Self::from_toml(&text, &origin, path.parent())
     }
 
@@ -334,6 +342,9 @@ impl Storyboard {
             Some(d) if d.join(&file.scenario).is_file() => d.join(&file.scenario),
             _ => PathBuf::from(&file.scenario),
         };
+        // Each act reads it again: a FIFO or a device is refused, not read without bound.
+        crate::util::check_regular_input("scenario", &scenario_path)
+            .map_err(|f| at("scenario", f.message))?;
         let mut acts = Vec::with_capacity(file.act.len());
         for (i, a) in file.act.iter().enumerate() {
             let key = |k: &str| format!("act.{i}.{k}");
@@ -383,6 +394,27 @@ impl Storyboard {
                     sim.duration_hint().min(MAX_ACT_S)
                 }
             };
+            // Every step of an act is recorded (scrubbing, the video, the ghost's plots):
+            // the limit of `squat run --csv`, checked before anything is flown.
+            for s in std::iter::once(&scenario).chain(compare.as_ref()) {
+                let steps = duration_s * s.sim.controller_rate_hz;
+                crate::limits::RECORDED_STEPS
+                    .check("", crate::limits::number(duration_s), steps)
+                    .map_err(|e| {
+                        let k = match (a.duration, a.set.is_empty()) {
+                            (Some(_), _) => key("duration"),
+                            (None, true) => "scenario".to_string(),
+                            (None, false) => key("set"),
+                        };
+                        at(
+                            &k,
+                            format!(
+                                "{duration_s} s at {} Hz asks for {steps:.0} {}, over the limit of {} (README: Limits)",
+                                s.sim.controller_rate_hz, e.limit.name, e.limit.max
+                            ),
+                        )
+                    })?;
+            }
             if !(a.hold.is_finite() && (0.0..=60.0).contains(&a.hold)) {
                 return Err(at(
                     &key("hold"),

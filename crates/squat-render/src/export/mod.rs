@@ -59,10 +59,10 @@ pub struct RenderArgs {
     pub out: PathBuf,
     /// Sim time of a still image, s (default: the end of the flight as flown: a planner's
     /// flight ends at its goal, a diverged one where it stopped).
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub at: Option<f64>,
     /// Image size in pixels.
-    #[arg(long, value_name = "WxH", default_value = "1280x720", value_parser = parse_size)]
+    #[arg(long, value_name = "WxH", default_value = "1280x720", value_parser = parse_size, allow_hyphen_values = true)]
     pub size: [u32; 2],
     /// Camera motion.
     #[arg(long, default_value = "fixed", value_parser = camera_mode_arg())]
@@ -77,13 +77,13 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value_t = TrailArg::Speed)]
     pub trail: TrailArg,
     /// Frames per second of an animation.
-    #[arg(long, default_value_t = 30.0)]
+    #[arg(long, default_value_t = 30.0, allow_negative_numbers = true)]
     pub fps: f64,
     /// Length of an animation in sim seconds (default: the whole flight).
-    #[arg(long, value_name = "SECONDS")]
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
     pub duration: Option<f64>,
     /// Multisample anti-aliasing: 1 (off) or 4.
-    #[arg(long, default_value_t = 4, value_parser = parse_msaa)]
+    #[arg(long, default_value_t = 4, value_parser = parse_msaa, allow_hyphen_values = true)]
     pub msaa: u32,
     /// Override a scenario key by its dotted path, e.g. `--set controller.kp=100` (repeatable;
     /// applied in order, after any preset).
@@ -268,6 +268,10 @@ struct Session {
 /// [`squat_core::limits::RECORDED_STEPS`], and an animation over [`squat_core::limits::FRAMES`].
 fn load_flight(args: &RenderArgs, kind: OutputKind) -> Result<Simulation> {
     let bad = |e: &dyn std::fmt::Display| Failure::bad_input(e);
+    squat_core::util::check_regular_input("scenario", &args.scenario)?;
+    if let Some(other) = &args.compare {
+        squat_core::util::check_regular_input("--compare scenario", other)?;
+    }
     let sets = squat_core::scenario::overrides_with_preset(args.preset.as_deref(), &args.set)
         .map_err(|e| bad(&e))?;
     let scenario = Scenario::load(&args.scenario, &sets).map_err(|e| bad(&e))?;
@@ -460,6 +464,31 @@ impl AnimStats {
     }
 }
 
+/// Reserve `--out` (a folder of frames when `dir`) before any rendering, refused as bad
+/// input (exit 2) when it cannot be written or names an input: the scenario, `--compare`,
+/// or one of `more` (a storyboard's files).
+pub(crate) fn reserve_out(
+    args: &RenderArgs,
+    dir: bool,
+    more: &[&Path],
+) -> Result<(Staging, PathBuf), Failure> {
+    let mut staging = Staging::new();
+    staging.inputs(
+        [args.scenario.as_path()]
+            .into_iter()
+            .chain(args.compare.as_deref())
+            .chain(more.iter().copied()),
+    )?;
+    let tmp = if dir {
+        staging
+            .dir(&args.out)
+            .map_err(|e| Failure::bad_input(format!("--out: {e}")))?
+    } else {
+        staging.output("--out", &args.out)?
+    };
+    Ok((staging, tmp))
+}
+
 /// Run `squat render`: validate, fly, render and write the output atomically.
 pub fn run(args: &RenderArgs) -> Result<()> {
     if squat_core::flight::storyboard::is_storyboard(&args.scenario) {
@@ -472,8 +501,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             let t0 = Instant::now();
             let sim = load_flight(args, kind)?;
             // Reserve the output before rendering: an unwritable path fails at once.
-            let mut staging = Staging::new();
-            let tmp = staging.file(&args.out).map_err(Failure::failed)?;
+            let (staging, tmp) = reserve_out(args, false, &[])?;
             let mut s = Session::new(args, sim)?;
             s.seek(args.at)?;
             let img = s.frame()?;
@@ -505,12 +533,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 pub fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimStats> {
     let wall0 = Instant::now();
     let sim = load_flight(args, OutputKind::Animation(format))?;
-    let mut staging = Staging::new();
-    let tmp = match format {
-        AnimFormat::PngDir => staging.dir(&args.out),
-        _ => staging.file(&args.out),
-    }
-    .map_err(Failure::failed)?;
+    let (staging, tmp) = reserve_out(args, format == AnimFormat::PngDir, &[])?;
     let mut session = Session::new(args, sim)?;
     let end = session.sim.duration_hint();
     let duration = args.duration.unwrap_or(end);

@@ -6,6 +6,7 @@
 //! from the storyboard's [`Director`] (pauses hold the picture, slow motion stretches sim
 //! time), never from wall time, so the same storyboard gives the same frames bit for bit.
 
+use std::path::Path;
 use std::time::Instant;
 
 use anyhow::{Context, Result};
@@ -19,7 +20,7 @@ use crate::{Camera, OffscreenRenderer, SceneBuilder, SceneOptions, add_ghost, hu
 use squat_core::flight::storyboard::{Act, Director, Storyboard};
 use squat_core::flight::{FlightRun, Frame};
 use squat_core::sim::Simulation;
-use squat_core::util::{Failure, Staging, check_interrupted};
+use squat_core::util::{Failure, check_interrupted};
 
 /// Most frames one storyboard may produce: the limit of any animation.
 const MAX_FRAMES: usize = squat_core::limits::FRAMES.max as usize;
@@ -110,12 +111,12 @@ pub fn render_storyboard(
         ))
         .into());
     }
-    let mut staging = Staging::new();
-    let tmp = match format {
-        AnimFormat::PngDir => staging.dir(&args.out),
-        _ => staging.file(&args.out),
-    }
-    .map_err(Failure::failed)?;
+    let scenarios: Vec<&Path> = sb
+        .acts
+        .iter()
+        .map(|a| Path::new(a.flight.scenario.origin.as_str()))
+        .collect();
+    let (staging, tmp) = super::reserve_out(args, format == AnimFormat::PngDir, &scenarios)?;
     let mut renderer = OffscreenRenderer::with_msaa(args.msaa)?;
     let mut encoder = encode::Encoder::spawn(format, &tmp, args.size, args.fps)?;
     let bar = super::progress_bar(frames as u64, args.quiet);

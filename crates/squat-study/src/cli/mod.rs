@@ -72,6 +72,8 @@ pub struct StudyScenarioArgs {
 impl StudyScenarioArgs {
     /// Load as `squat run` does.
     pub fn load(&self) -> Result<StudyScenario, CliError> {
+        squat_core::util::check_regular_input("scenario", &self.scenario)
+            .map_err(|f| CliError::Input(f.message))?;
         StudyScenario::load(&self.scenario, self.preset.as_deref(), &self.sets)
             .map_err(CliError::Input)
     }
@@ -86,11 +88,21 @@ pub struct MonteCarloArgs {
     #[arg(long = "vary", value_name = "KEY=DIST")]
     pub varies: Vec<String>,
     /// Monte Carlo samples per grid point (per evaluation for `tune`).
-    #[arg(long, value_name = "N", default_value_t = 1)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 1,
+        allow_negative_numbers = true
+    )]
     pub samples: usize,
     /// Seed of the Monte Carlo draws: sample s of every grid point draws the same values,
     /// from (seed, s) alone.
-    #[arg(long, value_name = "S", default_value_t = 0)]
+    #[arg(
+        long,
+        value_name = "S",
+        default_value_t = 0,
+        allow_negative_numbers = true
+    )]
     pub seed: u64,
 }
 

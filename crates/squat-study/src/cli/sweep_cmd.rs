@@ -1,6 +1,7 @@
 //! `squat sweep`: its flags, the checks before any flight, the flights and the outputs.
 
 use super::*;
+use squat_core::util::{Staging, write_file_even_if_interrupted as write};
 
 /// `squat sweep`.
 #[derive(Args, Clone, Debug)]
@@ -44,10 +45,20 @@ pub struct SweepArgs {
     #[arg(long)]
     pub log_scale: bool,
     /// Figure size: pixels `WxH`, or `7x5in` / `18x12cm` with `--dpi`.
-    #[arg(long, value_name = "SIZE", default_value = "900x700")]
+    #[arg(
+        long,
+        value_name = "SIZE",
+        default_value = "900x700",
+        allow_hyphen_values = true
+    )]
     pub plot_size: String,
     /// Dots per inch for `--plot-size` in inches or centimetres (PNG).
-    #[arg(long, value_name = "DPI", default_value_t = 100.0)]
+    #[arg(
+        long,
+        value_name = "DPI",
+        default_value_t = 100.0,
+        allow_negative_numbers = true
+    )]
     pub dpi: f64,
     /// Fly only the K-th of N deterministic slices of the flights (1-based); the shards'
     /// rows, in order under one header, are the whole study's rows.
@@ -135,20 +146,49 @@ pub struct SweepReport {
     pub groups: Option<Vec<PointStats>>,
 }
 
+/// The outputs of a sweep, reserved before any flight: the temporaries of `--out`,
+/// `--json`, `--table` and `--plot`, committed together.
+struct SweepOutputs {
+    staging: Staging,
+    out: Option<PathBuf>,
+    json: Option<PathBuf>,
+    table: Option<PathBuf>,
+    plot: Option<PathBuf>,
+}
+
+impl SweepOutputs {
+    /// Reserve every output of `args` (exit 2 when one cannot be written, names an input
+    /// — the scenario, `--from` — or another output).
+    fn reserve(args: &SweepArgs) -> Result<Self, CliError> {
+        let input = |f: squat_core::util::Failure| CliError::Input(f.message);
+        let mut staging = Staging::new();
+        staging
+            .inputs(std::iter::once(args.scenario.scenario.as_path()).chain(args.from.as_deref()))
+            .map_err(input)?;
+        let mut reserve = |flag: &str, p: &Option<PathBuf>| {
+            p.as_ref()
+                .map(|p| staging.output(flag, p))
+                .transpose()
+                .map_err(input)
+        };
+        let out = reserve("--out", &args.out)?;
+        let json = reserve("--json", &args.json)?;
+        let table = reserve("--table", &args.table)?;
+        let plot = reserve("--plot", &args.plot)?;
+        Ok(Self {
+            staging,
+            out,
+            json,
+            table,
+            plot,
+        })
+    }
+}
+
 /// `squat sweep`.
 pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
-    if let Some(p) = &args.out {
-        check_output("--out", p)?;
-    }
-    if let Some(p) = &args.json {
-        check_output("--json", p)?;
-    }
-    if let Some(p) = args.table.as_ref().filter(|p| p.as_os_str() != "-") {
-        check_output("--table", p)?;
-    }
     let figure_size = match &args.plot {
         Some(p) => {
-            check_output("--plot", p)?;
             let format = Format::of("--plot", p).map_err(CliError::Input)?;
             Some(
                 FigureSize::parse("--plot-size", &args.plot_size, args.dpi, format)
@@ -184,6 +224,7 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
             r.plan.samples
         );
     }
+    let outputs = SweepOutputs::reserve(args)?;
     if let Some(from) = &args.from {
         let back =
             read_study_csv("--from", from, &prepared.study, plan).map_err(CliError::Input)?;
@@ -196,10 +237,9 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
             &back.outcomes,
             plan.flights(),
             back.timings,
+            outputs,
+            figure_size.as_ref(),
         )?;
-        if let (Some(path), Some(size)) = (&args.plot, &figure_size) {
-            plot(path, size, args, &prepared, reduced.as_ref(), &report)?;
-        }
         if !args.quiet {
             println!(
                 "read {} of {} flights from {}",
@@ -259,10 +299,9 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
         &outcomes,
         asked,
         true,
+        outputs,
+        figure_size.as_ref(),
     )?;
-    if let (Some(path), Some(size)) = (&args.plot, &figure_size) {
-        plot(path, size, args, &prepared, reduced.as_ref(), &report)?;
-    }
     let out = args.out.as_deref().unwrap_or(Path::new("-"));
     if interrupted {
         return Err(CliError::Interrupted(format!(
@@ -286,6 +325,7 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
 /// The figure: of the groups when the sweep has seed grids, else of the grid points.
 fn plot(
     path: &Path,
+    into: &Path,
     size: &FigureSize,
     args: &SweepArgs,
     prepared: &PreparedSweep,
@@ -298,6 +338,7 @@ fn plot(
     };
     plot_sweep(
         path,
+        into,
         size,
         plan,
         stats,
@@ -308,8 +349,10 @@ fn plot(
     .map_err(CliError::Failed)
 }
 
-/// Write the CSV (when `records` are given: a sweep just flown), the JSON and the table of
-/// a (possibly partial) sweep, atomically and together.
+/// Write the CSV (when `records` are given: a sweep just flown), the JSON, the table and
+/// the figure of a (possibly partial) sweep into their reserved temporaries, and move them
+/// into place together.
+#[allow(clippy::too_many_arguments)]
 fn write_sweep_outputs(
     args: &SweepArgs,
     prepared: &PreparedSweep,
@@ -318,17 +361,17 @@ fn write_sweep_outputs(
     outcomes: &[Outcome],
     asked: usize,
     timings: bool,
+    outputs: SweepOutputs,
+    figure_size: Option<&FigureSize>,
 ) -> Result<SweepReport, CliError> {
     let plan = &prepared.plan;
-    // The outputs are staged and moved into place together, after an interrupt too (the
-    // flights finished so far are the point of a partial sweep).
-    let mut staging = squat_core::util::Staging::new();
+    // The outputs are moved into place together, after an interrupt too (the flights
+    // finished so far are the point of a partial sweep).
     let failed = |path: &std::path::Path, what: &str, e: std::io::Error| {
         CliError::Failed(format!("{}: cannot write {what}: {e}", path.display()))
     };
-    if let (Some(out), Some(records)) = (&args.out, records) {
-        let csv_tmp = staging.file(out).map_err(|e| failed(out, "CSV", e))?;
-        squat_core::util::write_file(&csv_tmp, |w| write_csv(w, plan, &prepared.columns, records))
+    if let (Some(out), Some(tmp), Some(records)) = (&args.out, &outputs.out, records) {
+        write(tmp, |w| write_csv(w, plan, &prepared.columns, records))
             .map_err(|e| failed(out, "CSV", e))?;
     }
     let stats = outcome_stats(plan, outcomes, &args.metric);
@@ -366,9 +409,9 @@ fn write_sweep_outputs(
         }
         let text =
             serde_json::to_string_pretty(&doc).map_err(|e| CliError::Failed(e.to_string()))?;
-        let tmp = staging.file(path).map_err(|e| failed(path, "JSON", e))?;
-        squat_core::util::write_file(&tmp, |w| w.write_all(text.as_bytes()))
-            .map_err(|e| failed(path, "JSON", e))?;
+        if let Some(tmp) = &outputs.json {
+            write(tmp, |w| w.write_all(text.as_bytes())).map_err(|e| failed(path, "JSON", e))?;
+        }
     }
     if let Some(path) = &args.table {
         let (tplan, toutcomes) = match (reduced, &regrouped) {
@@ -376,23 +419,24 @@ fn write_sweep_outputs(
             _ => (plan, outcomes),
         };
         let text = markdown(tplan, &table_rows(tplan, toutcomes), timings);
-        if path.as_os_str() == "-" {
-            print!("{text}");
-        } else {
-            let tmp = staging.file(path).map_err(|e| failed(path, "table", e))?;
-            squat_core::util::write_file(&tmp, |w| w.write_all(text.as_bytes()))
-                .map_err(|e| failed(path, "table", e))?;
+        if let Some(tmp) = &outputs.table {
+            write(tmp, |w| w.write_all(text.as_bytes())).map_err(|e| failed(path, "table", e))?;
         }
     }
-    staging
-        .commit_even_if_interrupted()
-        .map_err(|e| failed(args.out.as_deref().unwrap_or(Path::new(".")), "outputs", e))?;
-    Ok(SweepReport {
+    let report = SweepReport {
         flown: outcomes.len(),
         asked,
         stats,
         groups,
-    })
+    };
+    if let (Some(path), Some(tmp), Some(size)) = (&args.plot, &outputs.plot, figure_size) {
+        plot(path, tmp, size, args, prepared, reduced, &report)?;
+    }
+    outputs
+        .staging
+        .commit_even_if_interrupted()
+        .map_err(|e| CliError::Failed(format!("cannot write the outputs: {e}")))?;
+    Ok(report)
 }
 
 fn print_report(

@@ -17,7 +17,12 @@ pub struct TuneArgs {
     #[arg(long = "bounds", value_name = "KEY=LO..HI")]
     pub bounds: Vec<String>,
     /// Objective evaluations at most (each flies `--samples` flights).
-    #[arg(long, value_name = "N", default_value_t = 300)]
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 300,
+        allow_negative_numbers = true
+    )]
     pub budget: usize,
     #[command(flatten)]
     pub monte_carlo: MonteCarloArgs,
@@ -60,8 +65,16 @@ fn parse_bounds(arg: &str) -> Result<(String, f64, f64), String> {
 pub fn tune(args: &TuneArgs) -> Result<(), CliError> {
     use crate::limits::{MAX_FLIGHTS, MAX_TUNE_BUDGET, MAX_TUNE_PARAMS};
     use crate::tune::{Param, Problem, Scored};
-    check_output("--out", &args.out)?;
     let bad = CliError::Input;
+    // The output is reserved before any flight: refused with exit 2 when it cannot be
+    // written or names the scenario being tuned.
+    let mut staging = squat_core::util::Staging::new();
+    staging
+        .inputs([args.scenario.scenario.as_path()])
+        .map_err(|f| bad(f.message))?;
+    let out_tmp = staging
+        .output("--out", &args.out)
+        .map_err(|f| bad(f.message))?;
     if args.params.is_empty() || args.params.len() > MAX_TUNE_PARAMS {
         return Err(bad(format!(
             "--params: give 1–{MAX_TUNE_PARAMS} keys, got {}",
@@ -87,8 +100,17 @@ pub fn tune(args: &TuneArgs) -> Result<(), CliError> {
         .map(|b| parse_bounds(b))
         .collect::<Result<Vec<_>, _>>()
         .map_err(bad)?;
-    if let Some((k, _, _)) = bounds.iter().find(|(k, _, _)| !args.params.contains(k)) {
+    // `--params 'a, b'`: the keys with the spaces around them trimmed.
+    let keys: Vec<&str> = args.params.iter().map(|k| k.trim()).collect();
+    if let Some((k, _, _)) = bounds.iter().find(|(k, _, _)| !keys.contains(&k.as_str())) {
         return Err(bad(format!("--bounds {k}: `{k}` is not one of --params")));
+    }
+    for (i, (k, _, _)) in bounds.iter().enumerate() {
+        if bounds[..i].iter().any(|(other, _, _)| other == k) {
+            return Err(bad(format!(
+                "--bounds {k}: given twice; give one --bounds per parameter"
+            )));
+        }
     }
     let varies = args.monte_carlo.varies()?;
     let study = args.scenario.load()?;
@@ -200,6 +222,12 @@ pub fn tune(args: &TuneArgs) -> Result<(), CliError> {
         );
     }
     if !result.best.feasible() {
+        if result.cancelled {
+            return Err(CliError::Interrupted(format!(
+                "stopped after {} evaluations, none feasible; nothing written",
+                result.evaluations
+            )));
+        }
         return Err(CliError::Failed(format!(
             "no feasible values found within the bounds in {} evaluations; nothing written",
             result.evaluations
@@ -230,7 +258,9 @@ pub fn tune(args: &TuneArgs) -> Result<(), CliError> {
             "tuned scenario does not reload its gains".into(),
         ));
     }
-    squat_core::util::write_atomic(&args.out, |w| w.write_all(text.as_bytes()))
+    // Written after an interrupt too: the best values so far are the point of stopping.
+    squat_core::util::write_file_even_if_interrupted(&out_tmp, |w| w.write_all(text.as_bytes()))
+        .and_then(|()| staging.commit_even_if_interrupted())
         .map_err(|e| CliError::Failed(format!("{}: cannot write: {e}", args.out.display())))?;
     if !args.quiet {
         println!(

@@ -184,7 +184,27 @@ pub fn render_svg<F: Figure>(fig: &F, size: &FigureSize) -> Result<String, Strin
 
 /// Draw `fig` and write it to `path` (PNG or SVG by extension), atomically.
 pub fn save<F: Figure>(fig: &F, path: &Path, size: &FigureSize) -> Result<(), String> {
-    let bytes = match Format::of("figure", path)? {
+    let bytes = encode(fig, path, size)?;
+    squat_core::util::write_atomic(path, |w| w.write_all(&bytes))
+        .map_err(|e| format!("{}: cannot write figure: {e}", path.display()))
+}
+
+/// Draw `fig` as output `path` would hold it (PNG or SVG by extension) and write it to
+/// `into`, a temporary reserved for `path` (see [`squat_core::util::Staging`]).
+pub fn save_into<F: Figure>(
+    fig: &F,
+    path: &Path,
+    into: &Path,
+    size: &FigureSize,
+) -> Result<(), String> {
+    let bytes = encode(fig, path, size)?;
+    squat_core::util::write_file_even_if_interrupted(into, |w| w.write_all(&bytes))
+        .map_err(|e| format!("{}: cannot write figure: {e}", path.display()))
+}
+
+/// The bytes of `fig` as a PNG or SVG file, by `path`'s extension.
+fn encode<F: Figure>(fig: &F, path: &Path, size: &FigureSize) -> Result<Vec<u8>, String> {
+    Ok(match Format::of("figure", path)? {
         Format::Png => {
             let img = render_rgb(fig, size)?;
             let mut png = Vec::new();
@@ -194,9 +214,7 @@ pub fn save<F: Figure>(fig: &F, path: &Path, size: &FigureSize) -> Result<(), St
             png
         }
         Format::Svg => render_svg(fig, size)?.into_bytes(),
-    };
-    squat_core::util::write_atomic(path, |w| w.write_all(&bytes))
-        .map_err(|e| format!("{}: cannot write figure: {e}", path.display()))
+    })
 }
 
 trait WriteRgb {
@@ -419,9 +437,12 @@ fn log_axis(
         .with_light_points(light)
 }
 
-/// Draw the figure of a sweep (heatmap for two grids, band for one) to `path`.
+/// Draw the figure of a sweep (heatmap for two grids, band for one) as output `path`
+/// (PNG or SVG by its extension) into `into`, the temporary reserved for it.
+#[allow(clippy::too_many_arguments)]
 pub fn plot_sweep(
     path: &Path,
+    into: &Path,
     size: &FigureSize,
     plan: &StudyPlan,
     stats: &[PointStats],
@@ -430,14 +451,16 @@ pub fn plot_sweep(
     study: Option<&StudyScenario>,
 ) -> Result<(), String> {
     match plan.grids.len() {
-        2 => save(
+        2 => save_into(
             &Heatmap::of_sweep(plan, stats, metric, log_scale, study)?,
             path,
+            into,
             size,
         ),
-        1 => save(
+        1 => save_into(
             &Band::of_sweep(plan, stats, metric, log_scale, study)?,
             path,
+            into,
             size,
         ),
         n => Err(format!("--plot needs one or two grids, the sweep has {n}")),
