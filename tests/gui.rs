@@ -9,6 +9,7 @@ use std::time::{Duration, Instant};
 use egui::{Event, Key, Modifiers, PointerButton, Pos2, RawInput, Rect, pos2, vec2};
 use squat::gui::AppState;
 use squat::gui::panel;
+use squat::gui::state::Status;
 use squat_core::scenario::Scenario;
 use squat_core::sim::StopReason;
 
@@ -889,6 +890,22 @@ fn the_status_line_stays_at_the_top_of_the_panel() {
     }]);
     h.frame(vec![]);
     assert_eq!(h.rect("status"), r);
+    // Messages of one word or of five lines: the status keeps its size and the controls
+    // below it stay where they are (a click meant for one must not land on another).
+    let mut places = Vec::new();
+    for text in [
+        "ok",
+        &"a long message that wraps over many lines ".repeat(8),
+    ] {
+        h.state.status = Some(Status {
+            text: text.to_string(),
+            is_error: true,
+        });
+        h.frame(vec![]);
+        h.frame(vec![]);
+        places.push((h.rect("status"), h.rect("reset_values").top()));
+    }
+    assert_eq!(places[0], places[1]);
 }
 
 #[test]
@@ -1159,16 +1176,47 @@ fn a_storyboard_plays_its_acts_with_captions() {
         "act 1: seed001-p"
     );
     assert!(!h.state.story_captions().is_empty());
-    // Act 1 diverges before its 6 s; then act 2 (seed001-pd) flies.
+    // The act list shows every act, the first selected.
+    h.frame(vec![]);
+    for k in 0..5 {
+        assert!(
+            h.state
+                .panels
+                .widget_rects
+                .contains_key(&format!("act.{k}")),
+            "act {k}"
+        );
+    }
+    // Act 1 diverges before its 6 s; it waits at its end for the speaker (`wait`).
     for _ in 0..400 {
         h.state.advance(0.1);
-        if h.state.story.board.as_ref().is_some_and(|s| s.1 == 1) {
-            break;
-        }
     }
-    assert_eq!(h.state.story.board.as_ref().map(|s| s.1), Some(1));
+    assert_eq!(h.state.story.act(), Some(0), "the lecture waits");
+    let status = h
+        .state
+        .status
+        .as_ref()
+        .map(|s| s.text.clone())
+        .unwrap_or_default();
+    assert!(status.contains("PgDn"), "{status}");
+    // PgDn: act 2 (seed001-pd) flies.
+    h.frame(vec![press(Key::PageDown)]);
+    assert_eq!(h.state.story.act(), Some(1));
     assert_eq!(h.state.flight.sim.controller().gains.kd, 10.0);
     assert_eq!(h.state.ab.runs.len(), 1, "act 1 is kept in the run history");
+    // PgUp goes back to act 1; "next >" forward again.
+    h.frame(vec![press(Key::PageUp)]);
+    assert_eq!(h.state.story.act(), Some(0));
+    assert_eq!(h.state.flight.sim.controller().gains.kd, 0.0);
+    h.click("act.next");
+    assert_eq!(h.state.story.act(), Some(1));
+    h.click("act.4");
+    assert_eq!(h.state.story.act(), Some(4));
+    assert_eq!(
+        h.state.flight.sim.controller().gains.kd,
+        20.0,
+        "the stable act"
+    );
     // An event inside an act shows in the panel once the flight passes it.
     let ff =
         squat_core::flight::storyboard::Storyboard::load(Path::new("storyboards/feedforward.toml"))
@@ -1294,7 +1342,7 @@ camera = "orbit"
 
 [[act.event]]
 t = 1.0
-slow_motion = 0.25
+speed = 0.25
 for = 1.0
 
 [[act.event]]

@@ -1026,10 +1026,12 @@ camera = "follow"
     };
     let a = render("a/");
     let b = render("b/");
-    // Act 1: 2 s at 4 FPS = frames for t = 0 … 2 (9) + 0.5 s hold (2); act 2: 5 frames.
-    assert_eq!(a.len(), 9 + 2 + 5);
+    // Act 1: 2 s at 4 FPS = frames for t = 0 … 2 (9), then its last picture held until
+    // the caption has had its 3.25 s of reading time (1.25 s: 5 frames, more than the
+    // act's 0.5 s `hold`); act 2: 5 frames.
+    assert_eq!(a.len(), 9 + 5 + 5);
     assert!(a.iter().zip(&b).all(|(x, y)| x.as_raw() == y.as_raw()));
-    // The caption's dark band shows in the first second only.
+    // The caption's dark band shows past its 1 s `for` (owed reading time), not in act 2.
     let dark = |img: &RgbaImage| {
         img.pixels()
             .filter(|p| p[0] < 90 && p[1] < 90 && p[2] < 100)
@@ -1037,9 +1039,15 @@ camera = "follow"
     };
     assert!(dark(&a[0]) > 100, "{}", dark(&a[0]));
     assert!(
-        dark(&a[6]) < dark(&a[0]) / 4,
+        dark(&a[12]) > dark(&a[0]) / 2,
         "{} vs {}",
-        dark(&a[6]),
+        dark(&a[12]),
+        dark(&a[0])
+    );
+    assert!(
+        dark(&a[15]) < dark(&a[0]) / 4,
+        "{} vs {}",
+        dark(&a[15]),
         dark(&a[0])
     );
     // A still of a storyboard is refused (bad input), nothing written.

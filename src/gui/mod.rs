@@ -9,6 +9,7 @@
 //!   its recording;
 //! - [`ab_runs`]: the run history, the reference run A and the A/B table;
 //! - [`story`]: a storyboard being played (its acts, holds and director);
+//! - [`story_panel`]: the act list with previous / restart / next act;
 //! - [`view`]: the 3-D view's camera and drawing options;
 //! - [`sweep_panel`]: the gain sweep map flown in the background;
 //! - [`panel`]: the egui code (controls, plots, HUD, camera input, shortcuts) as ordinary
@@ -40,6 +41,7 @@ pub mod profile;
 pub mod sliders;
 pub mod state;
 pub mod story;
+pub mod story_panel;
 pub mod sweep_panel;
 pub mod timeline;
 pub mod view;

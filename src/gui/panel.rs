@@ -156,6 +156,7 @@ fn number_row(
 pub fn controls(ui: &mut egui::Ui, state: &mut AppState) {
     ui.heading("SQuAT");
     ui.label(RichText::new(&state.edited.name).strong());
+    super::story_panel::act_controls(ui, state);
     scenario_controls(ui, state);
     flight_controls(ui, state);
     controller_controls(ui, state);
@@ -734,6 +735,9 @@ fn compare_controls(ui: &mut egui::Ui, state: &mut AppState) {
 /// Warning colour (unstable loop, failed flight).
 const WARN: Color32 = Color32::from_rgb(200, 30, 30);
 
+/// Rows of the status line, fixed (see [`status_line`]).
+const STATUS_ROWS: usize = 2;
+
 /// The status line, at the top of the panel above the scrolled controls, so a message (a
 /// file that does not open, a refused value) is always in view.
 pub fn status_line(ui: &mut egui::Ui, state: &mut AppState) {
@@ -742,8 +746,25 @@ pub fn status_line(ui: &mut egui::Ui, state: &mut AppState) {
         Some(s) => (s.text.as_str(), ui.visuals().weak_text_color()),
         None => ("ready", ui.visuals().weak_text_color()),
     };
-    let r = ui.add(egui::Label::new(RichText::new(text).color(c)).wrap());
-    state.panels.widget_rects.insert("status".into(), r.rect);
+    // Always two rows high, whatever the message: a message that changes length must not
+    // move the controls below it under the mouse. Longer text ends in "…", whole on hover.
+    let font = egui::TextStyle::Body.resolve(ui.style());
+    let row_h = ui.fonts_mut(|f| f.row_height(&font));
+    let width = ui.available_width();
+    let mut job = egui::text::LayoutJob::simple(text.to_owned(), font, c, width);
+    job.wrap.max_rows = STATUS_ROWS;
+    job.wrap.overflow_character = Some('…');
+    let galley = ui.painter().layout_job(job);
+    let (rect, r) = ui.allocate_exact_size(
+        egui::vec2(width, STATUS_ROWS as f32 * row_h),
+        egui::Sense::hover(),
+    );
+    let elided = galley.elided;
+    ui.painter().galley(rect.min, galley, c);
+    if elided {
+        r.on_hover_text(text);
+    }
+    state.panels.widget_rects.insert("status".into(), rect);
     ui.separator();
 }
 
@@ -929,23 +950,36 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
 }
 
 /// Keyboard shortcuts (ignored while a text field has the keyboard): Space play/pause,
-/// R reset, `.` single step.
+/// R reset (while a storyboard plays: the act again from its start), `.` single step,
+/// PgUp / PgDn the previous / next act.
 pub fn shortcuts(ctx: &egui::Context, state: &mut AppState) {
     if ctx.egui_wants_keyboard_input() {
         return;
     }
-    let (space, r, dot) = ctx.input(|i| {
+    let (space, r, dot, up, down) = ctx.input(|i| {
         (
             i.key_pressed(egui::Key::Space),
             i.key_pressed(egui::Key::R),
             i.key_pressed(egui::Key::Period),
+            i.key_pressed(egui::Key::PageUp),
+            i.key_pressed(egui::Key::PageDown),
         )
     });
     if space {
         state.toggle_play();
     }
     if r {
-        state.reset_flight();
+        if state.story.act().is_some() {
+            state.step_act(0);
+        } else {
+            state.reset_flight();
+        }
+    }
+    if up {
+        state.step_act(-1);
+    }
+    if down {
+        state.step_act(1);
     }
     if dot {
         state.single_step();
@@ -1088,8 +1122,14 @@ pub fn show(
         super::timeline::bar(ui, bar, state);
         let captions = state.story_captions();
         if !captions.is_empty() {
+            let size = [rect.width().max(1.0) as u32, rect.height().max(1.0) as u32];
+            let vehicle = state
+                .view
+                .camera
+                .project(&state.shown_frame().state.p, size)
+                .map(|[x, y]| rect.min + egui::vec2(x as f32, y as f32));
             ui.scope_builder(egui::UiBuilder::new().max_rect(rect), |ui| {
-                squat_render::captions::captions_ui(ui, &captions);
+                squat_render::captions::captions_ui(ui, &captions, vehicle);
             });
         }
     });

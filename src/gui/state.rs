@@ -24,7 +24,7 @@ use squat_core::flight::{Action, CameraMode, Change, Frame, apply_changes};
 use squat_core::scenario::{PRESETS, Scenario};
 use squat_render::Camera;
 
-/// A status line shown under the panel.
+/// The status line at the top of the panel.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Status {
     /// The text.
@@ -299,6 +299,22 @@ impl AppState {
         self.start_act(0)
     }
 
+    /// Go to act `i` of the storyboard playing (from its start), reporting a failure in
+    /// the status line; nothing outside a storyboard or past its last act.
+    pub fn go_to_act(&mut self, i: usize) {
+        if let Err(e) = self.start_act(i) {
+            self.say(e, true);
+        }
+    }
+
+    /// The next act (PgDn), the previous one (PgUp; the first stays the first), or the
+    /// act flying again from its start (R while a storyboard plays).
+    pub fn step_act(&mut self, by: isize) {
+        if let Some(i) = self.story.act() {
+            self.go_to_act(i.saturating_add_signed(by));
+        }
+    }
+
     /// Fly act `i` of the storyboard (nothing when there is no such act).
     fn start_act(&mut self, i: usize) -> Result<(), String> {
         let Some((sb, _)) = &self.story.board else {
@@ -376,10 +392,15 @@ impl AppState {
             self.story
                 .hold(real_dt_s.clamp(0.0, MAX_FRAME_DT_S) * self.flight.time_scale);
         }
-        if self.story.hold_done()
-            && let Err(e) = self.start_act(i + 1)
-        {
-            self.say(e, true);
+        if self.story.hold_done() {
+            if self.story.waits() {
+                let msg = "end of the act: PgDn (or \"next >\") for the next act";
+                if self.status.as_ref().is_none_or(|s| s.text != msg) {
+                    self.say(msg, false);
+                }
+            } else if let Err(e) = self.start_act(i + 1) {
+                self.say(e, true);
+            }
         }
     }
 

@@ -61,17 +61,52 @@ impl Story {
         Some(act.scenario_at(now))
     }
 
-    /// Add `playback_s` seconds to the hold of the act's last picture.
+    /// Add `playback_s` seconds to the hold of the act's last picture (captions owed
+    /// reading time go on showing).
     pub fn hold(&mut self, playback_s: f64) {
         self.hold_s += playback_s;
+        if let Some(d) = &mut self.director {
+            d.hold(playback_s);
+        }
     }
 
-    /// Whether the act's last picture has been held for the act's `hold`.
+    /// Whether the act's last picture has been held for the act's `hold` and every
+    /// caption for its reading time ([`Director::caption_time_left_s`]).
     pub fn hold_done(&self) -> bool {
         let Some((sb, i)) = &self.board else {
             return false;
         };
-        self.hold_s >= sb.acts[*i].hold_s - 1e-9
+        let captions_left = self
+            .director
+            .as_ref()
+            .map_or(0.0, Director::caption_time_left_s);
+        self.hold_s >= sb.acts[*i].hold_s.max(captions_left) - 1e-9
+    }
+
+    /// Whether the act holding waits for the viewer ("next act", PgDn) instead of
+    /// going on by itself (the act's `wait`).
+    pub fn waits(&self) -> bool {
+        self.board
+            .as_ref()
+            .is_some_and(|(sb, i)| sb.acts.get(*i).is_some_and(|a| a.wait))
+    }
+
+    /// The acts' titles (numbered where untitled) and the index of the one flying.
+    pub fn act_titles(&self) -> Option<(Vec<String>, usize)> {
+        let (sb, i) = self.board.as_ref()?;
+        let titles = sb
+            .acts
+            .iter()
+            .enumerate()
+            .map(|(k, a)| {
+                if a.title.is_empty() {
+                    format!("act {}", k + 1)
+                } else {
+                    a.title.clone()
+                }
+            })
+            .collect();
+        Some((titles, *i))
     }
 
     /// Whether the act playing has flown its duration (or `sim`'s flight ended) and
@@ -93,7 +128,9 @@ impl Story {
         Some(self.director.as_ref()?.camera_at(t_s))
     }
 
-    /// The captions of the act playing at sim time `t_s`.
+    /// The captions of the act playing: the director's while it plays the act (each
+    /// caption shown for its reading time), else those whose `for` spans sim time `t_s`
+    /// (a scrubbed instant, a flight flown on).
     pub fn captions_at(&self, t_s: f64) -> Vec<String> {
         let Some((sb, i)) = &self.board else {
             return Vec::new();
@@ -101,10 +138,14 @@ impl Story {
         let Some(act) = sb.acts.get(*i) else {
             return Vec::new();
         };
-        Director::new(act)
-            .captions_at(t_s)
-            .into_iter()
-            .map(str::to_string)
-            .collect()
+        let own = |d: &Director| d.captions().into_iter().map(str::to_string).collect();
+        match &self.director {
+            Some(d) => own(d),
+            None => Director::new(act)
+                .captions_at(t_s)
+                .into_iter()
+                .map(str::to_string)
+                .collect(),
+        }
     }
 }

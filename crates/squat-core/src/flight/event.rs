@@ -53,8 +53,9 @@ pub enum Action {
         /// Playback seconds.
         duration_s: f64,
     },
-    /// Play the next `duration_s` seconds of sim time at `speed` × real time.
-    SlowMotion {
+    /// Play the next `duration_s` seconds of sim time at `speed` × real time (below 1:
+    /// slow motion).
+    Speed {
         /// Span of sim time, s.
         duration_s: f64,
         /// Playback speed, 0 < speed ≤ 1.
@@ -99,8 +100,8 @@ impl Action {
             Action::Camera(m) => format!("camera {m:?}").to_lowercase(),
             Action::Zoom { factor, .. } => format!("zoom ×{factor}"),
             Action::Pause { duration_s } => format!("pause {duration_s} s"),
-            Action::SlowMotion { duration_s, speed } => {
-                format!("slow motion {speed}× for {duration_s} s")
+            Action::Speed { duration_s, speed } => {
+                format!("speed {speed}× for {duration_s} s")
             }
         }
     }

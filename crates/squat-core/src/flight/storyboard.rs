@@ -24,8 +24,13 @@
 //! Event keys (one action per event, besides `t`): `set = [...]`, `preset`,
 //! `model_error`, `wind = [x, y, z]`, `feedforward`, `caption` (+ `for`), `camera`
 //! (`"orbit"`, `"follow"`, `"fixed"`), `zoom` (+ `over`, s), `pause` (playback seconds),
-//! `slow_motion` (speed, 0.05–10, + `for`, sim seconds). Bad storyboards are refused like
-//! bad scenarios: file, line, column and key.
+//! `speed` (playback speed, 0.05–10: below 1 slower, above 1 faster, + `for`, sim
+//! seconds). Bad storyboards are refused like bad scenarios: file, line, column and key.
+//!
+//! A caption stays on screen for at least [`caption_min_s`] of playback (3 s plus 0.25 s
+//! a word), whatever the speed: past its `for` it lingers, and the act's last picture
+//! holds until it has been read. An act with `wait = true` waits at its end for the
+//! viewer (the GUI's "next act", PgDn); a video plays on after its `hold`.
 
 use std::path::{Path, PathBuf};
 
@@ -78,6 +83,9 @@ pub struct ActFile {
     /// Playback seconds the last picture stays.
     #[serde(default = "default_hold")]
     pub hold: f64,
+    /// Wait at the act's end for the viewer to ask for the next act (the GUI).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub wait: bool,
     /// Camera at the start of the act.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub camera: Option<CameraMode>,
@@ -132,9 +140,12 @@ pub struct EventFile {
     /// Pause, playback seconds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pause: Option<f64>,
-    /// Slow-motion (or fast-forward) speed.
+    /// Playback speed over the next `for` sim seconds (below 1: slow motion).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub slow_motion: Option<f64>,
+    pub speed: Option<f64>,
+    /// The old name of `speed`, refused with a message saying what to write.
+    #[serde(default, skip_serializing)]
+    pub slow_motion: Option<toml::Value>,
 }
 
 impl EventFile {
@@ -159,8 +170,8 @@ impl EventFile {
                 e.over = Some(*over_s);
             }
             Action::Pause { duration_s } => e.pause = Some(*duration_s),
-            Action::SlowMotion { duration_s, speed } => {
-                e.slow_motion = Some(*speed);
+            Action::Speed { duration_s, speed } => {
+                e.speed = Some(*speed);
                 e.for_s = Some(*duration_s);
             }
         }
@@ -217,13 +228,21 @@ impl EventFile {
             }
             found.push(("pause", Action::Pause { duration_s: p }));
         }
-        if let Some(v) = self.slow_motion {
+        if let Some(old) = &self.slow_motion {
+            return Err((
+                "slow_motion",
+                format!(
+                    "is now `speed`, the playback speed (below 1 slower, above 1 faster): `slow_motion = {old}` played {old}× as fast; for slow motion write e.g. `speed = 0.5`"
+                ),
+            ));
+        }
+        if let Some(v) = self.speed {
             if !(v.is_finite() && (0.05..=10.0).contains(&v)) {
-                return Err(("slow_motion", format!("speed must lie in 0.05–10, got {v}")));
+                return Err(("speed", format!("must lie in 0.05–10, got {v}")));
             }
             found.push((
-                "slow_motion",
-                Action::SlowMotion {
+                "speed",
+                Action::Speed {
                     duration_s: self.for_s.unwrap_or(1.0),
                     speed: v,
                 },
@@ -245,8 +264,8 @@ impl EventFile {
                 format!("must lie in [0, {MAX_ACT_S}] seconds, got {o}"),
             ));
         }
-        if self.for_s.is_some() && self.caption.is_none() && self.slow_motion.is_none() {
-            return Err(("for", "applies to `caption` and `slow_motion` only".into()));
+        if self.for_s.is_some() && self.caption.is_none() && self.speed.is_none() {
+            return Err(("for", "applies to `caption` and `speed` only".into()));
         }
         if self.over.is_some() && self.zoom.is_none() {
             return Err(("over", "applies to `zoom` only".into()));
@@ -255,7 +274,7 @@ impl EventFile {
             1 => Ok(found.pop().expect("one").1),
             0 => Err((
                 "t",
-                "an event needs one action: set, preset, model_error, wind, feedforward, caption, camera, zoom, pause or slow_motion".into(),
+                "an event needs one action: set, preset, model_error, wind, feedforward, caption, camera, zoom, pause or speed".into(),
             )),
             _ => Err((
                 found[1].0,
@@ -279,6 +298,8 @@ pub struct Act {
     pub duration_s: f64,
     /// Playback seconds the last picture stays.
     pub hold_s: f64,
+    /// Wait at the end for the viewer (the GUI's "next act").
+    pub wait: bool,
     /// Camera at the start.
     pub camera: CameraMode,
     /// The ghost flight B, if any.
@@ -460,6 +481,7 @@ impl Storyboard {
                 flight: Flight::new(scenario).with_events(events),
                 duration_s,
                 hold_s: a.hold,
+                wait: a.wait,
                 camera: a.camera.unwrap_or(CameraMode::Fixed),
                 compare,
                 compare_label: a.compare_set.join(" "),
@@ -501,8 +523,14 @@ pub fn session_toml(
     toml::to_string(&file).map_err(|e| e.to_string())
 }
 
-/// Playback of one act: maps playback time to sim time through the act's pauses and slow
-/// motion, and says which captions show and where the camera is.
+/// Playback seconds a caption of `text` stays on screen at least: 3 s, plus 0.25 s a word.
+pub fn caption_min_s(text: &str) -> f64 {
+    3.0 + 0.25 * text.split_whitespace().count() as f64
+}
+
+/// Playback of one act: maps playback time to sim time through the act's pauses and
+/// speed changes, and says which captions show (each for at least [`caption_min_s`] of
+/// playback) and where the camera is.
 #[derive(Clone, Debug)]
 pub struct Director {
     events: Vec<(f64, Action)>,
@@ -512,6 +540,10 @@ pub struct Director {
     paused: Vec<bool>,
     end_s: f64,
     initial_camera: CameraMode,
+    /// Playback time since the act started, s.
+    clock_s: f64,
+    /// Per event: the playback time its caption first showed.
+    shown_at: Vec<Option<f64>>,
 }
 
 impl Director {
@@ -524,14 +556,75 @@ impl Director {
             .iter()
             .map(|e| (e.step as f64 * period, e.action.clone()))
             .collect();
-        Self {
+        let mut d = Self {
             paused: vec![false; events.len()],
+            shown_at: vec![None; events.len()],
             events,
             t_s: 0.0,
             pause_left_s: 0.0,
             end_s: act.duration_s,
             initial_camera: act.camera,
+            clock_s: 0.0,
+        };
+        d.mark_shown();
+        d
+    }
+
+    /// Note the playback time at which each caption visible by sim time first shows.
+    fn mark_shown(&mut self) {
+        let t_s = self.t_s;
+        for (k, (t0, a)) in self.events.iter().enumerate() {
+            if let Action::Caption { duration_s, .. } = a
+                && self.shown_at[k].is_none()
+                && *t0 <= t_s + 1e-12
+                && t_s < t0 + duration_s
+            {
+                self.shown_at[k] = Some(self.clock_s);
+            }
         }
+    }
+
+    /// Playback seconds until every caption shown so far has been on screen for its
+    /// [`caption_min_s`] (0 when none is owed). An act's last picture holds at least
+    /// this long.
+    pub fn caption_time_left_s(&self) -> f64 {
+        self.events
+            .iter()
+            .zip(&self.shown_at)
+            .filter_map(|((_, a), at)| match (a, at) {
+                (Action::Caption { text, .. }, Some(at)) => {
+                    Some(caption_min_s(text) - (self.clock_s - at))
+                }
+                _ => None,
+            })
+            .fold(0.0, f64::max)
+    }
+
+    /// Let `dt_s` of playback pass without moving sim time (the act's last picture
+    /// holding): captions owed time go on showing.
+    pub fn hold(&mut self, dt_s: f64) {
+        if dt_s.is_finite() && dt_s > 0.0 {
+            self.clock_s += dt_s;
+        }
+    }
+
+    /// Captions showing now: those whose `for` spans the sim time (before the act's
+    /// end), and those shown for less than their [`caption_min_s`] of playback.
+    pub fn captions(&self) -> Vec<&str> {
+        self.events
+            .iter()
+            .zip(&self.shown_at)
+            .filter_map(|((t0, a), at)| match a {
+                Action::Caption { text, duration_s } => {
+                    // At the act's end a caption shows only while it is owed time.
+                    let by_sim =
+                        *t0 <= self.t_s + 1e-12 && self.t_s < t0 + duration_s && !self.at_end();
+                    let owed = at.is_some_and(|at| self.clock_s - at < caption_min_s(text));
+                    (by_sim || owed).then_some(text.as_str())
+                }
+                _ => None,
+            })
+            .collect()
     }
 
     /// Sim time the playback has reached, s.
@@ -550,7 +643,7 @@ impl Director {
             .iter()
             .rev()
             .find_map(|(t0, a)| match a {
-                Action::SlowMotion { duration_s, speed }
+                Action::Speed { duration_s, speed }
                     if *t0 <= t_s + 1e-12 && t_s < t0 + duration_s =>
                 {
                     Some(*speed)
@@ -562,6 +655,13 @@ impl Director {
 
     /// Advance by `dt_s` of playback time; returns the sim time to show.
     pub fn advance(&mut self, dt_s: f64) -> f64 {
+        self.hold(dt_s);
+        let t = self.advance_sim(dt_s);
+        self.mark_shown();
+        t
+    }
+
+    fn advance_sim(&mut self, dt_s: f64) -> f64 {
         if self.pause_left_s > 0.0 {
             self.pause_left_s -= dt_s;
             return self.t_s;
@@ -582,7 +682,7 @@ impl Director {
         self.t_s
     }
 
-    /// Captions showing at sim time `t_s`.
+    /// Captions whose `for` spans sim time `t_s` (a scrubbed instant, without playback).
     pub fn captions_at(&self, t_s: f64) -> Vec<&str> {
         self.events
             .iter()
@@ -647,7 +747,7 @@ pause = 0.5
 
 [[act.event]]
 t = 2.0
-slow_motion = 0.5
+speed = 0.5
 for = 1.0
 
 [[act.event]]
@@ -697,6 +797,45 @@ set = ["controller.kp=20"]
         assert_eq!(d.camera_at(2.6).0, CameraMode::Follow);
         assert!((d.camera_at(3.5).1 - 2f64.powf(0.5)).abs() < 1e-12);
         assert_eq!(d.camera_at(4.5).1, 2.0);
+    }
+
+    #[test]
+    fn captions_stay_long_enough_to_read_and_the_old_speed_key_is_refused() {
+        let sb = Storyboard::from_toml(GOOD, "sb.toml", None).unwrap();
+        let mut d = Director::new(&sb.acts[0]);
+        assert_eq!(caption_min_s("hello"), 3.25);
+        assert_eq!(d.captions(), vec!["hello"]);
+        // Its `for` is 2 s of sim time; at half speed from 2 s and after a 0.5 s pause,
+        // sim time passes 2 s at about 2.5 s of playback; the caption is owed 3.25 s.
+        for _ in 0..30 {
+            d.advance(0.1);
+        }
+        assert!(d.time() > 2.0, "{}", d.time());
+        assert!(d.captions_at(d.time()).is_empty(), "past its `for`");
+        assert_eq!(d.captions(), vec!["hello"], "still owed playback time");
+        assert!((d.caption_time_left_s() - 0.25).abs() < 1e-9);
+        for _ in 0..3 {
+            d.advance(0.1);
+        }
+        assert!(d.captions().is_empty());
+        assert_eq!(d.caption_time_left_s(), 0.0);
+        // A caption reaching the act's end: the last picture holds until it is read.
+        let late = GOOD.replace("t = 0.0\ncaption", "t = 4.5\ncaption");
+        let sb = Storyboard::from_toml(&late, "sb.toml", None).unwrap();
+        let mut d = Director::new(&sb.acts[0]);
+        while !d.at_end() {
+            d.advance(0.05);
+        }
+        let left = d.caption_time_left_s();
+        assert!(left > 2.0 && left < 3.25, "{left}");
+        d.hold(left - 0.1);
+        assert_eq!(d.captions(), vec!["hello"]);
+        d.hold(0.2);
+        assert!(d.captions().is_empty());
+        // The old key, which meant a speed factor, says what to write.
+        let e = err(&GOOD.replace("speed = 0.5", "slow_motion = 0.5"));
+        assert_eq!(e.key.as_deref(), Some("act.0.event.2.slow_motion"), "{e}");
+        assert!(e.to_string().contains("speed = 0.5"), "{e}");
     }
 
     #[test]

@@ -82,7 +82,7 @@ fn frame_count(sb: &Storyboard, fps: f64) -> usize {
                 d.advance(1.0 / fps);
                 n += 1;
             }
-            n + (a.hold_s * fps).round() as usize
+            n + hold_frames(a, &d, fps)
         })
         .sum()
 }
@@ -154,7 +154,7 @@ pub fn render_storyboard(
                         .as_ref()
                         .is_none_or(|g| g.is_finished() && t >= g.time()));
             let copies = if done {
-                1 + (act.hold_s * args.fps).round() as usize
+                1 + hold_frames(act, &p.director, args.fps)
             } else {
                 1
             };
@@ -180,6 +180,12 @@ pub fn render_storyboard(
     staging.commit().map_err(Failure::failed)?;
     stats.wall = wall0.elapsed();
     Ok(stats)
+}
+
+/// Frames the act's last picture holds: its `hold`, or longer while a caption is owed
+/// reading time ([`Director::caption_time_left_s`]). A video does not `wait`.
+fn hold_frames(act: &Act, d: &Director, fps: f64) -> usize {
+    (act.hold_s.max(d.caption_time_left_s()) * fps).round() as usize
 }
 
 fn frame(
@@ -213,10 +219,14 @@ fn frame(
     camera.zoom(1.0 / zoom);
     let captions: Vec<String> = p
         .director
-        .captions_at(t)
+        .captions()
         .iter()
         .map(|s| s.to_string())
         .collect();
+    // Points are pixels in the offscreen overlay (its scale factor is 1).
+    let vehicle_px = camera
+        .project(&fr.state.p, args.size)
+        .map(|[x, y]| egui::pos2(x as f32, y as f32));
     let hud_data = hud_from_frame(&fr);
     let act_title = if p.act.title.is_empty() {
         format!("{title} — act {}", act_index + 1)
@@ -241,7 +251,7 @@ fn frame(
             } else {
                 corner(ui, &act_title, &hud_data, labels.map(|l| l[1]));
             }
-            crate::captions::captions_ui(ui, &captions);
+            crate::captions::captions_ui(ui, &captions, vehicle_px);
         })),
     )?;
     Ok(img)
