@@ -88,7 +88,29 @@ pub fn main(args: &AnalyseArgs) -> ExitCode {
     };
     squat_core::util::install_interrupt_handler();
     let t0 = Instant::now();
-    let report = match analyse_scenario(&scenario, args.at) {
+    // The analysis runs on its own thread so that a signal ends the command within
+    // milliseconds (the analysis has no loop that polls): `staging` is dropped on the way
+    // out, which removes the reserved report's temporary.
+    let worker = {
+        let (scenario, at) = (scenario.clone(), args.at);
+        std::thread::spawn(move || analyse_scenario(&scenario, at))
+    };
+    while !worker.is_finished() {
+        if squat_core::util::interrupted() {
+            eprintln!("error: interrupted; nothing written");
+            drop(staging);
+            return ExitCode::from(squat_core::util::EXIT_INTERRUPTED);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    let analysed = worker
+        .join()
+        .unwrap_or_else(|p| std::panic::resume_unwind(p));
+    if squat_core::util::interrupted() {
+        eprintln!("error: interrupted; nothing written");
+        return ExitCode::from(squat_core::util::EXIT_INTERRUPTED);
+    }
+    let report = match analysed {
         Ok(r) => r,
         Err(e) => {
             eprintln!("error: {e}");

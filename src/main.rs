@@ -285,8 +285,12 @@ fn gui(args: &GuiArgs) -> Result<(), Failure> {
         let b = match &args.scenario {
             Some(p) => Scenario::load(p, &sets),
             None => Scenario::builtin("warehouse", &sets),
-        };
-        Some(b.map_err(Failure::bad_input)?)
+        }
+        .map_err(Failure::bad_input)?;
+        // Flight B is recorded whole too (its ghost and plots): the same limit as A's,
+        // before the window opens.
+        b.check_recordable().map_err(Failure::bad_input)?;
+        Some(b)
     };
     let opts = squat::gui::GuiOptions {
         compare,

@@ -102,8 +102,10 @@ fn verdict_matches_the_flight_on_a_grid_of_gain_sets() {
     assert!(unstable >= 10 && unstable <= cases.len() - 10, "{unstable}");
 }
 
-/// A sustained error above this in the hover after the mission is a limit cycle, m.
-const LIMIT_CYCLE_M: f64 = 0.01;
+/// A sustained error above this in the hover after the mission is a limit cycle, m: 10×
+/// the largest a stable set of the grid keeps over 50–60 s (4.0e-6 m; the old 1 cm was
+/// 2500× above it).
+const LIMIT_CYCLE_M: f64 = 4e-5;
 
 /// Poles this close to the imaginary axis (rad/s) neither grow nor decay measurably in a
 /// 60 s flight; the grid comparison leaves them out (and requires them to be rare).
@@ -113,7 +115,7 @@ const UNDECIDED_RATE: f64 = 0.02;
 /// Unstable loops end the flight (diverged, crashed, left the bounds), or their largest
 /// error over 50–60 s exceeds that over 40–50 s (nothing excites them after 30 s, so a
 /// stable loop's error only decays), or they settle into an oscillation that the actuator
-/// limits hold at more than [`LIMIT_CYCLE_M`] (stable sets here stay below 1e-4 m).
+/// limits hold at more than [`LIMIT_CYCLE_M`] (stable sets here stay below 4.1e-6 m).
 fn error_grows(s: &Scenario) -> (bool, String) {
     let mut sim = Simulation::new(s).unwrap();
     sim.set_recording(false);

@@ -10,10 +10,12 @@ use squat_study::figure::{
 use squat_study::spec::Grid;
 
 /// Mean absolute difference per channel (0–255) above which a golden comparison fails.
-/// The figure is bit-identical run to run (integer rasterisation, an embedded font).
-const GOLDEN_TOLERANCE: f64 = 0.5;
-/// Fraction of pixels allowed to differ by more than 64 in a channel.
-const GOLDEN_STRONG_FRACTION: f64 = 0.001;
+/// The figure is bit-identical run to run (integer rasterisation, an embedded font): the
+/// limits leave room for a few pixels of a font rasteriser's rounding and no more (the
+/// old ones, 0.5 and 0.1 % of the pixels, let about 300 strongly changed pixels pass).
+const GOLDEN_TOLERANCE: f64 = 0.02;
+/// Pixels allowed to differ by more than 64 in a channel.
+const GOLDEN_STRONG_PIXELS: usize = 10;
 
 fn golden_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -44,19 +46,16 @@ pub fn check_golden(name: &str, img: &RgbImage) {
         let strong = diffs
             .chunks(3)
             .filter(|p| p.iter().any(|d| *d > 64))
-            .count() as f64
-            / (img.width() * img.height()) as f64;
+            .count();
         (mad, strong)
     } else {
-        (f64::INFINITY, 1.0)
+        (f64::INFINITY, usize::MAX)
     };
-    if mad > GOLDEN_TOLERANCE || strong > GOLDEN_STRONG_FRACTION {
+    if mad > GOLDEN_TOLERANCE || strong > GOLDEN_STRONG_PIXELS {
         img.save(&new_path).unwrap();
         panic!(
-            "{name}: mean abs difference {mad:.3} (limit {GOLDEN_TOLERANCE}), {:.3} % strong \
-             (limit {:.2} %); see {}",
-            100.0 * strong,
-            100.0 * GOLDEN_STRONG_FRACTION,
+            "{name}: mean abs difference {mad:.3} (limit {GOLDEN_TOLERANCE}), {strong} pixels \
+             strongly changed (limit {GOLDEN_STRONG_PIXELS}); see {}",
             new_path.display()
         );
     }

@@ -15,6 +15,17 @@ fn tmp(name: &str) -> PathBuf {
     dir
 }
 
+/// Pixels of strong colour (the spread of their channels over 60): a heatmap's cells,
+/// not its white background, grey grid or black text.
+fn colourful_pixels(img: &image::RgbImage) -> usize {
+    img.pixels()
+        .filter(|p| {
+            let (hi, lo) = (p.0.iter().max().unwrap(), p.0.iter().min().unwrap());
+            hi - lo > 60
+        })
+        .count()
+}
+
 fn ok(out: Output) -> Output {
     assert!(
         out.status.success(),
@@ -391,56 +402,77 @@ fn string_and_integer_grids_on_the_planner_scenario() {
     std::fs::remove_dir_all(&dir).ok();
 }
 
+/// Ctrl-C during a long sweep: exit 130 and a valid CSV of the flights finished so far.
+/// The checks need rows: the signal is sent later on a slower machine until some flights
+/// had finished (every check used to hold on an empty CSV too).
 #[test]
 fn ctrl_c_writes_the_finished_flights_as_a_valid_csv() {
-    let dir = tmp("ctrlc");
-    let csv = dir.join("s.csv");
-    let child = squat()
-        .args([
-            "sweep",
-            "warehouse",
-            "--grid",
-            "controller.lambda=40..200:100",
-            "--grid",
-            "controller.k=40..200:100",
-            "--quiet",
-            "--out",
-        ])
-        .arg(&csv)
-        .stderr(std::process::Stdio::piped())
-        .spawn()
-        .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
-    let kill = Command::new("kill")
-        .args(["-INT", &child.id().to_string()])
-        .status()
-        .unwrap();
-    assert!(kill.success());
-    let out = child.wait_with_output().unwrap();
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(130), "{err}");
-    let (header, rows) = parse_csv(&read(&csv));
-    assert!(rows.len() < 10_000, "Ctrl-C stopped the sweep early");
-    assert!(
-        err.contains(&format!("{} of 10000 flights", rows.len())),
-        "{err}"
-    );
-    // The rows are whole flights, in order.
-    let f = col(&header, "flight");
-    let idx: Vec<usize> = rows.iter().map(|r| r[f].parse().unwrap()).collect();
-    assert!(idx.windows(2).all(|w| w[0] < w[1]));
-    let steps = col(&header, "steps");
-    assert!(
-        rows.iter()
-            .all(|r| r[steps] == "30000" || r[col(&header, "diverged")] == "true")
-    );
-    let leftovers: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
-        .collect();
-    assert!(leftovers.is_empty());
-    std::fs::remove_dir_all(&dir).ok();
+    for wait_ms in [1500u64, 4000, 10_000, 30_000] {
+        let dir = tmp(&format!("ctrlc-{wait_ms}"));
+        let csv = dir.join("s.csv");
+        let child = squat()
+            .args([
+                "sweep",
+                "warehouse",
+                "--grid",
+                "controller.lambda=40..200:100",
+                "--grid",
+                "controller.k=40..200:100",
+                "--quiet",
+                "--out",
+            ])
+            .arg(&csv)
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(wait_ms));
+        let kill = Command::new("kill")
+            .args(["-INT", &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(kill.success());
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(130), "{err}");
+        let (header, rows) = parse_csv(&read(&csv));
+        if rows.is_empty() {
+            std::fs::remove_dir_all(&dir).ok();
+            continue;
+        }
+        assert!(rows.len() < 10_000, "Ctrl-C did not stop the sweep");
+        assert!(
+            err.contains(&format!("{} of 10000 flights", rows.len())),
+            "{err}"
+        );
+        // The rows are whole flights, in order, each with its own grid values.
+        let f = col(&header, "flight");
+        let idx: Vec<usize> = rows.iter().map(|r| r[f].parse().unwrap()).collect();
+        assert!(idx.windows(2).all(|w| w[0] < w[1]));
+        let steps = col(&header, "steps");
+        assert!(
+            rows.iter()
+                .all(|r| r[steps] == "30000" || r[col(&header, "diverged")] == "true"),
+            "a flight cut short was written"
+        );
+        let k = col(&header, "controller.k");
+        for (r, i) in rows.iter().zip(&idx) {
+            let want = 40.0 + 160.0 * (i % 100) as f64 / 99.0;
+            let got: f64 = r[k].parse().unwrap();
+            assert!(
+                (got - want).abs() < 1e-9,
+                "flight {i}: k = {got}, not {want}"
+            );
+        }
+        let leftovers: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+            .collect();
+        assert!(leftovers.is_empty());
+        std::fs::remove_dir_all(&dir).ok();
+        return;
+    }
+    panic!("no flight finished before Ctrl-C, even after 30 s");
 }
 
 #[test]
@@ -448,12 +480,11 @@ fn plots_for_one_and_two_grids_and_refusals() {
     let dir = tmp("plot");
     let csv = dir.join("s.csv");
     let png = dir.join("map.png");
+    // Whole flights (a 1 s flight never reaches the goal: every cell was a grey failure).
     ok(squat()
         .args([
             "sweep",
             "warehouse",
-            "--set",
-            "sim.duration=1",
             "--grid",
             "controller.lambda=[20,80]",
             "--grid",
@@ -473,6 +504,13 @@ fn plots_for_one_and_two_grids_and_refusals() {
         .unwrap());
     let img = image::open(&png).unwrap();
     assert_eq!((img.width(), img.height()), (600, 450));
+    // Its six cells are painted (a blank or grey figure of the right size used to pass).
+    let colourful = colourful_pixels(&img.to_rgb8());
+    assert!(
+        colourful > 600 * 450 / 4,
+        "{colourful} coloured pixels of {}",
+        600 * 450
+    );
     let svg = dir.join("band.svg");
     ok(squat()
         .args([
@@ -674,7 +712,12 @@ fn seed_grids_are_aggregated_and_shards_resummarise_to_the_whole() {
             .collect()
     };
     assert_eq!(strip(&again), strip(&table));
-    assert!(dir.join("again.png").exists());
+    // The figure from the CSV is the figure of the run, pixel for pixel.
+    assert!(
+        image::open(dir.join("again.png")).unwrap().to_rgb8()
+            == image::open(dir.join("whole.png")).unwrap().to_rgb8(),
+        "the re-summarised figure differs"
+    );
 
     // With --timings, the table from the CSV is the table of the run.
     ok(forest_bench(

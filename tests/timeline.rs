@@ -108,10 +108,23 @@ fn check_scrub(s: &Scenario, times: &[f64]) -> History {
 fn scrubbing_a_fixed_trajectory_shows_the_flight_as_it_was() {
     let s = scenario("warehouse", &["sim.duration=10"]);
     let h = check_scrub(&s, &[0.0, 0.0004, 1.0, 3.7, 9.999, 10.0]);
-    // Backwards after forwards: the history is not consumed.
-    let a = SceneBuilder::new().build_frame(&h.frame_at(3.7), &SceneOptions::default());
-    let b = SceneBuilder::new().build_frame(&h.frame_at(3.7), &SceneOptions::default());
-    assert_eq!(a, b);
+    // Backwards after forwards (scrubbed to the end first): the history is not consumed,
+    // the frame at 3.7 s is still the flight's at 3.7 s.
+    let opts = SceneOptions::default();
+    let _ = SceneBuilder::new().build_frame(&h.frame_at(10.0), &opts);
+    let back = h.frame_at(3.7);
+    let mut sim = Simulation::new(&s).unwrap();
+    sim.run_until(3.7);
+    assert_eq!(back.step, sim.steps());
+    assert_eq!(
+        SceneBuilder::new().build_frame(&back, &opts),
+        SceneBuilder::new().build(&sim, &opts)
+    );
+    assert_ne!(
+        SceneBuilder::new().build_frame(&back, &opts),
+        SceneBuilder::new().build_frame(&h.frame_at(1.0), &opts),
+        "frames at 1 s and 3.7 s are alike: the comparison shows nothing"
+    );
 }
 
 #[test]
@@ -174,7 +187,14 @@ fn fly_from_here_equals_a_flight_with_the_change_at_that_time() {
             .collect();
         (e.iter().map(|x| x * x).sum::<f64>() / e.len() as f64).sqrt()
     };
-    assert!(rms(&b) > 10.0 * rms(&a), "{} vs {}", rms(&b), rms(&a));
+    eprintln!(
+        "feed-forward off/on: {:.3e} / {:.3e} m = {:.0}×",
+        rms(&b),
+        rms(&a),
+        rms(&b) / rms(&a)
+    );
+    // About 430× (2.4 cm against 0.056 mm).
+    assert!(rms(&b) > 100.0 * rms(&a), "{} vs {}", rms(&b), rms(&a));
 }
 
 #[test]
@@ -194,6 +214,14 @@ fn history_costs_well_under_a_kilobyte_per_step() {
             std::mem::size_of::<Sample>()
         );
         assert!(b < 700.0, "{name}: {b} bytes per step");
-        assert!(b >= std::mem::size_of::<Sample>() as f64);
+        // Without a planner a step costs its sample and nothing more (plans cost 180–220
+        // bytes a step on top in the forest).
+        if sets.is_empty() {
+            let sample = std::mem::size_of::<Sample>() as f64;
+            assert!(
+                b < sample + 1.0,
+                "{name}: {b} bytes per step, a sample is {sample}"
+            );
+        }
     }
 }

@@ -166,7 +166,13 @@ fn robust_tuning_over_samples_beats_its_start() {
     };
     let (start, result) = (metric("start:"), metric("result:"));
     // The error falls as 1/Kp under model error: the tuned Kp is much larger, the p90 smaller.
-    assert!(result < 0.5 * start, "{start} → {result}\n{text}");
+    // About 14× smaller (0.028 → 0.0020 m); "better than half" let a tuner that barely
+    // moved pass.
+    eprintln!(
+        "robust tuning: p90 {start} → {result} ({:.1}×)",
+        start / result
+    );
+    assert!(result < start / 5.0, "{start} → {result}\n{text}");
     assert!(
         std::fs::read_to_string(&tuned)
             .unwrap()

@@ -78,3 +78,33 @@ fn a_report_onto_the_scenario_or_unwritable_is_refused_before_the_analysis() {
     assert!(v["verdict"].is_string());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// SIGTERM, SIGINT or SIGHUP during a long analysis (the Crazyflie at 2 kHz with a
+/// 0.1 ms plant step, about 2 s): exit 130 within 0.5 s, no report, no temporary.
+#[test]
+fn a_signal_during_the_analysis_exits_130_within_half_a_second() {
+    let dir = scratch("analyse", "signal");
+    for signal in ["-TERM", "-INT", "-HUP"] {
+        let mut c = squat();
+        c.current_dir(&dir).args([
+            "analyse",
+            "crazyflie",
+            "--set",
+            "sim.dt=0.0001",
+            "--set",
+            "sim.controller_rate_hz=2000",
+            "-q",
+            "--json",
+            "a.json",
+        ]);
+        // Ready once the report is reserved (the analysis is under way).
+        let (o, took) = signal_when(c, signal, || entries(&dir).len() == 1);
+        assert_eq!(o.status.code(), Some(130), "{signal}: {}", stderr(&o));
+        assert!(
+            took < std::time::Duration::from_millis(500),
+            "{signal}: {took:?}"
+        );
+        assert!(entries(&dir).is_empty(), "{signal}: {:?}", entries(&dir));
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -116,3 +116,24 @@ fn negative_numbers_name_their_flag() {
         );
     }
 }
+
+/// Flight B of `gui --compare-set` is held to the recorded-step limit as flight A is,
+/// before the window opens (it used to reach the window: exit 1 without a display).
+#[test]
+fn flight_b_past_the_recorded_step_limit_is_refused_before_the_window() {
+    for sets in [
+        ["--set", "sim.duration=600"],
+        ["--compare-set", "sim.duration=600"],
+    ] {
+        let o = squat()
+            .args(["gui", "warehouse"])
+            .args(sets)
+            .env_remove("DISPLAY")
+            .env_remove("WAYLAND_DISPLAY")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{sets:?}: {err}");
+        assert!(err.contains("recorded controller steps"), "{sets:?}: {err}");
+    }
+}

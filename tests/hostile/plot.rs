@@ -210,3 +210,52 @@ fn endless_and_overlong_inputs_are_refused_within_their_limits() {
     assert_eq!(entries(&dir), ["long.csv"]);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// SIGTERM, SIGINT or SIGHUP while eight 500 000-row files are read: exit 130 within
+/// 0.5 s, nothing written, no temporary (`plot` used to have no handler at all).
+#[test]
+fn a_signal_while_reading_exits_130_within_half_a_second() {
+    let dir = scratch("plot", "signal");
+    std::fs::write(
+        dir.join("big.csv"),
+        telemetry(500_000, 1, |i| format!("{i}")),
+    )
+    .unwrap();
+    for signal in ["-TERM", "-INT", "-HUP"] {
+        let mut c = squat();
+        c.current_dir(&dir)
+            .arg("plot")
+            .args(std::iter::repeat_n("big.csv", 8))
+            .args(["--out", "p.png"]);
+        // Ready once the figure is reserved: the files are being read.
+        let (o, took) = signal_when(c, signal, || entries(&dir).len() == 2);
+        assert_eq!(o.status.code(), Some(130), "{signal}: {}", stderr(&o));
+        assert!(took < Duration::from_millis(500), "{signal}: {took:?}");
+        assert_eq!(entries(&dir), ["big.csv"], "{signal}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Negative numbers to `plot`'s numeric flags name the flag.
+#[test]
+fn negative_numbers_name_their_flag() {
+    let dir = scratch("plot", "negative");
+    std::fs::write(dir.join("t.csv"), telemetry(10, 1, |_| "0.1".into())).unwrap();
+    for (args, flag) in [
+        (vec!["--dpi", "-3"], "--dpi"),
+        (vec!["--size", "-3x5in"], "--size"),
+        (vec!["--size", "-640x480"], "--size"),
+    ] {
+        let mut all = vec!["t.csv", "--out", "p.png"];
+        all.extend(args.iter().copied());
+        let o = plot_within(&dir, &all, Duration::from_secs(30));
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(flag) && !err.contains("unexpected argument"),
+            "{args:?}: {err}"
+        );
+        assert_eq!(entries(&dir), ["t.csv"], "{args:?}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

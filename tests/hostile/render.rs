@@ -150,3 +150,70 @@ fn negative_numbers_name_their_flag() {
     assert!(entries(&dir).is_empty());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// SIGTERM, SIGINT or SIGHUP during an animation: exit 130 within 0.5 s, the old output
+/// kept, no temporary.
+#[test]
+fn a_signal_during_an_animation_exits_130_within_half_a_second() {
+    let dir = scratch("render", "signal");
+    std::fs::write(dir.join("a.gif"), "old").unwrap();
+    for signal in ["-TERM", "-INT", "-HUP"] {
+        let mut c = squat();
+        c.current_dir(&dir).args([
+            "render",
+            "warehouse",
+            "--out",
+            "a.gif",
+            "--size",
+            "96x64",
+            "--duration",
+            "30",
+            "-q",
+        ]);
+        let (o, took) = signal_when(c, signal, || entries(&dir).len() == 2);
+        assert_eq!(o.status.code(), Some(130), "{signal}: {}", stderr(&o));
+        assert!(
+            took < std::time::Duration::from_millis(500),
+            "{signal}: {took:?}"
+        );
+        assert_eq!(entries(&dir), ["a.gif"], "{signal}");
+        assert_eq!(std::fs::read_to_string(dir.join("a.gif")).unwrap(), "old");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// A scenario past its size limit is refused by its size before it is read, by `render`
+/// as by `run` (`render` used to read 68 MB whole twice, 1.7 GB and 5.8 s, first).
+#[test]
+fn a_scenario_past_its_size_limit_is_refused_before_it_is_read() {
+    let dir = scratch("render", "big-scenario");
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/warehouse.toml"),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("s.toml"),
+        format!("{text}\n#{}\n", "x".repeat(64 << 20)),
+    )
+    .unwrap();
+    for cmd in [
+        vec!["render", "s.toml", "--out", "x.png"],
+        vec!["run", "s.toml"],
+    ] {
+        let t0 = std::time::Instant::now();
+        let o = squat().current_dir(&dir).args(&cmd).output().unwrap();
+        let took = t0.elapsed();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{cmd:?}: {err}");
+        assert!(
+            err.contains("MiB") || err.contains("bytes"),
+            "{cmd:?}: {err}"
+        );
+        assert!(
+            took < std::time::Duration::from_secs(1),
+            "{cmd:?}: refused after {took:?}"
+        );
+    }
+    assert_eq!(entries(&dir), ["s.toml"]);
+    std::fs::remove_dir_all(&dir).ok();
+}

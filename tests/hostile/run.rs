@@ -312,3 +312,130 @@ fn a_scenario_that_is_a_fifo_or_a_device_is_refused_clearly() {
     assert_eq!(o.status.code(), Some(2));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// SIGTERM while a 500 s flight's CSV (about 600 MB) is being written: exit 130 within
+/// 0.5 s of the signal, the temporary removed, the old CSV kept (the CSV used to be
+/// written whole first).
+#[test]
+fn sigterm_while_the_csv_is_written_stops_within_half_a_second() {
+    let dir = scratch("run", "sigterm-csv");
+    scenario_in(&dir);
+    std::fs::write(dir.join("s.csv"), "old").unwrap();
+    let mut c = squat();
+    c.current_dir(&dir).args([
+        "run",
+        "s.toml",
+        "--set",
+        "sim.duration=500",
+        "-q",
+        "--csv",
+        "s.csv",
+    ]);
+    // Ready once the temporary holds 4 MB: the flight is over and the CSV on its way.
+    let (o, took) = signal_when(c, "-TERM", || {
+        largest_other(&dir, &["s.toml", "s.csv"]) > 4 << 20
+    });
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(
+        took < std::time::Duration::from_millis(500),
+        "stopped {took:?} after the signal"
+    );
+    assert_eq!(entries(&dir), ["s.csv", "s.toml"], "a temporary was left");
+    assert_eq!(std::fs::read_to_string(dir.join("s.csv")).unwrap(), "old");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// SIGINT, SIGTERM and SIGHUP during a flight with every output: exit 130 within 0.5 s,
+/// nothing written, no temporary.
+#[test]
+fn every_signal_during_a_flight_exits_130_within_half_a_second() {
+    for signal in ["-INT", "-TERM", "-HUP"] {
+        let dir = scratch("run", &format!("signal{signal}"));
+        scenario_in(&dir);
+        let mut c = squat();
+        c.current_dir(&dir).args([
+            "run",
+            "s.toml",
+            "--set",
+            "sim.duration=20000",
+            "-q",
+            "--summary-json",
+            "s.json",
+        ]);
+        let (o, took) = signal_when(c, signal, || entries(&dir).len() == 2);
+        assert_eq!(o.status.code(), Some(130), "{signal}: {}", stderr(&o));
+        assert!(
+            took < std::time::Duration::from_millis(500),
+            "{signal}: {took:?}"
+        );
+        assert_eq!(entries(&dir), ["s.toml"], "{signal}");
+        std::fs::remove_dir_all(&dir).ok();
+    }
+}
+
+/// A huge estimator gain (found by the fuzzing of issue 26): the estimate turned NaN while
+/// saturation kept the plant finite, and the flight went on with `null` error figures and
+/// `diverged: false`. Now it stops as a non-finite flight, every figure a number.
+#[test]
+fn a_non_finite_estimate_is_a_non_finite_flight_with_finite_figures() {
+    let dir = scratch("run", "nan-estimate");
+    let o = squat()
+        .current_dir(&dir)
+        .args([
+            "run",
+            "crazyflie",
+            "--set",
+            "sensors.gyro_bias_gain=8.4e165",
+            "--set",
+            "sim.duration=1",
+            "-q",
+            "--summary-json",
+            "s.json",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("s.json")).unwrap()).unwrap();
+    assert_eq!(v["stop_reason"], "non_finite", "{v:#}");
+    assert_eq!(v["diverged"], true);
+    for (k, x) in v.as_object().unwrap() {
+        if !matches!(
+            k.as_str(),
+            "time_to_goal_s" | "first_collision_s" | "arrival_time_s" | "average_speed_mps"
+        ) {
+            assert!(!x.is_null(), "{k} is null");
+        }
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Flight B of `--compare-set` is held to the recorded-step limit as flight A is, before
+/// either flies (`run --csv` and `render` keep every step of both).
+#[test]
+fn flight_b_past_the_recorded_step_limit_is_refused_before_any_work() {
+    let dir = scratch("run", "compare-limit");
+    scenario_in(&dir);
+    for args in [
+        vec!["run", "s.toml", "--csv", "t.csv"],
+        vec!["render", "s.toml", "--out", "x.gif"],
+    ] {
+        let t0 = std::time::Instant::now();
+        let o = squat()
+            .current_dir(&dir)
+            .args(&args)
+            .args(["--compare-set", "sim.duration=600", "-q"])
+            .output()
+            .unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("recorded controller steps"), "{args:?}: {err}");
+        assert!(
+            t0.elapsed() < std::time::Duration::from_secs(3),
+            "{args:?}: refused after {:?}",
+            t0.elapsed()
+        );
+        assert_eq!(entries(&dir), ["s.toml"], "{args:?}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

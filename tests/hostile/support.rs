@@ -49,3 +49,59 @@ pub fn stderr(o: &Output) -> String {
 /// A valid one-act storyboard of 1 s over the warehouse.
 pub const SHORT: &str =
     "title = \"ok\"\nscenario = \"warehouse\"\n\n[[act]]\ntitle = \"short\"\nduration = 1.0\n";
+
+/// Start `cmd`, wait (up to 60 s) until `ready()`, send `signal` (`-TERM`, `-INT`,
+/// `-HUP`), and return its output and how long it took to exit after the signal.
+/// Panics if it was never ready or exited before the signal.
+pub fn signal_when(
+    mut cmd: Command,
+    signal: &str,
+    ready: impl Fn() -> bool,
+) -> (Output, std::time::Duration) {
+    use std::time::{Duration, Instant};
+    let mut child = cmd
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let t0 = Instant::now();
+    while !ready() {
+        if let Some(status) = child.try_wait().unwrap() {
+            let out = child.wait_with_output().unwrap();
+            panic!("exited ({status}) before it was ready: {}", stderr(&out));
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "never ready in 60 s"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let ok = Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(ok.success());
+    let t1 = Instant::now();
+    // Waiting for the exit, not for the pipes (a grandchild such as ffmpeg may hold them).
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        std::thread::sleep(Duration::from_millis(2));
+    };
+    let took = t1.elapsed();
+    let mut out = child.wait_with_output().unwrap();
+    out.status = status;
+    (out, took)
+}
+
+/// The size of the largest file in `dir` whose name is not one of `except`.
+pub fn largest_other(dir: &Path, except: &[&str]) -> u64 {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| !except.contains(&e.file_name().to_string_lossy().as_ref()))
+        .filter_map(|e| e.metadata().ok().map(|m| m.len()))
+        .max()
+        .unwrap_or(0)
+}

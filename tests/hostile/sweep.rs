@@ -152,9 +152,16 @@ fn sigterm_writes_the_finished_flights_csv_json_and_figure_and_exits_130() {
             .status()
             .unwrap();
         assert!(kill.success());
+        let signalled = std::time::Instant::now();
         let out = child.wait_with_output().unwrap();
+        let took = signalled.elapsed();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(130), "{err}");
+        // The partial outputs are written within 0.5 s of the signal.
+        assert!(
+            took < std::time::Duration::from_millis(500),
+            "exited {took:?} after the signal"
+        );
         let csv = std::fs::read_to_string(dir.join("s.csv")).unwrap();
         let rows = csv.lines().count() - 1;
         if rows == 0 {
@@ -254,6 +261,62 @@ fn refusals_name_their_flag_before_any_flight() {
         assert!(err.contains(flag), "{args:?}: {err}");
         assert!(!err.contains("unexpected argument"), "{args:?}: {err}");
         assert_eq!(entries(&dir), ["s.toml"], "{args:?}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// Integer grids are exact up to the 64 bits of a TOML integer (2^53 + 1 used to become
+/// the float 9007199254740992.0), or refused: a range past 2^53 on an integer key, a list
+/// item past 64 bits, a range whose width overflows.
+#[test]
+fn integer_grids_are_exact_or_refused() {
+    let dir = scratch("sweep", "integers");
+    // The forest's random forest has an integer seed.
+    let forest = |args: &[&str]| {
+        squat()
+            .current_dir(&dir)
+            .args(["sweep", "forest", "--set", "sim.duration=0.2", "-q"])
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let o = forest(&[
+        "--grid",
+        "world.random_forest.seed=[9007199254740993,9223372036854775807]",
+        "--out",
+        "s.csv",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let csv = std::fs::read_to_string(dir.join("s.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = header
+        .iter()
+        .position(|h| *h == "world.random_forest.seed")
+        .unwrap();
+    let seeds: Vec<&str> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(col).unwrap())
+        .collect();
+    assert_eq!(seeds, ["9007199254740993", "9223372036854775807"]);
+    std::fs::remove_file(dir.join("s.csv")).unwrap();
+    for (grid, says) in [
+        ("world.random_forest.seed=0..1e16:3", "2^53"),
+        (
+            "world.random_forest.seed=[9223372036854775808]",
+            "64-bit integer",
+        ),
+        ("controller.kp=-1e308..1e308:3", "overflows"),
+        ("controller.kp=-5e-324..0:3", "distinct"),
+    ] {
+        let o = forest(&["--grid", grid, "--out", "s.csv"]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{grid}: {err}");
+        assert!(
+            err.contains("--grid") && err.contains(says),
+            "{grid}: {err}"
+        );
+        assert!(entries(&dir).is_empty(), "{grid}");
     }
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -124,9 +124,16 @@ fn sigterm_writes_the_best_so_far_and_exits_130() {
             .status()
             .unwrap();
         assert!(kill.success());
+        let signalled = std::time::Instant::now();
         let out = child.wait_with_output().unwrap();
+        let took = signalled.elapsed();
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(130), "{err}");
+        // The partial outputs are written within 0.5 s of the signal.
+        assert!(
+            took < std::time::Duration::from_millis(500),
+            "exited {took:?} after the signal"
+        );
         if !dir.join("t.toml").exists() {
             // Stopped before the start was scored: nothing to write.
             assert!(err.contains("nothing written"), "{err}");
@@ -149,4 +156,28 @@ fn sigterm_writes_the_best_so_far_and_exits_130() {
         return;
     }
     panic!("the start was never scored before the signal, even after 40 s");
+}
+
+/// Negative numbers to `tune`'s numeric flags name the flag, before any flight.
+#[test]
+fn negative_numbers_name_their_flag() {
+    let dir = scratch("tune", "negative");
+    scenario_in(&dir);
+    for (args, flag) in [
+        (vec!["--budget", "-1"], "--budget"),
+        (vec!["--samples", "-1"], "--samples"),
+        (vec!["--seed", "-1"], "--seed"),
+    ] {
+        let mut all = vec!["--params", "controller.kp", "--out", "t.toml"];
+        all.extend(args.iter().copied());
+        let o = tune(&dir, &all);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(
+            err.contains(flag) && !err.contains("unexpected argument"),
+            "{args:?}: {err}"
+        );
+        assert_eq!(entries(&dir), ["s.toml"], "{args:?}");
+    }
+    std::fs::remove_dir_all(&dir).ok();
 }

@@ -19,6 +19,14 @@ use proptest::test_runner::{Config, RngAlgorithm, TestCaseError, TestRng, TestRu
 use squat_core::limits;
 use squat_core::scenario::{BUILTIN, Scenario};
 use squat_core::sim::Simulation;
+use std::sync::atomic::{AtomicU64, Ordering::Relaxed};
+
+/// Scenarios accepted, built, planner flights seen and stepped: a validator that refused
+/// everything, or a harness that never reached a planner, would pass without these.
+static ACCEPTED: AtomicU64 = AtomicU64::new(0);
+static BUILT: AtomicU64 = AtomicU64::new(0);
+static PLANNER_SEEN: AtomicU64 = AtomicU64::new(0);
+static PLANNER_FLOWN: AtomicU64 = AtomicU64::new(0);
 
 /// Values that have broken parsers and validators before.
 const VALUES: &[&str] = &[
@@ -146,23 +154,39 @@ fn set_string(keys: &'static [String]) -> impl Strategy<Value = String> {
     ]
 }
 
+/// Set dotted `key` (array elements by index: `act.0.duration`) in TOML `text`; the text
+/// unchanged when it does not parse or the path runs into a value.
 fn set_in_tree(text: &str, key: &str, value: toml::Value) -> String {
-    let Ok(mut table) = toml::from_str::<toml::Table>(text) else {
+    let Ok(table) = toml::from_str::<toml::Table>(text) else {
         return text.to_string();
     };
+    let mut root = toml::Value::Table(table);
     let parts: Vec<&str> = key.split('.').collect();
-    let mut node = &mut table;
+    let mut node = &mut root;
     for p in &parts[..parts.len() - 1] {
-        match node
-            .entry(p.to_string())
-            .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-        {
-            toml::Value::Table(t) => node = t,
+        node = match node {
+            toml::Value::Table(t) => t
+                .entry(p.to_string())
+                .or_insert_with(|| toml::Value::Table(toml::Table::new())),
+            toml::Value::Array(a) => match p.parse::<usize>().ok().and_then(|i| a.get_mut(i)) {
+                Some(v) => v,
+                None => return text.to_string(),
+            },
             _ => return text.to_string(),
-        }
+        };
     }
-    node.insert(parts[parts.len() - 1].to_string(), value);
-    toml::to_string(&table).unwrap_or_else(|_| text.to_string())
+    let last = parts[parts.len() - 1];
+    match node {
+        toml::Value::Table(t) => {
+            t.insert(last.to_string(), value);
+        }
+        toml::Value::Array(a) => match last.parse::<usize>().ok().and_then(|i| a.get_mut(i)) {
+            Some(v) => *v = value,
+            None => return text.to_string(),
+        },
+        _ => return text.to_string(),
+    }
+    toml::to_string(&root).unwrap_or_else(|_| text.to_string())
 }
 
 fn apply(text: &str, op: &Op, keys: &[String]) -> String {
@@ -240,19 +264,39 @@ fn check(input: &Input) -> Result<(), TestCaseError> {
     let back = Scenario::from_toml(&saved, "fuzz.toml", &[])
         .map_err(|e| TestCaseError::fail(format!("saved scenario refused: {e}\n{saved}")))?;
     prop_assert_eq!(&back, &s);
+    ACCEPTED.fetch_add(1, Relaxed);
     // Building may refuse (a trajectory that cannot be solved), but never panics.
     let Ok(mut sim) = Simulation::new(&s) else {
         return Ok(());
     };
+    BUILT.fetch_add(1, Relaxed);
     prop_assert!(
         (sim.duration_hint() - s.flight_duration().seconds).abs()
             <= 1e-9 * sim.duration_hint().max(1.0)
     );
-    if s.planner.is_none() {
-        for _ in 0..50 {
-            sim.step();
-        }
-        prop_assert!(sim.state().is_finite());
+    // Planner flights are stepped too (every fourth: a plan costs milliseconds), far enough
+    // for the first plan and one replan.
+    let planned = s.planner.is_some();
+    if planned && !PLANNER_SEEN.fetch_add(1, Relaxed).is_multiple_of(4) {
+        return Ok(());
+    }
+    let steps = if planned {
+        (0.06 / sim.period()).ceil() as usize
+    } else {
+        50
+    };
+    for _ in 0..steps {
+        sim.step();
+    }
+    prop_assert!(
+        sim.state().is_finite(),
+        "state not finite after {steps} steps"
+    );
+    if planned {
+        PLANNER_FLOWN.fetch_add(1, Relaxed);
+        return Ok(());
+    }
+    {
         let sum = sim.summary(0.0);
         let json = serde_json::to_value(&sum).unwrap();
         for (k, v) in json.as_object().unwrap() {
@@ -319,11 +363,22 @@ fn fuzz_scenarios_and_sets() {
         }
     }
     let (dt, case) = slowest.into_inner();
+    let (accepted, built, flown) = (
+        ACCEPTED.load(Relaxed),
+        BUILT.load(Relaxed),
+        PLANNER_FLOWN.load(Relaxed),
+    );
     eprintln!(
-        "fuzz: {total} cases in {:.1} s; slowest case {:.1} ms: {:?}",
+        "fuzz: {total} cases in {:.1} s ({accepted} accepted, {built} built, {flown} planner flights stepped); slowest case {:.1} ms: {:?}",
         t0.elapsed().as_secs_f64(),
         dt.as_secs_f64() * 1e3,
         case.as_ref().map(|i| &i.sets)
+    );
+    // About 7 % of the mutated scenarios are accepted, nearly all build, and 1 % are
+    // planner flights stepped: a loader that refused everything fails here.
+    assert!(
+        accepted * 40 >= total && built * 2 >= accepted && flown * 300 >= total,
+        "{accepted} accepted, {built} built, {flown} planner flights of {total} cases"
     );
     if let Some(c) = case
         && budget.is_some()
@@ -371,4 +426,197 @@ fn corpus_replays() {
         n += 1;
     }
     assert!(n >= 5, "only {n} corpus files");
+}
+
+/// Values for storyboard keys, beside [`VALUES`]: what an act or an event takes.
+const STORY_VALUES: &[&str] = &[
+    "600",
+    "1e9",
+    "0.02",
+    "\"warehouse\"",
+    "\"forest\"",
+    "\"/dev/zero\"",
+    "\"../scenarios/warehouse.toml\"",
+    "\"follow\"",
+    "\"orbit\"",
+    "[\"sim.duration=600\"]",
+    "[\"sim.controller_rate_hz=32000\"]",
+    "[\"controller.kp=nan\"]",
+    "[\"nope=1\"]",
+    "\"gentle\"",
+    "\"nope\"",
+];
+
+/// Every dotted leaf key of the shipped storyboards (acts and events by index), and a few
+/// made up.
+fn storyboard_keys(texts: &[String]) -> Vec<String> {
+    let mut keys = Vec::new();
+    for t in texts {
+        let v: toml::Value = toml::from_str(t).unwrap();
+        squat_core::scenario::leaf_keys(&v, "", &mut keys);
+    }
+    keys.extend(
+        [
+            "act.0.preset",
+            "act.0.set",
+            "act.0.compare_set",
+            "act.0.wait",
+            "act.0.event.0.set",
+            "act.0.event.0.preset",
+            "act.0.event.0.wind",
+            "act.0.event.0.model_error",
+            "act.1.duration",
+            "act.9.duration",
+            "set",
+            "slow_motion",
+            "act.0.event.0.slow_motion",
+        ]
+        .map(String::from),
+    );
+    keys.sort();
+    keys.dedup();
+    keys
+}
+
+fn story_op(nkeys: usize) -> impl Strategy<Value = Op> {
+    let values = VALUES.len() + STORY_VALUES.len();
+    prop_oneof![
+        4 => (0..nkeys, 0..values).prop_map(|(k, v)| Op::SetKey(k, v)),
+        2 => (0..nkeys, any::<f64>()).prop_map(|(k, x)| Op::SetNumber(k, x)),
+        1 => any::<usize>().prop_map(Op::DropLine),
+        1 => any::<usize>().prop_map(Op::RepeatLine),
+        1 => (any::<usize>(), prop::collection::vec(
+            prop_oneof![Just(b'['), Just(b']'), Just(b'='), Just(b'"'), Just(b'\n'),
+                        Just(b'.'), Just(b'#'), any::<u8>()], 1..6))
+            .prop_map(|(p, b)| Op::Insert(p, b)),
+        1 => any::<usize>().prop_map(Op::Truncate),
+    ]
+}
+
+/// A storyboard op: `SetKey` indexes [`VALUES`] then [`STORY_VALUES`].
+fn apply_story(text: &str, op: &Op, keys: &[String]) -> String {
+    match op {
+        Op::SetKey(k, v) => {
+            let value = VALUES
+                .get(*v)
+                .copied()
+                .unwrap_or_else(|| STORY_VALUES[*v - VALUES.len()]);
+            match toml::from_str::<toml::Table>(&format!("v = {value}")) {
+                Ok(mut t) => set_in_tree(text, &keys[*k], t.remove("v").unwrap()),
+                Err(_) => text.to_string(),
+            }
+        }
+        other => apply(text, other, keys),
+    }
+}
+
+static STORY_ACCEPTED: AtomicU64 = AtomicU64::new(0);
+static STORY_STEPPED: AtomicU64 = AtomicU64::new(0);
+
+/// Parse a storyboard; refused: a message that names a key or a line; accepted: every act
+/// within the recorded-step limit, its first act's flight built and stepped, its director
+/// run over the act.
+fn check_storyboard(text: &str, dir: &std::path::Path) -> Result<(), TestCaseError> {
+    use squat_core::flight::FlightRun;
+    use squat_core::flight::storyboard::{Director, Storyboard};
+    let board = match Storyboard::from_toml(text, "fuzz.toml", Some(dir)) {
+        Err(e) => {
+            let m = e.to_string();
+            prop_assert!(!e.message.is_empty(), "empty message: {m}");
+            prop_assert!(
+                e.key.is_some() || e.line.is_some(),
+                "an error that names neither a key nor a line: {m}"
+            );
+            if let Some(l) = e.line {
+                prop_assert!(l <= text.lines().count().max(1) + 1, "line {l}: {m}");
+            }
+            return Ok(());
+        }
+        Ok(b) => b,
+    };
+    STORY_ACCEPTED.fetch_add(1, Relaxed);
+    prop_assert!(!board.acts.is_empty());
+    for act in &board.acts {
+        prop_assert!(act.duration_s.is_finite() && act.duration_s > 0.0);
+        for s in std::iter::once(&act.flight.scenario).chain(act.compare.as_ref()) {
+            prop_assert!(
+                act.duration_s * s.sim.controller_rate_hz <= limits::RECORDED_STEPS.max as f64,
+                "act `{}`: {} s at {} Hz past the recorded-step limit",
+                act.title,
+                act.duration_s,
+                s.sim.controller_rate_hz
+            );
+        }
+        let mut d = Director::new(act);
+        let mut n = 0;
+        while !d.at_end() && n < 200_000 {
+            d.advance(1.0);
+            n += 1;
+        }
+        prop_assert!(d.at_end(), "the director never reaches the act's end");
+    }
+    let act = &board.acts[0];
+    if let Ok(mut run) = FlightRun::new(act.flight.clone()) {
+        run.run_until(0.05f64.min(act.duration_s));
+        prop_assert!(run.sim().state().is_finite());
+        STORY_STEPPED.fetch_add(1, Relaxed);
+    }
+    Ok(())
+}
+
+/// Storyboards (the shipped ones, mutated: keys of acts and events set to hostile values,
+/// lines dropped or repeated, bytes inserted, the text cut short): loading never panics,
+/// every refusal names a key or a line, every accepted act is within the limits and plays.
+/// `SQUAT_FUZZ_SECONDS` runs it for that long, as [`fuzz_scenarios_and_sets`].
+#[test]
+fn fuzz_storyboards() {
+    let dir = support::repo("storyboards");
+    let mut texts: Vec<String> = ["feedforward.toml", "seed001_gains.toml"]
+        .iter()
+        .map(|f| std::fs::read_to_string(dir.join(f)).unwrap())
+        .collect();
+    texts.push(
+        "title = \"t\"\nscenario = \"warehouse\"\n\n[[act]]\ntitle = \"a\"\nduration = 1.0\nset = [\"controller.kp=60\"]\n\n[[act.event]]\nt = 0.5\nset = \"controller.kd=12\"\n"
+            .into(),
+    );
+    let texts: &'static [String] = Box::leak(texts.into_boxed_slice());
+    let keys: &'static [String] = Box::leak(storyboard_keys(texts).into_boxed_slice());
+    let budget = std::env::var("SQUAT_FUZZ_SECONDS")
+        .ok()
+        .and_then(|s| s.parse::<u64>().ok())
+        .map(Duration::from_secs);
+    let cases = 1000;
+    let strategy = (
+        0..texts.len(),
+        prop::collection::vec(story_op(keys.len()), 0..5),
+    )
+        .prop_map(move |(b, ops)| {
+            let mut text = texts[b].clone();
+            for o in &ops {
+                text = apply_story(&text, o, keys);
+            }
+            text
+        });
+    let t0 = Instant::now();
+    let mut total = 0u64;
+    for round in 0u64.. {
+        let mut r = runner(round ^ 0x5707_B0A2D, cases);
+        if let Err(e) = r.run(&strategy, |text| check_storyboard(&text, &dir)) {
+            panic!("round {round}: {e}");
+        }
+        total += u64::from(cases);
+        if budget.is_none_or(|b| t0.elapsed() >= b) {
+            break;
+        }
+    }
+    let (accepted, stepped) = (STORY_ACCEPTED.load(Relaxed), STORY_STEPPED.load(Relaxed));
+    eprintln!(
+        "fuzz storyboards: {total} cases in {:.1} s ({accepted} accepted, {stepped} stepped)",
+        t0.elapsed().as_secs_f64()
+    );
+    // About a fifth of the mutated storyboards are accepted and all of those fly.
+    assert!(
+        accepted * 20 >= total && stepped * 2 >= accepted,
+        "{accepted} accepted, {stepped} stepped of {total}"
+    );
 }

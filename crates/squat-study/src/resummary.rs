@@ -119,13 +119,24 @@ pub fn read_study_csv(
     study: &StudyScenario,
     plan: &StudyPlan,
 ) -> Result<ReadBack, String> {
-    let name = path.display();
     let text = squat_core::util::read_input_to_string(path, MAX_STUDY_CSV_BYTES)
         .map_err(|e| format!("{flag} {e}"))?;
+    parse_study_csv(flag, &path.display().to_string(), &text, study, plan)
+}
+
+/// [`read_study_csv`] of text already read, named `name` in errors (each error starts
+/// with `FLAG NAME: `, and with the line when it is about one).
+pub fn parse_study_csv(
+    flag: &str,
+    name: &str,
+    text: &str,
+    study: &StudyScenario,
+    plan: &StudyPlan,
+) -> Result<ReadBack, String> {
     // At most a header and MAX_FLIGHTS rows are parsed (a file of newlines used to take
     // about 45 times its size before the row count was checked).
     let records =
-        csv_records_at_most(&text, MAX_FLIGHTS + 1).map_err(|e| format!("{flag} {name}: {e}"))?;
+        csv_records_at_most(text, MAX_FLIGHTS + 1).map_err(|e| format!("{flag} {name}: {e}"))?;
     let Some(((_, header), rows)) = records.split_first() else {
         return Err(format!("{flag} {name}: empty file (no header)"));
     };

@@ -87,12 +87,15 @@ pub struct Sampled {
 /// The `--set` text of a number: whole numbers as integers, others in shortest round-trip
 /// form. Non-finite numbers are refused earlier, never formatted.
 pub fn format_number(x: f64) -> String {
-    if x.fract() == 0.0 && x.abs() < 9.0e15 {
+    if x.fract() == 0.0 && x.abs() <= MAX_EXACT_INTEGER {
         format!("{}", x as i64)
     } else {
         format!("{x:?}")
     }
 }
+
+/// 2^53: every whole number up to it is exact in a 64-bit float.
+pub const MAX_EXACT_INTEGER: f64 = 9_007_199_254_740_992.0;
 
 fn parse_finite(s: &str, what: &str) -> Result<f64, String> {
     let s = s.trim();
@@ -175,6 +178,21 @@ fn split_top(s: &str) -> Result<Vec<&str>, String> {
 /// A list item as a grid value: numbers are normalised, anything else is kept as written
 /// (a bare word such as `quadrotor` is taken as a string, like `--set`).
 fn list_value(item: &str) -> Result<GridValue, String> {
+    // A whole number as written stays that integer (exact up to the 64 bits of a TOML
+    // integer; 2^53 + 1 would otherwise become the float 9007199254740992.0). Past them a
+    // TOML integer cannot hold it: refused, not rounded.
+    let digits = item.strip_prefix(['-', '+']).unwrap_or(item);
+    if !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit()) {
+        return match item.parse::<i64>() {
+            Ok(i) => Ok(GridValue {
+                text: i.to_string(),
+                num: Some(i as f64),
+            }),
+            Err(_) => Err(format!(
+                "`{item}` is past the range of a 64-bit integer (±9223372036854775807; write a float as `1e20`)"
+            )),
+        };
+    }
     match item.parse::<f64>() {
         Ok(x) if x.is_finite() => Ok(GridValue {
             text: format_number(x),
@@ -197,6 +215,7 @@ fn parse_range(spec: &str, log: bool) -> Result<Vec<f64>, String> {
         .ok_or_else(|| format!("`{range}`: expected a..b"))?;
     let a = parse_finite(a, "range start")?;
     let b = parse_finite(b, "range end")?;
+
     let n: usize = n
         .trim()
         .parse()
@@ -214,22 +233,40 @@ fn parse_range(spec: &str, log: bool) -> Result<Vec<f64>, String> {
     if a >= b {
         return Err(format!("range start {a} must be below its end {b}"));
     }
+    if !(b - a).is_finite() {
+        return Err(format!(
+            "range {a}..{b}: its width overflows a 64-bit float; narrow the range"
+        ));
+    }
     if log && a <= 0.0 {
         return Err(format!("a log range needs a start > 0, got {a}"));
     }
     let last = (n - 1) as f64;
-    Ok((0..n)
+    let points: Vec<f64> = (0..n)
         .map(|i| {
             if i == n - 1 {
                 b
             } else if log {
                 (a.ln() + (b.ln() - a.ln()) * i as f64 / last).exp()
             } else {
-                // (b − a)·i is exact for whole numbers, so `0..99:100` gives 0, 1, …, 99.
-                a + (b - a) * i as f64 / last
+                // (b − a)·i is exact for whole numbers, so `0..99:100` gives 0, 1, …, 99;
+                // where it overflows (`0..1e308:4`) the fraction is taken first.
+                let step = (b - a) * i as f64;
+                if step.is_finite() {
+                    a + step / last
+                } else {
+                    a + (b - a) * (i as f64 / last)
+                }
             }
         })
-        .collect())
+        .collect();
+    // A range narrower than its points (`-5e-324..0:3`) would repeat a flight.
+    if points.windows(2).any(|w| w[0] >= w[1]) {
+        return Err(format!(
+            "range {a}..{b} is too narrow for {n} distinct points in a 64-bit float; use fewer points or a wider range"
+        ));
+    }
+    Ok(points)
 }
 
 impl Grid {

@@ -129,6 +129,10 @@ pub fn parse_run(text: &str, origin: &str, name: String) -> Result<Run, String> 
         ..Run::default()
     };
     for (i, line) in lines.enumerate() {
+        // A signal stops the parse of a large file within milliseconds.
+        if i % 65_536 == 0 && squat_core::util::interrupted() {
+            return Err(format!("{origin}: interrupted"));
+        }
         if line.trim().is_empty() {
             continue;
         }
@@ -426,10 +430,19 @@ pub fn plot(args: &PlotArgs) -> Result<(), CliError> {
                 f.file_stem()
                     .map_or_else(|| f.display().to_string(), |s| s.to_string_lossy().into())
             });
+            if squat_core::util::interrupted() {
+                return Err("interrupted".to_string());
+            }
             read_run(f, name)
         })
         .collect::<Result<Vec<_>, _>>()
-        .map_err(bad)?;
+        .map_err(|e| {
+            if squat_core::util::interrupted() {
+                CliError::Interrupted("nothing written".into())
+            } else {
+                bad(e)
+            }
+        })?;
     let fig = TelemetryFigure {
         runs,
         panels: args.panels.clone(),

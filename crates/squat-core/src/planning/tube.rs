@@ -142,6 +142,9 @@ pub enum TubeError {
     Unstable(String),
 }
 
+/// Most RK4 steps of one tube response (the normal case, 600 s at 1 ms, is 6e5).
+const MAX_TUBE_STEPS: usize = 20_000_000;
+
 /// Impulse-response L1 norm and step-response peak of the position error of one axis.
 /// `horizontal`: the correction goes through the attitude loop. Integrated by RK4 until
 /// the response has died out (at most 600 s of model time).
@@ -169,7 +172,10 @@ fn axis_gains(lp: &TrackingLoop, kappa: f64, horizontal: bool) -> Result<(f64, f
     };
     let fastest = (kd_a + kp_a.sqrt()).max(g.kd + g.kp.sqrt()).max(1.0);
     let dt = (0.05 / fastest).min(1e-3);
-    let max_steps = (600.0 / dt) as usize;
+    // Bounded in work too: gains of very different speeds (a step of 5e-8 s for the
+    // fastest, a slow pole that needs the whole 600 s) would take 1e10 steps, minutes in
+    // `Simulation::new` (found by the fuzzing of issue 26). 2e7 steps is about a second.
+    let max_steps = ((600.0 / dt) as usize).min(MAX_TUBE_STEPS);
     // The one RK4 scheme on arrays: `x[i] + k[i]·s`, the sum `k1 + 2 k2 + 2 k3 + k4` left to
     // right.
     let rk4 = |x: &[f64; 5], d: f64| rk4_step(x, dt, |x| f(x, d));

@@ -109,6 +109,23 @@ impl Scenario {
                         format!("must lie in [0, {MAX_MOTOR_TIME_CONSTANT_S}] s, got {tau}"),
                     );
                 }
+                // The mixer inverts the rotors' allocation: an arm such as 1e226 m (found by
+                // the fuzzing of issue 26) overflows it to NaN, which panicked in the
+                // mixer's clamp.
+                let probe =
+                    crate::dynamics::rotors::Mixer::new(r).allocate(&crate::dynamics::Input {
+                        thrust_n: 1.0,
+                        moment_body_nm: nalgebra::Vector3::repeat(1.0),
+                    });
+                if !probe.iter().all(|f| f.is_finite()) {
+                    return err(
+                        "arm_length",
+                        format!(
+                            "{} m with these rotor coefficients gives a rotor allocation that is not finite",
+                            v.arm_length
+                        ),
+                    );
+                }
                 let weight = v.mass * v.gravity;
                 let (t_lo, t_hi) = r.thrust_range_n();
                 if t_hi <= weight || t_lo >= weight {

@@ -294,6 +294,8 @@ impl Scenario {
         finite3("sim.wind", &s.wind)?;
         finite3("sim.gust", &s.gust)?;
         positive("sim.gust_frequency", s.gust_frequency)?;
+        // NaN compared false with every error: the flight could never diverge.
+        positive("sim.divergence_limit", s.divergence_limit)?;
         Ok(())
     }
 

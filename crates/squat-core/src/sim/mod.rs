@@ -333,11 +333,6 @@ impl Simulation {
         &mut self.controller
     }
 
-    /// Rotors, sensors, estimator and latency, when the scenario models any.
-    pub fn real_vehicle(&self) -> Option<&RealVehicle> {
-        self.real.as_ref()
-    }
-
     /// The real vehicle's record of every recorded step (empty for an ideal vehicle or
     /// when recording is off).
     pub fn real_telemetry(&self) -> &[RealSample] {
@@ -541,6 +536,14 @@ impl Simulation {
         };
         let (out, reference) = out;
         let position_error_m = out.position_error.norm();
+        // An estimate (and so the controller's error) gone non-finite, e.g. under a huge
+        // `sensors.gyro_bias_gain`, stops the flight as non-finite before it is recorded:
+        // saturation would otherwise fly the plant on finite but meaningless commands and
+        // the summary's error figures would be NaN (`null`).
+        if !position_error_m.is_finite() || real.as_ref().is_some_and(|r| !r.estimate.is_finite()) {
+            self.stop = StopReason::NonFinite;
+            return;
+        }
         let clearance_m = match self.clearance_bound() {
             Some(lower) => lower,
             None => {

@@ -21,7 +21,7 @@ use serde::Serialize;
 use serde::de::{Deserialize, Deserializer, MapAccess, Visitor};
 
 use super::limits::{MAX_FLIGHTS, MAX_GRIDS, MAX_SAMPLES, MAX_VARY};
-use super::spec::{Grid, GridValue, Sampled, Vary, sample_rng};
+use super::spec::{Grid, GridValue, MAX_EXACT_INTEGER, Sampled, Spacing, Vary, sample_rng};
 use squat_core::scenario::{Scenario, ScenarioError, overrides_with_preset};
 use squat_core::sim::{Simulation, Summary};
 
@@ -287,6 +287,17 @@ impl StudyPlan {
                     return Err(format!(
                         "--grid {}: `{}` holds whole numbers, and {} is not one",
                         g.key, g.key, v.text
+                    ));
+                }
+                // A range's points past 2^53 are rounded floats, not the integers asked
+                // for; a list keeps them exact.
+                if integer
+                    && g.spacing != Spacing::List
+                    && v.num.is_some_and(|x| x.abs() > MAX_EXACT_INTEGER)
+                {
+                    return Err(format!(
+                        "--grid {}: {} is past 2^53, where a range's points are not exact integers; list the values `[a, b, …]`",
+                        g.key, v.text
                     ));
                 }
                 study
