@@ -37,7 +37,7 @@ impl ScenarioSource {
 
 /// The scenarios the picker offers: every built-in, then every `*.toml` in `dir` (sorted)
 /// when that folder exists.
-pub fn scenario_catalog(dir: &Path) -> Vec<ScenarioSource> {
+fn scenario_catalog(dir: &Path) -> Vec<ScenarioSource> {
     let mut list: Vec<ScenarioSource> = BUILTIN
         .iter()
         .map(|(n, _)| ScenarioSource::Builtin(n.to_string()))

@@ -159,29 +159,27 @@ impl LiveFlight {
     /// Wait until the worker has taken every command sent and holds, for at most `budget`;
     /// then sync. Returns whether it got there.
     pub fn wait_idle(&mut self, budget: Duration) -> bool {
-        let start = Instant::now();
-        loop {
-            let done = {
-                let s = self.worker.read();
-                s.processed >= self.sent && s.idle
-            };
-            if done {
-                self.sync();
-                return true;
-            }
-            if start.elapsed() >= budget {
-                self.sync();
-                return false;
-            }
-            std::thread::sleep(Duration::from_micros(200));
-        }
+        let sent = self.sent;
+        self.wait_until(budget, |s| s.processed >= sent && s.idle)
     }
 
     /// Wait until the worker has taken every command sent, for at most `budget`; then sync.
     pub fn wait_taken(&mut self, budget: Duration) -> bool {
+        let sent = self.sent;
+        self.wait_until(budget, |s| s.processed >= sent)
+    }
+
+    /// Poll the worker's shared state every 200 µs until `done` holds of it, for at most
+    /// `budget`; then sync. Returns whether it held.
+    fn wait_until(
+        &mut self,
+        budget: Duration,
+        done: impl Fn(&super::worker::Shared) -> bool,
+    ) -> bool {
         let start = Instant::now();
         loop {
-            if self.worker.read().processed >= self.sent {
+            let held = done(&self.worker.read());
+            if held {
                 self.sync();
                 return true;
             }

@@ -131,7 +131,7 @@ impl FrameProfile {
 
 /// User and system CPU time of the calling thread, ms (`getrusage(RUSAGE_THREAD)`, µs
 /// resolution); `None` where unavailable (not Linux).
-pub fn thread_cpu_ms() -> Option<(f64, f64)> {
+fn thread_cpu_ms() -> Option<(f64, f64)> {
     #[cfg(target_os = "linux")]
     {
         // SAFETY: `getrusage` writes the struct it is given and nothing else.

@@ -37,7 +37,7 @@ impl Travel {
     }
 
     /// The value at slider position `u` ∈ [0, 1] (clamped; NaN gives the left end).
-    pub fn value_at(&self, u: f64) -> f64 {
+    fn value_at(&self, u: f64) -> f64 {
         let u = if u.is_nan() { 0.0 } else { u.clamp(0.0, 1.0) };
         if self.zero_stop && u <= 0.0 {
             return 0.0;

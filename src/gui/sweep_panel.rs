@@ -45,7 +45,7 @@ struct Job {
 /// Whether the linearised closed loop (hover, the scenario's vehicle) of every cell of
 /// `gx` × `gy` is unstable (`ix * ny + iy`; `None` where the cell's scenario or analysis
 /// fails). Stops early, leaving `None`s, when `cancel` turns true.
-pub fn stability_cells(
+fn stability_cells(
     study: &StudyScenario,
     gx: &Grid,
     gy: &Grid,
@@ -74,7 +74,7 @@ pub fn stability_cells(
 /// The edges between neighbouring cells of an `nx` × `ny` map (`ix * ny + iy`) where one
 /// is unstable and the other is not: `((ix, iy), (jx, jy))` with the second cell to the
 /// right of or above the first. Cells not analysed have no edges.
-pub fn boundary_edges(
+fn boundary_edges(
     unstable: &[Option<bool>],
     nx: usize,
     ny: usize,

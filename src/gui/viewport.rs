@@ -435,7 +435,7 @@ impl CallbackTrait for ViewCallback {
 /// edges of the `backdrops` (pixel rectangles, in any place): each cell with whether some
 /// backdrop overlaps it (drawn with the backdrop shader) or none does (the plain blit).
 /// Together the cells cover `area` exactly.
-pub fn blit_cells(area: [i32; 4], backdrops: &[[i32; 4]]) -> Vec<([i32; 4], bool)> {
+fn blit_cells(area: [i32; 4], backdrops: &[[i32; 4]]) -> Vec<([i32; 4], bool)> {
     if area[0] >= area[2] || area[1] >= area[3] {
         return Vec::new();
     }

@@ -27,6 +27,14 @@ fn load(name: &str, sets: &[&str]) -> Scenario {
         .expect("scenario loads")
 }
 
+/// The forest of `seed` planned with the quadrotor model (formulation 2), then `more`.
+fn forest_quadrotor(seed: u64, more: &[&str]) -> Scenario {
+    let seed_set = format!("world.random_forest.seed={seed}");
+    let mut sets = vec![seed_set.as_str(), "planner.model=quadrotor"];
+    sets.extend(more);
+    load("forest", &sets)
+}
+
 fn planner_for(sc: &Scenario) -> MpcPlanner {
     MpcPlanner::new(
         sc.planner.clone().expect("has a planner"),
@@ -38,12 +46,14 @@ fn planner_for(sc: &Scenario) -> MpcPlanner {
     .expect("planner builds")
 }
 
-#[test]
-fn an_scp_left_unsafe_at_the_loose_gap_is_solved_again_at_the_tight_one() {
-    use squat_core::planning::integrator::scp::solve_scp_in;
-    use squat_core::planning::sparse_qp::QpWorkspace;
-    let (cfg, world, start, goal, r) = benchmark_problem_a();
-    let prob = LocalProblem {
+/// Benchmark problem A's local problem from rest at `start`, the bounds shrunk by `r`.
+fn local_problem(
+    world: &World,
+    start: Vector3<f64>,
+    goal: Vector3<f64>,
+    r: f64,
+) -> LocalProblem<'_> {
+    LocalProblem {
         start: ChainState::at_rest(start),
         t0_s: 0.0,
         goal,
@@ -54,17 +64,42 @@ fn an_scp_left_unsafe_at_the_loose_gap_is_solved_again_at_the_tight_one() {
             world.bounds_max.add_scalar(-r),
         ),
         ball: None,
-    };
-    // The cold guess below the cylinders (at rest at y = −2) and one SCP iteration: the
-    // tangent planes at the guess's knots leave the plan cutting a cylinder between knots.
-    let below = Plan {
+    }
+}
+
+/// The cold guess below (−y) the cylinders: at rest at y = −2 along x from 0 to 10 m.
+fn plan_below() -> Plan {
+    Plan {
         t0_s: 0.0,
         dt_s: 0.1,
         knots: (0..=30)
             .map(|k| ChainState::at_rest(Vector3::new(10.0 * k as f64 / 30.0, -2.0, 1.0)))
             .collect(),
         snaps: vec![Vector3::zeros(); 30],
-    };
+    }
+}
+
+/// Solve the SCP from `guess` in a fresh workspace; also say how many QPs it solved.
+fn solve_counting_qps(
+    cfg: &PlannerConfig,
+    prob: &LocalProblem<'_>,
+    guess: &Plan,
+) -> (Result<ScpResult, SolveFailure>, usize) {
+    use squat_core::planning::integrator::scp::solve_scp_in;
+    use squat_core::planning::sparse_qp::QpWorkspace;
+    let mut ws = QpWorkspace::default();
+    let r = solve_scp_in(cfg, prob, guess, &mut ws);
+    let (reused, built) = ws.counts();
+    (r, reused + built)
+}
+
+#[test]
+fn an_scp_left_unsafe_at_the_loose_gap_is_solved_again_at_the_tight_one() {
+    let (cfg, world, start, goal, r) = benchmark_problem_a();
+    let prob = local_problem(&world, start, goal, r);
+    // The cold guess below the cylinders (at rest at y = −2) and one SCP iteration: the
+    // tangent planes at the guess's knots leave the plan cutting a cylinder between knots.
+    let below = plan_below();
     let one = |retry: f64| {
         let c = PlannerConfig {
             scp_max_iterations: 1,
@@ -72,10 +107,7 @@ fn an_scp_left_unsafe_at_the_loose_gap_is_solved_again_at_the_tight_one() {
             solver_retry_gap_tolerance: retry,
             ..cfg.clone()
         };
-        let mut ws = QpWorkspace::default();
-        let r = solve_scp_in(&c, &prob, &below, &mut ws);
-        let (reused, built) = ws.counts();
-        (r, reused + built)
+        solve_counting_qps(&c, &prob, &below)
     };
     let (loose, qps_loose) = one(1e-3);
     let (retried, qps_retried) = one(1e-6);
@@ -89,10 +121,7 @@ fn an_scp_left_unsafe_at_the_loose_gap_is_solved_again_at_the_tight_one() {
             solver_gap_tolerance: 1e-3,
             ..cfg.clone()
         };
-        let mut ws = QpWorkspace::default();
-        let r = solve_scp_in(&c, &prob, &below, &mut ws);
-        let (reused, built) = ws.counts();
-        (r, reused + built)
+        solve_counting_qps(&c, &prob, &below)
     };
     let ok = ok.expect("enough SCP iterations find a safe plan at the loose gap");
     assert_eq!(ok.qps, qps_ok, "no second attempt when the first is safe");
@@ -111,26 +140,8 @@ fn benchmark_a_cross_checks() {
         scp_tolerance_m: 1e-6,
         ..cfg.clone()
     };
-    let prob = LocalProblem {
-        start: ChainState::at_rest(start),
-        t0_s: 0.0,
-        goal,
-        obstacles: world.obstacles.iter().collect(),
-        radius_m: r,
-        bounds: (
-            world.bounds_min.add_scalar(r),
-            world.bounds_max.add_scalar(-r),
-        ),
-        ball: None,
-    };
-    let below = Plan {
-        t0_s: 0.0,
-        dt_s: 0.1,
-        knots: (0..=30)
-            .map(|k| ChainState::at_rest(Vector3::new(10.0 * k as f64 / 30.0, -2.0, 1.0)))
-            .collect(),
-        snaps: vec![Vector3::zeros(); 30],
-    };
+    let prob = local_problem(&world, start, goal, r);
+    let below = plan_below();
     let cold = solve_scp(&knots_only, &prob, &below).expect("cold plan");
     let cost = plan_cost(&cold.plan, &goal, 1.0, 1e-3);
     // Where the expected figures come from: the problem is defined in
@@ -457,13 +468,7 @@ fn forest_quadrotor_seeds_25_and_58_leave_their_stalls() {
     let failures: Vec<(u64, String)> = [25u64, 58]
         .into_par_iter()
         .filter_map(|seed| {
-            let sc = load(
-                "forest",
-                &[
-                    &format!("world.random_forest.seed={seed}"),
-                    "planner.model=quadrotor",
-                ],
-            );
+            let sc = forest_quadrotor(seed, &[]);
             let mut sim = Simulation::new(&sc).unwrap();
             sim.run_to_end();
             let s = sim.summary(1.0);
@@ -623,14 +628,7 @@ fn formulation_2_emergency_stops_keep_inside_the_tube() {
     let failures: Vec<(u64, String)> = [23u64, 63]
         .into_par_iter()
         .filter_map(|seed| {
-            let sc = load(
-                "forest",
-                &[
-                    &format!("world.random_forest.seed={seed}"),
-                    "planner.model=quadrotor",
-                    "sim.model_error=0.1",
-                ],
-            );
+            let sc = forest_quadrotor(seed, &["sim.model_error=0.1"]);
             let thrust_max = sc.vehicle_params().thrust_max_n;
             let mut sim = Simulation::new(&sc).unwrap();
             sim.set_recording(false);

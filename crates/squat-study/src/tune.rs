@@ -98,7 +98,7 @@ impl Problem<'_> {
     }
 
     /// Fly candidate `x` over the samples and score it; `None` when cancelled.
-    pub fn score(&self, x: &[f64]) -> Option<Scored> {
+    fn score(&self, x: &[f64]) -> Option<Scored> {
         let plan = StudyPlan {
             grids: self
                 .params

@@ -80,7 +80,7 @@ impl RotorParams {
     }
 
     /// Thrust of one rotor at its lowest and highest speed, N.
-    pub fn rotor_thrust_range_n(&self) -> (f64, f64) {
+    fn rotor_thrust_range_n(&self) -> (f64, f64) {
         let k = self.thrust_coefficient;
         (
             k * self.speed_min_radps * self.speed_min_radps,
@@ -176,7 +176,7 @@ impl Mixer {
     }
 
     /// Collective thrust and moment of rotor speeds ω (rad/s): the wrench of k_f ω².
-    pub fn wrench_of_speeds(&self, speeds_radps: &[f64; 4]) -> Input {
+    fn wrench_of_speeds(&self, speeds_radps: &[f64; 4]) -> Input {
         let k = self.params.thrust_coefficient;
         self.wrench(&Vector4::from_fn(|i, _| {
             k * speeds_radps[i] * speeds_radps[i]

@@ -35,7 +35,7 @@ pub fn reference_2kg() -> VehicleSet {
 }
 
 /// The 250 g warehouse vehicle (`scenarios/warehouse.toml`'s `[vehicle]`).
-pub fn warehouse_250g() -> VehicleSet {
+fn warehouse_250g() -> VehicleSet {
     VehicleSet {
         name: "warehouse_250g",
         params: VehicleParams {

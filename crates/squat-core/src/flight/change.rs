@@ -282,7 +282,7 @@ params! {
 
 impl Param {
     /// The parameter named by a scenario key, if that key may change while flying.
-    pub fn from_key(key: &str) -> Option<Param> {
+    fn from_key(key: &str) -> Option<Param> {
         Param::ALL.iter().copied().find(|p| p.key() == key)
     }
 

@@ -310,7 +310,7 @@ impl History {
     }
 
     /// Heap bytes held by the record (samples, plans, events), for the memory figure.
-    pub fn heap_bytes(&self) -> usize {
+    fn heap_bytes(&self) -> usize {
         let mut b = self.samples.capacity() * std::mem::size_of::<Sample>();
         b += self.real_samples.capacity() * std::mem::size_of::<RealSample>();
         b += self.plans.capacity() * std::mem::size_of::<PlanRecord>();

@@ -367,7 +367,7 @@ impl FlightRun {
 
 /// Push a scenario's live values (controller, model error, wind) into a running simulation.
 /// Only what differs is touched: the controller keeps its integral state.
-pub fn apply_scenario_values(sim: &mut Simulation, s: &Scenario) {
+fn apply_scenario_values(sim: &mut Simulation, s: &Scenario) {
     let c = sim.controller_mut();
     c.kind = s.controller.kind;
     c.gains = s.controller.gains();

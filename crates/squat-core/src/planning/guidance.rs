@@ -243,7 +243,7 @@ impl GuidanceGrid {
     /// Whether the straight segment `a`–`b` keeps its clearance from every marked obstacle
     /// (the marked clearance plus the sight margin, or what `a` itself has when that is
     /// less), sampled every eighth of a cell, the end points included.
-    pub fn segment_clear(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
+    fn segment_clear(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
         let n = (((b - a).norm() / (self.cell_m / 8.0)).ceil() as usize).max(1);
         let (lo, hi) = (a.inf(b), a.sup(b));
         self.marked.iter().all(|(o, r)| {

@@ -125,7 +125,7 @@ impl Triplets {
 
     /// The `m × n` CSC matrix (rows sorted within each column, repeated entries summed),
     /// by a counting sort over the columns.
-    pub fn to_csc(&self, m: usize, n: usize) -> CscMatrix<f64> {
+    fn to_csc(&self, m: usize, n: usize) -> CscMatrix<f64> {
         let mut colptr = vec![0usize; n + 1];
         for &c in &self.j {
             colptr[c + 1] += 1;

@@ -222,7 +222,7 @@ impl Noise {
     }
 
     /// Three independent normals of standard deviation `sigma`.
-    pub fn normal3(&mut self, sigma: f64) -> Vector3<f64> {
+    fn normal3(&mut self, sigma: f64) -> Vector3<f64> {
         Vector3::new(self.normal(), self.normal(), self.normal()) * sigma
     }
 }

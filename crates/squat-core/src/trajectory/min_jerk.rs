@@ -69,18 +69,7 @@ pub fn min_jerk(
 mod tests {
     use super::*;
     use crate::trajectory::Trajectory;
-
-    fn warehouse() -> (Vec<Vector3<f64>>, Vec<f64>) {
-        (
-            vec![
-                Vector3::new(1.0, 1.0, 1.0),
-                Vector3::new(3.2, 9.3, 2.0),
-                Vector3::new(6.8, 9.3, 3.0),
-                Vector3::new(9.0, 1.0, 4.0),
-            ],
-            vec![7.5; 3],
-        )
-    }
+    use crate::trajectory::test_util::warehouse;
 
     #[test]
     fn hits_waypoints_at_rest() {

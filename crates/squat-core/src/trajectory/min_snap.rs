@@ -330,20 +330,8 @@ pub fn allocate_durations(waypoints: &[Vector3<f64>], cruise_speed_mps: f64) -> 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::trajectory::test_util::check_derivatives;
+    use crate::trajectory::test_util::{check_derivatives, warehouse};
     use crate::trajectory::{Trajectory, min_jerk};
-
-    fn warehouse() -> (Vec<Vector3<f64>>, Vec<f64>) {
-        (
-            vec![
-                Vector3::new(1.0, 1.0, 1.0),
-                Vector3::new(3.2, 9.3, 2.0),
-                Vector3::new(6.8, 9.3, 3.0),
-                Vector3::new(9.0, 1.0, 4.0),
-            ],
-            vec![7.5; 3],
-        )
-    }
 
     /// A zig-zag of `n + 1` waypoints.
     fn zigzag(n: usize) -> Vec<Vector3<f64>> {

@@ -167,7 +167,7 @@ impl PolySegment {
     /// Position and its first four time derivatives at local time `t_local_s`, in one pass:
     /// repeated synthetic division gives the Taylor coefficients bₖ = p⁽ᵏ⁾(τ)/k!, so the
     /// k-th time derivative is k!·bₖ / Tᵏ.
-    pub fn derivatives_to_snap(&self, t_local_s: f64) -> [Vector3<f64>; 5] {
+    fn derivatives_to_snap(&self, t_local_s: f64) -> [Vector3<f64>; 5] {
         let tau = t_local_s / self.duration_s;
         let inv_t = 1.0 / self.duration_s;
         let mut out = [Vector3::zeros(); 5];
@@ -198,7 +198,7 @@ impl PolySegment {
 
     /// `∫₀ᵀ ‖dᵏp/dtᵏ‖² dt` for `k = order`, exactly (closed form of the polynomial
     /// integral): `T^(1−2k) Σᵢⱼ cᵢcⱼ · i!/(i−k)! · j!/(j−k)! / (i+j−2k+1)`.
-    pub fn integral_squared_derivative(&self, order: usize) -> f64 {
+    fn integral_squared_derivative(&self, order: usize) -> f64 {
         let k = order;
         let mut total = 0.0;
         for c in &self.coeffs {
@@ -322,7 +322,7 @@ impl PiecewisePolynomial {
     }
 
     /// `∫ ‖dᵏp/dtᵏ‖² dt` over the whole trajectory for `k = order`, exact.
-    pub fn integral_squared_derivative(&self, order: usize) -> f64 {
+    fn integral_squared_derivative(&self, order: usize) -> f64 {
         self.segments
             .iter()
             .map(|s| s.integral_squared_derivative(order))

@@ -1,5 +1,7 @@
 //! Test helpers for the trajectory generators (compiled in tests only).
 
+use nalgebra::Vector3;
+
 use super::Trajectory;
 
 /// Check, by central differences of step `h` (s), that the analytic v, a, j, s of `tr` are
@@ -35,4 +37,17 @@ pub(crate) fn check_derivatives(
             );
         }
     }
+}
+
+/// The warehouse scenario's waypoints and segment durations, s.
+pub(crate) fn warehouse() -> (Vec<Vector3<f64>>, Vec<f64>) {
+    (
+        vec![
+            Vector3::new(1.0, 1.0, 1.0),
+            Vector3::new(3.2, 9.3, 2.0),
+            Vector3::new(6.8, 9.3, 3.0),
+            Vector3::new(9.0, 1.0, 4.0),
+        ],
+        vec![7.5; 3],
+    )
 }

@@ -20,12 +20,12 @@ use parry3d_f64::shape::{Cuboid, Cylinder};
 use serde::{Deserialize, Serialize};
 
 /// Convert a nalgebra vector to parry's glam vector.
-pub(crate) fn to_p(v: &Vector3<f64>) -> PVec {
+fn to_p(v: &Vector3<f64>) -> PVec {
     PVec::new(v.x, v.y, v.z)
 }
 
 /// Convert parry's glam vector to a nalgebra vector.
-pub(crate) fn from_p(v: PVec) -> Vector3<f64> {
+fn from_p(v: PVec) -> Vector3<f64> {
     Vector3::new(v.x, v.y, v.z)
 }
 

@@ -530,7 +530,7 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 }
 
 /// Render an animation into `args.out`; returns the timings.
-pub fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimStats> {
+fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimStats> {
     let wall0 = Instant::now();
     let sim = load_flight(args, OutputKind::Animation(format))?;
     let (staging, tmp) = reserve_out(args, format == AnimFormat::PngDir, &[])?;

@@ -230,6 +230,23 @@ pub fn telemetry_plots<S: TelemetryRow>(
     )
 }
 
+/// An error panel's lines: one per axis in [`AXIS_COLORS`] when `components`, else the
+/// norm alone.
+fn error_lines<'a>(
+    components: bool,
+    axes: [(&'a str, RowFn<'a>); 3],
+    norm: (&'a str, egui::Color32, RowFn<'a>),
+) -> Vec<(&'a str, egui::Color32, RowFn<'a>)> {
+    if components {
+        axes.into_iter()
+            .zip(AXIS_COLORS)
+            .map(|((name, f), c)| (name, c, f))
+            .collect()
+    } else {
+        vec![norm]
+    }
+}
+
 /// [`telemetry_plots`] with a comparison's muted lines and a time cursor.
 pub fn telemetry_plots_with<S: TelemetryRow, G: TelemetryRow>(
     ui: &mut egui::Ui,
@@ -245,24 +262,16 @@ pub fn telemetry_plots_with<S: TelemetryRow, G: TelemetryRow>(
     let ax = |r: &dyn TelemetryRow| r.attitude_error_xyz()[0];
     let ay = |r: &dyn TelemetryRow| r.attitude_error_xyz()[1];
     let az = |r: &dyn TelemetryRow| r.attitude_error_xyz()[2];
-    let pos: Vec<(&str, egui::Color32, RowFn<'_>)> = if style.components {
-        vec![
-            ("e_x", AXIS_COLORS[0], &px),
-            ("e_y", AXIS_COLORS[1], &py),
-            ("e_z", AXIS_COLORS[2], &pz),
-        ]
-    } else {
-        vec![("‖e_p‖", egui::Color32::from_rgb(40, 110, 230), &pos_norm)]
-    };
-    let att: Vec<(&str, egui::Color32, RowFn<'_>)> = if style.components {
-        vec![
-            ("roll", AXIS_COLORS[0], &ax),
-            ("pitch", AXIS_COLORS[1], &ay),
-            ("yaw", AXIS_COLORS[2], &az),
-        ]
-    } else {
-        vec![("e_R", egui::Color32::from_rgb(160, 60, 200), &att_norm)]
-    };
+    let pos = error_lines(
+        style.components,
+        [("e_x", &px), ("e_y", &py), ("e_z", &pz)],
+        ("‖e_p‖", egui::Color32::from_rgb(40, 110, 230), &pos_norm),
+    );
+    let att = error_lines(
+        style.components,
+        [("roll", &ax), ("pitch", &ay), ("yaw", &az)],
+        ("e_R", egui::Color32::from_rgb(160, 60, 200), &att_norm),
+    );
     let mx = |r: &dyn TelemetryRow| r.moment_nm()[0];
     let my = |r: &dyn TelemetryRow| r.moment_nm()[1];
     let mz = |r: &dyn TelemetryRow| r.moment_nm()[2];

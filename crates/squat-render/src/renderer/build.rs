@@ -103,6 +103,57 @@ impl SceneRenderer {
         let (bmin, bmax) = (scene.bounds_min, scene.bounds_max);
         let extent = bmax - bmin;
 
+        self.push_floor(bmin, bmax);
+        self.push_obstacles(scene, &eye);
+
+        // Polylines.
+        for line in &scene.polylines {
+            self.push_polyline(line);
+        }
+
+        // Markers and plan knots.
+        for m in &scene.markers {
+            let model = trs(
+                &m.position,
+                &Matrix3::identity(),
+                &Vector3::repeat(m.radius_m),
+            );
+            self.push_mesh(MeshKind::Sphere, &model, m.color, &eye);
+        }
+        let knot_r = 0.012 * extent.max().max(1.0);
+        for k in &scene.plan_knots {
+            let model = trs(k, &Matrix3::identity(), &Vector3::repeat(knot_r));
+            self.push_opaque(MeshKind::Sphere, &model, palette::PLAN, false);
+        }
+
+        // Vehicle, and the comparison's ghost.
+        if let Some(d) = &scene.drone {
+            self.push_drone(d, camera, size_px, scene, &eye);
+        }
+        if let Some(g) = &scene.ghost {
+            self.push_ghost(g, camera, size_px, &eye);
+        }
+        if let Some(e) = &scene.estimate {
+            self.push_estimate(e, scene, camera, size_px, &eye);
+        }
+
+        // Sensing range.
+        if let Some(s) = &scene.sensing
+            && s.radius_m.is_finite()
+            && s.radius_m > 0.0
+        {
+            let model = trs(
+                &s.center,
+                &Matrix3::identity(),
+                &Vector3::repeat(s.radius_m),
+            );
+            self.push_translucent(MeshKind::Sphere, &model, palette::SENSING, &eye);
+        }
+    }
+
+    /// The ground slab just under the floor, the grid on it and the bounds box.
+    fn push_floor(&mut self, bmin: Vector3<f64>, bmax: Vector3<f64>) {
+        let extent = bmax - bmin;
         // Ground slab just under the floor, then the grid and the bounds box.
         let ground_pad = 0.05 * extent.x.max(extent.y);
         let ground_t = 0.02 * extent.max().max(0.1);
@@ -163,7 +214,11 @@ impl SceneRenderer {
                 }
             }
         }
+    }
 
+    /// The obstacles; those between the camera and the vehicle go translucent when asked.
+    fn push_obstacles(&mut self, scene: &Scene, eye: &Vector3<f64>) {
+        let (bmin, bmax) = (scene.bounds_min, scene.bounds_max);
         // Obstacles. Those between the camera and the vehicle go translucent when asked.
         let target = scene
             .drone
@@ -171,7 +226,7 @@ impl SceneRenderer {
             .map(|d| d.p)
             .filter(|_| scene.see_through_occluders);
         for so in &scene.obstacles {
-            let occludes = target.is_some_and(|t| segment_hits(&so.obstacle, &eye, &t));
+            let occludes = target.is_some_and(|t| segment_hits(&so.obstacle, eye, &t));
             let base = if so.known {
                 palette::OBSTACLE
             } else {
@@ -220,51 +275,7 @@ impl SceneRenderer {
                     )
                 }
             };
-            self.push_mesh(kind, &model, color, &eye);
-        }
-
-        // Polylines.
-        for line in &scene.polylines {
-            self.push_polyline(line);
-        }
-
-        // Markers and plan knots.
-        for m in &scene.markers {
-            let model = trs(
-                &m.position,
-                &Matrix3::identity(),
-                &Vector3::repeat(m.radius_m),
-            );
-            self.push_mesh(MeshKind::Sphere, &model, m.color, &eye);
-        }
-        let knot_r = 0.012 * extent.max().max(1.0);
-        for k in &scene.plan_knots {
-            let model = trs(k, &Matrix3::identity(), &Vector3::repeat(knot_r));
-            self.push_opaque(MeshKind::Sphere, &model, palette::PLAN, false);
-        }
-
-        // Vehicle, and the comparison's ghost.
-        if let Some(d) = &scene.drone {
-            self.push_drone(d, camera, size_px, scene, &eye);
-        }
-        if let Some(g) = &scene.ghost {
-            self.push_ghost(g, camera, size_px, &eye);
-        }
-        if let Some(e) = &scene.estimate {
-            self.push_estimate(e, scene, camera, size_px, &eye);
-        }
-
-        // Sensing range.
-        if let Some(s) = &scene.sensing
-            && s.radius_m.is_finite()
-            && s.radius_m > 0.0
-        {
-            let model = trs(
-                &s.center,
-                &Matrix3::identity(),
-                &Vector3::repeat(s.radius_m),
-            );
-            self.push_translucent(MeshKind::Sphere, &model, palette::SENSING, &eye);
+            self.push_mesh(kind, &model, color, eye);
         }
     }
 

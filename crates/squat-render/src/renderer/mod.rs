@@ -170,6 +170,15 @@ pub struct SceneRenderer {
     pub background: Rgba,
 }
 
+/// Where [`SceneRenderer::upload_instances`] put each group: the opaque instances of each
+/// mesh, the first translucent instance, the early segments and all segments.
+struct Uploaded {
+    opaque_ranges: [(u32, u32); MESH_COUNT],
+    translucent_start: u32,
+    early_segments: u32,
+    total: u32,
+}
+
 impl SceneRenderer {
     /// Create the pipelines and upload the unit meshes. `target_format` is the format of
     /// the views later passed to [`Self::render`]; `msaa_samples` is 1 or 4 (other values
@@ -248,47 +257,13 @@ impl SceneRenderer {
         self.ensure_attachments(device, size_px);
         self.build(scene, camera, size_px);
 
-        let aspect = size_px[0] as f64 / size_px[1] as f64;
-        let vp = to_f32_mat(&camera.view_proj(aspect));
-        let eye = camera.eye();
-        let light = Vector3::new(0.35, 0.55, 0.9).normalize();
-        let globals = Globals {
-            view_proj: vp,
-            eye: [eye.x as f32, eye.y as f32, eye.z as f32, 1.0],
-            light_dir: [light.x as f32, light.y as f32, light.z as f32, 0.0],
-            viewport: [
-                size_px[0] as f32,
-                size_px[1] as f32,
-                camera.near() as f32,
-                if self.srgb_target { 0.0 } else { 1.0 },
-            ],
-        };
-        queue.write_buffer(&self.globals_buffer, 0, bytemuck::bytes_of(&globals));
-
-        // Concatenate instances: opaque groups then translucent (sorted back to front).
-        self.instance_bytes.clear();
-        let mut opaque_ranges = [(0u32, 0u32); MESH_COUNT];
-        for (k, list) in self.opaque.iter().enumerate() {
-            let start = self.instance_bytes.len() as u32;
-            self.instance_bytes.extend_from_slice(list);
-            opaque_ranges[k] = (start, self.instance_bytes.len() as u32);
-        }
-        self.translucent
-            .sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(std::cmp::Ordering::Equal));
-        let translucent_start = self.instance_bytes.len() as u32;
-        self.instance_bytes
-            .extend(self.translucent.iter().map(|(_, _, inst)| *inst));
-        self.instance_buffer
-            .write(device, queue, bytemuck::cast_slice(&self.instance_bytes));
-        let early_segments = self.segments.len() as u32;
-        self.segments.extend_from_slice(&self.late_segments);
-        let total = self.segments.len() as u32;
-        self.segment_vertices.clear();
-        for seg in &self.segments {
-            self.segment_vertices.extend_from_slice(&[*seg; 6]);
-        }
-        self.segment_buffer
-            .write(device, queue, bytemuck::cast_slice(&self.segment_vertices));
+        self.upload_globals(queue, camera, size_px);
+        let Uploaded {
+            opaque_ranges,
+            translucent_start,
+            early_segments,
+            total,
+        } = self.upload_instances(device, queue);
 
         let (view, resolve) = match &self.attachments.as_ref().expect("attachments").msaa_view {
             Some(msaa) => (msaa, Some(target)),
@@ -384,6 +359,61 @@ impl SceneRenderer {
             pass.set_pipeline(&self.line_pipeline);
             pass.set_vertex_buffer(0, self.segment_buffer.buffer.slice(..));
             pass.draw(6 * early_segments..6 * total, 0..1);
+        }
+    }
+
+    /// Upload the camera, the light and the viewport.
+    fn upload_globals(&self, queue: &wgpu::Queue, camera: &Camera, size_px: [u32; 2]) {
+        let aspect = size_px[0] as f64 / size_px[1] as f64;
+        let vp = to_f32_mat(&camera.view_proj(aspect));
+        let eye = camera.eye();
+        let light = Vector3::new(0.35, 0.55, 0.9).normalize();
+        let globals = Globals {
+            view_proj: vp,
+            eye: [eye.x as f32, eye.y as f32, eye.z as f32, 1.0],
+            light_dir: [light.x as f32, light.y as f32, light.z as f32, 0.0],
+            viewport: [
+                size_px[0] as f32,
+                size_px[1] as f32,
+                camera.near() as f32,
+                if self.srgb_target { 0.0 } else { 1.0 },
+            ],
+        };
+        queue.write_buffer(&self.globals_buffer, 0, bytemuck::bytes_of(&globals));
+    }
+
+    /// Upload the instances (opaque groups, then the translucent ones sorted back to front)
+    /// and the ribbon segments (early, then late); say where each group lies.
+    fn upload_instances(&mut self, device: &wgpu::Device, queue: &wgpu::Queue) -> Uploaded {
+        // Concatenate instances: opaque groups then translucent (sorted back to front).
+        self.instance_bytes.clear();
+        let mut opaque_ranges = [(0u32, 0u32); MESH_COUNT];
+        for (k, list) in self.opaque.iter().enumerate() {
+            let start = self.instance_bytes.len() as u32;
+            self.instance_bytes.extend_from_slice(list);
+            opaque_ranges[k] = (start, self.instance_bytes.len() as u32);
+        }
+        self.translucent
+            .sort_by(|a, b| b.0.partial_cmp(&a.0).unwrap_or(std::cmp::Ordering::Equal));
+        let translucent_start = self.instance_bytes.len() as u32;
+        self.instance_bytes
+            .extend(self.translucent.iter().map(|(_, _, inst)| *inst));
+        self.instance_buffer
+            .write(device, queue, bytemuck::cast_slice(&self.instance_bytes));
+        let early_segments = self.segments.len() as u32;
+        self.segments.extend_from_slice(&self.late_segments);
+        let total = self.segments.len() as u32;
+        self.segment_vertices.clear();
+        for seg in &self.segments {
+            self.segment_vertices.extend_from_slice(&[*seg; 6]);
+        }
+        self.segment_buffer
+            .write(device, queue, bytemuck::cast_slice(&self.segment_vertices));
+        Uploaded {
+            opaque_ranges,
+            translucent_start,
+            early_segments,
+            total,
         }
     }
 

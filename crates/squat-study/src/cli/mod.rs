@@ -137,28 +137,6 @@ pub fn parse_shard(s: &str) -> Result<(usize, usize), String> {
     Ok((k, n))
 }
 
-/// Refuse an output whose folder does not exist, before any work.
-pub fn check_output(flag: &str, path: &Path) -> Result<(), CliError> {
-    let parent = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    if !parent.is_dir() {
-        return Err(CliError::Input(format!(
-            "{flag} {}: the folder {} does not exist",
-            path.display(),
-            parent.display()
-        )));
-    }
-    if path.is_dir() {
-        return Err(CliError::Input(format!(
-            "{flag} {}: is a folder",
-            path.display()
-        )));
-    }
-    Ok(())
-}
-
 /// A progress bar on stderr with rate and ETA (hidden when `quiet` or not a terminal).
 pub fn progress(len: usize, quiet: bool, what: &str) -> ProgressBar {
     if quiet {

@@ -63,8 +63,7 @@ fn parse_bounds(arg: &str) -> Result<(String, f64, f64), String> {
 
 /// `squat tune`.
 pub fn tune(args: &TuneArgs) -> Result<(), CliError> {
-    use crate::limits::{MAX_FLIGHTS, MAX_TUNE_BUDGET, MAX_TUNE_PARAMS};
-    use crate::tune::{Param, Problem, Scored};
+    use crate::tune::Problem;
     let bad = CliError::Input;
     // The output is reserved before any flight: refused with exit 2 when it cannot be
     // written or names the scenario being tuned.
@@ -75,6 +74,78 @@ pub fn tune(args: &TuneArgs) -> Result<(), CliError> {
     let out_tmp = staging
         .output("--out", &args.out)
         .map_err(|f| bad(f.message))?;
+    check_sizes(args)?;
+    let bounds = checked_bounds(args)?;
+    let varies = args.monte_carlo.varies()?;
+    let study = args.scenario.load()?;
+    let params = tuned_params(args, &study, &bounds)?;
+    let plan = StudyPlan {
+        grids: Vec::new(),
+        varies: varies.clone(),
+        samples: args.monte_carlo.samples,
+        seed: args.monte_carlo.seed,
+    };
+    plan.check(&study).map_err(bad)?;
+    let columns = summary_columns(&study, false).map_err(bad)?;
+    check_metric(&study, &columns, &args.metric)?;
+    squat_core::util::install_interrupt_handler();
+    let problem = Problem {
+        study: &study,
+        params,
+        varies,
+        samples: args.monte_carlo.samples,
+        seed: args.monte_carlo.seed,
+        metric: args.metric.clone(),
+        objective: args.objective,
+        cancel: &squat_core::util::interrupted,
+    };
+    let t0 = Instant::now();
+    let Some(result) = crate::tune::tune(&problem, args.budget) else {
+        return Err(CliError::Interrupted(
+            "before the start was scored; nothing written".into(),
+        ));
+    };
+    if !args.quiet {
+        print_result(args, &problem, &result, t0);
+    }
+    if !result.best.feasible() {
+        if result.cancelled {
+            return Err(CliError::Interrupted(format!(
+                "stopped after {} evaluations, none feasible; nothing written",
+                result.evaluations
+            )));
+        }
+        return Err(CliError::Failed(format!(
+            "no feasible values found within the bounds in {} evaluations; nothing written",
+            result.evaluations
+        )));
+    }
+    let text = tuned_toml(args, &problem, &result)?;
+    // Written after an interrupt too: the best values so far are the point of stopping.
+    squat_core::util::write_file_even_if_interrupted(&out_tmp, |w| w.write_all(text.as_bytes()))
+        .and_then(|()| staging.commit_even_if_interrupted())
+        .map_err(|e| CliError::Failed(format!("{}: cannot write: {e}", args.out.display())))?;
+    if !args.quiet {
+        println!(
+            "wrote {} (squat run {} flies it)",
+            args.out.display(),
+            args.out.display()
+        );
+    }
+    if result.cancelled {
+        return Err(CliError::Interrupted(format!(
+            "stopped after {} evaluations; wrote the best so far to {}",
+            result.evaluations,
+            args.out.display()
+        )));
+    }
+    Ok(())
+}
+
+/// The number of parameters, the budget and the flights they make, each within its limit.
+fn check_sizes(args: &TuneArgs) -> Result<(), CliError> {
+    use crate::limits::{MAX_FLIGHTS, MAX_TUNE_BUDGET, MAX_TUNE_PARAMS};
+    let bad = CliError::Input;
     if args.params.is_empty() || args.params.len() > MAX_TUNE_PARAMS {
         return Err(bad(format!(
             "--params: give 1–{MAX_TUNE_PARAMS} keys, got {}",
@@ -94,6 +165,12 @@ pub fn tune(args: &TuneArgs) -> Result<(), CliError> {
             args.budget, args.monte_carlo.samples
         )));
     }
+    Ok(())
+}
+
+/// `--bounds`, parsed, each naming one of `--params` once.
+fn checked_bounds(args: &TuneArgs) -> Result<Vec<(String, f64, f64)>, CliError> {
+    let bad = CliError::Input;
     let bounds = args
         .bounds
         .iter()
@@ -112,8 +189,18 @@ pub fn tune(args: &TuneArgs) -> Result<(), CliError> {
             )));
         }
     }
-    let varies = args.monte_carlo.varies()?;
-    let study = args.scenario.load()?;
+    Ok(bounds)
+}
+
+/// The tuned parameters: each of `--params` a real number of the scenario, within its
+/// bounds (given, or the scenario's value ÷ 10 to × 10), both ends of which build.
+fn tuned_params(
+    args: &TuneArgs,
+    study: &StudyScenario,
+    bounds: &[(String, f64, f64)],
+) -> Result<Vec<crate::tune::Param>, CliError> {
+    use crate::tune::Param;
+    let bad = CliError::Input;
     let mut params = Vec::new();
     for key in &args.params {
         let key = key.trim().to_string();
@@ -151,27 +238,17 @@ pub fn tune(args: &TuneArgs) -> Result<(), CliError> {
             start: value.clamp(lo, hi),
         });
     }
-    let plan = StudyPlan {
-        grids: Vec::new(),
-        varies: varies.clone(),
-        samples: args.monte_carlo.samples,
-        seed: args.monte_carlo.seed,
-    };
-    plan.check(&study).map_err(bad)?;
-    let columns = summary_columns(&study, false).map_err(bad)?;
-    check_metric(&study, &columns, &args.metric)?;
-    squat_core::util::install_interrupt_handler();
-    let problem = Problem {
-        study: &study,
-        params,
-        varies,
-        samples: args.monte_carlo.samples,
-        seed: args.monte_carlo.seed,
-        metric: args.metric.clone(),
-        objective: args.objective,
-        cancel: &squat_core::util::interrupted,
-    };
-    let describe = |s: &Scored| {
+    Ok(params)
+}
+
+/// The start, the result and what it took, on standard output.
+fn print_result(
+    args: &TuneArgs,
+    problem: &crate::tune::Problem<'_>,
+    result: &crate::tune::TuneResult,
+    t0: Instant,
+) {
+    let describe = |s: &crate::tune::Scored| {
         let values: Vec<String> = problem
             .params
             .iter()
@@ -188,51 +265,34 @@ pub fn tune(args: &TuneArgs) -> Result<(), CliError> {
             100.0 * s.success_rate
         )
     };
-    let t0 = Instant::now();
-    let Some(result) = crate::tune::tune(&problem, args.budget) else {
-        return Err(CliError::Interrupted(
-            "before the start was scored; nothing written".into(),
-        ));
-    };
-    if !args.quiet {
-        println!(
-            "start:  {}{}",
-            describe(&result.start),
-            if result.start.feasible() {
-                ""
-            } else {
-                " (infeasible)"
-            }
-        );
-        println!(
-            "result: {}{}",
-            describe(&result.best),
-            if result.best.feasible() {
-                ""
-            } else {
-                " (infeasible)"
-            }
-        );
-        println!(
-            "{} evaluations × {} sample(s) in {:.2} s ({} Nelder–Mead run(s))",
-            result.evaluations,
-            args.monte_carlo.samples,
-            t0.elapsed().as_secs_f64(),
-            result.runs
-        );
-    }
-    if !result.best.feasible() {
-        if result.cancelled {
-            return Err(CliError::Interrupted(format!(
-                "stopped after {} evaluations, none feasible; nothing written",
-                result.evaluations
-            )));
-        }
-        return Err(CliError::Failed(format!(
-            "no feasible values found within the bounds in {} evaluations; nothing written",
-            result.evaluations
-        )));
-    }
+    let infeasible = |s: &crate::tune::Scored| if s.feasible() { "" } else { " (infeasible)" };
+    println!(
+        "start:  {}{}",
+        describe(&result.start),
+        infeasible(&result.start)
+    );
+    println!(
+        "result: {}{}",
+        describe(&result.best),
+        infeasible(&result.best)
+    );
+    println!(
+        "{} evaluations × {} sample(s) in {:.2} s ({} Nelder–Mead run(s))",
+        result.evaluations,
+        args.monte_carlo.samples,
+        t0.elapsed().as_secs_f64(),
+        result.runs
+    );
+}
+
+/// The scenario with the best values, as TOML under a comment saying where it came from,
+/// checked to reload with the gains that were scored.
+fn tuned_toml(
+    args: &TuneArgs,
+    problem: &crate::tune::Problem<'_>,
+    result: &crate::tune::TuneResult,
+) -> Result<String, CliError> {
+    let study = problem.study;
     let scenario = study
         .build(&problem.sets(&result.best.x))
         .map_err(|e| CliError::Failed(e.to_string()))?;
@@ -258,23 +318,5 @@ pub fn tune(args: &TuneArgs) -> Result<(), CliError> {
             "tuned scenario does not reload its gains".into(),
         ));
     }
-    // Written after an interrupt too: the best values so far are the point of stopping.
-    squat_core::util::write_file_even_if_interrupted(&out_tmp, |w| w.write_all(text.as_bytes()))
-        .and_then(|()| staging.commit_even_if_interrupted())
-        .map_err(|e| CliError::Failed(format!("{}: cannot write: {e}", args.out.display())))?;
-    if !args.quiet {
-        println!(
-            "wrote {} (squat run {} flies it)",
-            args.out.display(),
-            args.out.display()
-        );
-    }
-    if result.cancelled {
-        return Err(CliError::Interrupted(format!(
-            "stopped after {} evaluations; wrote the best so far to {}",
-            result.evaluations,
-            args.out.display()
-        )));
-    }
-    Ok(())
+    Ok(text)
 }

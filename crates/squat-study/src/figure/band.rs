@@ -65,6 +65,141 @@ impl Band {
         }
     }
 
+    /// The medians and their p10–p90 spread: error bars on lists, a band and a line on
+    /// numeric grids.
+    fn draw_medians<DB: DrawingBackend, XC, YC>(
+        &self,
+        chart: &mut ChartContext<'_, DB, Cartesian2d<XC, YC>>,
+        size: &FigureSize,
+        xs: &[f64],
+        y_lo: f64,
+        list: bool,
+        line: ShapeStyle,
+    ) -> Result<(), String>
+    where
+        XC: Ranged<ValueType = f64>,
+        YC: Ranged<ValueType = f64>,
+    {
+        let n = self.points.len();
+        let blue = RGBColor(31, 119, 180);
+        let band = blue.mix(0.25).filled();
+        let runs = runs(&self.points);
+        if list {
+            // Categories: no line between them; the p10–p90 range as an error bar, the
+            // median as a dot.
+            let w = size.px(10.0).max(3);
+            let bars: Vec<(f64, (f64, f64, f64))> = (0..n)
+                .filter_map(|i| self.points[i].map(|p| (xs[i], p)))
+                .collect();
+            if !bars.is_empty() {
+                chart
+                    .draw_series(
+                        bars.iter().map(|&(x, (lo, _, hi))| {
+                            PathElement::new(vec![(x, lo), (x, hi)], line)
+                        }),
+                    )
+                    .map_err(err)?
+                    .label("median, p10–p90")
+                    .legend(move |(x, y)| PathElement::new(vec![(x, y - 6), (x, y + 6)], line));
+                let caps = bars.iter().flat_map(|&(x, (lo, _, hi))| [(x, lo), (x, hi)]);
+                chart
+                    .draw_series(caps.map(|p| {
+                        EmptyElement::at(p) + PathElement::new(vec![(-w, 0), (w, 0)], line)
+                    }))
+                    .map_err(err)?;
+                chart
+                    .draw_series(bars.iter().map(|&(x, (_, m, _))| {
+                        Circle::new((x, m), size.px(5.0).max(3), blue.filled())
+                    }))
+                    .map_err(err)?;
+            }
+        } else {
+            // The band, one polygon per run of consecutive points with values.
+            for run in &runs {
+                let value = |i: usize| self.points[i].unwrap_or((y_lo, y_lo, y_lo));
+                let mut poly: Vec<(f64, f64)> = run.iter().map(|&i| (xs[i], value(i).2)).collect();
+                poly.extend(run.iter().rev().map(|&i| (xs[i], value(i).0)));
+                let s = chart
+                    .draw_series(std::iter::once(Polygon::new(poly, band)))
+                    .map_err(err)?;
+                if std::ptr::eq(run, &runs[0]) {
+                    s.label("p10–p90")
+                        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], band));
+                }
+            }
+            for (k, run) in runs.iter().enumerate() {
+                let s = chart
+                    .draw_series(LineSeries::new(
+                        run.iter()
+                            .filter_map(|&i| self.points[i].map(|(_, m, _)| (xs[i], m))),
+                        line,
+                    ))
+                    .map_err(err)?;
+                if k == 0 {
+                    s.label("median")
+                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], line));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Failed points (crosses at the bottom: none succeeded; rings: some failed) and the
+    /// best point.
+    fn draw_marks<DB: DrawingBackend, XC, YC>(
+        &self,
+        chart: &mut ChartContext<'_, DB, Cartesian2d<XC, YC>>,
+        size: &FigureSize,
+        xs: &[f64],
+        y_lo: f64,
+    ) -> Result<(), String>
+    where
+        XC: Ranged<ValueType = f64>,
+        YC: Ranged<ValueType = f64>,
+    {
+        let n = self.points.len();
+        // Failures: red crosses at the bottom (none succeeded), rings on the line (some).
+        let r = size.px(6.0).max(3);
+        let red = RGBColor(200, 30, 30).stroke_width(size.px(2.0).max(1) as u32);
+        let failed: Vec<(f64, f64)> = (0..n)
+            .filter(|&i| self.success[i].is_some_and(|s| s <= 0.0))
+            .map(|i| (xs[i], y_lo))
+            .collect();
+        if !failed.is_empty() {
+            chart
+                .draw_series(failed.iter().map(|&p| Cross::new(p, r, red)))
+                .map_err(err)?
+                .label("no flight succeeded")
+                .legend(move |(x, y)| Cross::new((x + 10, y), 5, red));
+        }
+        let partial: Vec<(f64, f64)> = (0..n)
+            .filter(|&i| self.success[i].is_some_and(|s| s > 0.0 && s < 1.0))
+            .filter_map(|i| self.points[i].map(|(_, m, _)| (xs[i], m)))
+            .collect();
+        if !partial.is_empty() {
+            chart
+                .draw_series(partial.iter().map(|&p| Circle::new(p, r, red)))
+                .map_err(err)?
+                .label("some flights failed")
+                .legend(move |(x, y)| Circle::new((x + 10, y), 5, red));
+        }
+        if let Some(b) = self.best
+            && let Some((_, m, _)) = self.points[b]
+        {
+            let star = BLACK.filled();
+            chart
+                .draw_series(std::iter::once(TriangleMarker::new(
+                    (xs[b], m),
+                    size.px(8.0).max(4),
+                    star,
+                )))
+                .map_err(err)?
+                .label(format!("best: {}", self.x.ticks[b]))
+                .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 5, star));
+        }
+        Ok(())
+    }
+
     fn draw_in<DB: DrawingBackend, X, Y>(
         &self,
         root: &DrawingArea<DB, Shift>,
@@ -125,66 +260,8 @@ impl Band {
             .draw()
             .map_err(err)?;
         let blue = RGBColor(31, 119, 180);
-        let band = blue.mix(0.25).filled();
         let line = blue.stroke_width(size.px(2.0).max(1) as u32);
-        let runs = runs(&self.points);
-        if list {
-            // Categories: no line between them; the p10–p90 range as an error bar, the
-            // median as a dot.
-            let w = size.px(10.0).max(3);
-            let bars: Vec<(f64, (f64, f64, f64))> = (0..n)
-                .filter_map(|i| self.points[i].map(|p| (xs[i], p)))
-                .collect();
-            if !bars.is_empty() {
-                chart
-                    .draw_series(
-                        bars.iter().map(|&(x, (lo, _, hi))| {
-                            PathElement::new(vec![(x, lo), (x, hi)], line)
-                        }),
-                    )
-                    .map_err(err)?
-                    .label("median, p10–p90")
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y - 6), (x, y + 6)], line));
-                let caps = bars.iter().flat_map(|&(x, (lo, _, hi))| [(x, lo), (x, hi)]);
-                chart
-                    .draw_series(caps.map(|p| {
-                        EmptyElement::at(p) + PathElement::new(vec![(-w, 0), (w, 0)], line)
-                    }))
-                    .map_err(err)?;
-                chart
-                    .draw_series(bars.iter().map(|&(x, (_, m, _))| {
-                        Circle::new((x, m), size.px(5.0).max(3), blue.filled())
-                    }))
-                    .map_err(err)?;
-            }
-        } else {
-            // The band, one polygon per run of consecutive points with values.
-            for run in &runs {
-                let value = |i: usize| self.points[i].unwrap_or((y_lo, y_lo, y_lo));
-                let mut poly: Vec<(f64, f64)> = run.iter().map(|&i| (xs[i], value(i).2)).collect();
-                poly.extend(run.iter().rev().map(|&i| (xs[i], value(i).0)));
-                let s = chart
-                    .draw_series(std::iter::once(Polygon::new(poly, band)))
-                    .map_err(err)?;
-                if std::ptr::eq(run, &runs[0]) {
-                    s.label("p10–p90")
-                        .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], band));
-                }
-            }
-            for (k, run) in runs.iter().enumerate() {
-                let s = chart
-                    .draw_series(LineSeries::new(
-                        run.iter()
-                            .filter_map(|&i| self.points[i].map(|(_, m, _)| (xs[i], m))),
-                        line,
-                    ))
-                    .map_err(err)?;
-                if k == 0 {
-                    s.label("median")
-                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], line));
-                }
-            }
-        }
+        self.draw_medians(&mut chart, size, &xs, y_lo, list, line)?;
         // The success rate on the right axis (orange squares, joined on numeric grids).
         let orange = RGBColor(230, 120, 10);
         let oline = orange.stroke_width(size.px(1.5).max(1) as u32);
@@ -209,45 +286,7 @@ impl Band {
                     Rectangle::new([(x + 6, y - 4), (x + 14, y + 4)], orange.filled())
                 });
         }
-        // Failures: red crosses at the bottom (none succeeded), rings on the line (some).
-        let r = size.px(6.0).max(3);
-        let red = RGBColor(200, 30, 30).stroke_width(size.px(2.0).max(1) as u32);
-        let failed: Vec<(f64, f64)> = (0..n)
-            .filter(|&i| self.success[i].is_some_and(|s| s <= 0.0))
-            .map(|i| (xs[i], y_lo))
-            .collect();
-        if !failed.is_empty() {
-            chart
-                .draw_series(failed.iter().map(|&p| Cross::new(p, r, red)))
-                .map_err(err)?
-                .label("no flight succeeded")
-                .legend(move |(x, y)| Cross::new((x + 10, y), 5, red));
-        }
-        let partial: Vec<(f64, f64)> = (0..n)
-            .filter(|&i| self.success[i].is_some_and(|s| s > 0.0 && s < 1.0))
-            .filter_map(|i| self.points[i].map(|(_, m, _)| (xs[i], m)))
-            .collect();
-        if !partial.is_empty() {
-            chart
-                .draw_series(partial.iter().map(|&p| Circle::new(p, r, red)))
-                .map_err(err)?
-                .label("some flights failed")
-                .legend(move |(x, y)| Circle::new((x + 10, y), 5, red));
-        }
-        if let Some(b) = self.best
-            && let Some((_, m, _)) = self.points[b]
-        {
-            let star = BLACK.filled();
-            chart
-                .draw_series(std::iter::once(TriangleMarker::new(
-                    (xs[b], m),
-                    size.px(8.0).max(4),
-                    star,
-                )))
-                .map_err(err)?
-                .label(format!("best: {}", self.x.ticks[b]))
-                .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 5, star));
-        }
+        self.draw_marks(&mut chart, size, &xs, y_lo)?;
         chart
             .configure_series_labels()
             .background_style(WHITE.mix(0.85))

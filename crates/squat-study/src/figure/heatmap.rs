@@ -148,7 +148,7 @@ impl Heatmap {
     }
 
     /// Where `v` falls on the colour scale, 0 (low end) to 1.
-    pub fn scale_position(&self, v: f64, (lo, hi): (f64, f64)) -> f64 {
+    fn scale_position(&self, v: f64, (lo, hi): (f64, f64)) -> f64 {
         if self.log_color {
             if v <= 0.0 {
                 return 0.0;

@@ -31,7 +31,7 @@ pub const FONT: &str = "sans-serif";
 static FONTS: Once = Once::new();
 
 /// Register the embedded font with plotters (once per process).
-pub fn ensure_fonts() {
+fn ensure_fonts() {
     FONTS.call_once(|| {
         // The bytes are a valid TrueType font shipped with egui; failure would only mean
         // text-less bitmaps, never a panic.
@@ -255,7 +255,7 @@ pub fn metric_unit(metric: &str) -> &'static str {
 }
 
 /// A grid key with its unit, when it is a known gain (`controller.kp [1/s²]`).
-pub fn key_label(key: &str) -> String {
+fn key_label(key: &str) -> String {
     let unit = match key.rsplit('.').next().unwrap_or(key) {
         "kp" | "kp_att" => "1/s²",
         "kd" | "kd_att" | "lambda" | "k" => "1/s",
@@ -398,7 +398,7 @@ fn index_label(v: f64, ticks: &[String], stride: usize) -> String {
 
 /// Tick values of a log axis over `[lo, hi]` (lo > 0): decades, or 1-2-5 per decade when
 /// that gives fewer than three, or every digit; the light grid lines at every digit.
-pub fn log_ticks(lo: f64, hi: f64) -> (Vec<f64>, Vec<f64>) {
+fn log_ticks(lo: f64, hi: f64) -> (Vec<f64>, Vec<f64>) {
     let (k0, k1) = (lo.log10().floor() as i32, hi.log10().ceil() as i32);
     let within = |m: &[f64]| -> Vec<f64> {
         (k0..=k1)

@@ -181,10 +181,7 @@ pub fn group_by_point(outcomes: &[Outcome]) -> Vec<&[Outcome]> {
 }
 
 /// Grid key → value of grid point `point` (numbers as numbers, the rest as text).
-pub fn point_values_json(
-    plan: &StudyPlan,
-    point: usize,
-) -> serde_json::Map<String, serde_json::Value> {
+fn point_values_json(plan: &StudyPlan, point: usize) -> serde_json::Map<String, serde_json::Value> {
     let mut map = serde_json::Map::new();
     for (g, v) in plan.grids.iter().zip(plan.point_values(point)) {
         let value = v
@@ -199,7 +196,7 @@ pub fn point_values_json(
 /// Whether a grid over `key` holds replicates rather than a parameter: a seed
 /// (`world.random_forest.seed`, any key whose last part is `seed`) picks another world of
 /// the same distribution, so figures and tables aggregate over it.
-pub fn is_replicate_key(key: &str) -> bool {
+fn is_replicate_key(key: &str) -> bool {
     key.rsplit('.').next() == Some("seed")
 }
 

@@ -202,6 +202,21 @@ struct Rows {
 }
 
 impl Rows {
+    /// `x ≤ limit` (when `upper`) and `−x ≤ limit` (when `lower`), as rows `… ≤ 0`.
+    fn push_bounds(&mut self, x: &Lin, limit: f64, upper: bool, lower: bool) {
+        if upper {
+            let mut up = x.clone();
+            up.c0 -= limit;
+            self.push(&up);
+        }
+        if lower {
+            let mut lo = Lin::default();
+            lo.add(x, -1.0);
+            lo.c0 -= limit;
+            self.push(&lo);
+        }
+    }
+
     /// Row `lin(x) = 0` (zero cone) or `lin(x) ≤ 0` (nonnegative cone).
     fn push(&mut self, lin: &Lin) {
         let r = self.b.len();
@@ -249,6 +264,78 @@ impl QpProblem {
         }
     }
 
+    /// Step `k`'s rows on axis `ax`: its cost, its dynamics, and the bounds on its snap,
+    /// its Bernstein coefficients and the next knot's v, a, j (those `bound_mask` keeps).
+    fn step_rows(
+        &self,
+        k: usize,
+        ax: usize,
+        phi: &Discretisation,
+        obj: &mut Objective,
+        eq: &mut Rows,
+        ineq: &mut Rows,
+    ) {
+        let n_steps = self.steps;
+        let lay = Layout { steps: n_steps };
+        let dt = self.dt_s;
+        let st = &self.start;
+        // Cost.
+        let mut e = lay.comp(st, k + 1, ax, 0);
+        e.c0 -= self.goal[ax];
+        obj.add_square(self.position_weight, &e);
+        if k + 1 == n_steps {
+            obj.add_square(self.terminal_weight, &e);
+        }
+        let s = lay.snap(st, k, ax, dt);
+        obj.add_square(self.snap_weight, &s);
+        // Dynamics: x_{k+1}[o] = Σ Φ[o][i] x_k[i] + Γ[o] s_k, o = p, v, a.
+        for o in 0..3 {
+            let mut row = lay.comp(st, k + 1, ax, o);
+            for i in o..4 {
+                let c = phi.phi[(o, i)];
+                if c != 0.0 {
+                    row.add(&lay.comp(st, k, ax, i), -c);
+                }
+            }
+            row.add(&s, -phi.gamma[o]);
+            eq.push(&row);
+        }
+        let wanted = |order: usize, sign: f64| {
+            self.bound_mask
+                .as_ref()
+                .is_none_or(|m| m[bound_index(k, ax, order, sign)])
+        };
+        // Snap bounds ±s ≤ s_max.
+        ineq.push_bounds(&s, self.limits[3], wanted(4, 1.0), wanted(4, -1.0));
+        // Bernstein rows over step k (k ≥ 1: step 0 starts from constants).
+        if k >= 1 {
+            for (order, c, limit) in [
+                (5, [1.0, dt / 3.0, 0.0], self.limits[0]),
+                (6, [1.0, 2.0 * dt / 3.0, dt * dt / 6.0], self.limits[0]),
+                (7, [0.0, 1.0, dt / 2.0], self.limit(2, ax)),
+            ] {
+                let (upper, lower) = (wanted(order, 1.0), wanted(order, -1.0));
+                if !upper && !lower {
+                    continue;
+                }
+                let mut b = Lin::default();
+                for (o, &ci) in c.iter().enumerate() {
+                    if ci != 0.0 {
+                        b.add(&lay.comp(st, k, ax, o + 1), ci);
+                    }
+                }
+                ineq.push_bounds(&b, limit, upper, lower);
+            }
+        }
+        // v, a, j bounds at knots 1..N−1 (knot N is at rest).
+        if k + 1 < n_steps {
+            for o in 1..4 {
+                let x = lay.comp(st, k + 1, ax, o);
+                ineq.push_bounds(&x, self.limit(o, ax), wanted(o, 1.0), wanted(o, -1.0));
+            }
+        }
+    }
+
     /// Assemble and solve with a new clarabel solver.
     pub fn solve(&self, settings: &QpSettings) -> Result<QpSolution, QpError> {
         self.solve_in(settings, &mut QpWorkspace::default())
@@ -279,91 +366,7 @@ impl QpProblem {
 
         for k in 0..n_steps {
             for ax in 0..3 {
-                // Cost.
-                let mut e = lay.comp(st, k + 1, ax, 0);
-                e.c0 -= self.goal[ax];
-                obj.add_square(self.position_weight, &e);
-                if k + 1 == n_steps {
-                    obj.add_square(self.terminal_weight, &e);
-                }
-                let s = lay.snap(st, k, ax, dt);
-                obj.add_square(self.snap_weight, &s);
-                // Dynamics: x_{k+1}[o] = Σ Φ[o][i] x_k[i] + Γ[o] s_k, o = p, v, a.
-                for o in 0..3 {
-                    let mut row = lay.comp(st, k + 1, ax, o);
-                    for i in o..4 {
-                        let c = phi.phi[(o, i)];
-                        if c != 0.0 {
-                            row.add(&lay.comp(st, k, ax, i), -c);
-                        }
-                    }
-                    row.add(&s, -phi.gamma[o]);
-                    eq.push(&row);
-                }
-                let wanted = |order: usize, sign: f64| {
-                    self.bound_mask
-                        .as_ref()
-                        .is_none_or(|m| m[bound_index(k, ax, order, sign)])
-                };
-                // Snap bounds ±s ≤ s_max.
-                if wanted(4, 1.0) {
-                    let mut up = s.clone();
-                    up.c0 -= self.limits[3];
-                    ineq.push(&up);
-                }
-                if wanted(4, -1.0) {
-                    let mut lo = Lin::default();
-                    lo.add(&s, -1.0);
-                    lo.c0 -= self.limits[3];
-                    ineq.push(&lo);
-                }
-                // Bernstein rows over step k (k ≥ 1: step 0 starts from constants).
-                if k >= 1 {
-                    for (order, c, limit) in [
-                        (5, [1.0, dt / 3.0, 0.0], self.limits[0]),
-                        (6, [1.0, 2.0 * dt / 3.0, dt * dt / 6.0], self.limits[0]),
-                        (7, [0.0, 1.0, dt / 2.0], self.limit(2, ax)),
-                    ] {
-                        let (upper, lower) = (wanted(order, 1.0), wanted(order, -1.0));
-                        if !upper && !lower {
-                            continue;
-                        }
-                        let mut b = Lin::default();
-                        for (o, &ci) in c.iter().enumerate() {
-                            if ci != 0.0 {
-                                b.add(&lay.comp(st, k, ax, o + 1), ci);
-                            }
-                        }
-                        if upper {
-                            let mut up = b.clone();
-                            up.c0 -= limit;
-                            ineq.push(&up);
-                        }
-                        if lower {
-                            let mut lo = Lin::default();
-                            lo.add(&b, -1.0);
-                            lo.c0 -= limit;
-                            ineq.push(&lo);
-                        }
-                    }
-                }
-                // v, a, j bounds at knots 1..N−1 (knot N is at rest).
-                if k + 1 < n_steps {
-                    for o in 1..4 {
-                        let x = lay.comp(st, k + 1, ax, o);
-                        if wanted(o, 1.0) {
-                            let mut up = x.clone();
-                            up.c0 -= self.limit(o, ax);
-                            ineq.push(&up);
-                        }
-                        if wanted(o, -1.0) {
-                            let mut lo = Lin::default();
-                            lo.add(&x, -1.0);
-                            lo.c0 -= self.limit(o, ax);
-                            ineq.push(&lo);
-                        }
-                    }
-                }
+                self.step_rows(k, ax, &phi, &mut obj, &mut eq, &mut ineq);
             }
         }
         for cut in &self.cuts {

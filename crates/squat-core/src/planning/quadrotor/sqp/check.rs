@@ -15,7 +15,7 @@ pub(super) struct Point {
 }
 
 /// Terminal residuals `(v_N, z_b,xy, ω_N)`, and the yaw error when the yaw is given.
-pub(super) fn terminal_residual(cfg: &SqpConfig, plan: &QuadPlan) -> Vec<f64> {
+fn terminal_residual(cfg: &SqpConfig, plan: &QuadPlan) -> Vec<f64> {
     let x = plan.knots.last().expect("knots");
     let z = x.q * Vector3::z();
     let mut r = vec![
