@@ -454,11 +454,31 @@ fn shipped_storyboards_load() {
     for name in [
         "storyboards/seed001_gains.toml",
         "storyboards/feedforward.toml",
+        "storyboards/forest.toml",
     ] {
         let sb = squat_core::flight::storyboard::Storyboard::load(std::path::Path::new(name))
             .unwrap_or_else(|e| panic!("{e}"));
         assert!(sb.acts.len() >= 2, "{name}");
     }
+    // The forest's: its second act declares disturbances, so it flies with a tube; the
+    // third flies the ideal vehicle beside the disturbed one.
+    let forest = squat_core::flight::storyboard::Storyboard::load(std::path::Path::new(
+        "storyboards/forest.toml",
+    ))
+    .unwrap();
+    assert!(forest.acts[0].flight.scenario.planner.is_some());
+    let tube = |s: &squat_core::scenario::Scenario| {
+        squat_core::sim::Simulation::new(s)
+            .unwrap()
+            .summary(0.0)
+            .planner
+            .map_or(0.0, |p| p.tube_radius_m)
+    };
+    assert_eq!(tube(&forest.acts[0].flight.scenario), 0.0);
+    let r = tube(&forest.acts[1].flight.scenario);
+    assert!(r > 0.03 && r < 0.5, "{r}");
+    let ghost = forest.acts[2].compare.as_ref().expect("a ghost");
+    assert_eq!(tube(ghost), r);
     let sb = squat_core::flight::storyboard::Storyboard::load(std::path::Path::new(
         "storyboards/seed001_gains.toml",
     ))

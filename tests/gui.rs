@@ -1573,7 +1573,7 @@ fn the_loops_panel_shows_the_margins_and_a_bode_plot_that_follow_the_latency() {
         let cells = squat::gui::loops_panel::margin_cells(f);
         assert!(cells.iter().all(|c| c != "—"), "{cells:?}");
         assert!(f.bode.len() > 40);
-        assert!(squat::gui::loops_panel::crossover(&f.bode).is_some());
+        assert!(squat::gui::loops_plots::crossover(&f.bode).is_some());
     }
     let dm = r.0.delay_margin_s.unwrap();
     assert!(dm > 0.0);
@@ -1643,4 +1643,252 @@ fn in_the_window_the_loop_analysis_runs_in_the_background_and_keeps_the_last_res
         before.0.delay_margin_s,
         "the same values give the same analysis"
     );
+}
+
+#[test]
+fn a_finished_flight_says_its_error_time_to_goal_and_clearance() {
+    let mut h = Harness::new();
+    h.state.set_time_scale(100.0);
+    let mut n = 0;
+    while !h.state.flight.sim.is_finished() && n < 10_000 {
+        h.state.advance(0.05);
+        n += 1;
+    }
+    assert!(h.state.flight.sim.is_finished());
+    let summary = h.state.flight.sim.summary().clone();
+    let status = h
+        .state
+        .status
+        .clone()
+        .expect("a status once the flight ends");
+    assert!(!status.is_error, "{}", status.text);
+    // The warehouse flies its 30 s with errors of centimetres and reaches its goal.
+    assert!(
+        status.text.starts_with("completed: RMS error "),
+        "{}",
+        status.text
+    );
+    let t_goal = summary
+        .time_to_goal_s
+        .expect("the warehouse reaches its goal");
+    assert!(
+        status.text.contains(&format!("goal at {t_goal:.1} s")),
+        "{}",
+        status.text
+    );
+    assert!(status.text.contains("min clearance"), "{}", status.text);
+    assert_eq!(h.state.flight_status(), status.text);
+    // A crash says so, in the warning colour's flag.
+    let mut h = Harness::new();
+    h.state.edited.controller.kd = 0.0;
+    h.state.edited.controller.lambda = 0.0;
+    h.state.edited.controller.k = 0.0;
+    h.state.reset_flight();
+    h.state.set_time_scale(100.0);
+    let mut n = 0;
+    while !h.state.flight.sim.is_finished() && n < 10_000 {
+        h.state.advance(0.05);
+        n += 1;
+    }
+    let status = h.state.status.clone().unwrap();
+    assert!(
+        status.is_error && h.state.flight.failed(),
+        "{}",
+        status.text
+    );
+    assert!(status.text.contains("press R"), "{}", status.text);
+}
+
+#[test]
+fn a_crashed_run_is_marked_and_never_better() {
+    use squat_core::flight::compare::{Better, ab_rows, failed, outcome};
+    let mut h = Harness::new();
+    // Run A: no damping; it crashes.
+    h.state.edited.controller.kd = 0.0;
+    h.state.edited.controller.lambda = 0.0;
+    h.state.edited.controller.k = 0.0;
+    h.state.reset_flight();
+    h.state.set_time_scale(100.0);
+    let mut n = 0;
+    while !h.state.flight.sim.is_finished() && n < 10_000 {
+        h.state.advance(0.05);
+        n += 1;
+    }
+    assert!(h.state.flight.failed());
+    // Back to the stable gains: A is kept and pinned, B flies to its end.
+    h.state.edited.controller.kd = 20.0;
+    h.state.edited.controller.lambda = 80.0;
+    h.state.edited.controller.k = 80.0;
+    h.frame(vec![press(Key::R)]);
+    h.state.ab.pin_latest();
+    h.state.set_time_scale(100.0);
+    let mut n = 0;
+    while !h.state.flight.sim.is_finished() && n < 10_000 {
+        h.state.advance(0.05);
+        n += 1;
+    }
+    h.frame(vec![]);
+    let a = h.state.ab.pinned_run().unwrap().summary.clone();
+    let b = h.state.flight.sim.summary().clone();
+    assert!(
+        failed(&a) && !failed(&b),
+        "{} / {}",
+        outcome(&a),
+        outcome(&b)
+    );
+    assert_eq!(outcome(&b), "reached the goal");
+    let rows = ab_rows(&a, &b);
+    assert!(
+        rows.iter()
+            .all(|r| r.better != Some(Better::A) && r.better != Some(Better::Tie))
+    );
+    assert!(rows.iter().any(|r| r.better == Some(Better::B)));
+    // Unpinned by "none": no reference, no table.
+    h.click("run.none");
+    assert_eq!(h.state.ab.pinned, None);
+    assert!(
+        h.state.ab.runs[0].label.contains("Kd 0,"),
+        "{}",
+        h.state.ab.runs[0].label
+    );
+}
+
+#[test]
+fn the_plots_follow_the_scrubbed_cursor_and_can_show_the_whole_flight() {
+    let mut h = Harness::new();
+    settle_to(&mut h, 24.0);
+    h.frame(vec![press(Key::Space)]); // pause
+    h.frame(vec![]);
+    let end = h.state.flight.sim.time();
+    let x = h.state.panels.plot_x;
+    assert!(
+        (x[1] - end).abs() < 1e-9 && (x[1] - x[0] - 10.0).abs() < 1e-9,
+        "{x:?}"
+    );
+    // Scrub back to about 5 s: the window is centred on the cursor, not pinned to the end.
+    let r = h.rect("timeline");
+    let to = r.left_center() + vec2(r.width() * (5.0 / end) as f32, 0.0);
+    h.drag(r.center(), to);
+    h.frame(vec![]);
+    let shown = h.state.shown_time();
+    assert!((shown - 5.0).abs() < 1.0, "{shown}");
+    let x = h.state.panels.plot_x;
+    assert!(x[0] == 0.0 && x[1] == 10.0, "{x:?} around {shown}");
+    // Scrubbed to the middle: centred.
+    h.drag(to, r.center());
+    h.frame(vec![]);
+    let shown = h.state.shown_time();
+    let x = h.state.panels.plot_x;
+    assert!(
+        ((x[0] + x[1]) / 2.0 - shown).abs() < 1e-6,
+        "{x:?} around {shown}"
+    );
+    // "whole flight": from 0 to the end of the recording.
+    h.click("plots.whole");
+    h.frame(vec![]);
+    assert_eq!(h.state.panels.plot_x, [0.0, end]);
+}
+
+#[test]
+fn a_failed_reference_is_clipped_to_this_flights_scale_and_named() {
+    let mut h = Harness::new();
+    h.state.edited.controller.kd = 0.0;
+    h.state.edited.controller.lambda = 0.0;
+    h.state.edited.controller.k = 0.0;
+    h.state.reset_flight();
+    h.state.set_time_scale(100.0);
+    let mut n = 0;
+    while !h.state.flight.sim.is_finished() && n < 10_000 {
+        h.state.advance(0.05);
+        n += 1;
+    }
+    h.state.edited.controller.kd = 20.0;
+    h.state.edited.controller.lambda = 80.0;
+    h.state.edited.controller.k = 80.0;
+    h.frame(vec![press(Key::R)]);
+    h.state.ab.pin_latest();
+    settle_to(&mut h, 3.0);
+    h.frame(vec![]);
+    h.frame(vec![]);
+    // The legend names both flights and says A was clipped to B's scale.
+    assert!(h.state.panels.widget_rects.contains_key("plots.legend"));
+    assert!(h.state.panels.widget_rects.contains_key("plots.clipped"));
+    // A reference that flew well is drawn as it is.
+    h.frame(vec![press(Key::R)]);
+    h.state.ab.pin_latest();
+    settle_to(&mut h, 3.0);
+    h.state.panels.widget_rects.clear();
+    h.frame(vec![]);
+    assert!(h.state.panels.widget_rects.contains_key("plots.legend"));
+    assert!(!h.state.panels.widget_rects.contains_key("plots.clipped"));
+}
+
+#[test]
+fn only_the_gains_the_verdict_names_turn_red() {
+    let mut h = Harness::new();
+    // Kd = 3: the position loop's damping fails; the reason names Kd and Kp.
+    h.state.edited.controller.kd = 3.0;
+    let mut warned = Vec::new();
+    for _ in 0..200 {
+        h.frame(vec![]);
+        warned = h
+            .state
+            .panels
+            .widget_rects
+            .keys()
+            .filter_map(|k| k.strip_suffix(".warn").map(str::to_string))
+            .collect();
+        if !warned.is_empty() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    warned.sort();
+    assert_eq!(warned, ["kd", "kp"]);
+}
+
+#[test]
+fn the_loops_panel_moves_out_of_the_drones_way() {
+    let mut h = Harness::new();
+    settle_to(&mut h, 5.0);
+    h.frame(vec![press(Key::Space)]); // pause
+    h.frame(vec![]);
+    let drone_px = |h: &Harness| {
+        let view = h.rect("view");
+        let size = [view.width() as u32, view.height() as u32];
+        let p = h.state.shown_frame().state.p;
+        h.state
+            .view
+            .camera
+            .project(&p, size)
+            .map(|[x, y]| view.min + vec2(x as f32, y as f32))
+            .unwrap()
+    };
+    assert!(!h.state.panels.loops_at_top);
+    let first = h.rect("loops");
+    assert!(
+        !first.contains(drone_px(&h)),
+        "the drone starts clear of it"
+    );
+    // Pan the view until the drone sits in the middle of the panel's place.
+    let view_h = h.rect("view").height() as f64;
+    for _ in 0..40 {
+        let e = first.center() - drone_px(&h);
+        h.state
+            .view
+            .camera
+            .pan(-0.5 * e.x as f64 / view_h, 0.5 * e.y as f64 / view_h);
+    }
+    assert!(first.contains(drone_px(&h)), "panned under the panel");
+    // The panel goes to the top-right corner, off the drone, and stays there.
+    h.frame(vec![]);
+    h.frame(vec![]);
+    assert!(h.state.panels.loops_at_top);
+    let moved = h.rect("loops");
+    assert!(
+        moved.top() < first.top() && !moved.contains(drone_px(&h)),
+        "{moved:?}"
+    );
+    h.frame(vec![]);
+    assert!(h.state.panels.loops_at_top, "no flicker");
 }

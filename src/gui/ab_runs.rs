@@ -8,7 +8,7 @@ use egui::{Color32, RichText};
 
 use super::live::LiveFlight;
 use squat_core::flight::History;
-use squat_core::flight::compare::{Better, ab_rows, fmt_value};
+use squat_core::flight::compare::{Better, ab_rows, failed, fmt_value, outcome};
 use squat_core::sim::Summary;
 
 /// Runs kept in the history.
@@ -56,10 +56,10 @@ impl AbRuns {
             "run {}: {} (Kp {}, Kd {}, λ {}, K {}){} {:.1} s",
             self.made,
             sim.scenario().name,
-            c.kp,
-            c.kd,
-            c.lambda,
-            c.k,
+            sig3(c.kp),
+            sig3(c.kd),
+            sig3(c.lambda),
+            sig3(c.k),
             if changes > 0 {
                 format!(", {changes} changes,")
             } else {
@@ -118,7 +118,8 @@ impl AbRuns {
 
 /// The run history panel: pick the reference run A, and the A/B table (against
 /// `current`, this flight's figures) when one is pinned. Each run's radio button is
-/// recorded in `widget_rects` as `run.I`.
+/// recorded in `widget_rects` as `run.I`, "none" (no reference) as `run.none`; a run that
+/// failed says how, in the warning colour.
 pub fn panel(
     ui: &mut egui::Ui,
     runs: &mut AbRuns,
@@ -131,8 +132,19 @@ pub fn panel(
         return;
     }
     let mut pin = runs.pinned;
+    let none = ui.radio(pin.is_none(), "none (no reference)");
+    widget_rects.insert("run.none".into(), none.rect);
+    if none.clicked() {
+        pin = None;
+    }
     for (i, r) in runs.runs.iter().enumerate().rev() {
-        let resp = ui.radio(pin == Some(i), format!("A: {}", r.label));
+        let text = if failed(&r.summary) {
+            RichText::new(format!("{}: {}", r.label, outcome(&r.summary)))
+                .color(Color32::from_rgb(200, 30, 30))
+        } else {
+            RichText::new(&r.label)
+        };
+        let resp = ui.radio(pin == Some(i), text);
         widget_rects.insert(format!("run.{i}"), resp.rect);
         if resp.clicked() {
             pin = if pin == Some(i) { None } else { Some(i) };
@@ -144,12 +156,40 @@ pub fn panel(
     }
 }
 
+/// `x` to 3 significant figures, without trailing zeros (a gain in a label: 134.896… is
+/// "135", 12.345 is "12.3", 0.0525 is "0.0525", 2500 is "2500").
+pub fn sig3(x: f64) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x}");
+    }
+    let e = x.abs().log10().floor() as i32;
+    if e >= 2 {
+        let p = 10f64.powi(e - 2);
+        return format!("{}", (x / p).round() * p);
+    }
+    if e < -4 {
+        return format!("{x:.2e}");
+    }
+    let s = format!("{:.*}", (2 - e) as usize, x);
+    s.trim_end_matches('0').trim_end_matches('.').to_string()
+}
+
 /// The A/B table.
 pub fn ab_table(ui: &mut egui::Ui, a: &Summary, b: &Summary) {
     egui::Grid::new("squat-ab").striped(false).show(ui, |ui| {
         ui.label(RichText::new("").small());
         ui.label(RichText::new("A").strong());
         ui.label(RichText::new("B").strong());
+        ui.end_row();
+        ui.label(RichText::new("outcome").small());
+        for s in [a, b] {
+            let text = RichText::new(outcome(s)).small();
+            ui.label(if failed(s) {
+                text.strong().color(Color32::from_rgb(200, 30, 30))
+            } else {
+                text
+            });
+        }
         ui.end_row();
         for r in ab_rows(a, b) {
             ui.label(RichText::new(format!("{} {}", r.name, r.unit)).small());
@@ -164,4 +204,21 @@ pub fn ab_table(ui: &mut egui::Ui, a: &Summary, b: &Summary) {
             ui.end_row();
         }
     });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::sig3;
+
+    #[test]
+    fn labels_round_gains_to_three_figures() {
+        assert_eq!(sig3(134.89628825916532), "135");
+        assert_eq!(sig3(2500.0), "2500");
+        assert_eq!(sig3(123_456.0), "123000");
+        assert_eq!(sig3(12.345), "12.3");
+        assert_eq!(sig3(10.0), "10");
+        assert_eq!(sig3(-0.052_51), "-0.0525");
+        assert_eq!(sig3(0.0), "0");
+        assert_eq!(sig3(1e-7), "1.00e-7");
+    }
 }

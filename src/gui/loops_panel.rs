@@ -17,12 +17,11 @@
 use std::sync::{Arc, Mutex};
 
 use egui::{Color32, RichText};
-use egui_plot::{AxisHints, HLine, Line, LineStyle, MarkerShape, Plot, PlotPoints, Points, VLine};
+use egui_plot::{HLine, Line, Plot, PlotPoints};
 
+use super::loops_plots::{bode_plot, pole_map};
 use super::state::AppState;
-use squat_core::analysis::{
-    LoopFigures, LoopKind, LoopReport, StepResponse, Verdict, analyse_flying,
-};
+use squat_core::analysis::{LoopFigures, LoopReport, StepResponse, Verdict, analyse_flying};
 use squat_core::scenario::Scenario;
 use squat_core::trajectory::FlatOutput;
 
@@ -34,7 +33,7 @@ pub const ATTITUDE_COLOR: Color32 = Color32::from_rgb(230, 120, 0);
 pub const UNSTABLE_COLOR: Color32 = Color32::from_rgb(210, 25, 25);
 
 /// Width of the panel, points.
-const WIDTH: f32 = 270.0;
+pub(crate) const WIDTH: f32 = 270.0;
 
 /// What one analysis gives: the report and its step response, or why it could not be made.
 type Analysis = Result<Arc<(LoopReport, StepResponse)>, String>;
@@ -200,31 +199,6 @@ pub fn verdict_color(v: Verdict) -> Color32 {
     }
 }
 
-/// sign(x)·log10(1 + |x|): keeps 0 (the stability boundary) at 0 and shows poles from
-/// 0.1 to 10⁴ rad/s side by side.
-fn symlog(x: f64) -> f64 {
-    x.signum() * x.abs().ln_1p() / std::f64::consts::LN_10
-}
-
-fn symlog_inv(y: f64) -> f64 {
-    y.signum() * (10f64.powf(y.abs()) - 1.0)
-}
-
-fn tick(v: f64) -> String {
-    let x = symlog_inv(v);
-    let a = x.abs();
-    if a < 0.5 {
-        return "0".into();
-    }
-    let p = 10f64.powf(a.log10().round());
-    let sign = if x < 0.0 { "-" } else { "" };
-    if p >= 1000.0 {
-        format!("{sign}{}k", (p / 1000.0) as i64)
-    } else {
-        format!("{sign}{}", p as i64)
-    }
-}
-
 /// A margin for the table: "—" when there is none.
 fn margin(x: Option<f64>, unit: &str) -> String {
     match x {
@@ -306,190 +280,6 @@ fn figures_table(ui: &mut egui::Ui, r: &LoopReport) -> egui::Rect {
     )))
     .on_hover_text("the extra sensors.latency_s that makes the sampled loop unstable");
     g.response.rect
-}
-
-/// The crossover of a Bode plot: the first frequency where |L| falls through 0 dB
-/// (log-interpolated), rad/s, with the phase there, degrees.
-pub fn crossover(bode: &[[f64; 3]]) -> Option<(f64, f64)> {
-    bode.windows(2).find_map(|w| {
-        let (a, b) = (w[0], w[1]);
-        (a[1] >= 0.0 && b[1] < 0.0).then(|| {
-            let t = a[1] / (a[1] - b[1]);
-            let lw = a[0].log10() + t * (b[0].log10() - a[0].log10());
-            (10f64.powf(lw), a[2] + t * (b[2] - a[2]))
-        })
-    })
-}
-
-/// A frequency tick label on the log10 axis: 0.1, 1, 10, 100, 1k (rad/s).
-fn freq_tick(log_w: f64) -> String {
-    let w = 10f64.powf(log_w.round());
-    if w >= 1000.0 {
-        format!("{}k", (w / 1000.0).round() as i64)
-    } else if w >= 1.0 {
-        format!("{}", w.round() as i64)
-    } else {
-        format!("{w}")
-    }
-}
-
-/// Marks at whole decades of a log10 axis.
-fn log_decades(input: egui_plot::GridInput) -> Vec<egui_plot::GridMark> {
-    let (lo, hi) = input.bounds;
-    (lo.ceil() as i64..=hi.floor() as i64)
-        .map(|k| egui_plot::GridMark {
-            value: k as f64,
-            step_size: 1.0,
-        })
-        .collect()
-}
-
-/// Marks every `step` over `bounds`.
-fn every(step: f64) -> impl Fn(egui_plot::GridInput) -> Vec<egui_plot::GridMark> {
-    move |input| {
-        let (lo, hi) = input.bounds;
-        ((lo / step).ceil() as i64..=(hi / step).floor() as i64)
-            .map(|k| egui_plot::GridMark {
-                value: k as f64 * step,
-                step_size: step,
-            })
-            .collect()
-    }
-}
-
-/// Shown range of |L|, dB (the plot clips beyond it).
-const BODE_DB: (f64, f64) = (-60.0, 60.0);
-
-/// The Bode plot of the attitude and position loops broken at their signals: |L| in dB
-/// over log10 ω, the phase below it, the 0 dB and −180° lines, each loop's crossover
-/// marked. Returns the rect of both plots.
-fn bode_plot(ui: &mut egui::Ui, r: &LoopReport) -> egui::Rect {
-    let loops = [
-        ("position", &r.position, POSITION_COLOR),
-        ("attitude", &r.attitude, ATTITUDE_COLOR),
-    ];
-    let all = loops.iter().flat_map(|l| l.1.bode.iter());
-    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-    let (mut ph_lo, mut ph_hi) = (-180.0f64, -180.0f64);
-    for p in all {
-        if p[0] > 0.0 && p[0].is_finite() {
-            lo = lo.min(p[0].log10());
-            hi = hi.max(p[0].log10());
-        }
-        if p[2].is_finite() {
-            ph_lo = ph_lo.min(p[2]);
-            ph_hi = ph_hi.max(p[2]);
-        }
-    }
-    if lo >= hi || !lo.is_finite() || !hi.is_finite() {
-        let l = ui.label(
-            RichText::new("no Bode plot for these values")
-                .small()
-                .weak(),
-        );
-        return l.rect;
-    }
-    // Whole half turns around the data, from −540° (the crossovers lie above −360°) to
-    // at most +180°.
-    let ph_lo = ((ph_lo / 180.0).floor() * 180.0).max(-540.0);
-    let ph_hi = ((ph_hi / 180.0).ceil() * 180.0).clamp(ph_lo + 180.0, 180.0);
-    let width = WIDTH - 12.0;
-    let base = |name: &str, h: f32| {
-        Plot::new(name.to_string())
-            .show_background(false)
-            .height(h)
-            .width(width)
-            .allow_drag(false)
-            .allow_zoom(false)
-            .allow_scroll(false)
-            .allow_boxed_zoom(false)
-            .allow_double_click_reset(false)
-            .show_x(false)
-            .show_y(false)
-            .y_axis_min_width(30.0)
-            .x_grid_spacer(log_decades)
-    };
-    let line = |b: &[[f64; 3]], k: usize, clamp: (f64, f64)| -> Vec<[f64; 2]> {
-        b.iter()
-            .filter(|p| p[0] > 0.0 && p[k].is_finite())
-            .map(|p| [p[0].log10(), p[k].clamp(clamp.0 - 10.0, clamp.1 + 10.0)])
-            .collect()
-    };
-    // Small tick labels (a body-sized label needs more height than a 56-point plot has
-    // between its marks), and y axes of one width so that both plots share the x scale.
-    let tick_font = egui::FontId::proportional(10.0);
-    let y_axis = |label: &str| {
-        AxisHints::new_y()
-            .label(RichText::new(label).small())
-            .label_spacing(8.0..=10.0)
-            .min_thickness(46.0)
-            .tick_label_font(tick_font.clone())
-            .formatter(
-                |m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| {
-                    format!("{:.0}", m.value)
-                },
-            )
-    };
-    let mag = base("squat-loops-bode-mag", 56.0)
-        .show_axes([false, true])
-        .custom_y_axes(vec![y_axis("|L| dB")])
-        .y_grid_spacer(every(40.0))
-        .show(ui, |p| {
-            p.set_plot_bounds_x(lo..=hi);
-            p.set_plot_bounds_y(BODE_DB.0..=BODE_DB.1);
-            p.hline(HLine::new("0 dB", 0.0).color(Color32::GRAY).width(1.0));
-            for (name, f, c) in loops {
-                p.line(
-                    Line::new(name, PlotPoints::new(line(&f.bode, 1, BODE_DB)))
-                        .color(c)
-                        .width(1.5),
-                );
-                if let Some((w, _)) = crossover(&f.bode) {
-                    p.points(
-                        Points::new(format!("{name} crossover"), vec![[w.log10(), 0.0]])
-                            .color(c)
-                            .shape(MarkerShape::Circle)
-                            .radius(3.0),
-                    );
-                }
-            }
-        });
-    let x_axis = AxisHints::new_x()
-        .label(RichText::new("ω [rad/s]").small())
-        .label_spacing(18.0..=22.0)
-        .tick_label_font(tick_font.clone())
-        .formatter(|m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| freq_tick(m.value));
-    let phase = base("squat-loops-bode-phase", 78.0)
-        .custom_x_axes(vec![x_axis])
-        .custom_y_axes(vec![y_axis("phase °")])
-        .y_grid_spacer(every(180.0))
-        .show(ui, |p| {
-            p.set_plot_bounds_x(lo..=hi);
-            p.set_plot_bounds_y(ph_lo..=ph_hi);
-            p.hline(HLine::new("−180°", -180.0).color(UNSTABLE_COLOR).width(1.0));
-            for (name, f, c) in loops {
-                p.line(
-                    Line::new(name, PlotPoints::new(line(&f.bode, 2, (ph_lo, ph_hi))))
-                        .color(c)
-                        .width(1.5),
-                );
-                if let Some((w, ph)) = crossover(&f.bode) {
-                    p.vline(
-                        VLine::new(format!("{name} crossover"), w.log10())
-                            .color(c)
-                            .width(1.0)
-                            .style(LineStyle::dashed_dense()),
-                    );
-                    p.points(
-                        Points::new(format!("{name} phase at crossover"), vec![[w.log10(), ph]])
-                            .color(c)
-                            .shape(MarkerShape::Circle)
-                            .radius(3.0),
-                    );
-                }
-            }
-        });
-    mag.response.rect.union(phase.response.rect)
 }
 
 /// Whether the panel shows the Bode plot (else the pole map): the user's choice, or by
@@ -586,9 +376,7 @@ pub fn contents(ui: &mut egui::Ui, state: &mut AppState, compact: bool) {
     } else {
         pole_map(ui, state, r);
     }
-    let ratio = r
-        .bandwidth_ratio
-        .map_or("undefined".to_string(), |x| format!("{x:.1}×"));
+    let ratio = bandwidth_text(r);
     ui.label(
         RichText::new(format!(
             "bandwidth ratio attitude/position {ratio} (≥ 3× wanted)"
@@ -599,7 +387,12 @@ pub fn contents(ui: &mut egui::Ui, state: &mut AppState, compact: bool) {
     if compact {
         return;
     }
-    // Step response.
+    step_preview(ui, state, r, step);
+}
+
+/// The linearised loop's response to a 1 m step of the x reference, in the verdict's
+/// colour, cut at −2…4 m with a note saying how far it went.
+fn step_preview(ui: &mut egui::Ui, state: &mut AppState, r: &LoopReport, step: &StepResponse) {
     ui.label(RichText::new("1 m step of the x reference: x [m] vs t [s]").small());
     let line: Vec<[f64; 2]> = step
         .t_s
@@ -608,6 +401,33 @@ pub fn contents(ui: &mut egui::Ui, state: &mut AppState, compact: bool) {
         .map(|(t, x)| [*t, x.clamp(-2.0, 4.0)])
         .collect();
     let t_end = step.t_s.last().copied().unwrap_or(1.0);
+    // Outside [−2, 4] m the line is cut at the frame: say so, with how far it went.
+    let (lo, hi) = step
+        .x_m
+        .iter()
+        .filter(|x| x.is_finite())
+        .fold((0.0f64, 0.0f64), |(lo, hi), x| (lo.min(*x), hi.max(*x)));
+    let diverges = step.x_m.iter().any(|x| !x.is_finite());
+    if hi > 4.0 || lo < -2.0 || diverges {
+        let reach = if diverges {
+            "to infinity".to_string()
+        } else if hi > 4.0 {
+            format!("to {hi:.3} m")
+        } else {
+            format!("to {lo:.3} m")
+        };
+        let c = ui
+            .label(
+                RichText::new(format!("clipped at −2…4 m: x goes {reach}"))
+                    .small()
+                    .color(UNSTABLE_COLOR),
+            )
+            .rect;
+        state
+            .panels
+            .widget_rects
+            .insert("loops.step_clipped".into(), c);
+    }
     let resp = Plot::new("squat-loops-step")
         .show_background(false)
         .show_grid(false)
@@ -619,6 +439,7 @@ pub fn contents(ui: &mut egui::Ui, state: &mut AppState, compact: bool) {
         .allow_boxed_zoom(false)
         .show_x(false)
         .show_y(false)
+        .y_axis_label("x [m]")
         .include_y(0.0)
         .include_y(1.2)
         .include_x(0.0)
@@ -637,96 +458,51 @@ pub fn contents(ui: &mut egui::Ui, state: &mut AppState, compact: bool) {
         .insert("loops.step".into(), resp.response.rect);
 }
 
-/// The closed-loop poles in the complex plane on symmetric log axes, the stability
-/// boundary drawn.
-fn pole_map(ui: &mut egui::Ui, state: &mut AppState, r: &LoopReport) {
-    let pts = |k: LoopKind| -> Vec<[f64; 2]> {
-        r.poles
-            .iter()
-            .filter(|p| p.loop_kind == k)
-            .map(|p| [symlog(p.re), symlog(p.im)])
-            .collect()
-    };
-    let extent = r
-        .poles
-        .iter()
-        .map(|p| symlog(p.re.abs().max(p.im.abs())))
-        .fold(1.0, f64::max);
-    // No plot backgrounds: on a software rasteriser every filled pixel costs, and the
-    // panel's own fill is behind them already.
-    let plot = Plot::new("squat-loops-poles")
-        .show_background(false)
-        .height(120.0)
-        .width(WIDTH - 12.0)
-        .allow_drag(false)
-        .allow_zoom(false)
-        .allow_scroll(false)
-        .allow_boxed_zoom(false)
-        .show_x(false)
-        .show_y(false)
-        .include_x(-extent * 1.05)
-        .include_x(extent * 0.35)
-        .include_y(-extent * 0.6)
-        .include_y(extent * 0.6)
-        .x_axis_label("Re s [rad/s]")
-        .y_axis_label("Im s")
-        .x_axis_formatter(|m, _| tick(m.value))
-        .y_axis_formatter(|m, _| tick(m.value))
-        .x_grid_spacer(decade_marks)
-        .y_grid_spacer(decade_marks);
-    let resp = plot.show(ui, |p| {
-        p.vline(
-            VLine::new("stability boundary", 0.0)
-                .color(UNSTABLE_COLOR)
-                .width(1.5),
-        );
-        p.points(
-            Points::new("position", PlotPoints::new(pts(LoopKind::Position)))
-                .color(POSITION_COLOR)
-                .shape(MarkerShape::Cross)
-                .radius(4.0),
-        );
-        p.points(
-            Points::new("attitude", PlotPoints::new(pts(LoopKind::Attitude)))
-                .color(ATTITUDE_COLOR)
-                .shape(MarkerShape::Cross)
-                .radius(4.0),
-        );
-    });
-    state
-        .panels
-        .widget_rects
-        .insert("loops.poles".into(), resp.response.rect);
-}
-
-/// Grid marks at 0 and ±1, ±10, … ±10⁴ rad/s on the symmetric log scale, inside the
-/// visible range (marks outside it would be labelled outside the plot).
-fn decade_marks(input: egui_plot::GridInput) -> Vec<egui_plot::GridMark> {
-    let (lo, hi) = input.bounds;
-    std::iter::once(0.0)
-        .chain((0..=4).flat_map(|k| {
-            let v = symlog(10f64.powi(k));
-            [v, -v]
-        }))
-        .filter(|v| (lo..=hi).contains(v))
-        .map(|value| egui_plot::GridMark {
-            value,
-            step_size: 1.0,
-        })
-        .collect()
-}
-
-/// The panel in the bottom-right corner of the 3-D view `rect` (when shown): the default
-/// cameras look at the start from the bottom left, where the drone begins.
+/// The panel in a right-hand corner of the 3-D view `rect` (when shown): the bottom one
+/// at first (the default cameras look at the start from the bottom left, where the drone
+/// begins), the top one while the drone would be under it there.
 pub fn overlay(ui: &egui::Ui, rect: egui::Rect, state: &mut AppState) {
     if !state.panels.show_loops {
         return;
     }
+    // Out of the drone's way: when the drone comes under the panel (its last place, with
+    // a margin), the panel moves to the other right-hand corner (the HUD keeps the top
+    // left), and stays there until the drone comes under it again.
+    let size = [rect.width().max(1.0) as u32, rect.height().max(1.0) as u32];
+    let drone = state
+        .view
+        .camera
+        .project(&state.shown_frame().state.p, size)
+        .map(|[x, y]| rect.min + egui::vec2(x as f32, y as f32));
+    if let (Some(p), Some(last)) = (drone, state.panels.widget_rects.get("loops").copied())
+        && last.expand(24.0).contains(p)
+    {
+        // Where it would go; not when the drone would be under it there too (no flicker).
+        let other = if state.panels.loops_at_top {
+            last.translate(egui::vec2(0.0, rect.bottom() - 8.0 - last.bottom()))
+        } else {
+            last.translate(egui::vec2(0.0, rect.top() + 8.0 - last.top()))
+        };
+        if !other.expand(24.0).contains(p) {
+            state.panels.loops_at_top = !state.panels.loops_at_top;
+        }
+    }
+    let (pivot, at) = if state.panels.loops_at_top {
+        (
+            egui::Align2::RIGHT_TOP,
+            rect.right_top() + egui::vec2(-8.0, 8.0),
+        )
+    } else {
+        (
+            egui::Align2::RIGHT_BOTTOM,
+            rect.right_bottom() + egui::vec2(-8.0, -8.0),
+        )
+    };
     let fill = Color32::from_rgba_unmultiplied(255, 255, 255, 225);
     let backdrops = state.view.backdrops.clone();
     let r = egui::Area::new(egui::Id::unique("squat-gui-loops"))
-        .pivot(egui::Align2::RIGHT_BOTTOM)
-        .fixed_pos(rect.right_bottom() + egui::vec2(-8.0, -8.0))
+        .pivot(pivot)
+        .fixed_pos(at)
         .fade_in(false)
         .show(ui.ctx(), |ui| {
             super::viewport::backdrop_frame(ui, rect, &backdrops, fill, 4.0, 6.0, |ui| {
@@ -741,19 +517,63 @@ pub fn overlay(ui: &egui::Ui, rect: egui::Rect, state: &mut AppState) {
         .insert("loops".into(), r.response.rect);
 }
 
+/// The bandwidth ratio line: the design loops' ratio (slowest attitude-alone pole over
+/// slowest position-alone pole); when the position loop alone is not defined (the attitude
+/// loop alone has a pole at 0 or is unstable) the ratio of the coupled loops' slowest
+/// poles, the ωn the table shows, so the figure is always there when those are.
+pub fn bandwidth_text(r: &LoopReport) -> String {
+    if let Some(x) = r.bandwidth_ratio {
+        return format!("{x:.1}×");
+    }
+    match (
+        r.attitude.slowest_frequency(),
+        r.position.slowest_frequency(),
+    ) {
+        (Some(wa), Some(wp)) if wp > 1e-9 => format!("{:.1}× (coupled poles)", wa / wp),
+        _ => "undefined (no position pole away from 0)".to_string(),
+    }
+}
+
+/// The gains a verdict's reason names (each as `NAME = value`, e.g. "raise Kd (Kd = 3) or
+/// lower Kp (Kp = 100)": `["Kd", "Kp"]`): the sliders that turn the warning colour, so
+/// only the culprits do.
+pub fn gains_named(reason: &str) -> Vec<&str> {
+    let mut names = Vec::new();
+    let mut rest = reason;
+    while let Some(i) = rest.find(" = ") {
+        let before = &rest[..i];
+        let start = before
+            .char_indices()
+            .rev()
+            .find(|(_, c)| !(c.is_alphanumeric() || *c == '_'))
+            .map_or(0, |(k, c)| k + c.len_utf8());
+        let name = &before[start..];
+        let is_gain = ["Kp", "Kd", "Ki", "λ", "K", "Kp_att", "Kd_att"].contains(&name);
+        if is_gain && !names.contains(&name) {
+            names.push(name);
+        }
+        rest = &rest[i + 3..];
+    }
+    names
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
-    fn symlog_round_trips_and_keeps_the_boundary() {
-        assert_eq!(symlog(0.0), 0.0);
-        for x in [-3000.0, -40.0, -0.5, 0.2, 9.0] {
-            assert!((symlog_inv(symlog(x)) - x).abs() < 1e-9 * (1.0 + x.abs()));
-            assert_eq!(symlog(x).signum(), x.signum());
-        }
-        assert_eq!(tick(symlog(-100.0)), "-100");
-        assert_eq!(tick(symlog(1000.0)), "1k");
-        assert_eq!(tick(0.0), "0");
+    fn the_reason_names_its_culprit_gains() {
+        assert_eq!(
+            gains_named(
+                "position loop unstable: its pole has damping -0.04; raise Kd (Kd = 3) or lower Kp (Kp = 100); pole |z| = 1.000 per 1.0 ms (s = 0.391 ± 10.002i)"
+            ),
+            ["Kd", "Kp"]
+        );
+        assert_eq!(
+            gains_named("raise λ and K above 0 (λ = 0, K = 0)"),
+            ["λ", "K"]
+        );
+        assert_eq!(gains_named("raise Kd_att (Kd_att = 5)"), ["Kd_att"]);
+        assert!(gains_named("every pole inside the unit circle").is_empty());
     }
 }

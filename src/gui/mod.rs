@@ -34,6 +34,7 @@ pub mod app;
 pub mod files;
 pub mod live;
 pub mod loops_panel;
+pub mod loops_plots;
 pub mod panel;
 pub mod playback;
 pub mod plots;

@@ -55,6 +55,8 @@ pub struct Playback {
     pub flight_generation: u64,
     /// Values were changed after the flight had ended (the panel offers "fly again").
     pub changed_after_flight: bool,
+    /// The flight (by generation) whose end the status line has reported.
+    end_reported: Option<u64>,
     /// The scenario whose live values were last pushed into the flight.
     applied: Scenario,
 }
@@ -74,6 +76,7 @@ impl Playback {
             flight_generation: 0,
             changed_after_flight: false,
             applied: scenario.clone(),
+            end_reported: None,
         }
     }
 
@@ -165,12 +168,39 @@ impl Playback {
         self.playing && !self.sim.is_finished()
     }
 
-    /// One line describing where the flight stands.
+    /// Whether the flight ended and failed (crashed, touched an obstacle, diverged, left
+    /// the world: [`squat_core::flight::compare::failed`]), shown in the warning colour.
+    pub fn failed(&self) -> bool {
+        self.sim.is_finished() && squat_core::flight::compare::failed(self.sim.summary())
+    }
+
+    /// Once per flight, when it has ended: its [`Self::flight_status`] and whether it
+    /// failed (for the status line).
+    pub fn take_end_report(&mut self) -> Option<(String, bool)> {
+        if !self.sim.is_finished() || self.end_reported == Some(self.flight_generation) {
+            return None;
+        }
+        self.end_reported = Some(self.flight_generation);
+        Some((self.flight_status(), self.failed()))
+    }
+
+    /// Where the flight stands in a word or two ("flying", "paused", "reached the goal",
+    /// "crashed", …): one line whatever happens, for the Flight section, so nothing below it
+    /// moves when the flight ends; the status line gets [`Self::flight_status`].
+    pub fn flight_word(&self) -> &'static str {
+        match self.sim.stop_reason() {
+            StopReason::Running if self.playing => "flying",
+            StopReason::Running => "paused",
+            _ => squat_core::flight::compare::outcome(self.sim.summary()),
+        }
+    }
+
+    /// One line describing where the flight stands; a completed flight's figures.
     pub fn flight_status(&self) -> String {
         match self.sim.stop_reason() {
             StopReason::Running if self.playing => "flying".into(),
             StopReason::Running => "paused".into(),
-            StopReason::Completed => "completed".into(),
+            StopReason::Completed => finished_summary(self.sim.summary()),
             StopReason::Diverged => "DIVERGED: press R to reset".into(),
             StopReason::NonFinite => "state became non-finite: press R to reset".into(),
             StopReason::Crashed => "CRASHED into the floor: press R to reset".into(),
@@ -343,4 +373,44 @@ impl Replay {
             self.rate = None;
         }
     }
+}
+
+/// A completed flight in one line: "completed: RMS error …, max …, goal at … s, min
+/// clearance …" (the figures a tuner compares; the rest is in the A/B table).
+pub fn finished_summary(s: &squat_core::sim::Summary) -> String {
+    let goal = match s.time_to_goal_s {
+        Some(t) => format!("goal at {t:.1} s"),
+        None => format!(
+            "goal not reached ({} away)",
+            length(s.final_goal_distance_m)
+        ),
+    };
+    // No obstacle anywhere: the summary holds 1e9 m.
+    let clearance = if s.min_clearance_m.is_finite() && s.min_clearance_m < 1e8 {
+        format!(", min clearance {}", length(s.min_clearance_m))
+    } else {
+        String::new()
+    };
+    format!(
+        "completed: RMS error {}, max {}, {goal}{clearance}",
+        length(s.rms_position_error_m),
+        length(s.max_position_error_m)
+    )
+}
+
+/// A length with a unit that suits it (3 figures): nm, µm, mm below 1 cm, cm below 1 m, m.
+fn length(m: f64) -> String {
+    if !m.is_finite() {
+        return "—".into();
+    }
+    let a = m.abs();
+    let (scale, unit) = match a {
+        _ if a == 0.0 => (1.0, "m"),
+        _ if a < 1e-6 => (1e9, "nm"),
+        _ if a < 1e-3 => (1e6, "µm"),
+        _ if a < 1e-2 => (1e3, "mm"),
+        _ if a < 1.0 => (1e2, "cm"),
+        _ => (1.0, "m"),
+    };
+    format!("{} {unit}", super::ab_runs::sig3(m * scale))
 }

@@ -1,6 +1,7 @@
 //! The GUI's plots: the seeds' four panels (position error norm, attitude error angle,
-//! applied moment, applied thrust) over a rolling window of sim time, and the MPC solve
-//! times when a planner runs.
+//! applied moment, applied thrust) over a window of sim time that follows the flight, or
+//! the timeline's cursor while scrubbing, or spans the whole flight ([`plot_x_range`]);
+//! and the MPC solve times when a planner runs. The whole recording is kept.
 //!
 //! The panels themselves are [`squat_render::overlay::telemetry_plots`], shared with the
 //! exporter's overlay, drawn in the GUI's lean [`gui_style`]: no plot background and a
@@ -65,6 +66,98 @@ pub fn plot_rows(samples: &[Sample], end_s: f64, window_s: f64, max_rows: usize)
         rows.push(PlotRow::from(last));
     }
     rows
+}
+
+/// The sim-time span the plots show, s, over a recording that ends at `recorded_s`:
+/// - `whole`: the whole flight, `[0, recorded_s]` (at least 1 s wide);
+/// - scrubbing (`cursor_s`): a `window_s` span centred on the cursor, shifted to stay
+///   inside the recording where it can, so the cursor is never on an empty edge;
+/// - otherwise the `window_s` ending at `end_s` (sim time, or the frozen time).
+pub fn plot_x_range(
+    recorded_s: f64,
+    end_s: f64,
+    window_s: f64,
+    cursor_s: Option<f64>,
+    whole: bool,
+) -> [f64; 2] {
+    let w = if window_s.is_finite() && window_s > 0.0 {
+        window_s
+    } else {
+        10.0
+    };
+    let recorded_s = if recorded_s.is_finite() {
+        recorded_s.max(0.0)
+    } else {
+        0.0
+    };
+    if whole {
+        return [0.0, recorded_s.max(1.0)];
+    }
+    let x0 = match cursor_s.filter(|t| t.is_finite()) {
+        Some(t) => (t - w / 2.0).min(recorded_s - w).max(0.0),
+        None => (end_s - w).max(0.0),
+    };
+    [x0, x0 + w]
+}
+
+/// `ghost`'s rows with every value clipped into twice the range of `live`'s (per
+/// field, about zero), so a reference run that diverged does not scale the plots to itself
+/// and flatten this flight's lines; returns whether anything was clipped.
+pub fn clip_to_scale_of(ghost: &[PlotRow], live: &[PlotRow]) -> (Vec<PlotRow>, bool) {
+    fn fields(r: &PlotRow) -> [f64; 12] {
+        let [m0, m1, m2] = r.moment_nm;
+        let [p0, p1, p2] = r.position_error_xyz;
+        let [a0, a1, a2] = r.attitude_error_xyz;
+        [
+            r.position_error_m,
+            r.attitude_error_rad,
+            m0,
+            m1,
+            m2,
+            r.thrust_n,
+            p0,
+            p1,
+            p2,
+            a0,
+            a1,
+            a2,
+        ]
+    }
+    let mut bound = [0.0f64; 12];
+    for r in live {
+        for (b, v) in bound.iter_mut().zip(fields(r)) {
+            if v.is_finite() {
+                *b = b.max(2.0 * v.abs());
+            }
+        }
+    }
+    let mut clipped = false;
+    let rows = ghost
+        .iter()
+        .map(|r| {
+            let f = fields(r);
+            let mut c = [0.0; 12];
+            for k in 0..12 {
+                let b = bound[k].max(1e-12);
+                c[k] = if f[k].is_nan() {
+                    0.0
+                } else {
+                    f[k].clamp(-b, b)
+                };
+                clipped |= c[k] != f[k];
+            }
+            PlotRow {
+                t_s: r.t_s,
+                position_error_m: c[0],
+                attitude_error_rad: c[1],
+                moment_nm: [c[2], c[3], c[4]],
+                thrust_n: c[5],
+                position_error_xyz: [c[6], c[7], c[8]],
+                attitude_error_xyz: [c[9], c[10], c[11]],
+            }
+        })
+        .collect();
+    (rows, clipped)
 }
 
 /// Recorded samples converted to [`PlotRow`]s once and kept: the plots read these every
@@ -223,5 +316,62 @@ impl TelemetryRow for PlotRow {
     }
     fn attitude_error_xyz(&self) -> [f64; 3] {
         self.attitude_error_xyz
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{PlotRow, clip_to_scale_of, plot_x_range};
+
+    #[test]
+    fn a_diverged_ghost_is_clipped_to_the_flights_scale() {
+        let row = |t: f64, e: f64| PlotRow {
+            t_s: t,
+            position_error_m: e,
+            attitude_error_rad: e,
+            moment_nm: [e, -e, 0.0],
+            thrust_n: 0.3,
+            position_error_xyz: [e, 0.0, 0.0],
+            attitude_error_xyz: [0.0, e, 0.0],
+        };
+        let live = [row(0.0, 0.01), row(1.0, 0.02)];
+        let ghost = [row(0.0, 0.01), row(1.0, 5e6), row(2.0, f64::NAN)];
+        let (c, clipped) = clip_to_scale_of(&ghost, &live);
+        assert!(clipped);
+        assert_eq!(c[0], ghost[0], "values within the scale stay");
+        assert_eq!(c[1].position_error_m, 0.04);
+        assert_eq!(c[1].moment_nm, [0.04, -0.04, 0.0]);
+        assert_eq!(c[2].position_error_m, 0.0);
+        let (c, clipped) = clip_to_scale_of(&live, &live);
+        assert!(!clipped && c == live);
+    }
+
+    #[test]
+    fn the_window_follows_the_cursor_and_can_span_the_flight() {
+        // Live: the last 10 s.
+        assert_eq!(plot_x_range(30.0, 30.0, 10.0, None, false), [20.0, 30.0]);
+        assert_eq!(plot_x_range(4.0, 4.0, 10.0, None, false), [0.0, 10.0]);
+        // Scrubbed back to 5 s of a 30 s flight: the window holds the cursor, not the end.
+        assert_eq!(
+            plot_x_range(30.0, 30.0, 10.0, Some(5.0), false),
+            [0.0, 10.0]
+        );
+        assert_eq!(
+            plot_x_range(30.0, 30.0, 10.0, Some(15.0), false),
+            [10.0, 20.0]
+        );
+        // Near the end it stays inside the recording.
+        assert_eq!(
+            plot_x_range(30.0, 30.0, 10.0, Some(29.0), false),
+            [20.0, 30.0]
+        );
+        // The whole flight.
+        assert_eq!(plot_x_range(30.0, 12.0, 10.0, Some(3.0), true), [0.0, 30.0]);
+        assert_eq!(plot_x_range(0.0, 0.0, 10.0, None, true), [0.0, 1.0]);
+        // Nonsense windows fall back to 10 s.
+        assert_eq!(
+            plot_x_range(30.0, 30.0, f64::NAN, None, false),
+            [20.0, 30.0]
+        );
     }
 }

@@ -41,6 +41,10 @@ pub struct Panels {
     pub plot_window_s: f64,
     /// Frozen plot end time while the plots are paused.
     pub plots_frozen_at: Option<f64>,
+    /// The plots span the whole flight instead of the window.
+    pub plots_whole: bool,
+    /// The sim-time span the plots showed in the last frame, s.
+    pub plot_x: [f64; 2],
     /// The live flight's telemetry as plot rows, kept between frames.
     pub plot_rows: PlotRowCache,
     /// The ghost run's telemetry as plot rows, kept between frames.
@@ -53,6 +57,9 @@ pub struct Panels {
     pub timeline_hover: Option<String>,
     /// Show the Loops panel (poles, verdict, step response) over the 3-D view.
     pub show_loops: bool,
+    /// The Loops panel sits in the view's top-right corner (else bottom-right), moved
+    /// there when the drone came under it.
+    pub loops_at_top: bool,
 }
 
 impl Default for Panels {
@@ -60,12 +67,15 @@ impl Default for Panels {
         Self {
             plot_window_s: 10.0,
             plots_frozen_at: None,
+            plots_whole: false,
+            plot_x: [0.0, 10.0],
             plot_rows: Default::default(),
             ghost_plot_rows: Default::default(),
             field_text: BTreeMap::new(),
             widget_rects: BTreeMap::new(),
             timeline_hover: None,
             show_loops: true,
+            loops_at_top: false,
         }
     }
 }
@@ -139,7 +149,21 @@ impl AppState {
     /// pending edits go first, then a replay, a storyboard's hold or its director, or
     /// [`Playback::advance`] (paced or unpaced, within [`Playback::step_budget`]). Returns
     /// the steps that arrived.
+    ///
+    /// When the flight ends (outside a storyboard, whose acts say their own), the status
+    /// line says how: a completed flight's RMS and max error, time to goal and clearance,
+    /// or why it stopped.
     pub fn advance(&mut self, real_dt_s: f64) -> usize {
+        let n = self.advance_flight(real_dt_s);
+        if self.story.board.is_none()
+            && let Some((text, failed)) = self.flight.take_end_report()
+        {
+            self.say(text, failed);
+        }
+        n
+    }
+
+    fn advance_flight(&mut self, real_dt_s: f64) -> usize {
         self.apply_live();
         self.replay.advance(real_dt_s, &self.flight.sim);
         self.story_step(real_dt_s);

@@ -8,7 +8,7 @@
 use std::path::Path;
 
 use crate::scenario::{Scenario, ScenarioError};
-use crate::sim::{Simulation, Summary};
+use crate::sim::{Simulation, StopReason, Summary};
 
 /// What flight B is, relative to flight A.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -90,15 +90,44 @@ fn better(a: Option<f64>, b: Option<f64>, higher_is_better: bool) -> Option<Bett
     }
 }
 
+/// How a flight ended, in a word or two: "reached the goal", "completed" (its time ran out
+/// away from the goal), "crashed", "diverged", "non-finite", "left the bounds".
+pub fn outcome(s: &Summary) -> &'static str {
+    match s.stop_reason {
+        StopReason::Crashed => "crashed",
+        StopReason::Diverged => "diverged",
+        StopReason::NonFinite => "non-finite",
+        StopReason::LeftBounds => "left the bounds",
+        _ if s.collided => "collided",
+        _ if s.reached_goal => "reached the goal",
+        StopReason::Running => "flying",
+        StopReason::Completed => "completed",
+    }
+}
+
+/// Whether a flight failed: it crashed, touched an obstacle, diverged or left the world.
+/// A failed flight never gets the "better" mark (its short errors or large clearance
+/// are those of a flight that did not fly the course).
+pub fn failed(s: &Summary) -> bool {
+    s.collided || !matches!(s.stop_reason, StopReason::Completed | StopReason::Running)
+}
+
 /// The A/B table: RMS and max position error, max attitude error, max thrust, saturated
-/// fraction, time to goal and minimum clearance, each with the better value marked.
+/// fraction, time to goal and minimum clearance, each with the better value marked; a
+/// flight that [`failed`] is never marked better (when both failed, neither is).
 pub fn ab_rows(a: &Summary, b: &Summary) -> Vec<AbRow> {
+    let (a_failed, b_failed) = (failed(a), failed(b));
     let row = |name, unit, x: Option<f64>, y: Option<f64>, hib| AbRow {
         name,
         unit,
         a: x,
         b: y,
-        better: better(x, y, hib),
+        better: match better(x, y, hib) {
+            Some(Better::A) if a_failed => None,
+            Some(Better::B) if b_failed => None,
+            Some(Better::Tie) if a_failed || b_failed => None,
+            other => other,
+        },
     };
     vec![
         row(
@@ -207,7 +236,14 @@ pub fn side_by_side(a: &Summary, b: &Summary, label_a: &str, label_b: &str) -> S
     for k in &labels {
         let _ = writeln!(out, "{:<LABEL$}{:<width$}{}", k, get(&la, k), get(&lb, k));
     }
-    let _ = writeln!(out, "\nA/B ( * = better )");
+    let _ = writeln!(out, "\nA/B ( * = better; a failed flight is never better )");
+    let _ = writeln!(
+        out,
+        "{:<LABEL$}{:>14}  {:>14}",
+        "outcome",
+        outcome(a),
+        outcome(b)
+    );
     for r in ab_rows(a, b) {
         let mark = |side| match r.better {
             Some(x) if x == side => "*",
@@ -253,38 +289,6 @@ pub fn fly_pair(a: &Scenario, b: &Scenario, record: bool) -> Result<[FlownSim; 2
     };
     let (ra, rb) = rayon::join(|| fly(a), || fly(b));
     Ok([ra?, rb?])
-}
-
-/// `squat run A --compare-set …`: fly both, print them side by side, write the CSV of A
-/// (and of B beside it, `NAME.b.csv`) and both summaries as JSON.
-pub fn run_cli(
-    a: &Scenario,
-    b: &Scenario,
-    labels: [&str; 2],
-    csv: Option<&Path>,
-    summary_json: Option<&Path>,
-    quiet: bool,
-) -> Result<(), String> {
-    let [(sim_a, wall_a), (sim_b, wall_b)] =
-        fly_pair(a, b, csv.is_some()).map_err(|e| e.to_string())?;
-    let (sa, sb) = (sim_a.summary(wall_a), sim_b.summary(wall_b));
-    if !quiet {
-        print!("{}", side_by_side(&sa, &sb, labels[0], labels[1]));
-    }
-    if let Some(path) = csv {
-        let b_path = path.with_extension("b.csv");
-        for (p, sim) in [(path, &sim_a), (b_path.as_path(), &sim_b)] {
-            crate::sim::write_csv(p, sim.telemetry(), sim.real_telemetry())
-                .map_err(|e| format!("{}: cannot write CSV: {e}", p.display()))?;
-        }
-    }
-    if let Some(path) = summary_json {
-        let json = serde_json::to_string_pretty(&summaries_json(&sa, &sb, labels[0], labels[1]))
-            .map_err(|e| e.to_string())?;
-        crate::util::write_atomic(path, |w| w.write_all(json.as_bytes()))
-            .map_err(|e| format!("{}: cannot write summary: {e}", path.display()))?;
-    }
-    Ok(())
 }
 
 #[cfg(test)]

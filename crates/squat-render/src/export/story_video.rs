@@ -17,6 +17,7 @@ use super::{AnimStats, OutputKind, RenderArgs};
 use crate::camera::camera_for;
 use crate::overlay::{PlotExtras, overlay_layout_with};
 use crate::{Camera, OffscreenRenderer, SceneBuilder, SceneOptions, add_ghost, hud_from_frame};
+use squat_core::flight::CameraMode;
 use squat_core::flight::storyboard::{Act, Director, Storyboard};
 use squat_core::flight::{FlightRun, Frame};
 use squat_core::sim::Simulation;
@@ -217,6 +218,9 @@ fn frame(
         args.overlay.then_some(args.size),
     );
     camera.zoom(1.0 / zoom);
+    // Following the drone, whatever stands between the camera and it goes see-through
+    // (as in the GUI's follow view), so a log never hides the vehicle.
+    scene.see_through_occluders |= mode == CameraMode::Follow;
     let captions: Vec<String> = p
         .director
         .captions()
