@@ -207,7 +207,16 @@ impl Mixer {
             };
             let (lo, hi) = (rp.min(), rp.max());
             // 2. Collective thrust shifted into [f_min − lo, f_max − hi] (non-empty after 1).
-            let t = per_rotor_thrust.clamp(f_min - lo, (f_max - hi).max(f_min - lo));
+            let (t_lo, t_hi) = (f_min - lo, (f_max - hi).max(f_min - lo));
+            if !(t_lo <= t_hi) {
+                // NaN bounds (a moment past what f64 holds through A⁻¹): as a non-finite
+                // command, every rotor at its lowest speed, rather than a panic in clamp.
+                return self.mix(&Input {
+                    thrust_n: f64::NAN,
+                    ..*input
+                });
+            }
+            let t = per_rotor_thrust.clamp(t_lo, t_hi);
             changed |= t != per_rotor_thrust;
             let base = rp.add_scalar(t);
             // 3. The largest fraction of yaw every rotor can take.
@@ -381,6 +390,18 @@ mod tests {
             // The issue asks for 1 % of the step; the exact update is within rounding.
             assert!((r.speeds_radps[0] - expected).abs() < 1e-6, "{t}");
         }
+    }
+
+    #[test]
+    fn a_moment_past_f64_through_the_mixer_gives_the_lowest_speeds_not_a_panic() {
+        let p = crazyflie();
+        let w_min = p.speed_min_radps;
+        let mix = Mixer::new(p).mix(&Input {
+            thrust_n: 0.3,
+            moment_body_nm: Vector3::new(1e308, -1e308, 1e308),
+        });
+        assert!(mix.saturated);
+        assert_eq!(mix.speeds_radps, [w_min; 4]);
     }
 
     #[test]
