@@ -208,7 +208,7 @@ impl Mixer {
             let (lo, hi) = (rp.min(), rp.max());
             // 2. Collective thrust shifted into [f_min − lo, f_max − hi] (non-empty after 1).
             let (t_lo, t_hi) = (f_min - lo, (f_max - hi).max(f_min - lo));
-            if !(t_lo <= t_hi) {
+            if t_lo.is_nan() || t_hi.is_nan() {
                 // NaN bounds (a moment past what f64 holds through A⁻¹): as a non-finite
                 // command, every rotor at its lowest speed, rather than a panic in clamp.
                 return self.mix(&Input {
