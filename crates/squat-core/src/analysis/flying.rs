@@ -164,6 +164,11 @@ fn attitude_gain(s: &Scenario, fast: bool) -> String {
     format!("{name} = {value}")
 }
 
+/// The sampled verdict and its reason. Long (about 190 lines) on purpose: one cascade of
+/// cases in the order they are judged (an unstable loop that saturates and recovers or
+/// not; stable but saturating; unstable, by the loop its worst pole belongs to; lightly
+/// damped; stable), each with the sentence it says and the gains it names; split up, the
+/// order that decides which reason wins would be spread over several functions.
 #[allow(clippy::too_many_arguments)]
 fn judge(
     s: &Scenario,

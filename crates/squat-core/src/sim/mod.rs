@@ -482,7 +482,10 @@ impl Simulation {
         self.step_portable();
     }
 
-    /// The step itself, inlined into both compiled copies.
+    /// The step itself, inlined into both compiled copies. One function (about 150
+    /// lines) on purpose: it is the hot loop, written in the order of one controller period
+    /// (reference, controller, limits, plant substeps, telemetry), and the reference flights
+    /// are pinned bit for bit to that order.
     #[inline(always)]
     fn step_portable(&mut self) {
         if self.is_finished() {
