@@ -18,6 +18,8 @@ struct Harness {
     ctx: egui::Context,
     state: AppState,
     t: f64,
+    /// The window, points.
+    size: egui::Vec2,
 }
 
 impl Harness {
@@ -33,7 +35,12 @@ impl Harness {
         state.flight.step_budget = std::time::Duration::from_secs(10);
         let ctx = egui::Context::default();
         ctx.all_styles_mut(|s| s.animation_time = 0.0);
-        let mut h = Self { ctx, state, t: 0.0 };
+        let mut h = Self {
+            ctx,
+            state,
+            t: 0.0,
+            size: vec2(1280.0, 1400.0),
+        };
         // Two frames so every widget has a place (and a recorded rect).
         h.frame(vec![]);
         h.frame(vec![]);
@@ -43,7 +50,7 @@ impl Harness {
     fn frame(&mut self, events: Vec<Event>) {
         self.t += 1.0 / 60.0;
         let raw = RawInput {
-            screen_rect: Some(Rect::from_min_size(Pos2::ZERO, vec2(1280.0, 1400.0))),
+            screen_rect: Some(Rect::from_min_size(Pos2::ZERO, self.size)),
             time: Some(self.t),
             events,
             ..Default::default()
@@ -1891,4 +1898,26 @@ fn the_loops_panel_moves_out_of_the_drones_way() {
     );
     h.frame(vec![]);
     assert!(h.state.panels.loops_at_top, "no flicker");
+}
+
+#[test]
+fn in_a_small_window_the_loops_panel_starts_without_its_details() {
+    let mut h = Harness::new();
+    h.size = vec2(960.0, 540.0);
+    for _ in 0..3 {
+        h.frame(vec![]);
+    }
+    let view = h.rect("view");
+    let loops = h.rect("loops");
+    // Verdict and reason only: the panel leaves most of the view free.
+    assert!(loops.area() < 0.3 * view.area(), "{loops:?} in {view:?}");
+    h.state.panels.widget_rects.remove("loops.margins");
+    h.frame(vec![]);
+    assert!(!h.state.panels.widget_rects.contains_key("loops.margins"));
+    // "details" shows the rest.
+    h.click("loops.details");
+    h.frame(vec![]);
+    assert_eq!(h.state.panels.loops_details, Some(true));
+    assert!(h.state.panels.widget_rects.contains_key("loops.margins"));
+    assert!(h.rect("loops").area() > loops.area() * 2.0);
 }

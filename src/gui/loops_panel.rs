@@ -293,11 +293,24 @@ fn shows_bode(ctx: &egui::Context, state: &AppState) -> bool {
 /// panel leaves some of the view uncovered (960×540 windows).
 const COMPACT_BELOW_PX: f32 = 600.0;
 
+/// Smallest 3-D view (width, height in points) whose Loops panel shows its details unless
+/// asked otherwise: at 960×540 the view is about 480×500 and the details would cover most of
+/// it, so there the panel starts as verdict and reason only.
+const DETAILS_FROM_PX: [f32; 2] = [640.0, 480.0];
+
 /// The panel's content (verdict, reason, margins, pole map or Bode plot, and unless
 /// `compact` the step response).
-pub fn contents(ui: &mut egui::Ui, state: &mut AppState, compact: bool) {
+pub fn contents(ui: &mut egui::Ui, state: &mut AppState, compact: bool, details: bool) {
     ui.horizontal(|ui| {
         ui.label(RichText::new("Loops").strong());
+        let mut shown = details;
+        let d = ui
+            .checkbox(&mut shown, "details")
+            .on_hover_text("the margins table, the pole map or Bode plot and the step preview (hidden by default in small views)");
+        state.panels.widget_rects.insert("loops.details".into(), d.rect);
+        if d.changed() {
+            state.panels.loops_details = Some(shown);
+        }
         let mut about_ref = ui.data(|d| d.get_temp::<bool>(about_reference_id()).unwrap_or(false));
         if ui
             .checkbox(&mut about_ref, "about the reference now")
@@ -341,6 +354,9 @@ pub fn contents(ui: &mut egui::Ui, state: &mut AppState, compact: bool) {
         .widget_rects
         .insert("loops.verdict".into(), verdict.rect);
     ui.add(egui::Label::new(RichText::new(&r.reason).small()).wrap());
+    if !details {
+        return;
+    }
 
     let table = figures_table(ui, r);
     state
@@ -508,7 +524,11 @@ pub fn overlay(ui: &egui::Ui, rect: egui::Rect, state: &mut AppState) {
             super::viewport::backdrop_frame(ui, rect, &backdrops, fill, 4.0, 6.0, |ui| {
                 ui.set_width(WIDTH - 12.0);
                 ui.spacing_mut().item_spacing.y = 2.0;
-                contents(ui, state, rect.height() < COMPACT_BELOW_PX);
+                // Details by default only where the panel leaves most of the view free.
+                let details = state.panels.loops_details.unwrap_or(
+                    rect.height() >= DETAILS_FROM_PX[1] && rect.width() >= DETAILS_FROM_PX[0],
+                );
+                contents(ui, state, rect.height() < COMPACT_BELOW_PX, details);
             });
         });
     state

@@ -60,6 +60,9 @@ pub struct Panels {
     /// The Loops panel sits in the view's top-right corner (else bottom-right), moved
     /// there when the drone came under it.
     pub loops_at_top: bool,
+    /// The Loops panel's details (margins, plots, step) shown or hidden by the user;
+    /// `None`: by the view's size.
+    pub loops_details: Option<bool>,
 }
 
 impl Default for Panels {
@@ -76,6 +79,7 @@ impl Default for Panels {
             timeline_hover: None,
             show_loops: true,
             loops_at_top: false,
+            loops_details: None,
         }
     }
 }
