@@ -1652,15 +1652,29 @@ fn in_the_window_the_loop_analysis_runs_in_the_background_and_keeps_the_last_res
     );
 }
 
-#[test]
-fn a_finished_flight_says_its_error_time_to_goal_and_clearance() {
-    let mut h = Harness::new();
+/// Fly on (100× time scale) until the flight ends, within 10 000 frames.
+fn fly_to_end(h: &mut Harness) {
     h.state.set_time_scale(100.0);
     let mut n = 0;
     while !h.state.flight.sim.is_finished() && n < 10_000 {
         h.state.advance(0.05);
         n += 1;
     }
+}
+
+/// Restart with no damping (Kd = λ = K = 0) and fly until it crashes.
+fn fly_undamped(h: &mut Harness) {
+    h.state.edited.controller.kd = 0.0;
+    h.state.edited.controller.lambda = 0.0;
+    h.state.edited.controller.k = 0.0;
+    h.state.reset_flight();
+    fly_to_end(h);
+}
+
+#[test]
+fn a_finished_flight_says_its_error_time_to_goal_and_clearance() {
+    let mut h = Harness::new();
+    fly_to_end(&mut h);
     assert!(h.state.flight.sim.is_finished());
     let summary = h.state.flight.sim.summary().clone();
     let status = h
@@ -1687,16 +1701,7 @@ fn a_finished_flight_says_its_error_time_to_goal_and_clearance() {
     assert_eq!(h.state.flight_status(), status.text);
     // A crash says so, in the warning colour's flag.
     let mut h = Harness::new();
-    h.state.edited.controller.kd = 0.0;
-    h.state.edited.controller.lambda = 0.0;
-    h.state.edited.controller.k = 0.0;
-    h.state.reset_flight();
-    h.state.set_time_scale(100.0);
-    let mut n = 0;
-    while !h.state.flight.sim.is_finished() && n < 10_000 {
-        h.state.advance(0.05);
-        n += 1;
-    }
+    fly_undamped(&mut h);
     let status = h.state.status.clone().unwrap();
     assert!(
         status.is_error && h.state.flight.failed(),
@@ -1711,16 +1716,7 @@ fn a_crashed_run_is_marked_and_never_better() {
     use squat_core::flight::compare::{Better, ab_rows, failed, outcome};
     let mut h = Harness::new();
     // Run A: no damping; it crashes.
-    h.state.edited.controller.kd = 0.0;
-    h.state.edited.controller.lambda = 0.0;
-    h.state.edited.controller.k = 0.0;
-    h.state.reset_flight();
-    h.state.set_time_scale(100.0);
-    let mut n = 0;
-    while !h.state.flight.sim.is_finished() && n < 10_000 {
-        h.state.advance(0.05);
-        n += 1;
-    }
+    fly_undamped(&mut h);
     assert!(h.state.flight.failed());
     // Back to the stable gains: A is kept and pinned, B flies to its end.
     h.state.edited.controller.kd = 20.0;
@@ -1728,12 +1724,7 @@ fn a_crashed_run_is_marked_and_never_better() {
     h.state.edited.controller.k = 80.0;
     h.frame(vec![press(Key::R)]);
     h.state.ab.pin_latest();
-    h.state.set_time_scale(100.0);
-    let mut n = 0;
-    while !h.state.flight.sim.is_finished() && n < 10_000 {
-        h.state.advance(0.05);
-        n += 1;
-    }
+    fly_to_end(&mut h);
     h.frame(vec![]);
     let a = h.state.ab.pinned_run().unwrap().summary.clone();
     let b = h.state.flight.sim.summary().clone();
@@ -1799,16 +1790,7 @@ fn the_plots_follow_the_scrubbed_cursor_and_can_show_the_whole_flight() {
 #[test]
 fn a_failed_reference_is_clipped_to_this_flights_scale_and_named() {
     let mut h = Harness::new();
-    h.state.edited.controller.kd = 0.0;
-    h.state.edited.controller.lambda = 0.0;
-    h.state.edited.controller.k = 0.0;
-    h.state.reset_flight();
-    h.state.set_time_scale(100.0);
-    let mut n = 0;
-    while !h.state.flight.sim.is_finished() && n < 10_000 {
-        h.state.advance(0.05);
-        n += 1;
-    }
+    fly_undamped(&mut h);
     h.state.edited.controller.kd = 20.0;
     h.state.edited.controller.lambda = 80.0;
     h.state.edited.controller.k = 80.0;

@@ -5,7 +5,7 @@
 use super::support::*;
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 /// A small sweep in `dir` (4 flights of 0.5 s), with `args` after it.
 fn sweep(dir: &Path, args: &[&str]) -> Output {
@@ -126,35 +126,25 @@ fn sigterm_writes_the_finished_flights_csv_json_and_figure_and_exits_130() {
     for wait_ms in [1500u64, 4000, 10_000, 30_000] {
         let dir = scratch("sweep", &format!("sigterm-{wait_ms}"));
         scenario_in(&dir);
-        let child = squat()
-            .current_dir(&dir)
-            .args([
-                "sweep",
-                "s.toml",
-                "--grid",
-                "controller.lambda=40..200:100",
-                "--grid",
-                "controller.k=40..200:100",
-                "-q",
-                "--out",
-                "s.csv",
-                "--json",
-                "s.json",
-                "--plot",
-                "s.png",
-            ])
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap();
-        std::thread::sleep(std::time::Duration::from_millis(wait_ms));
-        let kill = Command::new("kill")
-            .args(["-TERM", &child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(kill.success());
-        let signalled = std::time::Instant::now();
-        let out = child.wait_with_output().unwrap();
-        let took = signalled.elapsed();
+        let mut cmd = squat();
+        cmd.current_dir(&dir).args([
+            "sweep",
+            "s.toml",
+            "--grid",
+            "controller.lambda=40..200:100",
+            "--grid",
+            "controller.k=40..200:100",
+            "-q",
+            "--out",
+            "s.csv",
+            "--json",
+            "s.json",
+            "--plot",
+            "s.png",
+        ]);
+        let start = std::time::Instant::now();
+        let wait = std::time::Duration::from_millis(wait_ms);
+        let (out, took) = signal_when(cmd, "-TERM", || start.elapsed() >= wait);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(130), "{err}");
         // The partial outputs are written within 0.5 s of the signal.

@@ -5,7 +5,7 @@
 use super::support::*;
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 fn tune(dir: &Path, args: &[&str]) -> Output {
     squat()
@@ -97,36 +97,26 @@ fn sigterm_writes_the_best_so_far_and_exits_130() {
     for wait_ms in [2000u64, 5000, 15_000, 40_000] {
         let dir = scratch("tune", &format!("sigterm-{wait_ms}"));
         scenario_in(&dir);
-        let child = squat()
-            .current_dir(&dir)
-            .args([
-                "tune",
-                "s.toml",
-                "--params",
-                "controller.kp,controller.kd",
-                // Long enough to be stopped: without samples the tune converges in 2 s.
-                "--budget",
-                "2000",
-                "--vary",
-                "sim.model_error=uniform(0,0.05)",
-                "--samples",
-                "50",
-                "-q",
-                "--out",
-                "t.toml",
-            ])
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .unwrap();
-        std::thread::sleep(std::time::Duration::from_millis(wait_ms));
-        let kill = Command::new("kill")
-            .args(["-TERM", &child.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(kill.success());
-        let signalled = std::time::Instant::now();
-        let out = child.wait_with_output().unwrap();
-        let took = signalled.elapsed();
+        let mut cmd = squat();
+        cmd.current_dir(&dir).args([
+            "tune",
+            "s.toml",
+            "--params",
+            "controller.kp,controller.kd",
+            // Long enough to be stopped: without samples the tune converges in 2 s.
+            "--budget",
+            "2000",
+            "--vary",
+            "sim.model_error=uniform(0,0.05)",
+            "--samples",
+            "50",
+            "-q",
+            "--out",
+            "t.toml",
+        ]);
+        let start = std::time::Instant::now();
+        let wait = std::time::Duration::from_millis(wait_ms);
+        let (out, took) = signal_when(cmd, "-TERM", || start.elapsed() >= wait);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(130), "{err}");
         // The partial outputs are written within 0.5 s of the signal.

@@ -28,6 +28,6 @@ pub use scene::{
     VehicleScale, palette,
 };
 pub use scene_from_sim::{
-    SceneBuilder, SceneOptions, TrailColoring, add_ghost, estimate_pose, hud_from_frame,
-    hud_from_sim, reference_path, trail,
+    SceneBuilder, SceneOptions, TRAIL_ERROR_SCALE_M, TrailColoring, add_ghost, estimate_pose,
+    hud_from_frame, hud_from_sim, reference_path, trail, trail_speed_scale,
 };

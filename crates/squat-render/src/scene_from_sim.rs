@@ -241,8 +241,11 @@ impl SceneBuilder {
     }
 }
 
-/// The flown path so far as a coloured polyline.
-pub fn trail(samples: &[Sample], coloring: TrailColoring) -> Polyline {
+/// The position error a [`TrailColoring::Error`] trail shows at the top of its ramp, m.
+pub const TRAIL_ERROR_SCALE_M: f64 = 0.5;
+
+/// The samples a trail draws: at most [`MAX_TRAIL_POINTS`] evenly spaced, the last kept.
+fn trail_samples(samples: &[Sample]) -> Vec<&Sample> {
     let step = samples.len().div_ceil(MAX_TRAIL_POINTS).max(1);
     let mut picked: Vec<&Sample> = samples.iter().step_by(step).collect();
     if let Some(last) = samples.last()
@@ -250,14 +253,30 @@ pub fn trail(samples: &[Sample], coloring: TrailColoring) -> Polyline {
     {
         picked.push(last);
     }
+    picked
+}
+
+/// The speed a [`TrailColoring::Speed`] trail of `samples` shows at the top of its colour
+/// ramp (red), m/s: the fastest of its points, at least 1 m/s.
+pub fn trail_speed_scale(samples: &[Sample]) -> f64 {
+    speed_scale(&trail_samples(samples))
+}
+
+fn speed_scale(picked: &[&Sample]) -> f64 {
+    picked
+        .iter()
+        .map(|s| s.state.v.norm())
+        .fold(1.0f64, f64::max)
+}
+
+/// The flown path so far as a coloured polyline.
+pub fn trail(samples: &[Sample], coloring: TrailColoring) -> Polyline {
+    let picked = trail_samples(samples);
     let points: Vec<Vector3<f64>> = picked.iter().map(|s| s.state.p).collect();
     let vertex_colors: Option<Vec<Rgba>> = match coloring {
         TrailColoring::Plain => None,
         TrailColoring::Speed => {
-            let vmax = picked
-                .iter()
-                .map(|s| s.state.v.norm())
-                .fold(1.0f64, f64::max);
+            let vmax = speed_scale(&picked);
             Some(
                 picked
                     .iter()
@@ -268,7 +287,7 @@ pub fn trail(samples: &[Sample], coloring: TrailColoring) -> Polyline {
         TrailColoring::Error => Some(
             picked
                 .iter()
-                .map(|s| palette::ramp(s.position_error_m / 0.5))
+                .map(|s| palette::ramp(s.position_error_m / TRAIL_ERROR_SCALE_M))
                 .collect(),
         ),
     };

@@ -157,20 +157,17 @@ pub(super) fn compare_controls(ui: &mut egui::Ui, state: &mut AppState) {
 
 /// What the trail's colours mean: the ramp from blue (0) through green and yellow to red,
 /// over the flight's speed (0 to its fastest so far, at least 1 m/s) or its position error
-/// (0 to 0.5 m), as `squat_render::trail` colours it.
+/// (0 to [`squat_render::TRAIL_ERROR_SCALE_M`]), as `squat_render::trail` colours it.
 fn trail_legend(ui: &mut egui::Ui, state: &mut AppState) {
     let (lo, hi) = match state.view.trail {
         TrailColoring::Speed => {
-            let vmax = state
-                .flight
-                .sim
-                .telemetry()
-                .iter()
-                .map(|s| s.state.v.norm())
-                .fold(1.0f64, f64::max);
+            let vmax = squat_render::trail_speed_scale(state.flight.sim.telemetry());
             ("0".to_string(), format!("{vmax:.1} m/s"))
         }
-        TrailColoring::Error => ("0".to_string(), "0.5 m".to_string()),
+        TrailColoring::Error => (
+            "0".to_string(),
+            format!("{} m", squat_render::TRAIL_ERROR_SCALE_M),
+        ),
         _ => return,
     };
     ui.horizontal(|ui| {
