@@ -78,6 +78,11 @@ struct RunArgs {
     /// Write the summary as JSON.
     #[arg(long, value_name = "FILE")]
     summary_json: Option<PathBuf>,
+    /// Write the flight as MCAP (FILE.mcap): pose, trail, obstacles (known or not), plans,
+    /// tube and telemetry on Foxglove / PlotJuggler channels; with a flight B, B's channels
+    /// under /b. See docs/mcap.md.
+    #[arg(long, value_name = "FILE.mcap")]
+    mcap: Option<PathBuf>,
     /// Print nothing but errors.
     #[arg(long, short)]
     quiet: bool,
@@ -335,13 +340,22 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
         .as_ref()
         .map(|p| staging.output("--summary-json", p))
         .transpose()?;
+    if let Some(p) = &args.mcap {
+        check_extension("--mcap", p, "mcap", "the flight is written as MCAP")?;
+        scenario.check_recordable().map_err(Failure::bad_input)?;
+    }
+    let mcap = args
+        .mcap
+        .as_ref()
+        .map(|p| staging.output("--mcap", p))
+        .transpose()?;
     if compare.is_active() {
         let sets = overrides_with_preset(args.scenario.preset.as_deref(), &args.scenario.sets)
             .map_err(Failure::bad_input)?;
         let b = compare
             .load_b(&args.scenario.scenario, &sets)
             .map_err(Failure::bad_input)?;
-        if args.csv.is_some() {
+        if args.csv.is_some() || args.mcap.is_some() {
             b.check_recordable().map_err(Failure::bad_input)?;
         }
         let csv_b = match &args.csv {
@@ -361,8 +375,26 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
             &b,
             &compare.label(),
             staging,
-            [csv, csv_b, json],
+            [csv, csv_b, json, mcap],
         );
+    }
+    if let (Some(tmp), Some(path)) = (&mcap, &args.mcap) {
+        install_interrupt_handler();
+        let (run, wall) =
+            squat_core::flight::fly_recorded(&scenario, squat_core::util::interrupted)
+                .map_err(Failure::bad_input)?
+                .ok_or_else(Failure::interrupted)?;
+        let summary = run.summary(wall);
+        print_summary(args, &scenario, &summary);
+        let h = run.history();
+        let label = args.scenario.scenario.display().to_string();
+        let bytes = squat_core::flight::mcap::encode_flown(&[(&label, &run)]).map_err(|e| {
+            Failure::failed(format!("{}: cannot encode MCAP: {e:#}", path.display()))
+        })?;
+        write_outputs(args, &summary, [(&csv, &h.samples, &h.real_samples)], &json)?;
+        write_file(tmp, |w| w.write_all(&bytes))
+            .map_err(|e| Failure::failed(format!("{}: cannot write MCAP: {e}", path.display())))?;
+        return staging.commit().map_err(Failure::failed);
     }
     let mut sim = Simulation::new(&scenario).map_err(Failure::bad_input)?;
     install_interrupt_handler();
@@ -374,30 +406,54 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
     }
     let wall = t0.elapsed().as_secs_f64();
     let summary = sim.summary(wall);
-    if !args.quiet {
-        if scenario.is_builtin() {
-            println!(
-                "source                 built-in scenario `{}`",
-                scenario.origin
-            );
-        } else {
-            println!("source                 {}", scenario.origin);
-        }
-        print!("{}", summary.human());
+    print_summary(args, &scenario, &summary);
+    write_outputs(
+        args,
+        &summary,
+        [(&csv, sim.telemetry(), sim.real_telemetry())],
+        &json,
+    )?;
+    staging.commit().map_err(Failure::failed)
+}
+
+/// Print a flight's summary (unless `--quiet`), headed by where its scenario came from.
+fn print_summary(args: &RunArgs, scenario: &Scenario, summary: &squat_core::sim::Summary) {
+    if args.quiet {
+        return;
     }
-    if let (Some(tmp), Some(path)) = (&csv, &args.csv) {
-        write_file(tmp, |w| {
-            write_csv_rows(w, sim.telemetry(), sim.real_telemetry())
-        })
-        .map_err(|e| Failure::failed(format!("{}: cannot write CSV: {e}", path.display())))?;
+    if scenario.is_builtin() {
+        println!(
+            "source                 built-in scenario `{}`",
+            scenario.origin
+        );
+    } else {
+        println!("source                 {}", scenario.origin);
     }
-    if let (Some(tmp), Some(path)) = (&json, &args.summary_json) {
-        let text = serde_json::to_string_pretty(&summary).map_err(Failure::failed)?;
+    print!("{}", summary.human());
+}
+
+/// Write one flight's reserved CSV (its steps) and summary JSON.
+fn write_outputs(
+    args: &RunArgs,
+    summary: &squat_core::sim::Summary,
+    [(csv, samples, real)]: [(
+        &Option<PathBuf>,
+        &[squat_core::sim::Sample],
+        &[squat_core::sim::RealSample],
+    ); 1],
+    json: &Option<PathBuf>,
+) -> Result<(), Failure> {
+    if let (Some(tmp), Some(path)) = (csv, &args.csv) {
+        write_file(tmp, |w| write_csv_rows(w, samples, real))
+            .map_err(|e| Failure::failed(format!("{}: cannot write CSV: {e}", path.display())))?;
+    }
+    if let (Some(tmp), Some(path)) = (json, &args.summary_json) {
+        let text = serde_json::to_string_pretty(summary).map_err(Failure::failed)?;
         write_file(tmp, |w| w.write_all(text.as_bytes())).map_err(|e| {
             Failure::failed(format!("{}: cannot write summary: {e}", path.display()))
         })?;
     }
-    staging.commit().map_err(Failure::failed)
+    Ok(())
 }
 
 /// Where `squat run --csv FILE` with a flight B writes B's CSV: `FILE.b.csv` (the
@@ -414,30 +470,55 @@ fn run_compare(
     b: &Scenario,
     label_b: &str,
     staging: Staging,
-    [csv_a, csv_b, json]: [Option<PathBuf>; 3],
+    [csv_a, csv_b, json, mcap]: [Option<PathBuf>; 4],
 ) -> Result<(), Failure> {
-    use squat_core::flight::compare::{fly_pair, side_by_side, summaries_json};
+    use squat_core::flight::compare::{fly_pair, fly_pair_recorded, side_by_side, summaries_json};
+    use squat_core::flight::mcap::encode_flown;
     let label_a = args.scenario.scenario.display().to_string();
-    let [(sim_a, wall_a), (sim_b, wall_b)] =
-        fly_pair(a, b, csv_a.is_some()).map_err(Failure::failed)?;
-    squat_core::util::check_interrupted()?;
-    let (sa, sb) = (sim_a.summary(wall_a), sim_b.summary(wall_b));
+    // With --mcap both flights are flown through `FlightRun` (their plans kept); the
+    // flights are the same either way.
+    let (summaries, mcap_bytes) = if mcap.is_some() {
+        let [(run_a, wall_a), (run_b, wall_b)] =
+            fly_pair_recorded(a, b, squat_core::util::interrupted)
+                .map_err(Failure::failed)?
+                .ok_or_else(Failure::interrupted)?;
+        let bytes = encode_flown(&[(&label_a, &run_a), (label_b, &run_b)])
+            .map_err(|e| Failure::failed(format!("--mcap: cannot encode MCAP: {e:#}")))?;
+        for (tmp, run) in [(&csv_a, &run_a), (&csv_b, &run_b)] {
+            if let Some(tmp) = tmp {
+                let h = run.history();
+                write_file(tmp, |w| write_csv_rows(w, &h.samples, &h.real_samples))
+                    .map_err(|e| Failure::failed(format!("--csv: cannot write CSV: {e}")))?;
+            }
+        }
+        ((run_a.summary(wall_a), run_b.summary(wall_b)), Some(bytes))
+    } else {
+        let [(sim_a, wall_a), (sim_b, wall_b)] =
+            fly_pair(a, b, csv_a.is_some()).map_err(Failure::failed)?;
+        squat_core::util::check_interrupted()?;
+        for (tmp, sim) in [(&csv_a, &sim_a), (&csv_b, &sim_b)] {
+            if let Some(tmp) = tmp {
+                write_file(tmp, |w| {
+                    write_csv_rows(w, sim.telemetry(), sim.real_telemetry())
+                })
+                .map_err(|e| Failure::failed(format!("--csv: cannot write CSV: {e}")))?;
+            }
+        }
+        ((sim_a.summary(wall_a), sim_b.summary(wall_b)), None)
+    };
+    let (sa, sb) = summaries;
     if !args.quiet {
         print!("{}", side_by_side(&sa, &sb, &label_a, label_b));
-    }
-    for (tmp, sim) in [(&csv_a, &sim_a), (&csv_b, &sim_b)] {
-        if let Some(tmp) = tmp {
-            write_file(tmp, |w| {
-                write_csv_rows(w, sim.telemetry(), sim.real_telemetry())
-            })
-            .map_err(|e| Failure::failed(format!("--csv: cannot write CSV: {e}")))?;
-        }
     }
     if let Some(tmp) = &json {
         let text = serde_json::to_string_pretty(&summaries_json(&sa, &sb, &label_a, label_b))
             .map_err(Failure::failed)?;
         write_file(tmp, |w| w.write_all(text.as_bytes()))
             .map_err(|e| Failure::failed(format!("--summary-json: cannot write summary: {e}")))?;
+    }
+    if let (Some(tmp), Some(bytes)) = (&mcap, &mcap_bytes) {
+        write_file(tmp, |w| w.write_all(bytes))
+            .map_err(|e| Failure::failed(format!("--mcap: cannot write MCAP: {e}")))?;
     }
     staging.commit().map_err(Failure::failed)
 }

@@ -1166,6 +1166,15 @@ fn a_saved_session_is_a_storyboard_that_replays_the_flight() {
         .map(|s| format!("{s:?}"))
         .collect();
     assert!(a == b, "the saved session does not replay the flight");
+    // Beside it, the flight so far as MCAP: one telemetry message per recorded step.
+    let bytes = std::fs::read(dir.join("lecture.mcap")).unwrap();
+    let runs = squat_core::flight::mcap::read_telemetry(&bytes, 1 << 20).unwrap();
+    assert_eq!(runs.len(), 1);
+    assert_eq!(runs[0].1.len(), h.state.flight.sim.history().samples.len());
+    assert_eq!(
+        runs[0].1.last().unwrap()["t_s"].as_f64(),
+        h.state.flight.sim.history().samples.last().map(|s| s.t_s)
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

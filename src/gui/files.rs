@@ -7,6 +7,11 @@ use std::path::{Path, PathBuf};
 use super::live::LiveFlight;
 use squat_core::scenario::{BUILTIN, Scenario};
 
+/// An I/O error as a status message naming `path`.
+fn io_error(path: &Path) -> impl Fn(std::io::Error) -> String + '_ {
+    move |e| format!("{}: {e}", path.display())
+}
+
 /// Where a scenario of the picker comes from.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum ScenarioSource {
@@ -134,8 +139,9 @@ impl ScenarioFiles {
     }
 
     /// Save the flight of `sim` — its scenario and every recorded change — as a storyboard
-    /// at the "save session" path, with the scenario beside it (`NAME.scenario.toml`). Both
-    /// are written atomically and the storyboard is read back. Returns the status message:
+    /// at the "save session" path, with the scenario beside it (`NAME.scenario.toml`) and
+    /// the flight so far as MCAP (`NAME.mcap`, as `squat run --mcap` writes it). The three
+    /// are written together (all or none replaced) and the storyboard is read back. Returns the status message:
     /// `Ok` on success, `Err` on a failure.
     pub fn save_session(&self, sim: &mut LiveFlight) -> Result<String, String> {
         let path = PathBuf::from(self.session_path.trim());
@@ -150,6 +156,7 @@ impl ScenarioFiles {
         let scenario_path = path.with_file_name(&scenario_name);
         let flight = sim.flight();
         let duration = sim.time().max(sim.period());
+        let mcap_path = path.with_file_name(format!("{stem}.mcap"));
         let result = (|| -> Result<(), String> {
             let scenario_text = flight.scenario.to_toml().map_err(|e| e.to_string())?;
             let sb = squat_core::flight::storyboard::session_toml(
@@ -158,24 +165,47 @@ impl ScenarioFiles {
                 &format!("Session on {}", flight.scenario.name),
                 duration,
             )?;
-            squat_core::util::write_atomic(&scenario_path, |w| {
+            // The flight so far as MCAP (Foxglove, PlotJuggler), beside the session.
+            let stats = sim.planner_stats();
+            let mcap = squat_core::flight::mcap::to_mcap(&[squat_core::flight::mcap::McapRun {
+                prefix: "",
+                label: &flight.scenario.name,
+                history: sim.history(),
+                planner: stats.as_ref(),
+            }])
+            .map_err(|e| format!("{}: {e:#}", mcap_path.display()))?;
+            // The three files are written together: all or none replaced.
+            let mut staging = squat_core::util::Staging::new();
+            let tmp_scenario = staging
+                .file(&scenario_path)
+                .map_err(io_error(&scenario_path))?;
+            let tmp_session = staging.file(&path).map_err(io_error(&path))?;
+            let tmp_mcap = staging.file(&mcap_path).map_err(io_error(&mcap_path))?;
+            squat_core::util::write_file(&tmp_scenario, |w| {
                 w.write_all(b"# Scenario of a session saved from the SQuAT GUI.\n")?;
                 w.write_all(scenario_text.as_bytes())
             })
-            .map_err(|e| format!("{}: {e}", scenario_path.display()))?;
-            squat_core::util::write_atomic(&path, |w| {
+            .map_err(io_error(&scenario_path))?;
+            squat_core::util::write_file(&tmp_session, |w| {
                 w.write_all(
                     b"# Session saved from the SQuAT GUI: squat render or squat gui it.\n",
                 )?;
                 w.write_all(sb.as_bytes())
             })
-            .map_err(|e| format!("{}: {e}", path.display()))?;
+            .map_err(io_error(&path))?;
+            squat_core::util::write_file(&tmp_mcap, |w| w.write_all(&mcap))
+                .map_err(io_error(&mcap_path))?;
+            staging.commit().map_err(io_error(&path))?;
             squat_core::flight::storyboard::Storyboard::load(&path)
                 .map(|_| ())
                 .map_err(|e| e.to_string())
         })();
         match result {
-            Ok(()) => Ok(format!("session saved: {}", path.display())),
+            Ok(()) => Ok(format!(
+                "session saved: {} (flight: {})",
+                path.display(),
+                mcap_path.display()
+            )),
             Err(e) => Err(format!("session not saved: {e}")),
         }
     }

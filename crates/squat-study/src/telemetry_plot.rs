@@ -1,6 +1,7 @@
 //! `squat plot`: the seeds' four-panel figure (position error norm, attitude error, applied
-//! moments, applied thrust over time) from `squat run --csv` files, several runs overlaid
-//! with a legend, in SI units, sized for a paper.
+//! moments, applied thrust over time) from `squat run --csv` files or `squat run --mcap`
+//! files (each run of the file: A, and B when compared), several runs overlaid with a
+//! legend, in SI units, sized for a paper.
 
 use std::path::{Path, PathBuf};
 
@@ -39,8 +40,9 @@ impl Panel {
 /// `squat plot`.
 #[derive(Args, Clone, Debug)]
 pub struct PlotArgs {
-    /// Telemetry CSV files written by `squat run --csv` (one run each, overlaid).
-    #[arg(value_name = "TELEMETRY.csv", required = true)]
+    /// Telemetry files written by `squat run --csv` (one run each) or `--mcap` (its run,
+    /// and run B when it has one), overlaid.
+    #[arg(value_name = "TELEMETRY.csv|.mcap", required = true)]
     pub files: Vec<PathBuf>,
     /// The figure, `.png` or `.svg`.
     #[arg(long, value_name = "FILE")]
@@ -96,6 +98,75 @@ pub struct Run {
 pub fn read_run(path: &Path, name: String) -> Result<Run, String> {
     let text = squat_core::util::read_input_to_string(path, MAX_TELEMETRY_BYTES)?;
     parse_run(&text, &path.display().to_string(), name)
+}
+
+/// The runs of a telemetry file: a `squat run --csv` file holds one, a `squat run --mcap`
+/// file (by its extension) one or two (run B is named `NAME (B)`). Files are refused past
+/// [`MAX_TELEMETRY_BYTES`]; errors name the file and the line, or the message and field.
+pub fn read_runs(path: &Path, name: String) -> Result<Vec<Run>, String> {
+    let is_mcap = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"));
+    if !is_mcap {
+        return read_run(path, name).map(|r| vec![r]);
+    }
+    let bytes = squat_core::util::read_input(path, MAX_TELEMETRY_BYTES)?;
+    let origin = path.display().to_string();
+    let runs = squat_core::flight::mcap::read_telemetry(&bytes, MAX_ROWS)
+        .map_err(|e| format!("{origin}: {e}"))?;
+    if runs.is_empty() {
+        return Err(format!(
+            "{origin}: no telemetry channel (expected `squat run --mcap` output)"
+        ));
+    }
+    runs.iter()
+        .map(|(prefix, msgs)| {
+            let name = if prefix.is_empty() {
+                name.clone()
+            } else {
+                format!("{name} ({})", prefix.trim_start_matches('/').to_uppercase())
+            };
+            mcap_run(msgs, &format!("{origin}: {prefix}/telemetry"), name)
+        })
+        .collect()
+}
+
+/// The columns of a run from its `squat.Telemetry` messages.
+fn mcap_run(msgs: &[serde_json::Value], origin: &str, name: String) -> Result<Run, String> {
+    let mut run = Run {
+        name,
+        ..Run::default()
+    };
+    for (i, m) in msgs.iter().enumerate() {
+        let field = |path: &[&str]| -> Result<f64, String> {
+            let mut v = m;
+            for k in path {
+                v = &v[*k];
+            }
+            v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| {
+                format!(
+                    "{origin}: message {}: `{}` is not a finite number",
+                    i + 1,
+                    path.join(".")
+                )
+            })
+        };
+        let t = field(&["t_s"])?;
+        if run.t_s.last().is_some_and(|last| t < *last) {
+            return Err(format!("{origin}: message {}: time goes backwards", i + 1));
+        }
+        run.t_s.push(t);
+        run.error_m.push(field(&["position_error_m"])?);
+        run.attitude_rad.push(field(&["attitude_error_rad"])?);
+        for (a, k) in ["x", "y", "z"].iter().enumerate() {
+            run.moment_nm[a].push(field(&["moment_body_nm", k])?);
+        }
+        run.thrust_n.push(field(&["thrust_n"])?);
+    }
+    if run.t_s.is_empty() {
+        return Err(format!("{origin}: no messages"));
+    }
+    Ok(run)
 }
 
 /// Most rows of one telemetry file: a recorded flight's steps and its first state.
@@ -433,9 +504,9 @@ pub fn plot(args: &PlotArgs) -> Result<(), CliError> {
             if squat_core::util::interrupted() {
                 return Err("interrupted".to_string());
             }
-            read_run(f, name)
+            read_runs(f, name)
         })
-        .collect::<Result<Vec<_>, _>>()
+        .collect::<Result<Vec<Vec<_>>, _>>()
         .map_err(|e| {
             if squat_core::util::interrupted() {
                 CliError::Interrupted("nothing written".into())
@@ -443,6 +514,7 @@ pub fn plot(args: &PlotArgs) -> Result<(), CliError> {
                 bad(e)
             }
         })?;
+    let runs: Vec<Run> = runs.into_iter().flatten().collect();
     let fig = TelemetryFigure {
         runs,
         panels: args.panels.clone(),

@@ -291,6 +291,22 @@ pub fn fly_pair(a: &Scenario, b: &Scenario, record: bool) -> Result<[FlownSim; 2
     Ok([ra?, rb?])
 }
 
+/// [`super::fly_recorded`] for A and B in parallel; `Ok(None)` when `stop` ended either.
+pub fn fly_pair_recorded(
+    a: &Scenario,
+    b: &Scenario,
+    stop: impl Fn() -> bool + Sync,
+) -> Result<Option<[(super::FlightRun, f64); 2]>, ScenarioError> {
+    let (ra, rb) = rayon::join(
+        || super::fly_recorded(a, &stop),
+        || super::fly_recorded(b, &stop),
+    );
+    Ok(match (ra?, rb?) {
+        (Some(a), Some(b)) => Some([a, b]),
+        _ => None,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -16,6 +16,7 @@ mod change;
 pub mod compare;
 mod event;
 mod history;
+pub mod mcap;
 pub mod storyboard;
 
 pub use change::{Change, Param, Value, ValueKind, apply_changes};
@@ -378,6 +379,25 @@ fn apply_scenario_values(sim: &mut Simulation, s: &Scenario) {
     }
     sim.set_wind(s.sim.wind_model());
     sim.set_real_config(s);
+}
+
+/// Fly a scenario to the end through a [`FlightRun`], keeping its whole history (every
+/// step and every plan: what `--mcap` writes), and measure its wall time. `stop` is asked
+/// before each step; `Ok(None)` when it said stop.
+pub fn fly_recorded(
+    scenario: &Scenario,
+    stop: impl Fn() -> bool,
+) -> Result<Option<(FlightRun, f64)>, ScenarioError> {
+    scenario.check_recordable()?;
+    let t0 = std::time::Instant::now();
+    let mut run = FlightRun::new(Flight::new(scenario.clone()))?;
+    while !run.is_finished() {
+        if stop() {
+            return Ok(None);
+        }
+        run.step();
+    }
+    Ok(Some((run, t0.elapsed().as_secs_f64())))
 }
 
 /// Fly a flight to the end and return its history and summary (wall time measured).

@@ -102,6 +102,10 @@ pub struct RenderArgs {
     /// Fly another scenario file as the ghost flight B (with only the --compare-set lines).
     #[arg(long, value_name = "OTHER")]
     pub compare: Option<PathBuf>,
+    /// Also write the whole flight (and flight B) as MCAP, as `squat run --mcap` does;
+    /// written together with --out.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub mcap: Option<PathBuf>,
 }
 
 impl RenderArgs {
@@ -138,6 +142,7 @@ impl RenderArgs {
             quiet: true,
             compare_set: Vec::new(),
             compare: None,
+            mcap: None,
         }
     }
 }
@@ -489,9 +494,68 @@ pub(crate) fn reserve_out(
     Ok((staging, tmp))
 }
 
+/// Reserve `--mcap` beside `--out` (same staging: both or neither are written).
+fn reserve_mcap(args: &RenderArgs, staging: &mut Staging) -> Result<Option<PathBuf>, Failure> {
+    let Some(p) = &args.mcap else {
+        return Ok(None);
+    };
+    if !p
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("mcap"))
+    {
+        return Err(Failure::bad_input(format!(
+            "--mcap {}: the flight is written as MCAP; name the file FILE.mcap",
+            p.display()
+        )));
+    }
+    staging.output("--mcap", p).map(Some)
+}
+
+/// Fly the flight (and flight B) again, recorded whole, and write it as MCAP to `tmp`:
+/// the same flights as rendered (a flight is a pure function of its scenario).
+fn write_mcap(args: &RenderArgs, tmp: Option<&Path>) -> Result<()> {
+    let Some(tmp) = tmp else {
+        return Ok(());
+    };
+    let bad = |e: &dyn std::fmt::Display| Failure::bad_input(e);
+    let sets = squat_core::scenario::overrides_with_preset(args.preset.as_deref(), &args.set)
+        .map_err(|e| bad(&e))?;
+    let a = Scenario::load(&args.scenario, &sets).map_err(|e| bad(&e))?;
+    let spec = squat_core::flight::compare::CompareSpec {
+        sets: args.compare_set.clone(),
+        other: args.compare.clone(),
+    };
+    let stop = squat_core::util::interrupted;
+    let label_a = args.scenario.display().to_string();
+    let bytes = if spec.is_active() {
+        let b = spec.load_b(&args.scenario, &sets).map_err(|e| bad(&e))?;
+        let [(ra, _), (rb, _)] = squat_core::flight::compare::fly_pair_recorded(&a, &b, stop)
+            .map_err(|e| bad(&e))?
+            .ok_or_else(Failure::interrupted)?;
+        squat_core::flight::mcap::encode_flown(&[(&label_a, &ra), (&spec.label(), &rb)])?
+    } else {
+        let (ra, _) = squat_core::flight::fly_recorded(&a, stop)
+            .map_err(|e| bad(&e))?
+            .ok_or_else(Failure::interrupted)?;
+        squat_core::flight::mcap::encode_flown(&[(&label_a, &ra)])?
+    };
+    squat_core::util::write_file(tmp, |w| w.write_all(&bytes)).with_context(|| {
+        let dest = args.mcap.as_deref().unwrap_or(tmp);
+        format!("--mcap {}: cannot write", dest.display())
+    })?;
+    Ok(())
+}
+
 /// Run `squat render`: validate, fly, render and write the output atomically.
 pub fn run(args: &RenderArgs) -> Result<()> {
     if squat_core::flight::storyboard::is_storyboard(&args.scenario) {
+        if args.mcap.is_some() {
+            return Err(Failure::bad_input(
+                "--mcap: a storyboard plays several flights; write each act's flight with \
+                 `squat run SCENARIO --mcap`",
+            )
+            .into());
+        }
         return story_video::run(args);
     }
     let kind = validate(args).map_err(|e| Failure::bad_input(format!("{e:#}")))?;
@@ -501,12 +565,14 @@ pub fn run(args: &RenderArgs) -> Result<()> {
             let t0 = Instant::now();
             let sim = load_flight(args, kind)?;
             // Reserve the output before rendering: an unwritable path fails at once.
-            let (staging, tmp) = reserve_out(args, false, &[])?;
+            let (mut staging, tmp) = reserve_out(args, false, &[])?;
+            let mcap = reserve_mcap(args, &mut staging)?;
             let mut s = Session::new(args, sim)?;
             s.seek(args.at)?;
             let img = s.frame()?;
             check_interrupted()?;
             encode::save_png(&img, &tmp)?;
+            write_mcap(args, mcap.as_deref())?;
             staging.commit().map_err(Failure::failed)?;
             if !args.quiet {
                 eprintln!(
@@ -533,7 +599,8 @@ pub fn run(args: &RenderArgs) -> Result<()> {
 fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimStats> {
     let wall0 = Instant::now();
     let sim = load_flight(args, OutputKind::Animation(format))?;
-    let (staging, tmp) = reserve_out(args, format == AnimFormat::PngDir, &[])?;
+    let (mut staging, tmp) = reserve_out(args, format == AnimFormat::PngDir, &[])?;
+    let mcap = reserve_mcap(args, &mut staging)?;
     let mut session = Session::new(args, sim)?;
     let end = session.sim.duration_hint();
     let duration = args.duration.unwrap_or(end);
@@ -583,6 +650,7 @@ fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimStats> 
     if format == AnimFormat::Mp4 {
         check_mp4(&tmp)?;
     }
+    write_mcap(args, mcap.as_deref())?;
     staging.commit().map_err(Failure::failed)?;
     stats.wall = wall0.elapsed();
     Ok(stats)
