@@ -286,6 +286,43 @@ fn decimate(t: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
     out
 }
 
+/// `pts` cut into pieces at the vertices where the line, in pixels (`to_px`), turns by
+/// more than 60°: consecutive pieces share that vertex.
+fn split_at_sharp_turns(
+    pts: &[(f64, f64)],
+    to_px: impl Fn(&(f64, f64)) -> (i32, i32),
+) -> Vec<Vec<(f64, f64)>> {
+    let px: Vec<(f64, f64)> = pts
+        .iter()
+        .map(|p| {
+            let (x, y) = to_px(p);
+            (f64::from(x), f64::from(y))
+        })
+        .collect();
+    let mut pieces = vec![Vec::new()];
+    // The last segment of non-zero length in pixels, as a direction.
+    let mut dir: Option<(f64, f64)> = None;
+    for (i, p) in pts.iter().enumerate() {
+        if i > 0 {
+            let d = (px[i].0 - px[i - 1].0, px[i].1 - px[i - 1].1);
+            let len = d.0.hypot(d.1);
+            if len > 0.0 {
+                let d = (d.0 / len, d.1 / len);
+                // cos 60° = 0.5
+                if dir.is_some_and(|o| o.0 * d.0 + o.1 * d.1 < 0.5) {
+                    let prev = pts[i - 1];
+                    pieces.push(vec![prev]);
+                }
+                dir = Some(d);
+            }
+        }
+        if let Some(last) = pieces.last_mut() {
+            last.push(*p);
+        }
+    }
+    pieces
+}
+
 /// One line of a panel: run index, moment component (0 otherwise), points.
 type Series = (usize, usize, Vec<(f64, f64)>);
 
@@ -372,13 +409,18 @@ impl Figure for TelemetryFigure {
                 .y_label_area_size(size.px(56.0))
                 .build_cartesian_2d(t_min..t_max, (lo - pad)..(hi + pad))
                 .map_err(e)?;
-            let fmt = |v: &f64| tick(*v);
+            // A tick a rounding error away from zero reads 0, not "-2.8e-17".
+            let y_span = hi - lo + 2.0 * pad;
+            let t_span = t_max - t_min;
+            let snap = |v: f64, span: f64| if v.abs() < 1e-9 * span { 0.0 } else { v };
+            let fmt_t = |v: &f64| tick(snap(*v, t_span));
+            let fmt_y = |v: &f64| tick(snap(*v, y_span));
             chart
                 .configure_mesh()
                 .x_labels(7)
                 .y_labels(6)
-                .x_label_formatter(&fmt)
-                .y_label_formatter(&fmt)
+                .x_label_formatter(&fmt_t)
+                .y_label_formatter(&fmt_y)
                 .x_desc("time t [s]")
                 .y_desc(panel.label())
                 .label_style((FONT, size.font(9.5)))
@@ -411,20 +453,45 @@ impl Figure for TelemetryFigure {
                 } else {
                     self.runs[ri].name.clone()
                 };
-                let drawn = chart.draw_series(LineSeries::new(pts, style)).map_err(e)?;
-                // The legend: the runs in the first panel, the components in the moment
-                // panel.
-                if (k == 0 && *panel != Panel::Moment && !single) || *panel == Panel::Moment {
-                    let l = size.px(18.0);
-                    drawn
-                        .label(name)
-                        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + l, y)], style));
+                // A thick polyline is drawn in pieces split at its sharp turns, each turn
+                // rounded by a dot: one mitred path spikes far past the axes where the
+                // line doubles back (a moment's steps at 300 dpi).
+                let pieces = split_at_sharp_turns(&pts, |p| chart.backend_coord(p));
+                let mut first = true;
+                for piece in &pieces {
+                    let drawn = chart
+                        .draw_series(LineSeries::new(piece.iter().copied(), style))
+                        .map_err(e)?;
+                    // The legend: the runs in the first panel, the components in the
+                    // moment panel.
+                    let legend =
+                        (k == 0 && *panel != Panel::Moment && !single) || *panel == Panel::Moment;
+                    if first && legend {
+                        let l = size.px(18.0);
+                        drawn.label(name.clone()).legend(move |(x, y)| {
+                            PathElement::new(vec![(x, y), (x + l, y)], style)
+                        });
+                    }
+                    first = false;
+                }
+                if width > 2 && pieces.len() > 1 {
+                    let r = width / 2;
+                    chart
+                        .draw_series(
+                            pieces[1..]
+                                .iter()
+                                .filter_map(|p| p.first())
+                                .map(|p| Circle::new(*p, r, style.filled())),
+                        )
+                        .map_err(e)?;
                 }
             }
             let legend = (k == 0 && !single && *panel != Panel::Moment) || *panel == Panel::Moment;
             if legend {
                 chart
                     .configure_series_labels()
+                    // Room for the 18 pt swatch and a gap before the name.
+                    .legend_area_size(size.px(24.0))
                     .background_style(WHITE.mix(0.85))
                     .border_style(RGBColor(190, 190, 190))
                     .label_font((FONT, size.font(9.0)))
@@ -595,6 +662,29 @@ mod tests {
         }
         assert_eq!(drawable_range(0.0, 0.0), (0.0, 1.0));
         assert_eq!(drawable_range(-1.0, 3.0), (-1.0, 3.0));
+    }
+
+    #[test]
+    fn thick_lines_split_where_they_double_back() {
+        // A square wave in pixels: right, up, right, down… splits at every corner.
+        let square: Vec<(f64, f64)> = (0..8)
+            .map(|i| ((i / 2) as f64, if (i + 1) % 4 < 2 { 0.0 } else { 1.0 }))
+            .collect();
+        let px = |p: &(f64, f64)| ((p.0 * 100.0) as i32, (p.1 * -100.0) as i32);
+        let pieces = split_at_sharp_turns(&square, px);
+        assert_eq!(pieces.len(), 7, "{pieces:?}");
+        // Consecutive pieces share their corner; every point is kept, in order.
+        for w in pieces.windows(2) {
+            assert_eq!(w[0].last(), w[1].first());
+        }
+        let flat: Vec<_> = pieces.iter().flat_map(|p| p[1..].iter()).copied().collect();
+        assert_eq!(flat, square[1..]);
+        // A gentle curve (turns under 60°) and repeated points stay one piece.
+        let curve: Vec<(f64, f64)> = (0..50)
+            .map(|i| (f64::from(i) * 0.1, (f64::from(i) * 0.1).sin()))
+            .chain(std::iter::once((4.9, (4.9f64).sin())))
+            .collect();
+        assert_eq!(split_at_sharp_turns(&curve, px).len(), 1);
     }
 
     #[test]
