@@ -2,22 +2,29 @@
 // corner = vertex_index % 6.
 // Each segment is expanded in pixels perpendicular to its projected direction and
 // extended by half its width at both ends so that consecutive segments join without gaps.
+// A ribbon with a width in metres (the tracking tube) is as wide as that width seen from the
+// eye, never narrower than its width in pixels, so it still shows in an overview.
 
-// `Globals`, `globals` and `output` come from common.wgsl.
+// `Globals`, `globals`, `fog_amount` and `output` come from common.wgsl.
 
 struct SegmentIn {
     @builtin(vertex_index) vertex: u32,
-    // xyz: first end (world); w: width in pixels.
+    // xyz: first end (world); w: width in pixels (the least width when y of `style` is set).
     @location(0) p0: vec4<f32>,
     // xyz: second end (world).
     @location(1) p1: vec4<f32>,
     @location(2) c0: vec4<f32>,
     @location(3) c1: vec4<f32>,
+    // x: how much of the depth fade the ribbon takes (1 for the floor grid and the bounds,
+    // less for data); y: width in metres (0: the width is in pixels only).
+    @location(4) style: vec4<f32>,
 };
 
 struct VertexOut {
     @builtin(position) clip: vec4<f32>,
     @location(0) color: vec4<f32>,
+    @location(1) world: vec3<f32>,
+    @location(2) fog: f32,
 };
 
 @vertex
@@ -30,6 +37,8 @@ fn vs_main(s: SegmentIn) -> VertexOut {
         // Entirely behind the camera: a degenerate triangle outside the view.
         out.clip = vec4<f32>(2.0, 2.0, 2.0, 1.0);
         out.color = vec4<f32>(0.0);
+        out.world = s.p0.xyz;
+        out.fog = 0.0;
         return out;
     }
     // Clip the segment to the near plane so the projection stays valid.
@@ -55,23 +64,29 @@ fn vs_main(s: SegmentIn) -> VertexOut {
     let corner = s.vertex % 6u;
     let end = ends[corner];
     let side = sides[corner];
-    let half_w = s.p0.w * 0.5;
     var clip = a;
     var color = s.c0;
-    var along = -half_w;
+    var world = s.p0.xyz;
+    var sign = -1.0;
     if end > 0.5 {
         clip = b;
         color = s.c1;
-        along = half_w;
+        world = s.p1.xyz;
+        sign = 1.0;
     }
-    let offset_px = perp * side * half_w + dir * along;
+    // clip.w is the distance along the view axis: a metre there spans shadow.w / w pixels.
+    let half_w = 0.5 * max(s.p0.w, s.style.y * globals.shadow.w / max(clip.w, near));
+    let offset_px = perp * side * half_w + dir * (sign * half_w);
     clip = vec4<f32>(clip.xy + offset_px / half_vp * clip.w, clip.z, clip.w);
     out.clip = clip;
     out.color = color;
+    out.world = world;
+    out.fog = s.style.x;
     return out;
 }
 
 @fragment
 fn fs_main(in: VertexOut) -> @location(0) vec4<f32> {
-    return output(in.color);
+    let f = in.fog * fog_amount(in.world);
+    return output(vec4<f32>(mix(in.color.rgb, globals.fog_color.rgb, f), in.color.a));
 }

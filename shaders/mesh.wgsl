@@ -1,7 +1,13 @@
 // Lit, instanced triangle meshes (obstacles, drone parts, markers, spheres).
-// Lighting: Lambert from one directional light plus a weak headlight and ambient.
+// Lighting: a hemisphere ambient (sky above, ground below), one directional key light whose
+// shadow map (soft-edged by percentage-closer filtering) darkens what lies in its shadow, a
+// weak headlight so faces turned from the key light keep their shape; then the depth fade.
+// Shading mode 2 is the contact shadow under the vehicle: a soft dark disc, no lighting.
 
-// `Globals`, `globals` and `output` come from common.wgsl.
+// `Globals`, `globals`, `fog_amount` and `output` come from common.wgsl.
+
+@group(0) @binding(1) var shadow_map: texture_depth_2d;
+@group(0) @binding(2) var shadow_sampler: sampler_comparison;
 
 struct VertexIn {
     @location(0) position: vec3<f32>,
@@ -11,7 +17,8 @@ struct VertexIn {
     @location(3) m1: vec4<f32>,
     @location(4) m2: vec4<f32>,
     @location(5) m3: vec4<f32>,
-    // Normal matrix columns (inverse transpose of the model's 3x3); n0.w = 1 for unlit.
+    // Normal matrix columns (inverse transpose of the model's 3x3); n0.w: shading mode
+    // (0 lit, 1 unlit, 2 contact shadow); n1.w: share of the depth fade.
     @location(6) n0: vec4<f32>,
     @location(7) n1: vec4<f32>,
     @location(8) n2: vec4<f32>,
@@ -23,7 +30,10 @@ struct VertexOut {
     @location(0) normal: vec3<f32>,
     @location(1) color: vec4<f32>,
     @location(2) world: vec3<f32>,
-    @location(3) unlit: f32,
+    @location(3) mode: f32,
+    // Position in the unit mesh (the contact shadow's disc coordinates).
+    @location(4) local: vec3<f32>,
+    @location(5) fog: f32,
 };
 
 @vertex
@@ -36,8 +46,29 @@ fn vs_main(v: VertexIn) -> VertexOut {
     out.normal = normal_m * v.normal;
     out.color = v.color;
     out.world = world.xyz;
-    out.unlit = v.n0.w;
+    out.mode = v.n0.w;
+    out.local = v.position;
+    out.fog = v.n1.w;
     return out;
+}
+
+// The fraction of the key light reaching `world` (surface normal `n`): 3 × 3 taps of the
+// shadow map, each a bilinear 2 × 2 comparison, so shadow edges are soft. Outside the map
+// (nothing there casts a shadow) the light is full. `textureSampleCompareLevel` needs no
+// uniform control flow, so this may run under the shading-mode branch.
+fn key_light(world: vec3<f32>, n: vec3<f32>) -> f32 {
+    let p = globals.light_view_proj * vec4<f32>(world + n * globals.shadow.y, 1.0);
+    let uv = vec2<f32>(p.x * 0.5 + 0.5, 0.5 - p.y * 0.5);
+    let step = globals.shadow.x * globals.shadow.z;
+    var lit = 0.0;
+    for (var j = -1; j <= 1; j++) {
+        for (var i = -1; i <= 1; i++) {
+            let o = vec2<f32>(f32(i), f32(j)) * step;
+            lit += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + o, p.z);
+        }
+    }
+    let inside = all(uv > vec2<f32>(0.0)) && all(uv < vec2<f32>(1.0)) && p.z < 1.0;
+    return select(1.0, lit / 9.0, inside);
 }
 
 // One `output` call at the end: with an early return for unlit fragments, llvmpipe (which
@@ -45,16 +76,28 @@ fn vs_main(v: VertexIn) -> VertexOut {
 @fragment
 fn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) vec4<f32> {
     var c = in.color;
-    if in.unlit <= 0.5 {
+    if in.mode < 0.5 {
         var n = normalize(in.normal);
         if !front {
             n = -n;
         }
         let to_eye = normalize(globals.eye.xyz - in.world);
-        let sun = max(dot(n, globals.light_dir.xyz), 0.0);
+        let l = globals.light_dir.xyz;
+        let facing = dot(n, l);
+        var sun = 0.0;
+        if facing > 0.0 {
+            sun = facing * key_light(in.world, n);
+        }
+        let ambient = mix(globals.ground.rgb, globals.sky.rgb, 0.5 + 0.5 * n.z);
         let head = max(dot(n, to_eye), 0.0);
-        let shade = 0.32 + 0.53 * sun + 0.20 * head;
-        c = vec4<f32>(in.color.rgb * shade, in.color.a);
+        let light = ambient + vec3<f32>(globals.light_dir.w * sun + 0.18 * head);
+        c = vec4<f32>(in.color.rgb * light, in.color.a);
+    } else if in.mode > 1.5 {
+        // Contact shadow: a disc of radius 1 in the mesh's xy, darkest at its centre.
+        let r2 = dot(in.local.xy, in.local.xy);
+        let falloff = exp(-3.0 * r2) * clamp(1.0 - r2, 0.0, 1.0);
+        c = vec4<f32>(in.color.rgb, in.color.a * falloff);
     }
+    c = vec4<f32>(mix(c.rgb, globals.fog_color.rgb, in.fog * fog_amount(in.world)), c.a);
     return output(c);
 }

@@ -74,6 +74,7 @@ fn synthetic_scene() -> Scene {
         color: palette::REFERENCE,
         vertex_colors: None,
         width_px: 3.0,
+        width_m: 0.0,
     });
     s.markers.push(Marker {
         position: Vector3::new(1.0, 1.0, 1.0),
@@ -254,6 +255,121 @@ fn planner_features_render() {
         full.get_pixel(box_px[0] as u32, box_px[1] as u32),
     );
     assert!(a != b, "see-through changed nothing at {box_px:?}");
+}
+
+/// Mean luminance (0–255) of the 5 × 5 pixels around `at`.
+fn luminance_at(img: &RgbaImage, at: [f64; 2]) -> f64 {
+    let (cx, cy) = (at[0].round() as i64, at[1].round() as i64);
+    let mut sum = 0.0;
+    for y in cy - 2..=cy + 2 {
+        for x in cx - 2..=cx + 2 {
+            let p = img.get_pixel(x as u32, y as u32);
+            sum += 0.2126 * p[0] as f64 + 0.7152 * p[1] as f64 + 0.0722 * p[2] as f64;
+        }
+    }
+    sum / 25.0
+}
+
+#[test]
+fn the_key_light_shadows_the_floor_under_an_obstacle_and_nowhere_else() {
+    // One box floating 3 m above the floor of a 10 × 10 × 5 m world, no vehicle.
+    let mut r = renderer();
+    let mut scene = Scene::new(Vector3::zeros(), Vector3::new(10.0, 10.0, 5.0));
+    let empty = scene.clone();
+    let block = Obstacle {
+        center: Vector3::new(5.0, 5.0, 3.0),
+        shape: Shape::Box {
+            half_extents: Vector3::new(1.0, 1.0, 0.25),
+        },
+    };
+    scene.obstacles.push(SceneObstacle {
+        obstacle: block.clone(),
+        known: true,
+    });
+    let cam = Camera {
+        target: Vector3::new(5.0, 5.0, 0.0),
+        yaw: -2.2,
+        pitch: 1.1,
+        distance: 19.0,
+        fov_y: 45f64.to_radians(),
+    };
+    let size = [480, 360];
+    let lit = r.render(&empty, &cam, size).unwrap();
+    let img = r.render(&scene, &cam, size).unwrap();
+    img.save(out_dir().join("shadow.png")).unwrap();
+
+    // Where the shadow falls: the box's bottom face moved along the key light's direction
+    // down to the floor.
+    let l = squat_render::key_light_direction();
+    let bottom = block.center.z - 0.25;
+    let shift = -l * (bottom / l.z);
+    let shadow_center = block.center + Vector3::new(shift.x, shift.y, -block.center.z);
+    // Floor points seen from the camera (the box not in the way), at grid-cell centres so
+    // no grid line is sampled.
+    let eye = cam.eye();
+    let visible = |p: &Vector3<f64>| {
+        (1..200).all(|i| block.signed_distance(&(eye + (p - eye) * (i as f64 / 200.0))) > 0.0)
+    };
+    let cell = |x: f64, y: f64| Vector3::new(x.floor() + 0.5, y.floor() + 0.5, 0.0);
+    let mut inside = Vec::new();
+    for (dx, dy) in [
+        (-0.5, -0.5),
+        (-0.5, 0.5),
+        (0.5, -0.5),
+        (0.5, 0.5),
+        (0.0, 0.0),
+    ] {
+        let p = cell(shadow_center.x + dx, shadow_center.y + dy);
+        // Well inside the shadow's square (half width 1 m, soft edges aside).
+        if (p.x - shadow_center.x).abs() < 0.7 && (p.y - shadow_center.y).abs() < 0.7 && visible(&p)
+        {
+            inside.push(p);
+        }
+    }
+    assert!(
+        inside.len() >= 2,
+        "too few visible floor cells in the shadow around {shadow_center:?}"
+    );
+    // Lit floor: cells at least 2.5 m from the shadow's square and the box's footprint.
+    let mut outside = Vec::new();
+    for x in 0..10 {
+        for y in 0..10 {
+            let p = cell(x as f64, y as f64);
+            let far = |c: &Vector3<f64>| (p.x - c.x).abs().max((p.y - c.y).abs()) > 3.5;
+            if far(&shadow_center) && far(&block.center) && visible(&p) {
+                outside.push(p);
+            }
+        }
+    }
+    assert!(outside.len() >= 10, "{} lit cells", outside.len());
+    let lum = |im: &RgbaImage, p: &Vector3<f64>| luminance_at(im, cam.project(p, size).unwrap());
+    let mean = |pts: &[Vector3<f64>], im: &RgbaImage| {
+        pts.iter().map(|p| lum(im, p)).sum::<f64>() / pts.len() as f64
+    };
+    let (shadowed, lit_floor) = (mean(&inside, &img), mean(&outside, &img));
+    assert!(
+        shadowed < 0.8 * lit_floor,
+        "the floor in the shadow ({shadowed:.1}) is not darker than the lit floor ({lit_floor:.1})"
+    );
+    // The same cells without the box: lit, as bright as the rest of the floor.
+    let unshadowed = mean(&inside, &lit);
+    assert!(
+        shadowed < unshadowed - 40.0,
+        "the box darkens its shadow by only {:.1} (from {unshadowed:.1})",
+        unshadowed - shadowed
+    );
+    assert!(
+        (unshadowed - lit_floor).abs() < 15.0,
+        "{unshadowed} vs {lit_floor}"
+    );
+    // Nowhere else: every lit cell is as bright with the box as without it.
+    for p in &outside {
+        let (a, b) = (lum(&img, p), lum(&lit, p));
+        assert!(
+            (a - b).abs() < 2.0,
+            "floor at {p:?} changed from {b:.1} to {a:.1}"
+        );
+    }
 }
 
 #[test]

@@ -22,10 +22,10 @@ mod scene_from_sim;
 
 pub use camera::{Camera, camera_for};
 pub use offscreen::{OFFSCREEN_FORMAT, OffscreenRenderer, RenderError};
-pub use renderer::SceneRenderer;
+pub use renderer::{KEY_LIGHT_DIR, SceneRenderer, key_light_direction};
 pub use scene::{
-    AUTO_VEHICLE_PX, DronePose, Marker, Polyline, Rgba, Scene, SceneObstacle, SensingSphere,
-    VehicleScale, palette,
+    AUTO_VEHICLE_PX, DronePose, Marker, Polyline, Rgba, Scene, SceneObstacle, SensingSphere, Theme,
+    ThemeColors, VehicleScale, palette,
 };
 pub use scene_from_sim::{
     SceneBuilder, SceneOptions, TRAIL_ERROR_SCALE_M, TrailColoring, add_ghost, estimate_pose,

@@ -1,7 +1,7 @@
-//! Unit meshes generated once and instanced: cube, cylinder, sphere.
+//! Unit meshes generated once and instanced: cube, cylinder, sphere, quad.
 //!
 //! All meshes are centred at the origin: the cube spans `[-0.5, 0.5]³`, the cylinder has
-//! radius 1 and runs along z over `[-1, 1]`, the sphere has radius 1. Outward normals.
+//! radius 1 and runs along z over `[-1, 1]`, the sphere has radius 1, the quad spans `[-1, 1]²` at z = 0. Outward normals.
 
 use bytemuck::{Pod, Zeroable};
 
@@ -87,6 +87,20 @@ pub fn cylinder(segments: u32) -> MeshData {
         }
     }
     m
+}
+
+/// The square `[-1, 1]²` at z = 0, facing +z (two triangles).
+pub fn quad() -> MeshData {
+    let n = [0.0, 0.0, 1.0];
+    MeshData {
+        vertices: vec![
+            v([-1.0, -1.0, 0.0], n),
+            v([1.0, -1.0, 0.0], n),
+            v([1.0, 1.0, 0.0], n),
+            v([-1.0, 1.0, 0.0], n),
+        ],
+        indices: vec![0, 1, 2, 0, 2, 3],
+    }
 }
 
 /// A UV sphere of radius 1.

@@ -90,8 +90,11 @@ pub struct Polyline {
     pub color: Rgba,
     /// Optional per-vertex colours (same length as `points`), e.g. a trail coloured by speed.
     pub vertex_colors: Option<Vec<Rgba>>,
-    /// Width on screen, pixels.
+    /// Width on screen, pixels; with `width_m` set, the least width on screen.
     pub width_px: f32,
+    /// Width in metres (a band as wide as a tube of this diameter looks from the eye), drawn
+    /// no narrower than `width_px`; 0 for a width in pixels only.
+    pub width_m: f64,
 }
 
 /// A spherical marker (start, goal, waypoint, plan knot).
@@ -173,10 +176,78 @@ impl Scene {
     }
 }
 
+/// The colours of what surrounds the scene: background, floor, grid, ambient light.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Theme {
+    /// A near-white background and a light floor (the default; suited to printed figures).
+    #[default]
+    Light,
+    /// A dark background and a dark floor (screens, slides).
+    Dark,
+}
+
+/// What a [`Theme`] sets, sRGB except `key_light`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ThemeColors {
+    /// Clear colour; far things fade towards it.
+    pub background: Rgba,
+    /// The ground slab under the floor.
+    pub floor: Rgba,
+    /// The floor grid.
+    pub grid: Rgba,
+    /// The edges of the world bounds.
+    pub bounds: Rgba,
+    /// Ambient light from above (what a surface facing up receives besides the key light).
+    pub sky: Rgba,
+    /// Ambient light from below.
+    pub ground: Rgba,
+    /// Strength of the directional key light (linear, multiplies the surface colour).
+    pub key_light: f32,
+    /// Colour of the contact shadow under the vehicle (its alpha is set by the height).
+    pub contact_shadow: Rgba,
+}
+
+impl Theme {
+    /// Every theme, with the name `--theme` takes.
+    pub const ALL: [(Theme, &'static str); 2] = [(Theme::Light, "light"), (Theme::Dark, "dark")];
+
+    /// The theme's colours.
+    pub fn colors(self) -> ThemeColors {
+        match self {
+            Theme::Light => ThemeColors {
+                background: [0.96, 0.965, 0.975, 1.0],
+                floor: [0.86, 0.865, 0.875, 1.0],
+                grid: [0.52, 0.54, 0.59, 0.8],
+                bounds: [0.35, 0.37, 0.42, 0.9],
+                sky: [0.64, 0.66, 0.70, 1.0],
+                ground: [0.47, 0.45, 0.43, 1.0],
+                key_light: 0.70,
+                contact_shadow: [0.05, 0.06, 0.08, 1.0],
+            },
+            Theme::Dark => ThemeColors {
+                background: [0.10, 0.11, 0.13, 1.0],
+                floor: [0.36, 0.37, 0.40, 1.0],
+                grid: [0.58, 0.60, 0.65, 0.7],
+                bounds: [0.70, 0.72, 0.78, 0.9],
+                sky: [0.58, 0.61, 0.67, 1.0],
+                ground: [0.40, 0.38, 0.36, 1.0],
+                key_light: 0.75,
+                contact_shadow: [0.0, 0.0, 0.0, 1.0],
+            },
+        }
+    }
+}
+
 /// Palette shared by the scene builders and hosts, sRGB.
 pub mod palette {
     use super::Rgba;
 
+    /// The vehicle's rear rotors.
+    pub const ROTOR: Rgba = [0.20, 0.60, 0.95, 1.0];
+    /// The vehicle's front rotors (body +x), so its heading reads at any zoom.
+    pub const ROTOR_FRONT: Rgba = [0.95, 0.30, 0.20, 1.0];
+    /// The nose on the front of the vehicle's body.
+    pub const VEHICLE_FRONT: Rgba = [0.98, 0.90, 0.30, 1.0];
     /// Known obstacles.
     pub const OBSTACLE: Rgba = [0.80, 0.55, 0.30, 1.0];
     /// Obstacles the planner has not sensed yet (alpha applied by the renderer).
@@ -195,6 +266,8 @@ pub mod palette {
     pub const GUIDANCE: Rgba = [0.45, 0.45, 0.45, 0.8];
     /// Rings of the tracking tube around the plan.
     pub const TUBE: Rgba = [0.85, 0.45, 0.95, 0.8];
+    /// The tracking tube's band along the plan (translucent).
+    pub const TUBE_BAND: Rgba = [0.85, 0.45, 0.95, 0.28];
     /// Sensing sphere.
     pub const SENSING: Rgba = [0.35, 0.70, 1.0, 0.12];
     /// The vehicle's collision sphere.

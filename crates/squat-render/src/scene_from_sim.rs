@@ -176,6 +176,7 @@ impl SceneBuilder {
                 color: palette::REFERENCE,
                 vertex_colors: None,
                 width_px: 2.0,
+                width_m: 0.0,
             });
         }
         if let Some(p) = preview {
@@ -186,20 +187,23 @@ impl SceneBuilder {
                         color: palette::GUIDANCE,
                         vertex_colors: None,
                         width_px: 1.5,
+                        width_m: 0.0,
                     });
                 }
+                // The tube first, so the plan's line is drawn over its band.
+                scene
+                    .polylines
+                    .extend(tube_rings(&p.curve, p.tube_radius_m));
                 if !p.curve.is_empty() {
                     scene.polylines.push(Polyline {
                         points: p.curve.clone(),
                         color: palette::PLAN,
                         vertex_colors: None,
                         width_px: 3.0,
+                        width_m: 0.0,
                     });
                 }
                 scene.plan_knots = p.knots.clone();
-                scene
-                    .polylines
-                    .extend(tube_rings(&p.curve, p.tube_radius_m));
                 if let Some(g) = p.guidance_goal {
                     scene.markers.push(Marker {
                         position: g,
@@ -240,6 +244,10 @@ impl SceneBuilder {
         scene
     }
 }
+
+/// The least width on screen of the tracking tube's band, pixels: wider than the plan's
+/// line (3 px), so that in an overview the tube still shows around it.
+pub const TUBE_MIN_WIDTH_PX: f32 = 7.0;
 
 /// The position error a [`TrailColoring::Error`] trail shows at the top of its ramp, m.
 pub const TRAIL_ERROR_SCALE_M: f64 = 0.5;
@@ -296,6 +304,7 @@ pub fn trail(samples: &[Sample], coloring: TrailColoring) -> Polyline {
         color: [0.10, 0.10, 0.12, 1.0],
         vertex_colors,
         width_px: 3.5,
+        width_m: 0.0,
     }
 }
 
@@ -421,14 +430,23 @@ pub fn hud_from_frame(frame: &Frame<'_>) -> Hud {
     }
 }
 
-/// The tracking tube around the plan: a ring of the tube's radius across the curve at
-/// about every 8th curve point (none without a tube).
+/// The tracking tube around the plan (none without a tube): a translucent band along the
+/// curve as wide as the tube looks from the eye and never narrower than
+/// [`TUBE_MIN_WIDTH_PX`], so the tube shows in an overview, and a ring of the tube's radius
+/// across the curve at about every 8th curve point, which gives its shape close up.
 fn tube_rings(curve: &[Vector3<f64>], radius_m: f64) -> Vec<Polyline> {
     if !(radius_m > 0.0 && radius_m.is_finite()) || curve.len() < 2 {
         return Vec::new();
     }
     let step = (curve.len() / 16).max(1);
-    let mut rings = Vec::new();
+    let band = palette::TUBE_BAND;
+    let mut rings = vec![Polyline {
+        points: curve.to_vec(),
+        color: band,
+        vertex_colors: None,
+        width_px: TUBE_MIN_WIDTH_PX,
+        width_m: 2.0 * radius_m,
+    }];
     for i in (0..curve.len()).step_by(step) {
         let a = curve[i.saturating_sub(1)];
         let b = curve[(i + 1).min(curve.len() - 1)];
@@ -455,6 +473,7 @@ fn tube_rings(curve: &[Vector3<f64>], radius_m: f64) -> Vec<Polyline> {
             color: palette::TUBE,
             vertex_colors: None,
             width_px: 1.5,
+            width_m: 0.0,
         });
     }
     rings
@@ -572,6 +591,22 @@ mod tests {
                 assert!(((p - c).norm() - r).abs() < 0.1 * r, "{}", (p - c).norm());
             }
         }
+        // The band along the plan: as wide as the tube, never under its least width.
+        let sc = Scenario::load(
+            std::path::Path::new("forest"),
+            &["sim.model_error=0.1".into()],
+        )
+        .unwrap();
+        let mut sim = Simulation::new(&sc).unwrap();
+        sim.run_until(4.0);
+        let scene = SceneBuilder::new().build(&sim, &SceneOptions::default());
+        let band = scene
+            .polylines
+            .iter()
+            .find(|l| l.color == palette::TUBE_BAND)
+            .expect("the tube's band");
+        assert_eq!(band.width_m, 2.0 * r);
+        assert_eq!(band.width_px, TUBE_MIN_WIDTH_PX);
         let (none, _) = rings_of(&[]);
         assert!(none.is_empty());
     }

@@ -1,5 +1,7 @@
 //! Building a frame's draw lists from a [`Scene`]: instances of the meshes (opaque and
-//! translucent, back to front), line segments of polylines, the vehicle and its ghost.
+//! translucent, back to front, and the key light's shadow casters), line segments of
+//! polylines, the vehicle, its contact shadow and its ghost; the key light's frame and the
+//! depth fade.
 
 use super::*;
 
@@ -30,12 +32,34 @@ impl SceneRenderer {
         if coarse { MeshKind::SphereCoarse } else { kind }
     }
 
-    fn push_opaque(&mut self, kind: MeshKind, model: &Matrix4<f64>, color: Rgba, unlit: bool) {
+    /// An opaque instance, lit; with `cast` also a shadow caster.
+    fn push_opaque(&mut self, kind: MeshKind, model: &Matrix4<f64>, color: Rgba, cast: bool) {
         let kind = self.sphere_lod(kind, model);
-        let inst = instance(model, self.color(color), unlit);
+        let inst = instance(model, self.color(color), SHADE_LIT, self.mesh_fog);
         self.opaque[kind as usize].push(inst);
+        if cast {
+            self.casters[kind as usize].push(inst);
+        }
     }
 
+    /// A translucent instance shaded by `mode` (`SHADE_LIT` or `SHADE_CONTACT`), sorted by
+    /// its centre's distance from the eye.
+    fn push_translucent_shaded(
+        &mut self,
+        kind: MeshKind,
+        model: &Matrix4<f64>,
+        color: Rgba,
+        eye: &Vector3<f64>,
+        mode: f32,
+    ) {
+        let kind = self.sphere_lod(kind, model);
+        let center = Vector3::new(model[(0, 3)], model[(1, 3)], model[(2, 3)]);
+        let dist = (center - eye).norm() as f32;
+        let inst = instance(model, self.color(color), mode, self.mesh_fog);
+        self.translucent.push((dist, kind, inst));
+    }
+
+    /// A lit translucent instance that casts no shadow.
     fn push_translucent(
         &mut self,
         kind: MeshKind,
@@ -43,21 +67,23 @@ impl SceneRenderer {
         color: Rgba,
         eye: &Vector3<f64>,
     ) {
-        let kind = self.sphere_lod(kind, model);
-        let center = Vector3::new(model[(0, 3)], model[(1, 3)], model[(2, 3)]);
-        let dist = (center - eye).norm() as f32;
-        let inst = instance(model, self.color(color), false);
-        self.translucent.push((dist, kind, inst));
+        self.push_translucent_shaded(kind, model, color, eye, SHADE_LIT);
     }
 
+    /// An instance, translucent when `color` is; either way a shadow caster (a faded
+    /// obstacle is still there).
     fn push_mesh(&mut self, kind: MeshKind, model: &Matrix4<f64>, color: Rgba, eye: &Vector3<f64>) {
         if color[3] < 0.999 {
             self.push_translucent(kind, model, color, eye);
+            let kind = self.sphere_lod(kind, model);
+            let inst = instance(model, self.color(color), SHADE_LIT, self.mesh_fog);
+            self.casters[kind as usize].push(inst);
         } else {
-            self.push_opaque(kind, model, color, false);
+            self.push_opaque(kind, model, color, true);
         }
     }
 
+    /// A ribbon segment of the data drawn in the scene (paths, axes, arrows).
     fn push_segment(
         &mut self,
         a: &Vector3<f64>,
@@ -66,12 +92,27 @@ impl SceneRenderer {
         cb: Rgba,
         width_px: f32,
     ) {
+        self.push_segment_styled(a, b, [ca, cb], width_px, 0.0, DATA_FOG);
+    }
+
+    /// A ribbon segment `width_px` pixels wide, or `width_m` metres where that is wider,
+    /// taking `fog` of the depth fade.
+    fn push_segment_styled(
+        &mut self,
+        a: &Vector3<f64>,
+        b: &Vector3<f64>,
+        [ca, cb]: [Rgba; 2],
+        width_px: f32,
+        width_m: f64,
+        fog: f32,
+    ) {
         let (ca, cb) = (self.color(ca), self.color(cb));
         self.segments.push(Segment {
             p0_width: [a.x as f32, a.y as f32, a.z as f32, width_px],
             p1: [b.x as f32, b.y as f32, b.z as f32, 0.0],
             c0: ca,
             c1: cb,
+            style: [fog, width_m as f32, 0.0, 0.0],
         });
     }
 
@@ -85,13 +126,20 @@ impl SceneRenderer {
             if !(pts[i - 1].iter().all(|x| x.is_finite()) && pts[i].iter().all(|x| x.is_finite())) {
                 continue;
             }
-            self.push_segment(&pts[i - 1], &pts[i], ca, cb, line.width_px);
+            self.push_segment_styled(
+                &pts[i - 1],
+                &pts[i],
+                [ca, cb],
+                line.width_px,
+                line.width_m.max(0.0),
+                DATA_FOG,
+            );
         }
     }
 
     /// Turn the scene into instance and segment lists.
     pub(super) fn build(&mut self, scene: &Scene, camera: &Camera, size_px: [u32; 2]) {
-        for l in self.opaque.iter_mut() {
+        for l in self.opaque.iter_mut().chain(self.casters.iter_mut()) {
             l.clear();
         }
         self.translucent.clear();
@@ -102,6 +150,10 @@ impl SceneRenderer {
         self.px_per_m_at_1m = size_px[1] as f64 / (2.0 * (camera.fov_y * 0.5).tan());
         let (bmin, bmax) = (scene.bounds_min, scene.bounds_max);
         let extent = bmax - bmin;
+        let (light_view_proj, texel_m) = fit_key_light(&bmin, &bmax, &key_light_direction());
+        self.light_view_proj = light_view_proj;
+        self.shadow_texel_m = texel_m;
+        self.fog = depth_fade(&bmin, &bmax, &eye);
 
         self.push_floor(bmin, bmax);
         self.push_obstacles(scene, &eye);
@@ -123,6 +175,7 @@ impl SceneRenderer {
         let knot_r = 0.012 * extent.max().max(1.0);
         for k in &scene.plan_knots {
             let model = trs(k, &Matrix3::identity(), &Vector3::repeat(knot_r));
+            // Plan knots cast no shadow: a row of dots on the floor would only be noise.
             self.push_opaque(MeshKind::Sphere, &model, palette::PLAN, false);
         }
 
@@ -167,38 +220,30 @@ impl SceneRenderer {
             extent.y + 2.0 * ground_pad,
             ground_t,
         );
+        let colors = self.theme.colors();
         self.push_opaque(
             MeshKind::Cube,
             &trs(&ground_center, &Matrix3::identity(), &ground_size),
-            [0.80, 0.81, 0.83, 1.0],
+            colors.floor,
             false,
         );
         let spacing = grid_spacing(extent.x.max(extent.y));
-        let grid_color = [0.55, 0.57, 0.62, 0.8];
+        let grid_color = colors.grid;
+        let grid = |r: &mut Self, a: Vector3<f64>, b: Vector3<f64>| {
+            r.push_segment_styled(&a, &b, [grid_color; 2], 1.5, 0.0, 1.0);
+        };
         let z = bmin.z + 1e-3 * extent.max().max(1.0);
         let mut x = (bmin.x / spacing).ceil() * spacing;
         while x <= bmax.x + 1e-9 {
-            self.push_segment(
-                &Vector3::new(x, bmin.y, z),
-                &Vector3::new(x, bmax.y, z),
-                grid_color,
-                grid_color,
-                1.5,
-            );
+            grid(self, Vector3::new(x, bmin.y, z), Vector3::new(x, bmax.y, z));
             x += spacing;
         }
         let mut y = (bmin.y / spacing).ceil() * spacing;
         while y <= bmax.y + 1e-9 {
-            self.push_segment(
-                &Vector3::new(bmin.x, y, z),
-                &Vector3::new(bmax.x, y, z),
-                grid_color,
-                grid_color,
-                1.5,
-            );
+            grid(self, Vector3::new(bmin.x, y, z), Vector3::new(bmax.x, y, z));
             y += spacing;
         }
-        let box_color = [0.35, 0.37, 0.42, 0.9];
+        let box_color = colors.bounds;
         let corner = |i: usize| {
             Vector3::new(
                 if i & 1 == 0 { bmin.x } else { bmax.x },
@@ -210,7 +255,7 @@ impl SceneRenderer {
             for bit in [1usize, 2, 4] {
                 if i & bit == 0 {
                     let (a, b) = (corner(i), corner(i | bit));
-                    self.push_segment(&a, &b, box_color, box_color, 2.0);
+                    self.push_segment_styled(&a, &b, [box_color; 2], 2.0, 0.0, 1.0);
                 }
             }
         }
@@ -370,6 +415,47 @@ impl SceneRenderer {
         }
     }
 
+    /// The contact shadow: a soft dark disc on the floor under the vehicle, wider and
+    /// fainter the higher the vehicle flies above it, so its height reads at a glance, and
+    /// a plumb line down to it.
+    fn push_contact_shadow(
+        &mut self,
+        d: &crate::scene::DronePose,
+        arm: f64,
+        scene: &Scene,
+        eye: &Vector3<f64>,
+    ) {
+        let (bmin, bmax) = (scene.bounds_min, scene.bounds_max);
+        let extent = bmax - bmin;
+        let height = d.p.z - bmin.z;
+        let pad = 0.05 * extent.x.max(extent.y);
+        let over_floor = (bmin.x - pad..=bmax.x + pad).contains(&d.p.x)
+            && (bmin.y - pad..=bmax.y + pad).contains(&d.p.y);
+        if !(height > 0.0 && over_floor) {
+            return;
+        }
+        let rel = height / extent.z.max(1.0);
+        let radius = arm * (1.5 + 1.5 * rel);
+        let alpha = (CONTACT_SHADOW_ALPHA / (1.0 + 3.0 * rel)) as f32;
+        let at = Vector3::new(d.p.x, d.p.y, bmin.z + 5e-4 * extent.max().max(1.0));
+        let model = trs(
+            &at,
+            &Matrix3::identity(),
+            &Vector3::new(radius, radius, 1.0),
+        );
+        let c = self.theme.colors().contact_shadow;
+        self.push_translucent_shaded(
+            MeshKind::Quad,
+            &model,
+            [c[0], c[1], c[2], alpha],
+            eye,
+            SHADE_CONTACT,
+        );
+        // A thin plumb line from the vehicle down to the disc's centre joins the two.
+        let line = [c[0], c[1], c[2], 0.35];
+        self.push_segment(&d.p, &at, line, line, 1.5);
+    }
+
     fn push_drone(
         &mut self,
         d: &crate::scene::DronePose,
@@ -378,7 +464,6 @@ impl SceneRenderer {
         scene: &Scene,
         eye: &Vector3<f64>,
     ) {
-        let collided = scene.collided;
         if !d.p.iter().all(|x| x.is_finite()) {
             return;
         }
@@ -390,6 +475,21 @@ impl SceneRenderer {
             );
             self.push_translucent(MeshKind::Sphere, &model, palette::COLLISION_SPHERE, eye);
         }
+        self.mesh_fog = VEHICLE_FOG;
+        self.push_vehicle(d, camera, size_px, scene, eye);
+        self.mesh_fog = 1.0;
+    }
+
+    /// The vehicle's meshes, axes, thrust arrow, contact shadow and collision halo.
+    fn push_vehicle(
+        &mut self,
+        d: &crate::scene::DronePose,
+        camera: &Camera,
+        size_px: [u32; 2],
+        scene: &Scene,
+        eye: &Vector3<f64>,
+    ) {
+        let collided = scene.collided;
         // Never draw the model smaller than a few pixels: scale the arm up when far away.
         let (px_per_m, min_arm_px) = vehicle_pixels(&d.p, camera, size_px);
         let arm = scene
@@ -401,9 +501,9 @@ impl SceneRenderer {
                 let c = d.p + rot * local_center;
                 trs(&c, &(rot * local_rot), &scale)
             };
+        self.push_contact_shadow(d, arm, scene, eye);
         let body = [0.18, 0.20, 0.24, 1.0];
         let arm_color = [0.30, 0.32, 0.36, 1.0];
-        let rotor = [0.20, 0.60, 0.95, 1.0];
         self.push_opaque(
             MeshKind::Cube,
             &body_model(
@@ -412,7 +512,19 @@ impl SceneRenderer {
                 Vector3::new(0.6, 0.6, 0.25) * arm,
             ),
             body,
-            false,
+            true,
+        );
+        // The heading mark: a bright nose on the body's +x face (with the two front rotors
+        // coloured apart from the rear ones, the heading reads at any zoom).
+        self.push_opaque(
+            MeshKind::Cube,
+            &body_model(
+                Vector3::new(0.42, 0.0, 0.02) * arm,
+                Matrix3::identity(),
+                Vector3::new(0.34, 0.22, 0.16) * arm,
+            ),
+            palette::VEHICLE_FRONT,
+            true,
         );
         for k in 0..2 {
             let yaw = std::f64::consts::FRAC_PI_4 + k as f64 * std::f64::consts::FRAC_PI_2;
@@ -425,12 +537,29 @@ impl SceneRenderer {
                     Vector3::new(2.0 * arm, 0.12 * arm, 0.08 * arm),
                 ),
                 arm_color,
-                false,
+                true,
             );
         }
         for k in 0..4 {
             let yaw = std::f64::consts::FRAC_PI_4 + k as f64 * std::f64::consts::FRAC_PI_2;
             let c = Vector3::new(yaw.cos(), yaw.sin(), 0.12) * arm;
+            // Motor under the rotor, then the rotor disc; rotors 0 and 3 are the front pair
+            // (body +x).
+            self.push_opaque(
+                MeshKind::Cylinder,
+                &body_model(
+                    Vector3::new(c.x, c.y, 0.04 * arm),
+                    Matrix3::identity(),
+                    Vector3::new(0.11 * arm, 0.11 * arm, 0.08 * arm),
+                ),
+                body,
+                true,
+            );
+            let rotor = if k == 0 || k == 3 {
+                palette::ROTOR_FRONT
+            } else {
+                palette::ROTOR
+            };
             self.push_opaque(
                 MeshKind::Cylinder,
                 &body_model(
@@ -439,7 +568,7 @@ impl SceneRenderer {
                     Vector3::new(0.45 * arm, 0.45 * arm, 0.03 * arm),
                 ),
                 rotor,
-                false,
+                true,
             );
         }
         // Body axes (x red, y green, z blue) and the thrust arrow.
@@ -481,6 +610,84 @@ impl SceneRenderer {
             }
         }
     }
+}
+
+/// Shading modes of an instance (`n0.w` in `shaders/mesh.wgsl`).
+const SHADE_LIT: f32 = 0.0;
+/// The contact shadow's soft disc.
+const SHADE_CONTACT: f32 = 2.0;
+
+/// How much of the depth fade the scene's data lines take (the floor grid and the bounds
+/// take all of it): enough to place them in depth, not so much that a far path goes pale.
+const DATA_FOG: f32 = 0.6;
+
+/// How much of the depth fade the vehicle's meshes take: it is what a picture is about.
+const VEHICLE_FOG: f32 = 0.25;
+
+/// Darkness of the contact shadow at the centre of its disc when the vehicle sits on the
+/// floor; a vehicle at the world's height gets a quarter of it.
+const CONTACT_SHADOW_ALPHA: f64 = 0.55;
+
+/// The key light's orthographic view fitted to the world: the bounds, the ground slab
+/// around them and room above them (a vehicle flying over the top still casts a shadow).
+/// Returns world → shadow-map clip space (x, y in `[-1, 1]`, depth in `[0, 1]`, the light's
+/// side at 0) and the size of one shadow-map texel, m. `to_light` is a unit vector.
+pub(super) fn fit_key_light(
+    bmin: &Vector3<f64>,
+    bmax: &Vector3<f64>,
+    to_light: &Vector3<f64>,
+) -> (Matrix4<f64>, f64) {
+    let extent = bmax - bmin;
+    let span = extent.max().max(1.0);
+    let pad = 0.05 * extent.x.max(extent.y) + 0.01 * span;
+    let lo = Vector3::new(bmin.x - pad, bmin.y - pad, bmin.z - 0.03 * span);
+    let hi = Vector3::new(bmax.x + pad, bmax.y + pad, bmax.z + 0.5 * span);
+    // Light frame: `f` along the light's travel, `r` and `u` across it.
+    let f = -to_light;
+    let r = f
+        .cross(&Vector3::z())
+        .try_normalize(1e-9)
+        .unwrap_or_else(Vector3::x);
+    let u = r.cross(&f);
+    let (mut min, mut max) = (
+        Vector3::repeat(f64::INFINITY),
+        Vector3::repeat(f64::NEG_INFINITY),
+    );
+    for i in 0..8 {
+        let p = Vector3::new(
+            if i & 1 == 0 { lo.x } else { hi.x },
+            if i & 2 == 0 { lo.y } else { hi.y },
+            if i & 4 == 0 { lo.z } else { hi.z },
+        );
+        let q = Vector3::new(r.dot(&p), u.dot(&p), f.dot(&p));
+        min = min.inf(&q);
+        max = max.sup(&q);
+    }
+    let c = (min + max) * 0.5;
+    let h = ((max - min) * 0.5).map(|v| v.max(1e-6));
+    let depth = max.z - min.z;
+    #[rustfmt::skip]
+    let m = Matrix4::new(
+        r.x / h.x, r.y / h.x, r.z / h.x, -c.x / h.x,
+        u.x / h.y, u.y / h.y, u.z / h.y, -c.y / h.y,
+        f.x / depth, f.y / depth, f.z / depth, -min.z / depth,
+        0.0, 0.0, 0.0, 1.0,
+    );
+    let texel_m = 2.0 * h.x.max(h.y) / SHADOW_MAP_PX as f64;
+    (m, texel_m)
+}
+
+/// The depth fade seen from `eye` (`Globals::fog`): from the nearest to the farthest point
+/// of the world's bounding sphere, up to an amount that grows with the world's size (a few
+/// tens of percent: a cue, not a haze).
+fn depth_fade(bmin: &Vector3<f64>, bmax: &Vector3<f64>, eye: &Vector3<f64>) -> [f32; 4] {
+    let center = (bmin + bmax) * 0.5;
+    let radius = ((bmax - bmin) * 0.5).norm().max(0.5);
+    let d = (eye - center).norm();
+    let (start, end) = ((d - radius).max(0.0), d + radius);
+    // About nothing in a 10 m room, a third in a 50 m forest.
+    let amount = ((radius - 5.0) / 70.0).clamp(0.0, 0.35);
+    [start as f32, end as f32, amount as f32, 0.0]
 }
 
 /// A grid step of 1, 2 or 5 × 10ⁿ m giving about 10–25 lines across `extent`.
@@ -529,7 +736,9 @@ fn trs(t: &Vector3<f64>, r: &Matrix3<f64>, s: &Vector3<f64>) -> Matrix4<f64> {
     m
 }
 
-fn instance(model: &Matrix4<f64>, color: [f32; 4], unlit: bool) -> Instance {
+/// An instance of a unit mesh: its model and normal matrices, colour, shading mode and
+/// share of the depth fade.
+fn instance(model: &Matrix4<f64>, color: [f32; 4], mode: f32, fog: f32) -> Instance {
     let m3: Matrix3<f64> = model.fixed_view::<3, 3>(0, 0).into_owned();
     let n = m3
         .try_inverse()
@@ -541,7 +750,8 @@ fn instance(model: &Matrix4<f64>, color: [f32; 4], unlit: bool) -> Instance {
             col[r] = n[(r, c)] as f32;
         }
     }
-    normal[0][3] = if unlit { 1.0 } else { 0.0 };
+    normal[0][3] = mode;
+    normal[1][3] = fog;
     Instance {
         model: to_f32_mat(model),
         normal,

@@ -5,9 +5,16 @@
 //! window surface and an offscreen texture. Per frame it only rewrites three growable
 //! buffers (globals, mesh instances, line segments); meshes are uploaded once.
 //!
-//! Draw order: opaque meshes (depth write), ribbons (depth test, blended), translucent
-//! meshes (depth test, no depth write, blended, back to front) — faded obstacles, the
-//! collision halo and the sensing sphere — and last the collision ring.
+//! Draw order: first the key light's depth pass into the shadow map (the obstacles, however
+//! faded, the vehicle and the markers, from a directional light fitted to the world), then
+//! opaque meshes (depth write), ribbons (depth test, blended), translucent meshes (depth
+//! test, no depth write, blended, back to front) — faded obstacles, the contact shadow under
+//! the vehicle, the collision halo and the sensing sphere — and last the collision ring.
+//!
+//! Lighting (`shaders/mesh.wgsl`): hemisphere ambient, the key light with soft (PCF)
+//! shadows, a weak headlight, and a fade towards the background with distance from the eye
+//! (a depth cue in large worlds). Everything it uses is in wgpu's downlevel defaults: one
+//! 2048² depth texture sampled through a comparison sampler.
 
 use bytemuck::{Pod, Zeroable};
 use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion, Vector3};
@@ -19,11 +26,25 @@ use build::to_f32_mat;
 
 use super::camera::Camera;
 use super::mesh::{self, MeshData, Vertex};
-use super::scene::{Polyline, Rgba, Scene, palette};
+use super::scene::{Polyline, Rgba, Scene, Theme, palette};
 use squat_core::world::{Axis, Shape};
 
-/// Depth attachment format.
+/// Depth attachment format (also the shadow map's).
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
+
+/// Side of the square shadow map, texels: the largest 2-D texture wgpu's downlevel defaults
+/// promise, 16 MiB of depth.
+const SHADOW_MAP_PX: u32 = 2048;
+
+/// Direction towards the key light (world frame, z up; normalised when used): from the
+/// default camera's left, 55° above the horizon, so shadows fall back and to the left and
+/// faces turned to the camera are partly lit.
+pub const KEY_LIGHT_DIR: [f64; 3] = [0.32, -0.47, 0.82];
+
+/// [`KEY_LIGHT_DIR`], normalised.
+pub fn key_light_direction() -> Vector3<f64> {
+    Vector3::from(KEY_LIGHT_DIR).normalize()
+}
 
 /// Alpha of obstacles the planner has not sensed yet.
 const UNKNOWN_ALPHA: f32 = 0.22;
@@ -34,9 +55,15 @@ const SEE_THROUGH_ALPHA: f32 = 0.35;
 #[derive(Clone, Copy, Debug, Pod, Zeroable)]
 struct Globals {
     view_proj: [[f32; 4]; 4],
+    light_view_proj: [[f32; 4]; 4],
     eye: [f32; 4],
     light_dir: [f32; 4],
     viewport: [f32; 4],
+    shadow: [f32; 4],
+    fog: [f32; 4],
+    fog_color: [f32; 4],
+    sky: [f32; 4],
+    ground: [f32; 4],
 }
 
 /// Per-instance data of a mesh draw (see `shaders/mesh.wgsl`).
@@ -56,6 +83,8 @@ struct Segment {
     p1: [f32; 4],
     c0: [f32; 4],
     c1: [f32; 4],
+    /// x: share of the depth fade; y: width in metres (0: pixels only).
+    style: [f32; 4],
 }
 
 /// Which unit mesh an instance uses.
@@ -67,9 +96,11 @@ enum MeshKind {
     /// A coarser sphere for spheres drawn small on screen (plan knots, markers, far
     /// obstacles): a quarter of the triangles, within a third of a pixel of the fine one.
     SphereCoarse = 3,
+    /// The unit disc's square, `[-1, 1]²` at z = 0 facing +z (the contact shadow).
+    Quad = 4,
 }
 
-const MESH_COUNT: usize = 4;
+const MESH_COUNT: usize = 5;
 
 /// Spheres whose projected radius is below this many pixels use the coarse mesh.
 const COARSE_SPHERE_MAX_PX: f64 = 16.0;
@@ -144,8 +175,12 @@ pub struct SceneRenderer {
     opaque_pipeline: wgpu::RenderPipeline,
     translucent_pipeline: wgpu::RenderPipeline,
     line_pipeline: wgpu::RenderPipeline,
+    shadow_pipeline: wgpu::RenderPipeline,
     globals_buffer: wgpu::Buffer,
     globals_bind_group: wgpu::BindGroup,
+    /// Binds the globals only: the shadow pass writes the texture the main pass samples.
+    shadow_bind_group: wgpu::BindGroup,
+    shadow_view: wgpu::TextureView,
     vertex_buffer: wgpu::Buffer,
     index_buffer: wgpu::Buffer,
     meshes: [MeshRange; MESH_COUNT],
@@ -155,6 +190,16 @@ pub struct SceneRenderer {
     // Scratch space reused every frame.
     opaque: [Vec<Instance>; MESH_COUNT],
     translucent: Vec<(f32, MeshKind, Instance)>,
+    /// What the shadow pass draws, per mesh.
+    casters: [Vec<Instance>; MESH_COUNT],
+    /// World → shadow-map clip space of the frame being built, and one texel's size, m.
+    light_view_proj: Matrix4<f64>,
+    shadow_texel_m: f64,
+    /// The depth fade of the frame being built (see `Globals::fog` in `common.wgsl`).
+    fog: [f32; 4],
+    /// The share of the depth fade given to the meshes being pushed (1, less for the
+    /// vehicle).
+    mesh_fog: f32,
     segments: Vec<Segment>,
     /// Segments drawn after the translucent meshes (the collision ring), so no halo or
     /// sensing sphere tints them.
@@ -166,14 +211,15 @@ pub struct SceneRenderer {
     px_per_m_at_1m: f64,
     /// The eye of the frame being built.
     build_eye: Vector3<f64>,
-    /// Clear colour (sRGB).
-    pub background: Rgba,
+    /// Colours of the background, the floor and its grid, and the ambient light.
+    theme: Theme,
 }
 
 /// Where [`SceneRenderer::upload_instances`] put each group: the opaque instances of each
 /// mesh, the first translucent instance, the early segments and all segments.
 struct Uploaded {
     opaque_ranges: [(u32, u32); MESH_COUNT],
+    caster_ranges: [(u32, u32); MESH_COUNT],
     translucent_start: u32,
     early_segments: u32,
     total: u32,
@@ -189,8 +235,13 @@ impl SceneRenderer {
         msaa_samples: u32,
     ) -> Self {
         let msaa_samples = if msaa_samples >= 4 { 4 } else { 1 };
-        let (globals_buffer, globals_bind_group, layout) = setup::globals(device);
-        let pipelines = setup::pipelines(device, &layout, target_format, msaa_samples);
+        let b = setup::bindings(device);
+        let pipelines = setup::pipelines(
+            device,
+            [&b.layout, &b.shadow_layout],
+            target_format,
+            msaa_samples,
+        );
         let (vertex_buffer, index_buffer, meshes) = setup::unit_meshes(device);
         Self {
             format: target_format,
@@ -199,8 +250,11 @@ impl SceneRenderer {
             opaque_pipeline: pipelines.opaque,
             translucent_pipeline: pipelines.translucent,
             line_pipeline: pipelines.line,
-            globals_buffer,
-            globals_bind_group,
+            shadow_pipeline: pipelines.shadow,
+            globals_buffer: b.globals_buffer,
+            globals_bind_group: b.bind_group,
+            shadow_bind_group: b.shadow_bind_group,
+            shadow_view: b.shadow_view,
             vertex_buffer,
             index_buffer,
             meshes,
@@ -219,14 +273,29 @@ impl SceneRenderer {
             attachments: None,
             opaque: Default::default(),
             translucent: Vec::new(),
+            casters: Default::default(),
+            light_view_proj: Matrix4::identity(),
+            shadow_texel_m: 0.0,
+            fog: [0.0; 4],
+            mesh_fog: 1.0,
             segments: Vec::new(),
             late_segments: Vec::new(),
             segment_vertices: Vec::new(),
             instance_bytes: Vec::new(),
             px_per_m_at_1m: 0.0,
             build_eye: Vector3::zeros(),
-            background: [0.93, 0.94, 0.96, 1.0],
+            theme: Theme::Light,
         }
+    }
+
+    /// The colour theme in use.
+    pub fn theme(&self) -> Theme {
+        self.theme
+    }
+
+    /// Draw with `theme`'s background, floor, grid and ambient light from the next frame.
+    pub fn set_theme(&mut self, theme: Theme) {
+        self.theme = theme;
     }
 
     /// The colour format this renderer draws into.
@@ -260,20 +329,23 @@ impl SceneRenderer {
         self.upload_globals(queue, camera, size_px);
         let Uploaded {
             opaque_ranges,
+            caster_ranges,
             translucent_start,
             early_segments,
             total,
         } = self.upload_instances(device, queue);
+        self.shadow_pass(encoder, &caster_ranges);
 
         let (view, resolve) = match &self.attachments.as_ref().expect("attachments").msaa_view {
             Some(msaa) => (msaa, Some(target)),
             None => (target, None),
         };
         // The clear colour is written as is: linear for an sRGB target, sRGB otherwise.
+        let background = self.theme.colors().background;
         let bg = if self.srgb_target {
-            self.color(self.background)
+            self.color(background)
         } else {
-            self.background
+            background
         };
         let depth_view = &self.attachments.as_ref().expect("attachments").depth_view;
         let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -362,22 +434,81 @@ impl SceneRenderer {
         }
     }
 
-    /// Upload the camera, the light and the viewport.
+    /// The key light's depth pass: clear the shadow map and draw the casters into it.
+    fn shadow_pass(&self, encoder: &mut wgpu::CommandEncoder, ranges: &[(u32, u32); MESH_COUNT]) {
+        let mut pass = encoder.begin_render_pass(&wgpu::RenderPassDescriptor {
+            label: Some("squat shadow map"),
+            color_attachments: &[],
+            depth_stencil_attachment: Some(wgpu::RenderPassDepthStencilAttachment {
+                view: &self.shadow_view,
+                depth_ops: Some(wgpu::Operations {
+                    load: wgpu::LoadOp::Clear(1.0),
+                    store: wgpu::StoreOp::Store,
+                }),
+                stencil_ops: None,
+            }),
+            timestamp_writes: None,
+            occlusion_query_set: None,
+            multiview_mask: None,
+        });
+        if ranges.iter().all(|(s, e)| e <= s) {
+            return;
+        }
+        pass.set_pipeline(&self.shadow_pipeline);
+        pass.set_bind_group(0, &self.shadow_bind_group, &[]);
+        pass.set_vertex_buffer(0, self.vertex_buffer.slice(..));
+        pass.set_vertex_buffer(1, self.instance_buffer.buffer.slice(..));
+        pass.set_index_buffer(self.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
+        for (k, &(start, end)) in ranges.iter().enumerate() {
+            if end > start {
+                let m = self.meshes[k];
+                pass.draw_indexed(
+                    m.first_index..m.first_index + m.index_count,
+                    m.base_vertex,
+                    start..end,
+                );
+            }
+        }
+    }
+
+    /// Upload the camera, the key light and its shadow map's frame, the viewport, the
+    /// depth fade and the ambient light.
     fn upload_globals(&self, queue: &wgpu::Queue, camera: &Camera, size_px: [u32; 2]) {
         let aspect = size_px[0] as f64 / size_px[1] as f64;
         let vp = to_f32_mat(&camera.view_proj(aspect));
         let eye = camera.eye();
-        let light = Vector3::new(0.35, 0.55, 0.9).normalize();
+        let light = key_light_direction();
+        let colors = self.theme.colors();
+        let lin = |c: Rgba| {
+            let l = self.color(c);
+            [l[0], l[1], l[2], 1.0]
+        };
         let globals = Globals {
             view_proj: vp,
+            light_view_proj: to_f32_mat(&self.light_view_proj),
             eye: [eye.x as f32, eye.y as f32, eye.z as f32, 1.0],
-            light_dir: [light.x as f32, light.y as f32, light.z as f32, 0.0],
+            light_dir: [
+                light.x as f32,
+                light.y as f32,
+                light.z as f32,
+                colors.key_light,
+            ],
             viewport: [
                 size_px[0] as f32,
                 size_px[1] as f32,
                 camera.near() as f32,
                 if self.srgb_target { 0.0 } else { 1.0 },
             ],
+            shadow: [
+                1.0 / SHADOW_MAP_PX as f32,
+                (2.0 * self.shadow_texel_m) as f32,
+                1.25,
+                self.px_per_m_at_1m as f32,
+            ],
+            fog: self.fog,
+            fog_color: lin(colors.background),
+            sky: lin(colors.sky),
+            ground: lin(colors.ground),
         };
         queue.write_buffer(&self.globals_buffer, 0, bytemuck::bytes_of(&globals));
     }
@@ -398,6 +529,12 @@ impl SceneRenderer {
         let translucent_start = self.instance_bytes.len() as u32;
         self.instance_bytes
             .extend(self.translucent.iter().map(|(_, _, inst)| *inst));
+        let mut caster_ranges = [(0u32, 0u32); MESH_COUNT];
+        for (k, list) in self.casters.iter().enumerate() {
+            let start = self.instance_bytes.len() as u32;
+            self.instance_bytes.extend_from_slice(list);
+            caster_ranges[k] = (start, self.instance_bytes.len() as u32);
+        }
         self.instance_buffer
             .write(device, queue, bytemuck::cast_slice(&self.instance_bytes));
         let early_segments = self.segments.len() as u32;
@@ -411,6 +548,7 @@ impl SceneRenderer {
             .write(device, queue, bytemuck::cast_slice(&self.segment_vertices));
         Uploaded {
             opaque_ranges,
+            caster_ranges,
             translucent_start,
             early_segments,
             total,

@@ -1,35 +1,114 @@
-//! What [`SceneRenderer::new`] creates once: the globals' uniform and its binding, the
-//! three pipelines (opaque and translucent meshes, line ribbons) and the unit meshes in one
-//! vertex and one index buffer.
+//! What [`SceneRenderer::new`] creates once: the globals' uniform and its bindings, the
+//! shadow map, the pipelines (opaque and translucent meshes, line ribbons, the shadow pass)
+//! and the unit meshes in one vertex and one index buffer.
 
 use super::*;
 
-/// The globals' uniform buffer, its bind group and the pipeline layout that binds it.
-pub(super) fn globals(
-    device: &wgpu::Device,
-) -> (wgpu::Buffer, wgpu::BindGroup, wgpu::PipelineLayout) {
+/// What binds the per-frame data: the globals' uniform, the shadow map and its sampler.
+pub(super) struct Bindings {
+    pub(super) globals_buffer: wgpu::Buffer,
+    /// Globals, shadow map and comparison sampler (the main pass).
+    pub(super) bind_group: wgpu::BindGroup,
+    pub(super) layout: wgpu::PipelineLayout,
+    /// Globals only (the shadow pass, which writes the shadow map).
+    pub(super) shadow_bind_group: wgpu::BindGroup,
+    pub(super) shadow_layout: wgpu::PipelineLayout,
+    /// The shadow map, as depth attachment and as sampled texture.
+    pub(super) shadow_view: wgpu::TextureView,
+}
+
+/// The globals' uniform buffer, the shadow map, the bind groups and the two pipeline
+/// layouts (main passes, shadow pass).
+pub(super) fn bindings(device: &wgpu::Device) -> Bindings {
     let globals_buffer = device.create_buffer(&wgpu::BufferDescriptor {
         label: Some("squat globals"),
         size: std::mem::size_of::<Globals>() as u64,
         usage: wgpu::BufferUsages::UNIFORM | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     });
+    let globals_entry = wgpu::BindGroupLayoutEntry {
+        binding: 0,
+        visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Uniform,
+            has_dynamic_offset: false,
+            min_binding_size: None,
+        },
+        count: None,
+    };
     let bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
         label: Some("squat globals layout"),
-        entries: &[wgpu::BindGroupLayoutEntry {
-            binding: 0,
-            visibility: wgpu::ShaderStages::VERTEX_FRAGMENT,
-            ty: wgpu::BindingType::Buffer {
-                ty: wgpu::BufferBindingType::Uniform,
-                has_dynamic_offset: false,
-                min_binding_size: None,
+        entries: &[
+            globals_entry,
+            wgpu::BindGroupLayoutEntry {
+                binding: 1,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Texture {
+                    sample_type: wgpu::TextureSampleType::Depth,
+                    view_dimension: wgpu::TextureViewDimension::D2,
+                    multisampled: false,
+                },
+                count: None,
             },
-            count: None,
-        }],
+            wgpu::BindGroupLayoutEntry {
+                binding: 2,
+                visibility: wgpu::ShaderStages::FRAGMENT,
+                ty: wgpu::BindingType::Sampler(wgpu::SamplerBindingType::Comparison),
+                count: None,
+            },
+        ],
     });
-    let globals_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+    let shadow_bgl = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+        label: Some("squat shadow pass layout"),
+        entries: &[globals_entry],
+    });
+    let shadow_view = device
+        .create_texture(&wgpu::TextureDescriptor {
+            label: Some("squat shadow map"),
+            size: wgpu::Extent3d {
+                width: SHADOW_MAP_PX,
+                height: SHADOW_MAP_PX,
+                depth_or_array_layers: 1,
+            },
+            mip_level_count: 1,
+            sample_count: 1,
+            dimension: wgpu::TextureDimension::D2,
+            format: DEPTH_FORMAT,
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::TEXTURE_BINDING,
+            view_formats: &[],
+        })
+        .create_view(&Default::default());
+    // Bilinear comparison: each tap is a 2 × 2 percentage-closer filter.
+    let shadow_sampler = device.create_sampler(&wgpu::SamplerDescriptor {
+        label: Some("squat shadow sampler"),
+        address_mode_u: wgpu::AddressMode::ClampToEdge,
+        address_mode_v: wgpu::AddressMode::ClampToEdge,
+        mag_filter: wgpu::FilterMode::Linear,
+        min_filter: wgpu::FilterMode::Linear,
+        compare: Some(wgpu::CompareFunction::LessEqual),
+        ..Default::default()
+    });
+    let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("squat globals"),
         layout: &bgl,
+        entries: &[
+            wgpu::BindGroupEntry {
+                binding: 0,
+                resource: globals_buffer.as_entire_binding(),
+            },
+            wgpu::BindGroupEntry {
+                binding: 1,
+                resource: wgpu::BindingResource::TextureView(&shadow_view),
+            },
+            wgpu::BindGroupEntry {
+                binding: 2,
+                resource: wgpu::BindingResource::Sampler(&shadow_sampler),
+            },
+        ],
+    });
+    let shadow_bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some("squat shadow pass globals"),
+        layout: &shadow_bgl,
         entries: &[wgpu::BindGroupEntry {
             binding: 0,
             resource: globals_buffer.as_entire_binding(),
@@ -40,7 +119,19 @@ pub(super) fn globals(
         bind_group_layouts: &[Some(&bgl)],
         immediate_size: 0,
     });
-    (globals_buffer, globals_bind_group, layout)
+    let shadow_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+        label: Some("squat shadow layout"),
+        bind_group_layouts: &[Some(&shadow_bgl)],
+        immediate_size: 0,
+    });
+    Bindings {
+        globals_buffer,
+        bind_group,
+        layout,
+        shadow_bind_group,
+        shadow_layout,
+        shadow_view,
+    }
 }
 
 /// A WGSL shader module from its source.
@@ -51,11 +142,13 @@ fn shader(device: &wgpu::Device, label: &str, source: &'static str) -> wgpu::Sha
     })
 }
 
-/// The renderer's three pipelines.
+/// The renderer's pipelines.
 pub(super) struct Pipelines {
     pub(super) opaque: wgpu::RenderPipeline,
     pub(super) translucent: wgpu::RenderPipeline,
     pub(super) line: wgpu::RenderPipeline,
+    /// Depth only, into the shadow map.
+    pub(super) shadow: wgpu::RenderPipeline,
 }
 
 /// What every pipeline shares: its layout, target format, multisampling and the fragment
@@ -129,10 +222,11 @@ impl Target<'_> {
 }
 
 /// The shaders and the opaque, translucent and line pipelines drawing into
-/// `target_format` with `msaa_samples` samples.
+/// `target_format` with `msaa_samples` samples (through `layouts[0]`), and the shadow
+/// pass's (through `layouts[1]`).
 pub(super) fn pipelines(
     device: &wgpu::Device,
-    layout: &wgpu::PipelineLayout,
+    layouts: [&wgpu::PipelineLayout; 2],
     target_format: wgpu::TextureFormat,
     msaa_samples: u32,
 ) -> Pipelines {
@@ -153,6 +247,16 @@ pub(super) fn pipelines(
         ),
     );
 
+    let shadow_shader = shader(
+        device,
+        "squat shadow.wgsl",
+        concat!(
+            include_str!("../../../../shaders/common.wgsl"),
+            include_str!("../../../../shaders/shadow.wgsl")
+        ),
+    );
+    let [layout, shadow_layout] = layouts;
+
     let vertex_attrs = wgpu::vertex_attr_array![0 => Float32x3, 1 => Float32x3];
     let instance_attrs = wgpu::vertex_attr_array![
         2 => Float32x4, 3 => Float32x4, 4 => Float32x4, 5 => Float32x4,
@@ -170,8 +274,9 @@ pub(super) fn pipelines(
             attributes: &instance_attrs,
         }),
     ];
-    let segment_attrs =
-        wgpu::vertex_attr_array![0 => Float32x4, 1 => Float32x4, 2 => Float32x4, 3 => Float32x4];
+    let segment_attrs = wgpu::vertex_attr_array![
+        0 => Float32x4, 1 => Float32x4, 2 => Float32x4, 3 => Float32x4, 4 => Float32x4
+    ];
     // Each segment is stored six times (one per ribbon corner) and drawn without
     // instancing: lavapipe pays a fixed cost per instance, which made thousands of
     // one-segment instances the most expensive part of a frame.
@@ -224,7 +329,50 @@ pub(super) fn pipelines(
             depth_write: false,
             cull: None,
         }),
+        shadow: shadow_pipeline(device, shadow_layout, &shadow_shader, &mesh_buffers),
     }
+}
+
+/// The depth-only pipeline of the key light's pass. Front faces are culled, so what the map
+/// holds is each closed caster's far side: lit faces never compare against themselves
+/// (no acne) and a slope-scaled bias covers the rest.
+fn shadow_pipeline(
+    device: &wgpu::Device,
+    layout: &wgpu::PipelineLayout,
+    module: &wgpu::ShaderModule,
+    buffers: &[Option<wgpu::VertexBufferLayout<'_>>],
+) -> wgpu::RenderPipeline {
+    device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
+        label: Some("squat shadow"),
+        layout: Some(layout),
+        vertex: wgpu::VertexState {
+            module,
+            entry_point: Some("vs_main"),
+            compilation_options: Default::default(),
+            buffers,
+        },
+        primitive: wgpu::PrimitiveState {
+            topology: wgpu::PrimitiveTopology::TriangleList,
+            front_face: wgpu::FrontFace::Ccw,
+            cull_mode: Some(wgpu::Face::Front),
+            ..Default::default()
+        },
+        depth_stencil: Some(wgpu::DepthStencilState {
+            format: DEPTH_FORMAT,
+            depth_write_enabled: Some(true),
+            depth_compare: Some(wgpu::CompareFunction::LessEqual),
+            stencil: Default::default(),
+            bias: wgpu::DepthBiasState {
+                constant: 2,
+                slope_scale: 1.5,
+                clamp: 0.0,
+            },
+        }),
+        multisample: Default::default(),
+        fragment: None,
+        multiview_mask: None,
+        cache: None,
+    })
 }
 
 /// A buffer created mapped, filled with `bytes` and unmapped.
@@ -258,6 +406,7 @@ pub(super) fn unit_meshes(
         mesh::cylinder(32),
         mesh::sphere(32, 16),
         mesh::sphere(16, 8),
+        mesh::quad(),
     ];
     let mut vertices: Vec<Vertex> = Vec::new();
     let mut indices: Vec<u32> = Vec::new();
