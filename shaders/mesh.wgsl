@@ -52,23 +52,22 @@ fn vs_main(v: VertexIn) -> VertexOut {
     return out;
 }
 
-// The fraction of the key light reaching `world` (surface normal `n`): 3 × 3 taps of the
-// shadow map, each a bilinear 2 × 2 comparison, so shadow edges are soft. Outside the map
-// (nothing there casts a shadow) the light is full. `textureSampleCompareLevel` needs no
-// uniform control flow, so this may run under the shading-mode branch.
+// The fraction of the key light reaching `world` (surface normal `n`): four taps of the
+// shadow map a texel and a half apart, each a bilinear 2 × 2 comparison, so shadow edges
+// are soft (a tent about 3.5 texels wide; on a software rasteriser every tap costs, and nine
+// cost lavapipe twice what four do). Outside the map (nothing there casts a shadow) the light is full.
+// `textureSampleCompareLevel` needs no uniform control flow, so this may run under the
+// shading-mode branch.
 fn key_light(world: vec3<f32>, n: vec3<f32>) -> f32 {
     let p = globals.light_view_proj * vec4<f32>(world + n * globals.shadow.y, 1.0);
     let uv = vec2<f32>(p.x * 0.5 + 0.5, 0.5 - p.y * 0.5);
-    let step = globals.shadow.x * globals.shadow.z;
-    var lit = 0.0;
-    for (var j = -1; j <= 1; j++) {
-        for (var i = -1; i <= 1; i++) {
-            let o = vec2<f32>(f32(i), f32(j)) * step;
-            lit += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + o, p.z);
-        }
-    }
+    let d = globals.shadow.x * globals.shadow.z;
+    var lit = textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(-d, -d), p.z);
+    lit += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(d, -d), p.z);
+    lit += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(-d, d), p.z);
+    lit += textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(d, d), p.z);
     let inside = all(uv > vec2<f32>(0.0)) && all(uv < vec2<f32>(1.0)) && p.z < 1.0;
-    return select(1.0, lit / 9.0, inside);
+    return select(1.0, lit * 0.25, inside);
 }
 
 // One `output` call at the end: with an early return for unlit fragments, llvmpipe (which

@@ -14,7 +14,7 @@
 //! Lighting (`shaders/mesh.wgsl`): hemisphere ambient, the key light with soft (PCF)
 //! shadows, a weak headlight, and a fade towards the background with distance from the eye
 //! (a depth cue in large worlds). Everything it uses is in wgpu's downlevel defaults: one
-//! 2048² depth texture sampled through a comparison sampler.
+//! 1024² depth texture sampled through a comparison sampler.
 
 use bytemuck::{Pod, Zeroable};
 use nalgebra::{Matrix3, Matrix4, Rotation3, UnitQuaternion, Vector3};
@@ -32,9 +32,10 @@ use squat_core::world::{Axis, Shape};
 /// Depth attachment format (also the shadow map's).
 const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 
-/// Side of the square shadow map, texels: the largest 2-D texture wgpu's downlevel defaults
-/// promise, 16 MiB of depth.
-const SHADOW_MAP_PX: u32 = 2048;
+/// Side of the square shadow map, texels (4 MiB of depth; wgpu's downlevel defaults allow
+/// 2048): the forest's bounds get texels of about 6 cm, a 10 m room 1 cm, and the depth pass
+/// costs lavapipe about 9 ms of CPU a frame in the forest.
+const SHADOW_MAP_PX: u32 = 1024;
 
 /// Direction towards the key light (world frame, z up; normalised when used): from the
 /// default camera's left, 55° above the horizon, so shadows fall back and to the left and
@@ -502,7 +503,7 @@ impl SceneRenderer {
             shadow: [
                 1.0 / SHADOW_MAP_PX as f32,
                 (2.0 * self.shadow_texel_m) as f32,
-                1.25,
+                0.75,
                 self.px_per_m_at_1m as f32,
             ],
             fog: self.fog,
