@@ -527,6 +527,35 @@ fn golden_overlay() {
     );
 }
 
+#[test]
+fn the_dark_theme_darkens_the_background_and_the_overlay_panels() {
+    let render = |theme: squat_render::Theme| {
+        let mut args = RenderArgs::new(scenario_path("warehouse"), "unused.png");
+        args.at = Some(12.0);
+        args.size = [480, 270];
+        args.overlay = true;
+        args.theme = theme;
+        export::render_still(&args).unwrap()
+    };
+    let (light, dark) = (
+        render(squat_render::Theme::Light),
+        render(squat_render::Theme::Dark),
+    );
+    let lum = |img: &RgbaImage, x: u32, y: u32| {
+        let p = img.get_pixel(x, y);
+        (p[0] as f64 + p[1] as f64 + p[2] as f64) / 3.0
+    };
+    // The background (bottom-left corner) and the HUD's panel (between its lines of text).
+    for (x, y, what) in [(4, 266, "background"), (70, 60, "HUD panel")] {
+        let (l, d) = (lum(&light, x, y), lum(&dark, x, y));
+        assert!(
+            l > 200.0 && d < 80.0,
+            "{what} at ({x}, {y}): light {l}, dark {d}"
+        );
+    }
+    dark.save(out_dir().join("warehouse_dark.png")).unwrap();
+}
+
 /// Dark grey pixels: text on the overlay's light panels (the plot lines are coloured, the
 /// grid light).
 fn is_text(p: &image::Rgba<u8>) -> bool {

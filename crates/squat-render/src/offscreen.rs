@@ -11,7 +11,7 @@ use image::RgbaImage;
 use super::camera::Camera;
 use super::overlay::OverlayRenderer;
 use super::renderer::SceneRenderer;
-use super::scene::Scene;
+use super::scene::{Scene, Theme};
 
 /// Colour format of the offscreen target.
 pub const OFFSCREEN_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
@@ -107,6 +107,14 @@ impl OffscreenRenderer {
         })
     }
 
+    /// Draw scenes and the overlay in `theme`'s colours from the next frame.
+    pub fn set_theme(&mut self, theme: Theme) {
+        self.scene_renderer.set_theme(theme);
+        if let Some(ov) = &mut self.overlay {
+            ov.set_theme(theme);
+        }
+    }
+
     /// The wgpu device (for hosts that add their own passes).
     pub fn device(&self) -> &wgpu::Device {
         &self.device
@@ -156,9 +164,12 @@ impl OffscreenRenderer {
             camera,
         );
         if let Some((t_s, ui_fn)) = overlay {
-            let ov = self
-                .overlay
-                .get_or_insert_with(|| OverlayRenderer::new(&self.device, OFFSCREEN_FORMAT));
+            let theme = self.scene_renderer.theme();
+            let ov = self.overlay.get_or_insert_with(|| {
+                let mut ov = OverlayRenderer::new(&self.device, OFFSCREEN_FORMAT);
+                ov.set_theme(theme);
+                ov
+            });
             ov.paint(
                 &self.device,
                 &self.queue,

@@ -176,8 +176,9 @@ impl Scene {
     }
 }
 
-/// The colours of what surrounds the scene: background, floor, grid, ambient light.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+/// The colours of what surrounds the scene: background, floor, grid, ambient light (and,
+/// in the exporter, the overlay's panels).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, clap::ValueEnum)]
 pub enum Theme {
     /// A near-white background and a light floor (the default; suited to printed figures).
     #[default]
@@ -208,9 +209,6 @@ pub struct ThemeColors {
 }
 
 impl Theme {
-    /// Every theme, with the name `--theme` takes.
-    pub const ALL: [(Theme, &'static str); 2] = [(Theme::Light, "light"), (Theme::Dark, "dark")];
-
     /// The theme's colours.
     pub fn colors(self) -> ThemeColors {
         match self {

@@ -25,7 +25,8 @@ pub use story_video::render_storyboard;
 use crate::camera::camera_for;
 use crate::overlay::{PlotExtras, overlay_layout_with};
 use crate::{
-    Camera, OffscreenRenderer, SceneBuilder, SceneOptions, TrailColoring, add_ghost, hud_from_sim,
+    Camera, OffscreenRenderer, SceneBuilder, SceneOptions, Theme, TrailColoring, add_ghost,
+    hud_from_sim,
 };
 pub use squat_core::flight::CameraMode;
 use squat_core::flight::Frame;
@@ -102,6 +103,10 @@ pub struct RenderArgs {
     /// Fly another scenario file as the ghost flight B (with only the --compare-set lines).
     #[arg(long, value_name = "OTHER")]
     pub compare: Option<PathBuf>,
+    /// Colours of the background, floor and overlay: light (suited to printed figures) or
+    /// dark.
+    #[arg(long, value_enum, default_value_t = Theme::Light)]
+    pub theme: Theme,
 }
 
 impl RenderArgs {
@@ -138,6 +143,7 @@ impl RenderArgs {
             quiet: true,
             compare_set: Vec::new(),
             compare: None,
+            theme: Theme::Light,
         }
     }
 }
@@ -308,7 +314,8 @@ impl Session {
         let labels = [name, spec.label()];
         let world = sim.world();
         let base_camera = Camera::framing(&world.bounds_min, &world.bounds_max);
-        let renderer = OffscreenRenderer::with_msaa(args.msaa)?;
+        let mut renderer = OffscreenRenderer::with_msaa(args.msaa)?;
+        renderer.set_theme(args.theme);
         let opts = args.scene_options();
         Ok(Self {
             sim,

@@ -119,6 +119,7 @@ pub fn render_storyboard(
         .collect();
     let (staging, tmp) = super::reserve_out(args, format == AnimFormat::PngDir, &scenarios)?;
     let mut renderer = OffscreenRenderer::with_msaa(args.msaa)?;
+    renderer.set_theme(args.theme);
     let mut encoder = encode::Encoder::spawn(format, &tmp, args.size, args.fps)?;
     let bar = super::progress_bar(frames as u64, args.quiet);
     let opts = args.scene_options();

@@ -209,8 +209,14 @@ pub fn overlay_layout_with<S: TelemetryRow>(
     extras: &PlotExtras<'_>,
 ) {
     let screen = ui.max_rect();
+    // Translucent panels in the visuals' own lightness (light, or dark with `--theme dark`).
+    let fill = if ui.visuals().dark_mode {
+        egui::Color32::from_rgba_unmultiplied(24, 26, 30, 210)
+    } else {
+        egui::Color32::from_rgba_unmultiplied(255, 255, 255, 200)
+    };
     let frame = egui::Frame::new()
-        .fill(egui::Color32::from_rgba_unmultiplied(255, 255, 255, 200))
+        .fill(fill)
         .corner_radius(4.0)
         .inner_margin(6.0);
     egui::Area::new(egui::Id::unique("squat-hud"))

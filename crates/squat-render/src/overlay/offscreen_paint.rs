@@ -1,6 +1,8 @@
 //! [`OverlayRenderer`]: paints an egui layout (the plots and HUD) over an offscreen
 //! target, for the exporter and the offscreen host.
 
+use crate::scene::Theme;
+
 /// Paints egui output over a frame offscreen: owns an egui context and an
 /// `egui_wgpu::Renderer` for one target format.
 pub struct OverlayRenderer {
@@ -26,6 +28,15 @@ impl OverlayRenderer {
             renderer,
             last_size: None,
         }
+    }
+
+    /// Paint with egui's light visuals for [`Theme::Light`], its dark ones for
+    /// [`Theme::Dark`].
+    pub fn set_theme(&mut self, theme: Theme) {
+        self.ctx.set_visuals(match theme {
+            Theme::Light => egui::Visuals::light(),
+            Theme::Dark => egui::Visuals::dark(),
+        });
     }
 
     /// Run `ui_fn` and paint its output over `target` (loaded, not cleared). `t_s` is the
