@@ -83,7 +83,8 @@ impl SceneRenderer {
         }
     }
 
-    /// A ribbon segment of the data drawn in the scene (paths, axes, arrows).
+    /// A ribbon segment of the data drawn in the scene (paths, axes, arrows), taking
+    /// [`DATA_FOG`] of the depth fade, or the vehicle's share while the vehicle is pushed.
     fn push_segment(
         &mut self,
         a: &Vector3<f64>,
@@ -92,7 +93,8 @@ impl SceneRenderer {
         cb: Rgba,
         width_px: f32,
     ) {
-        self.push_segment_styled(a, b, [ca, cb], width_px, 0.0, DATA_FOG);
+        let fog = DATA_FOG.min(self.mesh_fog);
+        self.push_segment_styled(a, b, [ca, cb], width_px, 0.0, fog);
     }
 
     /// A ribbon segment `width_px` pixels wide, or `width_m` metres where that is wider,
@@ -621,7 +623,8 @@ const SHADE_CONTACT: f32 = 2.0;
 /// take all of it): enough to place them in depth, not so much that a far path goes pale.
 const DATA_FOG: f32 = 0.6;
 
-/// How much of the depth fade the vehicle's meshes take: it is what a picture is about.
+/// How much of the depth fade the vehicle's meshes and lines take: it is what a picture is
+/// about.
 const VEHICLE_FOG: f32 = 0.25;
 
 /// Darkness of the contact shadow at the centre of its disc when the vehicle sits on the
