@@ -436,9 +436,8 @@ impl SceneRenderer {
         if !(height > 0.0 && over_floor) {
             return;
         }
-        let rel = height / extent.z.max(1.0);
-        let radius = arm * (1.5 + 1.5 * rel);
-        let alpha = (CONTACT_SHADOW_ALPHA / (1.0 + 3.0 * rel)) as f32;
+        let (radius, alpha) = contact_shadow_disc(height, extent.z, arm);
+        let alpha = alpha as f32;
         let at = Vector3::new(d.p.x, d.p.y, bmin.z + 5e-4 * extent.max().max(1.0));
         let model = trs(
             &at,
@@ -631,6 +630,17 @@ const VEHICLE_FOG: f32 = 0.25;
 /// floor; a vehicle at the world's height gets a quarter of it.
 const CONTACT_SHADOW_ALPHA: f64 = 0.55;
 
+/// Radius (m) and centre alpha of the contact shadow of a vehicle drawn with arm `arm_m`
+/// flying `height_m` above the floor of a world `world_height_m` high: 1.5 arms and
+/// [`CONTACT_SHADOW_ALPHA`] on the floor, growing linearly to 3 arms and falling to a quarter
+/// of the alpha at the world's height.
+fn contact_shadow_disc(height_m: f64, world_height_m: f64, arm_m: f64) -> (f64, f64) {
+    let rel = height_m.max(0.0) / world_height_m.max(1.0);
+    let radius = arm_m * (1.5 + 1.5 * rel);
+    let alpha = CONTACT_SHADOW_ALPHA / (1.0 + 3.0 * rel);
+    (radius, alpha)
+}
+
 /// The key light's orthographic view fitted to the world: the bounds, the ground slab
 /// around them and room above them (a vehicle flying over the top still casts a shadow).
 /// Returns world → shadow-map clip space (x, y in `[-1, 1]`, depth in `[0, 1]`, the light's
@@ -805,6 +815,46 @@ fn vehicle_pixels(p: &Vector3<f64>, camera: &Camera, size_px: [u32; 2]) -> (f64,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_contact_shadow_widens_and_fades_with_height() {
+        let (r0, a0) = contact_shadow_disc(0.0, 5.0, 0.2);
+        assert!((r0 - 0.3).abs() < 1e-12 && (a0 - CONTACT_SHADOW_ALPHA).abs() < 1e-12);
+        let mut last = (r0, a0);
+        for h in [0.5, 1.0, 2.5, 5.0] {
+            let (r, a) = contact_shadow_disc(h, 5.0, 0.2);
+            assert!(r > last.0 && a < last.1, "{h} m: {r} m, alpha {a}");
+            last = (r, a);
+        }
+        // At the world's height: twice as wide, a quarter as dark.
+        assert!((last.0 - 2.0 * r0).abs() < 1e-12);
+        assert!((last.1 - a0 / 4.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_key_light_fit_holds_the_world_and_room_above_it() {
+        let (bmin, bmax) = (
+            Vector3::new(-10.0, -5.0, 0.0),
+            Vector3::new(20.0, 45.0, 15.0),
+        );
+        let l = key_light_direction();
+        let (m, texel) = fit_key_light(&bmin, &bmax, &l);
+        let clip = |p: Vector3<f64>| m * p.push(1.0);
+        for i in 0..8 {
+            let p = Vector3::new(
+                if i & 1 == 0 { bmin.x } else { bmax.x },
+                if i & 2 == 0 { bmin.y } else { bmax.y },
+                if i & 4 == 0 { bmin.z } else { bmax.z + 10.0 },
+            );
+            let c = clip(p);
+            assert!(c.x.abs() <= 1.0 && c.y.abs() <= 1.0, "{p:?} → {c:?}");
+            assert!((0.0..=1.0).contains(&c.z), "{p:?} → depth {}", c.z);
+        }
+        // Nearer the light is smaller depth; a texel is a few centimetres here.
+        let a = Vector3::new(5.0, 20.0, 1.0);
+        assert!(clip(a + l).z < clip(a).z);
+        assert!(texel > 0.01 && texel < 0.1, "{texel}");
+    }
 
     #[test]
     fn grid_spacing_is_round() {
