@@ -38,8 +38,8 @@ const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 const SHADOW_MAP_PX: u32 = 1024;
 
 /// Direction towards the key light (world frame, z up; normalised when used): from the
-/// default camera's left, 55° above the horizon, so shadows fall back and to the left and
-/// faces turned to the camera are partly lit.
+/// default camera's right, 55° above the horizon, so shadows fall to its left, on the floor
+/// in view, and the faces turned to the camera's right are lit.
 pub const KEY_LIGHT_DIR: [f64; 3] = [0.32, -0.47, 0.82];
 
 /// [`KEY_LIGHT_DIR`], normalised.
