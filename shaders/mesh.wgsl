@@ -34,6 +34,9 @@ struct VertexOut {
     // Position in the unit mesh (the contact shadow's disc coordinates).
     @location(4) local: vec3<f32>,
     @location(5) fog: f32,
+    // The point in the shadow map's clip space (moved off the surface along its normal by
+    // the normal offset): the light's projection is affine, so it interpolates exactly.
+    @location(6) light_clip: vec3<f32>,
 };
 
 @vertex
@@ -49,17 +52,18 @@ fn vs_main(v: VertexIn) -> VertexOut {
     out.mode = v.n0.w;
     out.local = v.position;
     out.fog = v.n1.w;
+    let lifted = world.xyz + normalize(out.normal) * globals.shadow.y;
+    out.light_clip = (globals.light_view_proj * vec4<f32>(lifted, 1.0)).xyz;
     return out;
 }
 
-// The fraction of the key light reaching `world` (surface normal `n`): four taps of the
-// shadow map a texel and a half apart, each a bilinear 2 × 2 comparison, so shadow edges
-// are soft (a tent about 3.5 texels wide; on a software rasteriser every tap costs, and nine
-// cost lavapipe twice what four do). Outside the map (nothing there casts a shadow) the light is full.
-// `textureSampleCompareLevel` needs no uniform control flow, so this may run under the
-// shading-mode branch.
-fn key_light(world: vec3<f32>, n: vec3<f32>) -> f32 {
-    let p = globals.light_view_proj * vec4<f32>(world + n * globals.shadow.y, 1.0);
+// The fraction of the key light reaching the point `p` (shadow-map clip space): four taps
+// of the shadow map a texel and a half apart, each a bilinear 2 × 2 comparison, so shadow
+// edges are soft (a tent about 3.5 texels wide; on a software rasteriser every tap costs,
+// and nine cost lavapipe twice what four do). Outside the map (nothing there casts a
+// shadow) the light is full. `textureSampleCompareLevel` needs no uniform control flow, so
+// this may run under the shading-mode branch.
+fn key_light(p: vec3<f32>) -> f32 {
     let uv = vec2<f32>(p.x * 0.5 + 0.5, 0.5 - p.y * 0.5);
     let d = globals.shadow.x * globals.shadow.z;
     var lit = textureSampleCompareLevel(shadow_map, shadow_sampler, uv + vec2<f32>(-d, -d), p.z);
@@ -85,7 +89,7 @@ fn fs_main(in: VertexOut, @builtin(front_facing) front: bool) -> @location(0) ve
         let facing = dot(n, l);
         var sun = 0.0;
         if facing > 0.0 {
-            sun = facing * key_light(in.world, n);
+            sun = facing * key_light(in.light_clip);
         }
         let ambient = mix(globals.ground.rgb, globals.sky.rgb, 0.5 + 0.5 * n.z);
         let head = max(dot(n, to_eye), 0.0);
