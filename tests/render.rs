@@ -1388,3 +1388,77 @@ fn an_exported_hud_shows_four_rotor_bars_for_a_vehicle_with_rotors() {
         "no rotor bars for an ideal vehicle"
     );
 }
+
+/// The position-error line of the exported overlay (its blue, with anti-aliased edges
+/// lighter) is one continuous stroke at 1280×720 and 960×540: no gaps where it is steep.
+/// (egui_plot's "band" drawing of points denser than pixels broke steep stretches into
+/// dashes.)
+#[test]
+fn overlay_plot_lines_are_continuous_where_steep() {
+    for size in [[1280u32, 720u32], [960, 540]] {
+        let img = still("forest", 9.0, size, CameraMode::Fixed, true);
+        // The first plot of the plots column (`overlay_layout`: points → pixels).
+        let ppp = (size[1] as f32 / 540.0).clamp(0.6, 2.0);
+        let w_pts = size[0] as f32 / ppp;
+        let width = (w_pts * 0.34).max(120.0);
+        let px = |v: f32| (v * ppp).round() as u32;
+        let (x0, x1) = (px(w_pts - width - 8.0), px(w_pts - 8.0));
+        let (y0, y1) = (px(14.0), px(14.0) + (size[1] - px(24.0)) / 4);
+        // The line's blue (40, 110, 230), core and fringe: blue well above red and green.
+        let blue = |x: u32, y: u32| {
+            let p = img.get_pixel(x, y);
+            let (r, g, b) = (i32::from(p[0]), i32::from(p[1]), i32::from(p[2]));
+            b > 150 && b - r > 60 && b - g > 30
+        };
+        let (w, h) = (x1 - x0, y1 - y0);
+        let mut seen = vec![false; (w * h) as usize];
+        let mut sizes = Vec::new();
+        for sy in 0..h {
+            for sx in 0..w {
+                if seen[(sy * w + sx) as usize] || !blue(x0 + sx, y0 + sy) {
+                    continue;
+                }
+                // Flood fill one 8-connected component.
+                let mut stack = vec![(sx, sy)];
+                seen[(sy * w + sx) as usize] = true;
+                let mut n = 0;
+                while let Some((x, y)) = stack.pop() {
+                    n += 1;
+                    for (dx, dy) in [
+                        (-1i32, -1i32),
+                        (0, -1),
+                        (1, -1),
+                        (-1, 0),
+                        (1, 0),
+                        (-1, 1),
+                        (0, 1),
+                        (1, 1),
+                    ] {
+                        let (nx, ny) = (x as i32 + dx, y as i32 + dy);
+                        if nx < 0 || ny < 0 || nx >= w as i32 || ny >= h as i32 {
+                            continue;
+                        }
+                        let (nx, ny) = (nx as u32, ny as u32);
+                        let k = (ny * w + nx) as usize;
+                        if !seen[k] && blue(x0 + nx, y0 + ny) {
+                            seen[k] = true;
+                            stack.push((nx, ny));
+                        }
+                    }
+                }
+                sizes.push(n);
+            }
+        }
+        sizes.sort_unstable_by(|a, b| b.cmp(a));
+        let total: usize = sizes.iter().sum();
+        assert!(total > 200, "{size:?}: only {total} line pixels");
+        // One stroke: the largest piece holds nearly every line pixel.
+        assert!(
+            sizes[0] as f64 >= 0.97 * total as f64,
+            "{size:?}: the line is in {} pieces, largest {} of {total} px: {:?}",
+            sizes.len(),
+            sizes[0],
+            &sizes[..sizes.len().min(12)]
+        );
+    }
+}

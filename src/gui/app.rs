@@ -251,10 +251,10 @@ impl eframe::App for GuiApp {
     }
 }
 
-/// Style for a software rasteriser: square corners and no anti-aliasing fringe on shapes
-/// (text keeps its anti-aliasing), which cuts the triangles egui draws by about half.
+/// Style for a software rasteriser: square corners (fewer triangles per frame and panel).
+/// Lines and shapes keep egui's anti-aliasing fringe: turning it off halved the triangles
+/// but left 1–2 px plot lines jagged, which is not a trade the GUI makes for speed.
 pub fn lean_style(ctx: &egui::Context) {
-    ctx.tessellation_options_mut(|o| o.feathering = false);
     ctx.all_styles_mut(|s| {
         let w = &mut s.visuals.widgets;
         for v in [

@@ -464,6 +464,7 @@ fn step_preview(ui: &mut egui::Ui, state: &mut AppState, r: &LoopReport, step: &
             p.hline(HLine::new("reference", 1.0).color(Color32::GRAY));
             p.line(
                 Line::new("x", PlotPoints::new(line))
+                    .allow_band(false)
                     .color(verdict_color(r.verdict))
                     .width(2.0),
             );

@@ -165,6 +165,7 @@ pub(crate) fn bode_plot(ui: &mut egui::Ui, r: &LoopReport) -> egui::Rect {
             for (name, f, c) in loops {
                 p.line(
                     Line::new(name, PlotPoints::new(line(&f.bode, 1, BODE_DB)))
+                        .allow_band(false)
                         .color(c)
                         .width(1.5),
                 );
@@ -194,6 +195,7 @@ pub(crate) fn bode_plot(ui: &mut egui::Ui, r: &LoopReport) -> egui::Rect {
             for (name, f, c) in loops {
                 p.line(
                     Line::new(name, PlotPoints::new(line(&f.bode, 2, (ph_lo, ph_hi))))
+                        .allow_band(false)
                         .color(c)
                         .width(1.5),
                 );

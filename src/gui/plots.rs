@@ -213,8 +213,7 @@ pub fn window_rows(
     std::borrow::Cow::Owned(out)
 }
 
-/// The GUI's plot style: no background, 2 px lines (without anti-aliasing fringes, see
-/// `app::lean_style`, a thinner line breaks up into dots), x pinned to `x`, interactive
+/// The GUI's plot style: no background, 2 px anti-aliased lines, x pinned to `x`, interactive
 /// (hover readout, drag to pan, drag / pinch to zoom, double-click to reset).
 pub fn gui_style(x: [f64; 2], height: f32) -> PlotStyle {
     PlotStyle {

@@ -104,9 +104,11 @@ impl PlotStyle {
         plot
     }
 
-    /// A line in this style.
+    /// A line in this style. Never drawn as egui_plot's "band" (its aggregation of points
+    /// denser than pixels into vertical spans, which leaves a dashed line wherever the
+    /// line is steep): the lines are decimated to [`super::axes::MAX_PLOT_POINTS`] already.
     pub fn line<'a>(&self, name: &str, points: PlotPoints<'a>) -> Line<'a> {
-        let line = Line::new(name, points);
+        let line = Line::new(name, points).allow_band(false);
         match self.line_width {
             Some(w) => line.width(w),
             None => line,
