@@ -487,7 +487,7 @@ fn still(scenario: &str, at: f64, size: [u32; 2], camera: CameraMode, overlay: b
     let mut args = RenderArgs::new(scenario_path(scenario), "unused.png");
     args.at = Some(at);
     args.size = size;
-    args.camera = camera;
+    args.camera = Some(camera);
     args.overlay = overlay;
     match export::render_still(&args) {
         Ok(img) => img,
@@ -1461,4 +1461,21 @@ fn overlay_plot_lines_are_continuous_where_steep() {
             &sizes[..sizes.len().min(12)]
         );
     }
+}
+
+/// A planner scenario is chased by default (`--camera` not given): the same picture as
+/// `--camera chase`, not the whole-world view; a scenario without a planner stays fixed.
+#[test]
+fn planner_scenarios_default_to_the_chase_camera() {
+    let at = |scenario: &str, camera: Option<CameraMode>| {
+        let mut args = RenderArgs::new(scenario_path(scenario), "unused.png");
+        args.at = Some(6.0);
+        args.size = [320, 180];
+        args.camera = camera;
+        export::render_still(&args).unwrap()
+    };
+    let forest = at("forest", None);
+    assert!(forest == at("forest", Some(CameraMode::Chase)));
+    assert!(forest != at("forest", Some(CameraMode::Fixed)));
+    assert!(at("warehouse", None) == at("warehouse", Some(CameraMode::Fixed)));
 }

@@ -203,6 +203,7 @@ impl AppState {
             fr.world,
             &fr.state.p,
             fr.telemetry,
+            fr.preview.as_ref().map_or(&[][..], |p| p.curve.as_slice()),
             fr.t_s,
             None,
         );

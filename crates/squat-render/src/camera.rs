@@ -147,12 +147,14 @@ impl Camera {
 /// The camera of one frame: `base` moved by `mode` at sim time `t_s` around a vehicle at
 /// `p` (whose recent `telemetry` gives the follow camera's direction); with `overlay_size`,
 /// the world is centred in the part the plots leave free.
+#[allow(clippy::too_many_arguments)]
 pub fn camera_for(
     base: &Camera,
     mode: CameraMode,
     world: &squat_core::world::World,
     p: &nalgebra::Vector3<f64>,
     telemetry: &[squat_core::sim::Sample],
+    horizon: &[Vector3<f64>],
     t_s: f64,
     overlay_size: Option<[u32; 2]>,
 ) -> Camera {
@@ -167,6 +169,7 @@ pub fn camera_for(
             c.pitch = 0.45;
             c.yaw = chase_yaw(telemetry, p, c.yaw);
         }
+        CameraMode::Chase => chase(&mut c, world, p, telemetry, horizon),
     }
     if let Some(size) = overlay_size {
         // The plots cover the right third: centre the world in the rest, a bit smaller.
@@ -206,6 +209,43 @@ fn chase_yaw(
 
 /// Window of the follow camera's motion estimate, s.
 const CHASE_WINDOW_S: f64 = 1.5;
+
+/// Share of the chase camera's aim taken by the horizon's centroid (the rest: the vehicle).
+const CHASE_AHEAD: f64 = 0.35;
+
+/// The chase camera: aims between the vehicle and the centroid of its planned horizon,
+/// from behind its recent motion ([`chase_yaw`]) and above it, at the distance that fits
+/// the vehicle, the horizon and the last [`CHASE_WINDOW_S`] of the trail in view with a
+/// margin (at least 2.5 m, at most the world's size). Every input changes continuously
+/// with time (the horizon recedes a little at each replan), so the view has no cuts.
+fn chase(
+    c: &mut Camera,
+    world: &squat_core::world::World,
+    p: &Vector3<f64>,
+    telemetry: &[squat_core::sim::Sample],
+    horizon: &[Vector3<f64>],
+) {
+    let centroid = if horizon.is_empty() {
+        *p
+    } else {
+        horizon.iter().sum::<Vector3<f64>>() / horizon.len() as f64
+    };
+    let target = p * (1.0 - CHASE_AHEAD) + centroid * CHASE_AHEAD;
+    let t_old = telemetry.last().map_or(0.0, |s| s.t_s - CHASE_WINDOW_S);
+    let recent = &telemetry[telemetry.partition_point(|s| s.t_s < t_old)..];
+    let reach = horizon
+        .iter()
+        .chain(recent.iter().map(|s| &s.state.p))
+        .chain(std::iter::once(p))
+        .map(|q| (q - target).norm())
+        .fold(0.0, f64::max);
+    let radius = ((world.bounds_max - world.bounds_min) * 0.5).norm();
+    c.follow(target);
+    // From well above: in a forest of logs a low eye sees trunks, not the way through.
+    c.pitch = 0.8;
+    c.yaw = chase_yaw(telemetry, p, c.yaw);
+    c.distance = (reach * 1.25 / (c.fov_y * 0.5).tan()).clamp(2.5, radius.max(2.5));
+}
 
 #[cfg(test)]
 mod tests {
@@ -249,5 +289,58 @@ mod tests {
         let t0 = c.target;
         c.pan(0.1, 0.0);
         assert!(((c.target - t0).norm() - 0.5).abs() < 1e-9);
+    }
+
+    #[test]
+    fn chase_frames_the_vehicle_and_its_horizon_and_moves_without_cuts() {
+        let world = squat_core::world::World {
+            bounds_min: Vector3::new(0.0, -10.0, 0.0),
+            bounds_max: Vector3::new(50.0, 10.0, 10.0),
+            obstacles: Vec::new(),
+        };
+        let base = Camera::framing(&world.bounds_min, &world.bounds_max);
+        let horizon = |p: Vector3<f64>| -> Vec<Vector3<f64>> {
+            (0..30)
+                .map(|k| p + Vector3::new(0.3 * k as f64, 0.1 * k as f64, 0.0))
+                .collect()
+        };
+        let cam = |p: Vector3<f64>| {
+            camera_for(
+                &base,
+                CameraMode::Chase,
+                &world,
+                &p,
+                &[],
+                &horizon(p),
+                0.0,
+                None,
+            )
+        };
+        let p = Vector3::new(10.0, 0.0, 2.0);
+        let c = cam(p);
+        // Closer than the whole-world view, everything framed is in view.
+        assert!(
+            c.distance < base.distance,
+            "{} vs {}",
+            c.distance,
+            base.distance
+        );
+        for q in std::iter::once(p).chain(horizon(p)) {
+            let px = c.project(&q, [1280, 720]).unwrap();
+            assert!(
+                (0.0..1280.0).contains(&px[0]) && (0.0..720.0).contains(&px[1]),
+                "{q} at {px:?}"
+            );
+        }
+        // 1 cm of travel moves the view by about 1 cm: no jump.
+        let c2 = cam(p + Vector3::new(0.01, 0.0, 0.0));
+        assert!(
+            (c2.eye() - c.eye()).norm() < 0.02,
+            "{}",
+            (c2.eye() - c.eye()).norm()
+        );
+        // Without a horizon it still frames the vehicle, at least 2.5 m away.
+        let c3 = camera_for(&base, CameraMode::Chase, &world, &p, &[], &[], 0.0, None);
+        assert!((c3.target - p).norm() < 1e-9 && c3.distance >= 2.5);
     }
 }

@@ -23,6 +23,10 @@ pub enum CameraMode {
     Follow,
     /// The default framing, circling slowly around the world's centre.
     Orbit,
+    /// Frames the vehicle, its planned horizon and the stretch ahead, from behind and
+    /// above its recent motion: follows the flight smoothly, without cuts (`squat render`'s
+    /// default for planner scenarios).
+    Chase,
 }
 
 /// What an event does.

@@ -65,9 +65,11 @@ pub struct RenderArgs {
     /// Image size in pixels.
     #[arg(long, value_name = "WxH", default_value = "1280x720", value_parser = parse_size, allow_hyphen_values = true)]
     pub size: [u32; 2],
-    /// Camera motion.
-    #[arg(long, default_value = "fixed", value_parser = camera_mode_arg())]
-    pub camera: CameraMode,
+    /// Camera motion: fixed (the whole world), follow, orbit, or chase (the vehicle, its
+    /// planned horizon and the stretch ahead, followed smoothly). Default: chase for
+    /// planner scenarios, fixed for the others.
+    #[arg(long, value_name = "MODE", value_parser = camera_mode_arg())]
+    pub camera: Option<CameraMode>,
     /// Paint the telemetry plots and the HUD over the 3-D view.
     #[arg(long)]
     pub overlay: bool,
@@ -135,7 +137,7 @@ impl RenderArgs {
             out: out.into(),
             at: None,
             size: [1280, 720],
-            camera: CameraMode::Fixed,
+            camera: None,
             overlay: false,
             see_through: false,
             trail: TrailArg::Speed,
@@ -322,6 +324,11 @@ impl Session {
         let mut renderer = OffscreenRenderer::with_msaa(args.msaa)?;
         renderer.set_theme(args.theme);
         let opts = args.scene_options();
+        let mode = args.camera.unwrap_or(if sim.has_fixed_reference() {
+            CameraMode::Fixed
+        } else {
+            CameraMode::Chase
+        });
         Ok(Self {
             sim,
             ghost,
@@ -329,7 +336,9 @@ impl Session {
             builder: SceneBuilder::new(),
             opts,
             base_camera,
-            mode: args.camera,
+            // Planner flights are chased by default: the whole forest from afar shows the
+            // drone as a few pixels and hides its horizon.
+            mode,
             overlay: args.overlay,
             size: args.size,
             renderer,
@@ -343,14 +352,23 @@ impl Session {
             self.sim.world(),
             &self.sim.state().p,
             self.sim.telemetry(),
+            &self.horizon(),
             self.sim.time(),
             self.overlay.then_some(self.size),
         )
     }
 
+    /// The current plan's curve (empty without a planner).
+    fn horizon(&self) -> Vec<nalgebra::Vector3<f64>> {
+        self.sim.plan_preview().map(|p| p.curve).unwrap_or_default()
+    }
+
     /// Render the current instant.
     fn frame(&mut self) -> Result<RgbaImage> {
         let mut scene = self.builder.build(&self.sim, &self.opts);
+        // Chasing or following the drone, whatever stands between the camera and it goes
+        // see-through, so a log never hides the vehicle.
+        scene.see_through_occluders |= matches!(self.mode, CameraMode::Follow | CameraMode::Chase);
         if let Some(g) = &self.ghost {
             add_ghost(&mut scene, &Frame::of_sim(g));
         }
@@ -420,10 +438,13 @@ fn run_interruptible(sim: &mut Simulation, t_s: f64) -> Result<(), Failure> {
 /// `--camera`'s parser: the storyboard's names of [`CameraMode`] (`fixed`, `follow`, `orbit`).
 fn camera_mode_arg() -> impl clap::builder::TypedValueParser<Value = CameraMode> {
     use clap::builder::{PossibleValuesParser, TypedValueParser};
-    PossibleValuesParser::new(["fixed", "follow", "orbit"]).map(|name| match name.as_str() {
-        "follow" => CameraMode::Follow,
-        "orbit" => CameraMode::Orbit,
-        _ => CameraMode::Fixed,
+    PossibleValuesParser::new(["fixed", "follow", "orbit", "chase"]).map(|name| {
+        match name.as_str() {
+            "follow" => CameraMode::Follow,
+            "orbit" => CameraMode::Orbit,
+            "chase" => CameraMode::Chase,
+            _ => CameraMode::Fixed,
+        }
     })
 }
 

@@ -215,13 +215,14 @@ fn frame(
         world,
         &fr.state.p,
         fr.telemetry,
+        fr.preview.as_ref().map_or(&[][..], |p| p.curve.as_slice()),
         fr.t_s,
         args.overlay.then_some(args.size),
     );
     camera.zoom(1.0 / zoom);
     // Following the drone, whatever stands between the camera and it goes see-through
     // (as in the GUI's follow view), so a log never hides the vehicle.
-    scene.see_through_occluders |= mode == CameraMode::Follow;
+    scene.see_through_occluders |= matches!(mode, CameraMode::Follow | CameraMode::Chase);
     let captions: Vec<String> = p
         .director
         .captions()

@@ -263,7 +263,8 @@ impl SceneRenderer {
         }
     }
 
-    /// The obstacles; those between the camera and the vehicle go translucent when asked.
+    /// The obstacles; those between the camera and the vehicle (within
+    /// [`OCCLUDER_MARGIN`] of the line of sight) go translucent when asked.
     fn push_obstacles(&mut self, scene: &Scene, eye: &Vector3<f64>) {
         let (bmin, bmax) = (scene.bounds_min, scene.bounds_max);
         // Obstacles. Those between the camera and the vehicle go translucent when asked.
@@ -273,7 +274,13 @@ impl SceneRenderer {
             .map(|d| d.p)
             .filter(|_| scene.see_through_occluders);
         for so in &scene.obstacles {
-            let occludes = target.is_some_and(|t| segment_hits(&so.obstacle, eye, &t));
+            // Within a margin of the line of sight (a tenth of its length): an obstacle
+            // that grazes it, or stands just beside it near the camera, hides the drone
+            // and what is around it as much as one it crosses.
+            let occludes = target.is_some_and(|t| {
+                let margin = OCCLUDER_MARGIN * (t - eye).norm();
+                segment_hits(&so.obstacle.inflated(margin), eye, &t)
+            });
             let base = if so.known {
                 palette::OBSTACLE
             } else {
@@ -612,6 +619,10 @@ impl SceneRenderer {
         }
     }
 }
+
+/// How far from the line of sight, as a share of its length, an obstacle still counts as
+/// hiding the vehicle (`Scene::see_through_occluders`).
+const OCCLUDER_MARGIN: f64 = 0.1;
 
 /// Shading modes of an instance (`n0.w` in `shaders/mesh.wgsl`).
 const SHADE_LIT: f32 = 0.0;

@@ -23,7 +23,7 @@
 //!
 //! Event keys (one action per event, besides `t`): `set = [...]`, `preset`,
 //! `model_error`, `wind = [x, y, z]`, `feedforward`, `caption` (+ `for`), `camera`
-//! (`"orbit"`, `"follow"`, `"fixed"`), `zoom` (+ `over`, s), `pause` (playback seconds),
+//! (`"orbit"`, `"follow"`, `"chase"`, `"fixed"`), `zoom` (+ `over`, s), `pause` (playback seconds),
 //! `speed` (playback speed, 0.05–10: below 1 slower, above 1 faster, + `for`, sim
 //! seconds). Bad storyboards are refused like bad scenarios: file, line, column and key.
 //!
