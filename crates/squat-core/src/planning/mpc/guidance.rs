@@ -110,6 +110,25 @@ impl MpcPlanner {
             .all(|p| (p - recent[0]).norm() < self.cfg.stall_progress_m)
     }
 
+    /// How far along the guidance path its intermediate goal lies, m: four fifths of what
+    /// the sensing sphere leaves beyond the keep-out, but never further than one plan can
+    /// fly from rest and stop again within its horizon ([`plan_reach_m`]). A sensing sphere
+    /// larger than that (the whole map known) put the intermediate goal at the far end of
+    /// the path, the goal itself, and the guidance no longer led anywhere: forest seeds
+    /// 0–19 with `sensing_radius_m = 60` hovered in front of the first obstacle across the
+    /// straight line in 9 (formulation 1) and 12 (formulation 2) of 20 flights.
+    fn guidance_lookahead_m(&self) -> f64 {
+        let reach = plan_reach_m(
+            self.cfg.max_velocity_mps,
+            self.cfg
+                .max_acceleration_mps2
+                .min(self.cfg.vertical_acceleration_mps2()),
+            self.cfg.horizon_s,
+        );
+        let sensed = (self.cfg.sensing_radius_m - self.keep_out_m()) * 0.8;
+        sensed.min(reach).max(self.cfg.guidance_cell_m)
+    }
+
     pub(super) fn update_guidance(&mut self, p: &Vector3<f64>) {
         if !self.cfg.guidance {
             return;
@@ -134,12 +153,8 @@ impl MpcPlanner {
         }
         match self.guidance_search(p) {
             Some(path) => {
-                let look = if self.cfg.sensing_radius_m.is_finite() {
-                    (self.cfg.sensing_radius_m - self.keep_out_m()) * 0.8
-                } else {
-                    self.cfg.max_velocity_mps * self.cfg.horizon_s
-                };
-                let target = point_along(&path, look.max(self.cfg.guidance_cell_m));
+                let look = self.guidance_lookahead_m();
+                let target = point_along(&path, look);
                 self.guidance_goal = Some(target);
                 self.guidance_path = path;
             }
@@ -153,5 +168,16 @@ impl MpcPlanner {
                 self.progress = Progress::Stopped(reason);
             }
         }
+    }
+}
+
+/// The furthest a rest-to-rest move along one axis goes within `horizon_s` under the speed
+/// limit `v_mps` and the acceleration limit `a_mps2`, m: a triangular speed profile when
+/// the horizon is too short to reach the speed limit, else a trapezoidal one.
+pub(super) fn plan_reach_m(v_mps: f64, a_mps2: f64, horizon_s: f64) -> f64 {
+    if horizon_s * a_mps2 <= 2.0 * v_mps {
+        a_mps2 * horizon_s * horizon_s / 4.0
+    } else {
+        v_mps * (horizon_s - v_mps / a_mps2)
     }
 }
