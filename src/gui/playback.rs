@@ -205,6 +205,9 @@ impl Playback {
             StopReason::NonFinite => "state became non-finite: press R to reset".into(),
             StopReason::Crashed => "CRASHED into the floor: press R to reset".into(),
             StopReason::LeftBounds => "LEFT THE WORLD BOUNDS: press R to reset".into(),
+            StopReason::GoalUnreachable => {
+                "GOAL UNREACHABLE through the known obstacles: stopped safely".into()
+            }
         }
     }
 

@@ -91,7 +91,8 @@ fn better(a: Option<f64>, b: Option<f64>, higher_is_better: bool) -> Option<Bett
 }
 
 /// How a flight ended, in a word or two: "reached the goal", "completed" (its time ran out
-/// away from the goal), "crashed", "diverged", "non-finite", "left the bounds".
+/// away from the goal), "goal unreachable" (the planner found no way through what it knows
+/// and stopped safely), "crashed", "diverged", "non-finite", "left the bounds".
 pub fn outcome(s: &Summary) -> &'static str {
     match s.stop_reason {
         StopReason::Crashed => "crashed",
@@ -102,6 +103,7 @@ pub fn outcome(s: &Summary) -> &'static str {
         _ if s.reached_goal => "reached the goal",
         StopReason::Running => "flying",
         StopReason::Completed => "completed",
+        StopReason::GoalUnreachable => "goal unreachable",
     }
 }
 
@@ -109,7 +111,11 @@ pub fn outcome(s: &Summary) -> &'static str {
 /// A failed flight never gets the "better" mark (its short errors or large clearance
 /// are those of a flight that did not fly the course).
 pub fn failed(s: &Summary) -> bool {
-    s.collided || !matches!(s.stop_reason, StopReason::Completed | StopReason::Running)
+    s.collided
+        || !matches!(
+            s.stop_reason,
+            StopReason::Completed | StopReason::Running | StopReason::GoalUnreachable
+        )
 }
 
 /// The A/B table: RMS and max position error, max attitude error, max thrust, saturated

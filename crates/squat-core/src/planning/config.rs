@@ -144,6 +144,11 @@ pub struct PlannerConfig {
     pub stall_replans: usize,
     /// Progress (decrease of the best distance to the goal) that counts, m.
     pub stall_progress_m: f64,
+    /// Time the plan starts may stay within `stall_progress_m` of each other, with the
+    /// guidance on, before the planner escapes the stall: it then follows the guidance path
+    /// only as far as it sees along it, until it is nearer the goal than before the stall
+    /// (at least `stall_replans` replans), s.
+    pub stall_escape_s: f64,
     /// `model = "quadrotor"`: weight K_f of Σ f_B², 1/N² (seed 000: 0.01).
     pub thrust_weight: f64,
     /// `model = "quadrotor"`: weight K_M of Σ ‖M_B‖², 1/(N·m)² (seed 000: 20).
@@ -248,6 +253,7 @@ impl Default for PlannerConfig {
             guidance_cell_m: 0.5,
             stall_replans: 6,
             stall_progress_m: 0.5,
+            stall_escape_s: 2.0,
             thrust_weight: 0.01,
             moment_weight: 20.0,
             sqp_thrust_rate_weight: 0.0,
@@ -326,6 +332,7 @@ impl PlannerConfig {
             self.solver_retry_gap_tolerance,
         );
         positive("guidance_cell_m", self.guidance_cell_m);
+        positive("stall_escape_s", self.stall_escape_s);
         let mut finite = |key: &str, v: f64, allow_inf: bool| {
             if v.is_nan() || (!allow_inf && v.is_infinite()) {
                 errs.push(format!("planner.{key} must be finite (got {v})"));
@@ -335,6 +342,7 @@ impl PlannerConfig {
         finite("sensing_radius_m", self.sensing_radius_m, true);
         finite("replan_period_s", self.replan_period_s, false);
         finite("solve_budget_s", self.solve_budget_s, false);
+        finite("stall_escape_s", self.stall_escape_s, false);
         for (key, v) in [
             ("max_velocity_mps", self.max_velocity_mps),
             ("max_acceleration_mps2", self.max_acceleration_mps2),

@@ -193,6 +193,17 @@ impl GuidanceGrid {
         c
     }
 
+    /// Block every cell whose centre lies outside `[min, max]` (the part of the flight
+    /// bounds the plans may use).
+    pub fn block_outside(&mut self, min: &Vector3<f64>, max: &Vector3<f64>) {
+        for idx in 0..self.blocked.len() {
+            let c = self.center(idx);
+            if (0..3).any(|i| c[i] < min[i] || c[i] > max[i]) {
+                self.blocked[idx] = true;
+            }
+        }
+    }
+
     /// Make a start's line of sight keep `margin_m` more than each marked clearance (what
     /// the plans keep beyond the collision radius: a segment they cannot fly is no way out).
     pub fn set_sight_margin(&mut self, margin_m: f64) {
@@ -244,10 +255,17 @@ impl GuidanceGrid {
     /// (the marked clearance plus the sight margin, or what `a` itself has when that is
     /// less), sampled every eighth of a cell, the end points included.
     fn segment_clear(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
+        self.segment_keeps(a, b, self.sight_margin_m)
+    }
+
+    /// Whether the straight segment `a`–`b` keeps each marked clearance plus `extra_m`
+    /// (never less than 0) from every marked obstacle, or what `a` itself has when that is
+    /// less, sampled every eighth of a cell, the end points included.
+    fn segment_keeps(&self, a: &Vector3<f64>, b: &Vector3<f64>, extra_m: f64) -> bool {
         let n = (((b - a).norm() / (self.cell_m / 8.0)).ceil() as usize).max(1);
         let (lo, hi) = (a.inf(b), a.sup(b));
         self.marked.iter().all(|(o, r)| {
-            let r = r + self.sight_margin_m;
+            let r = (r + extra_m).max(0.0);
             // Obstacles whose grown box the segment's box does not reach are skipped.
             let (olo, ohi) = o.aabb();
             if (0..3).any(|i| olo[i] - r > hi[i] || ohi[i] + r < lo[i]) {
@@ -261,6 +279,34 @@ impl GuidanceGrid {
                     || o.signed_distance(&q) >= need
             })
         })
+    }
+
+    /// How far along `path` (from its first point, the start) the start sees without a
+    /// break, up to `lookahead_m`, m: the largest arc length `s` such that the straight
+    /// segment from the start to every point of the path before `s` (checked every quarter
+    /// of a cell) keeps each marked clearance from its obstacle (or what the start itself
+    /// keeps, when that is less). Never less than one cell (or `lookahead_m`, if shorter),
+    /// nor than the path's first leg: the first cell is the one the search leaves the start
+    /// through, and the path's own steps between cell centres may cut a little off the
+    /// corners of what they pass.
+    pub fn sight_along(&self, path: &[Vector3<f64>], lookahead_m: f64) -> f64 {
+        let length: f64 = path.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        let end = lookahead_m.min(length);
+        let first = path
+            .get(1)
+            .map_or(0.0, |q| (q - path[0]).norm())
+            .max(self.cell_m)
+            .min(end);
+        let ds = self.cell_m / 4.0;
+        let mut seen = 0.0;
+        while seen < end {
+            let next = (seen + ds).min(end);
+            if !self.segment_keeps(&path[0], &point_along(path, next), 0.0) {
+                break;
+            }
+            seen = next;
+        }
+        seen.max(first)
     }
 
     /// The free cells of the shell at Chebyshev distance `r` cells around cell `c` that lie

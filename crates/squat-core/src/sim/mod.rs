@@ -62,6 +62,9 @@ pub enum StopReason {
     Crashed,
     /// The centre left the world bounds (other than through the floor).
     LeftBounds,
+    /// The planner found no path to the goal through the obstacles it knows and brought
+    /// the vehicle to rest (a safe stop short of the goal).
+    GoalUnreachable,
 }
 
 /// Error building a simulation.
@@ -627,7 +630,12 @@ impl Simulation {
                 self.stop = StopReason::Completed;
             } else if self.source.stopped() && self.state.v.norm() < 0.05 {
                 // The planner gave up and its last plan has brought the vehicle to rest.
-                self.stop = StopReason::Completed;
+                let unreachable = self.source.stats().is_some_and(|s| s.goal_unreachable);
+                self.stop = if unreachable {
+                    StopReason::GoalUnreachable
+                } else {
+                    StopReason::Completed
+                };
             }
         }
         if self.is_finished() {

@@ -45,6 +45,11 @@ pub struct PlannerStats {
     pub stop_reason: Option<String>,
     /// Radius of the tracking tube the plans keep clear (0: none), m.
     pub tube_radius_m: f64,
+    /// Stalls the planner escaped from along the guidance path (escapes started).
+    pub stall_escapes: usize,
+    /// Set when the planner stopped because no path to the goal exists through the
+    /// obstacles it knows (a simulated flight then ends with the stop reason "goal unreachable").
+    pub goal_unreachable: bool,
 }
 
 /// A source of the tracking reference.

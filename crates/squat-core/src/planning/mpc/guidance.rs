@@ -26,8 +26,15 @@ impl MpcPlanner {
             (&mut self.grid, &mut self.grid_marked)
         };
         let grid = slot.get_or_insert_with(|| {
-            let mut g = GuidanceGrid::new(self.bounds.0, self.bounds.1, self.cfg.guidance_cell_m);
+            let (lo, hi) = self.bounds;
+            let mut g = GuidanceGrid::new(lo, hi, self.cfg.guidance_cell_m);
             g.set_sight_margin(sight);
+            // The plans keep the constraint margin from the bounds too: a path along a row
+            // of cells on the bounds leads through gaps no plan can fly (forest seed 5,
+            // formulation 2, 3 m sensing: under a horizontal cylinder 0.54 m above the
+            // floor row, the planner hovered for good in the mouth of the gap).
+            let m = self.cfg.constraint_margin_m;
+            g.block_outside(&lo.add_scalar(m), &hi.add_scalar(-m));
             g
         });
         for (i, o) in self.world.obstacles.iter().enumerate() {
@@ -47,16 +54,35 @@ impl MpcPlanner {
     /// pocket sealed in it: forest seeds 57 and 88 under model error 0.1 (a 0.16 m tube)
     /// and 25 in wind stopped there with "guidance search exhausted". The path is only the
     /// planner's intermediate goal; every plan still keeps the whole keep-out.
-    fn guidance_search(&mut self, p: &Vector3<f64>) -> Option<Vec<Vector3<f64>>> {
+    ///
+    /// With the path, how far along it the intermediate goal lies: the look-ahead
+    /// ([`MpcPlanner::guidance_lookahead_m`]), or while the planner escapes a stall
+    /// ([`MpcPlanner::escaping`]) only as far as `p` sees along the path through the grid
+    /// that found it ([`GuidanceGrid::sight_along`]).
+    fn guidance_search(&mut self, p: &Vector3<f64>) -> Option<(Vec<Vector3<f64>>, f64)> {
         let goal = self.goal;
-        if let Some(path) = self.marked_grid().search(p, &goal) {
-            return Some(path);
+        let look = self.guidance_lookahead_m();
+        let sight = self.escape_from.is_some();
+        let along = |grid: &GuidanceGrid, path: &[Vector3<f64>]| {
+            if sight {
+                grid.sight_along(path, look)
+            } else {
+                look
+            }
+        };
+        let grid = self.marked_grid();
+        if let Some(path) = grid.search(p, &goal) {
+            let s = along(grid, &path);
+            return Some((path, s));
         }
         let r = self.collision_radius_m;
         if self.guidance_keep_m() <= r {
             return None;
         }
-        self.grid_grown_by(true, r).search(p, &goal)
+        let grid = self.grid_grown_by(true, r);
+        let path = grid.search(p, &goal)?;
+        let s = along(grid, &path);
+        Some((path, s))
     }
 
     /// First-plan guess ([`Replan::cold_guess`], the knot positions from the start's knot
@@ -100,7 +126,12 @@ impl MpcPlanner {
     /// on no plan that passes its check again and again (formulation 2 warm-starts each
     /// replan from the plan in hand, here the hover) would hold it there for good.
     pub(super) fn stuck(&self) -> bool {
-        let w = self.cfg.stall_replans;
+        self.stuck_for(self.cfg.stall_replans)
+    }
+
+    /// Whether the guidance is on and the plan starts of the last `w` replans have stayed
+    /// within `stall_progress_m` of the one before them.
+    fn stuck_for(&self, w: usize) -> bool {
         if !self.guidance_on || self.starts.len() <= w {
             return false;
         }
@@ -111,22 +142,58 @@ impl MpcPlanner {
     }
 
     /// How far along the guidance path its intermediate goal lies, m: four fifths of what
-    /// the sensing sphere leaves beyond the keep-out, but never further than one plan can
-    /// fly from rest and stop again within its horizon ([`plan_reach_m`]). A sensing sphere
-    /// larger than that (the whole map known) put the intermediate goal at the far end of
-    /// the path, the goal itself, and the guidance no longer led anywhere: forest seeds
-    /// 0–19 with `sensing_radius_m = 60` hovered in front of the first obstacle across the
-    /// straight line in 9 (formulation 1) and 12 (formulation 2) of 20 flights.
+    /// the sensing sphere leaves beyond the keep-out, but never further than a plan covers
+    /// at half the speed limit over its horizon (the pace of the first plan's guess). A
+    /// sensing sphere larger than that (the whole map known) put the intermediate goal at
+    /// the far end of the path, the goal itself, and the guidance no longer led anywhere:
+    /// forest seeds 0–19 with `sensing_radius_m = 60` hovered in front of the first
+    /// obstacle across the straight line in 9 (formulation 1) and 12 (formulation 2) of 20
+    /// flights. (A cap from the acceleration limits shrinks with a tracking tube, which
+    /// leaves little vertical acceleration: the guidance then crept along at 1 m/s.)
     fn guidance_lookahead_m(&self) -> f64 {
-        let reach = plan_reach_m(
-            self.cfg.max_velocity_mps,
-            self.cfg
-                .max_acceleration_mps2
-                .min(self.cfg.vertical_acceleration_mps2()),
-            self.cfg.horizon_s,
-        );
+        let reach = 0.5 * self.cfg.max_velocity_mps * self.cfg.horizon_s;
         let sensed = (self.cfg.sensing_radius_m - self.keep_out_m()) * 0.8;
         sensed.min(reach).max(self.cfg.guidance_cell_m)
+    }
+
+    /// Whether the planner is escaping a stall: it follows the guidance path only as far
+    /// as it sees along it, until it is nearer the goal than it ever was before the stall.
+    pub fn escaping(&self) -> bool {
+        self.escape_from.is_some()
+    }
+
+    /// Replans without movement after which the planner escapes: `stall_escape_s` of
+    /// replans, at least `stall_replans`.
+    fn escape_replans(&self) -> usize {
+        let n = (self.cfg.stall_escape_s / self.cfg.replan_period_s).ceil();
+        (n.min(1e6) as usize).max(self.cfg.stall_replans)
+    }
+
+    /// Start or end the escape from a stall at the plan start `p`. The escape starts when
+    /// the guidance is on and the plan starts have not moved for `stall_escape_s`
+    /// ([`MpcPlanner::escape_replans`]; a shorter wait escaped from stalls the vehicle
+    /// would have left by itself, and made flights slower): a plan is pulled straight towards its
+    /// intermediate goal, so one the look-ahead puts around a corner of the path pulls it
+    /// into the corner, where it hovers for good (forest seed 9, formulation 2, 10 m
+    /// sensing: under a horizontal cylinder the path climbs over). While it escapes, the
+    /// intermediate goal is the furthest point along the path that the start sees
+    /// ([`GuidanceGrid::sight_along`]): out of a pocket the way it came, around the corner
+    /// step by step. The escape ends, and the look-ahead returns, once the distance to the
+    /// goal is `stall_progress_m` below the smallest it was before the stall: the pull
+    /// towards the goal no longer leads back into the trap.
+    fn update_escape(&mut self, p: &Vector3<f64>) {
+        let d = (p - self.goal).norm();
+        let w = self.escape_replans();
+        match self.escape_from {
+            None if self.stuck_for(w) => {
+                let n = self.history.len().saturating_sub(w + 1);
+                let best = self.history[..n].iter().copied().fold(d, f64::min);
+                self.escape_from = Some(best);
+                self.stats.stall_escapes += 1;
+            }
+            Some(best) if d < best - self.cfg.stall_progress_m => self.escape_from = None,
+            _ => {}
+        }
     }
 
     pub(super) fn update_guidance(&mut self, p: &Vector3<f64>) {
@@ -151,10 +218,10 @@ impl MpcPlanner {
         if !self.guidance_on {
             return;
         }
+        self.update_escape(p);
         match self.guidance_search(p) {
-            Some(path) => {
-                let look = self.guidance_lookahead_m();
-                let target = point_along(&path, look);
+            Some((path, along_m)) => {
+                let target = point_along(&path, along_m);
                 self.guidance_goal = Some(target);
                 self.guidance_path = path;
             }
@@ -165,19 +232,9 @@ impl MpcPlanner {
                     "no path to the goal through the known obstacles (guidance search exhausted)"
                         .to_string();
                 self.stats.stop_reason = Some(reason.clone());
+                self.stats.goal_unreachable = true;
                 self.progress = Progress::Stopped(reason);
             }
         }
-    }
-}
-
-/// The furthest a rest-to-rest move along one axis goes within `horizon_s` under the speed
-/// limit `v_mps` and the acceleration limit `a_mps2`, m: a triangular speed profile when
-/// the horizon is too short to reach the speed limit, else a trapezoidal one.
-pub(super) fn plan_reach_m(v_mps: f64, a_mps2: f64, horizon_s: f64) -> f64 {
-    if horizon_s * a_mps2 <= 2.0 * v_mps {
-        a_mps2 * horizon_s * horizon_s / 4.0
-    } else {
-        v_mps * (horizon_s - v_mps / a_mps2)
     }
 }

@@ -101,6 +101,9 @@ pub struct MpcPlanner {
     loose_marked: Vec<bool>,
     guidance_path: Vec<Vector3<f64>>,
     guidance_goal: Option<Vector3<f64>>,
+    /// While escaping a stall ([`MpcPlanner::escaping`]): the smallest distance to the goal
+    /// before the stall, m.
+    escape_from: Option<f64>,
     last_sense_p: Vector3<f64>,
     /// Knots of every plan start (the executed knots), for checks.
     executed_knots: Vec<Vector3<f64>>,
@@ -240,6 +243,7 @@ impl MpcPlanner {
             loose_marked: vec![false; n_obs],
             guidance_path: Vec::new(),
             guidance_goal: None,
+            escape_from: None,
             last_sense_p: start,
             executed_knots: vec![start],
             qps: Vec::new(),
