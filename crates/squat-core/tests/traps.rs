@@ -1,0 +1,269 @@
+//! Traps the receding-horizon planner must leave whenever a way out exists (issue 25 §1):
+//! a pocket resting on the floor, one hanging from the ceiling, a dead-end corridor longer
+//! than the sensing range, and a wall across the straight line with the whole map known
+//! (the local minimum of the pull towards the goal). Each world is built here; every flight
+//! is the full rigid body under the forest's PD controller, planned with both models, and
+//! must arrive without touching anything at sensing radii 3, 5, 10, 20 and 60 m (the whole
+//! map). A goal walled in ends as "goal unreachable".
+//!
+//! On the build before issue 25's fix (23eebb6) all four traps were left at 3 and 5 m and
+//! none at 20 or 60 m: with that much known, the guidance's intermediate goal lay at the far
+//! end of its path (the goal itself) and the vehicle hovered in the trap to the end of the
+//! flight (the pockets also held formulation 1 at 10 m).
+
+use squat_core::scenario::Scenario;
+use squat_core::sim::{Simulation, StopReason, Summary};
+
+/// Seed 000's vehicle, the forest's controller and planner (its cost, limits and timing),
+/// the flight bounds `[lo, hi]`, start, goal, the sensing radius and the obstacles
+/// (`[[obstacles]]` tables).
+fn world(
+    lo: [f64; 3],
+    hi: [f64; 3],
+    start: [f64; 3],
+    goal: [f64; 3],
+    sensing_m: f64,
+    obstacles: &str,
+) -> String {
+    format!(
+        r#"
+name = "Trap test"
+description = "A trap built by tests/traps.rs."
+
+[world]
+bounds_min = {lo:?}
+bounds_max = {hi:?}
+
+{obstacles}
+
+[mission]
+start = {start:?}
+goal = {goal:?}
+goal_tolerance = 0.3
+
+[vehicle]
+mass = 2.0
+inertia = [0.0125, 0.0125, 0.025]
+collision_radius = 0.5
+thrust_min = 3.92266
+thrust_max = 25.497290
+moment_max = [0.382459, 0.382459, 0.382459]
+arm_length = 0.2
+gravity = 9.80665
+
+[controller]
+kind = "pd"
+kp = 25.0
+kd = 10.0
+ki = 15.0
+kp_att = 1250.0
+kd_att = 50.0
+feedforward = true
+
+[planner]
+kind = "mpc"
+sensing_radius_m = {sensing_m:?}
+replan_period_s = 0.2
+position_weight = 100.0
+snap_weight = 0.0001
+max_velocity_mps = 4.0
+max_acceleration_mps2 = 3.0
+max_vertical_acceleration_mps2 = 2.0
+max_jerk_mps3 = 20.0
+constraint_margin_m = 0.03
+stall_replans = 3
+plan_thrust_headroom = 0.05
+plan_moment_fraction = 0.75
+moment_weight = 2000.0
+terminal_yaw_rad = 0.0
+sqp_thrust_rate_weight = 50.0
+sqp_solver_gap_tolerance = 1e-4
+sqp_solver_retry_gap_tolerance = 1e-5
+sqp_retry_check_margin_m = 0.005
+sqp_stuck_iterations = 4
+
+[sim]
+dt = 0.001
+controller_rate_hz = 100.0
+duration = 90.0
+integrator = "rk4"
+"#
+    )
+}
+
+/// A box obstacle `[[obstacles]]` table.
+fn block(center: [f64; 3], half: [f64; 3]) -> String {
+    format!("[[obstacles]]\nshape = \"box\"\ncenter = {center:?}\nhalf_extents = {half:?}\n\n")
+}
+
+/// A cup of five 0.2 m plates between `x0..x1`, `y0..y1`, `z0..z1`, open towards −y
+/// (towards the start): back wall, two side walls, bottom and top.
+fn cup(x: (f64, f64), y: (f64, f64), z: (f64, f64)) -> String {
+    let (cx, cy, cz) = (0.5 * (x.0 + x.1), 0.5 * (y.0 + y.1), 0.5 * (z.0 + z.1));
+    let (hx, hy, hz) = (0.5 * (x.1 - x.0), 0.5 * (y.1 - y.0), 0.5 * (z.1 - z.0));
+    let t = 0.1;
+    [
+        block([cx, y.1 - t, cz], [hx, t, hz]),
+        block([x.0 + t, cy, cz], [t, hy, hz]),
+        block([x.1 - t, cy, cz], [t, hy, hz]),
+        block([cx, cy, z.0 + t], [hx, hy, t]),
+        block([cx, cy, z.1 - t], [hx, hy, t]),
+    ]
+    .concat()
+}
+
+/// Fly `text` with `planner.model = model` (and `more` overrides) to its end.
+fn fly(text: &str, model: &str, more: &[&str]) -> Summary {
+    let mut sets = vec![format!("planner.model={model}")];
+    sets.extend(more.iter().map(|s| s.to_string()));
+    let sc = Scenario::from_toml(text, "trap test", &sets).expect("trap scenario loads");
+    let mut sim = Simulation::new(&sc).expect("trap flight builds");
+    sim.set_recording(false);
+    sim.run_to_end();
+    sim.summary(0.0)
+}
+
+/// Sensing radii every trap is flown at, m: more knowledge must never hurt (60 m knows the
+/// whole map from the start).
+const SENSING_M: [f64; 5] = [3.0, 5.0, 10.0, 20.0, 60.0];
+
+/// Both models arrive at the goal at every sensing radius of [`SENSING_M`] without touching
+/// anything (clearance measured from the vehicle's sphere to the true surfaces, every step).
+fn assert_arrives(name: &str, text: &str) {
+    use rayon::prelude::*;
+    let flights: Vec<(f64, &str)> = SENSING_M
+        .iter()
+        .flat_map(|&r| ["integrator", "quadrotor"].map(|m| (r, m)))
+        .collect();
+    let failures: Vec<String> = flights
+        .into_par_iter()
+        .filter_map(|(r, model)| {
+            let set = format!("planner.sensing_radius_m={r}");
+            let s = fly(text, model, &[&set]);
+            let ok = s.reached_goal
+                && !s.collided
+                && !s.diverged
+                && s.min_clearance_m > 0.0
+                && s.stop_reason == StopReason::Completed;
+            (!ok).then(|| format!("{name}, {model}, sensing {r} m:\n{}", s.human()))
+        })
+        .collect();
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
+
+/// A pocket resting on the floor straight between start and goal, both 1.2 m up: the
+/// vehicle flies into its mouth and must back out, then over or around it.
+fn floor_pocket() -> String {
+    world(
+        [-6.0, -4.0, 0.0],
+        [16.0, 24.0, 8.0],
+        [5.0, 0.0, 1.2],
+        [5.0, 18.0, 1.2],
+        5.0,
+        &cup((1.5, 8.5), (3.0, 8.0), (0.0, 4.0)),
+    )
+}
+
+/// The floor pocket mirrored: hanging from the ceiling, start and goal 1.2 m below it.
+fn ceiling_pocket() -> String {
+    world(
+        [-6.0, -4.0, 0.0],
+        [16.0, 24.0, 8.0],
+        [5.0, 0.0, 6.8],
+        [5.0, 18.0, 6.8],
+        5.0,
+        &cup((1.5, 8.5), (3.0, 8.0), (4.0, 8.0)),
+    )
+}
+
+/// A corridor from floor to ceiling, 3 m wide and 12 m long (more than twice the sensing
+/// range), closed at its far end; the start is in its mouth and the goal beyond its end.
+fn dead_end_corridor() -> String {
+    let walls = [
+        block([3.4, 7.0, 4.0], [0.2, 6.0, 4.0]),
+        block([6.6, 7.0, 4.0], [0.2, 6.0, 4.0]),
+        block([5.0, 13.2, 4.0], [1.8, 0.2, 4.0]),
+    ]
+    .concat();
+    world(
+        [-6.0, -4.0, 0.0],
+        [16.0, 24.0, 8.0],
+        [5.0, 1.5, 4.0],
+        [5.0, 20.0, 4.0],
+        5.0,
+        &walls,
+    )
+}
+
+/// A wall 9 m wide across the straight line, the whole map known from the start: the pull
+/// towards the goal holds the plans against its middle.
+fn known_wall() -> String {
+    world(
+        [-6.0, -4.0, 0.0],
+        [16.0, 24.0, 10.0],
+        [5.0, 0.0, 5.0],
+        [5.0, 18.0, 5.0],
+        60.0,
+        &block([5.0, 8.0, 5.0], [4.5, 0.2, 5.0]),
+    )
+}
+
+#[test]
+fn a_floor_pocket_is_left() {
+    assert_arrives("floor pocket", &floor_pocket());
+}
+
+#[test]
+fn a_ceiling_pocket_is_left() {
+    assert_arrives("ceiling pocket", &ceiling_pocket());
+}
+
+#[test]
+fn a_dead_end_corridor_is_backed_out_of() {
+    assert_arrives("dead-end corridor", &dead_end_corridor());
+}
+
+#[test]
+fn a_known_wall_is_flown_around() {
+    assert_arrives("known wall", &known_wall());
+}
+
+#[test]
+fn a_walled_in_goal_ends_as_goal_unreachable() {
+    // The goal inside a closed box, the whole map known: the planner flies until it stalls
+    // at the box, finds no path and brings the vehicle to rest.
+    let box_walls = [
+        block([5.0, 16.0, 5.0], [2.2, 0.2, 2.2]),
+        block([5.0, 20.0, 5.0], [2.2, 0.2, 2.2]),
+        block([3.0, 18.0, 5.0], [0.2, 2.2, 2.2]),
+        block([7.0, 18.0, 5.0], [0.2, 2.2, 2.2]),
+        block([5.0, 18.0, 3.0], [2.2, 2.2, 0.2]),
+        block([5.0, 18.0, 7.0], [2.2, 2.2, 0.2]),
+    ]
+    .concat();
+    let text = world(
+        [-6.0, -4.0, 0.0],
+        [16.0, 24.0, 10.0],
+        [5.0, 0.0, 5.0],
+        [5.0, 18.0, 5.0],
+        60.0,
+        &box_walls,
+    );
+    for model in ["integrator", "quadrotor"] {
+        let s = fly(&text, model, &[]);
+        assert!(
+            !s.reached_goal
+                && !s.collided
+                && s.min_clearance_m > 0.0
+                && s.stop_reason == StopReason::GoalUnreachable
+                && s.sim_time_s < 60.0,
+            "{model}:\n{}",
+            s.human()
+        );
+        let why = s
+            .planner
+            .as_ref()
+            .and_then(|p| p.planner_stop_reason.clone());
+        assert!(why.is_some_and(|w| w.contains("no path")), "{model}");
+    }
+}
