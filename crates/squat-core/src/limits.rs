@@ -149,8 +149,16 @@ pub const RECORDED_STEPS: Limit = Limit {
 pub const OBSTACLES: Limit = Limit {
     name: "obstacles",
     max: 2_000,
-    set_by: "[[obstacles]] entries + world.random_forest.count",
+    set_by: "[[obstacles]] entries + world.random_forest.count + world.poisson_forest's expected trees (× 2 with canopies)",
     why: "every step measures the clearance to each, the planner senses each: 2000 small ones on the forest took 4.4 ms a controller step at load 10, 10 000 took 94 s for 60 s of flight",
+};
+
+/// Expected trees of a Poisson forest (`[world.poisson_forest]`): its mean count.
+pub const FOREST_TREES: Limit = Limit {
+    name: "expected Poisson-forest trees",
+    max: 900,
+    set_by: "world.poisson_forest.density_per_m2 × its area (x and y extents of area_min..area_max)",
+    why: "each tree is an obstacle, two with a canopy: 900 trees with canopies and a few listed obstacles stay under the 2000 obstacles (a draw is Poisson, and at most twice the limit is drawn)",
 };
 
 /// `--set` overrides of one command.
@@ -307,6 +315,7 @@ pub const ALL: &[Limit] = &[
     PLANT_STEPS,
     RECORDED_STEPS,
     OBSTACLES,
+    FOREST_TREES,
     OVERRIDES,
     WAYPOINTS,
     MIN_SNAP_SEGMENTS,

@@ -267,3 +267,81 @@ fn a_walled_in_goal_ends_as_goal_unreachable() {
         assert!(why.is_some_and(|w| w.contains("no path")), "{model}");
     }
 }
+
+/// A Poisson forest (`[world.poisson_forest]`) of `density` trees per m² over 10 × 30 m,
+/// half of them with canopies, between a start and a goal 36 m apart at 2 m.
+fn poisson_forest(density: f64, seed: u64) -> String {
+    world(
+        [-5.0, -5.0, 0.0],
+        [15.0, 41.0, 12.0],
+        [5.0, 0.0, 2.0],
+        [5.0, 36.0, 2.0],
+        5.0,
+        &format!(
+            "[world.poisson_forest]\ndensity_per_m2 = {density:?}\nseed = {seed}\n\
+             area_min = [0.0, 3.0]\narea_max = [10.0, 33.0]\ncanopy_probability = 0.5\n"
+        ),
+    )
+}
+
+#[test]
+fn a_poisson_forest_is_seeded_flown_and_bounded() {
+    let load = |text: &str, sets: &[&str]| {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        Scenario::from_toml(text, "poisson test", &sets)
+    };
+    let text = poisson_forest(0.08, 7);
+    let sc = load(&text, &[]).expect("loads");
+    let w = sc.world();
+    // 0.08 × 300 m²: 24 trees on average, each a trunk and maybe a canopy.
+    assert!(
+        w.obstacles.len() > 10 && w.obstacles.len() < 80,
+        "{}",
+        w.obstacles.len()
+    );
+    assert_eq!(w.obstacles, load(&text, &[]).unwrap().world().obstacles);
+    let other = load(&text, &["world.poisson_forest.seed=8"]).unwrap();
+    assert_ne!(w.obstacles, other.world().obstacles);
+    // Flown at 5 m and with the whole forest known, both models arrive untouched.
+    use rayon::prelude::*;
+    let flights: Vec<(f64, &str)> = [5.0, 60.0]
+        .iter()
+        .flat_map(|&r| ["integrator", "quadrotor"].map(|m| (r, m)))
+        .collect();
+    let failures: Vec<String> = flights
+        .into_par_iter()
+        .filter_map(|(r, model)| {
+            let set = format!("planner.sensing_radius_m={r}");
+            let s = fly(&text, model, &[&set]);
+            let ok = s.reached_goal && !s.collided && s.min_clearance_m > 0.0;
+            (!ok).then(|| format!("{model}, sensing {r} m:\n{}", s.human()))
+        })
+        .collect();
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    // Bad values and too many trees are refused, naming the key.
+    for (set, key) in [
+        (
+            "world.poisson_forest.density_per_m2=-0.1",
+            "world.poisson_forest.density_per_m2",
+        ),
+        (
+            "world.poisson_forest.density_per_m2=4.0",
+            "world.poisson_forest.density_per_m2",
+        ),
+        (
+            "world.poisson_forest.canopy_probability=2",
+            "world.poisson_forest.canopy_probability",
+        ),
+        (
+            "world.poisson_forest.trunk_height_range=[3.0, 1.0]",
+            "world.poisson_forest.trunk_height_range",
+        ),
+    ] {
+        let e = load(&text, &[set]).expect_err(set).to_string();
+        assert!(e.contains(key), "{set}: {e}");
+    }
+    let e = load(&text, &["world.poisson_forest.density_per_m2=4.0"])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("expected Poisson-forest trees"), "{e}");
+}

@@ -29,7 +29,7 @@ use crate::dynamics::{STANDARD_GRAVITY, StepScheme, VehicleParams, Wind};
 use crate::planning::PlannerConfig;
 use crate::sensors::SensorsConfig;
 use crate::trajectory::{self, Trajectory};
-use crate::world::{Axis, Obstacle, RandomForestConfig, Shape, World};
+use crate::world::{Axis, Obstacle, PoissonForestConfig, RandomForestConfig, Shape, World};
 
 /// Largest scenario file read, bytes (scenarios are a few kB; this keeps a stray large file
 /// from being read whole).
@@ -109,6 +109,10 @@ pub struct WorldConfig {
     /// Seeded random obstacles added to `[[obstacles]]` (seed 000's forest).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub random_forest: Option<RandomForestConfig>,
+    /// A seeded Poisson forest by density (trunks from the floor up, optional canopies),
+    /// added after the random forest's obstacles.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub poisson_forest: Option<PoissonForestConfig>,
 }
 
 /// One `[[obstacles]]` entry. Which keys apply depends on `shape`.
@@ -557,7 +561,8 @@ impl Scenario {
         toml::to_string(self)
     }
 
-    /// The world with its obstacles (the listed ones, then the random forest's).
+    /// The world with its obstacles (the listed ones, then the random forest's, then the
+    /// Poisson forest's).
     pub fn world(&self) -> World {
         let mut obstacles: Vec<Obstacle> = self
             .obstacles
@@ -569,6 +574,15 @@ impl Scenario {
                 &Vector3::from(self.mission.start),
                 &Vector3::from(self.mission.goal),
                 self.vehicle.collision_radius,
+            ));
+        }
+        if let Some(f) = &self.world.poisson_forest {
+            obstacles.extend(f.generate(
+                self.world.bounds_min[2],
+                &Vector3::from(self.mission.start),
+                &Vector3::from(self.mission.goal),
+                self.vehicle.collision_radius,
+                2 * crate::limits::FOREST_TREES.max,
             ));
         }
         World {

@@ -74,6 +74,9 @@ impl Scenario {
         if let Some(f) = &w.random_forest {
             f.validate()?;
         }
+        if let Some(f) = &w.poisson_forest {
+            f.validate()?;
+        }
         Ok(())
     }
 

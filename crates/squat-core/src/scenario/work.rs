@@ -122,9 +122,33 @@ impl Scenario {
         limits::PLANT_STEPS.check("sim.dt", limits::number(s.dt), plant_steps)?;
 
         let forest = self.world.random_forest.as_ref().map_or(0, |f| f.count);
-        let obstacles = self.obstacles.len() as f64 + forest as f64;
+        // A Poisson forest's trees: their mean, limited itself, and as obstacles (two a
+        // tree with canopies).
+        let mut poisson = 0.0;
+        if let Some(f) = &self.world.poisson_forest {
+            let trees = f.expected_trees();
+            limits::FOREST_TREES.check(
+                "world.poisson_forest.density_per_m2",
+                limits::number(f.density_per_m2),
+                trees,
+            )?;
+            poisson = trees * if f.canopy_probability > 0.0 { 2.0 } else { 1.0 };
+        }
+        let obstacles = self.obstacles.len() as f64 + forest as f64 + poisson;
         if forest > 0 {
             limits::OBSTACLES.check("world.random_forest.count", forest, obstacles)?;
+        }
+        if poisson > 0.0 {
+            limits::OBSTACLES.check(
+                "world.poisson_forest.density_per_m2",
+                limits::number(
+                    self.world
+                        .poisson_forest
+                        .as_ref()
+                        .map_or(0.0, |f| f.density_per_m2),
+                ),
+                obstacles,
+            )?;
         }
         limits::OBSTACLES.check("obstacles", self.obstacles.len(), obstacles)?;
 

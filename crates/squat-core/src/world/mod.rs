@@ -9,9 +9,11 @@
 
 mod ellipsoid;
 mod forest;
+mod poisson;
 
 pub use ellipsoid::Ellipsoid;
 pub use forest::{RandomForestConfig, SplitMix64};
+pub use poisson::PoissonForestConfig;
 
 use nalgebra::Vector3;
 use parry3d_f64::math::Vector as PVec;
