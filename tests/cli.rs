@@ -502,3 +502,60 @@ fn shipped_storyboards_load() {
         ]
     );
 }
+
+/// The trap's goal walled in on every side: the planner finds no path, stops safely, and
+/// the summary's stop reason says so (`goal_unreachable`, issue 25).
+#[test]
+fn a_walled_in_goal_is_reported_unreachable() {
+    let dir = scratch("unreachable");
+    let mut text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/trap.toml"),
+    )
+    .unwrap();
+    for (c, h) in [
+        ([5.0, 16.0, 5.0], [2.2, 0.2, 2.2]),
+        ([5.0, 20.0, 5.0], [2.2, 0.2, 2.2]),
+        ([3.0, 18.0, 5.0], [0.2, 2.2, 2.2]),
+        ([7.0, 18.0, 5.0], [0.2, 2.2, 2.2]),
+        ([5.0, 18.0, 3.0], [2.2, 2.2, 0.2]),
+        ([5.0, 18.0, 7.0], [2.2, 2.2, 0.2]),
+    ] {
+        text.push_str(&format!(
+            "\n[[obstacles]]\nshape = \"box\"\ncenter = {c:?}\nhalf_extents = {h:?}\n"
+        ));
+    }
+    let scenario = dir.join("walled.toml");
+    std::fs::write(&scenario, text).unwrap();
+    let json = dir.join("s.json");
+    let out = squat()
+        .arg("run")
+        .arg(&scenario)
+        .args([
+            "--set",
+            "planner.sensing_radius_m=60",
+            "-q",
+            "--summary-json",
+        ])
+        .arg(&json)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(v["stop_reason"], "goal_unreachable", "{v}");
+    assert_eq!(
+        (&v["reached_goal"], &v["collided"]),
+        (&false.into(), &false.into())
+    );
+    assert!(
+        v["planner_stop_reason"]
+            .as_str()
+            .is_some_and(|r| r.contains("no path")),
+        "{v}"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
