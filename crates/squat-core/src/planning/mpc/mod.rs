@@ -3,7 +3,9 @@
 //! The receding-horizon loop, written once for both prediction models. Each replan (every
 //! `replan_period_s` of sim time) senses the obstacles within `sensing_radius_m`, picks the
 //! plan's start (the plan in hand `solve_budget_s` ahead, or the measured state when the
-//! vehicle has left the tube), switches to the guidance path's goal after a stall, poses the
+//! vehicle has left the tube), switches to the guidance path's goal after a stall (and,
+//! after `stall_escape_s` without moving, to the furthest point of the path it sees, until it
+//! is nearer the goal than before; no path at all stops the flight as unreachable), poses the
 //! local problem (known obstacles kept the collision radius plus the tube away, bounds,
 //! sensing ball) and hands it to its [`Formulation`]: [`Integrator`](super::Integrator)
 //! (SCP over the chain of integrators, warm-started from the plan in hand, the very first
