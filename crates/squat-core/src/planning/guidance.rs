@@ -368,6 +368,29 @@ impl GuidanceGrid {
         best.map(|(_, i)| i)
     }
 
+    /// Whether the diagonal step `d` from cell `c` passes a blocked cell: one of the cells
+    /// that differ from `c` in only some of the step's axes (the corners of the box the
+    /// step crosses). A diagonal step between two blocked cells squeezes through a gap
+    /// narrower than the grown obstacles leave (forest-like worlds of thin trunks: the
+    /// vehicle was led between two trunks 1.03 m apart, which a plan keeping 0.53 m from
+    /// each cannot pass, and hovered in front of them).
+    fn cuts_a_corner(&self, c: [usize; 3], d: &[i64; 3]) -> bool {
+        let axes: Vec<usize> = (0..3).filter(|&i| d[i] != 0).collect();
+        if axes.len() < 2 {
+            return false;
+        }
+        // Every proper, non-empty subset of the step's axes.
+        (1..(1u32 << axes.len()) - 1).any(|mask| {
+            let mut q = c;
+            for (b, &ax) in axes.iter().enumerate() {
+                if mask & (1 << b) != 0 {
+                    q[ax] = (c[ax] as i64 + d[ax]) as usize;
+                }
+            }
+            self.blocked[self.index(q)]
+        })
+    }
+
     /// Shortest 26-connected path of free cell centres from `from` to `to`, starting with
     /// `from` and ending with `to`; `None` when no free path exists. The path leaves
     /// `from` through a free cell it sees (the nearest free cell when it sees none).
@@ -431,7 +454,7 @@ impl GuidanceGrid {
                     continue;
                 }
                 let j = self.index([q[0] as usize, q[1] as usize, q[2] as usize]);
-                if self.blocked[j] || sc.is_closed(j) {
+                if self.blocked[j] || sc.is_closed(j) || self.cuts_a_corner(c, d) {
                     continue;
                 }
                 let ng = gc + len;
@@ -613,6 +636,28 @@ mod tests {
         assert!(p[1].y < 4.97, "{:?}", &p[..3]);
         assert!(p.iter().any(|q| q.x < 3.1 || q.x > 6.9), "{p:?}");
         assert!(!g.segment_clear(&from, &Vector3::new(5.0, 6.0, 2.0)));
+    }
+
+    #[test]
+    fn a_diagonal_step_does_not_squeeze_between_two_blocked_cells() {
+        // One layer of 0.5 m cells; two small posts grown by 0.3 m block the cells at
+        // (1.0, 1.5) and (1.5, 1.0) only. From (1, 1) to (1.5, 1.5) the straight step
+        // passes within 0.28 m of both: the path must go around one of them.
+        let mut g = GuidanceGrid::new(Vector3::zeros(), Vector3::new(3.0, 3.0, 0.0), 0.5);
+        let post = |x: f64, y: f64| Obstacle {
+            center: Vector3::new(x, y, 0.0),
+            shape: Shape::Box {
+                half_extents: Vector3::new(0.05, 0.05, 1.0),
+            },
+        };
+        g.mark_grown(&post(1.0, 1.5), 0.3);
+        g.mark_grown(&post(1.5, 1.0), 0.3);
+        let (a, b) = (Vector3::new(1.0, 1.0, 0.0), Vector3::new(1.5, 1.5, 0.0));
+        let p = g.search(&a, &b).expect("a way around the posts");
+        let diagonal = p
+            .windows(2)
+            .any(|w| (w[0] - a).norm() < 1e-9 && (w[1] - b).norm() < 1e-9);
+        assert!(!diagonal && p.len() >= 4, "{p:?}");
     }
 
     #[test]
