@@ -193,6 +193,17 @@ impl GuidanceGrid {
         c
     }
 
+    /// Block every cell whose centre lies outside `[min, max]` (the part of the flight
+    /// bounds the plans may use).
+    pub fn block_outside(&mut self, min: &Vector3<f64>, max: &Vector3<f64>) {
+        for idx in 0..self.blocked.len() {
+            let c = self.center(idx);
+            if (0..3).any(|i| c[i] < min[i] || c[i] > max[i]) {
+                self.blocked[idx] = true;
+            }
+        }
+    }
+
     /// Make a start's line of sight keep `margin_m` more than each marked clearance (what
     /// the plans keep beyond the collision radius: a segment they cannot fly is no way out).
     pub fn set_sight_margin(&mut self, margin_m: f64) {
@@ -244,10 +255,17 @@ impl GuidanceGrid {
     /// (the marked clearance plus the sight margin, or what `a` itself has when that is
     /// less), sampled every eighth of a cell, the end points included.
     fn segment_clear(&self, a: &Vector3<f64>, b: &Vector3<f64>) -> bool {
+        self.segment_keeps(a, b, self.sight_margin_m)
+    }
+
+    /// Whether the straight segment `a`–`b` keeps each marked clearance plus `extra_m`
+    /// (never less than 0) from every marked obstacle, or what `a` itself has when that is
+    /// less, sampled every eighth of a cell, the end points included.
+    fn segment_keeps(&self, a: &Vector3<f64>, b: &Vector3<f64>, extra_m: f64) -> bool {
         let n = (((b - a).norm() / (self.cell_m / 8.0)).ceil() as usize).max(1);
         let (lo, hi) = (a.inf(b), a.sup(b));
         self.marked.iter().all(|(o, r)| {
-            let r = r + self.sight_margin_m;
+            let r = (r + extra_m).max(0.0);
             // Obstacles whose grown box the segment's box does not reach are skipped.
             let (olo, ohi) = o.aabb();
             if (0..3).any(|i| olo[i] - r > hi[i] || ohi[i] + r < lo[i]) {
@@ -261,6 +279,34 @@ impl GuidanceGrid {
                     || o.signed_distance(&q) >= need
             })
         })
+    }
+
+    /// How far along `path` (from its first point, the start) the start sees without a
+    /// break, up to `lookahead_m`, m: the largest arc length `s` such that the straight
+    /// segment from the start to every point of the path before `s` (checked every quarter
+    /// of a cell) keeps each marked clearance from its obstacle (or what the start itself
+    /// keeps, when that is less). Never less than one cell (or `lookahead_m`, if shorter),
+    /// nor than the path's first leg: the first cell is the one the search leaves the start
+    /// through, and the path's own steps between cell centres may cut a little off the
+    /// corners of what they pass.
+    pub fn sight_along(&self, path: &[Vector3<f64>], lookahead_m: f64) -> f64 {
+        let length: f64 = path.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+        let end = lookahead_m.min(length);
+        let first = path
+            .get(1)
+            .map_or(0.0, |q| (q - path[0]).norm())
+            .max(self.cell_m)
+            .min(end);
+        let ds = self.cell_m / 4.0;
+        let mut seen = 0.0;
+        while seen < end {
+            let next = (seen + ds).min(end);
+            if !self.segment_keeps(&path[0], &point_along(path, next), 0.0) {
+                break;
+            }
+            seen = next;
+        }
+        seen.max(first)
     }
 
     /// The free cells of the shell at Chebyshev distance `r` cells around cell `c` that lie
@@ -320,6 +366,29 @@ impl GuidanceGrid {
             }
         }
         best.map(|(_, i)| i)
+    }
+
+    /// Whether the diagonal step `d` from cell `c` passes a blocked cell: one of the cells
+    /// that differ from `c` in only some of the step's axes (the corners of the box the
+    /// step crosses). A diagonal step between two blocked cells squeezes through a gap
+    /// narrower than the grown obstacles leave (forest-like worlds of thin trunks: the
+    /// vehicle was led between two trunks 1.03 m apart, which a plan keeping 0.53 m from
+    /// each cannot pass, and hovered in front of them).
+    fn cuts_a_corner(&self, c: [usize; 3], d: &[i64; 3]) -> bool {
+        let axes: Vec<usize> = (0..3).filter(|&i| d[i] != 0).collect();
+        if axes.len() < 2 {
+            return false;
+        }
+        // Every proper, non-empty subset of the step's axes.
+        (1..(1u32 << axes.len()) - 1).any(|mask| {
+            let mut q = c;
+            for (b, &ax) in axes.iter().enumerate() {
+                if mask & (1 << b) != 0 {
+                    q[ax] = (c[ax] as i64 + d[ax]) as usize;
+                }
+            }
+            self.blocked[self.index(q)]
+        })
     }
 
     /// Shortest 26-connected path of free cell centres from `from` to `to`, starting with
@@ -385,7 +454,7 @@ impl GuidanceGrid {
                     continue;
                 }
                 let j = self.index([q[0] as usize, q[1] as usize, q[2] as usize]);
-                if self.blocked[j] || sc.is_closed(j) {
+                if self.blocked[j] || sc.is_closed(j) || self.cuts_a_corner(c, d) {
                     continue;
                 }
                 let ng = gc + len;
@@ -567,6 +636,28 @@ mod tests {
         assert!(p[1].y < 4.97, "{:?}", &p[..3]);
         assert!(p.iter().any(|q| q.x < 3.1 || q.x > 6.9), "{p:?}");
         assert!(!g.segment_clear(&from, &Vector3::new(5.0, 6.0, 2.0)));
+    }
+
+    #[test]
+    fn a_diagonal_step_does_not_squeeze_between_two_blocked_cells() {
+        // One layer of 0.5 m cells; two small posts grown by 0.3 m block the cells at
+        // (1.0, 1.5) and (1.5, 1.0) only. From (1, 1) to (1.5, 1.5) the straight step
+        // passes within 0.28 m of both: the path must go around one of them.
+        let mut g = GuidanceGrid::new(Vector3::zeros(), Vector3::new(3.0, 3.0, 0.0), 0.5);
+        let post = |x: f64, y: f64| Obstacle {
+            center: Vector3::new(x, y, 0.0),
+            shape: Shape::Box {
+                half_extents: Vector3::new(0.05, 0.05, 1.0),
+            },
+        };
+        g.mark_grown(&post(1.0, 1.5), 0.3);
+        g.mark_grown(&post(1.5, 1.0), 0.3);
+        let (a, b) = (Vector3::new(1.0, 1.0, 0.0), Vector3::new(1.5, 1.5, 0.0));
+        let p = g.search(&a, &b).expect("a way around the posts");
+        let diagonal = p
+            .windows(2)
+            .any(|w| (w[0] - a).norm() < 1e-9 && (w[1] - b).norm() < 1e-9);
+        assert!(!diagonal && p.len() >= 4, "{p:?}");
     }
 
     #[test]

@@ -3,7 +3,9 @@
 //! The receding-horizon loop, written once for both prediction models. Each replan (every
 //! `replan_period_s` of sim time) senses the obstacles within `sensing_radius_m`, picks the
 //! plan's start (the plan in hand `solve_budget_s` ahead, or the measured state when the
-//! vehicle has left the tube), switches to the guidance path's goal after a stall, poses the
+//! vehicle has left the tube), switches to the guidance path's goal after a stall (and,
+//! after `stall_escape_s` without moving, to the furthest point of the path it sees, until it
+//! is nearer the goal than before; no path at all stops the flight as unreachable), poses the
 //! local problem (known obstacles kept the collision radius plus the tube away, bounds,
 //! sensing ball) and hands it to its [`Formulation`]: [`Integrator`](super::Integrator)
 //! (SCP over the chain of integrators, warm-started from the plan in hand, the very first
@@ -101,6 +103,9 @@ pub struct MpcPlanner {
     loose_marked: Vec<bool>,
     guidance_path: Vec<Vector3<f64>>,
     guidance_goal: Option<Vector3<f64>>,
+    /// While escaping a stall ([`MpcPlanner::escaping`]): the smallest distance to the goal
+    /// before the stall, m.
+    escape_from: Option<f64>,
     last_sense_p: Vector3<f64>,
     /// Knots of every plan start (the executed knots), for checks.
     executed_knots: Vec<Vector3<f64>>,
@@ -240,6 +245,7 @@ impl MpcPlanner {
             loose_marked: vec![false; n_obs],
             guidance_path: Vec::new(),
             guidance_goal: None,
+            escape_from: None,
             last_sense_p: start,
             executed_knots: vec![start],
             qps: Vec::new(),
