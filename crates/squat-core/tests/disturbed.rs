@@ -99,7 +99,9 @@ fn plans_riding_the_floor_bound_keep_flying() {
     // exactly on the bound the dense check tests (a step riding the linearised row can sag
     // below it in the rollout); they are now imposed 2 cm inside, as the sensing ball is,
     // and both flights reach the goal.
-    for seed in [6u64, 56] {
+    // Clearance floors about a fifth of what the flights keep (0.058 m and 0.222 m
+    // measured when these floors were set), so a regression that eats the margin fails.
+    for (seed, floor_m) in [(6u64, 0.01), (56, 0.04)] {
         let sc = load(&[
             &format!("world.random_forest.seed={seed}"),
             "planner.model=quadrotor",
@@ -109,7 +111,7 @@ fn plans_riding_the_floor_bound_keep_flying() {
         ]);
         let s = fly(&sc);
         assert!(
-            s.reached_goal && !s.collided && s.min_clearance_m > 0.0,
+            s.reached_goal && !s.collided && s.min_clearance_m > floor_m,
             "seed {seed}: {}",
             s.human()
         );
@@ -171,7 +173,8 @@ fn formulation_2_guidance_paths_are_ways_its_plans_can_fly() {
     // hovers). Seed 88 flew into a pocket through a gap its plans could pass but which the
     // keep-out-grown grid (conservative twice over) sealed, and stopped with "guidance
     // search exhausted"; the grid grown by the collision radius alone now finds the way out.
-    for seed in [92u64, 88] {
+    // Clearance floors about a fifth of what the flights keep (0.180 m and 0.161 m).
+    for (seed, floor_m) in [(92u64, 0.03), (88, 0.03)] {
         let sc = load(&[
             &format!("world.random_forest.seed={seed}"),
             "planner.model=quadrotor",
@@ -182,7 +185,7 @@ fn formulation_2_guidance_paths_are_ways_its_plans_can_fly() {
         assert!(
             s.reached_goal
                 && !s.collided
-                && s.min_clearance_m > 0.0
+                && s.min_clearance_m > floor_m
                 && s.max_position_error_m <= tube_m,
             "seed {seed}: {}",
             s.human()

@@ -330,8 +330,9 @@ fn forest_seed_68_under_both_disturbances_keeps_the_floor() {
     sim.set_recording(false);
     sim.run_to_end();
     let s = sim.summary(0.0);
+    // It keeps 0.027 m; the floor is a fifth of that.
     assert!(
-        s.reached_goal && !s.collided && s.min_clearance_m > 0.0,
+        s.reached_goal && !s.collided && s.min_clearance_m > 0.005,
         "{}",
         s.human()
     );
@@ -370,7 +371,8 @@ fn forest_on_forced_solver_failures_stays_clear() {
     let mut sim = Simulation::new(&sc).unwrap();
     sim.run_to_end();
     let s = sim.summary(0.0);
-    assert!(!s.collided && s.min_clearance_m > 0.0);
+    // Holding the start: the clearance stays the start's (0.86 m).
+    assert!(!s.collided && s.min_clearance_m > 0.8, "{}", s.human());
     let p = s.planner.unwrap();
     assert_eq!(p.failed_solves, p.replans);
 }
