@@ -6,8 +6,21 @@ use std::collections::BTreeMap;
 use std::path::Path;
 use std::process::Command;
 
-fn squat() -> Command {
+/// Run `squat` with `args` (flags and paths) and return what it did.
+fn squat_with(args: &[&dyn AsRef<std::ffi::OsStr>]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_squat"))
+        .args(args.iter().map(|a| a.as_ref()))
+        .output()
+        .unwrap()
+}
+
+/// Assert that a run of `squat` succeeded, showing its error output when not.
+fn assert_ok(out: &std::process::Output) {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 fn tmpdir(name: &str) -> std::path::PathBuf {
@@ -111,19 +124,20 @@ fn known_flags(update: &serde_json::Value) -> Vec<(String, bool)> {
 fn a_planner_flight_opens_as_foxglove_channels_equal_to_its_csv() {
     let dir = tmpdir("forest");
     let (m, c) = (dir.join("f.mcap"), dir.join("f.csv"));
-    let out = squat()
-        .args(["run", "forest", "-q", "--set", "sim.model_error=0.1"])
-        .args(["--set", "sim.wind=[1,0,0]", "--mcap"])
-        .arg(&m)
-        .arg("--csv")
-        .arg(&c)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = squat_with(&[
+        &"run",
+        &"forest",
+        &"-q",
+        &"--set",
+        &"sim.model_error=0.1",
+        &"--set",
+        &"sim.wind=[1,0,0]",
+        &"--mcap",
+        &m,
+        &"--csv",
+        &c,
+    ]);
+    assert_ok(&out);
     let f = read(&m);
     let expect = [
         ("/tf", "foxglove.FrameTransform"),
@@ -232,25 +246,18 @@ fn a_planner_flight_opens_as_foxglove_channels_equal_to_its_csv() {
 fn a_compared_flight_writes_run_b_under_its_prefix_and_plots_both() {
     let dir = tmpdir("compare");
     let (m, c) = (dir.join("c.mcap"), dir.join("c.csv"));
-    let out = squat()
-        .args([
-            "run",
-            "crazyflie",
-            "-q",
-            "--compare-set",
-            "sim.model_error=0.05",
-        ])
-        .arg("--mcap")
-        .arg(&m)
-        .arg("--csv")
-        .arg(&c)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = squat_with(&[
+        &"run",
+        &"crazyflie",
+        &"-q",
+        &"--compare-set",
+        &"sim.model_error=0.05",
+        &"--mcap",
+        &m,
+        &"--csv",
+        &c,
+    ]);
+    assert_ok(&out);
     let f = read(&m);
     for (csv_path, prefix, frame) in [
         (c.clone(), "", "base_link"),
@@ -282,18 +289,8 @@ fn a_compared_flight_writes_run_b_under_its_prefix_and_plots_both() {
     );
     // `squat plot` reads both runs of the file.
     let png = dir.join("p.png");
-    let out = squat()
-        .arg("plot")
-        .arg(&m)
-        .arg("--out")
-        .arg(&png)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = squat_with(&[&"plot", &m, &"--out", &png]);
+    assert_ok(&out);
     assert!(image_size(&png) > (100, 100));
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -309,63 +306,43 @@ fn image_size(p: &Path) -> (u32, u32) {
 #[test]
 fn bad_mcap_outputs_and_inputs_are_refused_with_their_name() {
     let dir = tmpdir("bad");
-    let out = squat()
-        .args(["run", "warehouse", "-q", "--mcap"])
-        .arg(dir.join("f.txt"))
-        .output()
-        .unwrap();
+    let out = squat_with(&[&"run", &"warehouse", &"-q", &"--mcap", &dir.join("f.txt")]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--mcap") && err.contains("f.txt"), "{err}");
     assert!(!dir.join("f.txt").exists());
     // A file cut short (no summary) is refused by `squat plot`, naming it; nothing written.
     let m = dir.join("w.mcap");
-    let out = squat()
-        .args([
-            "run",
-            "warehouse",
-            "-q",
-            "--set",
-            "sim.duration=2",
-            "--mcap",
-        ])
-        .arg(&m)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = squat_with(&[
+        &"run",
+        &"warehouse",
+        &"-q",
+        &"--set",
+        &"sim.duration=2",
+        &"--mcap",
+        &m,
+    ]);
+    assert_ok(&out);
     let bytes = std::fs::read(&m).unwrap();
     let cut = dir.join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
     let png = dir.join("p.png");
-    let out = squat()
-        .arg("plot")
-        .arg(&cut)
-        .arg("--out")
-        .arg(&png)
-        .output()
-        .unwrap();
+    let out = squat_with(&[&"plot", &cut, &"--out", &png]);
     assert_eq!(out.status.code(), Some(2));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("cut.mcap"), "{err}");
     assert!(!png.exists());
     // An existing output is kept when the flight is refused.
     std::fs::write(&m, b"keep").unwrap();
-    let out = squat()
-        .args([
-            "run",
-            "warehouse",
-            "-q",
-            "--set",
-            "sim.duration=-1",
-            "--mcap",
-        ])
-        .arg(&m)
-        .output()
-        .unwrap();
+    let out = squat_with(&[
+        &"run",
+        &"warehouse",
+        &"-q",
+        &"--set",
+        &"sim.duration=-1",
+        &"--mcap",
+        &m,
+    ]);
     assert_eq!(out.status.code(), Some(2));
     assert_eq!(std::fs::read(&m).unwrap(), b"keep");
     std::fs::remove_dir_all(&dir).ok();
@@ -375,53 +352,44 @@ fn bad_mcap_outputs_and_inputs_are_refused_with_their_name() {
 fn squat_render_writes_the_same_flight_as_mcap_beside_its_picture() {
     let dir = tmpdir("render");
     let (png, m, r) = (dir.join("f.png"), dir.join("f.mcap"), dir.join("r.mcap"));
-    let out = squat()
-        .args([
-            "render",
-            "warehouse",
-            "-q",
-            "--size",
-            "320x180",
-            "--set",
-            "sim.duration=3",
-        ])
-        .arg("--out")
-        .arg(&png)
-        .arg("--mcap")
-        .arg(&m)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let out = squat_with(&[
+        &"render",
+        &"warehouse",
+        &"-q",
+        &"--size",
+        &"320x180",
+        &"--set",
+        &"sim.duration=3",
+        &"--out",
+        &png,
+        &"--mcap",
+        &m,
+    ]);
+    assert_ok(&out);
     assert_eq!(image_size(&png), (320, 180));
-    let out = squat()
-        .args([
-            "run",
-            "warehouse",
-            "-q",
-            "--set",
-            "sim.duration=3",
-            "--mcap",
-        ])
-        .arg(&r)
-        .output()
-        .unwrap();
+    let out = squat_with(&[
+        &"run",
+        &"warehouse",
+        &"-q",
+        &"--set",
+        &"sim.duration=3",
+        &"--mcap",
+        &r,
+    ]);
     assert!(out.status.success());
     let (a, b) = (read(&m), read(&r));
     assert_eq!(a.topics["/tf"].len(), 3000);
     assert_eq!(a.topics["/tf"], b.topics["/tf"]);
     assert_eq!(a.topics["/telemetry"], b.topics["/telemetry"]);
     // A storyboard is several flights: refused, nothing written.
-    let out = squat()
-        .args(["render", "storyboards/forest.toml", "--out"])
-        .arg(dir.join("s.mp4"))
-        .arg("--mcap")
-        .arg(dir.join("s.mcap"))
-        .output()
-        .unwrap();
+    let out = squat_with(&[
+        &"render",
+        &"storyboards/forest.toml",
+        &"--out",
+        &dir.join("s.mp4"),
+        &"--mcap",
+        &dir.join("s.mcap"),
+    ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(!dir.join("s.mcap").exists() && !dir.join("s.mp4").exists());
     std::fs::remove_dir_all(&dir).ok();
