@@ -761,3 +761,152 @@ fn seed_grids_are_aggregated_and_shards_resummarise_to_the_whole() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `--known-ratio`: each world flown again with the whole world known; the table adds the
+/// ratio of arrival times and the speed as a fraction of the limit, and the rest of the
+/// table is that of the sweep without it (the scenario's own flights, unchanged).
+#[test]
+fn known_ratio_pairs_each_world_with_the_whole_world_known() {
+    let dir = tmp("known_ratio");
+    let bench = |extra: &[&str]| {
+        let mut c = squat();
+        c.current_dir(&dir)
+            .args([
+                "sweep",
+                "forest",
+                "--grid",
+                "world.random_forest.seed=0..1:2",
+                "--grid",
+                "planner.model=[integrator,quadrotor]",
+                "--quiet",
+            ])
+            .args(extra);
+        c
+    };
+    ok(bench(&[
+        "--known-ratio",
+        "--out",
+        "k.csv",
+        "--table",
+        "k.md",
+        "--json",
+        "k.json",
+    ])
+    .output()
+    .unwrap());
+    // The JSON counts the scenario's flights only.
+    let doc: serde_json::Value = serde_json::from_str(&read(&dir.join("k.json"))).unwrap();
+    assert_eq!(
+        (doc["flights"].as_u64(), doc["flights_asked"].as_u64()),
+        (Some(4), Some(4))
+    );
+    assert_eq!(doc["points"].as_array().unwrap().len(), 4);
+    ok(bench(&["--out", "plain.csv", "--table", "plain.md"])
+        .output()
+        .unwrap());
+    // The CSV holds both flights of each world, the sensing radius as the last grid.
+    let (header, rows) = parse_csv(&read(&dir.join("k.csv")));
+    assert_eq!(rows.len(), 8);
+    let r = col(&header, "planner.sensing_radius_m");
+    assert_eq!(
+        rows.iter().map(|row| row[r].as_str()).collect::<Vec<_>>(),
+        ["5.0", "inf", "5.0", "inf", "5.0", "inf", "5.0", "inf"]
+    );
+    let table = read(&dir.join("k.md"));
+    let lines: Vec<&str> = table.lines().collect();
+    assert_eq!(lines.len(), 4, "{table}");
+    assert!(
+        lines[0].ends_with(
+            "| arrival ÷ known world median / p90 (worlds) | avg speed ÷ limit median (known world) |"
+        ),
+        "{table}"
+    );
+    let cells = |l: &str| -> Vec<String> {
+        l.trim_matches('|')
+            .split(" | ")
+            .map(|c| c.trim().to_string())
+            .collect()
+    };
+    for line in &lines[2..] {
+        let c = cells(line);
+        let n = c.len();
+        // Both worlds arrived both ways: "m / p× (2)".
+        let (ratio, pairs) = c[n - 2].split_once("× (").expect(line);
+        assert_eq!(pairs, "2)", "{line}");
+        let (m, p) = ratio.split_once(" / ").expect(line);
+        let (m, p): (f64, f64) = (m.parse().unwrap(), p.parse().unwrap());
+        // Knowing less must not make it much faster, nor cost an order of magnitude.
+        assert!((0.8..10.0).contains(&m) && m <= p && p < 10.0, "{line}");
+        let (own, known) = c[n - 1].split_once(" (").expect(line);
+        let own: f64 = own.parse().unwrap();
+        let known: f64 = known.trim_end_matches(')').parse().unwrap();
+        // Average speed ÷ 4 m/s, per axis: a fraction, the known world's no slower.
+        assert!(0.1 < own && own <= known && known < 1.8, "{line}");
+    }
+    let plain = read(&dir.join("plain.md"));
+    for (k, p) in lines.iter().zip(plain.lines()).skip(2) {
+        let (c, n) = (cells(k), cells(k).len());
+        // Solve times are wall-clock: compared without them.
+        let mut own = c[..n - 2].to_vec();
+        let mut theirs = cells(p);
+        own.remove(6);
+        theirs.remove(6);
+        assert_eq!(own, theirs);
+    }
+    // Re-summarised from the CSV with the flag again: the same table but the solve times.
+    ok(
+        bench(&["--known-ratio", "--from", "k.csv", "--table", "again.md"])
+            .output()
+            .unwrap(),
+    );
+    let again = read(&dir.join("again.md"));
+    for (a, k) in again.lines().zip(table.lines()).skip(2) {
+        let (mut a, mut k) = (cells(a), cells(k));
+        a.remove(6);
+        k.remove(6);
+        assert_eq!(a, k);
+    }
+    // Re-summarised without the flag, or a plain CSV with it: refused, saying which.
+    for (extra, needle) in [
+        (
+            vec!["--from", "k.csv"],
+            "flown with --known-ratio: give it again",
+        ),
+        (
+            vec!["--from", "plain.csv", "--known-ratio"],
+            "flown without --known-ratio",
+        ),
+    ] {
+        let o = bench(&extra).args(["--table", "bad.md"]).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(needle), "{extra:?}: {err}");
+        assert!(!dir.join("bad.md").exists());
+    }
+    // Refusals, exit 2 naming the flag: the radius gridded too; a scenario without a planner.
+    for (args, needle) in [
+        (
+            vec![
+                "sweep",
+                "forest",
+                "--grid",
+                "planner.sensing_radius_m=[3,5]",
+                "--known-ratio",
+                "--out",
+                "bad.csv",
+            ],
+            "--known-ratio: --grid planner.sensing_radius_m",
+        ),
+        (
+            vec!["sweep", "warehouse", "--known-ratio", "--out", "bad.csv"],
+            "--known-ratio: scenario",
+        ),
+    ] {
+        let o = squat().current_dir(&dir).args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert!(!dir.join("bad.csv").exists());
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}

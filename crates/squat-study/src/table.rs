@@ -9,6 +9,12 @@
 //! that time (over the flights that arrived); solve time: the median over the flights of
 //! each flight's median solve time, and of each flight's 99th percentile, with the worst
 //! flight's 99th percentile (wall-clock figures: only when the timing columns are there).
+//!
+//! With `--known-ratio` ([`crate::sweep::KnownWorld`]) each world is flown twice, as the
+//! scenario senses it and with the whole world known (`planner.sensing_radius_m = inf`),
+//! and each row adds the price of not knowing ([`KnownRatio`]): the median and p90, over
+//! the worlds where both flights arrived, of arrival time ÷ the known world's arrival
+//! time, and the average speed as a fraction of the planner's speed limit.
 
 use super::sweep::{Outcome, StudyPlan, group_by_point};
 
@@ -41,6 +47,66 @@ pub struct TableRow {
     pub max_tracking_error_m: Option<f64>,
     /// Largest tracking-tube radius the plans kept (0: no disturbance declared), m.
     pub tube_radius_m: Option<f64>,
+    /// The price of not knowing (`--known-ratio` only).
+    pub known: Option<KnownRatio>,
+}
+
+/// The price of not knowing over one group of worlds: each world flown as the scenario
+/// senses it and with the whole world known, the two flights paired by their flight index
+/// (the same grid values and Monte Carlo sample).
+#[derive(Clone, Debug, PartialEq)]
+pub struct KnownRatio {
+    /// Worlds where both flights arrived: the ratio's sample.
+    pub pairs: usize,
+    /// Worlds left out of the ratio: one flight of the pair, or both, did not arrive, could
+    /// not be built, or is not there (an interrupted sweep, a shard).
+    pub excluded: usize,
+    /// Median and p90 over the pairs of arrival time ÷ the known world's arrival time.
+    pub ratio: Option<(f64, f64)>,
+    /// Median over the scenario's flights that arrived of average speed ÷ the flight's
+    /// `planner.max_velocity_mps` (a per-axis limit: a diagonal flight may pass 1).
+    pub speed_fraction: Option<f64>,
+    /// The same over the known world's flights that arrived.
+    pub known_speed_fraction: Option<f64>,
+}
+
+/// [`KnownRatio`] of one group: `own` its flights as the scenario senses, `known` the same
+/// worlds known, paired by [`Outcome::flight`]; `limit` gives a flight's speed limit, m/s.
+pub fn known_ratio(own: &[Outcome], known: &[Outcome], limit: SpeedLimit<'_>) -> KnownRatio {
+    use std::collections::BTreeMap;
+    let arrival = |o: &Outcome| o.number("arrival_time_s").filter(|t| t.is_finite());
+    let mut worlds: BTreeMap<usize, (Option<f64>, Option<f64>)> = BTreeMap::new();
+    for o in own {
+        worlds.entry(o.flight).or_default().0 = arrival(o);
+    }
+    for o in known {
+        worlds.entry(o.flight).or_default().1 = arrival(o);
+    }
+    let ratios: Vec<f64> = worlds
+        .values()
+        .filter_map(|&(a, b)| match (a, b) {
+            (Some(a), Some(b)) if b > 0.0 => Some(a / b),
+            _ => None,
+        })
+        .collect();
+    let fraction = |flights: &[Outcome]| -> Option<f64> {
+        let f: Vec<f64> = flights
+            .iter()
+            .filter(|o| arrival(o).is_some())
+            .filter_map(|o| {
+                let v = limit(o.flight).filter(|&v| v > 0.0)?;
+                Some(o.number("average_speed_mps")? / v)
+            })
+            .collect();
+        quantile(&f, 0.5)
+    };
+    KnownRatio {
+        pairs: ratios.len(),
+        excluded: worlds.len() - ratios.len(),
+        ratio: quantile(&ratios, 0.5).zip(quantile(&ratios, 0.9)),
+        speed_fraction: fraction(own),
+        known_speed_fraction: fraction(known),
+    }
 }
 
 /// Linear-interpolated quantile of finite `v` (sorted here); `None` when empty.
@@ -61,6 +127,19 @@ fn quantile(v: &[f64], q: f64) -> Option<f64> {
 
 /// The rows of `outcomes`, grouped by point of `plan` (see [`super::sweep::Reduced`]).
 pub fn table_rows(plan: &StudyPlan, outcomes: &[Outcome]) -> Vec<TableRow> {
+    table_rows_known(plan, outcomes, None)
+}
+
+/// A flight's speed limit by flight index, m/s (`None`: not known).
+pub type SpeedLimit<'a> = &'a dyn Fn(usize) -> Option<f64>;
+
+/// [`table_rows`], each row with its [`KnownRatio`] when `known` gives the known world's
+/// flights (numbered and grouped as `outcomes`) and the speed limit of a flight.
+pub fn table_rows_known(
+    plan: &StudyPlan,
+    outcomes: &[Outcome],
+    known: Option<(&[Outcome], SpeedLimit<'_>)>,
+) -> Vec<TableRow> {
     group_by_point(outcomes)
         .into_iter()
         .map(|g| {
@@ -100,6 +179,14 @@ pub fn table_rows(plan: &StudyPlan, outcomes: &[Outcome]) -> Vec<TableRow> {
                     .count(),
                 max_tracking_error_m: numbers("max_position_error_m").into_iter().reduce(f64::max),
                 tube_radius_m: numbers("tube_radius_m").into_iter().reduce(f64::max),
+                known: known.map(|(k, limit)| {
+                    let same: Vec<Outcome> = k
+                        .iter()
+                        .filter(|o| o.point == g[0].point)
+                        .cloned()
+                        .collect();
+                    known_ratio(g, &same, limit)
+                }),
             }
         })
         .collect()
@@ -128,6 +215,11 @@ pub fn markdown(plan: &StudyPlan, rows: &[TableRow], timings: bool) -> String {
         ]
         .map(String::from),
     );
+    let with_known = rows.iter().any(|r| r.known.is_some());
+    if with_known {
+        head.push("arrival ÷ known world median / p90 (worlds)".into());
+        head.push("avg speed ÷ limit median (known world)".into());
+    }
     let mut out = format!("| {} |\n", head.join(" | "));
     out += &format!("|{}\n", "---|".repeat(head.len()));
     let dash = || "—".to_string();
@@ -174,6 +266,24 @@ pub fn markdown(plan: &StudyPlan, rows: &[TableRow], timings: bool) -> String {
                 .map_or_else(dash, |e| format!("{e:.3} m")),
         );
         cells.push(r.tube_radius_m.map_or_else(dash, |t| format!("{t:.3} m")));
+        if with_known {
+            let k = r.known.as_ref();
+            cells.push(k.map_or_else(dash, |k| {
+                let left_out = if k.excluded > 0 {
+                    format!(", {} left out", k.excluded)
+                } else {
+                    String::new()
+                };
+                match k.ratio {
+                    Some((m, p)) => format!("{m:.2} / {p:.2}× ({}{left_out})", k.pairs),
+                    None => format!("— (0{left_out})"),
+                }
+            }));
+            let f = |x: Option<f64>| x.map_or_else(dash, |x| format!("{x:.2}"));
+            cells.push(k.map_or_else(dash, |k| {
+                format!("{} ({})", f(k.speed_fraction), f(k.known_speed_fraction))
+            }));
+        }
         out += &format!("| {} |\n", cells.join(" | "));
     }
     out
@@ -251,5 +361,83 @@ mod tests {
         }
         let md = markdown(&plan, &table_rows(&plan, &bare), false);
         assert!(md.contains("— (no --timings)"), "{md}");
+    }
+
+    #[test]
+    fn known_ratio_pairs_worlds_and_counts_those_left_out() {
+        let f = |arrival: Option<f64>| {
+            json!({"reached_goal": arrival.is_some(), "collided": false, "diverged": false,
+                   "arrival_time_s": arrival,
+                   "average_speed_mps": arrival.map(|t| 40.0 / t)})
+        };
+        // World 0 and 1: both arrived (ratios 1.25 and 1.5). World 2: the known world's
+        // flight did not arrive. World 3: the scenario's flight could not be built. World 4
+        // (another group) must not be paired with this one's.
+        let own = vec![
+            outcome(0, 0, f(Some(20.0))),
+            outcome(1, 0, f(Some(30.0))),
+            outcome(2, 0, f(Some(25.0))),
+            Outcome {
+                error: Some("refused".into()),
+                ..outcome(3, 0, json!({}))
+            },
+            outcome(4, 1, f(Some(10.0))),
+        ];
+        let known = vec![
+            outcome(0, 0, f(Some(16.0))),
+            outcome(1, 0, f(Some(20.0))),
+            outcome(2, 0, f(None)),
+            outcome(3, 0, f(Some(8.0))),
+            outcome(4, 1, f(Some(10.0))),
+        ];
+        let limit = |flight: usize| Some(if flight == 4 { 2.0 } else { 4.0 });
+        let k = known_ratio(&own[..4], &known[..4], &limit);
+        assert_eq!((k.pairs, k.excluded), (2, 2));
+        let (m, p90) = k.ratio.unwrap();
+        assert!(
+            (m - 1.375).abs() < 1e-12 && (p90 - 1.475).abs() < 1e-12,
+            "{k:?}"
+        );
+        // Speeds ÷ 4 m/s over the flights that arrived: own 2, 1.33, 1.6 m/s; known 2.5,
+        // 2, 5 m/s.
+        assert!((k.speed_fraction.unwrap() - 0.4).abs() < 1e-12, "{k:?}");
+        assert!(
+            (k.known_speed_fraction.unwrap() - 0.625).abs() < 1e-12,
+            "{k:?}"
+        );
+        // Nothing paired: no ratio, every world left out.
+        let none = known_ratio(&own[2..3], &known[2..3], &limit);
+        assert_eq!((none.pairs, none.excluded, none.ratio), (0, 1, None));
+
+        // Through the table: rows per model, each paired within its own group only.
+        let plan = StudyPlan {
+            grids: vec![Grid::parse("planner.model=[integrator,quadrotor]").unwrap()],
+            samples: 4,
+            ..StudyPlan::default()
+        };
+        let rows = table_rows_known(&plan, &own, Some((&known, &limit)));
+        assert_eq!(rows[0].known.as_ref(), Some(&k));
+        let b = rows[1].known.as_ref().unwrap();
+        assert_eq!((b.pairs, b.excluded, b.ratio), (1, 0, Some((1.0, 1.0))));
+        assert_eq!(b.speed_fraction, Some(2.0));
+        let md = markdown(&plan, &rows, false);
+        let lines: Vec<&str> = md.lines().collect();
+        assert!(
+            lines[0].ends_with(
+                "| arrival ÷ known world median / p90 (worlds) | avg speed ÷ limit median (known world) |"
+            ),
+            "{md}"
+        );
+        assert!(
+            lines[2].ends_with("| 1.38 / 1.48× (2, 2 left out) | 0.40 (0.62) |")
+                || lines[2].ends_with("| 1.38 / 1.48× (2, 2 left out) | 0.40 (0.63) |"),
+            "{md}"
+        );
+        assert!(
+            lines[3].ends_with("| 1.00 / 1.00× (1) | 2.00 (2.00) |"),
+            "{md}"
+        );
+        // Without the known world the table has no such columns.
+        assert!(!markdown(&plan, &table_rows(&plan, &own), false).contains("known world"));
     }
 }

@@ -22,7 +22,7 @@ use crate::sweep::{
     FlightRecord, Outcome, PointStats, Reduced, StudyPlan, StudyScenario, best_point,
     outcome_stats, run_flights, summary_columns, write_csv,
 };
-use crate::table::{markdown, table_rows};
+use crate::table::markdown;
 
 /// How a study command ended.
 #[derive(Debug)]

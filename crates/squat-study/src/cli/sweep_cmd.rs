@@ -1,6 +1,8 @@
 //! `squat sweep`: its flags, the checks before any flight, the flights and the outputs.
 
 use super::*;
+use crate::sweep::{KnownWorld, planner_speed_limit};
+use crate::table::{SpeedLimit, table_rows_known};
 use squat_core::util::{Staging, write_file_even_if_interrupted as write};
 
 /// `squat sweep`.
@@ -31,6 +33,17 @@ pub struct SweepArgs {
     /// flights. `-` prints it. Grids over a seed are aggregated over, as in the figure.
     #[arg(long, value_name = "FILE")]
     pub table: Option<PathBuf>,
+    /// The price of not knowing: fly every flight a second time with the whole world known
+    /// (`planner.sensing_radius_m=inf`, every other value the same) and add two columns to
+    /// the table: per row, the median and p90 over the worlds where both flights arrived of
+    /// arrival time ÷ the known world's arrival time (worlds counted, those left out
+    /// counted), and the median average speed ÷ `planner.max_velocity_mps` (the known
+    /// world's in brackets). Doubles the flights, within the same flight limit; the CSV holds
+    /// both, told apart by a last grid column `planner.sensing_radius_m` (the scenario's
+    /// radius, `inf`), so `--from` needs this flag again. The JSON and the figure show the
+    /// scenario's flights only.
+    #[arg(long)]
+    pub known_ratio: bool,
     /// Per grid point: the metric's mean, median, p10, p90, worst, and the success rate.
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
@@ -205,6 +218,13 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
         args.timings,
     )?;
     let plan = &prepared.plan;
+    let known = args
+        .known_ratio
+        .then(|| KnownWorld::of(&prepared.study, plan))
+        .transpose()
+        .map_err(CliError::Input)?;
+    // The plan flown and written to the CSV: the study's, or with the known world's flights.
+    let flown_plan = known.as_ref().map_or(plan, |k| &k.flown);
     let reduced = Reduced::of(plan);
     if let Some(p) = &args.plot {
         let n = reduced
@@ -226,16 +246,29 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
     }
     let outputs = SweepOutputs::reserve(args)?;
     if let Some(from) = &args.from {
-        let back =
-            read_study_csv("--from", from, &prepared.study, plan).map_err(CliError::Input)?;
+        let back = read_study_csv("--from", from, &prepared.study, flown_plan).map_err(|e| {
+            // The CSV of the other choice of --known-ratio: say so.
+            let other = match &known {
+                Some(_) => Some(plan.clone()),
+                None => KnownWorld::of(&prepared.study, plan).ok().map(|k| k.flown),
+            };
+            let fits =
+                other.is_some_and(|p| read_study_csv("--from", from, &prepared.study, &p).is_ok());
+            CliError::Input(match (fits, &known) {
+                (true, Some(_)) => format!("{e} (it was flown without --known-ratio)"),
+                (true, None) => format!("{e} (it was flown with --known-ratio: give it again)"),
+                _ => e,
+            })
+        })?;
         check_metric(&prepared.study, &back.columns, &args.metric)?;
         let report = write_sweep_outputs(
             args,
             &prepared,
             reduced.as_ref(),
+            known.as_ref(),
             None,
             &back.outcomes,
-            plan.flights(),
+            flown_plan.flights(),
             back.timings,
             outputs,
             figure_size.as_ref(),
@@ -252,12 +285,12 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
         return Ok(());
     }
     let range = match args.shard {
-        Some((k, n)) => plan.shard(k, n),
-        None => 0..plan.flights(),
+        Some((k, n)) => flown_plan.shard(k, n),
+        None => 0..flown_plan.flights(),
     };
     let asked = range.len();
     if !args.quiet {
-        let shape: Vec<String> = plan
+        let shape: Vec<String> = flown_plan
             .grids
             .iter()
             .map(|g| g.values.len().to_string())
@@ -266,14 +299,14 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
             "sweep: {asked} flights{} ({} grid points × {} sample(s)) on {} threads",
             args.shard.map_or(String::new(), |(k, n)| format!(
                 " of {}, shard {k}/{n}",
-                plan.flights()
+                flown_plan.flights()
             )),
             if shape.is_empty() {
                 "1".to_string()
             } else {
                 shape.join(" × ")
             },
-            plan.samples,
+            flown_plan.samples,
             rayon::current_num_threads()
         );
     }
@@ -282,7 +315,7 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
     let t0 = Instant::now();
     let records = run_flights(
         &prepared.study,
-        plan,
+        flown_plan,
         range,
         &squat_core::util::interrupted,
         &|_| pb.inc(1),
@@ -295,6 +328,7 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
         args,
         &prepared,
         reduced.as_ref(),
+        known.as_ref(),
         Some(&records),
         &outcomes,
         asked,
@@ -351,12 +385,14 @@ fn plot(
 
 /// Write the CSV (when `records` are given: a sweep just flown), the JSON, the table and
 /// the figure of a (possibly partial) sweep into their reserved temporaries, and move them
-/// into place together.
+/// into place together. `outcomes` are those of the plan flown: with `known`, the
+/// scenario's flights and the known world's, split here (the table gets both).
 #[allow(clippy::too_many_arguments)]
 fn write_sweep_outputs(
     args: &SweepArgs,
     prepared: &PreparedSweep,
     reduced: Option<&Reduced>,
+    known: Option<&KnownWorld>,
     records: Option<&[FlightRecord]>,
     outcomes: &[Outcome],
     asked: usize,
@@ -371,9 +407,35 @@ fn write_sweep_outputs(
         CliError::Failed(format!("{}: cannot write {what}: {e}", path.display()))
     };
     if let (Some(out), Some(tmp), Some(records)) = (&args.out, &outputs.out, records) {
-        write(tmp, |w| write_csv(w, plan, &prepared.columns, records))
-            .map_err(|e| failed(out, "CSV", e))?;
+        let flown_plan = known.map_or(plan, |k| &k.flown);
+        write(tmp, |w| {
+            write_csv(w, flown_plan, &prepared.columns, records)
+        })
+        .map_err(|e| failed(out, "CSV", e))?;
     }
+    let flown = outcomes.len();
+    // The scenario's own flights asked for (with --known-ratio every other grid point of
+    // the flown plan is the known world's).
+    let own_asked = match (known, args.shard) {
+        (None, _) => asked,
+        (Some(k), Some((i, n))) => {
+            let samples = k.flown.samples.max(1);
+            k.flown
+                .shard(i, n)
+                .filter(|f| (f / samples) % 2 == 0)
+                .count()
+        }
+        (Some(_), None) => plan.flights(),
+    };
+    // The known world's flights go to the table only; the rest shows the scenario's.
+    let (outcomes, known_outcomes) = match known {
+        Some(k) => {
+            let (own, known) = k.split(outcomes);
+            (own, Some(known))
+        }
+        None => (outcomes.to_vec(), None),
+    };
+    let outcomes = outcomes.as_slice();
     let stats = outcome_stats(plan, outcomes, &args.metric);
     let regrouped = reduced.map(|r| r.regroup(outcomes));
     let groups = reduced
@@ -390,7 +452,7 @@ fn write_sweep_outputs(
             "samples": plan.samples,
             "seed": plan.seed,
             "flights": outcomes.len(),
-            "flights_asked": asked,
+            "flights_asked": own_asked,
             "best_grid_point": best,
             "points": stats,
         });
@@ -418,13 +480,22 @@ fn write_sweep_outputs(
             (Some(r), Some(o)) => (&r.plan, o.as_slice()),
             _ => (plan, outcomes),
         };
-        let text = markdown(tplan, &table_rows(tplan, toutcomes), timings);
+        let known_t = known_outcomes
+            .as_ref()
+            .map(|k| reduced.map_or_else(|| k.clone(), |r| r.regroup(k)));
+        let limit = |flight: usize| planner_speed_limit(&prepared.study, plan, flight);
+        let rows = table_rows_known(
+            tplan,
+            toutcomes,
+            known_t.as_deref().map(|k| (k, &limit as SpeedLimit<'_>)),
+        );
+        let text = markdown(tplan, &rows, timings);
         if let Some(tmp) = &outputs.table {
             write(tmp, |w| w.write_all(text.as_bytes())).map_err(|e| failed(path, "table", e))?;
         }
     }
     let report = SweepReport {
-        flown: outcomes.len(),
+        flown,
         asked,
         stats,
         groups,
@@ -450,10 +521,12 @@ fn print_report(
         .iter()
         .map(|p| p.success_rate * p.flights as f64)
         .sum();
+    // The scenario's flights (with --known-ratio, the known world's are not counted).
+    let own: usize = report.stats.iter().map(|p| p.flights).sum();
     println!(
         "success: {:.0} of {} flights ({} grid points)",
         successes,
-        report.flown,
+        own,
         report.stats.len()
     );
     let (plan, stats, what) = match (reduced, &report.groups) {

@@ -9,8 +9,10 @@
 //! [`sample_rng`]`(seed, s)`, so the rows depend on nothing but the flags: not on threads,
 //! not on shards, not on timing.
 
+mod known;
 mod stats;
 
+pub use known::*;
 pub use stats::*;
 
 use std::ops::Range;
