@@ -197,6 +197,10 @@ impl AppState {
         let (mode, zoom) = self.story.camera_at(self.shown_time())?;
         let fr = self.shown_frame();
         let base = home_camera(&self.edited, self.view.view_aspect);
+        // The A/B ghost at the shown time, framed with the flight by the follow camera.
+        let ghost = self
+            .ghost_run()
+            .map(|g| g.history.frame_at(self.shown_time()).state.p);
         let mut c = squat_render::camera_for(
             &base,
             mode,
@@ -204,6 +208,7 @@ impl AppState {
             &fr.state.p,
             fr.telemetry,
             fr.preview.as_ref().map_or(&[][..], |p| p.curve.as_slice()),
+            ghost.as_ref(),
             fr.t_s,
             None,
         );

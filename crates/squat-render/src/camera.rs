@@ -145,8 +145,10 @@ impl Camera {
 }
 
 /// The camera of one frame: `base` moved by `mode` at sim time `t_s` around a vehicle at
-/// `p` (whose recent `telemetry` gives the follow camera's direction); with `overlay_size`,
-/// the world is centred in the part the plots leave free.
+/// `p` (whose recent `telemetry` gives the follow camera's direction; the chase camera also
+/// frames the plan's `horizon`); following or chasing, an A/B comparison's `ghost` vehicle
+/// is kept in view too; with `overlay_size`, the world is centred in the part the plots
+/// leave free.
 #[allow(clippy::too_many_arguments)]
 pub fn camera_for(
     base: &Camera,
@@ -155,6 +157,7 @@ pub fn camera_for(
     p: &nalgebra::Vector3<f64>,
     telemetry: &[squat_core::sim::Sample],
     horizon: &[Vector3<f64>],
+    ghost: Option<&Vector3<f64>>,
     t_s: f64,
     overlay_size: Option<[u32; 2]>,
 ) -> Camera {
@@ -168,8 +171,18 @@ pub fn camera_for(
             c.distance = (radius * 0.45).clamp(1.5, 40.0);
             c.pitch = 0.45;
             c.yaw = chase_yaw(telemetry, p, c.yaw);
+            // Both vehicles of an A/B comparison: aim between them, far enough for both.
+            if let Some(g) = ghost {
+                c.follow((p + g) * 0.5);
+                let fit = 0.5 * (g - p).norm() * 1.4 / (c.fov_y * 0.5).tan();
+                c.distance = c.distance.max(fit.min(radius.max(1.5)));
+            }
         }
-        CameraMode::Chase => chase(&mut c, world, p, telemetry, horizon),
+        CameraMode::Chase => {
+            let mut keep: Vec<Vector3<f64>> = horizon.to_vec();
+            keep.extend(ghost.copied());
+            chase(&mut c, world, p, telemetry, &keep);
+        }
     }
     if let Some(size) = overlay_size {
         // The plots cover the right third: centre the world in the rest, a bit smaller.
@@ -312,6 +325,7 @@ mod tests {
                 &p,
                 &[],
                 &horizon(p),
+                None,
                 0.0,
                 None,
             )
@@ -340,7 +354,38 @@ mod tests {
             (c2.eye() - c.eye()).norm()
         );
         // Without a horizon it still frames the vehicle, at least 2.5 m away.
-        let c3 = camera_for(&base, CameraMode::Chase, &world, &p, &[], &[], 0.0, None);
+        let c3 = camera_for(
+            &base,
+            CameraMode::Chase,
+            &world,
+            &p,
+            &[],
+            &[],
+            None,
+            0.0,
+            None,
+        );
         assert!((c3.target - p).norm() < 1e-9 && c3.distance >= 2.5);
+    }
+
+    #[test]
+    fn following_an_ab_pair_keeps_both_vehicles_in_view() {
+        let world = squat_core::world::World {
+            bounds_min: Vector3::new(-5.0, -5.0, 0.0),
+            bounds_max: Vector3::new(5.0, 5.0, 4.0),
+            obstacles: Vec::new(),
+        };
+        let base = Camera::framing(&world.bounds_min, &world.bounds_max);
+        let (a, b) = (Vector3::new(-2.0, 0.0, 1.5), Vector3::new(2.5, 1.0, 1.0));
+        for mode in [CameraMode::Follow, CameraMode::Chase] {
+            let c = camera_for(&base, mode, &world, &a, &[], &[], Some(&b), 0.0, None);
+            for q in [a, b] {
+                let px = c.project(&q, [960, 540]).unwrap();
+                assert!(
+                    (0.0..960.0).contains(&px[0]) && (0.0..540.0).contains(&px[1]),
+                    "{mode:?}: {q} at {px:?}"
+                );
+            }
+        }
     }
 }

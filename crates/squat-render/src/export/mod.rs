@@ -353,6 +353,7 @@ impl Session {
             &self.sim.state().p,
             self.sim.telemetry(),
             &self.horizon(),
+            self.ghost.as_ref().map(|g| &g.state().p),
             self.sim.time(),
             self.overlay.then_some(self.size),
         )

@@ -216,6 +216,7 @@ fn frame(
         &fr.state.p,
         fr.telemetry,
         fr.preview.as_ref().map_or(&[][..], |p| p.curve.as_slice()),
+        p.ghost.as_ref().map(|g| &g.state().p),
         fr.t_s,
         args.overlay.then_some(args.size),
     );
