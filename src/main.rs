@@ -10,7 +10,7 @@ mod analyse;
 
 use clap::{Args, Parser, Subcommand};
 use squat_core::scenario::{PRESETS, Scenario, overrides_with_preset};
-use squat_core::sim::{Simulation, write_csv_rows};
+use squat_core::sim::{RealSample, Sample, Simulation, write_csv_rows};
 use squat_core::util::{EXIT_STATUS_HELP, Failure, Staging, install_interrupt_handler, write_file};
 
 /// Smooth QUadrotor Agile Trajectory planning.
@@ -391,7 +391,7 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
         let bytes = squat_core::flight::mcap::encode_flown(&[(&label, &run)]).map_err(|e| {
             Failure::failed(format!("{}: cannot encode MCAP: {e:#}", path.display()))
         })?;
-        write_outputs(args, &summary, [(&csv, &h.samples, &h.real_samples)], &json)?;
+        write_outputs(args, &summary, (&csv, &h.samples, &h.real_samples), &json)?;
         write_file(tmp, |w| w.write_all(&bytes))
             .map_err(|e| Failure::failed(format!("{}: cannot write MCAP: {e}", path.display())))?;
         return staging.commit().map_err(Failure::failed);
@@ -410,7 +410,7 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
     write_outputs(
         args,
         &summary,
-        [(&csv, sim.telemetry(), sim.real_telemetry())],
+        (&csv, sim.telemetry(), sim.real_telemetry()),
         &json,
     )?;
     staging.commit().map_err(Failure::failed)
@@ -436,16 +436,11 @@ fn print_summary(args: &RunArgs, scenario: &Scenario, summary: &squat_core::sim:
 fn write_outputs(
     args: &RunArgs,
     summary: &squat_core::sim::Summary,
-    [(csv, samples, real)]: [(
-        &Option<PathBuf>,
-        &[squat_core::sim::Sample],
-        &[squat_core::sim::RealSample],
-    ); 1],
+    (csv, samples, real): (&Option<PathBuf>, &[Sample], &[RealSample]),
     json: &Option<PathBuf>,
 ) -> Result<(), Failure> {
     if let (Some(tmp), Some(path)) = (csv, &args.csv) {
-        write_file(tmp, |w| write_csv_rows(w, samples, real))
-            .map_err(|e| Failure::failed(format!("{}: cannot write CSV: {e}", path.display())))?;
+        write_csv(tmp, samples, real, &path.display().to_string())?;
     }
     if let (Some(tmp), Some(path)) = (json, &args.summary_json) {
         let text = serde_json::to_string_pretty(summary).map_err(Failure::failed)?;
@@ -454,6 +449,17 @@ fn write_outputs(
         })?;
     }
     Ok(())
+}
+
+/// Write a flight's steps as CSV into the reserved `tmp`; errors name `what`.
+fn write_csv(
+    tmp: &Path,
+    samples: &[Sample],
+    real: &[RealSample],
+    what: &str,
+) -> Result<(), Failure> {
+    write_file(tmp, |w| write_csv_rows(w, samples, real))
+        .map_err(|e| Failure::failed(format!("{what}: cannot write CSV: {e}")))
 }
 
 /// Where `squat run --csv FILE` with a flight B writes B's CSV: `FILE.b.csv` (the
@@ -487,8 +493,7 @@ fn run_compare(
         for (tmp, run) in [(&csv_a, &run_a), (&csv_b, &run_b)] {
             if let Some(tmp) = tmp {
                 let h = run.history();
-                write_file(tmp, |w| write_csv_rows(w, &h.samples, &h.real_samples))
-                    .map_err(|e| Failure::failed(format!("--csv: cannot write CSV: {e}")))?;
+                write_csv(tmp, &h.samples, &h.real_samples, "--csv")?;
             }
         }
         ((run_a.summary(wall_a), run_b.summary(wall_b)), Some(bytes))
@@ -498,10 +503,7 @@ fn run_compare(
         squat_core::util::check_interrupted()?;
         for (tmp, sim) in [(&csv_a, &sim_a), (&csv_b, &sim_b)] {
             if let Some(tmp) = tmp {
-                write_file(tmp, |w| {
-                    write_csv_rows(w, sim.telemetry(), sim.real_telemetry())
-                })
-                .map_err(|e| Failure::failed(format!("--csv: cannot write CSV: {e}")))?;
+                write_csv(tmp, sim.telemetry(), sim.real_telemetry(), "--csv")?;
             }
         }
         ((sim_a.summary(wall_a), sim_b.summary(wall_b)), None)

@@ -587,6 +587,14 @@ fn text_runs(img: &RgbaImage, b: [u32; 4], rows: bool, gap: u32) -> Vec<(u32, u3
     runs
 }
 
+/// The overlay's plots column as `overlay_layout` places it: points per pixel, the view's
+/// width in points and the column's width in points.
+fn plots_column(size: [u32; 2]) -> (f32, f32, f32) {
+    let ppp = (size[1] as f32 / 540.0).clamp(0.6, 2.0);
+    let w_pts = size[0] as f32 / ppp;
+    (ppp, w_pts, (w_pts * 0.34).max(120.0))
+}
+
 #[test]
 fn overlay_tick_labels_are_there_at_1280x720_and_960x540() {
     for size in [[1280, 720], [960, 540]] {
@@ -610,10 +618,7 @@ fn overlay_tick_labels_are_there_at_1280x720_and_960x540() {
         );
         let ratio = sky as f64 / ground as f64;
         assert!((0.6..1.6).contains(&ratio), "{size:?}: sky/ground {ratio}");
-        // The plots column, as `overlay_layout` places it (points → pixels).
-        let ppp = (size[1] as f32 / 540.0).clamp(0.6, 2.0);
-        let w_pts = size[0] as f32 / ppp;
-        let width = (w_pts * 0.34).max(120.0);
+        let (ppp, w_pts, width) = plots_column(size);
         let px = |v: f32| (v * ppp).round() as u32;
         let x0 = px(w_pts - width - 8.0 + 6.0);
         let x1 = px(w_pts - 8.0 - 6.0);
@@ -1397,10 +1402,8 @@ fn an_exported_hud_shows_four_rotor_bars_for_a_vehicle_with_rotors() {
 fn overlay_plot_lines_are_continuous_where_steep() {
     for size in [[1280u32, 720u32], [960, 540]] {
         let img = still("forest", 9.0, size, CameraMode::Fixed, true);
-        // The first plot of the plots column (`overlay_layout`: points → pixels).
-        let ppp = (size[1] as f32 / 540.0).clamp(0.6, 2.0);
-        let w_pts = size[0] as f32 / ppp;
-        let width = (w_pts * 0.34).max(120.0);
+        // The first plot of the plots column.
+        let (ppp, w_pts, width) = plots_column(size);
         let px = |v: f32| (v * ppp).round() as u32;
         let (x0, x1) = (px(w_pts - width - 8.0), px(w_pts - 8.0));
         let (y0, y1) = (px(14.0), px(14.0) + (size[1] - px(24.0)) / 4);

@@ -295,11 +295,9 @@ fn scene_update(entities: Vec<Value>) -> Value {
 }
 
 /// The channel ids of one run, by topic (without the run's prefix).
-struct Channels {
-    ids: BTreeMap<&'static str, u16>,
-}
+type Channels = BTreeMap<&'static str, u16>;
 
-/// Writes messages, counting them per channel for the sequence numbers.
+/// Writes messages, numbering them in the order written (the records' `sequence`).
 struct Out {
     writer: mcap::Writer<Cursor<Vec<u8>>>,
     sequence: u32,
@@ -438,9 +436,7 @@ pub fn to_mcap(runs: &[McapRun<'_>]) -> anyhow::Result<Vec<u8>> {
     }
     let mut channels = Vec::with_capacity(runs.len());
     for run in runs {
-        let mut ch = Channels {
-            ids: BTreeMap::new(),
-        };
+        let mut ch = Channels::new();
         for (topic, schema) in TOPICS {
             let planner_only = matches!(
                 topic,
@@ -455,7 +451,7 @@ pub fn to_mcap(runs: &[McapRun<'_>]) -> anyhow::Result<Vec<u8>> {
                 "json",
                 &BTreeMap::new(),
             )?;
-            ch.ids.insert(topic, id);
+            ch.insert(topic, id);
         }
         channels.push(ch);
     }
@@ -542,7 +538,7 @@ impl<'a> RunMessages<'a> {
         let mut sparse = vec![
             (
                 0.0,
-                ch.ids["/vehicle"],
+                ch["/vehicle"],
                 scene_update(vec![vehicle_entity(
                     &child,
                     h.vehicle.arm_length_m,
@@ -551,21 +547,21 @@ impl<'a> RunMessages<'a> {
             ),
             (
                 0.0,
-                ch.ids["/world"],
+                ch["/world"],
                 scene_update(vec![bounds_entity(&h.world)]),
             ),
         ];
-        obstacle_messages(&mut sparse, ch.ids["/obstacles"], h);
-        if let Some(&plan_id) = ch.ids.get("/plan") {
+        obstacle_messages(&mut sparse, ch["/obstacles"], h);
+        if let Some(&plan_id) = ch.get("/plan") {
             plan_messages(
                 &mut sparse,
                 plan_id,
-                ch.ids.get("/tube").copied(),
-                ch.ids["/planner/status"],
+                ch.get("/tube").copied(),
+                ch["/planner/status"],
                 h,
             );
         }
-        if let (Some(&id), Some(stats)) = (ch.ids.get("/planner/solves"), run.planner) {
+        if let (Some(&id), Some(stats)) = (ch.get("/planner/solves"), run.planner) {
             for ((t, ms), it) in stats
                 .solve_t_s
                 .iter()
@@ -634,7 +630,7 @@ impl<'a> RunMessages<'a> {
         let st = &s.state;
         self.pending.push_back((
             s.t_s,
-            self.ch.ids[POSE_TOPIC],
+            self.ch[POSE_TOPIC],
             json!({
                 "timestamp": stamp(s.t_s),
                 "parent_frame_id": "world",
@@ -667,7 +663,7 @@ impl<'a> RunMessages<'a> {
             msg["estimate_velocity_mps"] = vec3(&rs.estimate.v);
         }
         self.pending
-            .push_back((s.t_s, self.ch.ids[TELEMETRY_TOPIC], msg));
+            .push_back((s.t_s, self.ch[TELEMETRY_TOPIC], msg));
         let last = k + 1 == h.samples.len();
         if s.t_s >= self.next_pose_s - 1e-9 || last {
             self.trail.push(pose(&st.p, &st.q));
@@ -676,7 +672,7 @@ impl<'a> RunMessages<'a> {
         if s.t_s >= self.next_trail_s - 1e-9 || last {
             self.pending.push_back((
                 s.t_s,
-                self.ch.ids["/trail"],
+                self.ch["/trail"],
                 json!({ "timestamp": stamp(s.t_s), "frame_id": "world", "poses": self.trail }),
             ));
             self.next_trail_s += TRAIL_PERIOD_S;

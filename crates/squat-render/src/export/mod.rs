@@ -352,7 +352,12 @@ impl Session {
             self.sim.world(),
             &self.sim.state().p,
             self.sim.telemetry(),
-            &self.horizon(),
+            // Only the chase camera frames the horizon (a copy of the plan's curve).
+            &if self.mode == CameraMode::Chase {
+                self.horizon()
+            } else {
+                Vec::new()
+            },
             self.ghost.as_ref().map(|g| &g.state().p),
             self.sim.time(),
             self.overlay.then_some(self.size),

@@ -176,7 +176,10 @@ impl SceneRenderer {
         }
         let knot_r = 0.012 * extent.max().max(1.0);
         for k in &scene.plan_knots {
-            let model = trs(k, &Matrix3::identity(), &Vector3::repeat(knot_r));
+            // A knot is 1.2 % of the world across, but never more than KNOT_MAX_PX on
+            // screen: in a close view (follow, chase) full-size knots hide the vehicle.
+            let max_r = KNOT_MAX_PX * (k - eye).norm() / self.px_per_m_at_1m;
+            let model = trs(k, &Matrix3::identity(), &Vector3::repeat(knot_r.min(max_r)));
             // Plan knots cast no shadow: a row of dots on the floor would only be noise.
             self.push_opaque(MeshKind::Sphere, &model, palette::PLAN, false);
         }
@@ -619,6 +622,9 @@ impl SceneRenderer {
         }
     }
 }
+
+/// Largest on-screen radius of a plan knot, pixels.
+const KNOT_MAX_PX: f64 = 8.0;
 
 /// How far from the line of sight, as a share of its length, an obstacle still counts as
 /// hiding the vehicle (`Scene::see_through_occluders`).
