@@ -259,3 +259,36 @@ fn negative_numbers_name_their_flag() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Eight files of 100 000 rows are held as 7 numbers a row, one file's text at a time:
+/// peak memory stays under the bound README states (64 MiB + twice the largest file +
+/// 112 bytes a row); a file of 48 MB of newlines takes about its own size. (Measured:
+/// 76 MB and 58 MB; eight large files each under the size limit used to take 3.7 GB.)
+#[cfg(unix)]
+#[test]
+fn peak_memory_stays_within_the_stated_bound() {
+    let dir = scratch("plot", "memory");
+    let text = telemetry(100_000, 1, |i| format!("{}", (i as f64 * 1e-3).sin()));
+    std::fs::write(dir.join("t.csv"), &text).unwrap();
+    let mut args = vec!["plot"];
+    args.extend(["t.csv"; 8]);
+    args.extend(["--out", "t.png"]);
+    let (o, rss) = output_and_peak_rss(&dir, &args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bound = (64 << 20) + 2 * text.len() as u64 + 112 * 8 * 100_000;
+    eprintln!("plot 8 × 100 000 rows: peak {rss} bytes (bound {bound})");
+    assert!(rss < bound, "peak {rss} bytes, bound {bound}");
+
+    let newlines = 48 << 20;
+    std::fs::write(
+        dir.join("nl.csv"),
+        format!("{HEADER}\n{}", "\n".repeat(newlines)),
+    )
+    .unwrap();
+    let (o, rss) = output_and_peak_rss(&dir, &["plot", "nl.csv", "--out", "nl.png"]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    eprintln!("plot {newlines} newlines: peak {rss} bytes");
+    assert!(rss < (32 << 20) + 2 * newlines as u64, "peak {rss} bytes");
+    assert!(!dir.join("nl.png").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}

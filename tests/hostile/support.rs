@@ -105,3 +105,30 @@ pub fn largest_other(dir: &Path, except: &[&str]) -> u64 {
         .max()
         .unwrap_or(0)
 }
+
+/// Run `squat ARGS` in `dir` to its end and return its output and its peak resident
+/// memory in bytes, as GNU time (`/usr/bin/time`, Debian package `time`) measures it:
+/// squat is forked from that small process, so its `ru_maxrss` is its own (forked from
+/// the test process, whose memory other tests share, it would start at that size).
+/// Panics when GNU time is missing.
+pub fn output_and_peak_rss(dir: &Path, args: &[&str]) -> (Output, u64) {
+    let report = dir.join(format!("peak-rss-{}.txt", std::process::id()));
+    let out = Command::new("/usr/bin/time")
+        .arg("-o")
+        .arg(&report)
+        .args(["-f", "%M"])
+        .arg(env!("CARGO_BIN_EXE_squat"))
+        .args(args)
+        .current_dir(dir)
+        .output()
+        .expect("GNU time (/usr/bin/time, Debian package `time`) runs squat");
+    let text = std::fs::read_to_string(&report).unwrap();
+    std::fs::remove_file(&report).unwrap();
+    // With a non-zero exit GNU time writes "Command exited with non-zero status N" first.
+    let kib: u64 = text
+        .lines()
+        .last()
+        .and_then(|l| l.trim().parse().ok())
+        .unwrap_or_else(|| panic!("GNU time reported {text:?}"));
+    (out, kib * 1024)
+}

@@ -205,11 +205,25 @@ fn from_refuses_non_finite_values_with_line_and_column_and_bounds_its_memory() {
         );
         assert!(!dir.join("j.json").exists());
     }
-    // 200 001 lines of nothing: refused at the first row past the limit.
+    // 200 001 lines of nothing: refused at the first (the header is checked before any
+    // row is read, and each row as it is split).
     std::fs::write(dir.join("nl.csv"), "\n".repeat(200_001)).unwrap();
     let o = sweep(&dir, &["--from", "nl.csv", "--json", "j.json"]);
     assert_eq!(o.status.code(), Some(2));
-    assert!(stderr(&o).contains("line 100002"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("nl.csv: line 1:"), "{}", stderr(&o));
+    let (head, _) = csv.split_once('\n').unwrap();
+    std::fs::write(
+        dir.join("nl.csv"),
+        format!("{head}\n{}", "\n".repeat(200_000)),
+    )
+    .unwrap();
+    let o = sweep(&dir, &["--from", "nl.csv", "--json", "j.json"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("nl.csv: line 2: 1 cells"),
+        "{}",
+        stderr(&o)
+    );
     #[cfg(unix)]
     {
         let o = sweep(&dir, &["--from", "/dev/zero", "--json", "j.json"]);
@@ -308,5 +322,68 @@ fn integer_grids_are_exact_or_refused() {
         );
         assert!(entries(&dir).is_empty(), "{grid}");
     }
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// `--from` holds the text and the flights, one row's cells at a time: peak memory for
+/// 20 000 rows (a 5.8 MB file) stays under the bound README states (64 MiB + twice the
+/// text + 8 kB a flight), and a file of 48 MB of newlines is refused holding about its
+/// own size. (Measured: 135 MB and 60 MB; a file of newlines took 45× its size before the
+/// row count was checked.)
+#[cfg(unix)]
+#[test]
+fn from_peak_memory_stays_within_the_stated_bound() {
+    let dir = scratch("sweep", "from-memory");
+    let grids = [
+        "--grid",
+        "controller.kp=1..200:200",
+        "--grid",
+        "controller.kd=1..100:100",
+    ];
+    let o = squat()
+        .current_dir(&dir)
+        .args(["sweep", "warehouse", "--set", "sim.duration=0.2"])
+        .args(["--grid", "controller.kp=[1]", "--grid", "controller.kd=[1]"])
+        .args(["--out", "one.csv", "-q"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    let one = std::fs::read_to_string(dir.join("one.csv")).unwrap();
+    let (header, row) = one.split_once('\n').unwrap();
+    let row: Vec<&str> = row.trim_end().split(',').collect();
+    let mut text = format!("{header}\n");
+    for i in 0..20_000 {
+        let mut cells: Vec<String> = row.iter().map(|c| c.to_string()).collect();
+        cells[0] = i.to_string();
+        cells[1] = i.to_string();
+        cells[3] = (i / 100 + 1).to_string();
+        cells[4] = (i % 100 + 1).to_string();
+        text.push_str(&cells.join(","));
+        text.push('\n');
+    }
+    std::fs::write(dir.join("all.csv"), &text).unwrap();
+    let from = |file: &str, json: &str| {
+        let mut args = vec!["sweep", "warehouse", "--set", "sim.duration=0.2"];
+        args.extend(grids);
+        args.extend(["--from", file, "--json", json]);
+        output_and_peak_rss(&dir, &args)
+    };
+    let (o, rss) = from("all.csv", "all.json");
+    assert!(o.status.success(), "{}", stderr(&o));
+    let bound = (64 << 20) + 2 * text.len() as u64 + 8_000 * 20_000;
+    eprintln!("--from 20 000 rows, {} bytes: peak {rss} bytes", text.len());
+    assert!(rss < bound, "peak {rss} bytes, bound {bound}");
+
+    let newlines = 48 << 20;
+    std::fs::write(
+        dir.join("nl.csv"),
+        format!("{header}\n{}", "\n".repeat(newlines)),
+    )
+    .unwrap();
+    let (o, rss) = from("nl.csv", "nl.json");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    eprintln!("--from {newlines} newlines: peak {rss} bytes");
+    assert!(rss < (32 << 20) + 2 * newlines as u64, "peak {rss} bytes");
+    assert!(!dir.join("nl.json").exists());
     std::fs::remove_dir_all(&dir).ok();
 }

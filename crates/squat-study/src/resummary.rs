@@ -33,11 +33,46 @@ pub fn csv_records(text: &str) -> Result<Vec<(usize, Vec<String>)>, String> {
 /// held: memory stays within `max` records and the text).
 pub fn csv_records_at_most(text: &str, max: usize) -> Result<Vec<(usize, Vec<String>)>, String> {
     let mut records = Vec::new();
-    let mut cells = Vec::new();
+    for_each_csv_record(
+        text,
+        max,
+        |e| e,
+        |start, cells| {
+            records.push((start, cells.to_vec()));
+            Ok(())
+        },
+    )?;
+    Ok(records)
+}
+
+/// Visit the records of CSV text one at a time, as [`csv_records`] splits them, with the
+/// line each starts on: only one record's cells are held at a time, so reading a file
+/// costs its text and what `visit` keeps. Refused once there are more than `max` records;
+/// a syntax error becomes an `E` through `syntax`, and `visit`'s first error stops it.
+pub fn for_each_csv_record<E>(
+    text: &str,
+    max: usize,
+    syntax: impl Fn(String) -> E,
+    mut visit: impl FnMut(usize, &[String]) -> Result<(), E>,
+) -> Result<(), E> {
+    let mut count = 0usize;
+    let mut cells: Vec<String> = Vec::new();
     let mut cur = String::new();
     let mut quoted = false;
     let mut line = 1;
     let mut start = 1;
+    let mut emit = |start: usize, cells: &mut Vec<String>| -> Result<(), E> {
+        count += 1;
+        if count > max {
+            return Err(syntax(format!(
+                "line {start}: more than {max} records (a header and at most {} flights)",
+                max.saturating_sub(1)
+            )));
+        }
+        visit(start, cells)?;
+        cells.clear();
+        Ok(())
+    };
     let mut chars = text.chars().peekable();
     while let Some(c) = chars.next() {
         match c {
@@ -47,19 +82,18 @@ pub fn csv_records_at_most(text: &str, max: usize) -> Result<Vec<(usize, Vec<Str
             }
             '"' if quoted => quoted = false,
             '"' if cur.is_empty() => quoted = true,
-            '"' => return Err(format!("line {line}: a quote inside an unquoted cell")),
+            '"' => {
+                return Err(syntax(format!(
+                    "line {line}: a quote inside an unquoted cell"
+                )));
+            }
             '\n' if !quoted => {
                 line += 1;
-                let cell = std::mem::take(&mut cur);
-                let cell = cell.strip_suffix('\r').map(str::to_string).unwrap_or(cell);
-                cells.push(cell);
-                records.push((start, std::mem::take(&mut cells)));
-                if records.len() > max {
-                    return Err(format!(
-                        "line {start}: more than {max} records (a header and at most {} flights)",
-                        max.saturating_sub(1)
-                    ));
+                if cur.ends_with('\r') {
+                    cur.pop();
                 }
+                cells.push(std::mem::take(&mut cur));
+                emit(start, &mut cells)?;
                 start = line;
             }
             ',' if !quoted => cells.push(std::mem::take(&mut cur)),
@@ -72,13 +106,13 @@ pub fn csv_records_at_most(text: &str, max: usize) -> Result<Vec<(usize, Vec<Str
         }
     }
     if quoted {
-        return Err(format!("line {start}: a quoted cell is not closed"));
+        return Err(syntax(format!("line {start}: a quoted cell is not closed")));
     }
     if !cur.is_empty() || !cells.is_empty() {
         cells.push(cur);
-        records.push((start, cells));
+        emit(start, &mut cells)?;
     }
-    Ok(records)
+    Ok(())
 }
 
 /// A summary cell as the JSON value it was written from: empty is null, `true`/`false`
@@ -124,28 +158,15 @@ pub fn read_study_csv(
     parse_study_csv(flag, &path.display().to_string(), &text, study, plan)
 }
 
-/// [`read_study_csv`] of text already read, named `name` in errors (each error starts
-/// with `FLAG NAME: `, and with the line when it is about one).
-pub fn parse_study_csv(
+/// The summary columns and whether the timing columns are there, from a study CSV's
+/// header, or why the header is not one these flags write.
+fn study_header(
     flag: &str,
     name: &str,
-    text: &str,
+    header: &[String],
     study: &StudyScenario,
     plan: &StudyPlan,
-) -> Result<ReadBack, String> {
-    // At most a header and MAX_FLIGHTS rows are parsed (a file of newlines used to take
-    // about 45 times its size before the row count was checked).
-    let records =
-        csv_records_at_most(text, MAX_FLIGHTS + 1).map_err(|e| format!("{flag} {name}: {e}"))?;
-    let Some(((_, header), rows)) = records.split_first() else {
-        return Err(format!("{flag} {name}: empty file (no header)"));
-    };
-    if rows.len() > MAX_FLIGHTS {
-        return Err(format!(
-            "{flag} {name}: {} rows; a study has at most {MAX_FLIGHTS} flights",
-            rows.len()
-        ));
-    }
+) -> Result<(Vec<String>, bool), String> {
     let own = plan.columns();
     let mut found = None;
     for timings in [false, true] {
@@ -153,7 +174,7 @@ pub fn parse_study_csv(
         let mut expected = own.clone();
         expected.extend(columns.iter().cloned());
         expected.push("error".into());
-        if *header == expected {
+        if header == expected.as_slice() {
             found = Some((columns, timings));
             break;
         }
@@ -177,91 +198,122 @@ pub fn parse_study_csv(
             "{flag} {name}: line 1: the summary columns are not those of this scenario's sweep CSV (same scenario and flags, with or without --timings)"
         ));
     };
+    Ok((columns, timings))
+}
+
+/// [`read_study_csv`] of text already read, named `name` in errors (each error starts
+/// with `FLAG NAME: `, and with the line when it is about one).
+pub fn parse_study_csv(
+    flag: &str,
+    name: &str,
+    text: &str,
+    study: &StudyScenario,
+    plan: &StudyPlan,
+) -> Result<ReadBack, String> {
+    // Rows are turned into outcomes one at a time as the text is split, and at most a
+    // header and MAX_FLIGHTS rows are read: memory is the text and the outcomes (a file of
+    // newlines used to take about 45 times its size before the row count was checked).
+    let own = plan.columns();
     let samples = plan.samples.max(1);
     let first_summary = own.len();
     let numeric = crate::sweep::numeric_summary_fields(study);
-    let mut outcomes: Vec<Outcome> = Vec::with_capacity(rows.len());
-    for (line, row) in rows {
-        let at = |what: String| format!("{flag} {name}: line {line}: {what}");
-        if row.first().is_some_and(|c| c == "flight") {
-            return Err(at(
-                "a second header: join the shards with `awk 'FNR > 1 || NR == 1' part-*.csv`"
-                    .into(),
-            ));
-        }
-        if row.len() != header.len() {
-            return Err(at(format!(
-                "{} cells, the header has {}",
-                row.len(),
-                header.len()
-            )));
-        }
-        let index = |i: usize| {
-            row[i]
-                .parse::<usize>()
-                .map_err(|_| at(format!("`{}` is not a {}", row[i], own[i])))
-        };
-        let (flight, point, sample) = (index(0)?, index(1)?, index(2)?);
-        if point >= plan.points() || sample >= samples || flight != point * samples + sample {
-            return Err(at(format!(
-                "flight {flight} (grid point {point}, sample {sample}) is not a flight of these flags ({} grid points × {samples} samples)",
-                plan.points()
-            )));
-        }
-        for (k, (g, v)) in plan.grids.iter().zip(plan.point_values(point)).enumerate() {
-            if row[3 + k] != v.text {
+    let mut found: Option<(Vec<String>, Vec<String>, bool)> = None;
+    let mut outcomes: Vec<Outcome> = Vec::new();
+    for_each_csv_record(
+        text,
+        MAX_FLIGHTS + 1,
+        |e| format!("{flag} {name}: {e}"),
+        |line, row| {
+            let Some((header, columns, _)) = &found else {
+                let (columns, timings) = study_header(flag, name, row, study, plan)?;
+                found = Some((row.to_vec(), columns, timings));
+                return Ok(());
+            };
+            let at = |what: String| format!("{flag} {name}: line {line}: {what}");
+            if row.first().is_some_and(|c| c == "flight") {
+                return Err(at(
+                    "a second header: join the shards with `awk 'FNR > 1 || NR == 1' part-*.csv`"
+                        .into(),
+                ));
+            }
+            if row.len() != header.len() {
                 return Err(at(format!(
-                    "grid point {point} has {}={}, these flags give {}",
-                    g.key,
-                    row[3 + k],
-                    v.text
+                    "{} cells, the header has {}",
+                    row.len(),
+                    header.len()
                 )));
             }
-        }
-        if let Some(prev) = outcomes.last()
-            && prev.flight >= flight
-        {
-            return Err(at(format!(
-                "flight {flight} after flight {}: concatenate the shards in order, each once",
-                prev.flight
-            )));
-        }
-        // A summary value that is not a finite number where the sweep writes numbers
-        // (`inf`, `NaN`, text) would be read as a missing metric and pass as a success.
-        for (k, (c, v)) in columns
-            .iter()
-            .zip(&row[first_summary..row.len() - 1])
-            .enumerate()
-        {
-            let number = v.is_empty()
-                || v == "true"
-                || v == "false"
-                || v.parse::<f64>().is_ok_and(f64::is_finite);
-            if numeric.contains(c) && !number {
+            let index = |i: usize| {
+                row[i]
+                    .parse::<usize>()
+                    .map_err(|_| at(format!("`{}` is not a {}", row[i], own[i])))
+            };
+            let (flight, point, sample) = (index(0)?, index(1)?, index(2)?);
+            if point >= plan.points() || sample >= samples || flight != point * samples + sample {
                 return Err(at(format!(
-                    "column {} (`{c}`): `{v}` is not a finite number",
-                    first_summary + k + 1
+                    "flight {flight} (grid point {point}, sample {sample}) is not a flight of these flags ({} grid points × {samples} samples)",
+                    plan.points()
                 )));
             }
-        }
-        let error = &row[row.len() - 1];
-        let (fields, error) = if error.is_empty() {
-            let fields = columns
+            for (k, (g, v)) in plan.grids.iter().zip(plan.point_values(point)).enumerate() {
+                if row[3 + k] != v.text {
+                    return Err(at(format!(
+                        "grid point {point} has {}={}, these flags give {}",
+                        g.key,
+                        row[3 + k],
+                        v.text
+                    )));
+                }
+            }
+            if let Some(prev) = outcomes.last()
+                && prev.flight >= flight
+            {
+                return Err(at(format!(
+                    "flight {flight} after flight {}: concatenate the shards in order, each once",
+                    prev.flight
+                )));
+            }
+            // A summary value that is not a finite number where the sweep writes numbers
+            // (`inf`, `NaN`, text) would be read as a missing metric and pass as a success.
+            for (k, (c, v)) in columns
                 .iter()
                 .zip(&row[first_summary..row.len() - 1])
-                .map(|(c, v)| (c.clone(), cell_value(v)))
-                .collect();
-            (fields, None)
-        } else {
-            (Vec::new(), Some(error.clone()))
-        };
-        outcomes.push(Outcome {
-            flight,
-            point,
-            fields,
-            error,
-        });
-    }
+                .enumerate()
+            {
+                let number = v.is_empty()
+                    || v == "true"
+                    || v == "false"
+                    || v.parse::<f64>().is_ok_and(f64::is_finite);
+                if numeric.contains(c) && !number {
+                    return Err(at(format!(
+                        "column {} (`{c}`): `{v}` is not a finite number",
+                        first_summary + k + 1
+                    )));
+                }
+            }
+            let error = &row[row.len() - 1];
+            let (fields, error) = if error.is_empty() {
+                let fields = columns
+                    .iter()
+                    .zip(&row[first_summary..row.len() - 1])
+                    .map(|(c, v)| (c.clone(), cell_value(v)))
+                    .collect();
+                (fields, None)
+            } else {
+                (Vec::new(), Some(error.clone()))
+            };
+            outcomes.push(Outcome {
+                flight,
+                point,
+                fields,
+                error,
+            });
+            Ok(())
+        },
+    )?;
+    let Some((_, columns, timings)) = found else {
+        return Err(format!("{flag} {name}: empty file (no header)"));
+    };
     Ok(ReadBack {
         outcomes,
         columns,
@@ -281,6 +333,40 @@ mod tests {
         assert_eq!(r[2], (4, vec!["2".into(), "".into(), "3".into()]));
         assert!(csv_records("a,\"b\n").is_err());
         assert!(csv_records("a,b\"c\n").is_err());
+    }
+
+    #[test]
+    fn records_are_visited_one_at_a_time_and_refused_past_the_limit() {
+        let mut seen = Vec::new();
+        let r = for_each_csv_record(
+            "h\n1\n2\n3\n",
+            3,
+            |e| e,
+            |line, cells| {
+                seen.push((line, cells.to_vec()));
+                Ok(())
+            },
+        );
+        let err = r.unwrap_err();
+        assert!(err.starts_with("line 4: more than 3 records"), "{err}");
+        assert_eq!(
+            seen.len(),
+            3,
+            "the fourth record is refused before it is visited"
+        );
+        let r = for_each_csv_record(
+            "a\nb\nc\n",
+            9,
+            |e| e,
+            |line, _| {
+                if line == 2 {
+                    Err("stop".to_string())
+                } else {
+                    Ok(())
+                }
+            },
+        );
+        assert_eq!(r, Err("stop".to_string()));
     }
 
     #[test]

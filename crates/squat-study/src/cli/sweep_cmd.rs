@@ -428,14 +428,16 @@ fn write_sweep_outputs(
         (Some(_), None) => plan.flights(),
     };
     // The known world's flights go to the table only; the rest shows the scenario's.
+    // Without the known world the outcomes are used as they are (a copy of 100 000 would
+    // double the memory `--from` holds).
     let (outcomes, known_outcomes) = match known {
         Some(k) => {
             let (own, known) = k.split(outcomes);
-            (own, Some(known))
+            (std::borrow::Cow::Owned(own), Some(known))
         }
-        None => (outcomes.to_vec(), None),
+        None => (std::borrow::Cow::Borrowed(outcomes), None),
     };
-    let outcomes = outcomes.as_slice();
+    let outcomes: &[Outcome] = &outcomes;
     let stats = outcome_stats(plan, outcomes, &args.metric);
     let regrouped = reduced.map(|r| r.regroup(outcomes));
     let groups = reduced
