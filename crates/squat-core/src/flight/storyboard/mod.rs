@@ -662,9 +662,20 @@ impl Director {
     }
 
     fn advance_sim(&mut self, dt_s: f64) -> f64 {
+        // A pause lasts its duration of playback exactly: the frame in which it ends plays
+        // the rest of its step, and a remainder below a nanosecond (what summing frame steps
+        // leaves of 0.5 s) ends it rather than holding one frame more.
+        let mut dt_s = dt_s;
         if self.pause_left_s > 0.0 {
-            self.pause_left_s -= dt_s;
-            return self.t_s;
+            if dt_s < self.pause_left_s - 1e-9 {
+                self.pause_left_s -= dt_s;
+                return self.t_s;
+            }
+            dt_s = (dt_s - self.pause_left_s).max(0.0);
+            self.pause_left_s = 0.0;
+            if dt_s < 1e-9 {
+                return self.t_s;
+            }
         }
         let mut next = (self.t_s + dt_s * self.rate_at(self.t_s)).min(self.end_s);
         for (k, (t0, a)) in self.events.iter().enumerate() {

@@ -63,7 +63,20 @@ fn parses_and_directs() {
     for _ in 0..10 {
         t = d.advance(0.1);
     }
-    assert!((t - 2.0).abs() < 0.11, "{t}");
+    assert!((t - 2.0).abs() < 1e-9, "{t}");
+    // A pause that ends inside a frame plays the rest of that frame.
+    let mut d = Director::new(act);
+    for _ in 0..4 {
+        d.advance(0.25);
+    }
+    assert!(
+        (d.advance(0.3) - 1.0).abs() < 1e-9,
+        "0.5 s of pause: 0.3 s held"
+    );
+    assert!(
+        (d.advance(0.3) - 1.1).abs() < 1e-9,
+        "0.2 s held, 0.1 s played"
+    );
     assert_eq!(d.rate_at(2.2), 0.5);
     assert_eq!(d.rate_at(3.2), 1.0);
     assert_eq!(d.camera_at(1.0), (CameraMode::Fixed, 1.0));
