@@ -442,3 +442,39 @@ fn categorical_band_draws_error_bars_not_a_band() {
     let ratio = a as f64 / b as f64;
     assert!((ratio - 1.25).abs() < 0.03, "bar heights {a} {b}");
 }
+
+/// At 4×3 in (400×300 px at 100 dpi, 1200×900 at 300 dpi) a long title shrinks or is cut
+/// and the legend wraps: no ink in the figure's outer columns (the title used to start
+/// left of the figure and the legend to run off its right edge), every legend entry drawn.
+#[test]
+fn a_small_figure_keeps_its_title_and_legend_inside() {
+    let mut map = small_heatmap();
+    map.title = "Warehouse: mean rms_position_error_m over 20 flights per cell".into();
+    for dpi in [100.0, 300.0] {
+        let size = FigureSize::parse(
+            "--plot-size",
+            "4x3in",
+            dpi,
+            squat_study::figure::Format::Png,
+        )
+        .unwrap();
+        let img = render_rgb(&map, &size).unwrap();
+        let (w, h) = img.dimensions();
+        let edge = (size.scale * 3.0).ceil() as u32;
+        let inked = |x: u32| (0..h).any(|y| img.get_pixel(x, y).0.iter().all(|&c| c < 120));
+        for x in (0..edge).chain(w - edge..w) {
+            assert!(!inked(x), "{dpi} dpi: ink in column {x} of {w}");
+        }
+        // The legend's last entry (the scenario's ringed red dot) is inside the figure.
+        let red_low = (h * 3 / 4..h).any(|y| {
+            (0..w).any(|x| {
+                let p = img.get_pixel(x, y).0;
+                p[0] > 200 && p[1] < 60 && p[2] < 60
+            })
+        });
+        assert!(
+            red_low,
+            "{dpi} dpi: the scenario's mark is missing from the legend"
+        );
+    }
+}

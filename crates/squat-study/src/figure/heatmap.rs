@@ -187,14 +187,24 @@ impl Figure for Heatmap {
         root.fill(&WHITE).map_err(err)?;
         let (w, h) = (size.width_px as i32, size.height_px as i32);
         let bar_w = size.px(120.0).min(w / 3);
-        let legend_h = size.px(34.0);
+        // The legend wraps onto as many rows as the width needs, and the title shrinks
+        // (to 60 %, then is cut with an ellipsis) to fit over the map: at 4×3 in both
+        // used to run off the figure's edges.
+        let rows = self.legend_rows(root, size, w)?;
+        let legend_h = size.px(10.0) + rows.len() as i32 * size.px(24.0);
         let (upper, legend) = root.split_vertically(h - legend_h);
         let (main, bar) = upper.split_horizontally(w - bar_w);
         let (nx, ny) = (self.nx(), self.ny());
         let label_font = (FONT, size.font(13.0)).into_font();
         let desc_font = (FONT, size.font(15.0)).into_font();
+        let (title, title_pt) = fit_title(
+            root,
+            &self.title,
+            size.font(18.0),
+            w - bar_w - size.px(20.0),
+        )?;
         let mut chart = ChartBuilder::on(&main)
-            .caption(&self.title, (FONT, size.font(18.0)))
+            .caption(&title, (FONT, title_pt))
             .margin(size.px(10.0))
             .x_label_area_size(size.px(52.0))
             .y_label_area_size(size.px(64.0))
@@ -297,19 +307,48 @@ impl Figure for Heatmap {
             }
         }
         if let Some((cx, cy)) = self.current {
-            let r = size.px(9.0).max(4);
-            for (col, wdt) in [(WHITE, 4.0), (RED, 2.0)] {
+            // A ringed red dot, not a cross: crosses mean "no flight succeeded".
+            let r = size.px(7.0).max(3);
+            for (col, wdt) in [(WHITE, 5.0), (RED, 2.5)] {
                 chart
-                    .draw_series(std::iter::once(Cross::new(
+                    .draw_series(std::iter::once(Circle::new(
                         (cx, cy),
                         r,
                         col.stroke_width(size.px(wdt).max(1) as u32),
                     )))
                     .map_err(err)?;
             }
+            chart
+                .draw_series(std::iter::once(Circle::new(
+                    (cx, cy),
+                    size.px(2.5).max(1),
+                    RED.filled(),
+                )))
+                .map_err(err)?;
         }
-        self.draw_color_bar(&bar, size, range)?;
-        self.draw_legend(&legend, size)
+        // A colour bar only when some cell is coloured: with no successful flight anywhere
+        // a scale would explain nothing on the map.
+        if self
+            .cells
+            .iter()
+            .any(|c| c.success_rate > 0.0 && c.value.is_some())
+        {
+            self.draw_color_bar(&bar, size, range)?;
+        } else {
+            bar.draw(&Text::new(
+                "no cell coloured:",
+                (size.px(4.0), size.px(60.0)),
+                (FONT, size.font(12.0)).into_font().color(&BLACK),
+            ))
+            .map_err(err)?;
+            bar.draw(&Text::new(
+                "no flight succeeded",
+                (size.px(4.0), size.px(78.0)),
+                (FONT, size.font(12.0)).into_font().color(&BLACK),
+            ))
+            .map_err(err)?;
+        }
+        self.draw_legend(&legend, size, &rows)
     }
 }
 
@@ -384,77 +423,158 @@ impl Heatmap {
         Ok(())
     }
 
+    /// The legend's entries, in order.
+    fn legend_entries(&self) -> Vec<(LegendMark, &'static str)> {
+        let mut v = vec![
+            (LegendMark::Crossed(DIVERGED_FILL), "no flight succeeded"),
+            (LegendMark::Crossed(COLLIDED_FILL), "collided"),
+            (LegendMark::Ring, "some flights failed"),
+            (LegendMark::Frame, "best"),
+        ];
+        if self.current.is_some() {
+            v.push((LegendMark::Marker, "the scenario's values"));
+        }
+        v
+    }
+
+    /// The legend's entries laid out in rows that fit `width_px`: per row, each entry
+    /// with its left edge.
+    #[allow(clippy::type_complexity)]
+    fn legend_rows<DB: DrawingBackend>(
+        &self,
+        area: &DrawingArea<DB, Shift>,
+        size: &FigureSize,
+        width_px: i32,
+    ) -> Result<Vec<Vec<(i32, LegendMark, &'static str)>>, String> {
+        let font = (FONT, size.font(12.5)).into_font();
+        let (left, box_w, gap, after) = (size.px(14.0), size.px(14.0), size.px(6.0), size.px(20.0));
+        let mut rows: Vec<Vec<(i32, LegendMark, &'static str)>> = vec![Vec::new()];
+        let mut x = left;
+        for (mark, label) in self.legend_entries() {
+            let (tw, _) = area
+                .estimate_text_size(label, &font.clone().into_text_style(area))
+                .map_err(err)?;
+            let item_w = box_w + gap + tw as i32;
+            let row = rows.last_mut().expect("one row");
+            if !row.is_empty() && x + item_w > width_px - left {
+                rows.push(Vec::new());
+                x = left;
+            }
+            rows.last_mut().expect("one row").push((x, mark, label));
+            x += item_w + after;
+        }
+        Ok(rows)
+    }
+
     fn draw_legend<DB: DrawingBackend>(
         &self,
         area: &DrawingArea<DB, Shift>,
         size: &FigureSize,
+        rows: &[Vec<(i32, LegendMark, &'static str)>],
     ) -> Result<(), String> {
         let font = (FONT, size.font(12.5)).into_font().color(&BLACK);
-        let y = size.px(10.0);
         let box_w = size.px(14.0);
-        let mut x = size.px(14.0);
         let stroke = size.px(1.5).max(1) as u32;
         let gap = size.px(6.0);
-        let text = |x: &mut i32, t: &str| -> Result<(), String> {
-            area.draw(&Text::new(t.to_string(), (*x, y), font.clone()))
-                .map_err(err)?;
-            let (tw, _) = area.estimate_text_size(t, &font).map_err(err)?;
-            *x += tw as i32 + size.px(20.0);
-            Ok(())
-        };
-        let cross = |x: i32| -> Result<(), String> {
-            for (a, b) in [
-                ((2, 2), (box_w - 2, box_w - 2)),
-                ((2, box_w - 2), (box_w - 2, 2)),
-            ] {
-                area.draw(&PathElement::new(
-                    vec![(x + a.0, y + a.1), (x + b.0, y + b.1)],
-                    BLACK.stroke_width(stroke),
+        for (r, row) in rows.iter().enumerate() {
+            let y = size.px(10.0) + r as i32 * size.px(24.0);
+            for &(x, mark, label) in row {
+                match mark {
+                    LegendMark::Crossed(fill) => {
+                        area.draw(&Rectangle::new(
+                            [(x, y), (x + box_w, y + box_w)],
+                            fill.filled(),
+                        ))
+                        .map_err(err)?;
+                        for (a, b) in [
+                            ((2, 2), (box_w - 2, box_w - 2)),
+                            ((2, box_w - 2), (box_w - 2, 2)),
+                        ] {
+                            area.draw(&PathElement::new(
+                                vec![(x + a.0, y + a.1), (x + b.0, y + b.1)],
+                                BLACK.stroke_width(stroke),
+                            ))
+                            .map_err(err)?;
+                        }
+                    }
+                    LegendMark::Ring => area
+                        .draw(&Circle::new(
+                            (x + box_w / 2, y + box_w / 2),
+                            (box_w / 3).max(2) as u32,
+                            BLACK.stroke_width(stroke),
+                        ))
+                        .map_err(err)?,
+                    LegendMark::Frame => {
+                        for (c, wdt) in [(WHITE, 3.0), (BLACK, 1.5)] {
+                            area.draw(&Rectangle::new(
+                                [(x, y), (x + box_w, y + box_w)],
+                                c.stroke_width(size.px(wdt).max(1) as u32),
+                            ))
+                            .map_err(err)?;
+                        }
+                    }
+                    LegendMark::Marker => {
+                        let c = (x + box_w / 2, y + box_w / 2);
+                        area.draw(&Circle::new(
+                            c,
+                            (box_w / 2).max(2) as u32,
+                            RED.stroke_width(size.px(2.0).max(1) as u32),
+                        ))
+                        .map_err(err)?;
+                        area.draw(&Circle::new(c, size.px(2.5).max(1) as u32, RED.filled()))
+                            .map_err(err)?;
+                    }
+                }
+                area.draw(&Text::new(
+                    label.to_string(),
+                    (x + box_w + gap, y),
+                    font.clone(),
                 ))
                 .map_err(err)?;
             }
-            Ok(())
-        };
-        for (label, fill) in [
-            ("diverged: no flight succeeded", DIVERGED_FILL),
-            ("collided", COLLIDED_FILL),
-        ] {
-            area.draw(&Rectangle::new(
-                [(x, y), (x + box_w, y + box_w)],
-                fill.filled(),
-            ))
-            .map_err(err)?;
-            cross(x)?;
-            x += box_w + gap;
-            text(&mut x, label)?;
-        }
-        area.draw(&Circle::new(
-            (x + box_w / 2, y + box_w / 2),
-            (box_w / 3).max(2) as u32,
-            BLACK.stroke_width(stroke),
-        ))
-        .map_err(err)?;
-        x += box_w + gap;
-        text(&mut x, "some flights failed")?;
-        for (c, wdt) in [(WHITE, 3.0), (BLACK, 1.5)] {
-            area.draw(&Rectangle::new(
-                [(x, y), (x + box_w, y + box_w)],
-                c.stroke_width(size.px(wdt).max(1) as u32),
-            ))
-            .map_err(err)?;
-        }
-        x += box_w + gap;
-        text(&mut x, "best")?;
-        if self.current.is_some() {
-            area.draw(&Cross::new(
-                (x + box_w / 2, y + box_w / 2),
-                box_w / 2,
-                RED.stroke_width(size.px(2.0).max(1) as u32),
-            ))
-            .map_err(err)?;
-            x += box_w + gap;
-            text(&mut x, "the scenario's values")?;
         }
         Ok(())
     }
+}
+
+/// The mark beside a legend entry.
+#[derive(Clone, Copy, Debug)]
+enum LegendMark {
+    /// A filled box crossed out (no flight succeeded).
+    Crossed(RGBColor),
+    /// A hollow dot (some flights failed).
+    Ring,
+    /// A framed box (the best cell).
+    Frame,
+    /// The ringed red dot of the scenario's own values.
+    Marker,
+}
+
+/// `title` and the font size (pt at the figure's scale) at which it fits `width_px`:
+/// `pt` if it fits, smaller down to 60 % of it, then cut with an ellipsis at that size.
+fn fit_title<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    pt: f64,
+    width_px: i32,
+) -> Result<(String, f64), String> {
+    let width = |t: &str, pt: f64| -> Result<i32, String> {
+        let font = (FONT, pt).into_font();
+        Ok(area
+            .estimate_text_size(t, &font.clone().into_text_style(area))
+            .map_err(err)?
+            .0 as i32)
+    };
+    let full = width(title, pt)?;
+    if full <= width_px {
+        return Ok((title.to_string(), pt));
+    }
+    let smaller = (pt * width_px as f64 / full as f64).max(0.6 * pt);
+    let mut t: Vec<char> = title.chars().collect();
+    let mut text = title.to_string();
+    while width(&text, smaller)? > width_px && t.len() > 1 {
+        t.pop();
+        text = format!("{}…", t.iter().collect::<String>().trim_end());
+    }
+    Ok((text, smaller))
 }
