@@ -1,10 +1,11 @@
 //! The loop analysis against whole simulated flights, and `squat analyse`.
 
-use std::process::Command;
+mod support;
 
 use squat_core::analysis::{Verdict, analyse_scenario};
 use squat_core::scenario::{PRESETS, Scenario, overrides_with_preset};
 use squat_core::sim::{Simulation, StopReason};
+use support::{assert_no_temporaries, ok, read_json, refused, scratch, squat, stdout};
 
 /// Fly the whole warehouse mission: did it fail (diverge, crash, leave the bounds, miss
 /// the goal)?
@@ -141,16 +142,19 @@ fn error_grows(s: &Scenario) -> (bool, String) {
     )
 }
 
-fn squat() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_squat"))
+/// The value of `squat analyse`'s verdict line (the line itself: `contains("STABLE")`
+/// would also pass on "UNSTABLE").
+fn verdict(text: &str) -> Option<&str> {
+    text.lines()
+        .find_map(|l| l.strip_prefix("verdict"))
+        .map(str::trim)
 }
 
 #[test]
 fn analyse_prints_the_verdict_and_writes_json_atomically() {
-    let dir = std::env::temp_dir().join(format!("squat-analyse-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("analyse");
     let json = dir.join("loops.json");
-    let out = squat()
+    let out = ok(squat()
         .args([
             "analyse",
             "warehouse",
@@ -160,44 +164,23 @@ fn analyse_prints_the_verdict_and_writes_json_atomically() {
         ])
         .arg(&json)
         .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let text = String::from_utf8_lossy(&out.stdout);
-    let verdict = text
-        .lines()
-        .find_map(|l| l.strip_prefix("verdict"))
-        .map(str::trim);
-    assert_eq!(verdict, Some("UNSTABLE"), "{text}");
+        .unwrap());
+    let text = stdout(&out);
+    assert_eq!(verdict(&text), Some("UNSTABLE"), "{text}");
     assert!(
         text.contains("position loop too fast for the attitude loop")
             && text.contains("raise K = 20"),
         "{text}"
     );
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let v = read_json(&json);
     assert_eq!(v["verdict"], "unstable");
     assert_eq!(v["poles"].as_array().unwrap().len(), 12);
     assert!(v["bandwidth_ratio"].as_f64().unwrap() > 0.9);
-    let leftovers = std::fs::read_dir(&dir)
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
-        .count();
-    assert_eq!(leftovers, 0);
+    assert_no_temporaries(&dir);
 
-    let out = squat().args(["analyse", "warehouse"]).output().unwrap();
-    assert!(out.status.success());
-    // The verdict line itself: `contains("STABLE")` would also pass on "UNSTABLE".
-    let text = String::from_utf8_lossy(&out.stdout);
-    let verdict = text
-        .lines()
-        .find_map(|l| l.strip_prefix("verdict"))
-        .map(str::trim);
-    assert_eq!(verdict, Some("STABLE"), "{text}");
+    let out = ok(squat().args(["analyse", "warehouse"]).output().unwrap());
+    let text = stdout(&out);
+    assert_eq!(verdict(&text), Some("STABLE"), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -220,6 +203,5 @@ fn analyse_exit_codes() {
         .args(["analyse", "warehouse", "--json", "/no/such/dir/x.json"])
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("x.json"));
+    refused(&out, "x.json", &"--json /no/such/dir/x.json");
 }

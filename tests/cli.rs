@@ -1,18 +1,17 @@
 //! The `squat` binary: exit codes, files written atomically, help.
 
+mod support;
+
 use std::process::Command;
 
-fn squat() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_squat"))
-}
+use support::{assert_no_temporaries, names, ok, read, read_json, scratch, squat, stderr, stdout};
 
 #[test]
 fn run_writes_summary_and_csv() {
-    let dir = std::env::temp_dir().join(format!("squat-cli-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("run");
     let json = dir.join("s.json");
     let csv = dir.join("t.csv");
-    let out = squat()
+    ok(squat()
         .args([
             "run",
             "scenarios/warehouse.toml",
@@ -25,14 +24,8 @@ fn run_writes_summary_and_csv() {
         .arg("--csv")
         .arg(&csv)
         .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        .unwrap());
+    let v = read_json(&json);
     for key in [
         "reached_goal",
         "collided",
@@ -51,22 +44,15 @@ fn run_writes_summary_and_csv() {
         assert!(v.get(key).is_some(), "summary lacks {key}");
     }
     assert_eq!(v["steps"].as_u64(), Some(3000));
-    let rows = std::fs::read_to_string(&csv).unwrap().lines().count();
+    let rows = read(&csv).lines().count();
     assert_eq!(rows, 3001);
-    // No temp files left behind.
-    let leftovers: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .filter_map(|e| e.ok())
-        .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
-        .collect();
-    assert!(leftovers.is_empty());
+    assert_no_temporaries(&dir);
     std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn bad_input_exits_2_and_writes_nothing() {
-    let dir = std::env::temp_dir().join(format!("squat-cli-bad-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("bad");
     let json = dir.join("s.json");
     for args in [
         vec![
@@ -91,7 +77,7 @@ fn bad_input_exits_2_and_writes_nothing() {
             .output()
             .unwrap();
         assert_eq!(out.status.code(), Some(2), "{args:?}");
-        assert!(!String::from_utf8_lossy(&out.stderr).is_empty());
+        assert!(!stderr(&out).is_empty());
         assert!(!json.exists(), "{args:?} wrote a file");
     }
     std::fs::remove_dir_all(&dir).ok();
@@ -100,7 +86,7 @@ fn bad_input_exits_2_and_writes_nothing() {
 #[test]
 fn help_lists_every_flag() {
     let out = squat().args(["run", "--help"]).output().unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = stdout(&out);
     for flag in ["--set", "--preset", "--csv", "--summary-json"] {
         assert!(text.contains(flag), "{flag} missing from help");
     }
@@ -108,15 +94,10 @@ fn help_lists_every_flag() {
 
 #[test]
 fn builtin_scenario_by_name() {
-    let out = squat()
+    ok(squat()
         .args(["run", "warehouse", "--set", "sim.duration=1", "--quiet"])
         .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+        .unwrap());
 }
 
 /// Summary JSON without the fields that measure the machine (wall time and its ratios).
@@ -131,25 +112,19 @@ fn strip_timing(mut v: serde_json::Value) -> serde_json::Value {
 
 fn run_json(dir: &std::path::Path, name: &str, args: &[&str]) -> serde_json::Value {
     let json = dir.join(name);
-    let out = squat()
+    ok(squat()
         .arg("run")
         .args(args)
         .arg("--summary-json")
         .arg(&json)
         .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap()
+        .unwrap());
+    read_json(&json)
 }
 
 #[test]
 fn compare_set_flies_two_flights_equal_to_two_separate_runs() {
-    let dir = std::env::temp_dir().join(format!("squat-cli-ab-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("ab");
     for (a_args, b_extra) in [
         (
             vec!["aggressive", "--set", "sim.duration=6"],
@@ -192,7 +167,7 @@ fn compare_set_flies_two_flights_equal_to_two_separate_runs() {
         ])
         .output()
         .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = stdout(&out);
     assert!(text.contains("A: aggressive"), "{text}");
     assert!(text.contains("B: controller.feedforward=false"), "{text}");
     let rms = text
@@ -215,26 +190,9 @@ fn compare_set_flies_two_flights_equal_to_two_separate_runs() {
         .arg(&json)
         .output()
         .unwrap();
-    assert_eq!(out.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&out.stderr).contains("controller.kp"));
+    support::refused(&out, "controller.kp", &"--compare-set");
     assert!(!json.exists());
     let _ = std::fs::remove_dir_all(&dir);
-}
-
-fn scratch(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("squat-cli-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
-
-fn names(dir: &std::path::Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
 }
 
 #[test]
@@ -249,15 +207,13 @@ fn an_unwritable_second_output_keeps_the_first_and_exits_2_before_flying() {
             .args(["--summary-json", bad])
             .output()
             .unwrap();
-        let stderr = String::from_utf8_lossy(&out.stderr);
         // Refused before the flight: bad input, exit 2, with the flag named.
-        assert_eq!(out.status.code(), Some(2), "{bad}: {stderr}");
+        let err = support::refused(&out, "--summary-json", &bad);
         assert!(
-            stderr.contains("--summary-json")
-                && (stderr.contains("cannot write") || stderr.contains("not created under")),
-            "{stderr}"
+            err.contains("cannot write") || err.contains("not created under"),
+            "{err}"
         );
-        assert_eq!(std::fs::read_to_string(&keep).unwrap(), "old");
+        assert_eq!(read(&keep), "old");
         assert_eq!(names(&dir), ["keep.csv"], "a temporary was left");
     }
     std::fs::remove_dir_all(&dir).ok();
@@ -290,9 +246,8 @@ fn bad_flags_exit_2_before_any_work() {
         ],
     ] {
         let out = squat().args(args).output().unwrap();
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{args:?}: {stderr}");
-        assert!(stderr.starts_with("error: "), "{args:?}: {stderr}");
+        let err = support::refused(&out, "error: ", &args);
+        assert!(err.starts_with("error: "), "{args:?}: {err}");
     }
     assert!(!std::path::Path::new("x.gif").exists() && !std::path::Path::new("x.png").exists());
 }
@@ -301,7 +256,7 @@ fn bad_flags_exit_2_before_any_work() {
 fn help_documents_the_exit_statuses() {
     for cmd in [&["--help"][..], &["run", "--help"], &["render", "--help"]] {
         let out = squat().args(cmd).output().unwrap();
-        let text = String::from_utf8_lossy(&out.stdout);
+        let text = stdout(&out);
         for s in [
             "2 bad input",
             "1 failure after work started",
@@ -318,7 +273,7 @@ fn the_run_says_when_it_flies_a_builtin() {
         .args(["run", "warehouse", "--set", "sim.duration=1"])
         .output()
         .unwrap();
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = stdout(&out);
     assert!(
         text.starts_with("source                 built-in scenario `warehouse`"),
         "{text}"
@@ -351,7 +306,7 @@ fn sigterm_and_sighup_leave_no_temporary_and_keep_the_old_output() {
         assert!(ok.success());
         let status = child.wait().unwrap();
         assert_eq!(status.code(), Some(130), "{signal}");
-        assert_eq!(std::fs::read_to_string(&json).unwrap(), "old");
+        assert_eq!(read(&json), "old");
         assert_eq!(names(&dir), ["s.json"], "{signal}: a temporary was left");
         std::fs::remove_dir_all(&dir).ok();
     }
@@ -363,19 +318,13 @@ fn sigterm_and_sighup_leave_no_temporary_and_keep_the_old_output() {
 fn a_flight_that_overflows_is_a_diverged_flight_with_finite_figures() {
     let dir = scratch("overflow");
     let json = dir.join("s.json");
-    let out = squat()
+    ok(squat()
         .args(["run", "warehouse", "--set", "sim.wind=[1e300, 0, 0]", "-q"])
         .arg("--summary-json")
         .arg(&json)
         .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        .unwrap());
+    let v = read_json(&json);
     assert_eq!(v["diverged"], true);
     assert_eq!(v["stop_reason"], "non_finite");
     for (k, x) in v.as_object().unwrap() {
@@ -393,9 +342,8 @@ fn a_flight_that_overflows_is_a_diverged_flight_with_finite_figures() {
 
 #[test]
 fn bad_storyboards_exit_2_with_file_line_column_and_key_and_write_nothing() {
-    let dir = std::env::temp_dir().join(format!("squat-cli-sb-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let good = std::fs::read_to_string("storyboards/feedforward.toml").unwrap();
+    let dir = scratch("sb");
+    let good = read(std::path::Path::new("storyboards/feedforward.toml"));
     for (name, text, expect) in [
         (
             "unknown_key.toml",
@@ -427,12 +375,7 @@ fn bad_storyboards_exit_2_with_file_line_column_and_key_and_write_nothing() {
             .arg(&out_file)
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "{name}: {err}");
-        assert!(
-            err.contains(&format!("{}:", path.display())),
-            "{name}: {err}"
-        );
+        let err = support::refused(&out, &format!("{}:", path.display()), &name);
         // file:line:column
         let loc = err.split(&format!("{}:", path.display())).nth(1).unwrap();
         let mut it = loc.split(':');
@@ -440,11 +383,7 @@ fn bad_storyboards_exit_2_with_file_line_column_and_key_and_write_nothing() {
         assert!(it.next().unwrap().parse::<usize>().is_ok(), "{name}: {err}");
         assert!(err.contains(expect), "{name}: {err}");
         assert!(!out_file.exists(), "{name}: output written");
-        assert!(
-            std::fs::read_dir(&dir)
-                .unwrap()
-                .all(|e| { !e.unwrap().file_name().to_string_lossy().contains(".tmp") })
-        );
+        assert_no_temporaries(&dir);
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
@@ -508,10 +447,8 @@ fn shipped_storyboards_load() {
 #[test]
 fn a_walled_in_goal_is_reported_unreachable() {
     let dir = scratch("unreachable");
-    let mut text = std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/trap.toml"),
-    )
-    .unwrap();
+    let mut text =
+        read(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/trap.toml"));
     for (c, h) in [
         ([5.0, 16.0, 5.0], [2.2, 0.2, 2.2]),
         ([5.0, 20.0, 5.0], [2.2, 0.2, 2.2]),
@@ -527,7 +464,7 @@ fn a_walled_in_goal_is_reported_unreachable() {
     let scenario = dir.join("walled.toml");
     std::fs::write(&scenario, text).unwrap();
     let json = dir.join("s.json");
-    let out = squat()
+    ok(squat()
         .arg("run")
         .arg(&scenario)
         .args([
@@ -538,14 +475,8 @@ fn a_walled_in_goal_is_reported_unreachable() {
         ])
         .arg(&json)
         .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+        .unwrap());
+    let v = read_json(&json);
     assert_eq!(v["stop_reason"], "goal_unreachable", "{v}");
     assert_eq!(
         (&v["reached_goal"], &v["collided"]),

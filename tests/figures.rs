@@ -1,6 +1,8 @@
 //! Study figures: a small heatmap against its golden image, its cells coloured by their
 //! values, failures and the best cell marked; SVG output; the line-and-band figure.
 
+mod support;
+
 use std::path::{Path, PathBuf};
 
 use image::RgbImage;
@@ -8,6 +10,7 @@ use squat_study::figure::{
     Band, FigureSize, GridAxis, HeatCell, Heatmap, render_rgb, render_svg, viridis,
 };
 use squat_study::spec::Grid;
+use support::{ok, read, refused, scratch, squat};
 
 /// Mean absolute difference per channel (0–255) above which a golden comparison fails.
 /// The figure is bit-identical run to run (integer rasterisation, an embedded font): the
@@ -246,12 +249,10 @@ fn telemetry_figure_matches_its_golden_image() {
 
 #[test]
 fn squat_plot_draws_run_csvs_and_refuses_bad_ones() {
-    let squat = || std::process::Command::new(env!("CARGO_BIN_EXE_squat"));
-    let dir = std::env::temp_dir().join(format!("squat-plot-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
+    let dir = scratch("plot");
     let (a, b) = (dir.join("a.csv"), dir.join("b.csv"));
     for (csv, preset) in [(&a, "stable"), (&b, "gentle")] {
-        let o = squat()
+        ok(squat()
             .args([
                 "run",
                 "warehouse",
@@ -264,31 +265,28 @@ fn squat_plot_draws_run_csvs_and_refuses_bad_ones() {
             ])
             .arg(csv)
             .output()
-            .unwrap();
-        assert!(o.status.success());
+            .unwrap());
     }
     let png = dir.join("fig.png");
-    let o = squat()
+    ok(squat()
         .arg("plot")
         .arg(&a)
         .arg(&b)
         .args(["--size", "7x5in", "--dpi", "100", "--out"])
         .arg(&png)
         .output()
-        .unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        .unwrap());
     let img = image::open(&png).unwrap().to_rgb8();
     assert_eq!(img.dimensions(), (700, 500));
     let svg = dir.join("fig.svg");
-    let o = squat()
+    ok(squat()
         .arg("plot")
         .arg(&a)
         .args(["--panels", "error,thrust", "--out"])
         .arg(&svg)
         .output()
-        .unwrap();
-    assert!(o.status.success());
-    let text = std::fs::read_to_string(&svg).unwrap();
+        .unwrap());
+    let text = read(&svg);
     assert!(text.contains("thrust T [N]") && !text.contains("moment M"));
     let bad = dir.join("bad.csv");
     std::fs::write(&bad, "t_s,x\n0,1\n").unwrap();
@@ -311,9 +309,7 @@ fn squat_plot_draws_run_csvs_and_refuses_bad_ones() {
             .arg(dir.join("x.png"))
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.contains(needle), "{args:?}: {err}");
+        refused(&o, needle, &args);
         assert!(!dir.join("x.png").exists());
     }
     std::fs::remove_dir_all(&dir).ok();

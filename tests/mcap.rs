@@ -2,32 +2,12 @@
 //! one pose and one telemetry message per recorded step, poses equal to the CSV's, the
 //! obstacles' known flags, plans and tube, run B under its prefix; `squat plot` reads it.
 
+mod support;
+
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::Command;
 
-/// Run `squat` with `args` (flags and paths) and return what it did.
-fn squat_with(args: &[&dyn AsRef<std::ffi::OsStr>]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_squat"))
-        .args(args.iter().map(|a| a.as_ref()))
-        .output()
-        .unwrap()
-}
-
-/// Assert that a run of `squat` succeeded, showing its error output when not.
-fn assert_ok(out: &std::process::Output) {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-}
-
-fn tmpdir(name: &str) -> std::path::PathBuf {
-    let d = std::env::temp_dir().join(format!("squat-mcap-{name}-{}", std::process::id()));
-    std::fs::create_dir_all(&d).unwrap();
-    d
-}
+use support::{ok, refused, scratch, squat_with};
 
 /// Messages of one topic: (log time ns, JSON).
 type Topic = Vec<(u64, serde_json::Value)>;
@@ -122,9 +102,9 @@ fn known_flags(update: &serde_json::Value) -> Vec<(String, bool)> {
 
 #[test]
 fn a_planner_flight_opens_as_foxglove_channels_equal_to_its_csv() {
-    let dir = tmpdir("forest");
+    let dir = scratch("forest");
     let (m, c) = (dir.join("f.mcap"), dir.join("f.csv"));
-    let out = squat_with(&[
+    ok(squat_with(&[
         &"run",
         &"forest",
         &"-q",
@@ -136,8 +116,7 @@ fn a_planner_flight_opens_as_foxglove_channels_equal_to_its_csv() {
         &m,
         &"--csv",
         &c,
-    ]);
-    assert_ok(&out);
+    ]));
     let f = read(&m);
     let expect = [
         ("/tf", "foxglove.FrameTransform"),
@@ -244,9 +223,9 @@ fn a_planner_flight_opens_as_foxglove_channels_equal_to_its_csv() {
 
 #[test]
 fn a_compared_flight_writes_run_b_under_its_prefix_and_plots_both() {
-    let dir = tmpdir("compare");
+    let dir = scratch("compare");
     let (m, c) = (dir.join("c.mcap"), dir.join("c.csv"));
-    let out = squat_with(&[
+    ok(squat_with(&[
         &"run",
         &"crazyflie",
         &"-q",
@@ -256,8 +235,7 @@ fn a_compared_flight_writes_run_b_under_its_prefix_and_plots_both() {
         &m,
         &"--csv",
         &c,
-    ]);
-    assert_ok(&out);
+    ]));
     let f = read(&m);
     for (csv_path, prefix, frame) in [
         (c.clone(), "", "base_link"),
@@ -289,8 +267,7 @@ fn a_compared_flight_writes_run_b_under_its_prefix_and_plots_both() {
     );
     // `squat plot` reads both runs of the file.
     let png = dir.join("p.png");
-    let out = squat_with(&[&"plot", &m, &"--out", &png]);
-    assert_ok(&out);
+    ok(squat_with(&[&"plot", &m, &"--out", &png]));
     assert!(image_size(&png) > (100, 100));
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -305,15 +282,14 @@ fn image_size(p: &Path) -> (u32, u32) {
 
 #[test]
 fn bad_mcap_outputs_and_inputs_are_refused_with_their_name() {
-    let dir = tmpdir("bad");
+    let dir = scratch("bad");
     let out = squat_with(&[&"run", &"warehouse", &"-q", &"--mcap", &dir.join("f.txt")]);
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("--mcap") && err.contains("f.txt"), "{err}");
+    let err = refused(&out, "--mcap", &"--mcap f.txt");
+    assert!(err.contains("f.txt"), "{err}");
     assert!(!dir.join("f.txt").exists());
     // A file cut short (no summary) is refused by `squat plot`, naming it; nothing written.
     let m = dir.join("w.mcap");
-    let out = squat_with(&[
+    ok(squat_with(&[
         &"run",
         &"warehouse",
         &"-q",
@@ -321,16 +297,13 @@ fn bad_mcap_outputs_and_inputs_are_refused_with_their_name() {
         &"sim.duration=2",
         &"--mcap",
         &m,
-    ]);
-    assert_ok(&out);
+    ]));
     let bytes = std::fs::read(&m).unwrap();
     let cut = dir.join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
     let png = dir.join("p.png");
     let out = squat_with(&[&"plot", &cut, &"--out", &png]);
-    assert_eq!(out.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("cut.mcap"), "{err}");
+    refused(&out, "cut.mcap", &"a file cut short");
     assert!(!png.exists());
     // An existing output is kept when the flight is refused.
     std::fs::write(&m, b"keep").unwrap();
@@ -350,9 +323,9 @@ fn bad_mcap_outputs_and_inputs_are_refused_with_their_name() {
 
 #[test]
 fn squat_render_writes_the_same_flight_as_mcap_beside_its_picture() {
-    let dir = tmpdir("render");
+    let dir = scratch("render");
     let (png, m, r) = (dir.join("f.png"), dir.join("f.mcap"), dir.join("r.mcap"));
-    let out = squat_with(&[
+    ok(squat_with(&[
         &"render",
         &"warehouse",
         &"-q",
@@ -364,10 +337,9 @@ fn squat_render_writes_the_same_flight_as_mcap_beside_its_picture() {
         &png,
         &"--mcap",
         &m,
-    ]);
-    assert_ok(&out);
+    ]));
     assert_eq!(image_size(&png), (320, 180));
-    let out = squat_with(&[
+    ok(squat_with(&[
         &"run",
         &"warehouse",
         &"-q",
@@ -375,8 +347,7 @@ fn squat_render_writes_the_same_flight_as_mcap_beside_its_picture() {
         &"sim.duration=3",
         &"--mcap",
         &r,
-    ]);
-    assert!(out.status.success());
+    ]));
     let (a, b) = (read(&m), read(&r));
     assert_eq!(a.topics["/tf"].len(), 3000);
     assert_eq!(a.topics["/tf"], b.topics["/tf"]);

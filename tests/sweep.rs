@@ -2,18 +2,12 @@
 //! Monte Carlo is bit-identical; cells are the flights `squat run` flies; Ctrl-C leaves a
 //! valid partial CSV.
 
-use std::path::{Path, PathBuf};
+mod support;
+
+use std::path::Path;
 use std::process::{Command, Output};
 
-fn squat() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_squat"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("squat-sweep-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
+use support::{assert_no_temporaries, ok, read, read_json, refused, scratch, squat};
 
 /// Pixels of strong colour (the spread of their channels over 60): a heatmap's cells,
 /// not its white background, grey grid or black text.
@@ -24,20 +18,6 @@ fn colourful_pixels(img: &image::RgbImage) -> usize {
             hi - lo > 60
         })
         .count()
-}
-
-fn ok(out: Output) -> Output {
-    assert!(
-        out.status.success(),
-        "status {:?}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
 /// Parse a CSV of plain cells (the study CSV quotes only cells with commas): header and rows.
@@ -79,7 +59,7 @@ fn col(header: &[String], name: &str) -> usize {
 
 #[test]
 fn bad_grids_and_distributions_exit_2_naming_the_flag() {
-    let dir = tmp("bad");
+    let dir = scratch("bad");
     let out = dir.join("s.csv");
     for (extra, flag) in [
         (vec!["--grid", "controller.kp=5..1:3"], "--grid"),
@@ -129,9 +109,7 @@ fn bad_grids_and_distributions_exit_2_naming_the_flag() {
             .args(&extra)
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
-        assert!(err.contains(flag), "{extra:?}: {err}");
+        refused(&o, flag, &extra);
         assert!(!out.exists(), "{extra:?} wrote the CSV");
     }
     // An output folder that does not exist is refused before any flight.
@@ -139,8 +117,7 @@ fn bad_grids_and_distributions_exit_2_naming_the_flag() {
         .args(["sweep", "warehouse", "--out", "/no/such/dir/s.csv"])
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--out"));
+    refused(&o, "--out", &"a missing folder");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -178,7 +155,7 @@ fn small_study(out: &Path, extra: &[&str]) -> Output {
 
 #[test]
 fn shards_concatenate_to_the_whole_and_runs_repeat_bit_for_bit() {
-    let dir = tmp("shards");
+    let dir = scratch("shards");
     let whole = dir.join("whole.csv");
     ok(small_study(&whole, &[]));
     let text = read(&whole);
@@ -250,7 +227,7 @@ fn shards_concatenate_to_the_whole_and_runs_repeat_bit_for_bit() {
 
 #[test]
 fn cells_are_the_flights_squat_run_flies() {
-    let dir = tmp("cells");
+    let dir = scratch("cells");
     let csv = dir.join("s.csv");
     let json = dir.join("s.json");
     ok(squat()
@@ -307,7 +284,7 @@ fn cells_are_the_flights_squat_run_flies() {
             .arg(&summary)
             .output()
             .unwrap());
-        let v: serde_json::Value = serde_json::from_str(&read(&summary)).unwrap();
+        let v = read_json(&summary);
         for f in fields {
             assert_eq!(
                 r[col(&header, f)],
@@ -325,7 +302,7 @@ fn cells_are_the_flights_squat_run_flies() {
         diverged >= 1 && diverged < rows.len(),
         "{diverged} diverged"
     );
-    let j: serde_json::Value = serde_json::from_str(&read(&json)).unwrap();
+    let j = read_json(&json);
     let points = j["points"].as_array().unwrap();
     assert_eq!(points.len(), 6);
     let first = &points[0];
@@ -353,7 +330,7 @@ fn cells_are_the_flights_squat_run_flies() {
 
 #[test]
 fn string_and_integer_grids_on_the_planner_scenario() {
-    let dir = tmp("forest");
+    let dir = scratch("forest");
     let csv = dir.join("f.csv");
     ok(squat()
         .args([
@@ -396,9 +373,8 @@ fn string_and_integer_grids_on_the_planner_scenario() {
         .arg(dir.join("bad.csv"))
         .output()
         .unwrap();
-    assert_eq!(o.status.code(), Some(2));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("--grid") && err.contains("whole"), "{err}");
+    let err = refused(&o, "--grid", &"seeds 0..2:4");
+    assert!(err.contains("whole"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -408,7 +384,7 @@ fn string_and_integer_grids_on_the_planner_scenario() {
 #[test]
 fn ctrl_c_writes_the_finished_flights_as_a_valid_csv() {
     for wait_ms in [1500u64, 4000, 10_000, 30_000] {
-        let dir = tmp(&format!("ctrlc-{wait_ms}"));
+        let dir = scratch(&format!("ctrlc-{wait_ms}"));
         let csv = dir.join("s.csv");
         let child = squat()
             .args([
@@ -463,12 +439,7 @@ fn ctrl_c_writes_the_finished_flights_as_a_valid_csv() {
                 "flight {i}: k = {got}, not {want}"
             );
         }
-        let leftovers: Vec<_> = std::fs::read_dir(&dir)
-            .unwrap()
-            .filter_map(|e| e.ok())
-            .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
-            .collect();
-        assert!(leftovers.is_empty());
+        assert_no_temporaries(&dir);
         std::fs::remove_dir_all(&dir).ok();
         return;
     }
@@ -477,7 +448,7 @@ fn ctrl_c_writes_the_finished_flights_as_a_valid_csv() {
 
 #[test]
 fn plots_for_one_and_two_grids_and_refusals() {
-    let dir = tmp("plot");
+    let dir = scratch("plot");
     let csv = dir.join("s.csv");
     let png = dir.join("map.png");
     // Whole flights (a 1 s flight never reaches the goal: every cell was a grey failure).
@@ -567,9 +538,7 @@ fn plots_for_one_and_two_grids_and_refusals() {
             .args(&extra)
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
-        assert!(err.contains(needle), "{extra:?}: {err}");
+        refused(&o, needle, &extra);
         assert!(!dir.join("o.csv").exists());
     }
     std::fs::remove_dir_all(&dir).ok();
@@ -598,7 +567,7 @@ fn forest_bench(dir: &Path, extra: &[&str]) -> Command {
 
 #[test]
 fn seed_grids_are_aggregated_and_shards_resummarise_to_the_whole() {
-    let dir = tmp("resummary");
+    let dir = scratch("resummary");
     ok(forest_bench(
         &dir,
         &[
@@ -617,7 +586,7 @@ fn seed_grids_are_aggregated_and_shards_resummarise_to_the_whole() {
     let (header, rows) = parse_csv(&read(&dir.join("whole.csv")));
     assert_eq!(rows.len(), 8);
     // The JSON keeps every grid point and adds one group per model over the four seeds.
-    let doc: serde_json::Value = serde_json::from_str(&read(&dir.join("whole.json"))).unwrap();
+    let doc = read_json(&dir.join("whole.json"));
     assert_eq!(doc["points"].as_array().unwrap().len(), 8);
     assert_eq!(doc["aggregated_over"][0], "world.random_forest.seed");
     let groups = doc["groups"].as_array().unwrap();
@@ -751,12 +720,8 @@ fn seed_grids_are_aggregated_and_shards_resummarise_to_the_whole() {
             .args(&extra)
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{file}: {err}");
-        assert!(
-            err.contains("--from") && err.contains(needle),
-            "{file}: {err}"
-        );
+        let err = refused(&o, needle, &file);
+        assert!(err.contains("--from"), "{file}: {err}");
         assert!(!dir.join("bad.json").exists());
     }
     std::fs::remove_dir_all(&dir).ok();
@@ -767,7 +732,7 @@ fn seed_grids_are_aggregated_and_shards_resummarise_to_the_whole() {
 /// table is that of the sweep without it (the scenario's own flights, unchanged).
 #[test]
 fn known_ratio_pairs_each_world_with_the_whole_world_known() {
-    let dir = tmp("known_ratio");
+    let dir = scratch("known_ratio");
     let bench = |extra: &[&str]| {
         let mut c = squat();
         c.current_dir(&dir)
@@ -795,7 +760,7 @@ fn known_ratio_pairs_each_world_with_the_whole_world_known() {
     .output()
     .unwrap());
     // The JSON counts the scenario's flights only.
-    let doc: serde_json::Value = serde_json::from_str(&read(&dir.join("k.json"))).unwrap();
+    let doc = read_json(&dir.join("k.json"));
     assert_eq!(
         (doc["flights"].as_u64(), doc["flights_asked"].as_u64()),
         (Some(4), Some(4))
@@ -878,9 +843,7 @@ fn known_ratio_pairs_each_world_with_the_whole_world_known() {
         ),
     ] {
         let o = bench(&extra).args(["--table", "bad.md"]).output().unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
-        assert!(err.contains(needle), "{extra:?}: {err}");
+        refused(&o, needle, &extra);
         assert!(!dir.join("bad.md").exists());
     }
     // Refusals, exit 2 naming the flag: the radius gridded too; a scenario without a planner.
@@ -903,9 +866,7 @@ fn known_ratio_pairs_each_world_with_the_whole_world_known() {
         ),
     ] {
         let o = squat().current_dir(&dir).args(&args).output().unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
-        assert!(err.contains(needle), "{args:?}: {err}");
+        refused(&o, needle, &args);
         assert!(!dir.join("bad.csv").exists());
     }
     std::fs::remove_dir_all(&dir).ok();

@@ -2,29 +2,9 @@
 //! a stable set within 20 % of the best cell of a 20 × 20 sweep over the same box, and the
 //! tuned scenario flies it under `squat run`.
 
-use std::path::PathBuf;
-use std::process::{Command, Output};
+mod support;
 
-fn squat() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_squat"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("squat-tune-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-fn ok(out: Output) -> Output {
-    assert!(
-        out.status.success(),
-        "status {:?}\n{}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
+use support::{ok, read, read_json, refused, scratch, squat, stdout};
 
 const BASE: [&str; 5] = [
     "warehouse",
@@ -36,7 +16,7 @@ const BASE: [&str; 5] = [
 
 #[test]
 fn tuning_seed001_gains_reaches_the_best_cell_of_a_sweep() {
-    let dir = tmp("box");
+    let dir = scratch("box");
     // The 20 × 20 sweep over λ, K ∈ [10, 200].
     let csv = dir.join("sweep.csv");
     let json = dir.join("sweep.json");
@@ -56,8 +36,7 @@ fn tuning_seed001_gains_reaches_the_best_cell_of_a_sweep() {
         .arg(&json)
         .output()
         .unwrap());
-    let j: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    let j = read_json(&json);
     let best = &j["points"][j["best_grid_point"].as_u64().unwrap() as usize];
     assert_eq!(best["success_rate"], 1.0);
     let best_rms = best["metric"]["mean"].as_f64().unwrap();
@@ -88,7 +67,7 @@ fn tuning_seed001_gains_reaches_the_best_cell_of_a_sweep() {
         .arg(&tuned)
         .output()
         .unwrap());
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = stdout(&out);
     assert!(
         text.contains("start:") && text.contains("(infeasible)"),
         "{text}"
@@ -105,8 +84,7 @@ fn tuning_seed001_gains_reaches_the_best_cell_of_a_sweep() {
         .arg(&summary)
         .output()
         .unwrap());
-    let s: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(&summary).unwrap()).unwrap();
+    let s = read_json(&summary);
     assert_eq!(s["diverged"], false);
     assert_eq!(s["collided"], false);
     let rms = s["rms_position_error_m"].as_f64().unwrap();
@@ -115,7 +93,7 @@ fn tuning_seed001_gains_reaches_the_best_cell_of_a_sweep() {
         "tuned RMS {rms:.4e} vs best cell {best_rms:.4e}"
     );
     // The file keeps the preset's other gains and the model error.
-    let toml = std::fs::read_to_string(&tuned).unwrap();
+    let toml = read(&tuned);
     assert!(toml.contains("model_error = 0.05"), "{toml}");
     assert!(toml.contains("kd = 10.0"), "{toml}");
     std::fs::remove_dir_all(&dir).ok();
@@ -123,7 +101,7 @@ fn tuning_seed001_gains_reaches_the_best_cell_of_a_sweep() {
 
 #[test]
 fn robust_tuning_over_samples_beats_its_start() {
-    let dir = tmp("robust");
+    let dir = scratch("robust");
     let tuned = dir.join("t.toml");
     let out = ok(squat()
         .args([
@@ -150,7 +128,7 @@ fn robust_tuning_over_samples_beats_its_start() {
         .arg(&tuned)
         .output()
         .unwrap());
-    let text = String::from_utf8_lossy(&out.stdout);
+    let text = stdout(&out);
     let metric = |line: &str| -> f64 {
         let l = text
             .lines()
@@ -173,17 +151,13 @@ fn robust_tuning_over_samples_beats_its_start() {
         start / result
     );
     assert!(result < start / 5.0, "{start} → {result}\n{text}");
-    assert!(
-        std::fs::read_to_string(&tuned)
-            .unwrap()
-            .contains("[controller]")
-    );
+    assert!(read(&tuned).contains("[controller]"));
     std::fs::remove_dir_all(&dir).ok();
 }
 
 #[test]
 fn bad_tuning_flags_exit_2() {
-    let dir = tmp("bad");
+    let dir = scratch("bad");
     let out = dir.join("t.toml");
     for (extra, needle) in [
         (vec!["--params", "controller.nope"], "--params"),
@@ -244,9 +218,7 @@ fn bad_tuning_flags_exit_2() {
             .args(&extra)
             .output()
             .unwrap();
-        let err = String::from_utf8_lossy(&o.stderr);
-        assert_eq!(o.status.code(), Some(2), "{extra:?}: {err}");
-        assert!(err.contains(needle), "{extra:?}: {err}");
+        refused(&o, needle, &extra);
         assert!(!out.exists());
     }
     std::fs::remove_dir_all(&dir).ok();
@@ -257,7 +229,7 @@ fn bad_tuning_flags_exit_2() {
 /// ends strictly inside it, not within 5 % of a bound on a log scale, and its gains fly.
 #[test]
 fn tuning_the_crazyflie_ends_inside_the_valley() {
-    let dir = tmp("crazyflie");
+    let dir = scratch("crazyflie");
     let tuned = dir.join("t.toml");
     ok(squat()
         .args([
