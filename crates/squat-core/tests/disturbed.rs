@@ -9,17 +9,9 @@ use squat_core::planning::*;
 use squat_core::scenario::Scenario;
 use squat_core::sim::{planner_for, tube_for};
 
+/// The forest with the `--set` lines `sets`.
 fn load(sets: &[&str]) -> Scenario {
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    Scenario::load(&support::repo("scenarios/forest.toml"), &sets).expect("scenario loads")
-}
-
-/// Fly `sc` to its end without recording telemetry; its summary.
-fn fly(sc: &Scenario) -> squat_core::sim::Summary {
-    let mut sim = squat_core::sim::Simulation::new(sc).unwrap();
-    sim.set_recording(false);
-    sim.run_to_end();
-    sim.summary(0.0)
+    support::load("forest", sets)
 }
 
 #[test]
@@ -74,7 +66,7 @@ fn wind_flights_clip_no_command_with_the_thrust_rate_cost() {
                 "sim.gust=[0.5, 0.5, 0.2]",
                 &format!("planner.sqp_thrust_rate_weight={weight}"),
             ]);
-            fly(&sc)
+            support::fly_summary(&sc)
         };
         let with = fly("50.0");
         assert!(
@@ -109,7 +101,7 @@ fn plans_riding_the_floor_bound_keep_flying() {
             "sim.wind=[1.0, 0.0, 0.0]",
             "sim.gust=[0.5, 0.5, 0.2]",
         ]);
-        let s = fly(&sc);
+        let s = support::fly_summary(&sc);
         assert!(
             s.reached_goal && !s.collided && s.min_clearance_m > floor_m,
             "seed {seed}: {}",
@@ -180,7 +172,7 @@ fn formulation_2_guidance_paths_are_ways_its_plans_can_fly() {
             "planner.model=quadrotor",
             "sim.model_error=0.1",
         ]);
-        let s = fly(&sc);
+        let s = support::fly_summary(&sc);
         let tube_m = s.planner.as_ref().map_or(0.0, |p| p.tube_radius_m);
         assert!(
             s.reached_goal
@@ -232,7 +224,7 @@ fn forest_with_sensors_and_latency_keeps_clear() {
                 tube.radius_m > without.radius_m,
                 "the estimator widens the tube"
             );
-            let s = fly(&sc);
+            let s = support::fly_summary(&sc);
             assert!(
                 !s.collided && s.reached_goal,
                 "seed {seed} {model}: collided {} goal {} clearance {:.4} m",

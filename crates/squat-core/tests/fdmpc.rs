@@ -17,6 +17,7 @@ use squat_core::scenario::Scenario;
 use squat_core::sim::{Simulation, planner_for};
 use squat_core::trajectory::ReferenceSource;
 use squat_core::world::{Axis, Obstacle, Shape};
+use support::load;
 
 /// Seed 000's vehicle: 2 kg, J = diag(0.0125, 0.0125, 0.025), thrust [0.2, 1.3] m g,
 /// torque (m g / 4)·2·0.2·0.195 N·m per axis, collision radius 0.5 m.
@@ -29,12 +30,6 @@ fn within_limits(v: &VehicleParams, u: &Input) -> bool {
     u.thrust_n >= v.thrust_min_n - eps
         && u.thrust_n <= v.thrust_max_n + eps
         && (0..3).all(|a| u.moment_body_nm[a].abs() <= v.moment_max_nm[a] + eps)
-}
-
-fn load(name: &str, sets: &[&str]) -> Scenario {
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    Scenario::load(&support::repo(&format!("scenarios/{name}.toml")), &sets)
-        .expect("scenario loads")
 }
 
 /// Seed 000's free-space problem: start (5, 0, 5), goal 40 m ahead, 5 m sensing.

@@ -6,12 +6,7 @@ use nalgebra::Vector3;
 use squat_core::dynamics::{Input, Plant, State, StepScheme};
 use squat_core::scenario::{PRESETS, Scenario, preset};
 use squat_core::sim::{Simulation, StopReason};
-
-fn load(name: &str, sets: &[&str]) -> Scenario {
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    Scenario::load(&support::repo(&format!("scenarios/{name}.toml")), &sets)
-        .unwrap_or_else(|e| panic!("{e}"))
-}
+use support::load;
 
 fn fly(s: &Scenario) -> Simulation {
     let mut sim = Simulation::new(s).unwrap_or_else(|e| panic!("{e}"));

@@ -130,10 +130,12 @@ struct Input {
     sets: Vec<String>,
 }
 
-fn op() -> impl Strategy<Value = Op> {
+/// One mutation of a document with `nkeys` known keys, set to one of `nvalues` values
+/// (a scenario's [`VALUES`]; a storyboard's, then [`STORY_VALUES`]) or to a number.
+fn op(nkeys: usize, nvalues: usize) -> impl Strategy<Value = Op> {
     prop_oneof![
-        4 => (any::<usize>(), 0..VALUES.len()).prop_map(|(k, v)| Op::SetKey(k, v)),
-        2 => (any::<usize>(), any::<f64>()).prop_map(|(k, x)| Op::SetNumber(k, x)),
+        4 => (0..nkeys, 0..nvalues).prop_map(|(k, v)| Op::SetKey(k, v)),
+        2 => (0..nkeys, any::<f64>()).prop_map(|(k, x)| Op::SetNumber(k, x)),
         1 => any::<usize>().prop_map(Op::DropLine),
         1 => any::<usize>().prop_map(Op::RepeatLine),
         1 => (any::<usize>(), prop::collection::vec(
@@ -228,7 +230,7 @@ fn apply(text: &str, op: &Op, keys: &[String]) -> String {
 fn input(keys: &'static [String]) -> impl Strategy<Value = Input> {
     (
         0..BUILTIN.len(),
-        prop::collection::vec(op(), 0..5),
+        prop::collection::vec(op(keys.len(), VALUES.len()), 0..5),
         prop::collection::vec(set_string(keys), 0..4),
     )
         .prop_map(move |(b, ops, sets)| {
@@ -327,24 +329,51 @@ fn runner(round: u64, cases: u32) -> TestRunner {
     )
 }
 
+/// A long run's time budget, `SQUAT_FUZZ_SECONDS` (none: one round of cases).
+fn budget() -> Option<Duration> {
+    std::env::var("SQUAT_FUZZ_SECONDS")
+        .ok()
+        .and_then(|s| s.parse::<u64>().ok())
+        .map(Duration::from_secs)
+}
+
+/// Rounds of `cases` cases, from round `first` on, each with its own seed (the round
+/// `^ salt`), run by `run` until `budget` is spent (one round without one). Panics with
+/// the round of a finding; returns how many cases ran.
+fn rounds<E: std::fmt::Display>(
+    first: u64,
+    salt: u64,
+    cases: u32,
+    budget: Option<Duration>,
+    mut run: impl FnMut(&mut TestRunner) -> Result<(), E>,
+) -> u64 {
+    let t0 = Instant::now();
+    let mut total = 0u64;
+    for round in first.. {
+        if let Err(e) = run(&mut runner(round ^ salt, cases)) {
+            panic!("round {round}: {e}");
+        }
+        total += u64::from(cases);
+        if budget.is_none_or(|b| t0.elapsed() >= b) {
+            break;
+        }
+    }
+    total
+}
+
 #[test]
 fn fuzz_scenarios_and_sets() {
     let keys: &'static [String] = Box::leak(known_keys().into_boxed_slice());
-    let budget = std::env::var("SQUAT_FUZZ_SECONDS")
-        .ok()
-        .and_then(|s| s.parse::<u64>().ok())
-        .map(Duration::from_secs);
+    let budget = budget();
     let first_round: u64 = std::env::var("SQUAT_FUZZ_ROUND")
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(0);
     let cases = if budget.is_some() { 2000 } else { 1000 };
     let t0 = Instant::now();
-    let mut total = 0u64;
     let slowest = std::cell::RefCell::new((Duration::ZERO, None::<Input>));
-    for round in first_round.. {
-        let mut r = runner(round, cases);
-        let result = r.run(&input(keys), |i| {
+    let total = rounds(first_round, 0, cases, budget, |r| {
+        r.run(&input(keys), |i| {
             let t = Instant::now();
             let out = check(&i);
             let dt = t.elapsed();
@@ -353,15 +382,8 @@ fn fuzz_scenarios_and_sets() {
                 *sl = (dt, Some(i));
             }
             out
-        });
-        if let Err(e) = result {
-            panic!("round {round}: {e}");
-        }
-        total += u64::from(cases);
-        if budget.is_none_or(|b| t0.elapsed() >= b) {
-            break;
-        }
-    }
+        })
+    });
     let (dt, case) = slowest.into_inner();
     let (accepted, built, flown) = (
         ACCEPTED.load(Relaxed),
@@ -478,21 +500,6 @@ fn storyboard_keys(texts: &[String]) -> Vec<String> {
     keys
 }
 
-fn story_op(nkeys: usize) -> impl Strategy<Value = Op> {
-    let values = VALUES.len() + STORY_VALUES.len();
-    prop_oneof![
-        4 => (0..nkeys, 0..values).prop_map(|(k, v)| Op::SetKey(k, v)),
-        2 => (0..nkeys, any::<f64>()).prop_map(|(k, x)| Op::SetNumber(k, x)),
-        1 => any::<usize>().prop_map(Op::DropLine),
-        1 => any::<usize>().prop_map(Op::RepeatLine),
-        1 => (any::<usize>(), prop::collection::vec(
-            prop_oneof![Just(b'['), Just(b']'), Just(b'='), Just(b'"'), Just(b'\n'),
-                        Just(b'.'), Just(b'#'), any::<u8>()], 1..6))
-            .prop_map(|(p, b)| Op::Insert(p, b)),
-        1 => any::<usize>().prop_map(Op::Truncate),
-    ]
-}
-
 /// A storyboard op: `SetKey` indexes [`VALUES`] then [`STORY_VALUES`].
 fn apply_story(text: &str, op: &Op, keys: &[String]) -> String {
     match op {
@@ -581,14 +588,10 @@ fn fuzz_storyboards() {
     );
     let texts: &'static [String] = Box::leak(texts.into_boxed_slice());
     let keys: &'static [String] = Box::leak(storyboard_keys(texts).into_boxed_slice());
-    let budget = std::env::var("SQUAT_FUZZ_SECONDS")
-        .ok()
-        .and_then(|s| s.parse::<u64>().ok())
-        .map(Duration::from_secs);
     let cases = 1000;
     let strategy = (
         0..texts.len(),
-        prop::collection::vec(story_op(keys.len()), 0..5),
+        prop::collection::vec(op(keys.len(), VALUES.len() + STORY_VALUES.len()), 0..5),
     )
         .prop_map(move |(b, ops)| {
             let mut text = texts[b].clone();
@@ -598,17 +601,9 @@ fn fuzz_storyboards() {
             text
         });
     let t0 = Instant::now();
-    let mut total = 0u64;
-    for round in 0u64.. {
-        let mut r = runner(round ^ 0x5707_B0A2D, cases);
-        if let Err(e) = r.run(&strategy, |text| check_storyboard(&text, &dir)) {
-            panic!("round {round}: {e}");
-        }
-        total += u64::from(cases);
-        if budget.is_none_or(|b| t0.elapsed() >= b) {
-            break;
-        }
-    }
+    let total = rounds(0, 0x5707_B0A2D, cases, budget(), |r| {
+        r.run(&strategy, |text| check_storyboard(&text, &dir))
+    });
     let (accepted, stepped) = (STORY_ACCEPTED.load(Relaxed), STORY_STEPPED.load(Relaxed));
     eprintln!(
         "fuzz storyboards: {total} cases in {:.1} s ({accepted} accepted, {stepped} stepped)",

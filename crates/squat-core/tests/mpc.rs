@@ -8,6 +8,7 @@ use squat_core::scenario::Scenario;
 use squat_core::sim::Simulation;
 use squat_core::trajectory::ReferenceSource;
 use squat_core::world::World;
+use support::load;
 
 /// Smallest clearance of the densely sampled reference from the inflated obstacles.
 fn min_clearance(
@@ -19,12 +20,6 @@ fn min_clearance(
         .iter()
         .map(|(_, s)| world.nearest(&s.p).0 - r)
         .fold(f64::INFINITY, f64::min)
-}
-
-fn load(name: &str, sets: &[&str]) -> Scenario {
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    Scenario::load(&support::repo(&format!("scenarios/{name}.toml")), &sets)
-        .expect("scenario loads")
 }
 
 /// The forest of `seed` planned with the quadrotor model (formulation 2), then `more`.
@@ -326,10 +321,7 @@ fn forest_seed_68_under_both_disturbances_keeps_the_floor() {
             "sim.gust=[0.5, 0.5, 0.2]",
         ],
     );
-    let mut sim = Simulation::new(&sc).unwrap();
-    sim.set_recording(false);
-    sim.run_to_end();
-    let s = sim.summary(0.0);
+    let s = support::fly_summary(&sc);
     // It keeps 0.027 m; the floor is a fifth of that.
     assert!(
         s.reached_goal && !s.collided && s.min_clearance_m > 0.005,
@@ -632,10 +624,7 @@ fn formulation_2_emergency_stops_keep_inside_the_tube() {
         .filter_map(|seed| {
             let sc = forest_quadrotor(seed, &["sim.model_error=0.1"]);
             let thrust_max = sc.vehicle_params().thrust_max_n;
-            let mut sim = Simulation::new(&sc).unwrap();
-            sim.set_recording(false);
-            sim.run_to_end();
-            let s = sim.summary(0.0);
+            let s = support::fly_summary(&sc);
             let tube = s.planner.as_ref().unwrap().tube_radius_m;
             let ok = s.reached_goal
                 && !s.collided
@@ -662,10 +651,7 @@ fn declared_disturbances_stay_inside_the_tube() {
         let mut sets = vec!["world.random_forest.seed=5", m.as_str()];
         sets.extend(disturbed);
         let sc = load("forest", &sets);
-        let mut sim = Simulation::new(&sc).unwrap();
-        sim.set_recording(false);
-        sim.run_to_end();
-        let s = sim.summary(0.0);
+        let s = support::fly_summary(&sc);
         let tube = s.planner.as_ref().unwrap().tube_radius_m;
         assert!(tube > 0.02 && tube < 0.3, "{model}: tube {tube}");
         assert!(

@@ -11,8 +11,10 @@
 //! end of its path (the goal itself) and the vehicle hovered in the trap to the end of the
 //! flight (the pockets also held formulation 1 at 10 m).
 
+mod support;
+
 use squat_core::scenario::Scenario;
-use squat_core::sim::{Simulation, StopReason, Summary};
+use squat_core::sim::{StopReason, Summary};
 
 /// Seed 000's vehicle, the forest's controller and planner (its cost, limits and timing),
 /// the flight bounds `[lo, hi]`, start, goal, the sensing radius and the obstacles
@@ -117,21 +119,18 @@ fn fly(text: &str, model: &str, more: &[&str]) -> Summary {
     let mut sets = vec![format!("planner.model={model}")];
     sets.extend(more.iter().map(|s| s.to_string()));
     let sc = Scenario::from_toml(text, "trap test", &sets).expect("trap scenario loads");
-    let mut sim = Simulation::new(&sc).expect("trap flight builds");
-    sim.set_recording(false);
-    sim.run_to_end();
-    sim.summary(0.0)
+    support::fly_summary(&sc)
 }
 
 /// Sensing radii every trap is flown at, m: more knowledge must never hurt (60 m knows the
 /// whole map from the start).
 const SENSING_M: [f64; 5] = [3.0, 5.0, 10.0, 20.0, 60.0];
 
-/// Both models arrive at the goal at every sensing radius of [`SENSING_M`] without touching
+/// Both models arrive at the goal at every sensing radius of `radii_m` without touching
 /// anything (clearance measured from the vehicle's sphere to the true surfaces, every step).
-fn assert_arrives(name: &str, text: &str) {
+fn assert_arrives(name: &str, text: &str, radii_m: &[f64]) {
     use rayon::prelude::*;
-    let flights: Vec<(f64, &str)> = SENSING_M
+    let flights: Vec<(f64, &str)> = radii_m
         .iter()
         .flat_map(|&r| ["integrator", "quadrotor"].map(|m| (r, m)))
         .collect();
@@ -151,28 +150,22 @@ fn assert_arrives(name: &str, text: &str) {
     assert!(failures.is_empty(), "{}", failures.join("\n"));
 }
 
-/// A pocket resting on the floor straight between start and goal, both 1.2 m up: the
-/// vehicle flies into its mouth and must back out, then over or around it.
-fn floor_pocket() -> String {
+/// A pocket 4 m deep from the floor (`on_floor`) or hanging from the ceiling of an 8 m
+/// room, straight between start and goal, both 1.2 m from that floor or ceiling: the
+/// vehicle flies into its mouth and must back out, then over (under) or around it.
+fn pocket(on_floor: bool) -> String {
+    let (z, cup_z) = if on_floor {
+        (1.2, (0.0, 4.0))
+    } else {
+        (6.8, (4.0, 8.0))
+    };
     world(
         [-6.0, -4.0, 0.0],
         [16.0, 24.0, 8.0],
-        [5.0, 0.0, 1.2],
-        [5.0, 18.0, 1.2],
+        [5.0, 0.0, z],
+        [5.0, 18.0, z],
         5.0,
-        &cup((1.5, 8.5), (3.0, 8.0), (0.0, 4.0)),
-    )
-}
-
-/// The floor pocket mirrored: hanging from the ceiling, start and goal 1.2 m below it.
-fn ceiling_pocket() -> String {
-    world(
-        [-6.0, -4.0, 0.0],
-        [16.0, 24.0, 8.0],
-        [5.0, 0.0, 6.8],
-        [5.0, 18.0, 6.8],
-        5.0,
-        &cup((1.5, 8.5), (3.0, 8.0), (4.0, 8.0)),
+        &cup((1.5, 8.5), (3.0, 8.0), cup_z),
     )
 }
 
@@ -195,37 +188,43 @@ fn dead_end_corridor() -> String {
     )
 }
 
-/// A wall 9 m wide across the straight line, the whole map known from the start: the pull
-/// towards the goal holds the plans against its middle.
-fn known_wall() -> String {
+/// A 10 m high room whose `obstacles` are all known from the start (60 m sensing), start
+/// and goal 18 m apart at 5 m.
+fn known_room(obstacles: &str) -> String {
     world(
         [-6.0, -4.0, 0.0],
         [16.0, 24.0, 10.0],
         [5.0, 0.0, 5.0],
         [5.0, 18.0, 5.0],
         60.0,
-        &block([5.0, 8.0, 5.0], [4.5, 0.2, 5.0]),
+        obstacles,
     )
+}
+
+/// A wall 9 m wide across the straight line, the whole map known from the start: the pull
+/// towards the goal holds the plans against its middle.
+fn known_wall() -> String {
+    known_room(&block([5.0, 8.0, 5.0], [4.5, 0.2, 5.0]))
 }
 
 #[test]
 fn a_floor_pocket_is_left() {
-    assert_arrives("floor pocket", &floor_pocket());
+    assert_arrives("floor pocket", &pocket(true), &SENSING_M);
 }
 
 #[test]
 fn a_ceiling_pocket_is_left() {
-    assert_arrives("ceiling pocket", &ceiling_pocket());
+    assert_arrives("ceiling pocket", &pocket(false), &SENSING_M);
 }
 
 #[test]
 fn a_dead_end_corridor_is_backed_out_of() {
-    assert_arrives("dead-end corridor", &dead_end_corridor());
+    assert_arrives("dead-end corridor", &dead_end_corridor(), &SENSING_M);
 }
 
 #[test]
 fn a_known_wall_is_flown_around() {
-    assert_arrives("known wall", &known_wall());
+    assert_arrives("known wall", &known_wall(), &SENSING_M);
 }
 
 #[test]
@@ -241,14 +240,7 @@ fn a_walled_in_goal_ends_as_goal_unreachable() {
         block([5.0, 18.0, 7.0], [2.2, 2.2, 0.2]),
     ]
     .concat();
-    let text = world(
-        [-6.0, -4.0, 0.0],
-        [16.0, 24.0, 10.0],
-        [5.0, 0.0, 5.0],
-        [5.0, 18.0, 5.0],
-        60.0,
-        &box_walls,
-    );
+    let text = known_room(&box_walls);
     for model in ["integrator", "quadrotor"] {
         let s = fly(&text, model, &[]);
         assert!(
@@ -303,21 +295,7 @@ fn a_poisson_forest_is_seeded_flown_and_bounded() {
     let other = load(&text, &["world.poisson_forest.seed=8"]).unwrap();
     assert_ne!(w.obstacles, other.world().obstacles);
     // Flown at 5 m and with the whole forest known, both models arrive untouched.
-    use rayon::prelude::*;
-    let flights: Vec<(f64, &str)> = [5.0, 60.0]
-        .iter()
-        .flat_map(|&r| ["integrator", "quadrotor"].map(|m| (r, m)))
-        .collect();
-    let failures: Vec<String> = flights
-        .into_par_iter()
-        .filter_map(|(r, model)| {
-            let set = format!("planner.sensing_radius_m={r}");
-            let s = fly(&text, model, &[&set]);
-            let ok = s.reached_goal && !s.collided && s.min_clearance_m > 0.0;
-            (!ok).then(|| format!("{model}, sensing {r} m:\n{}", s.human()))
-        })
-        .collect();
-    assert!(failures.is_empty(), "{}", failures.join("\n"));
+    assert_arrives("Poisson forest", &text, &[5.0, 60.0]);
     // Bad values and too many trees are refused, naming the key.
     for (set, key) in [
         (
