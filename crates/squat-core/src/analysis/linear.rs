@@ -6,7 +6,7 @@ use nalgebra::{DMatrix, DVector, Quaternion, UnitQuaternion, Vector3};
 
 use super::FD_STEP;
 use crate::control::{Controller, desired_attitude, flatness};
-use crate::dynamics::{State, VehicleParams, derivative};
+use crate::dynamics::{RigidBody, State, VehicleParams};
 use crate::trajectory::FlatOutput;
 
 /// Everything about the reference the error coordinates need.
@@ -64,7 +64,7 @@ fn v3(x: &[f64], i: usize) -> Vector3<f64> {
 fn error_rate(
     ctl: &mut Controller,
     vehicle: &VehicleParams,
-    inertia_inv: &nalgebra::Matrix3<f64>,
+    body: &RigidBody,
     op: &Operating,
     x: &[f64],
 ) -> DVector<f64> {
@@ -86,15 +86,7 @@ fn error_rate(
     }
     let out = ctl.update(&state, r, vehicle, 0.0);
     let (input, _) = out.command.saturate(vehicle);
-    let d = derivative(
-        vehicle,
-        inertia_inv,
-        &state.v,
-        &q,
-        &state.omega_body,
-        &input,
-        &Vector3::zeros(),
-    );
+    let d = body.derivative(&state.v, &q, &state.omega_body, &input, &Vector3::zeros());
     let w_r = Quaternion::from_parts(0.0, op.omega_r);
     let w = Quaternion::from_parts(0.0, state.omega_body);
     let c_dot = (dq * w - w_r * dq).imag();
@@ -124,18 +116,15 @@ pub fn jacobian(
 ) -> DMatrix<f64> {
     let op = Operating::new(reference, vehicle);
     let mut ctl = controller.clone();
-    let inertia_inv = vehicle
-        .inertia
-        .try_inverse()
-        .unwrap_or_else(nalgebra::Matrix3::identity);
+    let body = RigidBody::new(vehicle);
     let n = state_count(controller);
     let mut a = DMatrix::zeros(n, n);
     let mut x = vec![0.0; n];
     for j in 0..n {
         x[j] = FD_STEP;
-        let plus = error_rate(&mut ctl, vehicle, &inertia_inv, &op, &x);
+        let plus = error_rate(&mut ctl, vehicle, &body, &op, &x);
         x[j] = -FD_STEP;
-        let minus = error_rate(&mut ctl, vehicle, &inertia_inv, &op, &x);
+        let minus = error_rate(&mut ctl, vehicle, &body, &op, &x);
         x[j] = 0.0;
         a.set_column(j, &((plus - minus) / (2.0 * FD_STEP)));
     }

@@ -37,7 +37,7 @@ use nalgebra::{Complex, DMatrix, UnitQuaternion, Vector3};
 use crate::control::Controller;
 use crate::dynamics::{Input, Plant, State, VehicleParams, Wind};
 use crate::scenario::Scenario;
-use crate::sim::RealVehicle;
+use crate::sim::{PeriodOutcome, RealVehicle};
 use crate::trajectory::FlatOutput;
 
 /// Where the loop is broken for a margin.
@@ -209,6 +209,27 @@ impl SampledLoop {
         (truth, ctl, real)
     }
 
+    /// One period of the very code that flies (`RealVehicle::period`) about the frozen
+    /// reference, on the nominal vehicle, in still air.
+    fn still_period(
+        &self,
+        real: &mut RealVehicle,
+        truth: &mut State,
+        ctl: &mut Controller,
+    ) -> PeriodOutcome {
+        real.period(
+            truth,
+            ctl,
+            &self.reference,
+            &self.nominal,
+            &self.plant,
+            &Wind::default(),
+            0.0,
+            self.period_s,
+            self.substeps,
+        )
+    }
+
     /// One controller period at phase `j` from packed state `x`, the broken signal (if
     /// any) set to `u`: the next state and the broken signal's value as computed.
     fn period(&self, x: &[f64], j: usize, brk: Break, u: Option<&[f64]>) -> (Vec<f64>, Vec<f64>) {
@@ -224,17 +245,7 @@ impl SampledLoop {
             (Break::Force, Some(u)) => ctl.force_override = Some((0, u[0])),
             (_, None) => {}
         }
-        let out = real.period(
-            &mut truth,
-            &mut ctl,
-            &self.reference,
-            &self.nominal,
-            &self.plant,
-            &Wind::default(),
-            0.0,
-            self.period_s,
-            self.substeps,
-        );
+        let out = self.still_period(&mut real, &mut truth, &mut ctl);
         real.command_override = None;
         ctl.force_override = None;
         let y = match brk {
@@ -372,17 +383,7 @@ impl SampledLoop {
             recovered: true,
         };
         for k in 0..periods {
-            real.period(
-                &mut truth,
-                &mut ctl,
-                &self.reference,
-                &self.nominal,
-                &self.plant,
-                &Wind::default(),
-                0.0,
-                self.period_s,
-                self.substeps,
-            );
+            self.still_period(&mut real, &mut truth, &mut ctl);
             let e = (truth.p - self.reference.p).norm();
             if !(e.is_finite() && truth.is_finite()) || e > 1.0 {
                 out.recovered = false;

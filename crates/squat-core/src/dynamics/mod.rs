@@ -4,7 +4,7 @@
 //! +z along the collective thrust. `q` rotates body vectors into the world frame, and the
 //! angular rate `omega_body` is expressed in the body frame. All units are SI.
 //!
-//! Equations of motion (what [`derivative`] evaluates):
+//! Equations of motion (what [`RigidBody::derivative`] evaluates):
 //! ṗ = v; m v̇ = m g + R(q)·[0, 0, T] + f_ext; q̇ = ½ q ⊗ (0, ω); J ω̇ = M − ω × Jω.
 //!
 //! Invariant: every step returns a unit quaternion (renormalised each step). The stepping
@@ -269,28 +269,6 @@ impl OdeState for Free {
             omega_dot: k1.omega_dot + (k2.omega_dot + k3.omega_dot) * 2.0 + k4.omega_dot,
         }
     }
-}
-
-/// Evaluate the equations of motion at `(p, v, q, ω)` where `q` may be slightly off unit
-/// inside an RK stage. `f_ext_world_n` is an external force (wind) in the world frame.
-/// A convenience over [`RigidBody::derivative`] for callers that hold the vehicle and its
-/// inverse inertia rather than a [`RigidBody`].
-pub fn derivative(
-    vehicle: &VehicleParams,
-    inertia_inv: &Matrix3<f64>,
-    v: &Vector3<f64>,
-    q: &Quaternion<f64>,
-    omega: &Vector3<f64>,
-    input: &Input,
-    f_ext_world_n: &Vector3<f64>,
-) -> StateDot {
-    RigidBody::with_inverse_inertia(vehicle, *inertia_inv).derivative(
-        v,
-        q,
-        omega,
-        input,
-        f_ext_world_n,
-    )
 }
 
 /// q̇ = ½ q ⊗ (0, ω): nalgebra's quaternion product written out for a zero scalar part, so

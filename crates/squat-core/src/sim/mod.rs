@@ -376,26 +376,15 @@ impl Simulation {
         if rotors.is_none() && sensors.is_none() {
             self.real = None;
         } else {
-            match &mut self.real {
-                Some(rv) => rv.reconfigure(
-                    rotors,
-                    sensors,
-                    &self.nominal,
-                    &self.state,
-                    s.sim.dt,
-                    latency,
-                ),
-                None => {
-                    self.real = Some(RealVehicle::new(
-                        rotors,
-                        sensors,
-                        &self.nominal,
-                        &self.state,
-                        s.sim.dt,
-                        latency,
-                    ));
-                }
-            }
+            self.real = Some(RealVehicle::reconfigured(
+                self.real.take(),
+                rotors,
+                sensors,
+                &self.nominal,
+                &self.state,
+                s.sim.dt,
+                latency,
+            ));
             if self.agg.real.is_none() {
                 self.agg.real = Some(summary::RealAggregates::default());
             }

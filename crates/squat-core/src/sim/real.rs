@@ -117,21 +117,36 @@ impl RealVehicle {
         }
     }
 
-    /// Change the rotors, sensors or latency in flight (live scenario keys): what stays
-    /// keeps its state (rotor speeds, the estimate, the biases, the noise generator, the
+    /// The vehicle `old` with its rotors, sensors or latency changed in flight (live
+    /// scenario keys), or a new one where there was none: what stays keeps its state (rotor speeds, the estimate, the biases, the noise generator, the
     /// commands under way); what is new starts from `truth` at hover (new rotors at the
     /// nominal hover speed, a new estimator at the true state). A longer delay line is
     /// filled with the newest command under way, a shorter one drops the oldest.
-    pub fn reconfigure(
-        &mut self,
+    pub fn reconfigured(
+        old: Option<Self>,
         rotors: Option<RotorParams>,
         sensors: Option<&SensorsConfig>,
         nominal: &VehicleParams,
         truth: &State,
         dt_s: f64,
         latency_periods: usize,
-    ) {
+    ) -> Self {
         let fresh = RealVehicle::new(rotors, sensors, nominal, truth, dt_s, latency_periods);
+        let Some(mut this) = old else {
+            return fresh;
+        };
+        this.reconfigure_from(fresh, rotors, sensors, latency_periods);
+        this
+    }
+
+    /// [`Self::reconfigured`] of an existing vehicle, `fresh` the new one.
+    fn reconfigure_from(
+        &mut self,
+        fresh: Self,
+        rotors: Option<RotorParams>,
+        sensors: Option<&SensorsConfig>,
+        latency_periods: usize,
+    ) {
         self.rotors = match (self.rotors.take(), rotors) {
             (Some(mut r), Some(p)) => {
                 r.set_params(p);
