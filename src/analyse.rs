@@ -12,21 +12,15 @@ use std::time::Instant;
 use clap::Args;
 
 use squat_core::analysis::analyse_scenario;
-use squat_core::scenario::{Scenario, overrides_with_preset};
 use squat_core::util::Staging;
+use squat_study::cli::StudyScenarioArgs;
 
 /// Flags of `squat analyse`.
 #[derive(Args, Clone, Debug)]
 pub struct AnalyseArgs {
-    /// Scenario file (TOML), or the name of a built-in scenario.
-    #[arg(value_name = "SCENARIO")]
-    pub scenario: PathBuf,
-    /// Override a scenario key by its dotted path, e.g. `--set controller.kp=100`.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub sets: Vec<String>,
-    /// Apply a named gain preset (see `squat presets`) before any `--set`.
-    #[arg(long, value_name = "NAME")]
-    pub preset: Option<String>,
+    /// The scenario, its `--set` lines and preset, as `squat run` takes them.
+    #[command(flatten)]
+    pub scenario: StudyScenarioArgs,
     /// Linearise about the reference trajectory at this time, s (default: hover at the
     /// start).
     #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
@@ -41,13 +35,7 @@ pub struct AnalyseArgs {
 
 /// Run `squat analyse`; returns the process exit status.
 pub fn main(args: &AnalyseArgs) -> ExitCode {
-    if let Err(f) = squat_core::util::check_regular_input("scenario", &args.scenario) {
-        eprintln!("error: {f}");
-        return ExitCode::from(2);
-    }
-    let scenario = match overrides_with_preset(args.preset.as_deref(), &args.sets)
-        .and_then(|sets| Scenario::load(&args.scenario, &sets).map_err(|e| e.to_string()))
-    {
+    let scenario = match args.scenario.load_scenario() {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");
@@ -74,12 +62,14 @@ pub fn main(args: &AnalyseArgs) -> ExitCode {
     // The report is reserved before the analysis: refused (exit 2) when it cannot be
     // written or names the scenario.
     let mut staging = Staging::new();
-    let json_tmp = match staging.inputs([args.scenario.as_path()]).and_then(|()| {
-        args.json
-            .as_ref()
-            .map(|p| staging.output("--json", p))
-            .transpose()
-    }) {
+    let json_tmp = match staging
+        .inputs([args.scenario.scenario.as_path()])
+        .and_then(|()| {
+            args.json
+                .as_ref()
+                .map(|p| staging.output("--json", p))
+                .transpose()
+        }) {
         Ok(t) => t,
         Err(e) => {
             eprintln!("error: {e}");

@@ -12,6 +12,7 @@ use clap::{Args, Parser, Subcommand};
 use squat_core::scenario::{PRESETS, Scenario, overrides_with_preset};
 use squat_core::sim::{RealSample, Sample, Simulation, write_csv_rows};
 use squat_core::util::{EXIT_STATUS_HELP, Failure, Staging, install_interrupt_handler, write_file};
+use squat_study::cli::StudyScenarioArgs;
 
 /// Smooth QUadrotor Agile Trajectory planning.
 #[derive(Parser)]
@@ -45,33 +46,10 @@ enum Command {
     Plot(squat_study::telemetry_plot::PlotArgs),
 }
 
-/// Options shared by every command that loads a scenario.
-#[derive(Args, Clone, Debug)]
-pub struct ScenarioArgs {
-    /// Scenario file (TOML), or the name of a built-in scenario (`warehouse`, `aggressive`).
-    #[arg(value_name = "SCENARIO")]
-    scenario: PathBuf,
-    /// Override a scenario key by its dotted path, e.g. `--set controller.kp=100`.
-    /// May be repeated; applied in order, after any preset.
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    sets: Vec<String>,
-    /// Apply a named gain preset (see `squat presets`).
-    #[arg(long, value_name = "NAME")]
-    preset: Option<String>,
-}
-
-impl ScenarioArgs {
-    fn load(&self) -> Result<Scenario, String> {
-        squat_core::util::check_regular_input("scenario", &self.scenario).map_err(|f| f.message)?;
-        let sets = overrides_with_preset(self.preset.as_deref(), &self.sets)?;
-        Scenario::load(&self.scenario, &sets).map_err(|e| e.to_string())
-    }
-}
-
 #[derive(Args)]
 struct RunArgs {
     #[command(flatten)]
-    scenario: ScenarioArgs,
+    scenario: StudyScenarioArgs,
     /// Write every controller step as CSV (t, p, v, q, ω, reference, errors, T, M).
     #[arg(long, value_name = "FILE")]
     csv: Option<PathBuf>,
@@ -255,12 +233,12 @@ fn gui(args: &GuiArgs) -> Result<(), Failure> {
             .flight
             .scenario
             .clone(),
-        Some(path) => ScenarioArgs {
+        Some(path) => StudyScenarioArgs {
             scenario: path.clone(),
             sets: args.sets.clone(),
             preset: args.preset.clone(),
         }
-        .load()
+        .load_scenario()
         .map_err(Failure::bad_input)?,
         // The built-in, even when a file named `warehouse` lies in the current folder.
         None => {
@@ -316,7 +294,7 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
     if let Some(other) = &args.compare {
         squat_core::util::check_regular_input("--compare scenario", other)?;
     }
-    let scenario = args.scenario.load().map_err(Failure::bad_input)?;
+    let scenario = args.scenario.load_scenario().map_err(Failure::bad_input)?;
     if args.csv.is_some() {
         scenario.check_recordable().map_err(Failure::bad_input)?;
     }

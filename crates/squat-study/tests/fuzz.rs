@@ -123,14 +123,20 @@ fn fuzz<S: Strategy>(
     total
 }
 
-/// The warehouse scenario's text.
-fn warehouse() -> String {
-    squat_core::scenario::BUILTIN
+/// The built-in warehouse as a study's scenario, flown for `duration` seconds.
+fn warehouse(duration: &str) -> StudyScenario {
+    let text = squat_core::scenario::BUILTIN
         .iter()
         .find(|(n, _)| *n == "warehouse")
         .unwrap()
         .1
-        .to_string()
+        .to_string();
+    StudyScenario::from_text(
+        "warehouse".into(),
+        text,
+        vec![format!("sim.duration={duration}")],
+    )
+    .unwrap()
 }
 
 fn number() -> impl Strategy<Value = String> {
@@ -366,12 +372,7 @@ static SPEC_PLANS_CHECKED: AtomicU64 = AtomicU64::new(0);
 /// warehouse (errors name the flag or the key).
 #[test]
 fn fuzz_sweep_specifications() {
-    let study = StudyScenario::from_text(
-        "warehouse".into(),
-        warehouse(),
-        vec!["sim.duration=0.2".into()],
-    )
-    .unwrap();
+    let study = warehouse("0.2");
     let strategy = (
         prop::collection::vec(grid_arg(), 0..3),
         prop::collection::vec(vary_arg(), 0..3),
@@ -570,12 +571,7 @@ static FROM_ACCEPTED: AtomicU64 = AtomicU64::new(0);
 /// mutated.
 #[test]
 fn fuzz_from_csvs() {
-    let study = StudyScenario::from_text(
-        "warehouse".into(),
-        warehouse(),
-        vec!["sim.duration=0.3".into()],
-    )
-    .unwrap();
+    let study = warehouse("0.3");
     let plan = StudyPlan {
         grids: vec![
             Grid::parse("controller.kp=[50,100]").unwrap(),

@@ -70,7 +70,14 @@ pub struct StudyScenarioArgs {
 }
 
 impl StudyScenarioArgs {
-    /// Load as `squat run` does.
+    /// The scenario itself, as `squat run` and `squat analyse` load it.
+    pub fn load_scenario(&self) -> Result<squat_core::scenario::Scenario, String> {
+        squat_core::util::check_regular_input("scenario", &self.scenario).map_err(|f| f.message)?;
+        let sets = squat_core::scenario::overrides_with_preset(self.preset.as_deref(), &self.sets)?;
+        squat_core::scenario::Scenario::load(&self.scenario, &sets).map_err(|e| e.to_string())
+    }
+
+    /// Load as `squat run` does, for a study.
     pub fn load(&self) -> Result<StudyScenario, CliError> {
         squat_core::util::check_regular_input("scenario", &self.scenario)
             .map_err(|f| CliError::Input(f.message))?;

@@ -42,16 +42,16 @@ impl Band {
                 success[p.grid_point] = Some(p.success_rate);
             }
         }
+        let (name, value_label) = sweep_labels(study, metric);
         Ok(Band {
             title: format!(
-                "{}: {metric}, median and p10–p90 over {} flight(s) per point",
-                study.map_or("sweep", |s| s.base.name.as_str()),
+                "{name}: {metric}, median and p10–p90 over {} flight(s) per point",
                 plan.samples
             ),
             x: GridAxis::of(&plan.grids[0]),
             points,
             success,
-            value_label: format!("{metric} [{}]", metric_unit(metric)),
+            value_label,
             log_y,
             best: best_point(stats, metric).map(|p| p.grid_point),
         })

@@ -87,10 +87,10 @@ impl Heatmap {
             Some((px, py))
         });
         let samples = plan.samples;
+        let (name, value_label) = sweep_labels(study, metric);
         Ok(Heatmap {
             title: format!(
-                "{}: mean {metric}{}",
-                study.map_or("sweep", |s| s.base.name.as_str()),
+                "{name}: mean {metric}{}",
                 if samples > 1 {
                     format!(" over {samples} flights per cell")
                 } else {
@@ -100,7 +100,7 @@ impl Heatmap {
             x,
             y,
             cells: heat_cells(plan.points(), stats),
-            value_label: format!("{metric} [{}]", metric_unit(metric)),
+            value_label,
             log_color,
             higher_better: higher_is_better(metric),
             best,

@@ -366,6 +366,15 @@ impl GridAxis {
 }
 
 /// `Err("{what}, the sweep has N")` unless the sweep has `n` grids.
+/// What a sweep's figure shows: the study's scenario name ("sweep" without one) and the
+/// metric's axis label, `metric [unit]`.
+fn sweep_labels<'a>(study: Option<&'a StudyScenario>, metric: &str) -> (&'a str, String) {
+    (
+        study.map_or("sweep", |s| s.base.name.as_str()),
+        format!("{metric} [{}]", metric_unit(metric)),
+    )
+}
+
 fn require_grids(plan: &StudyPlan, n: usize, what: &str) -> Result<(), String> {
     if plan.grids.len() == n {
         Ok(())

@@ -145,15 +145,7 @@ mod tests {
         let k = KnownWorld { flown };
         assert_eq!(k.own_plan().grids.len(), 1);
         // Flown flight f is point f / 2 (2 samples), each point 2p (own) or 2p+1 (known).
-        let outcomes: Vec<Outcome> = (0..8)
-            .map(|f| Outcome {
-                flight: f,
-                point: f / 2,
-                fields: Vec::new(),
-                error: None,
-            })
-            .collect();
-        let (own, known) = k.split(&outcomes);
+        let (own, known) = k.split(&super::super::tests::two_samples_a_point(8));
         let ids = |v: &[Outcome]| v.iter().map(|o| (o.point, o.flight)).collect::<Vec<_>>();
         assert_eq!(ids(&own), [(0, 0), (0, 1), (1, 2), (1, 3)]);
         assert_eq!(ids(&known), ids(&own));

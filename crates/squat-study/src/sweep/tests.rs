@@ -2,6 +2,18 @@
 
 use super::*;
 
+/// Empty outcomes of `flights` flights, two samples a point (flight f is point f / 2).
+pub(super) fn two_samples_a_point(flights: usize) -> Vec<Outcome> {
+    (0..flights)
+        .map(|f| Outcome {
+            flight: f,
+            point: f / 2,
+            fields: Vec::new(),
+            error: None,
+        })
+        .collect()
+}
+
 fn plan() -> StudyPlan {
     StudyPlan {
         grids: vec![
@@ -66,15 +78,7 @@ fn seed_grids_fold_into_the_samples() {
         );
     }
     // Regrouped outcomes come grouped by reduced point, in flight order within.
-    let outcomes: Vec<Outcome> = (0..p.flights())
-        .map(|f| Outcome {
-            flight: f,
-            point: f / 2,
-            fields: Vec::new(),
-            error: None,
-        })
-        .collect();
-    let g = r.regroup(&outcomes);
+    let g = r.regroup(&two_samples_a_point(p.flights()));
     let groups = group_by_point(&g);
     assert_eq!(groups.len(), 4);
     assert!(groups.iter().all(|g| g.len() == 6));
