@@ -2,6 +2,8 @@
 //! input or another output, special files, `-`, symbolic links, long names, unbounded
 //! reads, refusals before any work, signals. One test binary, one shared set-up.
 
+#[path = "../support/mod.rs"]
+mod common;
 mod support;
 
 mod analyse;

@@ -4,10 +4,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-/// The `squat` binary under test.
-pub fn squat() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_squat"))
-}
+pub use crate::common::{names as entries, squat, stderr};
 
 /// An empty scratch folder, `squat-hostile-GROUP-NAME-PID` in the temporary folder.
 pub fn scratch(group: &str, name: &str) -> PathBuf {
@@ -20,16 +17,6 @@ pub fn scratch(group: &str, name: &str) -> PathBuf {
     d
 }
 
-/// The names in `dir`, sorted (temporaries left behind would show here).
-pub fn entries(dir: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(dir)
-        .unwrap()
-        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
-        .collect();
-    v.sort();
-    v
-}
-
 /// A copy of the warehouse scenario as `dir/s.toml`.
 pub fn scenario_in(dir: &Path) -> PathBuf {
     let s = dir.join("s.toml");
@@ -39,11 +26,6 @@ pub fn scenario_in(dir: &Path) -> PathBuf {
     )
     .unwrap();
     s
-}
-
-/// A command's standard error as text.
-pub fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
 /// A valid one-act storyboard of 1 s over the warehouse.
