@@ -21,7 +21,7 @@ mod scene;
 mod scene_from_sim;
 
 pub use camera::{Camera, camera_for};
-pub use offscreen::{OFFSCREEN_FORMAT, OffscreenRenderer, RenderError};
+pub use offscreen::{FrameTimings, OFFSCREEN_FORMAT, OffscreenRenderer, RenderError};
 pub use renderer::{KEY_LIGHT_DIR, SceneRenderer, key_light_direction};
 pub use scene::{
     AUTO_VEHICLE_PX, DronePose, Marker, Polyline, Rgba, Scene, SceneObstacle, SensingSphere, Theme,

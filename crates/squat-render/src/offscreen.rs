@@ -55,6 +55,18 @@ fn request_adapter(backends: wgpu::Backends) -> Result<wgpu::Adapter, String> {
     .map_err(|e| e.to_string())
 }
 
+/// Where the last frame's time went, on the calling thread.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct FrameTimings {
+    /// Building the draw lists, laying out and tessellating the overlay, recording and
+    /// submitting the commands.
+    pub record: std::time::Duration,
+    /// Waiting for the device (on lavapipe: the rasteriser's threads drawing the frame).
+    pub device: std::time::Duration,
+    /// Copying the pixels out of the mapped read-back buffer.
+    pub copy: std::time::Duration,
+}
+
 struct Target {
     size: [u32; 2],
     texture: wgpu::Texture,
@@ -70,6 +82,7 @@ pub struct OffscreenRenderer {
     scene_renderer: SceneRenderer,
     overlay: Option<OverlayRenderer>,
     target: Option<Target>,
+    timings: FrameTimings,
 }
 
 impl OffscreenRenderer {
@@ -104,6 +117,7 @@ impl OffscreenRenderer {
             scene_renderer,
             overlay: None,
             target: None,
+            timings: FrameTimings::default(),
         })
     }
 
@@ -113,6 +127,11 @@ impl OffscreenRenderer {
         if let Some(ov) = &mut self.overlay {
             ov.set_theme(theme);
         }
+    }
+
+    /// Where the last frame's time went.
+    pub fn last_timings(&self) -> FrameTimings {
+        self.timings
     }
 
     /// The wgpu device (for hosts that add their own passes).
@@ -147,6 +166,7 @@ impl OffscreenRenderer {
         if w > max || h > max {
             return Err(RenderError::TooLarge(w, h, max));
         }
+        let t0 = std::time::Instant::now();
         self.ensure_target(size_px);
         let target = self.target.as_ref().expect("target");
         let mut encoder = self
@@ -202,6 +222,7 @@ impl OffscreenRenderer {
             },
         );
         self.queue.submit([encoder.finish()]);
+        let t1 = std::time::Instant::now();
 
         let slice = target.readback.slice(..);
         let (tx, rx) = std::sync::mpsc::channel();
@@ -214,6 +235,7 @@ impl OffscreenRenderer {
         rx.recv()
             .map_err(|e| RenderError::Readback(e.to_string()))?
             .map_err(|e| RenderError::Readback(e.to_string()))?;
+        let t2 = std::time::Instant::now();
         let row = (w * 4) as usize;
         let mut pixels = Vec::with_capacity(row * h as usize);
         {
@@ -226,6 +248,11 @@ impl OffscreenRenderer {
             }
         }
         target.readback.unmap();
+        self.timings = FrameTimings {
+            record: t1 - t0,
+            device: t2 - t1,
+            copy: t2.elapsed(),
+        };
         Ok(RgbaImage::from_raw(w, h, pixels).expect("buffer holds w×h×4 bytes"))
     }
 

@@ -479,6 +479,12 @@ pub struct AnimStats {
     pub sim: Duration,
     /// Time building scenes, rendering and reading frames back.
     pub render: Duration,
+    /// Of `render`: building the draw lists and the overlay, recording and submitting.
+    pub record: Duration,
+    /// Of `render`: waiting for the device to draw (lavapipe's rasteriser threads).
+    pub device: Duration,
+    /// Of `render`: copying the pixels out of the read-back buffer.
+    pub copy: Duration,
     /// Busy time of the encoder thread (overlaps rendering).
     pub encode: Duration,
     /// Wall time of the whole export.
@@ -490,14 +496,19 @@ impl AnimStats {
         d.as_secs_f64() * 1e3 / self.frames.max(1) as f64
     }
 
-    /// One-line report: sim, render and encode ms/frame and the wall time.
+    /// One-line report: sim, render (and where it went) and encode ms/frame and the wall
+    /// time.
     pub fn report(&self) -> String {
         format!(
-            "{} frames in {:.2} s wall: sim {:.1} ms/frame, render {:.1} ms/frame, encode {:.1} ms/frame (encoder thread, overlapped)",
+            "{} frames in {:.2} s wall: sim {:.1} ms/frame, render {:.1} ms/frame \
+             (record {:.1}, device {:.1}, read back {:.1}), encode {:.1} ms/frame (encoder thread, overlapped)",
             self.frames,
             self.wall.as_secs_f64(),
             self.per_frame_ms(self.sim),
             self.per_frame_ms(self.render),
+            self.per_frame_ms(self.record),
+            self.per_frame_ms(self.device),
+            self.per_frame_ms(self.copy),
             self.per_frame_ms(self.encode),
         )
     }
@@ -675,6 +686,10 @@ fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimStats> 
         encoder.push(img)?;
         stats.sim += t1 - t0;
         stats.render += t2 - t1;
+        let ft = session.renderer.last_timings();
+        stats.record += ft.record;
+        stats.device += ft.device;
+        stats.copy += ft.copy;
         stats.frames += 1;
         bar.inc(1);
     }
