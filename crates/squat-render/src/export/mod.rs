@@ -492,6 +492,13 @@ pub struct AnimStats {
 }
 
 impl AnimStats {
+    /// Add one frame's split of the render time.
+    fn add_parts(&mut self, t: crate::FrameTimings) {
+        self.record += t.record;
+        self.device += t.device;
+        self.copy += t.copy;
+    }
+
     fn per_frame_ms(&self, d: Duration) -> f64 {
         d.as_secs_f64() * 1e3 / self.frames.max(1) as f64
     }
@@ -686,10 +693,7 @@ fn render_animation(args: &RenderArgs, format: AnimFormat) -> Result<AnimStats> 
         encoder.push(img)?;
         stats.sim += t1 - t0;
         stats.render += t2 - t1;
-        let ft = session.renderer.last_timings();
-        stats.record += ft.record;
-        stats.device += ft.device;
-        stats.copy += ft.copy;
+        stats.add_parts(session.renderer.last_timings());
         stats.frames += 1;
         bar.inc(1);
     }
@@ -747,5 +751,30 @@ mod tests {
         let e = output_kind(Path::new("a.webm")).unwrap_err().to_string();
         assert!(e.contains(".webm"), "{e}");
         assert!(output_kind(Path::new("noext")).is_err());
+    }
+
+    #[test]
+    fn the_report_splits_the_render_time() {
+        let ms = Duration::from_millis;
+        let stats = AnimStats {
+            frames: 2,
+            sim: ms(4),
+            render: ms(10),
+            record: ms(2),
+            device: ms(7),
+            copy: ms(1),
+            encode: ms(6),
+            wall: ms(30),
+        };
+        let r = stats.report();
+        assert!(
+            r.contains("render 5.0 ms/frame (record 1.0, device 3.5, read back 0.5)"),
+            "{r}"
+        );
+        assert!(
+            r.starts_with("2 frames in 0.03 s wall: sim 2.0 ms/frame"),
+            "{r}"
+        );
+        assert!(r.contains("encode 3.0 ms/frame"), "{r}");
     }
 }

@@ -149,6 +149,7 @@ pub fn render_storyboard(
             let img = frame(&mut renderer, &mut builder, &p, &opts, args, &sb.title, i)
                 .with_context(|| format!("rendering act {} at t = {t:.3} s", i + 1))?;
             let t2 = Instant::now();
+            stats.add_parts(renderer.last_timings());
             let done = p.director.at_end()
                 || (p.run.is_finished()
                     && t >= p.run.time()
