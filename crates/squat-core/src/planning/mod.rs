@@ -19,8 +19,7 @@
 //! - [`quadrotor`]: formulation 2 (`planner.model = "quadrotor"`): the rigid-body model,
 //!   its plans and the SQP that solves them;
 //! - [`sparse_qp`]: the sparse-QP layer both formulations solve with (triplets to CSC,
-//!   clarabel's settings and status, in-place updates of an unchanged sparsity), and its
-//!   private `qp_padding`: inequality-row slots that keep one solver over the next replans;
+//!   clarabel's settings and status, in-place updates of an unchanged sparsity);
 //! - [`guidance`]: A* over the known obstacles for dead ends;
 //! - [`config`]: [`PlannerConfig`], the `[planner]` table;
 //! - [`tube`]: [`Tube`], the bound on the tracking error under the declared disturbances,
@@ -43,7 +42,6 @@ pub mod formulation;
 pub mod guidance;
 pub mod integrator;
 pub mod mpc;
-mod qp_padding;
 pub mod quadrotor;
 pub mod sparse_qp;
 pub mod tube;

@@ -11,15 +11,8 @@
 //! equilibration that changes nothing: the reused solver runs the same arithmetic as a new
 //! one and its answer is bit-identical (tested). With equilibration the stale scaling would
 //! change the iterates, so a QP with `equilibrate` set is always solved by a new solver.
-//!
-//! A QP that declares [`RowPadding`] (formulation 1's) is solved with slots: extra zero
-//! inequality rows where the next replans' rows will be, so that those QPs fit the same
-//! solver (`qp_padding` says how). Its answer is that of the padded QP, the same optimum
-//! within the tolerances as the QP alone, not bit for bit the same iterates.
 
 use clarabel::algebra::CscMatrix;
-
-use super::qp_padding;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
@@ -229,21 +222,6 @@ pub struct QpData {
     pub b: Vec<f64>,
     /// Cone blocks.
     pub cones: Cones,
-    /// How the workspace may pad the inequality rows to keep its solver for the next QPs
-    /// (`None`: the next QP is solved in place only when its sparsity is the same).
-    pub padding: Option<RowPadding>,
-}
-
-/// Inequality-row padding of a receding-horizon QP (see [`QpWorkspace`]). The variables
-/// are stored stage by stage, `stage_columns` per stage, so the row a constraint of stage
-/// `k` has in this QP is, in the next replan (one stage later), the row with every column
-/// `stage_columns` lower.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct RowPadding {
-    /// Columns per stage.
-    pub stage_columns: usize,
-    /// Shifts by 1..=`stages_ahead` stages padded for when a solver is built.
-    pub stages_ahead: usize,
 }
 
 /// Clarabel's answer.
@@ -274,9 +252,6 @@ struct Cached {
     q: Vec<f64>,
     a: CscMatrix<f64>,
     b: Vec<f64>,
-    /// The columns of every row of `a`, when it was built from a padded QP (its
-    /// inequality rows are slots that the next QPs' rows fill by pattern).
-    patterns: Option<Vec<Vec<usize>>>,
 }
 
 impl Cached {
@@ -298,7 +273,6 @@ impl Cached {
             q,
             a,
             b,
-            patterns: None,
         })
     }
 }
@@ -326,10 +300,6 @@ impl Clone for QpWorkspace {
                 c.settings,
             )
             .ok()
-            .map(|new| Cached {
-                patterns: c.patterns.clone(),
-                ..new
-            })
         });
         Self {
             cached,
@@ -357,13 +327,10 @@ impl QpWorkspace {
 
     /// Solve `data`: in place when the previous QP had the same sparsity, cones and
     /// settings (and no equilibration), else with a new solver that is kept for the next.
-    /// A QP with [`QpData::padding`] is solved in place also when its rows fit the slots of
-    /// the solver (see the private `qp_padding` module); a new solver for it gets slots for
-    /// the next replans' rows.
     pub fn solve(&mut self, data: &QpData, settings: &QpSettings) -> Result<QpAnswer, QpError> {
         let clock = std::time::Instant::now();
         let m = data.cones.rows();
-        if data.b.len() != m || data.q.len() != data.n || data.a.i.iter().any(|&r| r >= m) {
+        if data.b.len() != m || data.q.len() != data.n {
             return Err(QpError::Setup(format!(
                 "{} rows of b for {m} cone rows, {} entries of q for {} variables",
                 data.b.len(),
@@ -371,32 +338,6 @@ impl QpWorkspace {
                 data.n
             )));
         }
-        let Some(padding) = data.padding.filter(|_| !settings.equilibrate) else {
-            return self.solve_exact(data, settings, clock, None);
-        };
-        let rows = qp_padding::row_patterns(&data.a, m);
-        let fitted = self.cached.as_ref().and_then(|c| {
-            let slots = c.patterns.as_ref()?;
-            (c.settings == *settings)
-                .then(|| qp_padding::fit(data, &rows, slots, &c.cones, c.a.n))
-                .flatten()
-        });
-        let placed = fitted.unwrap_or_else(|| qp_padding::pad(data, &rows, padding));
-        let mut ans = self.solve_exact(&placed.data, settings, clock, placed.patterns)?;
-        ans.z = placed.row_of.iter().map(|&r| ans.z[r]).collect();
-        Ok(ans)
-    }
-
-    /// [`Self::solve`] without slots: in place when the sparsity is the solver's. A new
-    /// solver keeps `patterns` (the columns of its rows, when they are slots).
-    fn solve_exact(
-        &mut self,
-        data: &QpData,
-        settings: &QpSettings,
-        clock: std::time::Instant,
-        patterns: Option<Vec<Vec<usize>>>,
-    ) -> Result<QpAnswer, QpError> {
-        let m = data.cones.rows();
         let p = data.p.to_csc(data.n, data.n);
         let a = data.a.to_csc(m, data.n);
         let same = |c: &Cached| {
@@ -425,16 +366,14 @@ impl QpWorkspace {
             }
             None => {
                 self.cached = None;
-                let mut c = Cached::new(
+                self.cached = Some(Cached::new(
                     p,
                     data.q.clone(),
                     a,
                     data.b.clone(),
                     data.cones.clone(),
                     *settings,
-                )?;
-                c.patterns = patterns;
-                self.cached = Some(c);
+                )?);
                 self.built += 1;
                 false
             }
@@ -501,7 +440,6 @@ mod tests {
                 nonnegative: 3,
                 second_order: vec![3],
             },
-            padding: None,
         }
     }
 

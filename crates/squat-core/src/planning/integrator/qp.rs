@@ -13,7 +13,7 @@ use nalgebra::Vector3;
 
 use super::chain::Discretisation;
 use crate::planning::flown::ChainState;
-use crate::planning::sparse_qp::{Cones, QpData, RowPadding, Triplets};
+use crate::planning::sparse_qp::{Cones, QpData, Triplets};
 pub use crate::planning::sparse_qp::{QpError, QpSettings, QpWorkspace};
 
 /// A linear inequality `n · x⁽ᵒ⁾(t_k + τ) ≥ rhs` on derivative `order` of the plan at
@@ -89,15 +89,6 @@ pub struct QpSolution {
     /// Wall time of the interior-point iterations, s.
     pub solve_s: f64,
 }
-
-/// Inequality-row slots for the next two replans' rows (12 columns per knot): measured on
-/// benchmark problem A (README, "Benchmarks"), two stages ahead kept the solver for 36 of
-/// 58 QPs (10 of 56 without padding) and cut the p90 replan by about 10 %; three stages
-/// padded more rows than they saved.
-const ROW_PADDING: RowPadding = RowPadding {
-    stage_columns: 12,
-    stages_ahead: 2,
-};
 
 /// Limits per step and axis in [`QpProblem::bound_mask`] (each with two sides).
 pub const BOUND_ROWS: usize = 7;
@@ -433,7 +424,6 @@ impl QpProblem {
                 nonnegative: ineq.len(),
                 second_order: vec![4; socs],
             },
-            padding: Some(ROW_PADDING),
         };
         let assembly_s = clock.elapsed().as_secs_f64();
         let sol = workspace.solve(&data, settings)?;

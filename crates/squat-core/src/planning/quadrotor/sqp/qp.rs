@@ -138,9 +138,6 @@ pub(super) fn solve_qp(
             nonnegative: n_ineq,
             second_order: Vec::new(),
         },
-        // Its slack columns come and go with the violated cuts: no two QPs would share
-        // the slots.
-        padding: None,
     };
     let sol = workspace
         .solve(&data, &cfg.qp_settings())
