@@ -115,17 +115,58 @@ pub fn bernstein_inner(v: f64, a: f64, j: f64, dt_s: f64) -> [f64; 3] {
     ]
 }
 
-/// A sparse linear form `Σ c_i x_i + c0`.
-#[derive(Clone, Debug, Default)]
+/// Most terms of a [`Lin`]: a cut at a sub-knot time has up to 6 per axis (p, v, a, j of
+/// its knot and the two jerks of its snap), so 18.
+const MAX_TERMS: usize = 18;
+
+/// A sparse linear form `Σ c_i x_i + c0`, its terms inline (a QP assembles thousands of
+/// these per replan: no allocation for any).
+#[derive(Clone, Copy, Debug)]
 struct Lin {
-    terms: Vec<(usize, f64)>,
+    terms: [(usize, f64); MAX_TERMS],
+    len: usize,
     c0: f64,
 }
 
+impl Default for Lin {
+    fn default() -> Self {
+        Self::constant(0.0)
+    }
+}
+
 impl Lin {
+    /// The constant `c0`.
+    fn constant(c0: f64) -> Self {
+        Self {
+            terms: [(0, 0.0); MAX_TERMS],
+            len: 0,
+            c0,
+        }
+    }
+
+    /// The variable `x_i`.
+    fn var(i: usize) -> Self {
+        let mut l = Self::constant(0.0);
+        l.push_term(i, 1.0);
+        l
+    }
+
+    fn terms(&self) -> &[(usize, f64)] {
+        &self.terms[..self.len]
+    }
+
+    fn push_term(&mut self, i: usize, c: f64) {
+        assert!(
+            self.len < MAX_TERMS,
+            "a linear form of more than {MAX_TERMS} terms"
+        );
+        self.terms[self.len] = (i, c);
+        self.len += 1;
+    }
+
     fn add(&mut self, other: &Lin, scale: f64) {
-        for &(i, c) in &other.terms {
-            self.terms.push((i, c * scale));
+        for &(i, c) in other.terms() {
+            self.push_term(i, c * scale);
         }
         self.c0 += other.c0 * scale;
     }
@@ -144,18 +185,12 @@ impl Layout {
     /// State component `order` of `axis` at knot `k` as a linear form.
     fn comp(&self, start: &ChainState, k: usize, axis: usize, order: usize) -> Lin {
         if k == 0 {
-            return Lin {
-                terms: Vec::new(),
-                c0: start.order(order)[axis],
-            };
+            return Lin::constant(start.order(order)[axis]);
         }
         if k == self.steps && order > 0 {
             return Lin::default();
         }
-        Lin {
-            terms: vec![(12 * (k - 1) + 3 * order + axis, 1.0)],
-            c0: 0.0,
-        }
+        Lin::var(12 * (k - 1) + 3 * order + axis)
     }
 
     /// Snap of step k on `axis`.
@@ -205,7 +240,7 @@ impl Rows {
     /// `x ≤ limit` (when `upper`) and `−x ≤ limit` (when `lower`), as rows `… ≤ 0`.
     fn push_bounds(&mut self, x: &Lin, limit: f64, upper: bool, lower: bool) {
         if upper {
-            let mut up = x.clone();
+            let mut up = *x;
             up.c0 -= limit;
             self.push(&up);
         }
@@ -220,7 +255,7 @@ impl Rows {
     /// Row `lin(x) = 0` (zero cone) or `lin(x) ≤ 0` (nonnegative cone).
     fn push(&mut self, lin: &Lin) {
         let r = self.b.len();
-        for &(c, v) in &lin.terms {
+        for &(c, v) in lin.terms() {
             self.a.push(r, c, v);
         }
         self.b.push(-lin.c0);
@@ -242,8 +277,8 @@ impl Objective {
         if w == 0.0 {
             return;
         }
-        for &(a, ca) in &lin.terms {
-            for &(b, cb) in &lin.terms {
+        for &(a, ca) in lin.terms() {
+            for &(b, cb) in lin.terms() {
                 if a <= b {
                     // P_ab = 2w·c_a·c_b (upper triangle; repeated indices add up correctly).
                     self.p.push(a, b, 2.0 * w * ca * cb);
@@ -371,10 +406,7 @@ impl QpProblem {
         }
         for cut in &self.cuts {
             // n·x ≥ rhs  ⇔  rhs − n·x ≤ 0.
-            let mut row = Lin {
-                terms: Vec::new(),
-                c0: cut.rhs,
-            };
+            let mut row = Lin::constant(cut.rhs);
             for ax in 0..3 {
                 if cut.normal[ax] != 0.0 {
                     row.add(
@@ -389,10 +421,7 @@ impl QpProblem {
         if let Some((c, r)) = self.ball {
             for bp in &self.ball_points {
                 // s = (r, c − p) ∈ SOC: row 0 is the constant r; rows 1..3 are p − c with A = I.
-                soc.push(&Lin {
-                    terms: Vec::new(),
-                    c0: -r,
-                });
+                soc.push(&Lin::constant(-r));
                 for ax in 0..3 {
                     let mut p = lay.at(st, bp.step, bp.tau_s, ax, 0, dt);
                     // Row: A x + s = b with s = c − p ⇒ A = coefficients of p, b = c − p.c0.
@@ -433,7 +462,7 @@ impl QpProblem {
                 let mut s = Vector3::zeros();
                 for ax in 0..3 {
                     let l = lay.snap(st, k, ax, dt);
-                    s[ax] = l.c0 + l.terms.iter().map(|&(i, c)| c * x[i]).sum::<f64>();
+                    s[ax] = l.c0 + l.terms().iter().map(|&(i, c)| c * x[i]).sum::<f64>();
                 }
                 s
             })
