@@ -344,10 +344,9 @@ impl SceneRenderer {
         size_px: [u32; 2],
         eye: &Vector3<f64>,
     ) {
-        if !d.p.iter().all(|x| x.is_finite()) {
+        let Some((px_per_m, min_arm_px)) = vehicle_pixels(&d.p, camera, size_px) else {
             return;
-        }
-        let (px_per_m, min_arm_px) = vehicle_pixels(&d.p, camera, size_px);
+        };
         let arm = d.arm_length_m.max(1e-3).max(min_arm_px / px_per_m);
         self.push_translucent_vehicle(d, arm, palette::GHOST, eye);
     }
@@ -363,10 +362,9 @@ impl SceneRenderer {
         size_px: [u32; 2],
         eye: &Vector3<f64>,
     ) {
-        if !d.p.iter().all(|x| x.is_finite()) {
+        let Some((px_per_m, min_arm_px)) = vehicle_pixels(&d.p, camera, size_px) else {
             return;
-        }
-        let (px_per_m, min_arm_px) = vehicle_pixels(&d.p, camera, size_px);
+        };
         let arm = 1.12
             * scene
                 .vehicle_scale
@@ -502,7 +500,9 @@ impl SceneRenderer {
     ) {
         let collided = scene.collided;
         // Never draw the model smaller than a few pixels: scale the arm up when far away.
-        let (px_per_m, min_arm_px) = vehicle_pixels(&d.p, camera, size_px);
+        let Some((px_per_m, min_arm_px)) = vehicle_pixels(&d.p, camera, size_px) else {
+            return;
+        };
         let arm = scene
             .vehicle_scale
             .drawn_arm(d.arm_length_m, px_per_m, min_arm_px);
@@ -821,12 +821,16 @@ fn segment_hits(o: &squat_core::world::Obstacle, a: &Vector3<f64>, b: &Vector3<f
 
 /// How many pixels a metre at `p` spans in a `size_px` image from `camera`, and the
 /// fewest pixels a vehicle's arm is drawn with (the vehicle, its ghost and its estimate
-/// are never drawn smaller than a few pixels).
-fn vehicle_pixels(p: &Vector3<f64>, camera: &Camera, size_px: [u32; 2]) -> (f64, f64) {
+/// are never drawn smaller than a few pixels); None where `p` is not finite (nothing is
+/// drawn there).
+fn vehicle_pixels(p: &Vector3<f64>, camera: &Camera, size_px: [u32; 2]) -> Option<(f64, f64)> {
+    if !p.iter().all(|x| x.is_finite()) {
+        return None;
+    }
     let h = size_px[1] as f64;
     let dist = (p - camera.eye()).norm().max(1e-6);
     let px_per_m = h / (2.0 * dist * (camera.fov_y * 0.5).tan());
-    (px_per_m, (0.02 * h).clamp(4.0, 14.0))
+    Some((px_per_m, (0.02 * h).clamp(4.0, 14.0)))
 }
 
 #[cfg(test)]

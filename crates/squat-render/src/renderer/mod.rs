@@ -113,6 +113,31 @@ struct MeshRange {
     base_vertex: i32,
 }
 
+impl MeshRange {
+    /// Draw instances `instances` of this mesh.
+    fn draw(&self, pass: &mut wgpu::RenderPass<'_>, instances: std::ops::Range<u32>) {
+        pass.draw_indexed(
+            self.first_index..self.first_index + self.index_count,
+            self.base_vertex,
+            instances,
+        );
+    }
+}
+
+/// Draw each mesh's instance range of `ranges` (mesh k's instances `start..end`; empty
+/// ranges are skipped).
+fn draw_mesh_ranges(
+    pass: &mut wgpu::RenderPass<'_>,
+    meshes: &[MeshRange; MESH_COUNT],
+    ranges: &[(u32, u32)],
+) {
+    for (m, &(start, end)) in meshes.iter().zip(ranges) {
+        if end > start {
+            m.draw(pass, start..end);
+        }
+    }
+}
+
 /// A growable GPU buffer that keeps its allocation between frames.
 struct GrowBuffer {
     buffer: wgpu::Buffer,
@@ -386,16 +411,7 @@ impl SceneRenderer {
         if !self.instance_bytes.is_empty() {
             pass.set_vertex_buffer(1, self.instance_buffer.buffer.slice(..));
         }
-        for (k, &(start, end)) in opaque_ranges.iter().enumerate() {
-            if end > start {
-                let m = self.meshes[k];
-                pass.draw_indexed(
-                    m.first_index..m.first_index + m.index_count,
-                    m.base_vertex,
-                    start..end,
-                );
-            }
-        }
+        draw_mesh_ranges(&mut pass, &self.meshes, &opaque_ranges);
 
         // Ribbons.
         if early_segments > 0 {
@@ -416,12 +432,9 @@ impl SceneRenderer {
                 while j < self.translucent.len() && self.translucent[j].1 == kind {
                     j += 1;
                 }
-                let m = self.meshes[kind as usize];
-                let (s, e) = (translucent_start + i as u32, translucent_start + j as u32);
-                pass.draw_indexed(
-                    m.first_index..m.first_index + m.index_count,
-                    m.base_vertex,
-                    s..e,
+                self.meshes[kind as usize].draw(
+                    &mut pass,
+                    translucent_start + i as u32..translucent_start + j as u32,
                 );
                 i = j;
             }
@@ -460,16 +473,7 @@ impl SceneRenderer {
         pass.set_vertex_buffer(0, self.vertex_buffer.slice(..));
         pass.set_vertex_buffer(1, self.instance_buffer.buffer.slice(..));
         pass.set_index_buffer(self.index_buffer.slice(..), wgpu::IndexFormat::Uint32);
-        for (k, &(start, end)) in ranges.iter().enumerate() {
-            if end > start {
-                let m = self.meshes[k];
-                pass.draw_indexed(
-                    m.first_index..m.first_index + m.index_count,
-                    m.base_vertex,
-                    start..end,
-                );
-            }
-        }
+        draw_mesh_ranges(&mut pass, &self.meshes, ranges);
     }
 
     /// Upload the camera, the key light and its shadow map's frame, the viewport, the
