@@ -41,6 +41,9 @@ pub struct TableRow {
     pub solve_ms: Option<(f64, f64, f64)>,
     /// Failed solves, summed over the flights.
     pub failed_solves: Option<u64>,
+    /// Stall escapes (the planner followed the guidance path only as far as it saw along
+    /// it), summed over the flights, and the flights with at least one.
+    pub stall_escapes: Option<(u64, usize)>,
     /// Flights with at least one clipped command.
     pub saturated_flights: usize,
     /// Largest tracking error ‖p − p_ref‖ over the group's flights, m.
@@ -154,6 +157,7 @@ pub fn table_rows_known(
             let speed = numbers("average_speed_mps");
             let (med, p99) = (numbers("solve_ms_median"), numbers("solve_ms_p99"));
             let failed = numbers("failed_solves");
+            let escapes = numbers("stall_escapes");
             TableRow {
                 label,
                 flights: g.len(),
@@ -173,6 +177,10 @@ pub fn table_rows_known(
                     _ => None,
                 },
                 failed_solves: (!failed.is_empty()).then(|| failed.iter().sum::<f64>() as u64),
+                stall_escapes: (!escapes.is_empty()).then(|| {
+                    let n = escapes.iter().sum::<f64>() as u64;
+                    (n, escapes.iter().filter(|&&e| e > 0.0).count())
+                }),
                 saturated_flights: numbers("saturated_fraction")
                     .iter()
                     .filter(|&&x| x > 0.0)
@@ -209,6 +217,7 @@ pub fn markdown(plan: &StudyPlan, rows: &[TableRow], timings: bool) -> String {
             "avg speed median (min)",
             "solve median / p99 (worst p99)",
             "failed solves",
+            "stall escapes (flights)",
             "saturated flights",
             "max tracking error",
             "tube",
@@ -260,6 +269,10 @@ pub fn markdown(plan: &StudyPlan, rows: &[TableRow], timings: bool) -> String {
             None => dash(),
         });
         cells.push(r.failed_solves.map_or_else(dash, |f| f.to_string()));
+        cells.push(
+            r.stall_escapes
+                .map_or_else(dash, |(n, f)| format!("{n} ({f})")),
+        );
         cells.push(r.saturated_flights.to_string());
         cells.push(
             r.max_tracking_error_m
@@ -322,7 +335,8 @@ mod tests {
                    "average_speed_mps": arrival.map(|t| 40.0 / t),
                    "solve_ms_median": med, "solve_ms_p99": p99, "failed_solves": 2,
                    "saturated_fraction": if reached { 0.0 } else { 0.01 },
-                   "max_position_error_m": med / 100.0, "tube_radius_m": 0.05})
+                   "max_position_error_m": med / 100.0, "tube_radius_m": 0.05,
+                   "stall_escapes": if reached { 0 } else { 3 }})
         };
         let outcomes = vec![
             outcome(0, 0, f(true, Some(20.0), 0.2, 1.0, 5.0)),
@@ -340,6 +354,7 @@ mod tests {
         assert_eq!(a.average_speed_mps, Some((1.5, 1.0)));
         assert_eq!(a.solve_ms, Some((2.0, 9.0, 30.0)));
         assert_eq!((a.failed_solves, a.saturated_flights), (Some(6), 1));
+        assert_eq!(a.stall_escapes, Some((3, 1)));
         assert_eq!(
             (a.max_tracking_error_m, a.tube_radius_m),
             (Some(0.03), Some(0.05))
@@ -351,7 +366,7 @@ mod tests {
         assert_eq!(lines.len(), 4, "{md}");
         assert!(lines[0].starts_with("| planner.model | success |"), "{md}");
         assert!(
-            lines[2].starts_with("| integrator | 2/3 | 0 | 0.100 m | 30.0 / 38.0 s (1.27×) | 1.50 (1.00) m/s | 2.00 / 9.00 (30.0) ms | 6 | 1 | 0.030 m | 0.050 m |"),
+            lines[2].starts_with("| integrator | 2/3 | 0 | 0.100 m | 30.0 / 38.0 s (1.27×) | 1.50 (1.00) m/s | 2.00 / 9.00 (30.0) ms | 6 | 3 (1) | 1 | 0.030 m | 0.050 m |"),
             "{md}"
         );
         // Without timing columns the solve cell says why it is empty.

@@ -38,6 +38,10 @@ pub struct GuidanceGrid {
     /// Extra clearance a start's line of sight keeps beyond each marked clearance (the
     /// tube and the constraint margin the plans keep), m.
     sight_margin_m: f64,
+    /// Whether a diagonal step may pass a blocked cell ([`GuidanceGrid::cuts_a_corner`]):
+    /// only on a grid marked by [`GuidanceGrid::mark_by_clearance`], whose blocked cells
+    /// hold no point that keeps the clearance.
+    corners_open: bool,
 }
 
 thread_local! {
@@ -154,6 +158,7 @@ impl GuidanceGrid {
             blocked: vec![false; dims[0] * dims[1] * dims[2]],
             marked: Vec::new(),
             sight_margin_m: 0.0,
+            corners_open: false,
         }
     }
 
@@ -224,8 +229,41 @@ impl GuidanceGrid {
         self.block(&obstacle.inflated(radius_m));
     }
 
-    fn block(&mut self, inflated: &Obstacle) {
-        let (lo, hi) = inflated.aabb();
+    /// Mark the cells no point of which keeps `keep_m` from `obstacle`: those whose centre
+    /// is nearer than `keep_m` less half the cell's diagonal (the signed distance changes
+    /// by at most the distance moved). The grid then blocks by true clearance rather than
+    /// by cell centre, an optimistic grid: every cell that a way keeping `keep_m` passes
+    /// through stays free, and consecutive cells of such a way touch, so with diagonal
+    /// steps past blocked cells allowed (this call allows them) a search that finds no
+    /// path here proves that no way keeping `keep_m` exists through the marked obstacles.
+    /// A start's line of sight keeps exactly `keep_m`.
+    pub fn mark_by_clearance(&mut self, obstacle: &Obstacle, keep_m: f64) {
+        self.corners_open = true;
+        self.marked.push((obstacle.clone(), keep_m));
+        // (With `keep_m` under half the diagonal nothing is blocked: still a superset.)
+        let reach = keep_m - 0.5 * 3f64.sqrt() * self.cell_m;
+        if reach <= 0.0 {
+            return;
+        }
+        let Some((r0, r1)) = self.cell_range(&obstacle.inflated(reach)) else {
+            return;
+        };
+        for z in r0[2]..=r1[2] {
+            for y in r0[1]..=r1[1] {
+                for x in r0[0]..=r1[0] {
+                    let idx = self.index([x, y, z]);
+                    if !self.blocked[idx] && obstacle.clearance_below(&self.center(idx), 0.0, reach)
+                    {
+                        self.blocked[idx] = true;
+                    }
+                }
+            }
+        }
+    }
+
+    /// The range of cells (inclusive) that `o`'s bounding box covers, if any.
+    fn cell_range(&self, o: &Obstacle) -> Option<([usize; 3], [usize; 3])> {
+        let (lo, hi) = o.aabb();
         let mut r0 = [0usize; 3];
         let mut r1 = [0usize; 3];
         for i in 0..3 {
@@ -234,11 +272,18 @@ impl GuidanceGrid {
                 .ceil()
                 .min((self.dims[i] - 1) as f64);
             if b < 0.0 || a > (self.dims[i] - 1) as f64 {
-                return;
+                return None;
             }
             r0[i] = a as usize;
             r1[i] = b as usize;
         }
+        Some((r0, r1))
+    }
+
+    fn block(&mut self, inflated: &Obstacle) {
+        let Some((r0, r1)) = self.cell_range(inflated) else {
+            return;
+        };
         for z in r0[2]..=r1[2] {
             for y in r0[1]..=r1[1] {
                 for x in r0[0]..=r1[0] {
@@ -284,8 +329,12 @@ impl GuidanceGrid {
     /// How far along `path` (from its first point, the start) the start sees without a
     /// break, up to `lookahead_m`, m: the largest arc length `s` such that the straight
     /// segment from the start to every point of the path before `s` (checked every quarter
-    /// of a cell) keeps each marked clearance from its obstacle (or what the start itself
-    /// keeps, when that is less). Never less than one cell (or `lookahead_m`, if shorter),
+    /// of a cell) keeps each marked clearance plus the sight margin from its obstacle (or
+    /// what the start itself keeps, when that is less): what the plans keep, so that a plan
+    /// can fly the segment (keeping the marked clearance alone, formulation 1's grid grown
+    /// by the collision radius led a plan keeping 3 cm more into a trunk 0.511 m off the
+    /// segment, where it hovered for good: Poisson forest seed 1 at 0.3 trees/m², 10 m
+    /// sensing and more). Never less than one cell (or `lookahead_m`, if shorter),
     /// nor than the path's first leg: the first cell is the one the search leaves the start
     /// through, and the path's own steps between cell centres may cut a little off the
     /// corners of what they pass.
@@ -301,7 +350,7 @@ impl GuidanceGrid {
         let mut seen = 0.0;
         while seen < end {
             let next = (seen + ds).min(end);
-            if !self.segment_keeps(&path[0], &point_along(path, next), 0.0) {
+            if !self.segment_clear(&path[0], &point_along(path, next)) {
                 break;
             }
             seen = next;
@@ -375,6 +424,9 @@ impl GuidanceGrid {
     /// vehicle was led between two trunks 1.03 m apart, which a plan keeping 0.53 m from
     /// each cannot pass, and hovered in front of them).
     fn cuts_a_corner(&self, c: [usize; 3], d: &[i64; 3]) -> bool {
+        if self.corners_open {
+            return false;
+        }
         let axes: Vec<usize> = (0..3).filter(|&i| d[i] != 0).collect();
         if axes.len() < 2 {
             return false;

@@ -218,6 +218,8 @@ pub struct PlannerSummary {
     pub planner_stop_reason: Option<String>,
     /// Radius of the tracking tube the plans kept clear (0: no disturbance declared), m.
     pub tube_radius_m: f64,
+    /// Stalls the planner escaped from along the guidance path (escapes started).
+    pub stall_escapes: usize,
 }
 
 /// Value at quantile `q` of an unsorted slice (nearest rank); 0 for an empty slice.
@@ -256,6 +258,7 @@ pub(super) fn build(sim: &Simulation, wall_time_s: f64) -> Summary {
             qp_iterations_median: quantile(&iters, 0.5),
             planner_stop_reason: st.stop_reason,
             tube_radius_m: st.tube_radius_m,
+            stall_escapes: st.stall_escapes,
         }
     });
     let sim_time = sim.time();
@@ -394,6 +397,7 @@ impl Summary {
                 "QP iterations          median {}",
                 p.qp_iterations_median
             );
+            let _ = writeln!(s, "stall escapes          {}", p.stall_escapes);
             if p.tube_radius_m > 0.0 {
                 let _ = writeln!(s, "tracking tube          {:.4} m", p.tube_radius_m);
             }

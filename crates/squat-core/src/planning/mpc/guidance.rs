@@ -76,13 +76,44 @@ impl MpcPlanner {
             return Some((path, s));
         }
         let r = self.collision_radius_m;
-        if self.guidance_keep_m() <= r {
-            return None;
+        if self.guidance_keep_m() > r {
+            let grid = self.grid_grown_by(true, r);
+            if let Some(path) = grid.search(p, &goal) {
+                let s = along(grid, &path);
+                return Some((path, s));
+            }
         }
-        let grid = self.grid_grown_by(true, r);
+        let grid = self.clearance_grid();
         let path = grid.search(p, &goal)?;
         let s = along(grid, &path);
         Some((path, s))
+    }
+
+    /// The guidance grid that blocks a cell only when none of its points keeps the keep-out
+    /// from a known obstacle ([`GuidanceGrid::mark_by_clearance`]), searched when the grids
+    /// that block by cell centre find no path. Those seal gaps a plan can pass: a gap
+    /// between two trunks wider than twice the keep-out by less than a cell can hold no
+    /// free cell centre (Poisson forests at 0.3 trees/m², formulation 2: "guidance search
+    /// exhausted" 4 m into a forest with ways through). No path through this grid proves
+    /// that none exists for the keep-out, so only then is the goal unreachable.
+    fn clearance_grid(&mut self) -> &GuidanceGrid {
+        let keep = self.keep_out_m();
+        let grid = self.clear_grid.get_or_insert_with(|| {
+            let (lo, hi) = self.bounds;
+            let mut g = GuidanceGrid::new(lo, hi, self.cfg.guidance_cell_m);
+            g.set_sight_margin(self.cfg.constraint_margin_m);
+            // A cell is outside when none of its points is inside the bounds the plans keep.
+            let m = self.cfg.constraint_margin_m - 0.5 * self.cfg.guidance_cell_m;
+            g.block_outside(&lo.add_scalar(m), &hi.add_scalar(-m));
+            g
+        });
+        for (i, o) in self.world.obstacles.iter().enumerate() {
+            if self.known[i] && !self.clear_marked[i] {
+                grid.mark_by_clearance(o, keep);
+                self.clear_marked[i] = true;
+            }
+        }
+        grid
     }
 
     /// First-plan guess ([`Replan::cold_guess`], the knot positions from the start's knot

@@ -101,6 +101,10 @@ pub struct MpcPlanner {
     /// by more) finds no path (see [`MpcPlanner::guidance_search`]).
     loose_grid: Option<GuidanceGrid>,
     loose_marked: Vec<bool>,
+    /// The guidance grid that blocks by true clearance (the keep-out), searched last (see
+    /// [`MpcPlanner::guidance_search`]).
+    clear_grid: Option<GuidanceGrid>,
+    clear_marked: Vec<bool>,
     guidance_path: Vec<Vector3<f64>>,
     guidance_goal: Option<Vector3<f64>>,
     /// While escaping a stall ([`MpcPlanner::escaping`]): the smallest distance to the goal
@@ -243,6 +247,8 @@ impl MpcPlanner {
             grid_marked: vec![false; n_obs],
             loose_grid: None,
             loose_marked: vec![false; n_obs],
+            clear_grid: None,
+            clear_marked: vec![false; n_obs],
             guidance_path: Vec::new(),
             guidance_goal: None,
             escape_from: None,
@@ -304,6 +310,8 @@ impl MpcPlanner {
         self.grid_marked.iter_mut().for_each(|m| *m = false);
         self.loose_grid = None;
         self.loose_marked.iter_mut().for_each(|m| *m = false);
+        self.clear_grid = None;
+        self.clear_marked.iter_mut().for_each(|m| *m = false);
         self.stats.tube_radius_m = tube.radius_m;
         Ok(())
     }
@@ -429,6 +437,7 @@ impl MpcPlanner {
         self.known.push(false);
         self.grid_marked.push(false);
         self.loose_marked.push(false);
+        self.clear_marked.push(false);
     }
 
     /// Drop plans that have been superseded by time `t_s`.
