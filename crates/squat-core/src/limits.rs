@@ -149,7 +149,7 @@ pub const RECORDED_STEPS: Limit = Limit {
 pub const OBSTACLES: Limit = Limit {
     name: "obstacles",
     max: 2_000,
-    set_by: "[[obstacles]] entries + world.random_forest.count + world.poisson_forest's expected trees (× 2 with canopies)",
+    set_by: "[[obstacles]] entries + world.random_forest.count + world.poisson_forest's expected trees (× 2 with canopies) + 5 × world.pockets.count",
     why: "every step measures the clearance to each, the planner senses each: 2000 small ones on the forest took 4.4 ms a controller step at load 10, 10 000 took 94 s for 60 s of flight",
 };
 
@@ -159,6 +159,14 @@ pub const FOREST_TREES: Limit = Limit {
     max: 900,
     set_by: "world.poisson_forest.density_per_m2 × its area (x and y extents of area_min..area_max)",
     why: "each tree is an obstacle, two with a canopy: 900 trees with canopies and a few listed obstacles stay under the 2000 obstacles (a draw is Poisson, and at most twice the limit is drawn)",
+};
+
+/// Pockets of a world (`[world.pockets]`).
+pub const POCKETS: Limit = Limit {
+    name: "pockets",
+    max: 200,
+    set_by: "world.pockets.count",
+    why: "five plates (obstacles) a pocket: 200 pockets are 1000 obstacles, half the obstacle limit",
 };
 
 /// `--set` overrides of one command.
@@ -316,6 +324,7 @@ pub const ALL: &[Limit] = &[
     RECORDED_STEPS,
     OBSTACLES,
     FOREST_TREES,
+    POCKETS,
     OVERRIDES,
     WAYPOINTS,
     MIN_SNAP_SEGMENTS,

@@ -345,3 +345,52 @@ fn a_poisson_forest_is_seeded_flown_and_bounded() {
         .to_string();
     assert!(e.contains("expected Poisson-forest trees"), "{e}");
 }
+
+/// Seeded pockets (`[world.pockets]`), the benchmark's world (`benchmarks/pockets.toml`):
+/// four cups resting on the floor or hanging from the ceiling of an 8 m hall, open towards
+/// the start, tall enough that the straight line at 4 m runs into their mouths.
+fn pockets(seed: u64) -> String {
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../benchmarks/pockets.toml"
+    ))
+    .expect("benchmarks/pockets.toml");
+    text.replace("seed = 0", &format!("seed = {seed}"))
+}
+
+#[test]
+fn generated_pockets_are_seeded_bounded_and_left() {
+    let load = |text: &str, sets: &[&str]| {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        Scenario::from_toml(text, "pockets test", &sets)
+    };
+    let text = pockets(3);
+    let w = load(&text, &[]).expect("loads").world();
+    // Five plates a pocket, each resting on the floor (z 0) or against the ceiling (8 m).
+    assert!(!w.obstacles.is_empty() && w.obstacles.len() % 5 == 0);
+    for cup in w.obstacles.chunks(5) {
+        let (lo, hi) = cup
+            .iter()
+            .map(|o| o.aabb())
+            .reduce(|(a, b), (c, d)| (a.inf(&c), b.sup(&d)))
+            .unwrap();
+        assert!(
+            lo.z.abs() < 1e-12 || (hi.z - 8.0).abs() < 1e-12,
+            "{lo} {hi}"
+        );
+    }
+    let other = load(&text, &["world.pockets.seed=4"]).unwrap().world();
+    assert_ne!(w.obstacles, other.obstacles);
+    assert_arrives("pockets seed 3", &text);
+    let e = load(&text, &["world.pockets.count=201"])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("world.pockets.count") && e.contains("pockets"),
+        "{e}"
+    );
+    let e = load(&text, &["world.pockets.height_range=[0.3, 1.0]"])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("world.pockets.height_range"), "{e}");
+}

@@ -229,33 +229,45 @@ impl GuidanceGrid {
         self.block(&obstacle.inflated(radius_m));
     }
 
-    /// Mark the cells no point of which keeps `keep_m` from `obstacle`: those whose centre
-    /// is nearer than `keep_m` less half the cell's diagonal (the signed distance changes
-    /// by at most the distance moved). The grid then blocks by true clearance rather than
-    /// by cell centre, an optimistic grid: every cell that a way keeping `keep_m` passes
-    /// through stays free, and consecutive cells of such a way touch, so with diagonal
-    /// steps past blocked cells allowed (this call allows them) a search that finds no
-    /// path here proves that no way keeping `keep_m` exists through the marked obstacles.
-    /// A start's line of sight keeps exactly `keep_m`.
+    /// Mark the cells no point of which keeps `keep_m` from `obstacle`: the obstacle is
+    /// convex, so its signed distance is a convex function and its largest value over a
+    /// cell lies at one of the cell's eight corners; a cell is blocked when every corner
+    /// is nearer than `keep_m` (a centre nearer than `keep_m` less half the diagonal
+    /// settles it at once). The grid then blocks by true clearance rather than by cell
+    /// centre, an optimistic grid: every cell that a way keeping `keep_m` passes through
+    /// stays free, and consecutive cells of such a way touch, so with diagonal steps past
+    /// blocked cells allowed (this call allows them) a search that finds no path here
+    /// proves that no way keeping `keep_m` exists through the marked obstacles. A start's
+    /// line of sight keeps `keep_m` plus the sight margin.
     pub fn mark_by_clearance(&mut self, obstacle: &Obstacle, keep_m: f64) {
         self.corners_open = true;
         self.marked.push((obstacle.clone(), keep_m));
-        // (With `keep_m` under half the diagonal nothing is blocked: still a superset.)
-        let reach = keep_m - 0.5 * 3f64.sqrt() * self.cell_m;
-        if reach <= 0.0 {
-            return;
-        }
-        let Some((r0, r1)) = self.cell_range(&obstacle.inflated(reach)) else {
+        let Some((r0, r1)) = self.cell_range(&obstacle.inflated(keep_m.max(0.0))) else {
             return;
         };
+        let half = 0.5 * self.cell_m;
+        let sure = keep_m - half * 3f64.sqrt();
         for z in r0[2]..=r1[2] {
             for y in r0[1]..=r1[1] {
                 for x in r0[0]..=r1[0] {
                     let idx = self.index([x, y, z]);
-                    if !self.blocked[idx] && obstacle.clearance_below(&self.center(idx), 0.0, reach)
-                    {
-                        self.blocked[idx] = true;
+                    if self.blocked[idx] {
+                        continue;
                     }
+                    let c = self.center(idx);
+                    if !obstacle.clearance_below(&c, 0.0, keep_m) {
+                        continue;
+                    }
+                    let blocked = obstacle.signed_distance(&c) < sure
+                        || (0..8).all(|k| {
+                            let corner = c + Vector3::new(
+                                if k & 1 == 0 { -half } else { half },
+                                if k & 2 == 0 { -half } else { half },
+                                if k & 4 == 0 { -half } else { half },
+                            );
+                            obstacle.signed_distance(&corner) < keep_m
+                        });
+                    self.blocked[idx] = blocked;
                 }
             }
         }

@@ -45,6 +45,7 @@ pub mod mpc;
 pub mod quadrotor;
 pub mod sparse_qp;
 pub mod tube;
+pub mod way;
 
 pub use config::{PlannerConfig, PlannerKind, PlannerModel};
 pub use flown::{ChainState, FlownPlan};

@@ -29,7 +29,9 @@ use crate::dynamics::{STANDARD_GRAVITY, StepScheme, VehicleParams, Wind};
 use crate::planning::PlannerConfig;
 use crate::sensors::SensorsConfig;
 use crate::trajectory::{self, Trajectory};
-use crate::world::{Axis, Obstacle, PoissonForestConfig, RandomForestConfig, Shape, World};
+use crate::world::{
+    Axis, Obstacle, PocketsConfig, PoissonForestConfig, RandomForestConfig, Shape, World,
+};
 
 /// Largest scenario file read, bytes (scenarios are a few kB; this keeps a stray large file
 /// from being read whole).
@@ -113,6 +115,10 @@ pub struct WorldConfig {
     /// added after the random forest's obstacles.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub poisson_forest: Option<PoissonForestConfig>,
+    /// Seeded pockets resting on the floor or hanging from the ceiling, added after the
+    /// Poisson forest's obstacles.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pockets: Option<PocketsConfig>,
 }
 
 /// One `[[obstacles]]` entry. Which keys apply depends on `shape`.
@@ -561,8 +567,8 @@ impl Scenario {
         toml::to_string(self)
     }
 
-    /// The world with its obstacles (the listed ones, then the random forest's, then the
-    /// Poisson forest's).
+    /// The world with its obstacles (the listed ones, then the random forest's, the
+    /// Poisson forest's, then the pockets').
     pub fn world(&self) -> World {
         let mut obstacles: Vec<Obstacle> = self
             .obstacles
@@ -583,6 +589,15 @@ impl Scenario {
                 &Vector3::from(self.mission.goal),
                 self.vehicle.collision_radius,
                 2 * crate::limits::FOREST_TREES.max,
+            ));
+        }
+        if let Some(p) = &self.world.pockets {
+            obstacles.extend(p.generate(
+                self.world.bounds_min[2],
+                self.world.bounds_max[2],
+                &Vector3::from(self.mission.start),
+                &Vector3::from(self.mission.goal),
+                self.vehicle.collision_radius,
             ));
         }
         World {

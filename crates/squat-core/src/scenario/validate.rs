@@ -77,6 +77,9 @@ impl Scenario {
         if let Some(f) = &w.poisson_forest {
             f.validate()?;
         }
+        if let Some(p) = &w.pockets {
+            p.validate()?;
+        }
         Ok(())
     }
 

@@ -134,7 +134,13 @@ impl Scenario {
             )?;
             poisson = trees * if f.canopy_probability > 0.0 { 2.0 } else { 1.0 };
         }
-        let obstacles = self.obstacles.len() as f64 + forest as f64 + poisson;
+        let pockets = self.world.pockets.as_ref().map_or(0, |p| p.count);
+        limits::POCKETS.check("world.pockets.count", pockets, pockets as f64)?;
+        let plates = (pockets * crate::world::PLATES_PER_POCKET) as f64;
+        let obstacles = self.obstacles.len() as f64 + forest as f64 + poisson + plates;
+        if pockets > 0 {
+            limits::OBSTACLES.check("world.pockets.count", pockets, obstacles)?;
+        }
         if forest > 0 {
             limits::OBSTACLES.check("world.random_forest.count", forest, obstacles)?;
         }

@@ -9,10 +9,12 @@
 
 mod ellipsoid;
 mod forest;
+mod pockets;
 mod poisson;
 
 pub use ellipsoid::Ellipsoid;
 pub use forest::{RandomForestConfig, SplitMix64};
+pub use pockets::{PLATES_PER_POCKET, PocketsConfig};
 pub use poisson::PoissonForestConfig;
 
 use nalgebra::Vector3;
