@@ -364,7 +364,7 @@ fn generated_pockets_are_seeded_bounded_and_left() {
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
         Scenario::from_toml(text, "pockets test", &sets)
     };
-    let text = pockets(3);
+    let text = pockets(1);
     let w = load(&text, &[]).expect("loads").world();
     // Five plates a pocket, each resting on the floor (z 0) or against the ceiling (8 m).
     assert!(!w.obstacles.is_empty() && w.obstacles.len() % 5 == 0);
@@ -379,9 +379,9 @@ fn generated_pockets_are_seeded_bounded_and_left() {
             "{lo} {hi}"
         );
     }
-    let other = load(&text, &["world.pockets.seed=4"]).unwrap().world();
+    let other = load(&text, &["world.pockets.seed=2"]).unwrap().world();
     assert_ne!(w.obstacles, other.obstacles);
-    assert_arrives("pockets seed 3", &text);
+    assert_arrives("pockets seed 1", &text);
     let e = load(&text, &["world.pockets.count=201"])
         .unwrap_err()
         .to_string();

@@ -7,6 +7,7 @@
 //! `closest_point` lies on the surface, `inflated(r)` returns a conservative superset grown
 //! by `r` on every side (semi-axes, radius and half-extents plus `r`).
 
+mod checks;
 mod ellipsoid;
 mod forest;
 mod pockets;

@@ -10,6 +10,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use super::checks;
 use super::forest::SplitMix64;
 use super::{Obstacle, Shape};
 
@@ -90,28 +91,10 @@ impl PocketsConfig {
             ("depth_range", self.depth_range),
             ("height_range", self.height_range),
         ] {
-            if !(r[0] > 2.0 * w && r[1] >= r[0] && r[1].is_finite()) {
-                return Err((
-                    k(name),
-                    format!(
-                        "must be [lo, hi] with 2 × wall_m ({}) < lo ≤ hi (finite), got {r:?}",
-                        2.0 * w
-                    ),
-                ));
-            }
+            checks::range(k(name), r, 2.0 * w)?;
         }
-        let p = self.ceiling_probability;
-        if !(0.0..=1.0).contains(&p) {
-            return Err((
-                k("ceiling_probability"),
-                format!("must be in [0, 1], got {p}"),
-            ));
-        }
-        if let Some(c) = self.clearance_m
-            && !(c >= 0.0 && c.is_finite())
-        {
-            return Err((k("clearance_m"), format!("must be ≥ 0 and finite, got {c}")));
-        }
+        checks::probability(k("ceiling_probability"), self.ceiling_probability)?;
+        checks::clearance(k("clearance_m"), self.clearance_m)?;
         Ok(())
     }
 

@@ -11,6 +11,7 @@
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
+use super::checks;
 use super::forest::SplitMix64;
 use super::{Axis, Obstacle, Shape};
 
@@ -102,25 +103,10 @@ impl PoissonForestConfig {
             ("canopy_radius_range", self.canopy_radius_range),
             ("canopy_half_height_range", self.canopy_half_height_range),
         ] {
-            if !(r[0] > 0.0 && r[1] >= r[0] && r[1].is_finite()) {
-                return Err((
-                    k(name),
-                    format!("must be [lo, hi] with 0 < lo ≤ hi (finite), got {r:?}"),
-                ));
-            }
+            checks::range(k(name), r, 0.0)?;
         }
-        let p = self.canopy_probability;
-        if !(0.0..=1.0).contains(&p) {
-            return Err((
-                k("canopy_probability"),
-                format!("must be in [0, 1], got {p}"),
-            ));
-        }
-        if let Some(c) = self.clearance_m
-            && !(c >= 0.0 && c.is_finite())
-        {
-            return Err((k("clearance_m"), format!("must be ≥ 0 and finite, got {c}")));
-        }
+        checks::probability(k("canopy_probability"), self.canopy_probability)?;
+        checks::clearance(k("clearance_m"), self.clearance_m)?;
         Ok(())
     }
 
