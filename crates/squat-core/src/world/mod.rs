@@ -7,12 +7,15 @@
 //! `closest_point` lies on the surface, `inflated(r)` returns a conservative superset grown
 //! by `r` on every side (semi-axes, radius and half-extents plus `r`).
 
+mod checks;
 mod ellipsoid;
 mod forest;
+mod pockets;
 mod poisson;
 
 pub use ellipsoid::Ellipsoid;
 pub use forest::{RandomForestConfig, SplitMix64};
+pub use pockets::{PLATES_PER_POCKET, PocketsConfig};
 pub use poisson::PoissonForestConfig;
 
 use nalgebra::Vector3;
