@@ -144,6 +144,11 @@ struct GuiArgs {
     /// window opens, pinned: its ghost flies beside the live flight.
     #[arg(long = "compare-set", value_name = "KEY=VALUE")]
     compare_set: Vec<String>,
+    /// What the plots column opens with: `tracking` (the errors, moment and thrust) or,
+    /// for a planner scenario, `plan` (the plan's states and inputs against their limits;
+    /// a scenario without a planner shows the tracking plots).
+    #[arg(long, value_name = "WHICH", default_value = "tracking", value_parser = ["tracking", "plan"])]
+    plots: String,
 }
 
 fn parse_msaa(s: &str) -> Result<u32, String> {
@@ -307,6 +312,7 @@ fn gui(args: &GuiArgs) -> Result<(), Failure> {
         start_at_s: args.start_at,
         msaa: args.msaa,
         render_scale: args.render_scale,
+        plots_plan: args.plots == "plan",
         ..Default::default()
     };
     squat::gui::run(loaded, opts).map_err(Failure::failed)

@@ -29,7 +29,13 @@ impl Harness {
 
     /// The GUI flying the built-in scenario `name`.
     fn with(name: &str) -> Self {
-        let scenario = Scenario::builtin(name, &[]).unwrap();
+        Self::with_sets(name, &[])
+    }
+
+    /// The GUI flying the built-in scenario `name` with `sets` overrides.
+    fn with_sets(name: &str, sets: &[&str]) -> Self {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let scenario = Scenario::builtin(name, &sets).unwrap();
         let mut state = AppState::new(scenario, Path::new("scenarios")).unwrap();
         // Step counts below must not depend on how busy the test machine is.
         state.flight.step_budget = std::time::Duration::from_secs(10);
@@ -1911,4 +1917,176 @@ fn in_a_small_window_the_loops_panel_starts_without_its_details() {
     assert_eq!(h.state.panels.loops_details, Some(true));
     assert!(h.state.panels.widget_rects.contains_key("loops.margins"));
     assert!(h.rect("loops").area() > loops.area() * 2.0);
+}
+
+/// Whether widget `name` was drawn in a fresh frame (the recorded rects are kept between
+/// frames, so they are cleared first).
+fn drawn(h: &mut Harness, name: &str) -> bool {
+    h.state.panels.widget_rects.clear();
+    h.frame(vec![]);
+    h.state.panels.widget_rects.contains_key(name)
+}
+
+#[test]
+fn the_planner_section_names_its_model_limits_and_tube_in_full_with_units() {
+    let mut h = Harness::with_sets("forest", &["sim.model_error=0.05", "sim.wind=[0,0.3,0]"]);
+    settle_to(&mut h, 1.0);
+    h.frame(vec![]);
+    // The weights' labels carry their units and are never cut short: too wide for the
+    // label column, they get a line of their own (a truncated label fits in 56 points).
+    for key in ["position_weight", "terminal_weight", "snap_weight"] {
+        let r = h.rect(&format!("{key}.label"));
+        assert!(r.width() > 100.0, "{key}: {r:?}");
+        assert!(
+            r.max.y <= h.rect(&format!("{key}.slider")).min.y + 1.0,
+            "{key} above its slider"
+        );
+    }
+    // A short label stays in front of its slider.
+    let (l, s) = (h.rect("wind_y.label"), h.rect("wind_y.slider"));
+    assert!(l.max.x <= s.min.x && (l.center().y - s.center().y).abs() < 4.0);
+    for name in ["planner.limits", "planner.tube"] {
+        assert!(drawn(&mut h, name), "{name}");
+    }
+    let stats = h.state.flight.sim.planner_stats().unwrap();
+    assert!(stats.tube_radius_m > 0.01, "{}", stats.tube_radius_m);
+    let limits = h.state.shown_plan_profile().unwrap().limits;
+    let cfg = h.state.flight.sim.scenario().planner.clone().unwrap();
+    assert_eq!(limits.velocity_mps, cfg.max_velocity_mps);
+    // The tube shrinks the acceleration the plans may use below the configured limit.
+    let (a_h, a_z) = limits.acceleration_mps2.unwrap();
+    assert!(a_h <= cfg.max_acceleration_mps2 && a_z < a_h, "{a_h} {a_z}");
+    assert_eq!(limits.thrust_n, None);
+    assert!(!drawn(&mut h, "planner.uncovered"));
+    // The quadrotor model, chosen for the next flight, plans thrust and moments.
+    h.state.edited.planner.as_mut().unwrap().model = squat_core::planning::PlannerModel::Quadrotor;
+    h.frame(vec![press(Key::R)]);
+    settle_to(&mut h, 1.0);
+    let limits = h.state.shown_plan_profile().unwrap().limits;
+    let (lo, hi) = limits
+        .thrust_n
+        .expect("a rigid-body plan has thrust limits");
+    let weight = h.state.edited.vehicle.mass * h.state.edited.vehicle.gravity;
+    assert!(lo < weight && weight < hi, "{lo} {weight} {hi}");
+    assert!(limits.moment_nm.is_some() && limits.jerk_mps3.is_none());
+}
+
+#[test]
+fn live_disturbances_beyond_what_the_tube_covers_are_flagged_until_the_next_flight() {
+    let mut h = Harness::with_sets("forest", &["sim.model_error=0.05", "sim.wind=[0,0.3,0]"]);
+    h.frame(vec![]);
+    assert!(!drawn(&mut h, "planner.uncovered"));
+    // Less wind than declared is covered; more is not.
+    h.type_into("wind_y", "0.2");
+    assert!(!drawn(&mut h, "planner.uncovered"));
+    h.type_into("wind_y", "1");
+    assert!(drawn(&mut h, "planner.uncovered"));
+    assert!(
+        h.state
+            .panels
+            .widget_rects
+            .contains_key("disturbances.uncovered")
+    );
+    let flown = h.state.flight.sim.scenario().clone();
+    let said = squat::gui::panel::uncovered_disturbances(&flown, &h.state.edited);
+    assert_eq!(said.len(), 1, "{said:?}");
+    assert!(said[0].starts_with("wind y 1 N"), "{said:?}");
+    h.type_into("wind_y", "0.3");
+    assert!(!drawn(&mut h, "planner.uncovered"));
+    // A model error past the declared one, or of the other sign.
+    for pct in ["8", "-2"] {
+        h.type_into("model_error", pct);
+        assert!(drawn(&mut h, "planner.uncovered"), "{pct} %");
+    }
+    h.type_into("model_error", "3");
+    assert!(!drawn(&mut h, "planner.uncovered"));
+    // Flying again computes the tube for the live values: no flag, a wider tube.
+    h.type_into("model_error", "5");
+    let before = h.state.flight.sim.planner_stats().unwrap().tube_radius_m;
+    h.type_into("wind_y", "3");
+    h.frame(vec![press(Key::R)]);
+    assert!(!drawn(&mut h, "planner.uncovered"));
+    settle_to(&mut h, 0.5);
+    let after = h.state.flight.sim.planner_stats().unwrap().tube_radius_m;
+    assert!(after > before * 1.02, "{before} -> {after}");
+    // A gust covers constant wind up to |wind| + gust on its axis.
+    let mut declared = flown.clone();
+    declared.sim.wind = [0.0, 0.3, 0.0];
+    declared.sim.gust = [0.2, 0.0, 0.0];
+    let mut live = declared.clone();
+    live.sim.wind = [-0.2, -0.3, 0.0];
+    assert!(squat::gui::panel::uncovered_disturbances(&declared, &live).is_empty());
+    live.sim.wind = [0.21, 0.3, 0.0];
+    assert_eq!(
+        squat::gui::panel::uncovered_disturbances(&declared, &live).len(),
+        1
+    );
+}
+
+#[test]
+fn the_plots_column_shows_the_plan_against_the_limits_it_keeps() {
+    for (model, plots) in [
+        ("integrator", &["plan-v", "plan-a", "plan-j", "plan-s"][..]),
+        ("quadrotor", &["plan-v", "plan-thrust", "plan-moment"][..]),
+    ] {
+        let mut h = Harness::with_sets("forest", &[&format!("planner.model={model}")]);
+        settle_to(&mut h, 3.0);
+        h.frame(vec![]);
+        assert!(drawn(&mut h, "plot.pos"), "tracking plots by default");
+        h.click("plots.plan");
+        for name in plots {
+            assert!(drawn(&mut h, &format!("plot.{name}")), "{model}: {name}");
+        }
+        assert!(
+            !drawn(&mut h, "plot.pos"),
+            "{model}: the plan's plots replace the tracking plots"
+        );
+        let f = h.state.shown_plan_profile().unwrap();
+        let l = f.limits;
+        assert!(
+            f.t_s.len() > 30 && f.t_s.len() == f.v.len(),
+            "{}",
+            f.t_s.len()
+        );
+        let horizon = h
+            .state
+            .flight
+            .sim
+            .scenario()
+            .planner
+            .as_ref()
+            .unwrap()
+            .horizon_s;
+        assert!((f.t_s.last().unwrap() - horizon).abs() < 1e-3);
+        // The plan flies (3 s into the forest it moves at a good part of its speed limit)
+        // and keeps every limit it is drawn against.
+        let v_max = f.v.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+        assert!(
+            v_max > 0.3 * l.velocity_mps && v_max <= l.velocity_mps * 1.001,
+            "{model}: {v_max}"
+        );
+        if let Some((a_h, a_z)) = l.acceleration_mps2 {
+            for a in &f.a {
+                assert!(a[0].abs().max(a[1].abs()) <= a_h * 1.001 && a[2].abs() <= a_z * 1.001);
+            }
+            let s = l.snap_mps4.unwrap();
+            assert!(f.s.iter().flatten().all(|x| x.abs() <= s * 1.001));
+        }
+        if let Some((lo, hi)) = l.thrust_n {
+            assert_eq!(f.thrust_n.len(), f.t_s.len());
+            assert!(
+                f.thrust_n
+                    .iter()
+                    .all(|t| *t >= lo - 1e-6 && *t <= hi + 1e-6)
+            );
+            let m = l.moment_nm.unwrap();
+            assert!(
+                f.moment_nm
+                    .iter()
+                    .all(|x| (0..3).all(|i| x[i].abs() <= m[i] * 1.001))
+            );
+        }
+        h.click("plots.tracking");
+        assert!(drawn(&mut h, "plot.pos"));
+    }
 }

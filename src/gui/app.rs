@@ -43,6 +43,8 @@ pub struct GuiOptions {
     pub compare: Option<Scenario>,
     /// A storyboard to play (its first act flies; the next starts when one ends).
     pub storyboard: Option<squat_core::flight::storyboard::Storyboard>,
+    /// Open the plots column on the plan against its limits (planner scenarios).
+    pub plots_plan: bool,
 }
 
 impl Default for GuiOptions {
@@ -58,6 +60,7 @@ impl Default for GuiOptions {
             render_scale: None,
             compare: None,
             storyboard: None,
+            plots_plan: false,
         }
     }
 }
@@ -326,6 +329,7 @@ fn save_outputs(
 pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
     let started = Instant::now();
     let mut state = AppState::new(scenario, &opts.scenario_dir)?;
+    state.panels.plots_plan = opts.plots_plan;
     if let Some(b) = &opts.compare {
         state.add_reference_run(b, "--compare-set")?;
     }

@@ -43,6 +43,9 @@ pub struct Panels {
     pub plots_frozen_at: Option<f64>,
     /// The plots span the whole flight instead of the window.
     pub plots_whole: bool,
+    /// With a planner: the plots column shows the plan's states and inputs against their
+    /// limits instead of the tracking plots.
+    pub plots_plan: bool,
     /// The sim-time span the plots showed in the last frame, s.
     pub plot_x: [f64; 2],
     /// The live flight's telemetry as plot rows, kept between frames.
@@ -71,6 +74,7 @@ impl Default for Panels {
             plot_window_s: 10.0,
             plots_frozen_at: None,
             plots_whole: false,
+            plots_plan: false,
             plot_x: [0.0, 10.0],
             plot_rows: Default::default(),
             ghost_plot_rows: Default::default(),
@@ -267,6 +271,16 @@ impl AppState {
     /// What the view shows: the recorded instant being scrubbed, or the live flight.
     pub fn shown_frame(&self) -> Frame<'_> {
         self.replay.shown_frame(&self.flight.sim)
+    }
+
+    /// The plan showing at the shown instant, sampled over its horizon with the limits it
+    /// keeps (`None` before a planner's first plan, or without a planner).
+    pub fn shown_plan_profile(
+        &self,
+    ) -> Option<std::sync::Arc<squat_core::trajectory::PlanProfile>> {
+        let h = self.flight.sim.history();
+        let n = self.replay.scrub.unwrap_or_else(|| h.steps());
+        h.plan_at_step(n).map(|r| r.preview.profile.clone())
     }
 
     /// Show the recorded flight at step `n` (clamped to the record).

@@ -45,6 +45,21 @@ pub(super) fn disturbance_controls(ui: &mut egui::Ui, state: &mut AppState) {
         number_row(ui, &mut state.panels, &mut state.status, &spec, w);
     }
     real_vehicle_controls(ui, state);
+    // Beside the sliders as well as in the Planner section: the plans' tube no longer
+    // holds once these go beyond what it was computed for.
+    if state.flight.sim.scenario().planner.is_some()
+        && !super::uncovered_disturbances(state.flight.sim.scenario(), &state.edited).is_empty()
+    {
+        let r = ui.add(
+            egui::Label::new(
+                RichText::new("beyond the tracking tube: see Planner")
+                    .color(super::WARN)
+                    .strong(),
+            )
+            .wrap(),
+        );
+        super::note(state, "disturbances.uncovered", r.rect);
+    }
 }
 
 /// One live value of the real vehicle as the panel edits it: shown in `scale` × the

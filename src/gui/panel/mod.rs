@@ -27,7 +27,8 @@ mod plot_panel;
 mod view3d;
 mod view_save;
 
-pub use number_row::{fmt_num, parse_number};
+pub use number_row::{fmt_num, fmt_si, parse_number};
+pub use planner::uncovered_disturbances;
 pub use plot_panel::plots;
 
 /// The control panel: scenario, flight, controller, disturbances, presets, saving, view.

@@ -34,6 +34,39 @@ pub fn fmt_num(x: f64) -> String {
     }
 }
 
+/// A value for reading, not editing: three significant digits, with the SI prefix (m, µ,
+/// n) that brings a value under 1 into 1–1000 when it has a `unit` ("4 mm", "135 N",
+/// "0.25 %" with no unit); never a long float ("134.89628825916532").
+pub fn fmt_si(x: f64, unit: &str) -> String {
+    let with_unit = |s: String, prefix: &str| {
+        if unit.is_empty() {
+            s
+        } else {
+            format!("{s} {prefix}{unit}")
+        }
+    };
+    if !x.is_finite() {
+        return with_unit(format!("{x}"), "");
+    }
+    let (k, prefix) = if unit.is_empty() {
+        (1.0, "")
+    } else {
+        squat_render::overlay::si_prefix(x.abs())
+    };
+    let v = x * k;
+    if v == 0.0 {
+        return with_unit("0".into(), "");
+    }
+    let digits = (2 - v.abs().log10().floor() as i32).clamp(0, 12) as usize;
+    let s = format!("{v:.digits$}");
+    let s = if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    };
+    with_unit(s, prefix)
+}
+
 /// Parse a typed value: finite numbers only, clamped into `range`. Returns the value and
 /// whether it was clamped, or why it was refused.
 pub fn parse_number(text: &str, range: &RangeInclusive<f64>) -> Result<(f64, bool), String> {
@@ -45,6 +78,9 @@ pub fn parse_number(text: &str, range: &RangeInclusive<f64>) -> Result<(f64, boo
     let c = x.clamp(*range.start(), *range.end());
     Ok((c, c != x))
 }
+
+/// Width of the label column in front of a row's slider, points.
+const LABEL_W: f32 = 56.0;
 
 /// What a numeric row edits.
 pub(super) struct NumSpec<'a> {
@@ -73,17 +109,38 @@ pub(super) fn number_row(
     if !value.is_finite() {
         *value = *spec.range.start();
     }
+    let mut label = RichText::new(spec.label);
+    if spec.warn {
+        label = label.color(WARN);
+    }
+    // A label wider than its column gets a line of its own above the slider: never cut
+    // short ("positio…"), whatever the panel's width.
+    let font = egui::TextStyle::Body.resolve(ui.style());
+    let label_w = ui
+        .painter()
+        .layout_no_wrap(spec.label.to_owned(), font, egui::Color32::WHITE)
+        .size()
+        .x;
+    let own_line = label_w > LABEL_W;
+    if own_line {
+        let r = ui
+            .add(egui::Label::new(label.clone()).wrap())
+            .on_hover_text(spec.hint);
+        rects.insert(format!("{}.label", spec.key), r.rect);
+    }
     ui.horizontal(|ui| {
-        let mut label = RichText::new(spec.label);
         if spec.warn {
-            label = label.color(WARN);
             let v = ui.visuals_mut();
             v.selection.bg_fill = WARN;
             v.widgets.inactive.bg_fill = WARN.gamma_multiply(0.6);
             v.widgets.inactive.fg_stroke.color = WARN;
         }
-        ui.add_sized([56.0, 18.0], egui::Label::new(label).truncate())
-            .on_hover_text(spec.hint);
+        if !own_line {
+            let r = ui
+                .add_sized([LABEL_W, 18.0], egui::Label::new(label))
+                .on_hover_text(spec.hint);
+            rects.insert(format!("{}.label", spec.key), r.rect);
+        }
         let id = egui::Id::unique(("squat-num", spec.key));
         let text_w = 56.0;
         ui.spacing_mut().slider_width = (ui.available_width() - text_w - 8.0).max(40.0);

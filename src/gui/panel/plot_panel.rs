@@ -21,6 +21,22 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
             d.get_temp::<bool>(comp_id).unwrap_or(false),
         )
     });
+    let has_planner = state.flight.sim.scenario().planner.is_some();
+    if has_planner {
+        ui.horizontal_wrapped(|ui| {
+            let a = ui.selectable_value(&mut state.panels.plots_plan, false, "tracking");
+            let b = ui
+                .selectable_value(&mut state.panels.plots_plan, true, "plan vs limits")
+                .on_hover_text("the plan showing now over its horizon: velocity, acceleration, jerk, snap (integrator) or velocity, thrust, moments (quadrotor), with the limits it keeps");
+            let rects = &mut state.panels.widget_rects;
+            rects.insert("plots.tracking".into(), a.rect);
+            rects.insert("plots.plan".into(), b.rect);
+        });
+    }
+    if has_planner && state.panels.plots_plan {
+        plan_plots(ui, state);
+        return;
+    }
     // Narrow windows (960 px) leave the plots panel about 260 px: the rows wrap and the
     // slider shrinks instead of pushing the panel's content out of view.
     ui.horizontal_wrapped(|ui| {
@@ -149,5 +165,26 @@ pub fn plots(ui: &mut egui::Ui, state: &mut AppState) {
             .as_ref()
             .map_or(0.0, |p| p.solve_budget_s * 1e3);
         solve_time_plot(ui, &stats.solve_t_s, &stats.solve_ms, budget_ms, x, h);
+    }
+}
+
+/// The plan showing at the shown instant against its limits
+/// ([`squat_render::overlay::plan_limit_plots`]), in the GUI's plot style, filling the
+/// column's height.
+fn plan_plots(ui: &mut egui::Ui, state: &mut AppState) {
+    let Some(profile) = state.shown_plan_profile() else {
+        ui.label(RichText::new("no plan yet: the planner has not solved its first plan").weak());
+        return;
+    };
+    ui.spacing_mut().item_spacing.y = 2.0;
+    let n = squat_render::overlay::plan_limit_plot_count(&profile) as f32;
+    let h = ((ui.available_height() - n * 20.0 - 40.0) / n).max(40.0);
+    let style = squat_render::overlay::PlotStyle {
+        id_salt: "squat-gui-plan".into(),
+        x_range: None,
+        ..crate::gui::plots::gui_style([0.0, 1.0], h)
+    };
+    for (name, r) in squat_render::overlay::plan_limit_plots(ui, &profile, &style) {
+        state.panels.widget_rects.insert(format!("plot.{name}"), r);
     }
 }

@@ -82,6 +82,8 @@ pub struct PlanPreviewShared {
     pub guidance_path: Arc<Vec<nalgebra::Vector3<f64>>>,
     /// Radius of the tracking tube around the plan (0: none), m.
     pub tube_radius_m: f64,
+    /// The plan's states and inputs over its horizon (shared between copies).
+    pub profile: Arc<crate::trajectory::PlanProfile>,
 }
 
 impl PlanPreviewShared {
@@ -103,6 +105,7 @@ impl PlanPreviewShared {
             guidance_goal: p.guidance_goal,
             guidance_path: guidance,
             tube_radius_m: p.tube_radius_m,
+            profile: Arc::new(p.profile),
         }
     }
 
@@ -116,6 +119,7 @@ impl PlanPreviewShared {
             guidance_goal: self.guidance_goal,
             guidance_path: (*self.guidance_path).clone(),
             tube_radius_m: self.tube_radius_m,
+            profile: (*self.profile).clone(),
         }
     }
 
@@ -128,7 +132,10 @@ impl PlanPreviewShared {
         if prev.is_none_or(|q| !Arc::ptr_eq(&q.guidance_path, &self.guidance_path)) {
             b += self.guidance_path.capacity() * v3;
         }
-        b
+        let f = &*self.profile;
+        let rows = [&f.v, &f.a, &f.j, &f.s, &f.moment_nm];
+        b += (f.t_s.capacity() + f.thrust_n.capacity()) * 8;
+        b + rows.iter().map(|r| r.capacity() * 24).sum::<usize>()
     }
 }
 

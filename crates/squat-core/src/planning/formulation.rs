@@ -103,6 +103,12 @@ pub trait Formulation: Send {
     /// geometric constraints and the planner's acceleration limits itself).
     fn set_tube(&mut self, _tube: &Tube) {}
 
+    /// The thrust range (N) and body moment limits (N·m) the plans may use, for a model
+    /// whose inputs are thrust and moments; `None` for one planned in its flat outputs.
+    fn input_limits(&self) -> Option<((f64, f64), [f64; 3])> {
+        None
+    }
+
     /// Solve one replan.
     fn solve(&mut self, cfg: &PlannerConfig, replan: &Replan<'_>) -> Result<Solved, SolveFailure>;
 

@@ -85,4 +85,6 @@ pub use min_snap::{
     min_snap,
 };
 pub use polynomial::{PiecewisePolynomial, PolySegment};
-pub use source::{FixedTrajectory, PlanPreview, PlannerStats, ReferenceSource};
+pub use source::{
+    FixedTrajectory, PlanLimits, PlanPreview, PlanProfile, PlannerStats, ReferenceSource,
+};

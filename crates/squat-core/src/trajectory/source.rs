@@ -24,6 +24,48 @@ pub struct PlanPreview {
     pub guidance_path: Vec<Vector3<f64>>,
     /// Radius of the tracking tube around the plan (0: none), m.
     pub tube_radius_m: f64,
+    /// The plan's states and inputs over its horizon, with the limits it was planned under.
+    pub profile: PlanProfile,
+}
+
+/// The limits a plan was planned under (after the tracking tube shrank them); a limit the
+/// plan's model does not have is `None`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PlanLimits {
+    /// Per-axis speed limit, m/s.
+    pub velocity_mps: f64,
+    /// Per-axis horizontal / vertical acceleration limits, m/s² (formulation 1).
+    pub acceleration_mps2: Option<(f64, f64)>,
+    /// Per-axis jerk limit, m/s³ (formulation 1).
+    pub jerk_mps3: Option<f64>,
+    /// Per-axis snap limit, m/s⁴ (formulation 1).
+    pub snap_mps4: Option<f64>,
+    /// The thrust range a plan may use, N (formulation 2).
+    pub thrust_n: Option<(f64, f64)>,
+    /// The body moment limits a plan may use, per axis, N·m (formulation 2).
+    pub moment_nm: Option<[f64; 3]>,
+}
+
+/// A plan sampled over its horizon: time from the plan's start and, per sample, the flat
+/// output's derivatives and (formulation 2) the planned inputs. Empty without a plan.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PlanProfile {
+    /// Time since the plan's first knot, s.
+    pub t_s: Vec<f64>,
+    /// Velocity, world frame, m/s.
+    pub v: Vec<[f64; 3]>,
+    /// Acceleration, m/s².
+    pub a: Vec<[f64; 3]>,
+    /// Jerk, m/s³.
+    pub j: Vec<[f64; 3]>,
+    /// Snap, m/s⁴.
+    pub s: Vec<[f64; 3]>,
+    /// Planned collective thrust, N (formulation 2; empty otherwise).
+    pub thrust_n: Vec<f64>,
+    /// Planned body moment, N·m (formulation 2; empty otherwise).
+    pub moment_nm: Vec<[f64; 3]>,
+    /// The limits the plan keeps.
+    pub limits: PlanLimits,
 }
 
 /// Counters and timings of a replanning source, for the run summary.

@@ -16,6 +16,7 @@
 mod axes;
 mod hud;
 mod offscreen_paint;
+mod plan_limits;
 mod plots;
 
 pub use axes::{
@@ -26,6 +27,7 @@ pub use hud::{
     rotor_bars,
 };
 pub use offscreen_paint::OverlayRenderer;
+pub use plan_limits::{LIMIT_COLOR, plan_limit_plot_count, plan_limit_plots};
 pub use plots::{PlotExtras, PlotStyle, telemetry_plots, telemetry_plots_with};
 
 /// One telemetry row as the plots need it. Implemented for `squat_core::sim::Sample`; any

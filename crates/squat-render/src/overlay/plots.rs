@@ -145,7 +145,7 @@ fn muted(c: egui::Color32) -> egui::Color32 {
 }
 
 /// Colours of x, y, z components.
-const AXIS_COLORS: [egui::Color32; 3] = [
+pub(super) const AXIS_COLORS: [egui::Color32; 3] = [
     egui::Color32::from_rgb(220, 50, 50),
     egui::Color32::from_rgb(40, 170, 60),
     egui::Color32::from_rgb(40, 90, 230),

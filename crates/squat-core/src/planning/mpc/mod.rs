@@ -41,7 +41,12 @@ use super::formulation_for;
 use super::guidance::GuidanceGrid;
 use super::tube::{Tube, fit_per_axis};
 use crate::dynamics::{State, VehicleParams};
-use crate::trajectory::{FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
+use crate::trajectory::{
+    FlatOutput, PlanLimits, PlanPreview, PlanProfile, PlannerStats, ReferenceSource,
+};
+
+/// Samples per horizon step in a preview's [`PlanProfile`].
+const PROFILE_PER_STEP: usize = 4;
 use crate::world::{Obstacle, World};
 
 /// Why a planner cannot be built.
@@ -402,6 +407,56 @@ impl MpcPlanner {
             .unwrap_or_else(|| self.plans.front().expect("at least one plan"))
     }
 
+    /// The limits the plans keep now (after the tube shrank them).
+    pub fn plan_limits(&self) -> PlanLimits {
+        let c = &self.cfg;
+        let inputs = self.formulation.input_limits();
+        let chain = inputs.is_none();
+        PlanLimits {
+            velocity_mps: c.max_velocity_mps,
+            acceleration_mps2: chain
+                .then(|| (c.max_acceleration_mps2, c.vertical_acceleration_mps2())),
+            jerk_mps3: chain.then_some(c.max_jerk_mps3),
+            snap_mps4: chain.then_some(c.max_snap_mps4),
+            thrust_n: inputs.map(|i| i.0),
+            moment_nm: inputs.map(|i| i.1),
+        }
+    }
+
+    /// `plan` sampled [`PROFILE_PER_STEP`] times per step over its horizon and once more
+    /// just before each step's end (so a piecewise-constant input draws as steps), with the
+    /// limits it keeps; the inputs only for a rigid-body plan.
+    fn profile(&self, plan: &dyn FlownPlan) -> PlanProfile {
+        let (t0, end) = (plan.t0_s(), plan.end_s());
+        let steps = self.cfg.steps.clamp(1, 1 << 10);
+        let dt = (end - t0) / steps as f64;
+        let mut f = PlanProfile {
+            limits: self.plan_limits(),
+            ..Default::default()
+        };
+        let quad = plan.as_quadrotor();
+        let times = (0..steps).flat_map(|k| {
+            let a = t0 + dt * k as f64;
+            (0..PROFILE_PER_STEP)
+                .map(move |i| a + dt * i as f64 / PROFILE_PER_STEP as f64)
+                .chain(std::iter::once(a + dt * (1.0 - 1e-6)))
+        });
+        for t in times {
+            let r = plan.sample(t);
+            f.t_s.push(t - t0);
+            f.v.push(r.v.into());
+            f.a.push(r.a.into());
+            f.j.push(r.j.into());
+            f.s.push(r.s.into());
+            if let Some(q) = quad {
+                let u = q.input_at(t);
+                f.thrust_n.push(u.thrust_n);
+                f.moment_nm.push(u.moment_body_nm.into());
+            }
+        }
+        f
+    }
+
     /// Every plan still queued (the flying one first).
     pub fn plans(&self) -> impl Iterator<Item = &dyn FlownPlan> {
         self.plans.iter().map(|p| p.as_ref())
@@ -469,6 +524,7 @@ impl ReferenceSource for MpcPlanner {
             guidance_goal: self.guidance_goal,
             guidance_path: self.guidance_path.clone(),
             tube_radius_m: self.tube_radius_m(),
+            profile: self.profile(plan.as_ref()),
         })
     }
 

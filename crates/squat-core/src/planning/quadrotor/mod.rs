@@ -126,6 +126,11 @@ impl Formulation for Quadrotor {
         self.rebuild(Some(tube));
     }
 
+    fn input_limits(&self) -> Option<((f64, f64), [f64; 3])> {
+        let v = &self.model.vehicle;
+        Some(((v.thrust_min_n, v.thrust_max_n), v.moment_max_nm.into()))
+    }
+
     fn solve(&mut self, cfg: &PlannerConfig, replan: &Replan<'_>) -> Result<Solved, SolveFailure> {
         let lp = &replan.problem;
         let model = &self.model;
