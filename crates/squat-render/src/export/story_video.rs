@@ -248,24 +248,33 @@ fn frame(
         &camera,
         args.size,
         Some((fr.t_s, |ui: &mut egui::Ui| {
-            if overlay {
+            let title = if overlay {
                 let extras = PlotExtras {
                     ghost: ghost_rows,
                     labels,
                     cursor_s: None,
                 };
                 overlay_layout_with(ui, &hud_data, fr.telemetry, &extras);
+                None
             } else {
-                corner(ui, &act_title, &hud_data, labels.map(|l| l[1]));
-            }
-            crate::captions::captions_ui(ui, &captions, vehicle_px);
+                Some(corner(ui, &act_title, &hud_data, labels.map(|l| l[1])))
+            };
+            // Captions moved to the top start below the act's title.
+            let keep_clear: Vec<egui::Rect> = title.into_iter().collect();
+            crate::captions::captions_ui_clear_of(ui, &captions, vehicle_px, &keep_clear);
         })),
     )?;
     Ok(img)
 }
 
-/// The act's title, the sim time and (with a ghost) what the ghost is, top left.
-fn corner(ui: &mut egui::Ui, title: &str, h: &crate::overlay::Hud, ghost: Option<&str>) {
+/// The act's title, the sim time and (with a ghost) what the ghost is, top left; returns
+/// the label's rect.
+fn corner(
+    ui: &mut egui::Ui,
+    title: &str,
+    h: &crate::overlay::Hud,
+    ghost: Option<&str>,
+) -> egui::Rect {
     let screen = ui.max_rect();
     egui::Area::new(egui::Id::unique("squat-story-corner"))
         .fixed_pos(screen.min + egui::vec2(8.0, 8.0))
@@ -295,5 +304,7 @@ fn corner(ui: &mut egui::Ui, title: &str, h: &crate::overlay::Hud, ghost: Option
                         );
                     }
                 });
-        });
+        })
+        .response
+        .rect
 }
