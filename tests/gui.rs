@@ -54,6 +54,11 @@ impl Harness {
     }
 
     fn frame(&mut self, events: Vec<Event>) {
+        let _ = self.frame_output(events);
+    }
+
+    /// One frame, returning what egui painted.
+    fn frame_output(&mut self, events: Vec<Event>) -> egui::FullOutput {
         self.t += 1.0 / 60.0;
         let raw = RawInput {
             screen_rect: Some(Rect::from_min_size(Pos2::ZERO, self.size)),
@@ -62,11 +67,27 @@ impl Harness {
             ..Default::default()
         };
         let state = &mut self.state;
-        let _ = self.ctx.run_ui(raw, |ui| {
+        let out = self.ctx.run_ui(raw, |ui| {
             panel::show(ui, state, &mut |_ui, _rect, _state| {});
         });
         // As the app does after every frame: push the edits into the flight.
         self.state.apply_live();
+        out
+    }
+
+    /// The texts painted in the last frame inside `area` (their galleys' top-left corner).
+    fn texts_in(&mut self, area: Rect) -> Vec<String> {
+        let out = self.frame_output(vec![]);
+        let mut texts = Vec::new();
+        for c in &out.shapes {
+            if let egui::Shape::Text(t) = &c.shape
+                && area.contains(t.pos)
+                && t.fallback_color.a() > 0
+            {
+                texts.push(t.galley.text().to_string());
+            }
+        }
+        texts
     }
 
     fn rect(&self, name: &str) -> Rect {
@@ -2088,5 +2109,71 @@ fn the_plots_column_shows_the_plan_against_the_limits_it_keeps() {
         }
         h.click("plots.tracking");
         assert!(drawn(&mut h, "plot.pos"));
+    }
+}
+
+#[test]
+fn the_pole_map_labels_its_real_axis_at_every_gain() {
+    for gains in [80.0, 400.0, 2000.0] {
+        let mut h = Harness::new();
+        h.click("preset.seed001-sliding");
+        h.state.edited.controller.lambda = gains;
+        h.state.edited.controller.k = gains;
+        for _ in 0..300 {
+            h.frame(vec![]);
+            if squat::gui::loops_panel::is_current(&h.ctx, &h.state)
+                && h.state.panels.widget_rects.contains_key("loops.poles")
+            {
+                break;
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        h.frame(vec![]);
+        let poles = h.rect("loops.poles");
+        // The tick labels under the plot (Re s) and left of it (Im s).
+        let under = Rect::from_min_max(
+            pos2(poles.left() - 4.0, poles.bottom()),
+            pos2(poles.right() + 4.0, poles.bottom() + 16.0),
+        );
+        let re = h.texts_in(under);
+        let ticks: Vec<&String> = re
+            .iter()
+            .filter(|t| {
+                t.trim_start_matches('-')
+                    .trim_end_matches('k')
+                    .parse::<f64>()
+                    .is_ok()
+            })
+            .collect();
+        assert!(ticks.len() >= 3, "λ = K = {gains}: Re ticks {re:?}");
+        assert!(ticks.iter().any(|t| *t == "0"), "λ = K = {gains}: {re:?}");
+    }
+}
+
+#[test]
+fn the_plots_name_their_lines_above_them_not_over_them() {
+    let mut h = Harness::new();
+    h.size = vec2(960.0, 540.0);
+    settle_to(&mut h, 2.0);
+    h.frame(vec![]);
+    h.frame(vec![]);
+    let plot = h.rect("plot.moment");
+    let inside = h.texts_in(plot);
+    assert!(
+        !inside
+            .iter()
+            .any(|t| ["Mx", "My", "Mz"].contains(&t.as_str())),
+        "a legend over the lines: {inside:?}"
+    );
+    let above = Rect::from_min_max(
+        pos2(plot.left() - 40.0, plot.top() - 22.0),
+        pos2(plot.right(), plot.top()),
+    );
+    let names = h.texts_in(above);
+    for n in ["Mx", "My", "Mz"] {
+        assert!(
+            names.iter().any(|t| t == n),
+            "{n} not named above the plot: {names:?}"
+        );
     }
 }

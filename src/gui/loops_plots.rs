@@ -248,12 +248,27 @@ pub(crate) fn pole_map(ui: &mut egui::Ui, state: &mut AppState, r: &LoopReport) 
         .include_x(extent * 0.35)
         .include_y(-extent * 0.6)
         .include_y(extent * 0.6)
-        .x_axis_label("Re s [rad/s]")
-        .y_axis_label("Im s")
-        .x_axis_formatter(|m, _| tick(m.value))
-        .y_axis_formatter(|m, _| tick(m.value))
-        .x_grid_spacer(decade_marks)
-        .y_grid_spacer(decade_marks);
+        // Labels wherever their marks are, at least 14 points apart: egui_plot's default
+        // spacing (40 points) hid every Re label once the poles spread over 5 decades
+        // (λ = K = 400); `decade_marks` thins the decades instead.
+        .custom_x_axes(vec![
+            AxisHints::new_x()
+                .label("Re s [rad/s]")
+                .label_spacing(14.0..=16.0)
+                .formatter(
+                    |m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| tick(m.value),
+                ),
+        ])
+        .custom_y_axes(vec![
+            AxisHints::new_y()
+                .label("Im s")
+                .label_spacing(10.0..=12.0)
+                .formatter(
+                    |m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| tick(m.value),
+                ),
+        ])
+        .x_grid_spacer(|i| decade_marks(i, 26.0))
+        .y_grid_spacer(|i| decade_marks(i, 14.0));
     let resp = plot.show(ui, |p| {
         p.vline(
             VLine::new("stability boundary", 0.0)
@@ -295,19 +310,40 @@ pub(crate) fn pole_map(ui: &mut egui::Ui, state: &mut AppState, r: &LoopReport) 
         .insert("loops.poles".into(), resp.response.rect);
 }
 
-/// Grid marks at 0 and ±1, ±10, … ±10⁴ rad/s on the symmetric log scale, inside the
-/// visible range (marks outside it would be labelled outside the plot).
-fn decade_marks(input: egui_plot::GridInput) -> Vec<egui_plot::GridMark> {
+/// Grid marks at 0 and ±1, ±10, … ±10⁶ rad/s on the symmetric log scale, inside the
+/// visible range (marks outside it would be labelled outside the plot); every second or
+/// third decade only when the decades are closer than `label_px`, the room a label needs
+/// along the axis ("-10k" about 26 points across, a label about 14 points high).
+fn decade_marks(input: egui_plot::GridInput, label_px: f64) -> Vec<egui_plot::GridMark> {
     let (lo, hi) = input.bounds;
+    // egui_plot's base step is 8 points' worth of plot units.
+    let px_per_decade = if input.base_step_size > 0.0 {
+        8.0 / input.base_step_size
+    } else {
+        f64::INFINITY
+    };
+    let stride = if px_per_decade >= label_px {
+        1
+    } else if px_per_decade >= label_px / 2.0 {
+        2
+    } else {
+        3
+    };
+    // ±1 sits only 0.3 decade from 0: left out where its label would touch 0's.
+    let ones = 0.3 * px_per_decade >= 0.55 * label_px;
     std::iter::once(0.0)
-        .chain((0..=4).flat_map(|k| {
-            let v = symlog(10f64.powi(k));
-            [v, -v]
-        }))
+        .chain(
+            (0..=6)
+                .filter(|k| k % stride == 0 && (*k > 0 || ones))
+                .flat_map(|k| {
+                    let v = symlog(10f64.powi(k));
+                    [v, -v]
+                }),
+        )
         .filter(|v| (lo..=hi).contains(v))
         .map(|value| egui_plot::GridMark {
             value,
-            step_size: 1.0,
+            step_size: stride as f64,
         })
         .collect()
 }

@@ -222,7 +222,6 @@ pub fn gui_style(x: [f64; 2], height: f32) -> PlotStyle {
         x_range: Some(x),
         background: false,
         line_width: Some(2.0),
-        legend_alpha: 0.0,
         interactive: true,
         log_errors: false,
         components: false,

@@ -2,7 +2,7 @@
 
 use std::ops::RangeInclusive;
 
-use egui_plot::{AxisHints, GridInput, GridMark, Legend, Line, Plot, PlotPoints};
+use egui_plot::{AxisHints, GridInput, GridMark, Line, Plot, PlotPoints};
 
 use super::TelemetryRow;
 use super::axes::{YMap, compact, decade_marks, series, si_prefix, spaced_marks};
@@ -23,8 +23,6 @@ pub struct PlotStyle {
     pub background: bool,
     /// Line width, points (`None`: egui_plot's default).
     pub line_width: Option<f32>,
-    /// Opacity of the moment legend's background.
-    pub legend_alpha: f32,
     /// Hover readout, drag to pan, scroll / drag to zoom, double-click to reset.
     pub interactive: bool,
     /// Error plots on a log10 scale.
@@ -42,7 +40,6 @@ impl PlotStyle {
             x_range: None,
             background: true,
             line_width: None,
-            legend_alpha: 0.6,
             interactive: false,
             log_errors: false,
             components: false,
@@ -179,15 +176,22 @@ fn panel<S: TelemetryRow, G: TelemetryRow>(
         let (k, prefix) = si_prefix(max_abs);
         (YMap::Linear(k), format!("{prefix}{unit}"))
     };
-    ui.label(
-        egui::RichText::new(format!("{title} [{unit_text}]"))
-            .small()
-            .strong(),
-    );
-    let mut plot = style.plot_with(name, log, x_title);
-    if lines.len() > 1 {
-        plot = plot.legend(Legend::default().background_alpha(style.legend_alpha));
-    }
+    // The lines' names in their colours after the caption, not a legend inside the plot
+    // (at 960×540 a legend covers the lines it names).
+    ui.horizontal_wrapped(|ui| {
+        ui.spacing_mut().item_spacing.x = 6.0;
+        ui.label(
+            egui::RichText::new(format!("{title} [{unit_text}]"))
+                .small()
+                .strong(),
+        );
+        if lines.len() > 1 {
+            for (label, color, _) in lines {
+                ui.label(egui::RichText::new(*label).small().strong().color(*color));
+            }
+        }
+    });
+    let plot = style.plot_with(name, log, x_title);
     plot.show(ui, |p| {
         if let Some(g) = extras.ghost {
             for (_, color, f) in lines {
