@@ -1128,6 +1128,8 @@ fn reset_after_a_gain_change_pins_the_previous_run_as_a_and_the_table_matches() 
 #[test]
 fn the_sweep_panel_maps_two_gains_in_the_background_and_a_click_flies_a_cell() {
     let mut h = Harness::new();
+    // Tall enough for the whole panel: labels out of view are not painted.
+    h.size = vec2(1280.0, 2000.0);
     h.click("sweep.header");
     h.frame(vec![]);
     h.state.edited.sim.duration = Some(2.0);
@@ -1142,10 +1144,45 @@ fn the_sweep_panel_maps_two_gains_in_the_background_and_a_click_flies_a_cell() {
         assert!(t0.elapsed().as_secs() < 120, "sweep did not finish");
     }
     h.frame(vec![]);
+    h.frame(vec![]);
     // The top-right cell: λ and K five times the scenario's (80 → 400).
     let map = h.rect("sweep.map");
+    let panel = h.rect("status");
+    assert!(
+        map.right() <= panel.right() + 1.0,
+        "the map in the panel: {map:?}"
+    );
     let p = map.right_top() + vec2(-3.0, 3.0);
+    // Ticks under and left of the map (first, middle, last grid points), a colour bar,
+    // and the hovered cell's gains and error read out.
+    let under = Rect::from_min_max(
+        pos2(map.left() - 30.0, map.bottom()),
+        pos2(map.right() + 30.0, map.bottom() + 16.0),
+    );
+    let ticks = h.texts_in(under);
+    assert!(
+        ticks.iter().any(|t| t == "16") && ticks.iter().any(|t| t == "400"),
+        "{ticks:?}"
+    );
+    assert!(h.rect("sweep.colorbar").width() > 50.0);
+    // The centre cell (92.6 on the grid; its 2 s flights end before the goal: "failed").
+    let centre = pos2(
+        map.left() + map.width() * 6.5 / 12.0,
+        map.bottom() - map.height() * 6.5 / 12.0,
+    );
+    h.frame(vec![Event::PointerMoved(centre)]);
+    let said = h.texts_in(h.rect("sweep.hover").expand(2.0));
+    assert!(
+        said.iter()
+            .any(|t| t.starts_with("λ 92.6, K 92.6: ") && t.contains("RMS ") && t.ends_with("m)")),
+        "{said:?}"
+    );
     h.frame(vec![Event::PointerMoved(p)]);
+    let said = h.texts_in(h.rect("sweep.hover").expand(2.0));
+    assert!(
+        said.iter().any(|t| t.starts_with("λ 400, K 400: ")),
+        "{said:?}"
+    );
     h.frame(vec![button(p, true)]);
     h.frame(vec![button(p, false)]);
     assert_eq!(h.state.edited.controller.lambda, 400.0);
@@ -2172,7 +2209,9 @@ fn the_plots_name_their_lines_above_them_not_over_them() {
     let names = h.texts_in(above);
     for n in ["Mx", "My", "Mz"] {
         assert!(
-            names.iter().any(|t| t == n),
+            names
+                .iter()
+                .any(|t| t.starts_with("moment") && t.contains(n)),
             "{n} not named above the plot: {names:?}"
         );
     }

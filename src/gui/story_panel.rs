@@ -23,7 +23,7 @@ pub fn act_controls(ui: &mut egui::Ui, state: &mut AppState) {
     let mut go = None;
     for (k, title) in titles.iter().enumerate() {
         let r = ui
-            .add(egui::Button::selectable(k == current, format!("{}. {title}", k + 1)).truncate())
+            .add(egui::Button::selectable(k == current, format!("{}. {title}", k + 1)).wrap())
             .on_hover_text(title.as_str());
         state.panels.widget_rects.insert(format!("act.{k}"), r.rect);
         if r.clicked() {

@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 
-use egui::{Color32, Sense, Stroke, StrokeKind, pos2, vec2};
+use egui::{Color32, RichText, Sense, Stroke, StrokeKind, pos2, vec2};
 
 use squat_core::scenario::{ControllerConfig, Scenario};
 use squat_study::figure::{GridAxis, HeatCell, Heatmap};
@@ -227,9 +227,15 @@ pub fn show(
         KEYS[job.keys[0]].1,
         KEYS[job.keys[1]].1
     ));
-    let side = ui.available_width().min(260.0);
-    let (resp, painter) = ui.allocate_painter(vec2(side, side), Sense::click());
-    let rect = resp.rect;
+    // Room for the y tick labels on the left and the x tick labels under the map.
+    let (left_m, bottom_m) = (34.0, 16.0);
+    // Within the visible width (the scroll bar takes some of what is available).
+    let visible_w = ui
+        .available_width()
+        .min(ui.clip_rect().right() - ui.cursor().left());
+    let side = (visible_w - left_m - 14.0).clamp(60.0, 260.0);
+    let (resp, painter) = ui.allocate_painter(vec2(side + left_m, side + bottom_m), Sense::click());
+    let rect = egui::Rect::from_min_size(resp.rect.min + vec2(left_m, 0.0), vec2(side, side));
     widget_rects.insert("sweep.map".into(), rect);
     let cell = side / N as f32;
     paint_cells(&painter, &map, rect, cell);
@@ -254,6 +260,17 @@ pub fn show(
         painter.line_segment([p - vec2(6.0, 6.0), p + vec2(6.0, 6.0)], s);
         painter.line_segment([p - vec2(6.0, -6.0), p + vec2(6.0, -6.0)], s);
     }
+    axis_ticks(ui, &painter, &map, rect, cell);
+    color_bar(ui, &map, widget_rects);
+    hover_readout(
+        ui,
+        &map,
+        &job.keys,
+        resp.hover_pos(),
+        rect,
+        cell,
+        widget_rects,
+    );
     ui.label(format!(
         "hatched: linearised loop unstable (a pole at Re s ≥ 0), magenta: the stability boundary{}; red ×: the current gains",
         if analysed < N * N {
@@ -263,7 +280,7 @@ pub fn show(
         }
     ));
     if resp.clicked()
-        && let Some(pos) = resp.interact_pointer_pos()
+        && let Some(pos) = resp.interact_pointer_pos().filter(|p| rect.contains(*p))
     {
         let ix = (((pos.x - rect.left()) / cell) as usize).min(N - 1);
         let iy = (((rect.bottom() - pos.y) / cell) as usize).min(N - 1);
@@ -410,6 +427,118 @@ fn paint_cells(painter: &egui::Painter, map: &Heatmap, rect: egui::Rect, cell: f
             }
         }
     }
+}
+
+/// A grid point's value as a tick label: three significant digits.
+fn tick_text(axis: &GridAxis, i: usize) -> String {
+    match axis.values.as_ref().and_then(|v| v.get(i)) {
+        Some(v) => crate::gui::ab_runs::sig3(*v),
+        None => axis.ticks.get(i).cloned().unwrap_or_default(),
+    }
+}
+
+/// Tick labels at the first, middle and last grid points of both axes, outside the map.
+fn axis_ticks(ui: &egui::Ui, painter: &egui::Painter, map: &Heatmap, rect: egui::Rect, cell: f32) {
+    let font = egui::TextStyle::Small.resolve(ui.style());
+    let color = ui.visuals().text_color();
+    for i in [0, N / 2, N - 1] {
+        let x = rect.left() + (i as f32 + 0.5) * cell;
+        painter.text(
+            pos2(x, rect.bottom() + 2.0),
+            egui::Align2::CENTER_TOP,
+            tick_text(&map.x, i),
+            font.clone(),
+            color,
+        );
+        let y = rect.bottom() - (i as f32 + 0.5) * cell;
+        painter.text(
+            pos2(rect.left() - 3.0, y),
+            egui::Align2::RIGHT_CENTER,
+            tick_text(&map.y, i),
+            font.clone(),
+            color,
+        );
+    }
+}
+
+/// The colour scale: a bar from the best to the worst RMS error of the flights that
+/// succeeded, its ends labelled in a unit prefix chosen from them.
+fn color_bar(ui: &mut egui::Ui, map: &Heatmap, widget_rects: &mut BTreeMap<String, egui::Rect>) {
+    let Some((lo, hi)) = map.value_range() else {
+        ui.label(RichText::new("colour: RMS position error (no flight has succeeded yet)").small());
+        return;
+    };
+    let (k, prefix) = squat_render::overlay::si_prefix(hi.abs());
+    let unit = format!("{prefix}m");
+    ui.horizontal(|ui| {
+        let f = |v: f64| crate::gui::ab_runs::sig3(v * k);
+        ui.label(RichText::new(f(lo)).small());
+        let (r, painter) = ui.allocate_painter(vec2(120.0, 10.0), Sense::hover());
+        let n = 24;
+        for i in 0..n {
+            let t = (i as f64 + 0.5) / n as f64;
+            let v = if map.log_color && lo > 0.0 {
+                lo * (hi / lo).powf(t)
+            } else {
+                lo + (hi - lo) * t
+            };
+            let [cr, cg, cb] = map.color_of(v, (lo, hi));
+            let w = r.rect.width() / n as f32;
+            let cell = egui::Rect::from_min_size(
+                pos2(r.rect.left() + i as f32 * w, r.rect.top()),
+                vec2(w + 0.5, r.rect.height()),
+            );
+            painter.rect_filled(cell, 0.0, Color32::from_rgb(cr, cg, cb));
+        }
+        widget_rects.insert("sweep.colorbar".into(), r.rect);
+        ui.label(RichText::new(format!("{} {unit}", f(hi))).small());
+    });
+    let scale = if map.log_color { ", log scale" } else { "" };
+    ui.label(RichText::new(format!("colour: RMS position error [{unit}]{scale}")).small());
+}
+
+/// What the cell under the pointer holds: its two gains and its RMS error (or why it has
+/// none). One row always, so the panel does not jump as the pointer moves.
+#[allow(clippy::too_many_arguments)]
+fn hover_readout(
+    ui: &mut egui::Ui,
+    map: &Heatmap,
+    keys: &[usize; 2],
+    pointer: Option<egui::Pos2>,
+    rect: egui::Rect,
+    cell: f32,
+    widget_rects: &mut BTreeMap<String, egui::Rect>,
+) {
+    let text = match pointer.filter(|p| rect.contains(*p)) {
+        Some(pos) => {
+            let ix = (((pos.x - rect.left()) / cell) as usize).min(N - 1);
+            let iy = (((rect.bottom() - pos.y) / cell) as usize).min(N - 1);
+            let c: &HeatCell = &map.cells[ix * N + iy];
+            let value = match (c.flights, c.value) {
+                (0, _) => "not flown yet".to_string(),
+                (_, Some(v)) if c.success_rate > 0.0 => {
+                    format!("RMS {}", crate::gui::panel::fmt_si(v, "m"))
+                }
+                (_, v) => {
+                    let what = if c.collided { "collided" } else { "failed" };
+                    match v {
+                        Some(v) => format!("{what} (RMS {})", crate::gui::panel::fmt_si(v, "m")),
+                        None => what.into(),
+                    }
+                }
+            };
+            format!(
+                "{} {}, {} {}: {value}",
+                KEYS[keys[0]].1,
+                tick_text(&map.x, ix),
+                KEYS[keys[1]].1,
+                tick_text(&map.y, iy)
+            )
+        }
+        None => "hover a cell for its values".into(),
+    };
+    let r = ui.label(RichText::new(text).small());
+    widget_rects.insert("sweep.hover".into(), r.rect);
 }
 
 /// The cells whose linearised loop is unstable, hatched, and the stability boundary.

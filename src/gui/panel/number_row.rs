@@ -53,18 +53,7 @@ pub fn fmt_si(x: f64, unit: &str) -> String {
     } else {
         squat_render::overlay::si_prefix(x.abs())
     };
-    let v = x * k;
-    if v == 0.0 {
-        return with_unit("0".into(), "");
-    }
-    let digits = (2 - v.abs().log10().floor() as i32).clamp(0, 12) as usize;
-    let s = format!("{v:.digits$}");
-    let s = if s.contains('.') {
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        s
-    };
-    with_unit(s, prefix)
+    with_unit(crate::gui::ab_runs::sig3(x * k), prefix)
 }
 
 /// Parse a typed value: finite numbers only, clamped into `range`. Returns the value and

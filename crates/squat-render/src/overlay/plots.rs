@@ -177,20 +177,21 @@ fn panel<S: TelemetryRow, G: TelemetryRow>(
         (YMap::Linear(k), format!("{prefix}{unit}"))
     };
     // The lines' names in their colours after the caption, not a legend inside the plot
-    // (at 960×540 a legend covers the lines it names).
-    ui.horizontal_wrapped(|ui| {
-        ui.spacing_mut().item_spacing.x = 6.0;
-        ui.label(
-            egui::RichText::new(format!("{title} [{unit_text}]"))
-                .small()
-                .strong(),
-        );
-        if lines.len() > 1 {
-            for (label, color, _) in lines {
-                ui.label(egui::RichText::new(*label).small().strong().color(*color));
-            }
+    // (at 960×540 a legend covers the lines it names). One label, as high as before.
+    let font = egui::TextStyle::Small.resolve(ui.style());
+    let strong = ui.visuals().strong_text_color();
+    let mut job = egui::text::LayoutJob::default();
+    job.append(
+        &format!("{title} [{unit_text}]"),
+        0.0,
+        egui::TextFormat::simple(font.clone(), strong),
+    );
+    if lines.len() > 1 {
+        for (label, color, _) in lines {
+            job.append(label, 6.0, egui::TextFormat::simple(font.clone(), *color));
         }
-    });
+    }
+    ui.label(job);
     let plot = style.plot_with(name, log, x_title);
     plot.show(ui, |p| {
         if let Some(g) = extras.ghost {
