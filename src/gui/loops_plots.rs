@@ -251,22 +251,8 @@ pub(crate) fn pole_map(ui: &mut egui::Ui, state: &mut AppState, r: &LoopReport) 
         // Labels wherever their marks are, at least 14 points apart: egui_plot's default
         // spacing (40 points) hid every Re label once the poles spread over 5 decades
         // (λ = K = 400); `decade_marks` thins the decades instead.
-        .custom_x_axes(vec![
-            AxisHints::new_x()
-                .label("Re s [rad/s]")
-                .label_spacing(14.0..=16.0)
-                .formatter(
-                    |m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| tick(m.value),
-                ),
-        ])
-        .custom_y_axes(vec![
-            AxisHints::new_y()
-                .label("Im s")
-                .label_spacing(10.0..=12.0)
-                .formatter(
-                    |m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| tick(m.value),
-                ),
-        ])
+        .custom_x_axes(vec![ticked(AxisHints::new_x(), "Re s [rad/s]", 14.0)])
+        .custom_y_axes(vec![ticked(AxisHints::new_y(), "Im s", 10.0)])
         .x_grid_spacer(|i| decade_marks(i, 26.0))
         .y_grid_spacer(|i| decade_marks(i, 14.0));
     let resp = plot.show(ui, |p| {
@@ -308,6 +294,14 @@ pub(crate) fn pole_map(ui: &mut egui::Ui, state: &mut AppState, r: &LoopReport) 
         .panels
         .widget_rects
         .insert("loops.poles".into(), resp.response.rect);
+}
+
+/// A pole-map axis titled `label`, its ticks [`tick`]-formatted and shown from `spacing`
+/// points apart.
+fn ticked(axis: AxisHints<'static>, label: &str, spacing: f32) -> AxisHints<'static> {
+    axis.label(label.to_owned())
+        .label_spacing(spacing..=spacing + 2.0)
+        .formatter(|m: egui_plot::GridMark, _r: &std::ops::RangeInclusive<f64>| tick(m.value))
 }
 
 /// Grid marks at 0 and ±1, ±10, … ±10⁶ rad/s on the symmetric log scale, inside the

@@ -57,23 +57,20 @@ fn panels(profile: &PlanProfile) -> Vec<Panel<'static>> {
             limits,
         });
     }
-    if let Some(j) = l.jerk_mps3 {
-        out.push(Panel {
-            name: "plan-j",
-            title: "plan jerk",
-            unit: "m/s³",
-            series: xyz(&profile.j),
-            limits: sym(j),
-        });
-    }
-    if let Some(s) = l.snap_mps4 {
-        out.push(Panel {
-            name: "plan-s",
-            title: "plan snap",
-            unit: "m/s⁴",
-            series: xyz(&profile.s),
-            limits: sym(s),
-        });
+    let higher = [
+        (l.jerk_mps3, "plan-j", "plan jerk", "m/s³", &profile.j),
+        (l.snap_mps4, "plan-s", "plan snap", "m/s⁴", &profile.s),
+    ];
+    for (limit, name, title, unit, data) in higher {
+        if let Some(x) = limit {
+            out.push(Panel {
+                name,
+                title,
+                unit,
+                series: xyz(data),
+                limits: sym(x),
+            });
+        }
     }
     if let Some((lo, hi)) = l.thrust_n
         && !profile.thrust_n.is_empty()
