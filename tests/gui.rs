@@ -2102,7 +2102,7 @@ fn the_plots_column_shows_the_plan_against_the_limits_it_keeps() {
         let f = h.state.shown_plan_profile().unwrap();
         let l = f.limits;
         assert!(
-            f.t_s.len() > 30 && f.t_s.len() == f.v.len(),
+            f.t_s.len() >= 30 && f.t_s.len() == f.v.len(),
             "{}",
             f.t_s.len()
         );
@@ -2115,34 +2115,36 @@ fn the_plots_column_shows_the_plan_against_the_limits_it_keeps() {
             .as_ref()
             .unwrap()
             .horizon_s;
-        assert!((f.t_s.last().unwrap() - horizon).abs() < 1e-3);
+        assert!((*f.t_s.last().unwrap() as f64 - horizon).abs() < 1e-3);
         // The plan flies (3 s into the forest it moves at a good part of its speed limit)
         // and keeps every limit it is drawn against.
-        let v_max = f.v.iter().flatten().fold(0.0f64, |m, x| m.max(x.abs()));
+        let v_max =
+            f.v.iter()
+                .flatten()
+                .fold(0.0f64, |m, x| m.max(x.abs() as f64));
         assert!(
             v_max > 0.3 * l.velocity_mps && v_max <= l.velocity_mps * 1.001,
             "{model}: {v_max}"
         );
         if let Some((a_h, a_z)) = l.acceleration_mps2 {
+            assert_eq!(f.a.len(), f.t_s.len());
             for a in &f.a {
+                let a = a.map(|x| x as f64);
                 assert!(a[0].abs().max(a[1].abs()) <= a_h * 1.001 && a[2].abs() <= a_z * 1.001);
             }
             let s = l.snap_mps4.unwrap();
-            assert!(f.s.iter().flatten().all(|x| x.abs() <= s * 1.001));
+            assert!(f.s.iter().flatten().all(|x| x.abs() as f64 <= s * 1.001));
         }
         if let Some((lo, hi)) = l.thrust_n {
             assert_eq!(f.thrust_n.len(), f.t_s.len());
             assert!(
                 f.thrust_n
                     .iter()
-                    .all(|t| *t >= lo - 1e-6 && *t <= hi + 1e-6)
+                    .all(|t| (lo - 1e-5..=hi + 1e-5).contains(&(*t as f64)))
             );
             let m = l.moment_nm.unwrap();
-            assert!(
-                f.moment_nm
-                    .iter()
-                    .all(|x| (0..3).all(|i| x[i].abs() <= m[i] * 1.001))
-            );
+            let inside = |x: &[f32; 3]| (0..3).all(|i| x[i].abs() as f64 <= m[i] * 1.001);
+            assert!(f.moment_nm.iter().all(inside));
         }
         h.click("plots.tracking");
         assert!(drawn(&mut h, "plot.pos"));

@@ -134,8 +134,8 @@ impl PlanPreviewShared {
         }
         let f = &*self.profile;
         let rows = [&f.v, &f.a, &f.j, &f.s, &f.moment_nm];
-        b += (f.t_s.capacity() + f.thrust_n.capacity()) * 8;
-        b + rows.iter().map(|r| r.capacity() * 24).sum::<usize>()
+        b += (f.t_s.capacity() + f.thrust_n.capacity()) * 4;
+        b + rows.iter().map(|r| r.capacity() * 12).sum::<usize>()
     }
 }
 

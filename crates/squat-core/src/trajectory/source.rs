@@ -46,24 +46,27 @@ pub struct PlanLimits {
     pub moment_nm: Option<[f64; 3]>,
 }
 
-/// A plan sampled over its horizon: time from the plan's start and, per sample, the flat
-/// output's derivatives and (formulation 2) the planned inputs. Empty without a plan.
+/// A plan sampled over its horizon: time from the plan's start and, per sample, the
+/// quantities its model is limited in: velocity, acceleration, jerk and snap for a chain
+/// of integrators; velocity, thrust and body moments for a rigid-body plan (the other
+/// series empty). In `f32`: a flight's history keeps one per plan, and these are for
+/// drawing. Empty without a plan.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct PlanProfile {
     /// Time since the plan's first knot, s.
-    pub t_s: Vec<f64>,
+    pub t_s: Vec<f32>,
     /// Velocity, world frame, m/s.
-    pub v: Vec<[f64; 3]>,
-    /// Acceleration, m/s².
-    pub a: Vec<[f64; 3]>,
-    /// Jerk, m/s³.
-    pub j: Vec<[f64; 3]>,
-    /// Snap, m/s⁴.
-    pub s: Vec<[f64; 3]>,
-    /// Planned collective thrust, N (formulation 2; empty otherwise).
-    pub thrust_n: Vec<f64>,
-    /// Planned body moment, N·m (formulation 2; empty otherwise).
-    pub moment_nm: Vec<[f64; 3]>,
+    pub v: Vec<[f32; 3]>,
+    /// Acceleration, m/s² (formulation 1).
+    pub a: Vec<[f32; 3]>,
+    /// Jerk, m/s³ (formulation 1).
+    pub j: Vec<[f32; 3]>,
+    /// Snap, m/s⁴ (formulation 1).
+    pub s: Vec<[f32; 3]>,
+    /// Planned collective thrust, N (formulation 2).
+    pub thrust_n: Vec<f32>,
+    /// Planned body moment, N·m (formulation 2).
+    pub moment_nm: Vec<[f32; 3]>,
     /// The limits the plan keeps.
     pub limits: PlanLimits,
 }

@@ -26,12 +26,16 @@ struct Panel<'a> {
 fn panels(profile: &PlanProfile) -> Vec<Panel<'static>> {
     let l = &profile.limits;
     let t = &profile.t_s;
-    let xyz = |v: &[[f64; 3]]| -> Vec<(&'static str, egui::Color32, Vec<[f64; 2]>)> {
+    let xyz = |v: &[[f32; 3]]| -> Vec<(&'static str, egui::Color32, Vec<[f64; 2]>)> {
         ["x", "y", "z"]
             .into_iter()
             .enumerate()
             .map(|(i, n)| {
-                let pts = t.iter().zip(v).map(|(t, v)| [*t, v[i]]).collect();
+                let pts = t
+                    .iter()
+                    .zip(v)
+                    .map(|(t, v)| [*t as f64, v[i] as f64])
+                    .collect();
                 (n, AXIS_COLORS[i], pts)
             })
             .collect()
@@ -75,7 +79,10 @@ fn panels(profile: &PlanProfile) -> Vec<Panel<'static>> {
     if let Some((lo, hi)) = l.thrust_n
         && !profile.thrust_n.is_empty()
     {
-        let pts = t.iter().zip(&profile.thrust_n).map(|(t, f)| [*t, *f]);
+        let pts = t
+            .iter()
+            .zip(&profile.thrust_n)
+            .map(|(t, f)| [*t as f64, *f as f64]);
         out.push(Panel {
             name: "plan-thrust",
             title: "plan thrust",

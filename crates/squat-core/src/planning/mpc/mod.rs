@@ -46,7 +46,7 @@ use crate::trajectory::{
 };
 
 /// Samples per horizon step in a preview's [`PlanProfile`].
-const PROFILE_PER_STEP: usize = 4;
+const PROFILE_PER_STEP: usize = 1;
 use crate::world::{Obstacle, World};
 
 /// Why a planner cannot be built.
@@ -430,28 +430,42 @@ impl MpcPlanner {
         let (t0, end) = (plan.t0_s(), plan.end_s());
         let steps = self.cfg.steps.clamp(1, 1 << 10);
         let dt = (end - t0) / steps as f64;
-        let mut f = PlanProfile {
-            limits: self.plan_limits(),
-            ..Default::default()
-        };
+        // Exactly as long as needed: a flight's history keeps one profile per plan.
+        let n = steps * (PROFILE_PER_STEP + 1);
         let quad = plan.as_quadrotor();
+        let (chain, rigid) = if quad.is_some() { (0, n) } else { (n, 0) };
+        let mut f = PlanProfile {
+            t_s: Vec::with_capacity(n),
+            v: Vec::with_capacity(n),
+            a: Vec::with_capacity(chain),
+            j: Vec::with_capacity(chain),
+            s: Vec::with_capacity(chain),
+            thrust_n: Vec::with_capacity(rigid),
+            moment_nm: Vec::with_capacity(rigid),
+            limits: self.plan_limits(),
+        };
         let times = (0..steps).flat_map(|k| {
             let a = t0 + dt * k as f64;
             (0..PROFILE_PER_STEP)
                 .map(move |i| a + dt * i as f64 / PROFILE_PER_STEP as f64)
                 .chain(std::iter::once(a + dt * (1.0 - 1e-6)))
         });
+        let v3 = |x: Vector3<f64>| [x.x as f32, x.y as f32, x.z as f32];
         for t in times {
             let r = plan.sample(t);
-            f.t_s.push(t - t0);
-            f.v.push(r.v.into());
-            f.a.push(r.a.into());
-            f.j.push(r.j.into());
-            f.s.push(r.s.into());
-            if let Some(q) = quad {
-                let u = q.input_at(t);
-                f.thrust_n.push(u.thrust_n);
-                f.moment_nm.push(u.moment_body_nm.into());
+            f.t_s.push((t - t0) as f32);
+            f.v.push(v3(r.v));
+            match quad {
+                Some(q) => {
+                    let u = q.input_at(t);
+                    f.thrust_n.push(u.thrust_n as f32);
+                    f.moment_nm.push(v3(u.moment_body_nm));
+                }
+                None => {
+                    f.a.push(v3(r.a));
+                    f.j.push(v3(r.j));
+                    f.s.push(v3(r.s));
+                }
             }
         }
         f
