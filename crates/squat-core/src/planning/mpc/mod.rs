@@ -41,7 +41,12 @@ use super::formulation_for;
 use super::guidance::GuidanceGrid;
 use super::tube::{Tube, fit_per_axis};
 use crate::dynamics::{State, VehicleParams};
-use crate::trajectory::{FlatOutput, PlanPreview, PlannerStats, ReferenceSource};
+use crate::trajectory::{
+    FlatOutput, PlanLimits, PlanPreview, PlanProfile, PlannerStats, ReferenceSource,
+};
+
+/// Samples per horizon step in a preview's [`PlanProfile`].
+const PROFILE_PER_STEP: usize = 1;
 use crate::world::{Obstacle, World};
 
 /// Why a planner cannot be built.
@@ -410,6 +415,70 @@ impl MpcPlanner {
             .unwrap_or_else(|| self.plans.front().expect("at least one plan"))
     }
 
+    /// The limits the plans keep now (after the tube shrank them).
+    pub fn plan_limits(&self) -> PlanLimits {
+        let c = &self.cfg;
+        let inputs = self.formulation.input_limits();
+        let chain = inputs.is_none();
+        PlanLimits {
+            velocity_mps: c.max_velocity_mps,
+            acceleration_mps2: chain
+                .then(|| (c.max_acceleration_mps2, c.vertical_acceleration_mps2())),
+            jerk_mps3: chain.then_some(c.max_jerk_mps3),
+            snap_mps4: chain.then_some(c.max_snap_mps4),
+            thrust_n: inputs.map(|i| i.0),
+            moment_nm: inputs.map(|i| i.1),
+        }
+    }
+
+    /// `plan` sampled [`PROFILE_PER_STEP`] times per step over its horizon and once more
+    /// just before each step's end (so a piecewise-constant input draws as steps), with the
+    /// limits it keeps; the inputs only for a rigid-body plan.
+    fn profile(&self, plan: &dyn FlownPlan) -> PlanProfile {
+        let (t0, end) = (plan.t0_s(), plan.end_s());
+        let steps = self.cfg.steps.clamp(1, 1 << 10);
+        let dt = (end - t0) / steps as f64;
+        // Exactly as long as needed: a flight's history keeps one profile per plan.
+        let n = steps * (PROFILE_PER_STEP + 1);
+        let quad = plan.as_quadrotor();
+        let (chain, rigid) = if quad.is_some() { (0, n) } else { (n, 0) };
+        let mut f = PlanProfile {
+            t_s: Vec::with_capacity(n),
+            v: Vec::with_capacity(n),
+            a: Vec::with_capacity(chain),
+            j: Vec::with_capacity(chain),
+            s: Vec::with_capacity(chain),
+            thrust_n: Vec::with_capacity(rigid),
+            moment_nm: Vec::with_capacity(rigid),
+            limits: self.plan_limits(),
+        };
+        let times = (0..steps).flat_map(|k| {
+            let a = t0 + dt * k as f64;
+            (0..PROFILE_PER_STEP)
+                .map(move |i| a + dt * i as f64 / PROFILE_PER_STEP as f64)
+                .chain(std::iter::once(a + dt * (1.0 - 1e-6)))
+        });
+        let v3 = |x: Vector3<f64>| [x.x as f32, x.y as f32, x.z as f32];
+        for t in times {
+            let r = plan.sample(t);
+            f.t_s.push((t - t0) as f32);
+            f.v.push(v3(r.v));
+            match quad {
+                Some(q) => {
+                    let u = q.input_at(t);
+                    f.thrust_n.push(u.thrust_n as f32);
+                    f.moment_nm.push(v3(u.moment_body_nm));
+                }
+                None => {
+                    f.a.push(v3(r.a));
+                    f.j.push(v3(r.j));
+                    f.s.push(v3(r.s));
+                }
+            }
+        }
+        f
+    }
+
     /// Every plan still queued (the flying one first).
     pub fn plans(&self) -> impl Iterator<Item = &dyn FlownPlan> {
         self.plans.iter().map(|p| p.as_ref())
@@ -478,6 +547,7 @@ impl ReferenceSource for MpcPlanner {
             guidance_goal: self.guidance_goal,
             guidance_path: self.guidance_path.clone(),
             tube_radius_m: self.tube_radius_m(),
+            profile: self.profile(plan.as_ref()),
         })
     }
 
