@@ -359,7 +359,7 @@ fn generated_pockets_are_seeded_bounded_and_left() {
     }
     let other = load(&text, &["world.pockets.seed=2"]).unwrap().world();
     assert_ne!(w.obstacles, other.obstacles);
-    assert_arrives("pockets seed 1", &text);
+    assert_arrives("pockets seed 1", &text, &SENSING_M);
     let e = load(&text, &["world.pockets.count=201"])
         .unwrap_err()
         .to_string();
