@@ -113,9 +113,16 @@ pub fn main(args: &AnalyseArgs) -> ExitCode {
     };
     let elapsed = t0.elapsed().as_secs_f64();
     if !args.quiet {
-        println!("scenario                {}", scenario.name);
-        print!("{}", report.human());
-        println!("analysis time           {:.3} ms", elapsed * 1e3);
+        let text = format!(
+            "scenario                {}\n{}analysis time           {:.3} ms\n",
+            scenario.name,
+            report.human(),
+            elapsed * 1e3
+        );
+        if let Err(f) = squat_core::util::print_out(&text) {
+            eprintln!("error: {}", f.message);
+            return ExitCode::from(1);
+        }
     }
     if let (Some(path), Some(tmp)) = (&args.json, &json_tmp) {
         let written = serde_json::to_string_pretty(&report)

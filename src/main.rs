@@ -363,7 +363,7 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
                 .map_err(Failure::bad_input)?
                 .ok_or_else(Failure::interrupted)?;
         let summary = run.summary(wall);
-        print_summary(args, &scenario, &summary);
+        print_summary(args, &scenario, &summary)?;
         let h = run.history();
         let label = args.scenario.scenario.display().to_string();
         let bytes = squat_core::flight::mcap::encode_flown(&[(&label, &run)]).map_err(|e| {
@@ -384,7 +384,7 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
     }
     let wall = t0.elapsed().as_secs_f64();
     let summary = sim.summary(wall);
-    print_summary(args, &scenario, &summary);
+    print_summary(args, &scenario, &summary)?;
     write_outputs(
         args,
         &summary,
@@ -395,19 +395,23 @@ fn run(args: &RunArgs) -> Result<(), Failure> {
 }
 
 /// Print a flight's summary (unless `--quiet`), headed by where its scenario came from.
-fn print_summary(args: &RunArgs, scenario: &Scenario, summary: &squat_core::sim::Summary) {
+fn print_summary(
+    args: &RunArgs,
+    scenario: &Scenario,
+    summary: &squat_core::sim::Summary,
+) -> Result<(), Failure> {
     if args.quiet {
-        return;
+        return Ok(());
     }
-    if scenario.is_builtin() {
-        println!(
-            "source                 built-in scenario `{}`",
-            scenario.origin
-        );
+    let source = if scenario.is_builtin() {
+        format!("built-in scenario `{}`", scenario.origin)
     } else {
-        println!("source                 {}", scenario.origin);
-    }
-    print!("{}", summary.human());
+        scenario.origin.clone()
+    };
+    squat_core::util::print_out(&format!(
+        "source                 {source}\n{}",
+        summary.human()
+    ))
 }
 
 /// Write one flight's reserved CSV (its steps) and summary JSON.
@@ -488,7 +492,7 @@ fn run_compare(
     };
     let (sa, sb) = summaries;
     if !args.quiet {
-        print!("{}", side_by_side(&sa, &sb, &label_a, label_b));
+        squat_core::util::print_out(&side_by_side(&sa, &sb, &label_a, label_b))?;
     }
     if let Some(tmp) = &json {
         let text = serde_json::to_string_pretty(&summaries_json(&sa, &sb, &label_a, label_b))
@@ -521,19 +525,20 @@ fn main() -> ExitCode {
             message: format!("{e:#}"),
         }),
         Some(Command::Presets) => {
-            for p in PRESETS {
-                println!("{:<18} {}", p.name, p.description);
-                println!(
-                    "{:<18} {}",
-                    "",
-                    p.sets
-                        .iter()
-                        .map(|s| format!("--set {s}"))
-                        .collect::<Vec<_>>()
-                        .join(" ")
-                );
-            }
-            Ok(())
+            let list: String = PRESETS
+                .iter()
+                .map(|p| {
+                    let sets: Vec<_> = p.sets.iter().map(|s| format!("--set {s}")).collect();
+                    format!(
+                        "{:<18} {}\n{:<18} {}\n",
+                        p.name,
+                        p.description,
+                        "",
+                        sets.join(" ")
+                    )
+                })
+                .collect();
+            squat_core::util::print_out(&list)
         }
         Some(Command::Gui(args)) => gui(&args),
         Some(Command::Analyse(args)) => return analyse::main(&args),

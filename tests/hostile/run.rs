@@ -439,3 +439,56 @@ fn flight_b_past_the_recorded_step_limit_is_refused_before_any_work() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A reader that has gone before the report is printed (`squat run … | head -1`): the
+/// command fails with exit status 1 naming standard output, never the panic of `print!`
+/// (exit 101), and leaves no temporary behind.
+#[test]
+fn a_closed_standard_output_is_a_failure_not_a_panic() {
+    let dir = scratch("run", "closed-stdout");
+    scenario_in(&dir);
+    let short = ["--set", "sim.duration=0.5"];
+    let grid = ["--grid", "controller.kp=[50,100]", "--out", "o.csv"];
+    let tune = [
+        "--params",
+        "controller.kp",
+        "--budget",
+        "3",
+        "--out",
+        "t.toml",
+    ];
+    let commands: [Vec<&str>; 6] = [
+        [&["run", "s.toml"][..], &short].concat(),
+        [
+            &["run", "s.toml", "--compare-set", "controller.kp=90"][..],
+            &short,
+        ]
+        .concat(),
+        [&["sweep", "s.toml"][..], &short, &grid].concat(),
+        [&["tune", "s.toml"][..], &short, &tune].concat(),
+        vec!["analyse", "s.toml"],
+        vec!["presets"],
+    ];
+    for args in &commands {
+        let mut child = squat()
+            .current_dir(&dir)
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        drop(child.stdout.take());
+        let o = child.wait_with_output().unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains("standard output") && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
+        let left: Vec<_> = entries(&dir)
+            .into_iter()
+            .filter(|n| n.ends_with(".tmp"))
+            .collect();
+        assert!(left.is_empty(), "{args:?}: {left:?}");
+    }
+}

@@ -387,3 +387,54 @@ fn from_peak_memory_stays_within_the_stated_bound() {
     assert!(!dir.join("nl.json").exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn from_refuses_the_flights_of_another_scenario() {
+    let dir = scratch("sweep", "from-other");
+    scenario_in(&dir);
+    let text = std::fs::read_to_string(dir.join("s.toml")).unwrap();
+    let other = text.replacen("name = \"Warehouse\"", "name = \"Other\"", 1);
+    assert_ne!(other, text, "the warehouse's name line moved");
+    std::fs::write(dir.join("o.toml"), other).unwrap();
+    let o = squat()
+        .current_dir(&dir)
+        .args(["sweep", "o.toml", "--set", "sim.duration=0.5"])
+        .args([
+            "--grid",
+            "controller.kp=[50,100]",
+            "--grid",
+            "controller.kd=[10,20]",
+        ])
+        .args(["--out", "o.csv", "-q"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Same grids, same columns: only the rows' scenario tells the studies apart.
+    let o = sweep(&dir, &["--from", "o.csv", "--json", "j.json"]);
+    let err = stderr(&o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("o.csv: line 2:")
+            && err.contains("`Other` is not this study's scenario `Warehouse`"),
+        "{err}"
+    );
+    assert!(!dir.join("j.json").exists());
+    // The name a --set gives is the study's: the same rows are then its own.
+    let o = sweep(
+        &dir,
+        &[
+            "--set",
+            "name=\"Other\"",
+            "--from",
+            "o.csv",
+            "--json",
+            "j.json",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        std::fs::read_to_string(dir.join("j.json"))
+            .unwrap()
+            .contains("\"flights\": 4")
+    );
+}

@@ -217,6 +217,10 @@ pub fn parse_study_csv(
     let samples = plan.samples.max(1);
     let first_summary = own.len();
     let numeric = crate::sweep::numeric_summary_fields(study);
+    // The scenario every flown row names, unless a grid or a draw sets the name itself.
+    let fixed_name = (!plan.grids.iter().any(|g| g.key == "name")
+        && !plan.varies.iter().any(|v| v.key == "name"))
+    .then(|| study.base.name.clone());
     let mut found: Option<(Vec<String>, Vec<String>, bool)> = None;
     let mut outcomes: Vec<Outcome> = Vec::new();
     for_each_csv_record(
@@ -292,6 +296,20 @@ pub fn parse_study_csv(
                 }
             }
             let error = &row[row.len() - 1];
+            // A flown row names the scenario it flew: another scenario's study with the
+            // same grids would otherwise be summarised under this one's name.
+            if let (true, Some(k), Some(own_name)) = (
+                error.is_empty(),
+                columns.iter().position(|c| c == "scenario"),
+                fixed_name.as_deref(),
+            ) && row[first_summary + k] != own_name
+            {
+                return Err(at(format!(
+                    "column {} (`scenario`): `{}` is not this study's scenario `{own_name}`",
+                    first_summary + k + 1,
+                    row[first_summary + k]
+                )));
+            }
             let (fields, error) = if error.is_empty() {
                 let fields = columns
                     .iter()

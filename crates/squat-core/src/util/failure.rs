@@ -110,3 +110,14 @@ pub fn check_interrupted() -> Result<(), Failure> {
         Ok(())
     }
 }
+
+/// Write `text` to standard output and flush it. A reader that has gone (`squat run … |
+/// head -1`) or a full disk is a [`Failure::failed`] naming standard output (exit 1, the
+/// reserved outputs dropped with their temporaries), never the panic of `print!`.
+pub fn print_out(text: &str) -> Result<(), Failure> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .map_err(|e| Failure::failed(format!("standard output: {e}")))
+}

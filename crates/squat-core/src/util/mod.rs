@@ -26,7 +26,7 @@ mod tests;
 
 pub use failure::{
     EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_STATUS_HELP, Failure, FailureKind,
-    check_interrupted,
+    check_interrupted, print_out,
 };
 pub use paths::{MAX_NAME_BYTES, temp_path};
 pub use read::{check_regular_input, read_input, read_input_to_string};

@@ -274,13 +274,16 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
             figure_size.as_ref(),
         )?;
         if !args.quiet {
-            println!(
-                "read {} of {} flights from {}",
+            let head = format!(
+                "read {} of {} flights from {}\n",
                 report.flown,
                 report.asked,
                 from.display()
             );
-            print_report(&prepared, reduced.as_ref(), &report, &args.metric);
+            print_out(
+                &head,
+                &print_report(&prepared, reduced.as_ref(), &report, &args.metric),
+            )?;
         }
         return Ok(());
     }
@@ -346,12 +349,15 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
         )));
     }
     if !args.quiet {
-        println!(
-            "flew {} flights in {wall:.3} s ({:.0} flights/s)",
+        let head = format!(
+            "flew {} flights in {wall:.3} s ({:.0} flights/s)\n",
             report.flown,
             report.flown as f64 / wall.max(1e-9)
         );
-        print_report(&prepared, reduced.as_ref(), &report, &args.metric);
+        print_out(
+            &head,
+            &print_report(&prepared, reduced.as_ref(), &report, &args.metric),
+        )?;
     }
     Ok(())
 }
@@ -512,12 +518,19 @@ fn write_sweep_outputs(
     Ok(report)
 }
 
+/// Print `head` and `report` on standard output: a reader that has gone is a failure.
+fn print_out(head: &str, report: &str) -> Result<(), CliError> {
+    squat_core::util::print_out(&format!("{head}{report}")).map_err(|f| CliError::Failed(f.message))
+}
+
 fn print_report(
     prepared: &PreparedSweep,
     reduced: Option<&Reduced>,
     report: &SweepReport,
     metric: &str,
-) {
+) -> String {
+    use std::fmt::Write as _;
+    let mut out = String::new();
     let successes: f64 = report
         .stats
         .iter()
@@ -525,7 +538,8 @@ fn print_report(
         .sum();
     // The scenario's flights (with --known-ratio, the known world's are not counted).
     let own: usize = report.stats.iter().map(|p| p.flights).sum();
-    println!(
+    let _ = writeln!(
+        out,
         "success: {:.0} of {} flights ({} grid points)",
         successes,
         own,
@@ -543,7 +557,8 @@ fn print_report(
             .map(|(g, v)| format!("{}={}", g.key, v.text))
             .collect();
         if let Some(m) = &best.metric {
-            println!(
+            let _ = writeln!(
+                out,
                 "best {what} {}: {} — mean {metric} {:.4e}, p90 {:.4e}, success {:.0} %",
                 best.grid_point,
                 if values.is_empty() {
@@ -557,4 +572,5 @@ fn print_report(
             );
         }
     }
+    out
 }

@@ -106,7 +106,7 @@ pub fn tune(args: &TuneArgs) -> Result<(), CliError> {
         ));
     };
     if !args.quiet {
-        print_result(args, &problem, &result, t0);
+        print_result(args, &problem, &result, t0)?;
     }
     if !result.best.feasible() {
         if result.cancelled {
@@ -126,11 +126,12 @@ pub fn tune(args: &TuneArgs) -> Result<(), CliError> {
         .and_then(|()| staging.commit_even_if_interrupted())
         .map_err(|e| CliError::Failed(format!("{}: cannot write: {e}", args.out.display())))?;
     if !args.quiet {
-        println!(
-            "wrote {} (squat run {} flies it)",
+        squat_core::util::print_out(&format!(
+            "wrote {} (squat run {} flies it)\n",
             args.out.display(),
             args.out.display()
-        );
+        ))
+        .map_err(|f| CliError::Failed(f.message))?;
     }
     if result.cancelled {
         return Err(CliError::Interrupted(format!(
@@ -247,7 +248,7 @@ fn print_result(
     problem: &crate::tune::Problem<'_>,
     result: &crate::tune::TuneResult,
     t0: Instant,
-) {
+) -> Result<(), CliError> {
     let describe = |s: &crate::tune::Scored| {
         let values: Vec<String> = problem
             .params
@@ -266,23 +267,18 @@ fn print_result(
         )
     };
     let infeasible = |s: &crate::tune::Scored| if s.feasible() { "" } else { " (infeasible)" };
-    println!(
-        "start:  {}{}",
+    let text = format!(
+        "start:  {}{}\nresult: {}{}\n{} evaluations × {} sample(s) in {:.2} s ({} Nelder–Mead run(s))\n",
         describe(&result.start),
-        infeasible(&result.start)
-    );
-    println!(
-        "result: {}{}",
+        infeasible(&result.start),
         describe(&result.best),
-        infeasible(&result.best)
-    );
-    println!(
-        "{} evaluations × {} sample(s) in {:.2} s ({} Nelder–Mead run(s))",
+        infeasible(&result.best),
         result.evaluations,
         args.monte_carlo.samples,
         t0.elapsed().as_secs_f64(),
         result.runs
     );
+    squat_core::util::print_out(&text).map_err(|f| CliError::Failed(f.message))
 }
 
 /// The scenario with the best values, as TOML under a comment saying where it came from,
