@@ -470,15 +470,17 @@ fn a_closed_standard_output_is_a_failure_not_a_panic() {
         vec!["presets"],
     ];
     for args in &commands {
-        let mut child = squat()
+        // The reader is closed before the child exists, so no process (this one, or a
+        // child another test forks meanwhile) holds it when the report is written.
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let o = squat()
             .current_dir(&dir)
             .args(args)
-            .stdout(Stdio::piped())
+            .stdout(writer)
             .stderr(Stdio::piped())
-            .spawn()
+            .output()
             .unwrap();
-        drop(child.stdout.take());
-        let o = child.wait_with_output().unwrap();
         let err = stderr(&o);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
         assert!(
