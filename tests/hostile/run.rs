@@ -439,3 +439,58 @@ fn flight_b_past_the_recorded_step_limit_is_refused_before_any_work() {
     }
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// A reader that has gone before the report is printed (`squat run … | head -1`): the
+/// command fails with exit status 1 naming standard output, never the panic of `print!`
+/// (exit 101), and leaves no temporary behind.
+#[test]
+fn a_closed_standard_output_is_a_failure_not_a_panic() {
+    let dir = scratch("run", "closed-stdout");
+    scenario_in(&dir);
+    let short = ["--set", "sim.duration=0.5"];
+    let grid = ["--grid", "controller.kp=[50,100]", "--out", "o.csv"];
+    let tune = [
+        "--params",
+        "controller.kp",
+        "--budget",
+        "3",
+        "--out",
+        "t.toml",
+    ];
+    let commands: [Vec<&str>; 6] = [
+        [&["run", "s.toml"][..], &short].concat(),
+        [
+            &["run", "s.toml", "--compare-set", "controller.kp=90"][..],
+            &short,
+        ]
+        .concat(),
+        [&["sweep", "s.toml"][..], &short, &grid].concat(),
+        [&["tune", "s.toml"][..], &short, &tune].concat(),
+        vec!["analyse", "s.toml"],
+        vec!["presets"],
+    ];
+    for args in &commands {
+        // The reader is closed before the child exists, so no process (this one, or a
+        // child another test forks meanwhile) holds it when the report is written.
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let o = squat()
+            .current_dir(&dir)
+            .args(args)
+            .stdout(writer)
+            .stderr(Stdio::piped())
+            .output()
+            .unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains("standard output") && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
+        let left: Vec<_> = entries(&dir)
+            .into_iter()
+            .filter(|n| n.ends_with(".tmp"))
+            .collect();
+        assert!(left.is_empty(), "{args:?}: {left:?}");
+    }
+}
