@@ -248,6 +248,9 @@ fn refusals_name_their_flag_before_any_flight() {
             vec!["--plot", "p.png", "--plot-size", "-3x5in"],
             "--plot-size",
         ),
+        // Without a figure too: a bad size is refused, not ignored.
+        (vec!["--plot-size", "0x0"], "--plot-size"),
+        (vec!["--dpi", "0"], "--dpi"),
         (
             vec!["--vary", "controller.kd=uniform(-1e308,1e308)"],
             "--vary",

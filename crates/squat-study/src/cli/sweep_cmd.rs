@@ -208,7 +208,12 @@ pub fn sweep(args: &SweepArgs) -> Result<(), CliError> {
                     .map_err(CliError::Input)?,
             )
         }
-        None => None,
+        None => {
+            // Checked even without a figure: a bad value is refused, not ignored.
+            FigureSize::parse("--plot-size", &args.plot_size, args.dpi, Format::Png)
+                .map_err(CliError::Input)?;
+            None
+        }
     };
     let prepared = prepare_sweep(
         &args.scenario,
