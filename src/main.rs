@@ -127,6 +127,9 @@ struct GuiArgs {
     /// a scenario without a planner shows the tracking plots).
     #[arg(long, value_name = "WHICH", default_value = "tracking", value_parser = ["tracking", "plan"])]
     plots: String,
+    /// Colours of the window and the 3-D view (switchable in View): `light` or `dark`.
+    #[arg(long, value_enum, default_value_t = squat_render::Theme::Light)]
+    theme: squat_render::Theme,
 }
 
 fn parse_msaa(s: &str) -> Result<u32, String> {
@@ -291,6 +294,7 @@ fn gui(args: &GuiArgs) -> Result<(), Failure> {
         msaa: args.msaa,
         render_scale: args.render_scale,
         plots_plan: args.plots == "plan",
+        theme: args.theme,
         ..Default::default()
     };
     squat::gui::run(loaded, opts).map_err(Failure::failed)

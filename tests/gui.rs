@@ -2218,3 +2218,64 @@ fn the_plots_name_their_lines_above_them_not_over_them() {
         );
     }
 }
+
+/// `--theme dark` (also View → theme) darkens the panels and the 3-D view's background
+/// and floor together, and the scene still shows; the light theme is the default.
+#[test]
+fn the_dark_theme_darkens_the_panels_and_the_view() {
+    if !require("xvfb-run", "the_dark_theme_darkens_the_panels_and_the_view") {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("squat-gui-theme-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let shot = |theme: Option<&str>| {
+        let out_png = dir.join(format!("{}.png", theme.unwrap_or("default")));
+        let mut cmd = Command::new("xvfb-run");
+        cmd.args(["-a", "-s", "-screen 0 1280x800x24"])
+            .arg(env!("CARGO_BIN_EXE_squat"))
+            .args([
+                "gui",
+                "warehouse",
+                "--after-frames",
+                "10",
+                "--size",
+                "960x540",
+            ])
+            .args(["--start-at", "12", "--screenshot"])
+            .arg(&out_png);
+        if let Some(t) = theme {
+            cmd.args(["--theme", t]);
+        }
+        let out = cmd.output().unwrap();
+        assert!(
+            out.status.success(),
+            "{theme:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        png(&out_png)
+    };
+    let (light, dark) = (shot(None), shot(Some("dark")));
+    let (light_panel, _) = stats(&light, 4, 4, 200, 530);
+    let (dark_panel, _) = stats(&dark, 4, 4, 200, 530);
+    let (light_view, _) = stats(&light, 260, 80, 660, 500);
+    let (dark_view, _) = stats(&dark, 260, 80, 660, 500);
+    eprintln!("panel {light_panel:.0} / {dark_panel:.0}, view {light_view:.0} / {dark_view:.0}");
+    assert!(
+        light_panel > 200.0 && dark_panel < 60.0,
+        "panel {light_panel} / {dark_panel}"
+    );
+    assert!(
+        dark_view < light_view - 80.0,
+        "view {light_view} / {dark_view}"
+    );
+    // The scene is there in the dark: the obstacle's orange-brown.
+    let brown = (260..660)
+        .flat_map(|x| (80..500).map(move |y| (x, y)))
+        .filter(|&(x, y)| {
+            let p = dark.get_pixel(x, y);
+            p[0] as i32 - p[2] as i32 > 40 && p[0] > 80
+        })
+        .count();
+    assert!(brown > 2000, "{brown} orange pixels in the dark view");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -45,6 +45,8 @@ pub struct GuiOptions {
     pub storyboard: Option<squat_core::flight::storyboard::Storyboard>,
     /// Open the plots column on the plan against its limits (planner scenarios).
     pub plots_plan: bool,
+    /// The window's and the 3-D view's colours at start.
+    pub theme: squat_render::Theme,
 }
 
 impl Default for GuiOptions {
@@ -61,6 +63,7 @@ impl Default for GuiOptions {
             compare: None,
             storyboard: None,
             plots_plan: false,
+            theme: squat_render::Theme::Light,
         }
     }
 }
@@ -182,6 +185,7 @@ impl GuiApp {
             camera: state.view.camera,
             size_px: [w, h],
             backdrops: state.view.backdrops.clone(),
+            theme: state.view.theme,
         };
         ui.painter()
             .add(egui_wgpu::Callback::new_paint_callback(rect, cb));
@@ -330,6 +334,7 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
     let started = Instant::now();
     let mut state = AppState::new(scenario, &opts.scenario_dir)?;
     state.panels.plots_plan = opts.plots_plan;
+    state.view.theme = opts.theme;
     if let Some(b) = &opts.compare {
         state.add_reference_run(b, "--compare-set")?;
     }
@@ -366,6 +371,7 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
         result: result.clone(),
     });
     let screenshot_mode = shot.is_some();
+    let theme = opts.theme;
     let mut setup = egui_wgpu::WgpuSetupCreateNew::without_display_handle();
     // Vulkan only: the GL backend gave a black window on the reference machine.
     setup.instance_descriptor.backends = wgpu::Backends::VULKAN;
@@ -412,7 +418,7 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
             }
             let resources = ViewResources::new(&rs.device, rs.target_format, msaa);
             rs.renderer.write().callback_resources.insert(resources);
-            cc.egui_ctx.set_visuals(egui::Visuals::light());
+            cc.egui_ctx.set_theme(super::view::egui_theme(theme));
             // Windows and areas appear at once (a fade-in would show in screenshots).
             cc.egui_ctx.all_styles_mut(|s| s.animation_time = 0.0);
             // On a software rasteriser (lavapipe, llvmpipe) every triangle costs: halve them.

@@ -515,7 +515,7 @@ pub fn overlay(ui: &egui::Ui, rect: egui::Rect, state: &mut AppState) {
             rect.right_bottom() + egui::vec2(-8.0, -8.0),
         )
     };
-    let fill = Color32::from_rgba_unmultiplied(255, 255, 255, 225);
+    let fill = super::viewport::overlay_fill(ui.visuals(), 225);
     let backdrops = state.view.backdrops.clone();
     let r = egui::Area::new(egui::Id::unique("squat-gui-loops"))
         .pivot(pivot)

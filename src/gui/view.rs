@@ -49,6 +49,8 @@ pub struct View {
     pub trail: TrailColoring,
     /// Draw obstacles translucent.
     pub see_through: bool,
+    /// The window's and the 3-D view's colours.
+    pub theme: squat_render::Theme,
     /// Resolution of the 3-D view relative to the window's pixels, in (0.25, 1].
     pub render_scale: f32,
     /// Lower the render scale by itself when frames are slow.
@@ -85,6 +87,7 @@ impl View {
             show_estimate: true,
             estimate_exaggeration: 10.0,
             backdrops: Default::default(),
+            theme: squat_render::Theme::Light,
         }
     }
 
@@ -107,5 +110,14 @@ impl View {
         } else if ms < target_ms * 0.6 {
             self.render_scale = (self.render_scale + 0.1).min(1.0);
         }
+    }
+}
+
+/// egui's theme for `theme`, so that the panels, plots and text match the 3-D view (egui
+/// keeps a style per theme: the software-rasteriser tweaks apply to both).
+pub fn egui_theme(theme: squat_render::Theme) -> egui::Theme {
+    match theme {
+        squat_render::Theme::Light => egui::Theme::Light,
+        squat_render::Theme::Dark => egui::Theme::Dark,
     }
 }

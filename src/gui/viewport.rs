@@ -114,6 +114,17 @@ impl Backdrops {
     }
 }
 
+/// The translucent fill of a panel over the 3-D view, `alpha` of 255 opaque: white in the
+/// light theme, the panels' colour in the dark one (the text colour follows the theme).
+pub fn overlay_fill(visuals: &egui::Visuals, alpha: u8) -> egui::Color32 {
+    if visuals.dark_mode {
+        let c = visuals.panel_fill;
+        egui::Color32::from_rgba_unmultiplied(c.r(), c.g(), c.b(), alpha)
+    } else {
+        egui::Color32::from_rgba_unmultiplied(255, 255, 255, alpha)
+    }
+}
+
 /// An egui frame with `margin` and a background `fill` with `corner_radius` around
 /// `add_contents`. When the frame lies inside the 3-D `view` (whose blit then paints the
 /// background) its fill goes to `backdrops`; otherwise egui paints it.
@@ -324,6 +335,8 @@ pub struct ViewCallback {
     pub size_px: [u32; 2],
     /// Panel backgrounds the blit paints (read in `prepare`, after the layout).
     pub backdrops: Backdrops,
+    /// The scene's colours (background, floor, grid, ambient light).
+    pub theme: squat_render::Theme,
 }
 
 impl CallbackTrait for ViewCallback {
@@ -338,6 +351,9 @@ impl CallbackTrait for ViewCallback {
         let Some(res) = resources.get_mut::<ViewResources>() else {
             return Vec::new();
         };
+        if res.renderer.theme() != self.theme {
+            res.renderer.set_theme(self.theme);
+        }
         let max = device.limits().max_texture_dimension_2d;
         let size = [self.size_px[0].clamp(1, max), self.size_px[1].clamp(1, max)];
         res.ensure_target(device, size);

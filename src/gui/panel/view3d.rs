@@ -46,7 +46,7 @@ pub(super) fn camera_input(ui: &egui::Ui, response: &egui::Response, state: &mut
 
 /// The HUD over the 3-D view's top-left corner.
 pub(super) fn hud_overlay(ui: &egui::Ui, rect: egui::Rect, state: &AppState) {
-    let fill = Color32::from_rgba_unmultiplied(255, 255, 255, 210);
+    let fill = crate::gui::viewport::overlay_fill(ui.visuals(), 210);
     egui::Area::new(egui::Id::unique("squat-gui-hud"))
         .fixed_pos(rect.min + egui::vec2(8.0, 8.0))
         .fade_in(false)

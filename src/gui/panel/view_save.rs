@@ -68,6 +68,16 @@ pub(super) fn view_controls(ui: &mut egui::Ui, state: &mut AppState) {
     });
     trail_legend(ui, state);
     ui_scale(ui);
+    ui.horizontal(|ui| {
+        ui.label("theme:");
+        let before = state.view.theme;
+        ui.radio_value(&mut state.view.theme, squat_render::Theme::Light, "light");
+        ui.radio_value(&mut state.view.theme, squat_render::Theme::Dark, "dark");
+        if state.view.theme != before {
+            ui.ctx()
+                .set_theme(crate::gui::view::egui_theme(state.view.theme));
+        }
+    });
     ui.checkbox(&mut state.view.see_through, "see-through obstacles");
     ui.checkbox(
         &mut state.panels.show_loops,
