@@ -1482,3 +1482,44 @@ fn planner_scenarios_default_to_the_chase_camera() {
     assert!(forest != at("forest", Some(CameraMode::Fixed)));
     assert!(at("warehouse", None) == at("warehouse", Some(CameraMode::Fixed)));
 }
+
+/// A caption's text is drawn on its band: the same storyboard frame with a long caption
+/// and with a one-letter caption differ in the pixels of the text's strokes (a band drawn
+/// without its text would give two equal frames).
+#[test]
+fn storyboard_captions_draw_their_text() {
+    let dir = scratch("caption-text");
+    let frame = |caption: &str| {
+        let sb = dir.join(format!("{}.toml", caption.len()));
+        std::fs::write(
+            &sb,
+            format!(
+                "scenario = \"warehouse\"\n[[act]]\nduration = 0.5\nhold = 0.0\n\
+                 [[act.event]]\nt = 0.0\ncaption = \"{caption}\"\nfor = 0.5\n"
+            ),
+        )
+        .unwrap();
+        let out = dir.join(format!("f{}/", caption.len()));
+        let mut args = RenderArgs::new(&sb, out.clone());
+        args.size = [480, 270];
+        args.fps = 2.0;
+        args.msaa = 1;
+        export::run(&args).unwrap();
+        let first = entries(&out).into_iter().next().unwrap();
+        image::open(out.join(first)).unwrap().to_rgba8()
+    };
+    // The frames are the same flight at the same instant: only the text differs (469
+    // pixels by more than 60 levels at 480×270).
+    let (short, long) = (frame("I"), frame("Every pole inside the unit circle WWWW"));
+    let changed = short
+        .pixels()
+        .zip(long.pixels())
+        .filter(|(a, b)| (0..3).any(|c| (a[c] as i32 - b[c] as i32).abs() > 60))
+        .count();
+    eprintln!("caption text: {changed} pixels differ");
+    assert!(
+        (150..5_000).contains(&changed),
+        "{changed} pixels differ between the two captions"
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
