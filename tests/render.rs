@@ -1523,3 +1523,45 @@ fn storyboard_captions_draw_their_text() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `--plots plan`: the overlay's column shows the plan against its limits (dashed red
+/// lines across every plot) for a planner scenario, and the tracking plots for a scenario
+/// without a planner (the same picture as without the flag).
+#[test]
+fn the_overlay_can_show_the_plan_against_its_limits() {
+    let dir = scratch("overlay-plan");
+    let still = |scenario: &str, plots: export::PlotsArg, name: &str| {
+        let mut args = RenderArgs::new(scenario, dir.join(name));
+        args.size = [960, 540];
+        args.at = Some(8.0);
+        args.overlay = true;
+        args.msaa = 1;
+        args.plots = plots;
+        export::run(&args).unwrap();
+        image::open(dir.join(name)).unwrap().to_rgba8()
+    };
+    // Rows of the plots column (right third) where limit-red covers a quarter of it.
+    let limit_rows = |img: &RgbaImage| {
+        let (w, h) = img.dimensions();
+        (0..h)
+            .filter(|&y| {
+                let red = (w * 2 / 3..w)
+                    .filter(|&x| {
+                        let p = img.get_pixel(x, y);
+                        p[0] > 150 && p[1] < 90 && p[2] < 90
+                    })
+                    .count();
+                red * 4 > (w / 3) as usize
+            })
+            .count()
+    };
+    let plan = still("forest", export::PlotsArg::Plan, "plan.png");
+    let tracking = still("forest", export::PlotsArg::Tracking, "tracking.png");
+    let (p, t) = (limit_rows(&plan), limit_rows(&tracking));
+    eprintln!("limit rows: plan {p}, tracking {t}");
+    assert!(p >= 6 && p > t + 4, "plan {p} rows, tracking {t}");
+    let a = still("warehouse", export::PlotsArg::Plan, "w_plan.png");
+    let b = still("warehouse", export::PlotsArg::Tracking, "w_tracking.png");
+    assert!(a.as_raw() == b.as_raw(), "no planner: the tracking plots");
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -23,7 +23,7 @@ pub use output::check_mp4;
 pub use story_video::render_storyboard;
 
 use crate::camera::camera_for;
-use crate::overlay::{PlotExtras, overlay_layout_with};
+use crate::overlay::{PlotExtras, overlay_layout_with, overlay_plan_layout};
 use crate::{
     Camera, OffscreenRenderer, SceneBuilder, SceneOptions, Theme, TrailColoring, add_ghost,
     hud_from_sim,
@@ -36,6 +36,17 @@ use squat_core::util::{Failure, Staging, check_interrupted, install_interrupt_ha
 
 /// Highest accepted frame rate.
 const MAX_FPS: f64 = 240.0;
+
+/// What the overlay's plots column shows (`--plots`).
+#[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PlotsArg {
+    /// The tracking errors, moment and thrust over the flight so far.
+    #[default]
+    Tracking,
+    /// The current plan's states and inputs over its horizon against the limits it keeps
+    /// (planner scenarios; the tracking plots for the others).
+    Plan,
+}
 
 /// How the trail is coloured (command-line form of [`TrailColoring`]).
 #[derive(clap::ValueEnum, Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -73,6 +84,10 @@ pub struct RenderArgs {
     /// Paint the telemetry plots and the HUD over the 3-D view.
     #[arg(long)]
     pub overlay: bool,
+    /// What the overlay's plots column shows: `tracking` (errors, moment, thrust) or, for
+    /// a planner scenario, `plan` (the plan's states and inputs against their limits).
+    #[arg(long, value_enum, value_name = "WHICH", default_value_t = PlotsArg::Tracking)]
+    pub plots: PlotsArg,
     /// Draw obstacles translucent.
     #[arg(long)]
     pub see_through: bool,
@@ -139,6 +154,7 @@ impl RenderArgs {
             size: [1280, 720],
             camera: None,
             overlay: false,
+            plots: PlotsArg::Tracking,
             see_through: false,
             trail: TrailArg::Speed,
             fps: 30.0,
@@ -272,6 +288,7 @@ struct Session {
     base_camera: Camera,
     mode: CameraMode,
     overlay: bool,
+    plots: PlotsArg,
     size: [u32; 2],
     renderer: OffscreenRenderer,
 }
@@ -340,6 +357,7 @@ impl Session {
             // drone as a few pixels and hides its horizon.
             mode,
             overlay: args.overlay,
+            plots: args.plots,
             size: args.size,
             renderer,
         })
@@ -390,12 +408,17 @@ impl Session {
                     .map(|_| [self.labels[0].as_str(), self.labels[1].as_str()]),
                 cursor_s: None,
             };
+            let plan = match self.plots {
+                PlotsArg::Plan => self.sim.plan_preview().map(|p| p.profile),
+                PlotsArg::Tracking => None,
+            };
             self.renderer.render_with_overlay(
                 &scene,
                 &camera,
                 self.size,
-                Some((self.sim.time(), |ui: &mut egui::Ui| {
-                    overlay_layout_with(ui, &hud, rows, &extras)
+                Some((self.sim.time(), |ui: &mut egui::Ui| match &plan {
+                    Some(profile) => overlay_plan_layout(ui, &hud, profile, &extras),
+                    None => overlay_layout_with(ui, &hud, rows, &extras),
                 })),
             )?
         } else {

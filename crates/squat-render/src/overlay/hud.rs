@@ -208,6 +208,48 @@ pub fn overlay_layout_with<S: TelemetryRow>(
     rows: &[S],
     extras: &PlotExtras<'_>,
 ) {
+    overlay_columns(ui, h, extras, |ui, width, height| {
+        // Four plots plus their captions, the x title and the frame margins.
+        let plot_h = ((height - 16.0 - 12.0 - 4.0 * 18.0 - 16.0) / 4.0).max(20.0);
+        ui.set_width(width - 12.0);
+        telemetry_plots_with(
+            ui,
+            rows,
+            &PlotStyle::overlay("squat-overlay", plot_h),
+            extras,
+        );
+    });
+}
+
+/// The overlay with the plan's states and inputs against their limits in the plots
+/// column (`squat render --overlay --plots plan`), as the GUI's *plan vs limits* shows.
+pub fn overlay_plan_layout(
+    ui: &mut egui::Ui,
+    h: &Hud,
+    profile: &squat_core::trajectory::PlanProfile,
+    extras: &PlotExtras<'_>,
+) {
+    overlay_columns(ui, h, extras, |ui, width, height| {
+        let n = super::plan_limit_plot_count(profile) as f32;
+        // Each plot with its caption; the column's note and x title.
+        let plot_h = ((height - 16.0 - 2.0 * 18.0 - n * 18.0 - 16.0) / n).max(20.0);
+        ui.set_width(width - 12.0);
+        let style = PlotStyle {
+            x_range: None,
+            ..PlotStyle::overlay("squat-overlay-plan", plot_h)
+        };
+        super::plan_limit_plots(ui, profile, &style);
+    });
+}
+
+/// The HUD at the top left and a plots column at the right, `plots(ui, width, height)`
+/// filling it (the column's width and the screen's height, points).
+fn overlay_columns(
+    ui: &mut egui::Ui,
+    h: &Hud,
+    extras: &PlotExtras<'_>,
+    plots: impl FnOnce(&mut egui::Ui, f32, f32),
+) {
     let screen = ui.max_rect();
     // Translucent panels in the visuals' own lightness (light, or dark with `--theme dark`).
     let fill = if ui.visuals().dark_mode {
@@ -237,22 +279,14 @@ pub fn overlay_layout_with<S: TelemetryRow>(
             });
         });
     let width = (screen.width() * 0.34).max(120.0);
-    // Four plots plus their captions, the x title and the frame margins.
-    let plot_h = ((screen.height() - 16.0 - 12.0 - 4.0 * 18.0 - 16.0) / 4.0).max(20.0);
     egui::Area::new(egui::Id::unique("squat-plots"))
         .fixed_pos(egui::pos2(screen.max.x - width - 8.0, screen.min.y + 8.0))
         .fade_in(false)
         .interactable(false)
         .show(ui.ctx(), |ui| {
             frame.show(ui, |ui| {
-                ui.set_width(width - 12.0);
                 ui.spacing_mut().item_spacing.y = 2.0;
-                telemetry_plots_with(
-                    ui,
-                    rows,
-                    &PlotStyle::overlay("squat-overlay", plot_h),
-                    extras,
-                );
+                plots(ui, width, screen.height());
             });
         });
 }

@@ -24,7 +24,7 @@ pub use axes::{
 };
 pub use hud::{
     ROTOR_COLOR, ROTOR_LIMIT_COLOR, attitude_indicator, hud, overlay_layout, overlay_layout_with,
-    rotor_bars,
+    overlay_plan_layout, rotor_bars,
 };
 pub use offscreen_paint::OverlayRenderer;
 pub use plan_limits::{LIMIT_COLOR, plan_limit_plot_count, plan_limit_plots};
