@@ -1565,3 +1565,45 @@ fn the_overlay_can_show_the_plan_against_its_limits() {
     assert!(a.as_raw() == b.as_raw(), "no planner: the tracking plots");
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The contact shadow in pixels: the floor right under the vehicle is darker than the
+/// same floor with the vehicle moved away, more so when it flies low than high (the disc
+/// fades with height), and untouched at the floor a metre and a half aside. (Measured at
+/// 480×270: floor luminance 214.6 bare, 159.9 under the vehicle at 0.4 m, 196.5 at 3.5 m.)
+#[test]
+fn the_contact_shadow_darkens_the_floor_under_the_vehicle_more_when_low() {
+    let mut r = renderer();
+    let mut scene = synthetic_scene();
+    scene.obstacles.clear();
+    scene.polylines.clear();
+    let cam = Camera::framing(&scene.bounds_min, &scene.bounds_max);
+    let size = [480, 270];
+    let (x, y) = (3.0, 2.5);
+    let under = cam.project(&Vector3::new(x, y, 0.0), size).unwrap();
+    let aside = cam
+        .project(&Vector3::new(x + 1.5, y - 1.5, 0.0), size)
+        .unwrap();
+    let mut floor_with_drone_at = |p: Option<Vector3<f64>>| {
+        let mut s = scene.clone();
+        match p {
+            Some(p) => s.drone.as_mut().unwrap().p = p,
+            None => s.drone = None,
+        }
+        let img = r.render(&s, &cam, size).unwrap();
+        (luminance_at(&img, under), luminance_at(&img, aside))
+    };
+    let (bare, bare_aside) = floor_with_drone_at(None);
+    let (low, low_aside) = floor_with_drone_at(Some(Vector3::new(x, y, 0.4)));
+    let (high, _) = floor_with_drone_at(Some(Vector3::new(x, y, 3.5)));
+    eprintln!("floor luminance under the vehicle: none {bare:.1}, low {low:.1}, high {high:.1}");
+    assert!(bare - low > 30.0, "low: {bare:.1} -> {low:.1}");
+    assert!(bare - high > 6.0, "high: {bare:.1} -> {high:.1}");
+    assert!(
+        bare - low > 2.0 * (bare - high),
+        "low {low:.1}, high {high:.1}, bare {bare:.1}"
+    );
+    assert!(
+        (bare_aside - low_aside).abs() < 2.0,
+        "aside {bare_aside:.1} -> {low_aside:.1}"
+    );
+}
