@@ -538,17 +538,44 @@ fn shows_the_warehouse(img: &image::RgbaImage) -> Result<(), String> {
     }
     // The obstacle's orange-brown shows in the view (red well above blue: a picture with red
     // and blue exchanged fails here).
-    let brown = (260..660)
+    let brown = orange_in_view(img);
+    if brown <= 2000 {
+        return Err(format!("no obstacle in the view ({brown} orange pixels)"));
+    }
+    Ok(())
+}
+
+/// The obstacle-orange pixels (red well above blue) in the 3-D view of a 960×540 picture.
+fn orange_in_view(img: &image::RgbaImage) -> usize {
+    (260..660)
         .flat_map(|x| (80..500).map(move |y| (x, y)))
         .filter(|&(x, y)| {
             let p = img.get_pixel(x, y);
             p[0] as i32 - p[2] as i32 > 40 && p[0] > 80
         })
-        .count();
-    if brown <= 2000 {
-        return Err(format!("no obstacle in the view ({brown} orange pixels)"));
+        .count()
+}
+
+/// `squat gui warehouse` in screenshot mode under Xvfb at 960×540 (10 frames after
+/// t = 12 s), the picture written to `png`, with `extra` arguments.
+fn warehouse_screenshot(png: &Path, extra: &[&dyn AsRef<std::ffi::OsStr>]) -> std::process::Output {
+    let mut cmd = Command::new("xvfb-run");
+    cmd.args(["-a", "-s", "-screen 0 1280x800x24"])
+        .arg(env!("CARGO_BIN_EXE_squat"))
+        .args([
+            "gui",
+            "warehouse",
+            "--after-frames",
+            "10",
+            "--size",
+            "960x540",
+        ])
+        .args(["--start-at", "12", "--screenshot"])
+        .arg(png);
+    for a in extra {
+        cmd.arg(a);
     }
-    Ok(())
+    cmd.output().unwrap()
 }
 
 /// Fail in CI, or skip with a note elsewhere, when `cmd` is not installed.
@@ -657,25 +684,7 @@ fn screenshot_mode_shows_the_scene_and_the_panel() {
     std::fs::create_dir_all(&dir).unwrap();
     let out_png: PathBuf = dir.join("shot.png");
     let out_log: PathBuf = dir.join("frames.csv");
-    let out = Command::new("xvfb-run")
-        .args(["-a", "-s", "-screen 0 1280x800x24"])
-        .arg(env!("CARGO_BIN_EXE_squat"))
-        .args([
-            "gui",
-            "warehouse",
-            "--after-frames",
-            "10",
-            "--size",
-            "960x540",
-            "--start-at",
-            "12",
-            "--screenshot",
-        ])
-        .arg(&out_png)
-        .arg("--frame-log")
-        .arg(&out_log)
-        .output()
-        .unwrap();
+    let out = warehouse_screenshot(&out_png, &[&"--frame-log", &out_log]);
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(out.status.success(), "exit {:?}\n{stderr}", out.status);
     assert!(stderr.contains("mean frame"), "{stderr}");
@@ -2230,23 +2239,10 @@ fn the_dark_theme_darkens_the_panels_and_the_view() {
     std::fs::create_dir_all(&dir).unwrap();
     let shot = |theme: Option<&str>| {
         let out_png = dir.join(format!("{}.png", theme.unwrap_or("default")));
-        let mut cmd = Command::new("xvfb-run");
-        cmd.args(["-a", "-s", "-screen 0 1280x800x24"])
-            .arg(env!("CARGO_BIN_EXE_squat"))
-            .args([
-                "gui",
-                "warehouse",
-                "--after-frames",
-                "10",
-                "--size",
-                "960x540",
-            ])
-            .args(["--start-at", "12", "--screenshot"])
-            .arg(&out_png);
-        if let Some(t) = theme {
-            cmd.args(["--theme", t]);
-        }
-        let out = cmd.output().unwrap();
+        let out = match theme {
+            Some(t) => warehouse_screenshot(&out_png, &[&"--theme", &t]),
+            None => warehouse_screenshot(&out_png, &[]),
+        };
         assert!(
             out.status.success(),
             "{theme:?}: {}",
@@ -2269,13 +2265,7 @@ fn the_dark_theme_darkens_the_panels_and_the_view() {
         "view {light_view} / {dark_view}"
     );
     // The scene is there in the dark: the obstacle's orange-brown.
-    let brown = (260..660)
-        .flat_map(|x| (80..500).map(move |y| (x, y)))
-        .filter(|&(x, y)| {
-            let p = dark.get_pixel(x, y);
-            p[0] as i32 - p[2] as i32 > 40 && p[0] > 80
-        })
-        .count();
+    let brown = orange_in_view(&dark);
     assert!(brown > 2000, "{brown} orange pixels in the dark view");
     std::fs::remove_dir_all(&dir).ok();
 }

@@ -279,16 +279,8 @@ fn peak_memory_stays_within_the_stated_bound() {
     eprintln!("plot 8 × 100 000 rows: peak {rss} bytes (bound {bound})");
     assert!(rss < bound, "peak {rss} bytes, bound {bound}");
 
-    let newlines = 48 << 20;
-    std::fs::write(
-        dir.join("nl.csv"),
-        format!("{HEADER}\n{}", "\n".repeat(newlines)),
-    )
-    .unwrap();
-    let (o, rss) = output_and_peak_rss(&dir, &["plot", "nl.csv", "--out", "nl.png"]);
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    eprintln!("plot {newlines} newlines: peak {rss} bytes");
-    assert!(rss < (32 << 20) + 2 * newlines as u64, "peak {rss} bytes");
-    assert!(!dir.join("nl.png").exists());
+    assert_newlines_refused_within_their_size(&dir, HEADER, "plot", "nl.png", || {
+        output_and_peak_rss(&dir, &["plot", "nl.csv", "--out", "nl.png"])
+    });
     std::fs::remove_dir_all(&dir).ok();
 }

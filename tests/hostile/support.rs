@@ -114,3 +114,26 @@ pub fn output_and_peak_rss(dir: &Path, args: &[&str]) -> (Output, u64) {
         .unwrap_or_else(|| panic!("GNU time reported {text:?}"));
     (out, kib * 1024)
 }
+
+/// A header and 48 MiB of newlines as `dir/nl.csv`; `run()` reads it and must refuse it
+/// (exit 2) holding about the file's size (peak under 32 MiB + twice the file) and leave
+/// no `output` behind. The peak is printed under `what`.
+pub fn assert_newlines_refused_within_their_size(
+    dir: &Path,
+    header: &str,
+    what: &str,
+    output: &str,
+    run: impl FnOnce() -> (Output, u64),
+) {
+    let newlines = 48 << 20;
+    std::fs::write(
+        dir.join("nl.csv"),
+        format!("{header}\n{}", "\n".repeat(newlines)),
+    )
+    .unwrap();
+    let (o, rss) = run();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    eprintln!("{what} {newlines} newlines: peak {rss} bytes");
+    assert!(rss < (32 << 20) + 2 * newlines as u64, "peak {rss} bytes");
+    assert!(!dir.join(output).exists());
+}

@@ -377,17 +377,9 @@ fn from_peak_memory_stays_within_the_stated_bound() {
     eprintln!("--from 20 000 rows, {} bytes: peak {rss} bytes", text.len());
     assert!(rss < bound, "peak {rss} bytes, bound {bound}");
 
-    let newlines = 48 << 20;
-    std::fs::write(
-        dir.join("nl.csv"),
-        format!("{header}\n{}", "\n".repeat(newlines)),
-    )
-    .unwrap();
-    let (o, rss) = from("nl.csv", "nl.json");
-    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    eprintln!("--from {newlines} newlines: peak {rss} bytes");
-    assert!(rss < (32 << 20) + 2 * newlines as u64, "peak {rss} bytes");
-    assert!(!dir.join("nl.json").exists());
+    assert_newlines_refused_within_their_size(&dir, header, "--from", "nl.json", || {
+        from("nl.csv", "nl.json")
+    });
     std::fs::remove_dir_all(&dir).ok();
 }
 
