@@ -125,8 +125,8 @@ struct GuiArgs {
     /// What the plots column opens with: `tracking` (the errors, moment and thrust) or,
     /// for a planner scenario, `plan` (the plan's states and inputs against their limits;
     /// a scenario without a planner shows the tracking plots).
-    #[arg(long, value_name = "WHICH", default_value = "tracking", value_parser = ["tracking", "plan"])]
-    plots: String,
+    #[arg(long, value_enum, value_name = "WHICH", default_value_t = squat_render::export::PlotsArg::Tracking)]
+    plots: squat_render::export::PlotsArg,
     /// Colours of the window and the 3-D view (switchable in View): `light` or `dark`.
     #[arg(long, value_enum, default_value_t = squat_render::Theme::Light)]
     theme: squat_render::Theme,
@@ -293,7 +293,7 @@ fn gui(args: &GuiArgs) -> Result<(), Failure> {
         start_at_s: args.start_at,
         msaa: args.msaa,
         render_scale: args.render_scale,
-        plots_plan: args.plots == "plan",
+        plots_plan: args.plots == squat_render::export::PlotsArg::Plan,
         theme: args.theme,
         ..Default::default()
     };

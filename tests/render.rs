@@ -1518,7 +1518,7 @@ fn storyboard_captions_draw_their_text() {
         .count();
     eprintln!("caption text: {changed} pixels differ");
     assert!(
-        (150..5_000).contains(&changed),
+        (150..2_000).contains(&changed),
         "{changed} pixels differ between the two captions"
     );
     std::fs::remove_dir_all(&dir).ok();

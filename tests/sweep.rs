@@ -801,12 +801,12 @@ fn known_ratio_pairs_each_world_with_the_whole_world_known() {
         let (m, p) = ratio.split_once(" / ").expect(line);
         let (m, p): (f64, f64) = (m.parse().unwrap(), p.parse().unwrap());
         // Knowing less must not make it much faster, nor cost an order of magnitude.
-        assert!((0.8..10.0).contains(&m) && m <= p && p < 10.0, "{line}");
+        assert!((1.0..2.0).contains(&m) && m <= p && p < 2.0, "{line}");
         let (own, known) = c[n - 1].split_once(" (").expect(line);
         let own: f64 = own.parse().unwrap();
         let known: f64 = known.trim_end_matches(')').parse().unwrap();
         // Average speed ÷ 4 m/s, per axis: a fraction, the known world's no slower.
-        assert!(0.1 < own && own <= known && known < 1.8, "{line}");
+        assert!(0.4 < own && own <= known && known < 1.1, "{line}");
     }
     let plain = read(&dir.join("plain.md"));
     for (k, p) in lines.iter().zip(plain.lines()).skip(2) {

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
-"""Benchmark problem A (docs/benchmark-problem-a.md) solved the way the peer baseline of
-/work/shared/REFERENCE.md does: Python + clarabel, the dense formulation (450 variables:
+"""Benchmark problem A (docs/benchmark-problem-a.md) solved the way the peer baseline in its
+peer-timings table does: Python + clarabel, the dense formulation (450 variables:
 p, v, a, j at knots 1..N and the snaps; 1209 rows), sequential convex programming that
 linearises the obstacles at the previous iterate until the plan moves less than 1 mm
 (converged, usually 2 QPs), clarabel's default settings.

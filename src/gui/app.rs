@@ -421,7 +421,7 @@ pub fn run(scenario: Scenario, opts: GuiOptions) -> Result<(), String> {
             cc.egui_ctx.set_theme(super::view::egui_theme(theme));
             // Windows and areas appear at once (a fade-in would show in screenshots).
             cc.egui_ctx.all_styles_mut(|s| s.animation_time = 0.0);
-            // On a software rasteriser (lavapipe, llvmpipe) every triangle costs: halve them.
+            // On a software rasteriser (lavapipe, llvmpipe): square corners (fewer triangles).
             if rs.adapter.get_info().device_type == wgpu::DeviceType::Cpu {
                 lean_style(&cc.egui_ctx);
             }

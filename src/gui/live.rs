@@ -282,6 +282,12 @@ impl LiveFlight {
         self.stats.clone()
     }
 
+    /// The planner's tracking tube radius, m (0 without a planner or a tube), read
+    /// without copying the counters.
+    pub fn tube_radius_m(&self) -> f64 {
+        self.stats.as_ref().map_or(0.0, |s| s.tube_radius_m)
+    }
+
     /// Summary of the flight so far (wall time not measured).
     pub fn summary(&self) -> &Summary {
         &self.summary

@@ -333,7 +333,35 @@ fn pockets(seed: u64) -> String {
         "/../../benchmarks/pockets.toml"
     ))
     .expect("benchmarks/pockets.toml");
+    // Fails loudly, not by flying seed 0, if the file stops writing its seed this way.
+    assert!(
+        text.contains("seed = 0"),
+        "benchmarks/pockets.toml: no `seed = 0`"
+    );
     text.replace("seed = 0", &format!("seed = {seed}"))
+}
+
+/// README's "where the density stops having a way": the Poisson benchmark world
+/// (`benchmarks/poisson.toml`) still has a way for its 0.5 m collision radius at the
+/// densest density tried, 1.2 trees/m² (seeds 0–3 here; README's claim covers 0–19).
+#[test]
+fn the_densest_poisson_benchmark_world_still_has_a_way() {
+    use squat_core::planning::way::{Way, way_through};
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../benchmarks/poisson.toml"
+    ))
+    .expect("benchmarks/poisson.toml");
+    for seed in 0..4 {
+        let sets = vec![
+            "world.poisson_forest.density_per_m2=1.2".to_string(),
+            format!("world.poisson_forest.seed={seed}"),
+        ];
+        let s = Scenario::from_toml(&text, "poisson", &sets).expect("loads");
+        let (a, b) = (s.mission.start.into(), s.mission.goal.into());
+        let way = way_through(&s.world(), &a, &b, s.vehicle.collision_radius, 0.5);
+        assert_eq!(way, Way::Found, "seed {seed}");
+    }
 }
 
 #[test]

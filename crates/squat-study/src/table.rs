@@ -444,8 +444,7 @@ mod tests {
             "{md}"
         );
         assert!(
-            lines[2].ends_with("| 1.38 / 1.48× (2, 2 left out) | 0.40 (0.62) |")
-                || lines[2].ends_with("| 1.38 / 1.48× (2, 2 left out) | 0.40 (0.63) |"),
+            lines[2].ends_with("| 1.38 / 1.48× (2, 2 left out) | 0.40 (0.62) |"),
             "{md}"
         );
         assert!(

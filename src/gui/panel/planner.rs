@@ -170,10 +170,13 @@ fn flying_limits(ui: &mut egui::Ui, state: &mut AppState) {
             format!("±{} per axis", fmt_si(l.velocity_mps, "m/s")),
         ));
         if let Some((h, z)) = l.acceleration_mps2 {
-            rows.push((
-                "accel",
-                format!("±{} m/s² (z ±{} m/s²)", fmt_si(h, ""), fmt_si(z, "")),
-            ));
+            // The vertical limit only where it differs from the horizontal one.
+            let text = if z == h {
+                format!("±{} m/s²", fmt_si(h, ""))
+            } else {
+                format!("±{} m/s² (z ±{} m/s²)", fmt_si(h, ""), fmt_si(z, ""))
+            };
+            rows.push(("accel", text));
         }
         if let Some(j) = l.jerk_mps3 {
             rows.push(("jerk", format!("±{}", fmt_si(j, "m/s³"))));
@@ -220,11 +223,7 @@ fn tube_coverage(ui: &mut egui::Ui, state: &mut AppState) {
     if flown.planner.is_none() {
         return;
     }
-    let radius = state
-        .flight
-        .sim
-        .planner_stats()
-        .map_or(0.0, |s| s.tube_radius_m);
+    let radius = state.flight.sim.tube_radius_m();
     let s = &flown.sim;
     let declared = if radius > 0.0 {
         format!(

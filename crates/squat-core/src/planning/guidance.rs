@@ -439,14 +439,22 @@ impl GuidanceGrid {
         if self.corners_open {
             return false;
         }
-        let axes: Vec<usize> = (0..3).filter(|&i| d[i] != 0).collect();
-        if axes.len() < 2 {
+        // The step's axes, without allocating (this runs for every neighbour searched).
+        let mut axes = [0usize; 3];
+        let mut n = 0;
+        for (i, &di) in d.iter().enumerate() {
+            if di != 0 {
+                axes[n] = i;
+                n += 1;
+            }
+        }
+        if n < 2 {
             return false;
         }
         // Every proper, non-empty subset of the step's axes.
-        (1..(1u32 << axes.len()) - 1).any(|mask| {
+        (1..(1u32 << n) - 1).any(|mask| {
             let mut q = c;
-            for (b, &ax) in axes.iter().enumerate() {
+            for (b, &ax) in axes[..n].iter().enumerate() {
                 if mask & (1 << b) != 0 {
                     q[ax] = (c[ax] as i64 + d[ax]) as usize;
                 }

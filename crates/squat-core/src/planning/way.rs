@@ -3,7 +3,8 @@
 //! (a path of free centres keeps the radius at every centre: a way, up to what the steps
 //! between centres cut off), and one that blocks a cell only when none of its points keeps
 //! the radius ([`GuidanceGrid::mark_by_clearance`]: no path there proves that there is no
-//! way). The benchmark reports by it where a generator's density stops having a way.
+//! way). README's benchmark reports by it where a generator's density stops having a way
+//! (tests/traps.rs checks the densest Poisson world it names).
 
 use nalgebra::Vector3;
 

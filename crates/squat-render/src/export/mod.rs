@@ -363,40 +363,35 @@ impl Session {
         })
     }
 
-    fn camera(&self) -> Camera {
+    /// The camera at the current instant; `horizon` is the current plan's curve (only the
+    /// chase camera frames it).
+    fn camera(&self, horizon: &[nalgebra::Vector3<f64>]) -> Camera {
         camera_for(
             &self.base_camera,
             self.mode,
             self.sim.world(),
             &self.sim.state().p,
             self.sim.telemetry(),
-            // Only the chase camera frames the horizon (a copy of the plan's curve).
-            &if self.mode == CameraMode::Chase {
-                self.horizon()
-            } else {
-                Vec::new()
-            },
+            horizon,
             self.ghost.as_ref().map(|g| &g.state().p),
             self.sim.time(),
             self.overlay.then_some(self.size),
         )
     }
 
-    /// The current plan's curve (empty without a planner).
-    fn horizon(&self) -> Vec<nalgebra::Vector3<f64>> {
-        self.sim.plan_preview().map(|p| p.curve).unwrap_or_default()
-    }
-
     /// Render the current instant.
     fn frame(&mut self) -> Result<RgbaImage> {
-        let mut scene = self.builder.build(&self.sim, &self.opts);
+        // The plan's preview is built once a frame, for the scene, the camera and the plots.
+        let fr = Frame::of_sim(&self.sim);
+        let preview = fr.preview.as_deref();
+        let mut scene = self.builder.build_frame(&fr, &self.opts);
         // Chasing or following the drone, whatever stands between the camera and it goes
         // see-through, so a log never hides the vehicle.
         scene.see_through_occluders |= matches!(self.mode, CameraMode::Follow | CameraMode::Chase);
         if let Some(g) = &self.ghost {
             add_ghost(&mut scene, &Frame::of_sim(g));
         }
-        let camera = self.camera();
+        let camera = self.camera(preview.map_or(&[][..], |p| p.curve.as_slice()));
         let img = if self.overlay {
             let hud = hud_from_sim(&self.sim);
             let rows = self.sim.telemetry();
@@ -409,7 +404,7 @@ impl Session {
                 cursor_s: None,
             };
             let plan = match self.plots {
-                PlotsArg::Plan => self.sim.plan_preview().map(|p| p.profile),
+                PlotsArg::Plan => preview.map(|p| &p.profile),
                 PlotsArg::Tracking => None,
             };
             self.renderer.render_with_overlay(
@@ -464,7 +459,8 @@ fn run_interruptible(sim: &mut Simulation, t_s: f64) -> Result<(), Failure> {
     }
 }
 
-/// `--camera`'s parser: the storyboard's names of [`CameraMode`] (`fixed`, `follow`, `orbit`).
+/// `--camera`'s parser: the storyboard's names of [`CameraMode`] (`fixed`, `follow`,
+/// `orbit`, `chase`).
 fn camera_mode_arg() -> impl clap::builder::TypedValueParser<Value = CameraMode> {
     use clap::builder::{PossibleValuesParser, TypedValueParser};
     PossibleValuesParser::new(["fixed", "follow", "orbit", "chase"]).map(|name| {

@@ -429,13 +429,7 @@ fn write_sweep_outputs(
     // the flown plan is the known world's).
     let own_asked = match (known, args.shard) {
         (None, _) => asked,
-        (Some(k), Some((i, n))) => {
-            let samples = k.flown.samples.max(1);
-            k.flown
-                .shard(i, n)
-                .filter(|f| (f / samples) % 2 == 0)
-                .count()
-        }
+        (Some(k), Some((i, n))) => k.flown.shard(i, n).filter(|&f| k.is_own_flight(f)).count(),
         (Some(_), None) => plan.flights(),
     };
     // The known world's flights go to the table only; the rest shows the scenario's.

@@ -66,16 +66,15 @@ impl KnownWorld {
         Ok(Self { flown })
     }
 
-    /// The study's own plan (the flown plan less its last grid).
-    pub fn own_plan(&self) -> StudyPlan {
-        let mut plan = self.flown.clone();
-        plan.grids.pop();
-        plan
+    /// Whether flight `flight` of the flown plan is one of the scenario's own (its grid
+    /// point is even; the odd ones are the known world's).
+    pub fn is_own_flight(&self, flight: usize) -> bool {
+        (flight / self.flown.samples.max(1)).is_multiple_of(2)
     }
 
     /// Outcomes of the flown plan split into the scenario's flights and the known world's,
-    /// each renumbered as the study's own flights (point and flight index of
-    /// [`Self::own_plan`]), in their order.
+    /// each renumbered as the study's own flights (point and flight index of the study's
+    /// plan: the flown plan less its last grid), in their order.
     pub fn split(&self, outcomes: &[Outcome]) -> (Vec<Outcome>, Vec<Outcome>) {
         let samples = self.flown.samples.max(1);
         let (mut own, mut known) = (Vec::new(), Vec::new());
@@ -86,7 +85,7 @@ impl KnownWorld {
                 point,
                 ..o.clone()
             };
-            if o.point % 2 == 0 {
+            if self.is_own_flight(o.flight) {
                 own.push(renumbered);
             } else {
                 known.push(renumbered);
@@ -143,7 +142,7 @@ mod tests {
             .grids
             .push(Grid::parse("planner.sensing_radius_m=[5,60]").unwrap());
         let k = KnownWorld { flown };
-        assert_eq!(k.own_plan().grids.len(), 1);
+        assert!(k.is_own_flight(0) && k.is_own_flight(1) && !k.is_own_flight(2));
         // Flown flight f is point f / 2 (2 samples), each point 2p (own) or 2p+1 (known).
         let (own, known) = k.split(&super::super::tests::two_samples_a_point(8));
         let ids = |v: &[Outcome]| v.iter().map(|o| (o.point, o.flight)).collect::<Vec<_>>();
