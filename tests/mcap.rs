@@ -365,3 +365,51 @@ fn squat_render_writes_the_same_flight_as_mcap_beside_its_picture() {
     assert!(!dir.join("s.mcap").exists() && !dir.join("s.mp4").exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// Reading back counts the bytes its messages decompress to, not only what the summary
+/// says: under a limit between the two, the messages stop the read.
+#[test]
+fn reading_back_is_bounded_by_the_bytes_its_messages_decompress_to() {
+    let dir = scratch("bounded");
+    let m = dir.join("w.mcap");
+    ok(squat_with(&[
+        &"run",
+        &"warehouse",
+        &"-q",
+        &"--set",
+        &"sim.duration=2",
+        &"--mcap",
+        &m,
+    ]));
+    let bytes = std::fs::read(&m).unwrap();
+    use squat_core::flight::mcap::{read_telemetry, read_telemetry_within};
+    let all = read_telemetry(&bytes, 1_000_000).unwrap();
+    assert_eq!(all.len(), 1);
+    let summary = mcap::read::Summary::read(&bytes).unwrap().unwrap();
+    let chunks: u64 = summary
+        .chunk_indexes
+        .iter()
+        .map(|c| c.uncompressed_size)
+        .sum();
+    let err = read_telemetry_within(&bytes, 1_000_000, chunks - 1).unwrap_err();
+    assert!(err.contains("chunks decompress"), "{err}");
+    // The same messages in a file without chunks: its summary declares nothing to
+    // decompress, and the messages read are what stops it.
+    let mut unchunked = std::io::Cursor::new(Vec::new());
+    let mut w = mcap::WriteOptions::new()
+        .use_chunks(false)
+        .create(&mut unchunked)
+        .unwrap();
+    let mut messages = 0u64;
+    for msg in mcap::MessageStream::new(&bytes).unwrap() {
+        let msg = msg.unwrap();
+        messages += msg.data.len() as u64;
+        w.write(&msg).unwrap();
+    }
+    w.finish().unwrap();
+    drop(w);
+    let plain = unchunked.into_inner();
+    assert_eq!(read_telemetry(&plain, 1_000_000).unwrap(), all);
+    let err = read_telemetry_within(&plain, 1_000_000, messages / 2).unwrap_err();
+    assert!(err.contains("messages decompress past"), "{err}");
+}

@@ -785,6 +785,16 @@ pub fn read_telemetry(
     bytes: &[u8],
     max_messages: usize,
 ) -> Result<Vec<(String, Vec<Value>)>, String> {
+    read_telemetry_within(bytes, max_messages, MAX_DECOMPRESSED_BYTES)
+}
+
+/// [`read_telemetry`] with `max_bytes` in place of [`MAX_DECOMPRESSED_BYTES`]: refused
+/// when the summary's chunk sizes, or the messages actually read, pass it.
+pub fn read_telemetry_within(
+    bytes: &[u8],
+    max_messages: usize,
+    max_bytes: u64,
+) -> Result<Vec<(String, Vec<Value>)>, String> {
     let summary = mcap::read::Summary::read(bytes)
         .map_err(|e| format!("not an MCAP file ({e})"))?
         .ok_or("an MCAP file without its summary (cut short?)")?;
@@ -793,14 +803,21 @@ pub fn read_telemetry(
         .iter()
         .map(|c| c.uncompressed_size)
         .sum();
-    if unpacked > MAX_DECOMPRESSED_BYTES {
+    if unpacked > max_bytes {
         return Err(format!(
-            "its chunks decompress to {unpacked} bytes; at most {MAX_DECOMPRESSED_BYTES}"
+            "its chunks decompress to {unpacked} bytes; at most {max_bytes}"
         ));
     }
     let mut runs: Vec<(String, Vec<Value>)> = Vec::new();
+    // The summary's sizes can lie, or be missing: the messages read are counted too, so
+    // no file makes this decompress more than the limit, whatever its index says.
+    let mut read: u64 = 0;
     for m in mcap::MessageStream::new(bytes).map_err(|e| e.to_string())? {
         let m = m.map_err(|e| e.to_string())?;
+        read += m.data.len() as u64;
+        if read > max_bytes {
+            return Err(format!("its messages decompress past {max_bytes} bytes"));
+        }
         let Some(prefix) = m.channel.topic.strip_suffix(TELEMETRY_TOPIC) else {
             continue;
         };
